@@ -1,0 +1,30 @@
+# Two entry points (see README): `make demo` and `make test`. Both set up .venv first.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+EXTRAS ?= test,gan
+RUST_SOURCES := $(shell find crates -name '*.rs' -o -name Cargo.toml) Cargo.toml pyproject.toml
+
+.PHONY: setup demo test test-rust test-python bench clean
+
+setup: $(VENV)/.installed
+
+$(VENV)/.installed: $(RUST_SOURCES)
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]"
+	touch $@
+
+demo: setup
+	$(BIN)/pavedem demo
+
+test: setup test-rust test-python
+
+test-rust:
+	cargo test --release -p dem2d
+
+test-python: setup
+	$(BIN)/python -m pytest -q
+
+clean:
+	rm -rf $(VENV) target results

@@ -1,0 +1,1 @@
+"""pavedem.database"""
