@@ -1,0 +1,125 @@
+"""Run manifests and atomic file writes shared by every stage.
+
+Every run writes ``manifest.json`` (code version, seed, configuration hash, timings) so a result can be
+traced back to what produced it. Files are written to a temporary name and renamed, so an interrupted run
+never leaves a half-written file under the final name.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Iterator, Mapping
+
+from pavedem import __version__
+
+
+def config_hash(config: Mapping[str, Any]) -> str:
+    """SHA-256 of a configuration, independent of key order.
+
+    Parameters
+    ----------
+    config : mapping
+        JSON-serialisable configuration (paths and numbers are converted with ``str``).
+
+    Returns
+    -------
+    str
+        Hex digest of the canonical JSON form.
+    """
+    canonical = json.dumps(config, sort_keys=True, default=str, separators=(",", ":"))
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and an atomic rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Text version of :func:`atomic_write_bytes` (UTF-8)."""
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+class Timings:
+    """Named wall-clock timers for a manifest: ``with timings("segment"): ...``."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+
+    @contextmanager
+    def __call__(self, name: str) -> Iterator[None]:
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - start
+
+
+def write_manifest(
+    out_dir: Path,
+    command: str,
+    seed: int | None,
+    config: Mapping[str, Any],
+    timings: Mapping[str, float] | Timings | None = None,
+    extra: Mapping[str, Any] | None = None,
+    name: str = "manifest.json",
+) -> Path:
+    """Write ``out_dir/manifest.json`` describing one run.
+
+    Parameters
+    ----------
+    out_dir : Path
+        Folder of the run's results.
+    command : str
+        What was run (e.g. ``"pavedem images analyze"``).
+    seed : int or None
+        Seed of every random choice of the run.
+    config : mapping
+        The run's full configuration; its hash identifies it.
+    timings : mapping or Timings, optional
+        Seconds per named stage.
+    extra : mapping, optional
+        Further JSON-serialisable facts (counts, figures).
+
+    Returns
+    -------
+    Path
+        The manifest file.
+    """
+    if isinstance(timings, Timings):
+        timings = timings.seconds
+    manifest = {
+        "pavedem_version": __version__,
+        "command": command,
+        "seed": seed,
+        "config": dict(config),
+        "config_sha256": config_hash(config),
+        "timings_s": dict(timings or {}),
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    if extra:
+        manifest.update(extra)
+    path = Path(out_dir) / name
+    atomic_write_text(path, json.dumps(manifest, indent=2, default=str) + "\n")
+    return path
