@@ -1,1 +1,44 @@
-"""pavedem.database"""
+"""pavedem.database: the DEM aggregate database (one SQLite file) and its clump templates.
+
+Python API (every function takes the database file first):
+
+Writing
+    :func:`init_db` (create / migrate), :func:`import_analysis` (an ``pavedem images analyze`` folder,
+    with clump templates, in one transaction), :func:`register_model` (a generative model, before
+    importing its particles with ``source_override="gan", model_id=...``), :func:`import_json`.
+Reading
+    :func:`query`, :func:`get_particle`, :func:`stats`, :func:`check_db`, :func:`draw_templates`
+    (seeded templates scaled to a gradation, SI units).
+Exporting
+    :func:`export` / :func:`export_json`, :func:`export_csv`, :func:`export_pfc2d`, :func:`export_yade`.
+
+Stored lengths are millimetres; :func:`draw_templates` returns metres. The submodules load lazily, so
+importing this package (and the CLI) stays fast.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_API = {
+    "APPLICATION_ID": "schema", "SCHEMA_VERSION": "schema", "DatabaseError": "schema",
+    "DuplicateImageError": "schema", "connect": "schema", "init_db": "schema",
+    "ImportReport": "store", "import_analysis": "store", "read_analysis": "store", "register_model": "store",
+    "CheckReport": "read", "DrawnClump": "read", "check_db": "read", "draw_templates": "read",
+    "get_particle": "read", "query": "read", "stats": "read",
+    "EXPORT_FORMATS": "exchange", "export": "exchange", "export_csv": "exchange", "export_json": "exchange",
+    "export_pfc2d": "exchange", "export_yade": "exchange", "import_json": "exchange",
+}
+
+__all__ = sorted(_API)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _API:
+        return getattr(importlib.import_module(f"pavedem.database.{_API[name]}"), name)
+    raise AttributeError(f"module 'pavedem.database' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return __all__

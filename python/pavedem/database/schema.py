@@ -1,0 +1,251 @@
+"""SQLite schema of the aggregate database, its migrations, and safe opening.
+
+One file (copy it, share it). ``PRAGMA user_version`` holds the schema version and
+``PRAGMA application_id`` marks the file as a pavedem database. Migrations run in order, each in its own
+transaction; a file written by a newer pavedem is refused with a message, never touched. The journal is
+WAL, so readers keep working while one process imports.
+
+Units: every length stored is in millimetres (the unit of the imaging stage), areas in mm^2 and polar
+inertias per unit density and thickness in mm^4; column names carry the unit. :mod:`pavedem.database.draw`
+converts to SI (metres) for scenarios.
+"""
+
+from __future__ import annotations
+
+import sqlite3
+from pathlib import Path
+
+__all__ = ["APPLICATION_ID", "SCHEMA_VERSION", "DatabaseError", "connect", "init_db"]
+
+#: "PAVD" as a 32-bit integer, written to the SQLite header.
+APPLICATION_ID = 0x50415644
+SCHEMA_VERSION = 1
+_SQLITE_MAGIC = b"SQLite format 3\x00"
+
+_V1 = """
+CREATE TABLE meta (
+    key   TEXT PRIMARY KEY,
+    value TEXT NOT NULL
+);
+-- provenance: one row per import (command, version, time, configuration)
+CREATE TABLE imports (
+    id               INTEGER PRIMARY KEY,
+    command          TEXT NOT NULL,
+    pavedem_version  TEXT NOT NULL,
+    created_utc      TEXT NOT NULL,
+    source_path      TEXT,
+    source_manifest  TEXT,              -- JSON of the analysis folder's manifest.json, if any
+    config           TEXT NOT NULL,     -- JSON
+    n_particles      INTEGER NOT NULL DEFAULT 0,
+    n_skipped        INTEGER NOT NULL DEFAULT 0
+);
+CREATE TABLE models (
+    id                INTEGER PRIMARY KEY,
+    name              TEXT NOT NULL,
+    training_data     TEXT NOT NULL,
+    params            TEXT NOT NULL,    -- JSON
+    checkpoint_sha256 TEXT NOT NULL,
+    created_utc       TEXT NOT NULL,
+    UNIQUE (name, checkpoint_sha256)
+);
+CREATE TABLE images (
+    id         INTEGER PRIMARY KEY,
+    sha256     TEXT NOT NULL UNIQUE,
+    name       TEXT NOT NULL,
+    mm_per_px  REAL,
+    import_id  INTEGER NOT NULL REFERENCES imports(id)
+);
+CREATE TABLE particles (
+    id           INTEGER PRIMARY KEY,
+    uuid         TEXT NOT NULL UNIQUE,
+    image_id     INTEGER NOT NULL REFERENCES images(id),
+    import_id    INTEGER NOT NULL REFERENCES imports(id),
+    particle_id  INTEGER NOT NULL,
+    contour_key  TEXT NOT NULL,
+    source       TEXT NOT NULL CHECK (source IN ('real', 'generated', 'gan')),
+    model_id     INTEGER REFERENCES models(id),
+    mineral      TEXT,
+    size_class   TEXT,
+    abrasion     TEXT CHECK (abrasion IS NULL OR abrasion IN ('before', 'after')),
+    sieve_mm     REAL,
+    mm_per_px    REAL,
+    n_points     INTEGER NOT NULL,
+    contour      BLOB NOT NULL,         -- float64 little-endian (n_points, 2), mm, CCW
+    extra        TEXT NOT NULL DEFAULT '{}',  -- JSON of the non-numeric columns of the analysis row
+    CHECK ((source = 'gan') = (model_id IS NOT NULL))
+);
+CREATE INDEX particles_labels ON particles (source, mineral, size_class, abrasion);
+CREATE TABLE indices (
+    particle  INTEGER NOT NULL REFERENCES particles(id) ON DELETE CASCADE,
+    name      TEXT NOT NULL,
+    value     REAL,                     -- NULL where the index is undefined
+    PRIMARY KEY (particle, name)
+) WITHOUT ROWID;
+CREATE INDEX indices_by_value ON indices (name, value);
+CREATE TABLE templates (
+    id                  INTEGER PRIMARY KEY,
+    particle            INTEGER NOT NULL REFERENCES particles(id) ON DELETE CASCADE,
+    method              TEXT NOT NULL,
+    params              TEXT NOT NULL,  -- JSON, every packing parameter
+    n_pebbles           INTEGER NOT NULL,
+    pebbles             BLOB NOT NULL,  -- float64 little-endian (n_pebbles, 3): x, y, r in mm, template frame
+    area_mm2            REAL NOT NULL,  -- from the outline polygon
+    polar_inertia_mm4   REAL NOT NULL,  -- about the centroid, per unit density and thickness
+    centroid_x_mm       REAL NOT NULL,  -- centroid in the image frame
+    centroid_y_mm       REAL NOT NULL,
+    angle_rad           REAL NOT NULL,  -- template frame -> image frame rotation
+    d_circumscribed_mm  REAL NOT NULL,
+    d_equivalent_mm     REAL NOT NULL,
+    feret_min_mm        REAL NOT NULL,
+    feret_max_mm        REAL NOT NULL,
+    coverage            REAL NOT NULL,
+    outside_fraction    REAL NOT NULL,
+    outside_area_mm2    REAL NOT NULL,
+    hausdorff_mm        REAL NOT NULL,
+    hausdorff_rel       REAL NOT NULL,
+    area_ratio          REAL NOT NULL,
+    inertia_ratio       REAL NOT NULL,
+    UNIQUE (particle, method, params)
+);
+CREATE INDEX templates_by_method ON templates (method, particle);
+"""
+
+#: ``MIGRATIONS[v]`` takes a database from schema ``v - 1`` to ``v``.
+MIGRATIONS: dict[int, str] = {1: _V1}
+
+
+class DatabaseError(Exception):
+    """A database problem explained for the user (missing, corrupt, foreign, newer schema, bad input)."""
+
+
+class DuplicateImageError(DatabaseError):
+    """An import met images already in the database and was told to refuse them."""
+
+
+def _sqlite_header(path: Path) -> bytes:
+    with open(path, "rb") as fh:
+        return fh.read(100)
+
+
+def connect(path: str | Path, *, create: bool = False, migrate: bool = True) -> sqlite3.Connection:
+    """Open a pavedem database safely.
+
+    Parameters
+    ----------
+    path : str or Path
+        The database file.
+    create : bool
+        Create the file when it does not exist (otherwise that is an error).
+    migrate : bool
+        Bring an older schema up to date (each migration in its own transaction).
+
+    Returns
+    -------
+    sqlite3.Connection
+        In autocommit mode (``isolation_level=None``; transactions are explicit), foreign keys on,
+        a 30 s busy timeout, rows as :class:`sqlite3.Row`.
+
+    Raises
+    ------
+    DatabaseError
+        The file is missing, a folder, not SQLite, corrupt, not a pavedem database, or from a newer
+        pavedem; the message says what to do.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise DatabaseError(f"{path} is a folder; give the database FILE (e.g. {path / 'aggregates.sqlite'})")
+    if not path.exists():
+        if not create:
+            raise DatabaseError(f"{path} does not exist; create it with `pavedem db init {path}`")
+        path.parent.mkdir(parents=True, exist_ok=True)
+    elif path.stat().st_size > 0 and _sqlite_header(path)[:16] != _SQLITE_MAGIC:
+        raise DatabaseError(
+            f"{path} is not a pavedem database (not an SQLite file); check the path, or create a new "
+            "database with `pavedem db init NEWFILE`"
+        )
+    try:
+        con = sqlite3.connect(path, timeout=30.0, isolation_level=None)
+    except sqlite3.Error as exc:
+        raise DatabaseError(f"cannot open {path}: {exc}") from None
+    try:
+        con.row_factory = sqlite3.Row
+        con.execute("PRAGMA foreign_keys = ON")
+        version = int(con.execute("PRAGMA user_version").fetchone()[0])
+        app_id = int(con.execute("PRAGMA application_id").fetchone()[0])
+        n_tables = int(con.execute("SELECT count(*) FROM sqlite_master").fetchone()[0])
+        if version > SCHEMA_VERSION:
+            raise DatabaseError(
+                f"{path} has schema version {version}, written by a newer pavedem; this pavedem reads "
+                f"schema versions up to {SCHEMA_VERSION}. Upgrade pavedem (pip install -U pavedem) to use it; "
+                "the file was not changed"
+            )
+        if app_id != APPLICATION_ID and (version > 0 or n_tables > 0):
+            raise DatabaseError(
+                f"{path} is an SQLite database but not a pavedem database (application id {app_id:#x}); "
+                "create one with `pavedem db init NEWFILE`"
+            )
+        if version < SCHEMA_VERSION:
+            if not migrate:
+                raise DatabaseError(
+                    f"{path} has schema version {version}, older than {SCHEMA_VERSION}; run "
+                    f"`pavedem db init {path}` to migrate it"
+                )
+            _migrate(con, version)
+        con.execute("PRAGMA synchronous = NORMAL")
+    except DatabaseError:
+        con.close()
+        raise
+    except sqlite3.DatabaseError as exc:
+        con.close()
+        raise DatabaseError(
+            f"{path} is corrupt or not a database ({exc}); restore it from a copy or an export "
+            "(`pavedem db import NEWFILE export.json`)"
+        ) from None
+    return con
+
+
+def _migrate(con: sqlite3.Connection, version: int) -> None:
+    from pavedem import __version__
+
+    for target in range(version + 1, SCHEMA_VERSION + 1):
+        con.execute("BEGIN IMMEDIATE")
+        try:
+            if int(con.execute("PRAGMA user_version").fetchone()[0]) >= target:  # another process did it
+                con.execute("ROLLBACK")
+                continue
+            for statement in MIGRATIONS[target].split(";"):
+                if statement.strip():
+                    con.execute(statement)
+            if target == 1:
+                con.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+                con.execute(
+                    "INSERT INTO meta (key, value) VALUES ('created_utc', strftime('%Y-%m-%dT%H:%M:%SZ', 'now')), "
+                    "('created_by', ?)",
+                    (f"pavedem {__version__}",),
+                )
+            con.execute(f"PRAGMA user_version = {target}")
+            con.execute("COMMIT")
+        except BaseException:
+            con.execute("ROLLBACK")
+            raise
+    con.execute("PRAGMA journal_mode = WAL")
+
+
+def init_db(path: str | Path) -> int:
+    """Create a database (or migrate an older one) and return its schema version.
+
+    Parameters
+    ----------
+    path : str or Path
+        The database file; its folder is created if needed.
+
+    Returns
+    -------
+    int
+        The schema version, :data:`SCHEMA_VERSION`.
+    """
+    con = connect(path, create=True)
+    try:
+        return int(con.execute("PRAGMA user_version").fetchone()[0])
+    finally:
+        con.close()

@@ -1,0 +1,564 @@
+"""Writing to the aggregate database: models, analysis imports with clump templates.
+
+The functions here are the database's write API. :func:`import_analysis` reads the folder written by
+``pavedem images analyze`` (``particles.parquet`` or ``particles.csv`` plus ``contours.npz``), builds a
+clump template per particle and stores everything in **one transaction**: a process killed in the middle
+leaves the database exactly as it was. Images already present (same SHA-256) are skipped or refused.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Literal, Mapping, Sequence
+
+import numpy as np
+
+from pavedem.database.schema import DatabaseError, DuplicateImageError, connect
+
+__all__ = ["ImportReport", "import_analysis", "read_analysis", "register_model"]
+
+SOURCES = ("real", "generated", "gan")
+ABRASION = ("before", "after")
+#: Columns of an analysis row that are labels or bookkeeping, not shape indices.
+LABEL_COLUMNS = (
+    "image", "particle_id", "contour_key", "source", "mineral", "size_class", "abrasion",
+    "mm_per_px", "image_sha256", "model_id",
+)
+#: Index column giving the particle's 2D sieve size (mm), written by :mod:`pavedem.shape`.
+SIEVE_COLUMN = "sieve_size_mm"
+_UUID_NAMESPACE = uuid.UUID("0c7f4a5e-3b1d-5e8a-9a57-70617665646d")
+
+
+def utc_now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+
+
+def blob(array: np.ndarray) -> bytes:
+    """float64 little-endian bytes of an array (the storage form of contours and pebbles)."""
+    return np.ascontiguousarray(array, dtype="<f8").tobytes()
+
+
+def unblob(data: bytes, cols: int) -> np.ndarray:
+    """Inverse of :func:`blob`: an (n, cols) float64 array."""
+    return np.frombuffer(data, dtype="<f8").reshape(-1, cols).copy()
+
+
+# --------------------------------------------------------------------------------------------------
+# models
+# --------------------------------------------------------------------------------------------------
+def register_model(
+    db_path: str | Path,
+    name: str,
+    training_data: str,
+    params: Mapping[str, Any],
+    checkpoint_sha256: str,
+) -> int:
+    """Register a generative model (e.g. a GAN checkpoint) and return its ``model_id``.
+
+    Call this before importing the model's particles with
+    ``import_analysis(db_path, analysis_dir, source_override="gan", model_id=model_id)``.
+    Registering the same ``(name, checkpoint_sha256)`` again returns the existing id, provided the
+    training data and parameters match (otherwise a :class:`DatabaseError`).
+
+    Parameters
+    ----------
+    db_path : str or Path
+        Database file (created if missing).
+    name : str
+        Model name, e.g. ``"acwgan-gp-64"``.
+    training_data : str
+        What it was trained on (a description, a path or a database query), stored verbatim.
+    params : mapping
+        Hyper-parameters, JSON-serialisable (stored as canonical JSON).
+    checkpoint_sha256 : str
+        SHA-256 hex digest (64 characters) of the checkpoint file.
+
+    Returns
+    -------
+    int
+        The model id.
+    """
+    if not isinstance(name, str) or not name.strip():
+        raise DatabaseError("model name must be a non-empty string")
+    if not isinstance(training_data, str):
+        raise DatabaseError("training_data must be a string (a description or a path)")
+    sha = str(checkpoint_sha256).lower()
+    if len(sha) != 64 or any(ch not in "0123456789abcdef" for ch in sha):
+        raise DatabaseError(f"checkpoint_sha256 must be a 64-character hex SHA-256 digest; got {checkpoint_sha256!r}")
+    try:
+        params_json = json.dumps(dict(params), sort_keys=True)
+    except (TypeError, ValueError) as exc:
+        raise DatabaseError(f"model params must be JSON-serialisable: {exc}") from None
+    con = connect(db_path, create=True)
+    try:
+        con.execute("BEGIN IMMEDIATE")
+        row = con.execute(
+            "SELECT id, training_data, params FROM models WHERE name = ? AND checkpoint_sha256 = ?", (name, sha)
+        ).fetchone()
+        if row is not None:
+            con.execute("ROLLBACK")
+            if row["training_data"] != training_data or row["params"] != params_json:
+                raise DatabaseError(
+                    f"model {name!r} with checkpoint {sha[:12]}... is already registered (id {row['id']}) "
+                    "with different training data or parameters; use a new name for a different model"
+                )
+            return int(row["id"])
+        cur = con.execute(
+            "INSERT INTO models (name, training_data, params, checkpoint_sha256, created_utc) VALUES (?, ?, ?, ?, ?)",
+            (name, training_data, params_json, sha, utc_now()),
+        )
+        con.execute("COMMIT")
+        return int(cur.lastrowid)
+    except BaseException:
+        if con.in_transaction:
+            con.execute("ROLLBACK")
+        raise
+    finally:
+        con.close()
+
+
+# --------------------------------------------------------------------------------------------------
+# reading an analysis folder
+# --------------------------------------------------------------------------------------------------
+def _missing(value: Any) -> bool:
+    return value is None or (isinstance(value, float) and math.isnan(value)) or value == ""
+
+
+def _read_table(folder: Path) -> list[dict[str, Any]]:
+    parquet, csv_path = folder / "particles.parquet", folder / "particles.csv"
+    if parquet.exists():
+        import pyarrow.parquet as pq
+
+        try:
+            return pq.read_table(parquet).to_pylist()
+        except Exception as exc:  # pyarrow raises several types for damaged files
+            raise DatabaseError(f"{parquet} cannot be read ({exc}); re-run `pavedem images analyze`") from None
+    if csv_path.exists():
+        import csv
+
+        with open(csv_path, newline="", encoding="utf-8") as fh:
+            rows = list(csv.DictReader(fh))
+        for row in rows:
+            for key, value in row.items():
+                if key in ("image", "contour_key", "source", "mineral", "size_class", "abrasion", "image_sha256"):
+                    continue
+                try:
+                    row[key] = float(value) if value not in ("", None) else None
+                except ValueError:
+                    pass
+        return rows
+    raise DatabaseError(
+        f"{folder} holds neither particles.parquet nor particles.csv; give the output folder of "
+        "`pavedem images analyze PATH --out DIR`"
+    )
+
+
+@dataclass
+class AnalysisRow:
+    """One particle of an analysis folder, validated."""
+
+    image: str
+    particle_id: int
+    contour_key: str
+    source: str
+    mineral: str | None
+    size_class: str | None
+    abrasion: str | None
+    mm_per_px: float | None
+    image_sha256: str
+    indices: dict[str, float | None]
+    extra: dict[str, Any]
+    contour: np.ndarray
+
+
+def read_analysis(
+    analysis_dir: str | Path,
+    source_override: str | None = None,
+    on_invalid: Literal["refuse", "skip"] = "refuse",
+) -> tuple[list[AnalysisRow], list[str], dict[str, Any] | None]:
+    """Read and validate an analysis folder.
+
+    Parameters
+    ----------
+    analysis_dir : str or Path
+        Output folder of ``pavedem images analyze``.
+    source_override : {"real", "generated", "gan"}, optional
+        Replace every row's ``source``.
+    on_invalid : {"refuse", "skip"}
+        A row with a bad label or outline: refuse the whole folder (listing the problems) or skip it.
+
+    Returns
+    -------
+    rows : list of AnalysisRow
+    problems : list of str
+        One message per skipped row (empty when ``on_invalid="refuse"``).
+    manifest : dict or None
+        The folder's ``manifest.json``, if present.
+    """
+    from pavedem.shape.clump import validate_outline
+
+    folder = Path(analysis_dir)
+    if not folder.is_dir():
+        raise DatabaseError(f"{folder} is not a folder; give the output folder of `pavedem images analyze`")
+    if source_override is not None and source_override not in SOURCES:
+        raise DatabaseError(f"source_override must be one of {SOURCES}; got {source_override!r}")
+    if on_invalid not in ("refuse", "skip"):
+        raise DatabaseError(f"on_invalid must be 'refuse' or 'skip'; got {on_invalid!r}")
+    table = _read_table(folder)
+    npz_path = folder / "contours.npz"
+    if not npz_path.exists():
+        raise DatabaseError(f"{npz_path} is missing; the analysis folder must hold the contours")
+    if table:
+        missing_cols = [c for c in ("image", "particle_id", "contour_key") if c not in table[0]]
+        if missing_cols:
+            raise DatabaseError(f"{folder}: the particles table lacks column(s) {missing_cols}")
+    manifest = None
+    if (folder / "manifest.json").exists():
+        try:
+            manifest = json.loads((folder / "manifest.json").read_text(encoding="utf-8"))
+        except ValueError as exc:
+            raise DatabaseError(f"{folder / 'manifest.json'} is not valid JSON ({exc})") from None
+
+    rows: list[AnalysisRow] = []
+    problems: list[str] = []
+    seen: set[str] = set()
+    try:
+        npz = np.load(npz_path, allow_pickle=False)
+    except Exception as exc:
+        raise DatabaseError(f"{npz_path} cannot be read ({exc}); re-run `pavedem images analyze`") from None
+    with npz:
+        keys = set(npz.files)
+        for i, rec in enumerate(table):
+            where = f"{folder.name}: row {i} (contour_key {rec.get('contour_key')!r})"
+            try:
+                rows.append(_validate_row(rec, npz, keys, seen, source_override, validate_outline))
+            except ValueError as exc:
+                problems.append(f"{where}: {exc}")
+    if problems and on_invalid == "refuse":
+        shown = "\n  ".join(problems[:10])
+        more = f"\n  ... and {len(problems) - 10} more" if len(problems) > 10 else ""
+        raise DatabaseError(
+            f"{len(problems)} invalid row(s) in {folder}; nothing was imported (pass on_invalid='skip' / "
+            f"--on-invalid skip to import the valid rows):\n  {shown}{more}"
+        )
+    return rows, problems, manifest
+
+
+def _validate_row(rec, npz, keys, seen, source_override, validate_outline) -> AnalysisRow:
+    key = rec.get("contour_key")
+    if _missing(key):
+        raise ValueError("contour_key is empty")
+    key = str(key)
+    if key in seen:
+        raise ValueError("contour_key is not unique")
+    seen.add(key)
+    if key not in keys:
+        raise ValueError("no contour with this key in contours.npz")
+    pid = rec.get("particle_id")
+    if _missing(pid) or float(pid) != int(float(pid)):
+        raise ValueError(f"particle_id must be an integer; got {pid!r}")
+    source = source_override or rec.get("source")
+    if source not in SOURCES:
+        raise ValueError(f"source must be one of {SOURCES}; got {source!r}")
+    abrasion = None if _missing(rec.get("abrasion")) else str(rec.get("abrasion"))
+    if abrasion is not None and abrasion not in ABRASION:
+        raise ValueError(f"abrasion must be 'before', 'after' or empty; got {abrasion!r}")
+    mm_per_px = rec.get("mm_per_px")
+    mm_per_px = None if _missing(mm_per_px) else float(mm_per_px)
+    if mm_per_px is not None and not mm_per_px > 0:
+        raise ValueError(f"mm_per_px must be > 0; got {mm_per_px!r}")
+    contour = validate_outline(npz[key], name="contour")
+    sha = rec.get("image_sha256")
+    if _missing(sha):  # documented fallback: identify the "image" by its outline
+        sha = "contour:" + hashlib.sha256(blob(contour)).hexdigest()
+    indices: dict[str, float | None] = {}
+    extra: dict[str, Any] = {}
+    for name, value in rec.items():
+        if name in LABEL_COLUMNS:
+            continue
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating, type(None))):
+            extra[name] = value if isinstance(value, (str, int, float, bool, type(None))) else str(value)
+            continue
+        v = None if value is None else float(value)
+        indices[name] = None if v is None or not math.isfinite(v) else v
+    return AnalysisRow(
+        image=str(rec["image"]),
+        particle_id=int(float(pid)),
+        contour_key=key,
+        source=str(source),
+        mineral=None if _missing(rec.get("mineral")) else str(rec["mineral"]),
+        size_class=None if _missing(rec.get("size_class")) else str(rec["size_class"]),
+        abrasion=abrasion,
+        mm_per_px=mm_per_px,
+        image_sha256=str(sha),
+        indices=indices,
+        extra=extra,
+        contour=contour,
+    )
+
+
+# --------------------------------------------------------------------------------------------------
+# import
+# --------------------------------------------------------------------------------------------------
+@dataclass
+class ImportReport:
+    """What :func:`import_analysis` did.
+
+    Attributes
+    ----------
+    db_path : Path
+    import_id : int or None
+        Provenance row of this import (None when nothing was imported).
+    n_imported : int
+        Particles written.
+    n_templates : int
+        Templates written.
+    skipped_images : list of str
+        Images already in the database (``on_duplicate="skip"``).
+    n_skipped_duplicates : int
+        Particles of those images.
+    invalid_rows : list of str
+        Rows skipped as invalid (``on_invalid="skip"``).
+    seconds : float
+        Wall time of the import.
+    fidelity : dict
+        ``coverage_min``, ``coverage_median``, ``outside_fraction_max``, ``pebbles_median`` of the new
+        templates (empty if none).
+    """
+
+    db_path: Path
+    import_id: int | None
+    n_imported: int
+    n_templates: int
+    skipped_images: list[str] = field(default_factory=list)
+    n_skipped_duplicates: int = 0
+    invalid_rows: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+    fidelity: dict[str, float] = field(default_factory=dict)
+
+
+def particle_uuid(image_sha256: str, contour_key: str) -> str:
+    """Deterministic particle UUID (version 5) from the image hash and the contour key."""
+    return str(uuid.uuid5(_UUID_NAMESPACE, f"{image_sha256}/{contour_key}"))
+
+
+def _template_row(particle: int, tpl: Any) -> tuple:
+    f = tpl.fidelity
+    return (
+        particle, tpl.method, json.dumps(tpl.params, sort_keys=True), len(tpl.pebbles), blob(tpl.pebbles),
+        tpl.area, tpl.polar_inertia, float(tpl.centroid[0]), float(tpl.centroid[1]), tpl.angle,
+        tpl.sizes["circumscribed"], tpl.sizes["equivalent"], tpl.sizes["feret_min"], tpl.sizes["feret_max"],
+        f["coverage"], f["outside_fraction"], f["outside_area"], f["hausdorff"], f["hausdorff_rel"],
+        f["area_ratio"], f["inertia_ratio"],
+    )
+
+
+TEMPLATE_COLUMNS = (
+    "particle, method, params, n_pebbles, pebbles, area_mm2, polar_inertia_mm4, centroid_x_mm, centroid_y_mm, "
+    "angle_rad, d_circumscribed_mm, d_equivalent_mm, feret_min_mm, feret_max_mm, coverage, outside_fraction, "
+    "outside_area_mm2, hausdorff_mm, hausdorff_rel, area_ratio, inertia_ratio"
+)
+
+
+def _normalise_methods(templates: Any) -> list[tuple[str, dict[str, Any]]]:
+    """``templates`` -> [(method, params)]: None/[] for none, a method name, or a list of names / pairs."""
+    from pavedem.shape.clump import METHODS
+
+    if templates is None:
+        return []
+    items: Iterable[Any] = [templates] if isinstance(templates, (str, tuple)) else templates
+    out = []
+    for item in items:
+        method, params = (item, {}) if isinstance(item, str) else (item[0], dict(item[1]))
+        if method not in METHODS:
+            raise DatabaseError(f"template method must be one of {sorted(METHODS)}; got {method!r}")
+        defaults = METHODS[method][1]
+        unknown = set(params) - set(defaults)
+        if unknown:
+            raise DatabaseError(f"unknown {method} parameter(s) {sorted(unknown)}; valid: {sorted(defaults)}")
+        out.append((method, params))
+    return out
+
+
+def import_analysis(
+    db_path: str | Path,
+    analysis_dir: str | Path,
+    source_override: str | None = None,
+    model_id: int | None = None,
+    on_duplicate: Literal["skip", "refuse"] = "skip",
+    *,
+    templates: str | Sequence[Any] | None = "bubblepack",
+    on_invalid: Literal["refuse", "skip"] = "refuse",
+    progress: bool = True,
+    command: str = "pavedem.database.import_analysis",
+) -> ImportReport:
+    """Import an analysis folder into the database, with clump templates, in one transaction.
+
+    Parameters
+    ----------
+    db_path : str or Path
+        Database file (created if missing).
+    analysis_dir : str or Path
+        Output folder of ``pavedem images analyze`` (``particles.parquet`` or ``.csv``, ``contours.npz``,
+        optionally ``manifest.json``, whose content is kept as provenance).
+    source_override : {"real", "generated", "gan"}, optional
+        Replace the ``source`` column of every row (the GAN stage passes ``"gan"``).
+    model_id : int, optional
+        Generating model (from :func:`register_model`); required with ``source == "gan"``, refused
+        otherwise.
+    on_duplicate : {"skip", "refuse"}
+        An image whose SHA-256 is already in the database: skip its particles (reported), or refuse the
+        whole import before writing anything (:class:`DuplicateImageError`).
+    templates : str, list or None
+        Templates to build per particle: ``"bubblepack"`` (default), ``"edt"``, a list of names, or
+        ``(method, params)`` pairs, e.g. ``[("bubblepack", {"distance": 170})]``; None for none.
+    on_invalid : {"refuse", "skip"}
+        A row with a bad label or outline refuses the import (default) or is skipped (reported).
+    progress : bool
+        Show a tqdm progress bar on stderr (one step per particle written).
+    command : str
+        Recorded in the provenance row.
+
+    Returns
+    -------
+    ImportReport
+
+    Raises
+    ------
+    DatabaseError
+        Unreadable folder, invalid rows (with ``on_invalid="refuse"``), unknown model, bad options.
+    DuplicateImageError
+        Duplicates with ``on_duplicate="refuse"``.
+    """
+    from tqdm import tqdm
+
+    from pavedem import __version__
+    from pavedem.shape.clump import make_template
+
+    t0 = time.perf_counter()
+    if on_duplicate not in ("skip", "refuse"):
+        raise DatabaseError(f"on_duplicate must be 'skip' or 'refuse'; got {on_duplicate!r}")
+    methods = _normalise_methods(templates)
+    rows, invalid, manifest = read_analysis(analysis_dir, source_override, on_invalid)
+    if model_id is not None and (isinstance(model_id, bool) or int(model_id) != model_id):
+        raise DatabaseError(f"model_id must be an integer from register_model(); got {model_id!r}")
+    for row in rows:
+        if (row.source == "gan") != (model_id is not None):
+            raise DatabaseError(
+                "particles with source 'gan' need a model_id (from register_model) and only they may have one; "
+                f"got source {row.source!r} with model_id {model_id!r}"
+            )
+
+    con = connect(db_path, create=True)
+    try:
+        if model_id is not None and con.execute("SELECT 1 FROM models WHERE id = ?", (model_id,)).fetchone() is None:
+            raise DatabaseError(f"model_id {model_id} is not registered in {db_path}; call register_model() first")
+        con.execute("BEGIN IMMEDIATE")
+        existing = {
+            r[0]: r[1]
+            for r in con.execute(
+                "SELECT sha256, name FROM images WHERE sha256 IN (SELECT value FROM json_each(?))",
+                (json.dumps(sorted({r.image_sha256 for r in rows})),),
+            )
+        }
+        dup_rows = [r for r in rows if r.image_sha256 in existing]
+        skipped_images = sorted({r.image for r in dup_rows})
+        if dup_rows and on_duplicate == "refuse":
+            raise DuplicateImageError(
+                f"{len(skipped_images)} image(s) of {analysis_dir} are already in {db_path} (same SHA-256), e.g. "
+                f"{skipped_images[:3]}; nothing was imported. Use on_duplicate='skip' (--on-duplicate skip) to "
+                "import only the new images"
+            )
+        rows = [r for r in rows if r.image_sha256 not in existing]
+        config = {
+            "analysis_dir": str(Path(analysis_dir).resolve()),
+            "source_override": source_override,
+            "model_id": model_id,
+            "on_duplicate": on_duplicate,
+            "on_invalid": on_invalid,
+            "templates": [[m, p] for m, p in methods],
+        }
+        import_id = int(
+            con.execute(
+                "INSERT INTO imports (command, pavedem_version, created_utc, source_path, source_manifest, config, "
+                "n_particles, n_skipped) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                (
+                    command, __version__, utc_now(), str(Path(analysis_dir).resolve()),
+                    None if manifest is None else json.dumps(manifest, sort_keys=True),
+                    json.dumps(config, sort_keys=True), len(rows), len(dup_rows) + len(invalid),
+                ),
+            ).lastrowid
+        )
+        image_ids: dict[str, int] = {}
+        coverages, outsides, pebbles = [], [], []
+        n_templates = 0
+        for row in tqdm(rows, desc="importing particles", unit="particle", disable=not progress, mininterval=0.2):
+            if row.image_sha256 not in image_ids:
+                image_ids[row.image_sha256] = int(
+                    con.execute(
+                        "INSERT INTO images (sha256, name, mm_per_px, import_id) VALUES (?, ?, ?, ?)",
+                        (row.image_sha256, row.image, row.mm_per_px, import_id),
+                    ).lastrowid
+                )
+            sieve = row.indices.get(SIEVE_COLUMN)
+            pid = int(
+                con.execute(
+                    "INSERT INTO particles (uuid, image_id, import_id, particle_id, contour_key, source, model_id, "
+                    "mineral, size_class, abrasion, sieve_mm, mm_per_px, n_points, contour, extra) "
+                    "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                    (
+                        particle_uuid(row.image_sha256, row.contour_key), image_ids[row.image_sha256], import_id,
+                        row.particle_id, row.contour_key, row.source, model_id, row.mineral, row.size_class,
+                        row.abrasion, sieve, row.mm_per_px, len(row.contour), blob(row.contour),
+                        json.dumps(row.extra, sort_keys=True),
+                    ),
+                ).lastrowid
+            )
+            con.executemany(
+                "INSERT INTO indices (particle, name, value) VALUES (?, ?, ?)",
+                [(pid, k, v) for k, v in row.indices.items()],
+            )
+            for method, params in methods:
+                tpl = make_template(row.contour, method, **params)
+                con.execute(f"INSERT INTO templates ({TEMPLATE_COLUMNS}) VALUES ({', '.join('?' * 21)})",
+                            _template_row(pid, tpl))
+                n_templates += 1
+                coverages.append(tpl.fidelity["coverage"])
+                outsides.append(tpl.fidelity["outside_fraction"])
+                pebbles.append(len(tpl.pebbles))
+        if not rows:
+            con.execute("ROLLBACK")
+            import_id = None
+        else:
+            con.execute("COMMIT")
+    except BaseException:
+        if con.in_transaction:
+            con.execute("ROLLBACK")
+        raise
+    finally:
+        con.close()
+    fidelity = {}
+    if coverages:
+        fidelity = {
+            "coverage_min": float(np.min(coverages)),
+            "coverage_median": float(np.median(coverages)),
+            "outside_fraction_max": float(np.max(outsides)),
+            "pebbles_median": float(np.median(pebbles)),
+        }
+    return ImportReport(
+        db_path=Path(db_path),
+        import_id=import_id,
+        n_imported=len(rows),
+        n_templates=n_templates,
+        skipped_images=skipped_images,
+        n_skipped_duplicates=len(dup_rows),
+        invalid_rows=invalid,
+        seconds=time.perf_counter() - t0,
+        fidelity=fidelity,
+    )
