@@ -1,0 +1,302 @@
+"""Training data for the GAN: particle outlines rendered to fixed-size silhouettes.
+
+Normalisation (what a generated pixel means)
+--------------------------------------------
+Every outline (a closed ``(K, 2)`` contour in millimetres) is drawn as a filled silhouette on a square canvas of
+``size x size`` pixels (64 by default):
+
+* **centred**: the polygon's area centroid sits at the canvas centre;
+* **scaled per size class**: all particles of one size class share one pixel size ``mm_per_px[class]``, chosen
+  so the largest particle of that class (its largest centroid-to-boundary distance, times ``margin``) just fits.
+  Within a class the silhouettes therefore keep their true relative sizes (a 3 mm grain is drawn smaller than a
+  5 mm one of the same class), while every class uses the canvas resolution fully. The per-class pixel sizes are
+  stored with the model, so a generated image is read back in millimetres with the pixel size of the class it
+  was asked for. Without a size-class label one pixel size serves every particle;
+* **orientation kept** as measured (shape descriptors do not depend on it; training augments with the eight
+  flips/quarter turns);
+* **anti-aliased**: drawn at ``supersample`` times the resolution and block-averaged, so the boundary carries
+  sub-pixel information; pixel values are the particle's area share mapped to ``[-1, 1]`` (background -1,
+  particle +1), the range of the generator's ``tanh``.
+
+Nothing here imports torch.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+#: label fields the GAN conditions on by default, in this order
+DEFAULT_LABELS = ("size_class", "abrasion")
+
+
+def polygon_centroid(xy: np.ndarray) -> np.ndarray:
+    """Area centroid of a simple polygon (shoelace formula); the vertex mean for a degenerate one."""
+    x, y = xy[:, 0], xy[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = cross.sum() / 2.0
+    if abs(area) < 1e-12:
+        return xy.mean(axis=0)
+    return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area)
+
+
+def render_silhouette(contour_mm: np.ndarray, mm_per_px: float, size: int = 64, supersample: int = 4) -> np.ndarray:
+    """Draw one outline, centred, as an anti-aliased silhouette in ``[-1, 1]``.
+
+    Parameters
+    ----------
+    contour_mm : (K, 2) array
+        Closed outline in millimetres (x right, y up).
+    mm_per_px : float
+        Pixel size of the canvas.
+    size : int
+        Canvas side in pixels.
+    supersample : int
+        Sub-pixel factor of the anti-aliasing.
+
+    Returns
+    -------
+    (size, size) float32 array
+        Row 0 is the top of the image (largest y).
+    """
+    from skimage.draw import polygon
+
+    xy = np.asarray(contour_mm, dtype=float)
+    if xy.ndim != 2 or xy.shape[1] != 2 or len(xy) < 3:
+        raise ValueError(f"contour must be a (K>=3, 2) array, got shape {xy.shape}")
+    if not np.isfinite(xy).all():
+        raise ValueError("contour has non-finite coordinates")
+    if mm_per_px <= 0:
+        raise ValueError(f"mm_per_px must be > 0, got {mm_per_px}")
+    rel = (xy - polygon_centroid(xy)) / mm_per_px * supersample
+    big = size * supersample
+    centre = big / 2.0 - 0.5  # skimage puts sub-pixel i's centre at coordinate i
+    rows, cols = polygon(centre - rel[:, 1], centre + rel[:, 0], shape=(big, big))
+    canvas = np.zeros((big, big), dtype=np.float32)
+    canvas[rows, cols] = 1.0
+    cover = canvas.reshape(size, supersample, size, supersample).mean(axis=(1, 3))
+    return (cover * 2.0 - 1.0).astype(np.float32)
+
+
+def max_radius(contour_mm: np.ndarray) -> float:
+    """Largest distance from the area centroid to an outline vertex."""
+    xy = np.asarray(contour_mm, dtype=float)
+    return float(np.sqrt(((xy - polygon_centroid(xy)) ** 2).sum(axis=1)).max())
+
+
+@dataclass
+class SilhouetteSet:
+    """Rendered silhouettes with their labels.
+
+    Attributes
+    ----------
+    images : (N, size, size) float32 in [-1, 1]
+    labels : dict label name -> (N,) int codes into ``vocab[name]``
+    vocab : dict label name -> list of the label's values (strings), sorted
+    mm_per_px : (N,) pixel size of each image
+    scale : dict size-class value -> pixel size (or ``{"*": s}`` when not scaled per class)
+    keys : per-image identifier (contour key or database uuid)
+    """
+
+    images: np.ndarray
+    labels: dict[str, np.ndarray]
+    vocab: dict[str, list[str]]
+    mm_per_px: np.ndarray
+    scale: dict[str, float]
+    keys: list[str]
+    scale_by: str | None = "size_class"
+    meta: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+    @property
+    def size(self) -> int:
+        return int(self.images.shape[-1])
+
+    def subset(self, idx: np.ndarray) -> "SilhouetteSet":
+        idx = np.asarray(idx)
+        return SilhouetteSet(
+            images=self.images[idx],
+            labels={k: v[idx] for k, v in self.labels.items()},
+            vocab=self.vocab,
+            mm_per_px=self.mm_per_px[idx],
+            scale=self.scale,
+            keys=[self.keys[i] for i in idx],
+            scale_by=self.scale_by,
+            meta=self.meta,
+        )
+
+    def class_codes(self) -> np.ndarray:
+        """One integer per image for the joint class of all labels (row-major over ``vocab``)."""
+        code = np.zeros(len(self), dtype=np.int64)
+        for name in self.vocab:
+            code = code * len(self.vocab[name]) + self.labels[name]
+        return code
+
+    def n_joint(self) -> int:
+        return int(np.prod([len(v) for v in self.vocab.values()])) if self.vocab else 1
+
+    def joint_names(self) -> list[str]:
+        """Readable name of each joint class code, e.g. ``"size_class=5.6-8,abrasion=after"``."""
+        names = [""]
+        for name, values in self.vocab.items():
+            names = [f"{p},{name}={v}" if p else f"{name}={v}" for p in names for v in values]
+        return names
+
+    def decode_joint(self, code: int) -> dict[str, str]:
+        out = {}
+        for name in reversed(list(self.vocab)):
+            n = len(self.vocab[name])
+            out[name] = self.vocab[name][code % n]
+            code //= n
+        return dict(reversed(list(out.items())))
+
+    def fingerprint(self) -> str:
+        """SHA-256 of the images and labels: identifies the training data of a model."""
+        h = hashlib.sha256(np.ascontiguousarray(self.images).tobytes())
+        for k in sorted(self.labels):
+            h.update(k.encode())
+            h.update(np.ascontiguousarray(self.labels[k]).tobytes())
+        h.update(json.dumps(self.vocab, sort_keys=True).encode())
+        return h.hexdigest()
+
+
+def build_silhouettes(
+    contours: Sequence[np.ndarray],
+    labels: Mapping[str, Sequence[str]],
+    keys: Sequence[str] | None = None,
+    size: int = 64,
+    margin: float = 1.08,
+    supersample: int = 4,
+    scale_by: str | None = "size_class",
+    scale: Mapping[str, float] | None = None,
+    vocab: Mapping[str, Sequence[str]] | None = None,
+) -> SilhouetteSet:
+    """Render outlines with labels into a :class:`SilhouetteSet` (see the module notes).
+
+    Parameters
+    ----------
+    contours : sequence of (K, 2) arrays in mm
+    labels : label name -> one string per contour (e.g. ``{"size_class": [...], "abrasion": [...]}``)
+    keys : identifiers, default ``"0", "1", ...``
+    size, margin, supersample : canvas side, head-room factor of the largest particle, anti-aliasing factor
+    scale_by : label whose classes get their own pixel size (``None``: one for all)
+    scale : pixel sizes to reuse (e.g. a trained model's), instead of deriving them from these contours
+    vocab : label values to reuse (a trained model's), instead of the sorted values found here
+    """
+    n = len(contours)
+    if n == 0:
+        raise ValueError("no contours to render")
+    for name, vals in labels.items():
+        if len(vals) != n:
+            raise ValueError(f"label {name!r} has {len(vals)} values for {n} contours")
+    if scale_by is not None and scale_by not in labels:
+        scale_by = None
+    str_labels = {k: [str(v) for v in vals] for k, vals in labels.items()}
+    vocab_out = {k: list(vocab[k]) if vocab and k in vocab else sorted(set(v)) for k, v in str_labels.items()}
+    codes = {}
+    for k, vals in str_labels.items():
+        lookup = {v: i for i, v in enumerate(vocab_out[k])}
+        unknown = sorted(set(vals) - set(lookup))
+        if unknown:
+            raise ValueError(f"label {k!r} has values {unknown} outside the model's vocabulary {vocab_out[k]}")
+        codes[k] = np.array([lookup[v] for v in vals], dtype=np.int64)
+    group = str_labels[scale_by] if scale_by else ["*"] * n
+    if scale is None:
+        radii = np.array([max_radius(c) for c in contours])
+        scale = {}
+        for g in sorted(set(group)):
+            r = radii[[i for i in range(n) if group[i] == g]].max()
+            scale[g] = float(2.0 * r * margin / size)
+    scale = {str(k): float(v) for k, v in scale.items()}
+    missing = sorted(set(group) - set(scale))
+    if missing:
+        raise ValueError(f"no pixel size for classes {missing}")
+    mmpp = np.array([scale[g] for g in group])
+    images = np.stack([render_silhouette(c, s, size, supersample) for c, s in zip(contours, mmpp)])
+    return SilhouetteSet(
+        images=images,
+        labels=codes,
+        vocab=vocab_out,
+        mm_per_px=mmpp,
+        scale=scale,
+        keys=[str(k) for k in keys] if keys is not None else [str(i) for i in range(n)],
+        scale_by=scale_by,
+    )
+
+
+def split_holdout(data: SilhouetteSet, share: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (train, holdout), the holdout stratified by joint class (at least one per class kept for training)."""
+    if not 0.0 <= share < 1.0:
+        raise ValueError(f"holdout share must be in [0, 1), got {share}")
+    rng = np.random.default_rng(seed)
+    codes = data.class_codes()
+    train, hold = [], []
+    for c in np.unique(codes):
+        idx = rng.permutation(np.flatnonzero(codes == c))
+        k = int(round(share * len(idx)))
+        k = min(k, len(idx) - 1)
+        hold.extend(idx[:k])
+        train.extend(idx[k:])
+    return np.sort(np.array(train, dtype=np.int64)), np.sort(np.array(hold, dtype=np.int64))
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Reading outlines from the other stages
+
+
+def load_analysis(analysis_dir: Path, label_names: Sequence[str] = DEFAULT_LABELS) -> tuple[list, dict, list]:
+    """Outlines and labels from a ``pavedem images analyze`` folder (``particles.csv`` + ``contours.npz``).
+
+    Returns ``(contours, labels, keys)``; rows without a label value are dropped.
+    """
+    import csv
+
+    analysis_dir = Path(analysis_dir)
+    table = analysis_dir / "particles.csv"
+    npz = analysis_dir / "contours.npz"
+    for p in (table, npz):
+        if not p.is_file():
+            raise FileNotFoundError(f"{p} not found: expected the output of `pavedem images analyze`")
+    with open(table, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    store = np.load(npz)
+    contours, labels, keys = [], {k: [] for k in label_names}, []
+    for row in rows:
+        if any(not row.get(k) for k in label_names):
+            continue
+        contours.append(np.asarray(store[row["contour_key"]], dtype=float))
+        for k in label_names:
+            labels[k].append(row[k])
+        keys.append(row["contour_key"])
+    if not contours:
+        raise ValueError(f"{table}: no particle carries all of the labels {list(label_names)}")
+    return contours, labels, keys
+
+
+def load_database(db_path: Path, label_names: Sequence[str] = DEFAULT_LABELS, source: str | None = None):
+    """Outlines and labels from a pavedem database (``source`` filters, e.g. ``"real"`` or ``"generated"``).
+
+    Returns ``(contours, labels, keys)`` with the particle uuids as keys; GAN rows are never training data.
+    """
+    from pavedem import database
+
+    rows = database.query_particles(db_path, source=source) if source else database.query_particles(db_path)
+    contours, labels, keys = [], {k: [] for k in label_names}, []
+    for row in rows:
+        if row.get("source") == "gan" or any(not row.get(k) for k in label_names):
+            continue
+        contours.append(np.asarray(row["contour"], dtype=float))
+        for k in label_names:
+            labels[k].append(str(row[k]))
+        keys.append(str(row["uuid"]))
+    if not contours:
+        raise ValueError(f"{db_path}: no non-GAN particle carries all of the labels {list(label_names)}")
+    return contours, labels, keys

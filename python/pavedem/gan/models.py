@@ -1,0 +1,193 @@
+"""Networks and losses of the ACWGAN-gp and of its baselines (DCGAN, WGAN-gp, ACGAN), on one backbone.
+
+Backbone (DCGAN layout, Radford et al. 2016, as in the official WGAN-gp ``gan_64x64.py``):
+
+* **Generator**: noise ``z`` (``z_dim``) concatenated with one learnt embedding per label -> Linear ->
+  ``8·dim x 4 x 4`` -> transposed convolutions (kernel 4, stride 2) halving the channels and doubling the side
+  up to ``size`` -> ``tanh``. Batch normalisation + ReLU between layers (batch norm is harmless in the
+  generator; at sampling time the generator runs in eval mode on its running statistics, so a sample never
+  depends on the other samples of its batch).
+* **Critic**: convolutions (kernel 4, stride 2) ``dim, 2·dim, 4·dim, 8·dim`` down to ``4 x 4``, LeakyReLU 0.2,
+  **GroupNorm(1, C)** (layer normalisation over ``C, H, W`` of each sample, with a per-channel affine) after every
+  convolution but the first; never batch norm, which couples the samples of a batch and breaks the per-sample
+  gradient penalty (WGAN-gp paper, section 4). Heads: a raw score (no sigmoid; a logit for the
+  DCGAN/ACGAN losses) and, for the auxiliary-classifier models, raw class logits per label (no softmax:
+  ``cross_entropy`` applies it).
+
+Losses (``adv`` = score head; ``CE`` = sum over labels of the cross-entropy of the auxiliary logits):
+
+=========== ============================================================ =============================================
+model       critic / discriminator                                        generator
+=========== ============================================================ =============================================
+acwgan-gp   E[D(x~)] - E[D(x)] + 10·GP + ``ac_weight_d``·CE(x, y)         -E[D(x~)] + ``ac_weight_g``·CE(x~, y~)
+wgan-gp     E[D(x~)] - E[D(x)] + 10·GP (unconditional)                   -E[D(x~)]
+dcgan       BCE(D(x), 1) + BCE(D(x~), 0) (unconditional)                 BCE(D(x~), 1) (non-saturating)
+acgan       BCE(real/fake) + CE(x, y) + CE(x~, y~) (Odena et al. 2017)    BCE(D(x~), 1) + CE(x~, y~)
+=========== ============================================================ =============================================
+
+The ACWGAN-gp critic learns the classes on real samples only (igul222 ``gan_cifar_resnet.py``; training it on
+fakes hurts, jalola/improved-wgan-pytorch#10). Default weights ``ac_weight_d = 1`` and ``ac_weight_g = 1``
+(jalola's ``ACGAN_SCALE_G``; igul222 uses 0.1, which our short trainings found too weak for the size classes).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+#: model name -> (conditional, wasserstein)
+MODELS = {
+    "acwgan-gp": (True, True),
+    "wgan-gp": (False, True),
+    "dcgan": (False, False),
+    "acgan": (True, False),
+}
+
+
+def check_model_name(name: str) -> str:
+    if name not in MODELS:
+        raise ValueError(f"unknown model {name!r}; choose one of {sorted(MODELS)}")
+    return name
+
+
+def _n_stages(size: int) -> int:
+    n = int(round(math.log2(size / 4)))
+    if size < 8 or 4 * 2**n != size:
+        raise ValueError(f"image size must be a power of two >= 8, got {size}")
+    return n
+
+
+class Generator(nn.Module):
+    """Noise + label embeddings -> ``(B, 1, size, size)`` image in ``[-1, 1]``."""
+
+    def __init__(self, n_classes: list[int], size: int = 64, dim: int = 32, z_dim: int = 64, emb_dim: int = 16):
+        super().__init__()
+        stages = _n_stages(size)
+        self.z_dim, self.size = z_dim, size
+        self.embeds = nn.ModuleList(nn.Embedding(n, emb_dim) for n in n_classes)
+        ch = dim * 2 ** (stages - 1)
+        self.fc = nn.Linear(z_dim + emb_dim * len(n_classes), ch * 16)
+        self.bn0 = nn.BatchNorm2d(ch)
+        layers: list[nn.Module] = []
+        for _ in range(stages - 1):
+            layers += [nn.ConvTranspose2d(ch, ch // 2, 4, 2, 1), nn.BatchNorm2d(ch // 2), nn.ReLU(inplace=True)]
+            ch //= 2
+        layers += [nn.ConvTranspose2d(ch, 1, 4, 2, 1), nn.Tanh()]
+        self.net = nn.Sequential(*layers)
+        self.ch0 = dim * 2 ** (stages - 1)
+
+    def forward(self, z: torch.Tensor, labels: list[torch.Tensor] | None = None) -> torch.Tensor:
+        parts = [z] + [emb(y) for emb, y in zip(self.embeds, labels or [])]
+        h = self.fc(torch.cat(parts, dim=1)).view(len(z), self.ch0, 4, 4)
+        return self.net(F.relu(self.bn0(h)))
+
+
+class Critic(nn.Module):
+    """Image -> (raw score ``(B,)``, list of raw class logits ``(B, n_k)``); features via :meth:`features`."""
+
+    def __init__(self, n_classes: list[int], size: int = 64, dim: int = 32):
+        super().__init__()
+        stages = _n_stages(size)
+        layers: list[nn.Module] = [nn.Conv2d(1, dim, 4, 2, 1), nn.LeakyReLU(0.2, inplace=True)]
+        ch = dim
+        for _ in range(stages - 1):
+            layers += [nn.Conv2d(ch, ch * 2, 4, 2, 1), nn.GroupNorm(1, ch * 2), nn.LeakyReLU(0.2, inplace=True)]
+            ch *= 2
+        self.net = nn.Sequential(*layers)
+        self.n_features = ch * 16
+        self.score = nn.Linear(self.n_features, 1)
+        self.heads = nn.ModuleList(nn.Linear(self.n_features, n) for n in n_classes)
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x).flatten(1)
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        h = self.features(x)
+        return self.score(h).squeeze(1), [head(h) for head in self.heads]
+
+
+def gradient_penalty(critic: nn.Module, real: torch.Tensor, fake: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
+    """WGAN-gp penalty ``E[(||grad_x D(x^)||_2 - 1)^2]`` on ``x^ = alpha·real + (1 - alpha)·fake``.
+
+    ``alpha`` has one weight per sample (shape ``(B, 1, 1, 1)``); the gradient norm is taken over all non-batch
+    dimensions of each sample; ``D`` is the raw score (the first output when the critic returns a tuple).
+    """
+    if alpha.shape != (real.shape[0],) + (1,) * (real.dim() - 1):
+        raise ValueError(f"alpha must have shape (B, 1, ...), got {tuple(alpha.shape)}")
+    x = (alpha * real + (1.0 - alpha) * fake).requires_grad_(True)
+    out = critic(x)
+    score = out[0] if isinstance(out, tuple) else out
+    (grad,) = torch.autograd.grad(score.sum(), x, create_graph=True)
+    return ((grad.flatten(1).norm(2, dim=1) - 1.0) ** 2).mean()
+
+
+@dataclass
+class LossWeights:
+    gp: float = 10.0
+    ac_d: float = 1.0
+    ac_g: float = 1.0
+
+
+def _ce(logits: list[torch.Tensor], labels: list[torch.Tensor]) -> torch.Tensor:
+    if not logits:
+        return torch.zeros(())
+    return sum(F.cross_entropy(lg, y) for lg, y in zip(logits, labels))
+
+
+def critic_loss(
+    model: str,
+    critic: nn.Module,
+    real: torch.Tensor,
+    fake: torch.Tensor,
+    y_real: list[torch.Tensor],
+    y_fake: list[torch.Tensor],
+    alpha: torch.Tensor,
+    w: LossWeights,
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """Critic (discriminator) loss of ``model`` and the figures to log."""
+    conditional, wasserstein = MODELS[model]
+    s_real, lg_real = critic(real)
+    s_fake, lg_fake = critic(fake)
+    logs: dict[str, float] = {}
+    if wasserstein:
+        w_est = s_real.mean() - s_fake.mean()
+        gp = gradient_penalty(critic, real, fake, alpha)
+        loss = -w_est + w.gp * gp
+        logs.update(wasserstein=float(w_est.detach()), gp=float(gp.detach()))
+    else:
+        loss = F.binary_cross_entropy_with_logits(s_real, torch.ones_like(s_real)) + F.binary_cross_entropy_with_logits(
+            s_fake, torch.zeros_like(s_fake)
+        )
+    if conditional:
+        ce_real = _ce(lg_real, y_real)
+        if wasserstein:
+            loss = loss + w.ac_d * ce_real
+        else:  # Odena's AC-GAN trains the classifier on both
+            loss = loss + ce_real + _ce(lg_fake, y_fake)
+        logs["ce_real"] = float(ce_real.detach())
+        logs["acc_real"] = float(torch.stack([(lg.argmax(1) == y).float().mean() for lg, y in zip(lg_real, y_real)]).mean())
+    logs["d_loss"] = float(loss.detach())
+    return loss, logs
+
+
+def generator_loss(
+    model: str, critic: nn.Module, fake: torch.Tensor, y_fake: list[torch.Tensor], w: LossWeights
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """Generator loss of ``model`` and the figures to log."""
+    conditional, wasserstein = MODELS[model]
+    s_fake, lg_fake = critic(fake)
+    if wasserstein:
+        loss = -s_fake.mean()
+    else:
+        loss = F.binary_cross_entropy_with_logits(s_fake, torch.ones_like(s_fake))
+    logs: dict[str, float] = {}
+    if conditional:
+        ce_fake = _ce(lg_fake, y_fake)
+        loss = loss + (w.ac_g if wasserstein else 1.0) * ce_fake
+        logs["ce_fake"] = float(ce_fake.detach())
+    logs["g_loss"] = float(loss.detach())
+    return loss, logs

@@ -1,0 +1,351 @@
+"""Training loop of the GAN models: seeded, checkpointed, exactly resumable.
+
+Every random choice after the weight initialisation (the real batch, the flips/quarter turns of augmentation,
+the noise, the labels of the fakes, the interpolation weights of the penalty) is drawn from one
+``torch.Generator`` whose state goes into each checkpoint together with the weights, the optimiser states and the
+loss history. Resuming a checkpoint therefore continues the run exactly: on CPU (deterministic algorithms on) a
+run interrupted and resumed ends bitwise equal to the uninterrupted one.
+
+One *step* is one generator update, preceded by ``n_critic`` critic updates (5 for the Wasserstein models,
+1 for DCGAN/ACGAN). The fakes of a critic update carry the labels of its real batch (igul222); the generator
+update draws its labels from the training labels.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import time
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from pavedem.gan.data import SilhouetteSet
+from pavedem.manifest import atomic_write_bytes, atomic_write_text
+
+CHECKPOINT_FORMAT = "pavedem-gan-checkpoint"
+CHECKPOINT_VERSION = 1
+LOG_FIELDS = ("step", "d_loss", "g_loss", "wasserstein", "gp", "ce_real", "acc_real", "ce_fake", "seconds")
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file that cannot be used (missing, truncated, corrupt or not a pavedem GAN checkpoint)."""
+
+
+@dataclass
+class TrainConfig:
+    """Settings of one training run (``None`` = the model's default, see :meth:`resolved`)."""
+
+    model: str = "acwgan-gp"
+    steps: int = 2000
+    batch: int = 64
+    size: int = 64
+    dim: int = 32
+    z_dim: int = 64
+    emb_dim: int = 16
+    n_critic: int | None = None
+    lr: float | None = None
+    beta1: float | None = None
+    beta2: float | None = None
+    gp_weight: float = 10.0
+    ac_weight_d: float = 1.0
+    ac_weight_g: float = 1.0
+    augment: bool = True
+    seed: int = 0
+    checkpoint_every: int = 500
+    threads: int | None = None
+    device: str = "cpu"
+
+    def resolved(self) -> "TrainConfig":
+        """Fill the model-dependent defaults: WGAN-gp paper (5, 1e-4, 0, 0.9) or DCGAN paper (1, 2e-4, 0.5, 0.999)."""
+        from pavedem.gan.models import MODELS, check_model_name
+
+        check_model_name(self.model)
+        wass = MODELS[self.model][1]
+        d = (5, 1e-4, 0.0, 0.9) if wass else (1, 2e-4, 0.5, 0.999)
+        out = TrainConfig(**asdict(self))
+        for name, default in zip(("n_critic", "lr", "beta1", "beta2"), d):
+            if getattr(out, name) is None:
+                setattr(out, name, default)
+        for name in ("steps", "batch", "n_critic", "checkpoint_every"):
+            if getattr(out, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(out, name)}")
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrainConfig":
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in names})
+
+
+def resolve_device(device: str) -> str:
+    import torch
+
+    if device == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    return device
+
+
+def _dihedral(x, k):
+    """Apply one of the 8 flips/quarter turns per sample (``k`` in 0..7)."""
+    import torch
+
+    m = lambda bit: ((k & bit) > 0).view(-1, 1, 1, 1)  # noqa: E731
+    x = torch.where(m(1), x.flip(-1), x)
+    x = torch.where(m(2), x.transpose(-1, -2), x)
+    return torch.where(m(4), x.flip(-1, -2), x)
+
+
+@dataclass
+class Trainer:
+    """State of one training run; :meth:`run` advances it, :meth:`save`/:meth:`load` checkpoint it."""
+
+    cfg: TrainConfig
+    data: SilhouetteSet
+    step: int = 0
+    history: list = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        import torch
+
+        from pavedem.gan.models import MODELS, Critic, Generator
+
+        self.cfg = self.cfg.resolved()
+        c = self.cfg
+        if c.size != self.data.size:
+            raise ValueError(f"config size {c.size} != image size {self.data.size}")
+        if c.threads:
+            torch.set_num_threads(c.threads)
+        self.device = resolve_device(c.device)
+        if self.device == "cpu":
+            torch.use_deterministic_algorithms(True)
+        self.conditional = MODELS[c.model][0]
+        self.label_names = list(self.data.vocab) if self.conditional else []
+        n_classes = [len(self.data.vocab[k]) for k in self.label_names]
+        torch.manual_seed(c.seed)
+        self.G = Generator(n_classes, c.size, c.dim, c.z_dim, c.emb_dim).to(self.device)
+        self.D = Critic(n_classes, c.size, c.dim).to(self.device)
+        self.opt_g = torch.optim.Adam(self.G.parameters(), lr=c.lr, betas=(c.beta1, c.beta2))
+        self.opt_d = torch.optim.Adam(self.D.parameters(), lr=c.lr, betas=(c.beta1, c.beta2))
+        self.rng = torch.Generator().manual_seed(c.seed + 1)
+        self.x = torch.from_numpy(self.data.images[:, None].astype(np.float32))
+        self.y = [torch.from_numpy(self.data.labels[k]) for k in self.label_names]
+        from pavedem.gan.models import LossWeights
+
+        self.weights = LossWeights(c.gp_weight, c.ac_weight_d, c.ac_weight_g)
+
+    # -- one step ---------------------------------------------------------------------------------------------
+    def _real_batch(self):
+        import torch
+
+        idx = torch.randint(len(self.x), (self.cfg.batch,), generator=self.rng)
+        x = self.x[idx]
+        if self.cfg.augment:
+            x = _dihedral(x, torch.randint(8, (len(idx),), generator=self.rng))
+        return x.to(self.device), [y[idx].to(self.device) for y in self.y]
+
+    def _noise(self, n: int):
+        import torch
+
+        return torch.randn(n, self.cfg.z_dim, generator=self.rng).to(self.device)
+
+    def train_step(self) -> dict[str, float]:
+        """One generator update after ``n_critic`` critic updates; returns the logged figures."""
+        import torch
+
+        from pavedem.gan.models import critic_loss, generator_loss
+
+        c, logs = self.cfg, {}
+        t0 = time.perf_counter()
+        for _ in range(c.n_critic):
+            real, y = self._real_batch()
+            with torch.no_grad():
+                fake = self.G(self._noise(len(real)), y)
+            alpha = torch.rand(len(real), 1, 1, 1, generator=self.rng).to(self.device)
+            loss_d, logs = critic_loss(c.model, self.D, real, fake, y, y, alpha, self.weights)
+            self.opt_d.zero_grad(set_to_none=True)
+            loss_d.backward()
+            self.opt_d.step()
+        idx = torch.randint(len(self.x), (c.batch,), generator=self.rng)
+        y_g = [y[idx].to(self.device) for y in self.y]
+        fake = self.G(self._noise(c.batch), y_g)
+        for p in self.D.parameters():
+            p.requires_grad_(False)
+        loss_g, logs_g = generator_loss(c.model, self.D, fake, y_g, self.weights)
+        self.opt_g.zero_grad(set_to_none=True)
+        loss_g.backward()
+        self.opt_g.step()
+        for p in self.D.parameters():
+            p.requires_grad_(True)
+        self.step += 1
+        row = {"step": self.step, **logs, **logs_g, "seconds": time.perf_counter() - t0}
+        for k, v in row.items():
+            if k != "step" and not np.isfinite(v):
+                raise FloatingPointError(f"{c.model}: {k} became {v} at step {self.step}")
+        self.history.append(row)
+        return row
+
+    def run(
+        self,
+        until: int | None = None,
+        out_dir: Path | None = None,
+        progress: bool = True,
+        callback: Callable[["Trainer"], None] | None = None,
+    ) -> "Trainer":
+        """Train up to step ``until`` (default ``cfg.steps``), checkpointing into ``out_dir`` every N steps."""
+        from tqdm import tqdm
+
+        until = self.cfg.steps if until is None else until
+        bar = tqdm(total=until, initial=self.step, desc=f"train {self.cfg.model}", disable=not progress, unit="step")
+        while self.step < until:
+            row = self.train_step()
+            bar.update(1)
+            if "wasserstein" in row:
+                bar.set_postfix(W=f"{row['wasserstein']:.3f}", refresh=False)
+            if out_dir is not None and self.step % self.cfg.checkpoint_every == 0:
+                self.save(Path(out_dir) / "checkpoints" / f"step_{self.step:06d}.pt")
+                self.write_log(Path(out_dir) / "losses.csv")
+            if callback is not None:
+                callback(self)
+        bar.close()
+        return self
+
+    # -- checkpoints ------------------------------------------------------------------------------------------
+    def data_meta(self) -> dict:
+        d = self.data
+        return {
+            "vocab": d.vocab,
+            "scale": d.scale,
+            "scale_by": d.scale_by,
+            "size": d.size,
+            "fingerprint": d.fingerprint(),
+            "n_train": len(d),
+            **d.meta,
+        }
+
+    def state_dict(self) -> dict:
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "version": CHECKPOINT_VERSION,
+            "config": asdict(self.cfg),
+            "step": self.step,
+            "generator": self.G.state_dict(),
+            "critic": self.D.state_dict(),
+            "opt_g": self.opt_g.state_dict(),
+            "opt_d": self.opt_d.state_dict(),
+            "rng": self.rng.get_state(),
+            "history": [[r.get(k, float("nan")) for k in LOG_FIELDS] for r in self.history],
+            "data": self.data_meta(),
+        }
+
+    def save(self, path: Path) -> Path:
+        """Write the checkpoint atomically (a crash mid-write never leaves a truncated file under ``path``)."""
+        import torch
+
+        buf = io.BytesIO()
+        torch.save(self.state_dict(), buf)
+        atomic_write_bytes(Path(path), buf.getvalue())
+        return Path(path)
+
+    def load_state(self, ck: dict) -> "Trainer":
+        """Restore weights, optimisers, random state and history from a checkpoint dict (from :func:`read_checkpoint`)."""
+        fp = self.data.fingerprint()
+        if ck["data"]["fingerprint"] != fp:
+            raise CheckpointError(
+                "the checkpoint was trained on different data (fingerprint "
+                f"{ck['data']['fingerprint'][:12]} vs {fp[:12]}); resume with the same database/analysis and holdout"
+            )
+        self.G.load_state_dict(ck["generator"])
+        self.D.load_state_dict(ck["critic"])
+        self.opt_g.load_state_dict(ck["opt_g"])
+        self.opt_d.load_state_dict(ck["opt_d"])
+        self.rng.set_state(ck["rng"])
+        self.step = int(ck["step"])
+        self.history = [
+            {k: v for k, v in zip(LOG_FIELDS, row) if not (isinstance(v, float) and np.isnan(v))} for row in ck["history"]
+        ]
+        for r in self.history:
+            r["step"] = int(r["step"])
+        return self
+
+    @classmethod
+    def resume(cls, path: Path, data: SilhouetteSet, **overrides) -> "Trainer":
+        """A trainer continuing the checkpoint ``path`` (``overrides`` may change e.g. ``steps``, ``threads``)."""
+        ck = read_checkpoint(path)
+        cfg = TrainConfig.from_dict({**ck["config"], **overrides})
+        return cls(cfg, data).load_state(ck)
+
+    # -- logs -------------------------------------------------------------------------------------------------
+    def write_log(self, path: Path) -> Path:
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=LOG_FIELDS, extrasaction="ignore")
+        w.writeheader()
+        for r in self.history:
+            w.writerow(r)
+        atomic_write_text(Path(path), buf.getvalue())
+        return Path(path)
+
+
+def read_checkpoint(path: Path) -> dict:
+    """Load and check a checkpoint; any problem raises :class:`CheckpointError` with a plain message."""
+    import torch
+
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {path} does not exist")
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # truncated zip, garbage bytes, pickle errors...
+        raise CheckpointError(
+            f"checkpoint {path} cannot be read ({type(exc).__name__}): the file is corrupt or not a checkpoint"
+        ) from None
+    if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(f"{path} is not a pavedem GAN checkpoint")
+    if ck.get("version") != CHECKPOINT_VERSION:
+        raise CheckpointError(f"{path}: checkpoint version {ck.get('version')} is not supported (expected {CHECKPOINT_VERSION})")
+    missing = {"config", "step", "generator", "critic", "opt_g", "opt_d", "rng", "history", "data"} - set(ck)
+    if missing:
+        raise CheckpointError(f"{path}: checkpoint lacks {sorted(missing)}")
+    return ck
+
+
+def plot_losses(history: list[dict], path: Path, title: str = "") -> Path:
+    """Loss curves (critic, generator, Wasserstein estimate) against generator steps, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = np.array([r["step"] for r in history])
+
+    def series(k):
+        return np.array([r.get(k, np.nan) for r in history], dtype=float)
+
+    def smooth(v):
+        k = max(1, len(v) // 50)
+        return np.convolve(v, np.ones(k) / k, mode="same") if k > 1 else v
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    for k in ("d_loss", "g_loss"):
+        axes[0].plot(steps, smooth(series(k)), label=k)
+    axes[0].set_xlabel("generator step")
+    axes[0].set_ylabel("loss")
+    axes[0].legend()
+    if np.isfinite(series("wasserstein")).any():
+        axes[1].plot(steps, smooth(series("wasserstein")), color="C2", label="Wasserstein estimate")
+    if np.isfinite(series("acc_real")).any():
+        ax2 = axes[1].twinx()
+        ax2.plot(steps, smooth(series("acc_real")), color="C3", alpha=0.6, label="critic class accuracy (real)")
+        ax2.set_ylim(0, 1)
+        ax2.legend(loc="lower right")
+    axes[1].set_xlabel("generator step")
+    axes[1].legend(loc="upper right")
+    fig.suptitle(title)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(Path(path), buf.getvalue())
+    return Path(path)

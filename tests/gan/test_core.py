@@ -1,0 +1,167 @@
+"""Networks, losses, training loop, checkpoints."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from pavedem.gan.data import build_silhouettes, render_silhouette, split_holdout
+from pavedem.gan.models import MODELS, Critic, Generator, critic_loss, generator_loss, gradient_penalty, LossWeights
+from pavedem.gan.train import CheckpointError, Trainer, TrainConfig, read_checkpoint
+
+torch.set_num_threads(1)
+
+
+def test_gradient_penalty_matches_linear_critic():
+    torch.manual_seed(0)
+    w = torch.randn(1, 3, 5, 5)
+    critic = lambda x: (x * w).flatten(1).sum(1) + 0.7  # noqa: E731  gradient = w for every sample
+    real, fake = torch.randn(6, 3, 5, 5), torch.randn(6, 3, 5, 5)
+    alpha = torch.rand(6, 1, 1, 1)
+    expected = (w.norm() - 1.0) ** 2  # norm over all non-batch dims, identical for every sample
+    assert torch.allclose(gradient_penalty(critic, real, fake, alpha), expected, rtol=1e-5)
+    # a critic with unit-norm gradient has no penalty; alpha must be one weight per sample
+    unit = w / w.norm()
+    assert gradient_penalty(lambda x: (x * unit).flatten(1).sum(1), real, fake, alpha) < 1e-10
+    with pytest.raises(ValueError, match="alpha"):
+        gradient_penalty(critic, real, fake, torch.rand(6, 3, 5, 5))
+
+
+def test_gradient_penalty_is_per_sample_on_a_quadratic_critic():
+    # D(x) = 0.5 |x|^2 has gradient x: the penalty is the mean of (|x^_i| - 1)^2 over samples
+    real, fake = torch.randn(4, 1, 3, 3), torch.randn(4, 1, 3, 3)
+    alpha = torch.rand(4, 1, 1, 1)
+    x = alpha * real + (1 - alpha) * fake
+    expected = ((x.flatten(1).norm(dim=1) - 1) ** 2).mean()
+    got = gradient_penalty(lambda v: 0.5 * (v**2).flatten(1).sum(1), real, fake, alpha)
+    assert torch.allclose(got, expected, rtol=1e-5)
+
+
+@pytest.mark.parametrize("size", [32, 64])
+def test_critic_has_no_batch_norm_and_scores_each_sample_alone(size):
+    critic = Critic([4, 2], size=size, dim=8)
+    assert not any(isinstance(m, torch.nn.modules.batchnorm._BatchNorm) for m in critic.modules())
+    assert any(isinstance(m, torch.nn.GroupNorm) for m in critic.modules())
+    critic.train()
+    x = torch.randn(5, 1, size, size)
+    s1, _ = critic(x)
+    x2 = x.clone()
+    x2[1:] = torch.randn(4, 1, size, size)  # change the other samples of the batch
+    s2, _ = critic(x2)
+    assert torch.allclose(s1[0], s2[0], atol=1e-6)
+    assert not any(isinstance(m, torch.nn.Sigmoid) for m in critic.modules())
+
+
+@pytest.mark.parametrize("size", [32, 64])
+def test_shapes(size):
+    g, d = Generator([4, 2], size=size, dim=8, z_dim=16), Critic([4, 2], size=size, dim=8)
+    z = torch.randn(3, 16)
+    y = [torch.tensor([0, 1, 3]), torch.tensor([1, 0, 1])]
+    img = g(z, y)
+    assert img.shape == (3, 1, size, size)
+    assert img.abs().max() <= 1.0
+    score, logits = d(img)
+    assert score.shape == (3,)
+    assert [lg.shape for lg in logits] == [(3, 4), (3, 2)]
+    with pytest.raises(ValueError, match="power of two"):
+        Critic([2], size=48)
+
+
+@pytest.mark.parametrize("model", sorted(MODELS))
+def test_losses_finite_for_every_model(model, tiny_set):
+    t = Trainer(TrainConfig(model=model, size=32, dim=8, z_dim=16, batch=8, steps=3, seed=1), tiny_set)
+    t.run(progress=False)
+    assert len(t.history) == 3
+    for row in t.history:
+        assert np.isfinite([row["d_loss"], row["g_loss"]]).all()
+        assert ("wasserstein" in row) == MODELS[model][1]
+        assert ("ce_real" in row) == MODELS[model][0]
+    assert t.cfg.n_critic == (5 if MODELS[model][1] else 1)
+
+
+def test_loss_formulas_acwgan():
+    torch.manual_seed(0)
+    critic = Critic([3], size=8, dim=4)
+    real, fake = torch.randn(4, 1, 8, 8), torch.randn(4, 1, 8, 8)
+    y = [torch.tensor([0, 1, 2, 1])]
+    alpha = torch.rand(4, 1, 1, 1)
+    w = LossWeights(gp=10.0, ac_d=1.0, ac_g=0.1)
+    loss, logs = critic_loss("acwgan-gp", critic, real, fake, y, y, alpha, w)
+    s_r, lg_r = critic(real)
+    s_f, _ = critic(fake)
+    ce = torch.nn.functional.cross_entropy(lg_r[0], y[0])
+    expected = s_f.mean() - s_r.mean() + 10 * gradient_penalty(critic, real, fake, alpha) + ce
+    assert torch.allclose(loss, expected, rtol=1e-5)
+    g_loss, _ = generator_loss("acwgan-gp", critic, fake, y, w)
+    _, lg_f = critic(fake)
+    assert torch.allclose(g_loss, -s_f.mean() + 0.1 * torch.nn.functional.cross_entropy(lg_f[0], y[0]), rtol=1e-5)
+
+
+def _state(t):
+    return {**{f"G.{k}": v for k, v in t.G.state_dict().items()}, **{f"D.{k}": v for k, v in t.D.state_dict().items()}}
+
+
+def test_resume_reproduces_uninterrupted_run_bitwise(tiny_set, tmp_path):
+    cfg = TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=6, checkpoint_every=3, seed=3)
+    full = Trainer(cfg, tiny_set).run(progress=False)
+    part = Trainer(cfg, tiny_set).run(until=3, out_dir=tmp_path, progress=False)
+    ck = tmp_path / "checkpoints" / "step_000003.pt"
+    assert ck.is_file() and (tmp_path / "losses.csv").is_file()
+    del part
+    resumed = Trainer.resume(ck, tiny_set).run(progress=False)
+    assert resumed.step == full.step == 6
+    a, b = _state(full), _state(resumed)
+    assert a.keys() == b.keys()
+    for k in a:
+        assert torch.equal(a[k], b[k]), k
+    for ra, rb in zip(full.history, resumed.history):
+        assert ra["d_loss"] == rb["d_loss"] and ra["g_loss"] == rb["g_loss"]
+    # the optimiser moments continue too
+    sa, sb = full.opt_d.state_dict()["state"], resumed.opt_d.state_dict()["state"]
+    assert all(torch.equal(sa[i]["exp_avg_sq"], sb[i]["exp_avg_sq"]) for i in sa)
+    # different seeds really differ (the comparison above can fail)
+    other = Trainer(TrainConfig(**{**cfg.__dict__, "seed": 4}), tiny_set).run(progress=False)
+    assert not torch.equal(_state(other)["G.fc.weight"], a["G.fc.weight"])
+
+
+def test_resume_refuses_other_data(tiny_set, tmp_path):
+    t = Trainer(TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=1), tiny_set).run(progress=False)
+    p = t.save(tmp_path / "c.pt")
+    with pytest.raises(CheckpointError, match="different data"):
+        Trainer.resume(p, tiny_set.subset(np.arange(10)))
+
+
+def test_corrupt_checkpoint_gives_clear_error(tiny_set, tmp_path):
+    t = Trainer(TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=1), tiny_set).run(progress=False)
+    good = t.save(tmp_path / "good.pt")
+    data = good.read_bytes()
+    (tmp_path / "trunc.pt").write_bytes(data[: len(data) // 2])
+    (tmp_path / "garbage.pt").write_bytes(b"not a checkpoint at all" * 10)
+    torch.save({"weights": torch.zeros(2)}, tmp_path / "other.pt")
+    assert read_checkpoint(good)["step"] == 1
+    for name, msg in [("trunc.pt", "corrupt"), ("garbage.pt", "corrupt"), ("other.pt", "not a pavedem GAN"), ("missing.pt", "does not exist")]:
+        with pytest.raises(CheckpointError, match=msg):
+            read_checkpoint(tmp_path / name)
+
+
+def test_render_centres_and_keeps_size_within_a_class():
+    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    circle = lambda r, cx=0.0: np.stack([cx + r * np.cos(t), 5 + r * np.sin(t)], 1)  # noqa: E731
+    img = render_silhouette(circle(2.0, cx=40.0), mm_per_px=0.1, size=64)
+    cover = (img + 1) / 2
+    assert abs(cover.sum() * 0.01 - np.pi * 4) / (np.pi * 4) < 0.01  # area in mm^2 within 1 %
+    rows, cols = np.indices(cover.shape) + 0.5
+    assert abs((cover * rows).sum() / cover.sum() - 32) < 0.05 and abs((cover * cols).sum() / cover.sum() - 32) < 0.05
+    s = build_silhouettes([circle(1.0), circle(2.0), circle(6.0)], {"size_class": ["a", "a", "b"]}, size=32)
+    assert s.scale["a"] == pytest.approx(2 * 2.0 * 1.08 / 32, rel=1e-3)
+    area = ((s.images + 1) / 2).sum(axis=(1, 2))
+    assert area[1] / area[0] == pytest.approx(4.0, rel=0.05)  # size within class a survives
+    assert area[2] == pytest.approx(area[1], rel=0.05)  # each class fills its own canvas alike
+
+
+def test_holdout_is_stratified(tiny_set):
+    tr, ho = split_holdout(tiny_set, 0.25, seed=0)
+    assert len(np.intersect1d(tr, ho)) == 0 and len(tr) + len(ho) == len(tiny_set)
+    codes = tiny_set.class_codes()
+    assert all((codes[ho] == c).sum() == 4 for c in range(4))
