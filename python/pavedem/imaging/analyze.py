@@ -1,0 +1,454 @@
+"""From images to a particle table: segmentation, contours in mm, shape indices, labels, reference IoU.
+
+Python API
+----------
+``analyze_array(image, mm_per_px)`` analyses one 2D array (grey, RGB or binary -- e.g. a 64 x 64 GAN
+silhouette) and ``analyze_path(path, mm_per_px=None)`` one image file or a folder of them. Both return
+an :class:`AnalysisResult`: ``rows`` (one ``dict`` per particle, the columns of ``particles.csv``),
+``contours`` (``contour_key -> (K, 2)`` float64 mm), ``images`` (one report per image: counts,
+warnings) and ``table()`` (a ``pyarrow.Table`` of the rows). :func:`write_outputs` writes the files of
+``pavedem images analyze``.
+
+Contour convention (``contours.npz``)
+-------------------------------------
+Millimetres, relative to the particle's area centroid, **y up** (image rows point down, so y is
+negated), counter-clockwise, first point not repeated, resampled at equal arc length with a spacing
+of one pixel (``mm_per_px``). The centroid in the image is in the columns ``centroid_x_mm``
+(= column * mm_per_px) and ``centroid_y_mm`` (= row * mm_per_px, downwards), origin at the centre of
+the top-left pixel.
+
+Labels and reference outlines
+-----------------------------
+Labels come from ``labels.csv`` beside the images (see :mod:`pavedem.imaging.io`): a row with a point
+``x_px, y_px`` labels the particle whose segmented region covers that point, a row without a point
+labels every particle of its image. ``true_outline_iou`` is the intersection-over-union of the
+particle's contour with its reference outline: the ``true_outline_key`` outline of ``true_outlines.npz``
+(generated samples) or, when an instance mask ``<stem>_mask.tif`` lies beside a photograph that is
+segmented, the mask instance it overlaps most (pixel IoU). Unknown values are empty (None).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from pavedem.imaging import io
+from pavedem.imaging.segment import SegmentConfig, SegmentResult, labels_from_mask, particle_contours, segment
+from pavedem.shape.geometry import as_contour, centroid, resample
+from pavedem.shape.indices import ShapeConfig, compute_indices, gradient_angularity_pixel
+
+__all__ = ["AnalysisResult", "analyze_array", "analyze_path", "COLUMNS"]
+
+# leading columns of the table, in order; the shape indices follow (pavedem.shape.INDEX_NAMES, efd_*, classes)
+COLUMNS = (
+    "image", "particle_id", "contour_key", "source", "mineral", "size_class", "abrasion", "mm_per_px",
+    "image_sha256", "true_outline_iou", "centroid_x_mm", "centroid_y_mm",
+)  # fmt: skip
+
+
+@dataclass
+class AnalysisResult:
+    """Particles found in one or more images (see the module docstring)."""
+
+    rows: list[dict] = field(default_factory=list)
+    contours: dict[str, np.ndarray] = field(default_factory=dict)
+    images: list[dict] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+    def extend(self, other: "AnalysisResult") -> None:
+        self.rows += other.rows
+        self.contours.update(other.contours)
+        self.images += other.images
+        self.warnings += other.warnings
+
+    def table(self):
+        """The rows as a ``pyarrow.Table`` (columns in the documented order, see :func:`to_arrow`)."""
+        return to_arrow(self.rows)
+
+
+def column_names(rows: list[dict]) -> list[str]:
+    names = list(COLUMNS)
+    for r in rows:
+        for k in r:
+            if k not in names:
+                names.append(k)
+    return names
+
+
+def _check_scale(mm_per_px) -> float:
+    try:
+        s = float(mm_per_px)
+    except (TypeError, ValueError):
+        raise ValueError(f"mm_per_px must be a number, got {mm_per_px!r}") from None
+    if not np.isfinite(s) or s <= 0:
+        raise ValueError(f"mm_per_px must be a finite number > 0, got {mm_per_px!r}")
+    return s
+
+
+def _to_mm(c_px: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Image-frame pixel contour -> (centroid_mm in image frame, centred y-up CCW contour in mm)."""
+    up = np.column_stack([c_px[:, 0], -c_px[:, 1]]) * s
+    up = as_contour(up)
+    up = resample(up, spacing=s)
+    g = centroid(up)
+    return np.array([g[0], -g[1]]), up - g
+
+
+def _polygon_iou(a: np.ndarray, b: np.ndarray) -> float:
+    import shapely
+
+    pa, pb = shapely.make_valid(shapely.Polygon(a)), shapely.make_valid(shapely.Polygon(b))
+    inter = pa.intersection(pb).area
+    union = pa.union(pb).area
+    return float(inter / union) if union > 0 else 0.0
+
+
+def _mask_ious(lab: np.ndarray, ref: np.ndarray) -> tuple[dict[int, float], dict[int, int]]:
+    """Best pixel IoU of each label with the instances of a reference mask (and which instance)."""
+    n, m = int(lab.max()), int(ref.max())
+    both = (lab > 0) | (ref > 0)
+    pair = np.bincount(lab[both].astype(np.int64) * (m + 1) + ref[both], minlength=(n + 1) * (m + 1))
+    inter = pair.reshape(n + 1, m + 1)
+    a = np.bincount(lab.ravel(), minlength=n + 1)
+    b = np.bincount(ref.ravel(), minlength=m + 1)
+    iou = inter / np.maximum(a[:, None] + b[None, :] - inter, 1)
+    iou[:, 0] = 0
+    best = iou.argmax(axis=1)
+    return {i: float(iou[i, best[i]]) for i in range(1, n + 1)}, {i: int(best[i]) for i in range(1, n + 1)}
+
+
+def analyze_array(
+    image: np.ndarray,
+    mm_per_px: float,
+    *,
+    name: str = "array",
+    mask: np.ndarray | None = None,
+    segment_config: SegmentConfig | None = None,
+    shape_config: ShapeConfig | None = None,
+    ga_pixel: bool = False,
+    image_sha256: str | None = None,
+    labels: list[dict] | None = None,
+    true_outlines: Callable[[str], np.ndarray | None] | None = None,
+    reference_mask: np.ndarray | None = None,
+) -> AnalysisResult:
+    """Find the particles of one image array and compute their contours and shape indices.
+
+    Parameters
+    ----------
+    image : ndarray (H, W), (H, W, 3|4)
+        Grey, colour or binary image (a binary 0/1 or 0/255 silhouette works: Otsu splits its two levels).
+    mm_per_px : float
+        Pixel size, mm (> 0).
+    name : str
+        Image name used in the table and the contour keys (``"<name>#<particle_id>"``).
+    mask : ndarray (H, W) of int, optional
+        Instance labels to use instead of segmenting ``image`` (0 = background).
+    segment_config, shape_config : optional
+        Parameters of :func:`pavedem.imaging.segment.segment` and :func:`pavedem.shape.compute_indices`.
+    ga_pixel : bool
+        Also compute the AIMS-style pixel GA (column ``ga_pixel``) on each particle's pixel mask.
+    image_sha256 : str, optional
+        Stored in the table.
+    labels : list of dict, optional
+        ``labels.csv`` rows of this image (see the module docstring).
+    true_outlines : callable, optional
+        ``key -> (K, 2)`` reference outline for ``true_outline_key`` labels.
+    reference_mask : ndarray, optional
+        Instance mask to compare a segmentation with (``true_outline_iou``).
+
+    Returns
+    -------
+    AnalysisResult
+        Empty (with a warning) when no particle is found.
+    """
+    from pavedem.imaging.io import to_grey
+
+    s = _check_scale(mm_per_px)
+    scfg = segment_config or SegmentConfig()
+    shcfg = shape_config or ShapeConfig()
+    res = AnalysisResult()
+    if mask is not None:
+        seg = labels_from_mask(mask, scfg)
+        grey_shape = np.asarray(mask).shape
+    else:
+        grey = to_grey(image, name=name)
+        grey_shape = grey.shape
+        seg = segment(grey, scfg)
+    if reference_mask is not None and np.asarray(reference_mask).shape != grey_shape:
+        raise ValueError(f"{name}: reference mask shape {np.asarray(reference_mask).shape} != image {grey_shape}")
+    contours = particle_contours(seg, scfg)
+    report = {
+        "image": name,
+        "mm_per_px": s,
+        "found": len(contours),
+        "border_excluded": seg.n_border,
+        "too_small": seg.n_small,
+        "unclosed": int(seg.labels.max()) - len(contours),
+        "polarity": seg.polarity,
+        "failed_indices": 0,
+    }
+    # labels: point rows -> the particle covering the point; other rows -> all particles
+    point_label: dict[int, dict] = {}
+    image_label: dict = {}
+    for r in labels or []:
+        if r.get("x_px") and r.get("y_px"):
+            x, y = int(round(float(r["x_px"]))), int(round(float(r["y_px"])))
+            if 0 <= y < seg.labels.shape[0] and 0 <= x < seg.labels.shape[1] and seg.labels[y, x] > 0:
+                point_label[int(seg.labels[y, x])] = r
+        else:
+            image_label = r
+    ref_iou = _mask_ious(seg.labels, reference_mask)[0] if reference_mask is not None else {}
+
+    for pid, (lab_id, c_px) in enumerate(sorted(contours.items()), start=1):
+        key = f"{name}#{pid}"
+        try:
+            cen, c_mm = _to_mm(c_px, s)
+            idx = compute_indices(c_mm, shcfg)
+            if ga_pixel:
+                sl = tuple(slice(max(a.start - 1, 0), a.stop + 1) for a in _bbox(seg.labels, lab_id))
+                idx["ga_pixel"] = gradient_angularity_pixel(seg.labels[sl] == lab_id)
+        except ValueError as exc:
+            report["failed_indices"] += 1
+            res.warnings.append(f"{key}: skipped ({exc})")
+            continue
+        lab_row = point_label.get(lab_id, image_label)
+        iou = ref_iou.get(lab_id)
+        tkey = lab_row.get("true_outline_key") if lab_row else None
+        if tkey and true_outlines is not None:
+            ref = true_outlines(tkey)
+            if ref is not None and lab_row.get("centroid_x_mm"):
+                off = np.array([float(lab_row["centroid_x_mm"]), -float(lab_row["centroid_y_mm"])])
+                iou = _polygon_iou(c_mm + np.array([cen[0], -cen[1]]), ref + off)
+        row = {
+            "image": name,
+            "particle_id": pid,
+            "contour_key": key,
+            "source": (lab_row or {}).get("source") or "real",
+            "mineral": (lab_row or {}).get("mineral") or None,
+            "size_class": (lab_row or {}).get("size_class") or None,
+            "abrasion": (lab_row or {}).get("abrasion") or None,
+            "mm_per_px": s,
+            "image_sha256": image_sha256,
+            "true_outline_iou": iou,
+            "centroid_x_mm": float(cen[0]),
+            "centroid_y_mm": float(cen[1]),
+        }
+        row.update(idx)
+        res.rows.append(row)
+        res.contours[key] = c_mm
+    report["particles"] = len(res.rows)
+    if not res.rows:
+        res.warnings.append(f"{name}: no particle found")
+    res.images.append(report)
+    for w in res.warnings:
+        warnings.warn(w, stacklevel=2)
+    return res
+
+
+def _bbox(lab: np.ndarray, i: int) -> tuple[slice, slice]:
+    rows, cols = np.nonzero(lab == i)
+    return slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1)
+
+
+def analyze_path(
+    path: Path,
+    mm_per_px: float | None = None,
+    *,
+    use_masks: bool = False,
+    segment_config: SegmentConfig | None = None,
+    shape_config: ShapeConfig | None = None,
+    ga_pixel: bool = False,
+    overlay_dir: Path | None = None,
+    progress: bool = False,
+) -> AnalysisResult:
+    """Analyse one image file or every image of a folder (see :func:`analyze_array`).
+
+    Parameters
+    ----------
+    path : Path
+        Image file or folder (not recursive; ``*_mask.*`` files are masks, not images).
+    mm_per_px : float, optional
+        Pixel size for every image, mm. When None it is read per image from the CSV files beside the
+        images (``labels.csv``, ``*_resolutions.csv``, ...; see :mod:`pavedem.imaging.io`).
+    use_masks : bool
+        Take the particles from the instance mask beside each photograph instead of segmenting it.
+        Without it, a mask beside a photograph serves as reference (``true_outline_iou``).
+    overlay_dir : Path, optional
+        Write ``<image stem>_overlay.png`` there for each image.
+    progress : bool
+        Show a tqdm progress bar.
+
+    Raises
+    ------
+    FileNotFoundError, ValueError, ImageReadError
+        When ``path`` does not exist, a pixel size is missing or invalid, or -- for a single file -- the
+        image cannot be read. In a folder, unreadable images are skipped with a warning in the result.
+    """
+    path = Path(path)
+    files = io.list_images(path)
+    folder = path if path.is_dir() else path.parent
+    if mm_per_px is not None:
+        _check_scale(mm_per_px)
+    scales = io.read_scale_table(folder) if mm_per_px is None else {}
+    labels = io.read_labels(folder)
+    truth_file = folder / "true_outlines.npz"
+    truth = np.load(truth_file) if truth_file.is_file() else None
+    result = AnalysisResult()
+    if not files:
+        result.warnings.append(f"{path}: no image files ({', '.join(io.IMAGE_SUFFIXES)})")
+        warnings.warn(result.warnings[-1], stacklevel=2)
+        return result
+    missing = [f.name for f in files if mm_per_px is None and f.name not in scales and f.stem not in scales]
+    if missing:
+        raise ValueError(
+            f"no pixel size for {len(missing)} image(s) ({', '.join(missing[:3])}...): give --mm-per-px or a "
+            "CSV beside the images with columns image,mm_per_px"
+        )
+    from tqdm import tqdm
+
+    for f in tqdm(files, desc="images", unit="img", disable=not progress):
+        s = mm_per_px if mm_per_px is not None else scales.get(f.name, scales.get(f.stem))
+        try:
+            raw = io.read_raw(f)
+            sha = io.sha256_file(f)
+            mpath = io.mask_for(f)
+            m = io.read_mask(mpath) if mpath is not None else None
+            r = analyze_array(
+                raw,
+                s,
+                name=f.name,
+                mask=m if use_masks else None,
+                segment_config=segment_config,
+                shape_config=shape_config,
+                ga_pixel=ga_pixel,
+                image_sha256=sha,
+                labels=labels.get(f.name),
+                true_outlines=(lambda k: truth[k] if k in truth.files else None) if truth is not None else None,
+                reference_mask=None if use_masks else m,
+            )
+        except (io.ImageReadError, ValueError) as exc:
+            if path.is_file():
+                raise
+            msg = f"{f.name}: skipped ({exc})"
+            warnings.warn(msg, stacklevel=2)
+            result.warnings.append(msg)
+            result.images.append({"image": f.name, "error": str(exc), "particles": 0})
+            continue
+        if overlay_dir is not None:
+            from pavedem.imaging.figures import write_overlay
+
+            write_overlay(Path(overlay_dir) / f"{f.stem}_overlay.png", io.to_grey(raw, f.name), r, s)
+        result.extend(r)
+    return result
+
+
+_STRING_COLUMNS = (
+    "image", "contour_key", "source", "mineral", "size_class", "abrasion", "image_sha256",
+    "form2d_class", "ga_class",
+)  # fmt: skip
+
+
+def to_arrow(rows: list[dict]):
+    """Rows -> ``pyarrow.Table`` with a fixed schema: strings, ``particle_id`` int64, other columns float64."""
+    import pyarrow as pa
+
+    cols = column_names(rows)
+    data = {}
+    for c in cols:
+        vals = [r.get(c) for r in rows]
+        if c in _STRING_COLUMNS:
+            data[c] = pa.array([None if v is None else str(v) for v in vals], pa.string())
+        elif c == "particle_id":
+            data[c] = pa.array(vals, pa.int64())
+        else:
+            data[c] = pa.array([None if v is None else float(v) for v in vals], pa.float64())
+    return pa.table(data)
+
+
+def write_outputs(result: AnalysisResult, out_dir: Path) -> dict[str, Path]:
+    """Write ``particles.csv``, ``particles.parquet`` and ``contours.npz`` (each atomically) into ``out_dir``."""
+    import csv
+    import io as _io
+
+    import pyarrow.parquet as pq
+
+    from pavedem.manifest import atomic_write_bytes, atomic_write_text
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cols = column_names(result.rows)
+    buf = _io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    for r in result.rows:
+        w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+    paths = {"csv": out_dir / "particles.csv", "parquet": out_dir / "particles.parquet", "npz": out_dir / "contours.npz"}
+    atomic_write_text(paths["csv"], buf.getvalue())
+    pbuf = _io.BytesIO()
+    pq.write_table(to_arrow(result.rows), pbuf)
+    atomic_write_bytes(paths["parquet"], pbuf.getvalue())
+    nbuf = _io.BytesIO()
+    np.savez_compressed(nbuf, **result.contours)
+    atomic_write_bytes(paths["npz"], nbuf.getvalue())
+    return paths
+
+
+def run_analysis(
+    path: Path,
+    out_dir: Path,
+    mm_per_px: float | None = None,
+    *,
+    use_masks: bool = False,
+    segment_config: SegmentConfig | None = None,
+    shape_config: ShapeConfig | None = None,
+    ga_pixel: bool = False,
+    overlays: bool = True,
+    progress: bool = True,
+    command: str = "pavedem images analyze",
+) -> tuple[AnalysisResult, dict[str, Path]]:
+    """:func:`analyze_path` plus every output file of ``pavedem images analyze`` and the run manifest."""
+    from dataclasses import asdict
+
+    from pavedem.imaging.figures import write_summary
+    from pavedem.manifest import Timings, write_manifest
+
+    out_dir = Path(out_dir)
+    timings = Timings()
+    scfg, shcfg = segment_config or SegmentConfig(), shape_config or ShapeConfig()
+    with timings("analyze"):
+        result = analyze_path(
+            path, mm_per_px, use_masks=use_masks, segment_config=scfg, shape_config=shcfg,
+            ga_pixel=ga_pixel, overlay_dir=out_dir / "overlays" if overlays else None, progress=progress,
+        )  # fmt: skip
+    with timings("write"):
+        paths = write_outputs(result, out_dir)
+        if result.rows:
+            write_summary(out_dir / "summary.png", result.rows)
+            paths["summary"] = out_dir / "summary.png"
+    config = {
+        "path": str(path),
+        "mm_per_px": mm_per_px,
+        "use_masks": use_masks,
+        "ga_pixel": ga_pixel,
+        "segment": asdict(scfg),
+        "shape": asdict(shcfg),
+    }
+    ious = [r["true_outline_iou"] for r in result.rows if r.get("true_outline_iou") is not None]
+    extra = {
+        "particles": len(result.rows),
+        "images": result.images,
+        "warnings": result.warnings,
+        "median_true_outline_iou": float(np.median(ious)) if ious else None,
+        "notes": [
+            "GA in degrees on pavedem's default sampling (floor 3240/n_points for convex outlines); "
+            "not on the AIMS 0-10000 scale",
+            "form2d_class uses the UNCONFIRMED AIMS thresholds of domain.md 1.6; ga_class is empty unless "
+            "shape.ga_class_factor is set (UNCONFIRMED thresholds)",
+        ],
+    }
+    paths["manifest"] = write_manifest(out_dir, command, None, config, timings, extra=extra)
+    return result, paths

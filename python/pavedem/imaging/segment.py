@@ -1,0 +1,282 @@
+"""Segmentation of aggregate images and sub-pixel particle contours.
+
+Pipeline (:func:`segment`): Gaussian smoothing -> Otsu threshold with automatic polarity (the class that
+holds most of the image border is the background) -> hole filling -> optional
+split of touching particles (for regions of solidity below ``split_solidity`` only: watershed on the
+distance transform, one marker per h-maximum deeper than ``split_h`` times the region's largest
+inscribed distance) -> particles touching the border excluded
+and counted -> minimum area.
+
+Contours (:func:`particle_contours`): the Canny edge pixels (``skimage.feature.canny``, as the paper's
+MATLAB step) on the particle's boundary band give the grey level at which the intensity gradient peaks;
+the boundary is then the sub-pixel iso-line of the smoothed image at that level (marching squares),
+restricted to the particle's own neighbourhood so that touching particles stay apart. For instance
+masks the contour is the 0.5 iso-line of the lightly smoothed particle mask.
+
+Coordinates returned here are pixels in the image frame: x = column, y = row, origin at the centre of
+the top-left pixel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage as ndi
+
+__all__ = ["SegmentConfig", "SegmentResult", "segment", "particle_contours", "labels_from_mask"]
+
+
+@dataclass(frozen=True)
+class SegmentConfig:
+    """Segmentation parameters (pixels).
+
+    Attributes
+    ----------
+    sigma : float
+        Gaussian smoothing before thresholding and contouring, px.
+    polarity : {"auto", "dark", "light"}
+        Particles darker ("dark", backlit) or lighter than the background; "auto" decides from the border.
+    min_area_px : int
+        Smallest particle kept, px^2.
+    split : bool
+        Split touching particles by a distance-transform watershed.
+    split_h : float
+        Depth of a distance-transform maximum, relative to the particle's maximum, needed to seed a
+        separate particle (smaller values split more).
+    split_solidity : float
+        Only regions whose solidity (area / convex-hull area) is below this are candidates for a split:
+        single crushed particles are nearly convex (solidity ~0.93-0.99), touching pairs are not.
+    exclude_border : bool
+        Drop particles touching the image border (they are counted in the report).
+    canny_sigma : float
+        Gaussian width of the Canny detector, px.
+    """
+
+    sigma: float = 1.0
+    polarity: str = "auto"
+    min_area_px: int = 64
+    split: bool = True
+    split_h: float = 0.25
+    split_solidity: float = 0.9
+    exclude_border: bool = True
+    canny_sigma: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.polarity not in ("auto", "dark", "light"):
+            raise ValueError(f"polarity must be 'auto', 'dark' or 'light', got {self.polarity!r}")
+        if not self.sigma >= 0 or not self.canny_sigma > 0:
+            raise ValueError("sigma must be >= 0 and canny_sigma > 0")
+        if not self.min_area_px >= 1:
+            raise ValueError(f"min_area_px must be >= 1, got {self.min_area_px}")
+        if not 0 < self.split_h < 1:
+            raise ValueError(f"split_h must be in (0, 1), got {self.split_h}")
+        if not 0 < self.split_solidity <= 1:
+            raise ValueError(f"split_solidity must be in (0, 1], got {self.split_solidity}")
+
+
+@dataclass
+class SegmentResult:
+    """Output of :func:`segment`.
+
+    Attributes
+    ----------
+    labels : ndarray of int32 (H, W)
+        0 = background, 1..n = kept particles (numbered in raster order of their first pixel).
+    field : ndarray of float64 (H, W)
+        Smoothed image oriented so particles are bright (used for the sub-pixel contours).
+    level : float
+        Otsu threshold on ``field``.
+    n_border : int
+        Particles dropped because they touch the border.
+    n_small : int
+        Particles dropped because smaller than ``min_area_px``.
+    polarity : str
+        "dark" or "light" (particles relative to background), as detected or given.
+    """
+
+    labels: np.ndarray
+    field: np.ndarray
+    level: float
+    n_border: int = 0
+    n_small: int = 0
+    polarity: str = "dark"
+
+
+def _solidity(own: np.ndarray) -> float:
+    """Pixel area over convex-hull area of one component (pixel-corner hull, so a square gives 1)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    edge = own & ~ndi.binary_erosion(own)
+    r, c = np.nonzero(edge)
+    pts = np.concatenate([np.column_stack([r + dr, c + dc]) for dr in (-0.5, 0.5) for dc in (-0.5, 0.5)])
+    try:
+        return float(own.sum() / ConvexHull(pts).volume)
+    except QhullError:
+        return 1.0
+
+
+def _split_one(own: np.ndarray, h: float) -> tuple[np.ndarray, int]:
+    """Watershed split of one component (bool crop); returns local labels 1..k and k."""
+    from skimage.morphology import h_maxima
+    from skimage.segmentation import watershed
+
+    d = ndi.distance_transform_edt(np.pad(own, 1))[1:-1, 1:-1]
+    hmax = h * d.max()
+    if hmax < 1.0:
+        return own.astype(np.int32), 1
+    pk, k = ndi.label(h_maxima(d, hmax) & own)
+    if k <= 1:
+        return own.astype(np.int32), 1
+    return watershed(-d, pk, mask=own).astype(np.int32), k
+
+
+def _fill_holes(fg: np.ndarray) -> np.ndarray:
+    """Fill background regions not connected to the image border (faster than iterative reconstruction)."""
+    bg, n = ndi.label(~fg)
+    if n <= 1:
+        return fg if n == 1 or fg.all() else np.ones_like(fg)
+    edge = np.unique(np.concatenate([bg[0], bg[-1], bg[:, 0], bg[:, -1]]))
+    outside = np.zeros(n + 1, bool)
+    outside[edge] = True
+    outside[0] = False
+    return ~outside[bg]
+
+
+def _finish(lab: np.ndarray, cfg: SegmentConfig) -> tuple[np.ndarray, int, int]:
+    """Drop border-touching and small particles, renumber 1..n; returns (labels, n_border, n_small)."""
+    n = int(lab.max())
+    if n == 0:
+        return lab.astype(np.int32), 0, 0
+    areas = np.bincount(lab.ravel(), minlength=n + 1)
+    keep = np.ones(n + 1, bool)
+    keep[0] = False
+    n_border = 0
+    if cfg.exclude_border:
+        edge = np.unique(np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]]))
+        edge = edge[edge > 0]
+        keep[edge] = False
+        n_border = len(edge)
+    small = keep & (areas < cfg.min_area_px)
+    keep &= ~small
+    remap = np.zeros(n + 1, np.int32)
+    remap[keep] = np.arange(1, keep.sum() + 1)
+    return remap[lab], n_border, int(small.sum())
+
+
+def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentResult:
+    """Segment the particles of a 2D grey image (float in [0, 1]).
+
+    Returns a :class:`SegmentResult`; an image with no contrast or no particle gives zero labels, not an
+    error.
+    """
+    from skimage.filters import threshold_otsu
+
+    cfg = config or SegmentConfig()
+    g = np.asarray(grey)
+    if g.ndim != 2:
+        raise ValueError(f"segment needs a 2D image, got shape {g.shape}")
+    g = g.astype(np.float32)
+    sm = ndi.gaussian_filter(g, cfg.sigma) if cfg.sigma > 0 else g
+    empty = SegmentResult(np.zeros(g.shape, np.int32), sm, 0.5)
+    if float(sm.max() - sm.min()) < 1e-3:
+        return empty
+    step = max(1, int(np.sqrt(sm.size / 250_000)))  # Otsu on about 250 000 pixels
+    t = float(threshold_otsu(sm[::step, ::step]))
+    border = np.concatenate([sm[0], sm[-1], sm[:, 0], sm[:, -1]])
+    polarity = cfg.polarity
+    if polarity == "auto":
+        polarity = "dark" if np.mean(border > t) >= 0.5 else "light"
+    field, level = (-sm, -t) if polarity == "dark" else (sm, t)
+    fg = _fill_holes(field > level)
+    lab, n = ndi.label(fg)
+    if cfg.split and n:
+        areas = np.bincount(lab.ravel())
+        nxt = n + 1
+        for i, sl in enumerate(ndi.find_objects(lab), start=1):
+            if areas[i] < 2 * cfg.min_area_px:
+                continue
+            own = lab[sl] == i
+            if _solidity(own) >= cfg.split_solidity:
+                continue
+            sub, k = _split_one(own, cfg.split_h)
+            if k > 1:
+                view = lab[sl]
+                view[sub > 1] = sub[sub > 1] + nxt - 2
+                nxt += k - 1
+    lab, n_border, n_small = _finish(lab, cfg)
+    return SegmentResult(lab, field, level, n_border, n_small, polarity)
+
+
+def labels_from_mask(mask: np.ndarray, config: SegmentConfig | None = None) -> SegmentResult:
+    """Use an existing instance-label mask (0 = background) as the segmentation.
+
+    Labels are renumbered 1..n; border-touching and small particles are dropped as in :func:`segment`.
+    The contour ``field`` is left empty: :func:`particle_contours` contours each mask instance.
+    """
+    cfg = config or SegmentConfig()
+    m = np.asarray(mask)
+    if m.ndim != 2:
+        raise ValueError(f"an instance mask must be 2D, got shape {m.shape}")
+    if m.min() < 0:
+        raise ValueError("an instance mask must hold labels >= 0")
+    _, inv = np.unique(m, return_inverse=True)
+    lab = inv.reshape(m.shape)
+    if m.min() > 0:  # no background label 0 present
+        lab = lab + 1
+    lab, n_border, n_small = _finish(lab, cfg)
+    return SegmentResult(lab, np.zeros(0), 0.5, n_border, n_small, "mask")
+
+
+def _largest_closed(contours: list[np.ndarray]) -> np.ndarray | None:
+    best, best_a = None, 0.0
+    for c in contours:
+        if len(c) < 5 or not np.allclose(c[0], c[-1]):
+            continue
+        y, x = c[:-1, 0], c[:-1, 1]
+        a = abs(0.5 * (np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)))
+        if a > best_a:
+            best, best_a = c[:-1], a
+    return best
+
+
+def particle_contours(seg: SegmentResult, config: SegmentConfig | None = None) -> dict[int, np.ndarray]:
+    """Sub-pixel outline (K, 2) of every particle of a segmentation, pixels, image frame (x = col, y = row).
+
+    Returns ``{label: contour}``; a particle whose outline cannot be closed is left out.
+    """
+    from skimage.feature import canny
+    from skimage.measure import find_contours
+
+    cfg = config or SegmentConfig()
+    lab = seg.labels
+    out: dict[int, np.ndarray] = {}
+    use_mask = seg.field.size == 0
+    pad = 4
+    H, W = lab.shape
+    for i, sl in enumerate(ndi.find_objects(lab), start=1):
+        if sl is None:
+            continue
+        r0, r1 = max(sl[0].start - pad, 0), min(sl[0].stop + pad, H)
+        c0, c1 = max(sl[1].start - pad, 0), min(sl[1].stop + pad, W)
+        own = lab[r0:r1, c0:c1] == i
+        if use_mask:
+            f = ndi.gaussian_filter(np.pad(own.astype(np.float64), 2), 0.8)
+            level, off = 0.5, 2
+        else:
+            near = ndi.binary_dilation(own, iterations=3)
+            f = seg.field[r0:r1, c0:c1]
+            low = float(f.min())
+            f = np.pad(np.where(near, f, low), 1, constant_values=low)
+            off = 1
+            edges = canny(f, sigma=cfg.canny_sigma)
+            band = np.pad(near & ~ndi.binary_erosion(own, iterations=3), 1)
+            vals = f[edges & band]
+            level = float(np.median(vals)) if vals.size >= 8 else seg.level
+            if not low < level < float(f.max()):
+                level = seg.level
+        c = _largest_closed(find_contours(f, level))
+        if c is None:
+            continue
+        out[i] = np.column_stack([c[:, 1] + c0 - off, c[:, 0] + r0 - off])
+    return out
