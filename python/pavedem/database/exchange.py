@@ -165,9 +165,9 @@ def export_pfc2d(db_path: str | Path, out: str | Path, method: str = "bubblepack
             lines.append(f"; particle {r['uuid']}  coverage {r['coverage']:.4f}  circumscribed diameter {r['d_circumscribed_mm']:.6g} mm")
             lines.append(f"clump template create name '{name}' ...")
             lines.append(f"    pebbles {len(peb)} ...")
-            lines.extend(f"        {p[2]:.9e} {p[0]:.9e} {p[1]:.9e} ..." for p in peb)
-            lines.append(f"    volume {r['area_mm2'] * 1e-6:.9e} ...")
-            lines.append(f"    inertia {r['polar_inertia_mm4'] * 1e-12:.9e}")
+            lines.extend(f"        {p[2]:.17g} {p[0]:.17g} {p[1]:.17g} ..." for p in peb)
+            lines.append(f"    volume {r['area_mm2'] * 1e-6:.17g} ...")
+            lines.append(f"    inertia {r['polar_inertia_mm4'] * 1e-12:.17g}")
     finally:
         con.close()
     atomic_write_text(Path(out), "\n".join(lines) + "\n")
@@ -187,7 +187,7 @@ def export_yade(db_path: str | Path, out: str | Path, method: str = "bubblepack"
             peb = unblob(r["pebbles"], 3) * 1e-3
             half = float((abs(peb[:, 0]) + peb[:, 2]).max())
             x0 += half
-            lines.extend(f"{p[0] + x0:.9e} {p[1]:.9e} 0 {p[2]:.9e} {k}" for p in peb)
+            lines.extend(f"{p[0] + x0:.17g} {p[1]:.17g} 0 {p[2]:.17g} {k}" for p in peb)
             x0 += half * 1.1
     finally:
         con.close()

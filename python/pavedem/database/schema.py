@@ -185,6 +185,8 @@ def connect(path: str | Path, *, create: bool = False, migrate: bool = True) -> 
                 "create one with `pavedem db init NEWFILE`"
             )
         if version < SCHEMA_VERSION:
+            if not migrate and version == 0 and n_tables == 0:
+                raise DatabaseError(f"{path} is an empty file, not yet a database; run `pavedem db init {path}`")
             if not migrate:
                 raise DatabaseError(
                     f"{path} has schema version {version}, older than {SCHEMA_VERSION}; run "

@@ -17,7 +17,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["synthetic_outlines", "write_analysis_dir"]
+__all__ = ["labelled_outlines", "synthetic_outlines", "write_analysis_dir"]
+
+MINERALS = ("basalt", "greywacke")
+SIZE_CLASSES = ("5.6-8", "8-11.2")
 
 
 def synthetic_outlines(n: int, seed: int, size_mm: tuple[float, float] = (4.0, 16.0), n_points: int = 240) -> list[np.ndarray]:
@@ -64,10 +67,23 @@ def synthetic_outlines(n: int, seed: int, size_mm: tuple[float, float] = (4.0, 1
     return out
 
 
+def labelled_outlines(n: int, seed: int) -> tuple[list[np.ndarray], list[dict[str, Any]]]:
+    """:func:`synthetic_outlines` with labels cycling through two minerals, two size classes and both
+    abrasion states (for :func:`write_analysis_dir`)."""
+    labels = [
+        {"mineral": MINERALS[i % 2], "size_class": SIZE_CLASSES[(i // 2) % 2], "abrasion": ("before", "after")[(i // 4) % 2]}
+        for i in range(n)
+    ]
+    return synthetic_outlines(n, seed=seed), labels
+
+
 def _indices(c: np.ndarray) -> dict[str, float]:
     from pavedem.shape.clump import polygon_mass_properties
 
-    props = polygon_mass_properties(c)
+    try:
+        props = polygon_mass_properties(c)
+    except ValueError:  # a deliberately broken outline (tests of bad input): no indices
+        return {k: float("nan") for k in ("area_mm2", "perimeter_mm", "circularity", "aspect_ratio")}
     per = float(np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1).sum())
     ev = np.linalg.eigvalsh(np.array([[props.second_moments[0], props.second_moments[2]],
                                       [props.second_moments[2], props.second_moments[1]]]))

@@ -1,0 +1,77 @@
+"""`pavedem db ...`: every command on a real database, and clear errors instead of tracebacks."""
+
+from __future__ import annotations
+
+import json
+import os
+import sqlite3
+
+import pytest
+from typer.testing import CliRunner
+
+from pavedem.cli import app
+
+runner = CliRunner()
+
+
+def run(*args: str, code: int = 0):
+    result = runner.invoke(app, ["db", *map(str, args)])
+    assert "Traceback" not in result.output
+    assert result.exit_code == code, result.output
+    return result.output
+
+
+def test_cli_commands_end_to_end(tmp_path, analysis_dir, other_analysis_dir):
+    path = tmp_path / "cli.sqlite"
+    assert "schema version 1" in run("init", path)
+    out = run("import", path, analysis_dir, "--no-progress", "--distance", "160")
+    assert "imported 32 particles, 32 templates" in out and "coverage min" in out
+    assert "skipped 32 particles of 4 image(s)" in run("import", path, analysis_dir, "--no-progress")
+    assert "already in" in run("import", path, analysis_dir, "--on-duplicate", "refuse", "--no-progress", code=2)
+    run("import", path, other_analysis_dir, "--no-progress", "--method", "edt", "--max-pebbles", "12")
+    listing = run("list", path, "--limit", "5", "--index", "circularity")
+    assert len(listing.strip().splitlines()) == 6 and "circularity" in listing
+    rows = json.loads(run("query", path, "--where", "mineral=basalt", "--range", "circularity=0.7:", "--format", "json"))
+    assert rows and all(r["mineral"] == "basalt" and r["indices"]["circularity"] >= 0.7 for r in rows)
+    csv_out = run("query", path, "--where", "size_class=5.6-8,8-11.2", "--format", "csv")
+    assert len(csv_out.strip().splitlines()) == 49
+    assert "error: --range takes INDEX=LOW:HIGH" in run("query", path, "--range", "ga", code=2)
+    assert "no index named 'ga'" in run("query", path, "--range", "ga=1:2", code=2)
+    shown = run("show", path, rows[0]["uuid"][:10], "--plot", tmp_path / "one.png")
+    assert "template" in shown and (tmp_path / "one.png").stat().st_size > 1000
+    stats = json.loads(run("stats", path, "--json"))
+    assert stats["n_particles"] == 48 and stats["templates"]["edt"]["pebbles_max"] <= 12
+    con = sqlite3.connect(path)
+    params = {r[0] for r in con.execute("SELECT params FROM templates WHERE method = 'bubblepack'")}
+    con.close()
+    assert all(json.loads(p)["distance"] == 160 for p in params)
+    assert "bubblepack" in run("stats", path)
+    for fmt, name in (("json", "x.json"), ("csv", "x.csv"), ("pfc2d", "x.p2dat"), ("yade", "x.txt")):
+        run("export", path, tmp_path / name, "--format", fmt)
+        assert (tmp_path / name).stat().st_size > 100
+    assert "restored 48 particles" in run("import", tmp_path / "restored.sqlite", tmp_path / "x.json")
+    assert run("check", path).strip().endswith("ok")
+
+
+def test_cli_bad_files_give_one_clear_line(tmp_path, built_db):
+    junk = tmp_path / "junk.sqlite"
+    junk.write_bytes(os.urandom(2000))
+    for cmd in ("check", "stats", "list"):
+        assert "not a pavedem database (not an SQLite file)" in run(cmd, junk, code=2)
+    assert "does not exist" in run("check", tmp_path / "none.sqlite", code=2)
+    newer = tmp_path / "newer.sqlite"
+    newer.write_bytes(built_db.read_bytes())
+    con = sqlite3.connect(newer)
+    con.execute("PRAGMA user_version = 7")
+    con.close()
+    assert "newer pavedem" in run("check", newer, code=2)
+    assert "is not a folder" in run("import", built_db, tmp_path / "nothing", code=2)
+    assert "must be 'skip' or 'refuse'" in run("import", tmp_path / "y.sqlite", tmp_path, "--on-duplicate", "maybe", code=2)
+
+
+@pytest.mark.parametrize("bad", [b"", b"SQLite format 3\x00" + b"\x00" * 84])
+def test_cli_check_on_empty_or_truncated_sqlite_header(tmp_path, bad):
+    path = tmp_path / "odd.sqlite"
+    path.write_bytes(bad)
+    result = runner.invoke(app, ["db", "check", str(path)])
+    assert "Traceback" not in result.output and result.exit_code in (1, 2)
