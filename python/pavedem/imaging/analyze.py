@@ -293,7 +293,11 @@ def analyze_path(
     folder = path if path.is_dir() else path.parent
     if mm_per_px is not None:
         _check_scale(mm_per_px)
-    scales = io.read_scale_table(folder) if mm_per_px is None else {}
+    scales: dict[str, float] = {}
+    if mm_per_px is None:  # CSVs beside the images, then in the two folders above (ImageGrains layout)
+        for d in (folder, folder.parent, folder.parent.parent):
+            for k, v in io.read_scale_table(d).items():
+                scales.setdefault(k, v)
     labels = io.read_labels(folder)
     truth_file = folder / "true_outlines.npz"
     truth = np.load(truth_file) if truth_file.is_file() else None
@@ -452,3 +456,30 @@ def run_analysis(
     }
     paths["manifest"] = write_manifest(out_dir, command, None, config, timings, extra=extra)
     return result, paths
+
+
+def mask_agreement(labels: np.ndarray, reference: np.ndarray, exclude_border: bool = True, min_iou: float = 0.5) -> dict:
+    """Compare a segmentation with a reference instance mask (e.g. hand-made grain masks).
+
+    A reference grain is *found* when some segmented particle overlaps it with pixel IoU >= ``min_iou``
+    (at most one such match exists per grain for IoU > 0.5). Reference grains touching the border are
+    left out when ``exclude_border``.
+
+    Returns
+    -------
+    dict
+        ``in_mask`` (reference grains considered), ``segmented`` (particles in ``labels``), ``found``,
+        ``ious`` (IoU of each found grain), ``median_iou`` (None when nothing is found).
+    """
+    from pavedem.imaging.segment import labels_from_mask
+
+    ref = labels_from_mask(reference, SegmentConfig(exclude_border=exclude_border)).labels
+    best, _ = _mask_ious(ref, np.asarray(labels))
+    ious = [v for v in best.values() if v >= min_iou]
+    return {
+        "in_mask": int(ref.max()),
+        "segmented": int(np.asarray(labels).max()),
+        "found": len(ious),
+        "ious": ious,
+        "median_iou": float(np.median(ious)) if ious else None,
+    }

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage as ndi
 
-__all__ = ["SegmentConfig", "SegmentResult", "segment", "particle_contours", "labels_from_mask"]
+__all__ = ["SegmentConfig", "SegmentResult", "segment", "segment_texture", "particle_contours", "labels_from_mask"]
 
 
 @dataclass(frozen=True)
@@ -33,6 +33,10 @@ class SegmentConfig:
 
     Attributes
     ----------
+    method : {"threshold", "texture"}
+        "threshold" (default): Otsu on intensity, for backlit or otherwise high-contrast images.
+        "texture": for packed-bed photographs, where grains are both lighter and darker than a textured
+        matrix (see :func:`segment_texture`); contours then follow the segmented regions.
     sigma : float
         Gaussian smoothing before thresholding and contouring, px.
     polarity : {"auto", "dark", "light"}
@@ -53,6 +57,7 @@ class SegmentConfig:
         Gaussian width of the Canny detector, px.
     """
 
+    method: str = "threshold"
     sigma: float = 1.0
     polarity: str = "auto"
     min_area_px: int = 64
@@ -63,6 +68,8 @@ class SegmentConfig:
     canny_sigma: float = 1.0
 
     def __post_init__(self) -> None:
+        if self.method not in ("threshold", "texture"):
+            raise ValueError(f"method must be 'threshold' or 'texture', got {self.method!r}")
         if self.polarity not in ("auto", "dark", "light"):
             raise ValueError(f"polarity must be 'auto', 'dark' or 'light', got {self.polarity!r}")
         if not self.sigma >= 0 or not self.canny_sigma > 0:
@@ -83,8 +90,9 @@ class SegmentResult:
     ----------
     labels : ndarray of int32 (H, W)
         0 = background, 1..n = kept particles (numbered in raster order of their first pixel).
-    field : ndarray of float64 (H, W)
-        Smoothed image oriented so particles are bright (used for the sub-pixel contours).
+    field : ndarray of float32 (H, W)
+        Smoothed image oriented so particles are bright (used for the sub-pixel contours); empty when
+        the contours follow the label regions (instance masks, texture method).
     level : float
         Otsu threshold on ``field``.
     n_border : int
@@ -164,6 +172,39 @@ def _finish(lab: np.ndarray, cfg: SegmentConfig) -> tuple[np.ndarray, int, int]:
     return remap[lab], n_border, int(small.sum())
 
 
+def segment_texture(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentResult:
+    """Marker-controlled watershed for packed-bed photographs (grains smooth, matrix textured).
+
+    Local standard deviation (5 x 5 window, smoothed, Otsu) separates smooth grain interiors from the
+    textured sand matrix; grain markers are the h-maxima (h = 2 px) of the distance transform of the
+    smooth regions deeper than 3 px, matrix markers the clearly textured pixels (1.5 x the threshold);
+    the watershed runs on the Sobel gradient of the smoothed image. A classical baseline: see
+    ``docs/imaging.md`` for what it achieves on the ImageGrains photographs.
+    """
+    from skimage.filters import threshold_otsu
+    from skimage.filters import sobel as sobel2
+    from skimage.morphology import disk, h_maxima
+    from skimage.segmentation import watershed
+
+    cfg = config or SegmentConfig(method="texture")
+    g = np.asarray(grey, dtype=np.float32)
+    empty = SegmentResult(np.zeros(g.shape, np.int32), np.zeros(0), 0.5, polarity="texture")
+    m = ndi.uniform_filter(g, 5)
+    sd = ndi.gaussian_filter(np.sqrt(np.maximum(ndi.uniform_filter(g * g, 5) - m * m, 0)), 2)
+    if float(sd.max() - sd.min()) < 1e-4:
+        return empty
+    t = float(threshold_otsu(sd))
+    smooth_reg = ndi.binary_fill_holes(ndi.binary_opening(sd < t, structure=disk(2)))
+    d = ndi.distance_transform_edt(smooth_reg)
+    markers, n = ndi.label(h_maxima(d, 2.0) & (d > 3))
+    markers[ndi.binary_erosion(sd > 1.5 * t, structure=disk(1)) & (markers == 0)] = n + 1
+    lab = watershed(sobel2(ndi.gaussian_filter(g, 1.5)), markers)
+    lab[lab == n + 1] = 0
+    lab = np.where(ndi.binary_opening(lab > 0, structure=disk(1)), lab, 0)
+    lab, n_border, n_small = _finish(lab, cfg)
+    return SegmentResult(lab, np.zeros(0), 0.5, n_border, n_small, "texture")
+
+
 def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentResult:
     """Segment the particles of a 2D grey image (float in [0, 1]).
 
@@ -176,6 +217,8 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
     g = np.asarray(grey)
     if g.ndim != 2:
         raise ValueError(f"segment needs a 2D image, got shape {g.shape}")
+    if cfg.method == "texture":
+        return segment_texture(g, cfg)
     g = g.astype(np.float32)
     sm = ndi.gaussian_filter(g, cfg.sigma) if cfg.sigma > 0 else g
     empty = SegmentResult(np.zeros(g.shape, np.int32), sm, 0.5)
@@ -211,10 +254,14 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
 def labels_from_mask(mask: np.ndarray, config: SegmentConfig | None = None) -> SegmentResult:
     """Use an existing instance-label mask (0 = background) as the segmentation.
 
-    Labels are renumbered 1..n; border-touching and small particles are dropped as in :func:`segment`.
-    The contour ``field`` is left empty: :func:`particle_contours` contours each mask instance.
+    Labels are renumbered 1..n; border-touching particles are dropped as in :func:`segment` (when
+    ``exclude_border``); every other instance is kept whatever its size (``min_area_px`` is not applied
+    to a given mask). The contour ``field`` is left empty: :func:`particle_contours` contours each
+    mask instance.
     """
-    cfg = config or SegmentConfig()
+    from dataclasses import replace
+
+    cfg = replace(config or SegmentConfig(), min_area_px=1)
     m = np.asarray(mask)
     if m.ndim != 2:
         raise ValueError(f"an instance mask must be 2D, got shape {m.shape}")

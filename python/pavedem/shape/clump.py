@@ -235,6 +235,7 @@ def feret_diameters(outline: Any) -> tuple[float, float]:
         ``(feret_min, feret_max)`` in the outline's units.
     """
     from scipy.spatial import ConvexHull
+    from scipy.spatial.distance import pdist
 
     pts = validate_outline(outline)
     hull = pts[ConvexHull(pts).vertices]
@@ -243,8 +244,7 @@ def feret_diameters(outline: Any) -> tuple[float, float]:
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
     proj = hull @ normals.T  # (H, E)
     feret_min = float(np.min(proj.max(axis=0) - proj.min(axis=0)))
-    diff = hull[:, None, :] - hull[None, :, :]
-    feret_max = float(np.sqrt((diff**2).sum(-1).max()))
+    feret_max = float(pdist(hull).max())
     return feret_min, feret_max
 
 
@@ -393,9 +393,18 @@ def bubble_pack(
         pole = shapely.polylabel(poly, tolerance=1e-3 * d_eq)
         verts = np.array([[pole.x, pole.y]])
     radius, _ = cKDTree(samples).query(verts)
-    d_surface = shapely.distance(poly.exterior, shapely.points(verts))
-    keep = d_surface > radius / radfactor
-    if not np.any(keep):
+    # Keep a prospective pebble when its exact distance to the outline d_s exceeds radius / radfactor.
+    # The nearest sample lies within sqrt(d_s^2 + (h/2)^2) of the centre (h: longest sample gap), so
+    # every candidate with radius > h / (2 sqrt(1 - radfactor^-2)) passes for sure; d_s is measured
+    # only for the others (a few near the boundary at the default refinement).
+    h = float(np.linalg.norm(np.roll(samples, -1, axis=0) - samples, axis=1).max())
+    keep = radius > h / (2.0 * np.sqrt(1.0 - radfactor**-2))
+    unsure = np.flatnonzero(~keep)
+    if len(unsure):
+        d_unsure = shapely.distance(poly.exterior, shapely.points(verts[unsure]))
+        keep[unsure] = d_unsure > radius[unsure] / radfactor
+    if not np.any(keep):  # no prospective pebble passes: one tangent pebble at the deepest point
+        d_surface = shapely.distance(poly.exterior, shapely.points(verts))
         keep = d_surface == d_surface.max()
         radius = np.where(keep, d_surface, radius)
     verts, radius = verts[keep], radius[keep]
@@ -598,7 +607,7 @@ def clump_fidelity(outline: Any, pebbles: Any, origin: Any = (0.0, 0.0)) -> dict
     inside = float(shapely.intersection(union, poly).area)
     outside = float(union.area) - inside
     d_eq = np.sqrt(4.0 * area / np.pi)
-    haus = _hausdorff(pts, union, 2e-3 * d_eq)
+    haus = _hausdorff(pts, union, 4e-3 * d_eq)
     _, j_poly = _ring_moments(pts - o)
     u_area, u_j = _geometry_moments(shapely.affinity.translate(union, -o[0], -o[1]))
     return {

@@ -84,7 +84,7 @@ class ShapeConfig:
     """
 
     n_points: int = 360
-    ga_sigma: float = 1.5
+    ga_sigma: float = 2.0
     form_step_deg: float = 5.0
     efd_order: int = 10
     roundness_sigma: float = 0.1
@@ -132,7 +132,7 @@ def _ga_from_theta(theta_deg: np.ndarray, cyclic: bool) -> float:
     return float(d.sum() / (n / 3.0 - 1.0))
 
 
-def gradient_angularity(contour, n_points: int = 360, sigma: float = 1.5) -> float:
+def gradient_angularity(contour, n_points: int = 360, sigma: float = 2.0) -> float:
     """Gradient angularity GA (degrees), the paper's eq. 1 on pavedem's default boundary sampling.
 
     ``GA = 1/(n/3 - 1) * sum_i |theta_i - theta_(i+3)|`` (Chandan et al. 2004; Masad's AIMS), with
@@ -161,9 +161,10 @@ def gradient_angularity_pixel(mask: np.ndarray) -> float:
     The boundary is every boundary crossing of the mask in order (marching squares at level 0.5 on the
     largest component, about one point per boundary pixel), theta the direction of the 3 x 3 Sobel
     gradient of the binary image at those points (bilinear), unwrapped, and eq. 1 applied literally
-    (open sum of n - 3 terms, ``1/(n/3 - 1)``). As in AIMS and in public implementations it depends on
-    the pixel resolution and the rotation of the particle on the grid (staircase noise); kept for
-    comparison with such implementations, not as pavedem's default.
+    (open sum of n - 3 terms, ``1/(n/3 - 1)``). As in AIMS and in public implementations the pixel
+    staircase reads as angularity: a digitised disc scores about 3 x the smooth floor, and a square
+    rotated on the grid far more than an aligned one. Kept for comparison with such implementations,
+    not as pavedem's default.
     """
     from scipy.ndimage import map_coordinates, sobel
     from skimage.measure import find_contours

@@ -1,0 +1,63 @@
+"""Throughput of the imaging chain (read, segment, contours, all shape indices) on one core.
+
+Prints ``dataset=... particles=... particles_per_s=...`` lines for the generated sample set and the real
+ImageGrains photographs (segmented, and with their instance masks). Overlays and file output are not timed.
+
+    PYTHONPATH=python python bench/imaging.py [--n 660] [--real tests/data/imagegrains-fh/FH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import numpy as np  # noqa: E402
+
+from pavedem.imaging.analyze import analyze_path  # noqa: E402
+from pavedem.imaging.samples import generate_samples  # noqa: E402
+from pavedem.imaging.segment import SegmentConfig  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def run(name: str, folders: list[Path], **kw) -> None:
+    analyze_path(folders[0], **kw)  # warm-up (imports, caches)
+    t0 = time.perf_counter()
+    rows = []
+    for f in folders:
+        rows += analyze_path(f, **kw).rows
+    dt = time.perf_counter() - t0
+    d = np.median([r["feret_max_mm"] / r["mm_per_px"] for r in rows]) if rows else 0
+    print(f"dataset={name} particles={len(rows)} seconds={dt:.2f} particles_per_s={len(rows) / dt:.1f} median_feret_px={d:.0f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=660, help="generated particles")
+    ap.add_argument("--real", type=Path, default=REPO / "tests/data/imagegrains-fh/FH", help="ImageGrains FH folder")
+    a = ap.parse_args()
+    try:
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+    except (AttributeError, OSError):
+        pass
+    warnings.simplefilter("ignore")
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        generate_samples(Path(tmp), n_particles=a.n, seed=1)
+        print(f"dataset=generate particles={a.n} seconds={time.perf_counter() - t0:.2f}")
+        run("generated", [Path(tmp)])
+    real = [a.real / "train", a.real / "test"]
+    run("real-threshold", real)
+    run("real-texture", real, segment_config=SegmentConfig(method="texture", min_area_px=30))
+    run("real-masks", real, use_masks=True)
+
+
+if __name__ == "__main__":
+    main()
