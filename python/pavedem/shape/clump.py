@@ -292,6 +292,21 @@ def _densify(pts: np.ndarray, spacing: float) -> np.ndarray:
     return pts[idx] + (nxt[idx] - pts[idx]) * t[:, None]
 
 
+def _circumcircles(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Circumcentres and circumradii of the Delaunay triangles of 2D points (degenerate ones dropped)."""
+    from scipy.spatial import Delaunay
+
+    tri = samples[Delaunay(samples).simplices]
+    a = tri[:, 0]
+    b, c = tri[:, 1] - a, tri[:, 2] - a
+    det = 2.0 * (b[:, 0] * c[:, 1] - b[:, 1] * c[:, 0])
+    ok = np.abs(det) > 1e-12 * (np.abs(b).max() + np.abs(c).max()) ** 2
+    b, c, det, a = b[ok], c[ok], det[ok], a[ok]
+    b2, c2 = (b * b).sum(axis=1), (c * c).sum(axis=1)
+    u = np.column_stack([c[:, 1] * b2 - b[:, 1] * c2, b[:, 0] * c2 - c[:, 0] * b2]) / det[:, None]
+    return a + u, np.hypot(u[:, 0], u[:, 1])
+
+
 def _check_fraction(value: float | None, name: str, lo_open: bool = True) -> None:
     if value is None:
         return
@@ -367,8 +382,6 @@ def bubble_pack(
         Pebbles ``x, y, r`` (L), largest first. ``P >= 1``.
     """
     import shapely
-    from scipy.spatial import Voronoi, cKDTree
-
     pts = validate_outline(outline)
     if not 0.0 < ratio < 1.0:
         raise ValueError(f"ratio must satisfy 0 < ratio < 1; got {ratio!r}")
@@ -382,23 +395,30 @@ def bubble_pack(
     _check_fraction(target_coverage, "target_coverage")
 
     d_eq = np.sqrt(4.0 * _signed_area(pts) / np.pi)
-    samples = _densify(pts, boundary_spacing * d_eq)
     poly = shapely.Polygon(pts)
     shapely.prepare(poly)
-
-    # prospective pebbles: Voronoi vertices of the boundary samples inside the outline (medial axis)
-    verts = Voronoi(samples).vertices
-    verts = verts[shapely.contains_xy(poly, verts[:, 0], verts[:, 1])]
+    # Boundary samples: the outline simplified (Douglas-Peucker, corners kept) within `tol`, then
+    # densified so that no gap exceeds the spacing. Dense image contours shrink ~3x, thin ones keep
+    # every vertex.
+    tol = 0.05 * boundary_spacing * d_eq
+    simple = np.asarray(shapely.simplify(poly, tol, preserve_topology=True).exterior.coords)[:-1]
+    samples = _densify(simple, boundary_spacing * d_eq)
+    # Prospective pebbles: Voronoi vertices of the samples (= circumcentres of their Delaunay
+    # triangles) inside the outline, the discrete medial axis; radius = circumradius = distance to
+    # the nearest sample (empty-circle property).
+    verts, radius = _circumcircles(samples)
+    inside = shapely.contains_xy(poly, verts[:, 0], verts[:, 1])
+    verts, radius = verts[inside], radius[inside]
     if len(verts) == 0:  # degenerate sliver: fall back to the pole of inaccessibility
         pole = shapely.polylabel(poly, tolerance=1e-3 * d_eq)
         verts = np.array([[pole.x, pole.y]])
-    radius, _ = cKDTree(samples).query(verts)
+        radius = np.array([float(shapely.distance(poly.exterior, pole))])
     # Keep a prospective pebble when its exact distance to the outline d_s exceeds radius / radfactor.
-    # The nearest sample lies within sqrt(d_s^2 + (h/2)^2) of the centre (h: longest sample gap), so
-    # every candidate with radius > h / (2 sqrt(1 - radfactor^-2)) passes for sure; d_s is measured
-    # only for the others (a few near the boundary at the default refinement).
+    # The nearest sample lies within sqrt(d_s'^2 + (h/2)^2) of the centre, d_s' being the distance to
+    # the sampled polyline (h: its longest gap) and |d_s - d_s'| <= tol; so a candidate passes for sure
+    # when sqrt(radius^2 - h^2/4) - tol > radius / radfactor, and d_s is measured only for the others.
     h = float(np.linalg.norm(np.roll(samples, -1, axis=0) - samples, axis=1).max())
-    keep = radius > h / (2.0 * np.sqrt(1.0 - radfactor**-2))
+    keep = np.sqrt(np.maximum(radius**2 - 0.25 * h * h, 0.0)) - tol > radius / radfactor
     unsure = np.flatnonzero(~keep)
     if len(unsure):
         d_unsure = shapely.distance(poly.exterior, shapely.points(verts[unsure]))

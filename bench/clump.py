@@ -1,0 +1,77 @@
+"""Benchmark: clump templates per second, and the import of the 660-particle sample set.
+
+Prints ``templates_per_s=...`` (bubble pack at the default settings, with mass properties and the
+fidelity report, one core, over the 660 contours) and ``import_660_s=...`` (``import_analysis`` of the
+analysed 660-particle sample set into a new database, templates included). The sample set is made with
+``pavedem samples generate`` and ``pavedem images analyze`` unless ``--analysis DIR`` gives an existing
+analysis folder.
+
+    PYTHONPATH=python python bench/clump.py [--analysis DIR] [--keep DIR]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # one core
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def make_sample_set(work: Path) -> Path:
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "python")}
+    for args in (["samples", "generate", "--out", str(work / "samples")],
+                 ["images", "analyze", str(work / "samples"), "--out", str(work / "analysis")]):
+        subprocess.run([sys.executable, "-m", "pavedem.cli", *args], check=True, env=env,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return work / "analysis"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--analysis", type=Path, help="an existing `pavedem images analyze` folder of the sample set")
+    parser.add_argument("--keep", type=Path, help="folder for the sample set and database (default: a temporary one)")
+    args = parser.parse_args()
+
+    import numpy as np
+
+    from pavedem.database import import_analysis
+    from pavedem.shape.clump import make_template
+
+    with tempfile.TemporaryDirectory() as tmp:
+        work = args.keep or Path(tmp)
+        work.mkdir(parents=True, exist_ok=True)
+        t0 = time.perf_counter()
+        analysis = args.analysis or make_sample_set(work)
+        setup_s = time.perf_counter() - t0
+        with np.load(analysis / "contours.npz") as npz:
+            contours = [npz[k] for k in npz.files]
+        make_template(contours[0])  # warm imports
+        t0 = time.perf_counter()
+        templates = [make_template(c) for c in contours]
+        dt = time.perf_counter() - t0
+        cov = np.array([t.fidelity["coverage"] for t in templates])
+        out = np.array([t.fidelity["outside_fraction"] for t in templates])
+        peb = np.array([len(t.pebbles) for t in templates])
+
+        db = work / "bench.sqlite"
+        for suffix in ("", "-wal", "-shm"):
+            Path(f"{db}{suffix}").unlink(missing_ok=True)
+        t0 = time.perf_counter()
+        report = import_analysis(db, analysis, progress=False)
+        import_s = time.perf_counter() - t0
+
+    print(f"particles={len(contours)} median_contour_points={int(np.median([len(c) for c in contours]))} sample_set_setup_s={setup_s:.1f}")
+    print(f"pebbles_median={np.median(peb):.0f} coverage_min={cov.min():.4f} coverage_median={np.median(cov):.4f} outside_fraction_max={out.max():.2e}")
+    print(f"templates_per_s={len(contours) / dt:.1f}")
+    print(f"import_660_s={import_s:.2f} (particles={report.n_imported} templates={report.n_templates})")
+
+
+if __name__ == "__main__":
+    main()
