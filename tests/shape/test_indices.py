@@ -83,7 +83,7 @@ def test_closed_forms_within_1_percent(contour, expected):
 
 def test_form2d_of_circle_is_near_zero():
     assert form2d(CIRCLE) < 0.01
-    assert compute_indices(CIRCLE)["form2d"] < 0.01
+    assert compute_indices(CIRCLE)["form2d"] < 0.02  # on the 180-point resampling
 
 
 def test_corner_sensitive_indices_order_round_to_angular():
@@ -101,18 +101,18 @@ def test_corner_sensitive_indices_order_round_to_angular():
 @pytest.mark.parametrize("shape", [CIRCLE, ellipse(4, 1), rounded_square(), SQUARE, TRIANGLE])
 def test_ga_of_convex_outlines_is_the_documented_floor(shape):
     # monotonic turning telescopes: GA = 3240 / n whatever the form or the corner sharpness
-    assert gradient_angularity(shape) == pytest.approx(ga_floor(360), rel=1e-6)
-    assert gradient_angularity(shape, n_points=180) == pytest.approx(ga_floor(180), rel=1e-6)
+    assert gradient_angularity(shape) == pytest.approx(ga_floor(180), rel=1e-6)
+    assert gradient_angularity(shape, n_points=360) == pytest.approx(ga_floor(360), rel=1e-6)
 
 
 def test_ga_grows_with_roughness_amplitude():
-    # 24 bumps: wavelength 15 sampling points, well resolved by the default sampling
-    amps = [0.01, 0.02, 0.04, 0.08]
-    ga = [gradient_angularity(rough_circle(a, k=24)) for a in amps]
+    # 16 bumps: wavelength 11 sampling points, resolved by the default sampling
+    amps = [0.02, 0.04, 0.08, 0.16]
+    ga = [gradient_angularity(rough_circle(a, k=16)) for a in amps]
     assert all(b > a for a, b in zip(ga, ga[1:])), ga
-    assert ga[0] > 1.05 * ga_floor(360)
+    assert ga[0] > 1.05 * ga_floor(180)
     # bumps too gentle to reverse the turning of the outline leave GA at the floor (eq. 1 telescopes)
-    assert gradient_angularity(rough_circle(0.001, k=24)) == pytest.approx(ga_floor(360), rel=1e-6)
+    assert gradient_angularity(rough_circle(0.001, k=16)) == pytest.approx(ga_floor(180), rel=1e-6)
 
 
 def test_star_has_more_ga_than_its_hull():
@@ -171,7 +171,7 @@ def test_all_values_finite_and_classes():
     assert d["ga_class"] is None  # no calibrated AIMS scale factor by default
     assert d["form2d_class"] in ("circular", "semi-circular", "semi-elongated", "elongated")
     cfg = ShapeConfig(ga_class_factor=100.0)
-    assert compute_indices(CIRCLE, cfg)["ga_class"] == "low"  # 9.0 * 100 < 2100
+    assert compute_indices(CIRCLE, cfg)["ga_class"] == "low"  # 18.0 * 100 < 2100
     th = ((1.0, 2.0), ("a", "b", "c"))
     assert [classify(v, th) for v in (0.5, 1.0, 1.5, 2.5)] == ["a", "b", "b", "c"]
     with pytest.raises(ValueError):
@@ -191,9 +191,10 @@ def test_pixel_ga_carries_staircase_noise_unlike_default():
         # the pipeline's contour: 0.5 iso-line of the mask after a 0.8 px Gaussian
         c = find_contours(gaussian_filter(m.astype(float), 0.8), 0.5)[0][:-1]
         default.append(gradient_angularity(c[:, ::-1]))
-    assert min(pix) > 2 * ga_floor(360)  # pixel staircases read as angularity
+    # pixel staircases read as angularity: far above the floor of the >= 360 points these discs have
+    assert min(pix) > 2 * ga_floor(360)
     assert max(default) / min(default) < 1.05
-    assert max(default) < 1.1 * ga_floor(360)
+    assert max(default) < 1.1 * ga_floor(180)
     # the same square, aligned with the grid or rotated by 22.5 degrees
     sq = []
     for rot in (0.0, np.pi / 8):

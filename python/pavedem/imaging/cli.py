@@ -30,7 +30,7 @@ def analyze(
     exclude_border: bool = typer.Option(True, "--exclude-border/--keep-border", help="Drop particles cut by the border."),
     min_area_px: int = typer.Option(64, "--min-area-px", min=1, help="Smallest particle kept, px^2."),
     polarity: str = typer.Option("auto", help="Particles 'dark' or 'light' on the background, or 'auto'."),
-    n_points: int = typer.Option(360, "--n-points", min=24, help="Boundary points of the index sampling."),
+    n_points: int = typer.Option(180, "--n-points", min=24, help="Boundary points of the index sampling."),
     ga_pixel: bool = typer.Option(False, "--ga-pixel", help="Also compute the AIMS-style pixel GA (ga_pixel)."),
     ga_class_factor: Optional[float] = typer.Option(
         None, help="Scale GA (degrees) to the AIMS 0-10000 scale for the UNCONFIRMED GA classes; default: no GA class."

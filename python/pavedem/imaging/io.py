@@ -92,19 +92,23 @@ def read_raw(path: Path) -> np.ndarray:
             with tifffile.TiffFile(path) as tf:
                 if len(tf.pages) > 1:
                     raise ImageReadError(f"{path}: multi-page TIFF ({len(tf.pages)} pages); pass one slice")
-                return tf.asarray()
-        from PIL import Image
+                arr = tf.asarray()
+        else:
+            from PIL import Image
 
-        with Image.open(path) as im:
-            if getattr(im, "n_frames", 1) > 1:
-                raise ImageReadError(f"{path}: animated/multi-frame image; pass one frame")
-            if im.mode in ("P", "PA", "LA", "CMYK", "YCbCr"):
-                im = im.convert("RGB")
-            return np.asarray(im)
+            with Image.open(path) as im:
+                if getattr(im, "n_frames", 1) > 1:
+                    raise ImageReadError(f"{path}: animated/multi-frame image; pass one frame")
+                if im.mode in ("P", "PA", "LA", "CMYK", "YCbCr"):
+                    im = im.convert("RGB")
+                arr = np.asarray(im)
     except ImageReadError:
         raise
     except Exception as exc:  # PIL/tifffile raise many types for corrupt data
         raise ImageReadError(f"{path}: cannot read image ({type(exc).__name__}: {exc})") from None
+    if arr.size == 0:
+        raise ImageReadError(f"{path}: cannot read image (no pixel data)")
+    return arr
 
 
 def sha256_file(path: Path) -> str:

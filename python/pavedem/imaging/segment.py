@@ -50,7 +50,8 @@ class SegmentConfig:
         separate particle (smaller values split more).
     split_solidity : float
         Only regions whose solidity (area / convex-hull area) is below this are candidates for a split:
-        single crushed particles are nearly convex (solidity ~0.93-0.99), touching pairs are not.
+        single crushed particles are nearly convex (solidity mostly 0.93-0.99), touching pairs are
+        not (two equal discs in contact: 0.88).
     exclude_border : bool
         Drop particles touching the image border (they are counted in the report).
     canny_sigma : float
@@ -63,7 +64,7 @@ class SegmentConfig:
     min_area_px: int = 64
     split: bool = True
     split_h: float = 0.25
-    split_solidity: float = 0.9
+    split_solidity: float = 0.93
     exclude_border: bool = True
     canny_sigma: float = 1.0
 
@@ -299,25 +300,30 @@ def particle_contours(seg: SegmentResult, config: SegmentConfig | None = None) -
     lab = seg.labels
     out: dict[int, np.ndarray] = {}
     use_mask = seg.field.size == 0
-    pad = 4
+    pad = 2 if use_mask else 10
     H, W = lab.shape
     for i, sl in enumerate(ndi.find_objects(lab), start=1):
         if sl is None:
             continue
         r0, r1 = max(sl[0].start - pad, 0), min(sl[0].stop + pad, H)
         c0, c1 = max(sl[1].start - pad, 0), min(sl[1].stop + pad, W)
-        own = lab[r0:r1, c0:c1] == i
+        crop = lab[r0:r1, c0:c1]
+        own = crop == i
         if use_mask:
             f = ndi.gaussian_filter(np.pad(own.astype(np.float64), 2), 0.8)
             level, off = 0.5, 2
         else:
-            near = ndi.binary_dilation(own, iterations=3)
+            # the particle's neighbourhood (8 px, not into other particles); outside it the field is
+            # flattened to the background so that neighbours do not join the iso-line
+            d_out = ndi.distance_transform_edt(~own)
+            near = (d_out <= 8) & ((crop == 0) | own)
             f = seg.field[r0:r1, c0:c1]
-            low = float(f.min())
+            low = float(f[near & ~own].min()) if (near & ~own).any() else float(f.min())
             f = np.pad(np.where(near, f, low), 1, constant_values=low)
+            near = np.pad(near, 1)
             off = 1
-            edges = canny(f, sigma=cfg.canny_sigma)
-            band = np.pad(near & ~ndi.binary_erosion(own, iterations=3), 1)
+            edges = canny(f, sigma=cfg.canny_sigma, mask=near)
+            band = np.pad((d_out <= 4) & ~ndi.binary_erosion(own, iterations=3), 1)
             vals = f[edges & band]
             level = float(np.median(vals)) if vals.size >= 8 else seg.level
             if not low < level < float(f.max()):

@@ -6,7 +6,7 @@ floats. The formulas, their sources and the conventions chosen here are listed i
 
 Default boundary sampling
 -------------------------
-Indices are computed on the outline resampled to ``n_points`` (default 360) points at equal arc length.
+Indices are computed on the outline resampled to ``n_points`` (default 180) points at equal arc length.
 A fixed point count, rather than one point per pixel, makes the angular indices independent of the image
 resolution (a 100 px and a 400 px drawing of the same shape give the same sampling). The gradient
 direction for GA is the outward normal of the resampled outline after a light periodic Gaussian
@@ -83,7 +83,7 @@ class ShapeConfig:
         Class boundaries (UNCONFIRMED defaults from domain.md section 1.6).
     """
 
-    n_points: int = 360
+    n_points: int = 180
     ga_sigma: float = 2.0
     form_step_deg: float = 5.0
     efd_order: int = 10
@@ -132,7 +132,7 @@ def _ga_from_theta(theta_deg: np.ndarray, cyclic: bool) -> float:
     return float(d.sum() / (n / 3.0 - 1.0))
 
 
-def gradient_angularity(contour, n_points: int = 360, sigma: float = 2.0) -> float:
+def gradient_angularity(contour, n_points: int = 180, sigma: float = 2.0) -> float:
     """Gradient angularity GA (degrees), the paper's eq. 1 on pavedem's default boundary sampling.
 
     ``GA = 1/(n/3 - 1) * sum_i |theta_i - theta_(i+3)|`` (Chandan et al. 2004; Masad's AIMS), with
@@ -145,10 +145,11 @@ def gradient_angularity(contour, n_points: int = 360, sigma: float = 2.0) -> flo
       independent of where the outline starts.
 
     Property: for any outline whose normal turns monotonically (smooth convex forms: circle, ellipse,
-    rounded square) GA equals the floor ``3240/n`` (9.0 degrees for n = 360) whatever the elongation or
+    rounded square) GA equals the floor ``3240/n`` (18.0 degrees for n = 180) whatever the elongation or
     corner sharpness; GA rises only with non-monotonic turning -- boundary roughness at scales the
-    sampling resolves (wavelengths above ~3 points, i.e. ~1 % of the perimeter at n = 360) and
-    concavities. Units: degrees; not the AIMS 0-10 000 scale (see ``ShapeConfig.ga_class_factor``).
+    smoothing keeps (sigma = 2 points = P/90 by default: wavelengths above ~5 % of the perimeter P
+    count fully, below ~2 % hardly) and concavities. The defaults (n = 180, sigma = 2) were chosen so
+    that the same outline imaged at 100, 200 and 400 px gives GA within 5 % (tests/imaging). Units: degrees; not the AIMS 0-10 000 scale (see ``ShapeConfig.ga_class_factor``).
     """
     c = resample(as_contour(contour), n=int(n_points))
     theta = np.degrees(turning_normals(smooth(c, sigma)))
@@ -320,7 +321,7 @@ def _kasa_radius(p: np.ndarray) -> float:
     return float(np.sqrt(r2)) if r2 > 0 else np.inf
 
 
-def wadell_roundness(contour, r_inscribed: float, n_points: int = 360, sigma_frac: float = 0.1) -> float:
+def wadell_roundness(contour, r_inscribed: float, n_points: int = 180, sigma_frac: float = 0.1) -> float:
     """Wadell roundness: mean corner-circle radius / inscribed-circle radius, in [0, 1].
 
     Corner detection after Zheng and Hryciw (2015), simplified to curvature: the outline (resampled to
