@@ -1,0 +1,184 @@
+//! Bodies (discs and rigid clumps) in struct-of-arrays form, and their contact elements.
+//!
+//! A disc is a body with one element at its centre. A clump is a body with several elements (pebbles) at fixed
+//! body-frame offsets. The contact kernels only see elements; forces are reduced to bodies afterwards.
+
+/// Fixity bits: a fixed degree of freedom keeps its prescribed velocity and ignores forces.
+pub const FIX_X: u8 = 1;
+pub const FIX_Y: u8 = 2;
+pub const FIX_ROT: u8 = 4;
+
+/// Kinematic state of one contact element, packed in one cache line for the contact loop.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(64))]
+pub struct Elem {
+    pub x: f64,
+    pub y: f64,
+    /// Velocity of the element centre [m/s].
+    pub vx: f64,
+    pub vy: f64,
+    /// Angular velocity of the owning body [rad/s].
+    pub w: f64,
+    pub r: f64,
+    /// Mass of the owning body [kg] (infinite for a body fixed in translation).
+    pub m: f64,
+    pub body: u32,
+    pub material: u32,
+}
+
+/// Hot state of one body, packed for the integration sweep.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(32))]
+pub struct BodyState {
+    pub x: f64,
+    pub y: f64,
+    pub theta: f64,
+    pub vx: f64,
+    pub vy: f64,
+    pub w: f64,
+    /// Force and moment of the last evaluation [N, N m] (contacts + walls + gravity + local damping).
+    pub fx: f64,
+    pub fy: f64,
+    pub torque: f64,
+    /// Half-step kick factors dt/2 / m and dt/2 / I (derived, refreshed at each run).
+    pub dtfm: f64,
+    pub dtfi: f64,
+    pub fix: u8,
+    /// A disc: one element at the centre of mass.
+    pub disc: bool,
+}
+
+/// All bodies and elements of a world.
+#[derive(Clone, Debug, Default)]
+pub struct BodySet {
+    pub state: Vec<BodyState>,
+    pub mass: Vec<f64>,
+    pub inertia: Vec<f64>,
+    /// Prescribed velocities for fixed degrees of freedom.
+    pub fix_vx: Vec<f64>,
+    pub fix_vy: Vec<f64>,
+    pub fix_w: Vec<f64>,
+    /// Local (Cundall) damping coefficient per body (default 0).
+    pub local_damping: Vec<f64>,
+    pub material: Vec<u32>,
+    /// Elements of body b are elem_start[b]..elem_start[b+1].
+    pub elem_start: Vec<u32>,
+    // element data
+    pub elems: Vec<Elem>,
+    /// Body-frame offset of each element from the body centre of mass [m].
+    pub local_x: Vec<f64>,
+    pub local_y: Vec<f64>,
+}
+
+impl BodySet {
+    pub fn n_bodies(&self) -> usize {
+        self.state.len()
+    }
+    pub fn n_elems(&self) -> usize {
+        self.elems.len()
+    }
+    pub fn is_clump(&self, b: usize) -> bool {
+        !self.state[b].disc
+    }
+
+    /// Add one body with its elements (offsets in the body frame at theta = 0).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn push_body(
+        &mut self,
+        x: f64,
+        y: f64,
+        theta: f64,
+        mass: f64,
+        inertia: f64,
+        material: u32,
+        pebbles: &[(f64, f64, f64)],
+    ) {
+        if self.elem_start.is_empty() {
+            self.elem_start.push(0);
+        }
+        let b = self.state.len() as u32;
+        let disc = pebbles.len() == 1 && pebbles[0].0 == 0.0 && pebbles[0].1 == 0.0;
+        self.state.push(BodyState { x, y, theta, disc, ..Default::default() });
+        self.mass.push(mass);
+        self.inertia.push(inertia);
+        self.fix_vx.push(0.0);
+        self.fix_vy.push(0.0);
+        self.fix_w.push(0.0);
+        self.local_damping.push(0.0);
+        self.material.push(material);
+        let (s, c) = theta.sin_cos();
+        for &(lx, ly, r) in pebbles {
+            self.local_x.push(lx);
+            self.local_y.push(ly);
+            self.elems.push(Elem {
+                x: x + c * lx - s * ly,
+                y: y + s * lx + c * ly,
+                r,
+                m: mass,
+                body: b,
+                material,
+                ..Default::default()
+            });
+        }
+        self.elem_start.push(self.elems.len() as u32);
+    }
+
+    pub(crate) fn update_kick_factors(&mut self, dt: f64) {
+        let dtf = 0.5 * dt;
+        for (st, (m, i)) in self.state.iter_mut().zip(self.mass.iter().zip(&self.inertia)) {
+            st.dtfm = dtf / m;
+            st.dtfi = dtf / i;
+        }
+    }
+
+    /// Mass seen by contacts: infinite when translation is fixed in both directions.
+    pub(crate) fn contact_mass(&self, b: usize) -> f64 {
+        if self.state[b].fix & (FIX_X | FIX_Y) == (FIX_X | FIX_Y) {
+            f64::INFINITY
+        } else {
+            self.mass[b]
+        }
+    }
+
+    /// Recompute the world position and velocity of the elements of body b from its state.
+    #[inline(always)]
+    pub(crate) fn elems_of(&self, b: usize) -> std::ops::Range<usize> {
+        self.elem_start[b] as usize..self.elem_start[b + 1] as usize
+    }
+}
+
+/// Mass, centroid and polar inertia of a union of pebbles (overlaps counted once), by a fine grid.
+///
+/// Used when a clump is given without mass properties. The grid spacing is `min radius / resolution`.
+pub fn pebble_mass_properties(pebbles: &[(f64, f64, f64)], areal_density: f64, resolution: usize) -> (f64, f64, f64, f64) {
+    let rmin = pebbles.iter().map(|p| p.2).fold(f64::INFINITY, f64::min);
+    let h = rmin / resolution.max(4) as f64;
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for &(x, y, r) in pebbles {
+        x0 = x0.min(x - r);
+        x1 = x1.max(x + r);
+        y0 = y0.min(y - r);
+        y1 = y1.max(y + r);
+    }
+    let nx = ((x1 - x0) / h).ceil() as usize;
+    let ny = ((y1 - y0) / h).ceil() as usize;
+    let (mut a, mut sx, mut sy, mut sxx) = (0.0, 0.0, 0.0, 0.0);
+    let cell = h * h;
+    for iy in 0..ny {
+        let y = y0 + (iy as f64 + 0.5) * h;
+        for ix in 0..nx {
+            let x = x0 + (ix as f64 + 0.5) * h;
+            if pebbles.iter().any(|&(px, py, r)| (x - px).powi(2) + (y - py).powi(2) <= r * r) {
+                a += cell;
+                sx += x * cell;
+                sy += y * cell;
+                // polar moment of the cell about the origin, including its own h^2/6 term
+                sxx += (x * x + y * y + h * h / 6.0) * cell;
+            }
+        }
+    }
+    let cx = sx / a;
+    let cy = sy / a;
+    let j = sxx - a * (cx * cx + cy * cy);
+    (areal_density * a, cx, cy, areal_density * j)
+}

@@ -1,0 +1,278 @@
+//! Broad phase: a uniform cell grid and Verlet lists with a skin.
+//!
+//! The particle list is a half list in CSR form: the contacts of element i are those with j > i, sorted by j,
+//! in `contacts[start[i]..start[i+1]]`. Contact history sits beside the list entry and is carried over at
+//! each rebuild by merging the old and the new sorted lists. A rebuild happens when any element or wall moved
+//! more than half the skin since the last build.
+
+use rayon::prelude::*;
+
+use crate::bodies::Elem;
+use crate::walls::{seg_param, Segment};
+
+/// A particle-particle list entry with its history and the force of the last evaluation.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)]
+pub struct Contact {
+    /// Tangential spring displacement (vector, LAMMPS style: projected on the tangent each step) [m].
+    pub sx: f64,
+    pub sy: f64,
+    /// Rolling-resistance moment on i [N m].
+    pub m: f64,
+    /// Effective mass m_i m_j / (m_i + m_j) [kg], set at each list build.
+    pub m_eff: f64,
+    pub j: u32,
+    pub touching: u32,
+}
+
+/// An element-segment list entry with its history and last force.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WallContact {
+    pub e: u32,
+    pub seg: u32,
+    pub sx: f64,
+    pub sy: f64,
+    pub m: f64,
+    /// Force and moment on the element [N, N m]; contact point on the wall [m].
+    pub fx: f64,
+    pub fy: f64,
+    pub t: f64,
+    pub qx: f64,
+    pub qy: f64,
+    pub touching: bool,
+}
+
+/// The Verlet lists and the data needed to decide when to rebuild them.
+#[derive(Clone, Debug, Default)]
+pub struct NeighborLists {
+    pub start: Vec<u32>,
+    pub contacts: Vec<Contact>,
+    pub wall_start: Vec<u32>,
+    pub wall_contacts: Vec<WallContact>,
+    /// Element positions at the last build.
+    pub ref_x: Vec<f64>,
+    pub ref_y: Vec<f64>,
+    pub builds: u64,
+}
+
+const CHUNK: usize = 512;
+
+struct Grid {
+    x0: f64,
+    y0: f64,
+    inv: f64,
+    nx: usize,
+    ny: usize,
+    cell_start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl Grid {
+    fn new(elems: &[Elem], cell: f64) -> Self {
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        for e in elems {
+            x0 = x0.min(e.x);
+            x1 = x1.max(e.x);
+            y0 = y0.min(e.y);
+            y1 = y1.max(e.y);
+        }
+        let inv = 1.0 / cell;
+        // Cap the grid size: far-flung elements share border cells (still correct, only slower).
+        let nx = (((x1 - x0) * inv).floor() as usize + 1).min(1 << 14);
+        let ny = (((y1 - y0) * inv).floor() as usize + 1).min(1 << 14);
+        let mut g = Grid { x0, y0, inv, nx, ny, cell_start: vec![0; nx * ny + 1], items: vec![0; elems.len()] };
+        let cells: Vec<u32> = elems.iter().map(|e| g.cell_of(e.x, e.y) as u32).collect();
+        for &c in &cells {
+            g.cell_start[c as usize + 1] += 1;
+        }
+        for k in 0..nx * ny {
+            g.cell_start[k + 1] += g.cell_start[k];
+        }
+        let mut fill = g.cell_start.clone();
+        for (i, &c) in cells.iter().enumerate() {
+            g.items[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        g
+    }
+
+    #[inline(always)]
+    fn coords(&self, x: f64, y: f64) -> (usize, usize) {
+        let cx = (((x - self.x0) * self.inv).max(0.0) as usize).min(self.nx - 1);
+        let cy = (((y - self.y0) * self.inv).max(0.0) as usize).min(self.ny - 1);
+        (cx, cy)
+    }
+
+    #[inline(always)]
+    fn cell_of(&self, x: f64, y: f64) -> usize {
+        let (cx, cy) = self.coords(x, y);
+        cy * self.nx + cx
+    }
+
+    #[inline(always)]
+    fn cell(&self, cx: usize, cy: usize) -> &[u32] {
+        let k = cy * self.nx + cx;
+        &self.items[self.cell_start[k] as usize..self.cell_start[k + 1] as usize]
+    }
+}
+
+impl NeighborLists {
+    /// True if an element moved more than half the skin since the last build, or `wall_moved` does.
+    pub fn needs_rebuild(&self, max_disp_sq: f64, skin: f64) -> bool {
+        self.builds == 0 || max_disp_sq > 0.25 * skin * skin
+    }
+
+    /// Rebuild both lists for the current positions, keeping the history of pairs present in both.
+    pub fn rebuild(&mut self, elems: &[Elem], segments: &[Segment], skin: f64) {
+        let n = elems.len();
+        let rmax = elems.iter().map(|e| e.r).fold(0.0, f64::max);
+        let grid = Grid::new(elems, (2.0 * rmax + skin).max(1e-300));
+
+        // Candidate partners per element, built in parallel chunks and concatenated in order.
+        let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n)
+            .into_par_iter()
+            .step_by(CHUNK)
+            .map(|i0| {
+                let i1 = (i0 + CHUNK).min(n);
+                let mut counts = Vec::with_capacity(i1 - i0);
+                let mut js = Vec::with_capacity((i1 - i0) * 4);
+                for i in i0..i1 {
+                    let ei = &elems[i];
+                    let (cx, cy) = grid.coords(ei.x, ei.y);
+                    let before = js.len();
+                    for ny in cy.saturating_sub(1)..=(cy + 1).min(grid.ny - 1) {
+                        for nx in cx.saturating_sub(1)..=(cx + 1).min(grid.nx - 1) {
+                            for &j in grid.cell(nx, ny) {
+                                if j as usize <= i {
+                                    continue;
+                                }
+                                let ej = &elems[j as usize];
+                                if ej.body == ei.body {
+                                    continue;
+                                }
+                                let dx = ei.x - ej.x;
+                                let dy = ei.y - ej.y;
+                                let cut = ei.r + ej.r + skin;
+                                if dx * dx + dy * dy < cut * cut {
+                                    js.push(j);
+                                }
+                            }
+                        }
+                    }
+                    js[before..].sort_unstable();
+                    counts.push((js.len() - before) as u32);
+                }
+                (counts, js)
+            })
+            .collect();
+
+        let mut start = Vec::with_capacity(n + 1);
+        start.push(0u32);
+        let mut new = Vec::with_capacity(chunks.iter().map(|c| c.1.len()).sum());
+        for (counts, js) in &chunks {
+            for &c in counts {
+                start.push(start.last().unwrap() + c);
+            }
+            new.extend(js.iter().map(|&j| Contact { j, ..Default::default() }));
+        }
+        for i in 0..n {
+            let mi = elems[i].m;
+            for c in &mut new[start[i] as usize..start[i + 1] as usize] {
+                let mj = elems[c.j as usize].m;
+                c.m_eff = if mi.is_infinite() {
+                    mj
+                } else if mj.is_infinite() {
+                    mi
+                } else {
+                    mi * mj / (mi + mj)
+                };
+            }
+        }
+
+        // Carry the history over: both lists are sorted by (i, j).
+        if self.builds > 0 && self.start.len() == n + 1 {
+            let old = &self.contacts;
+            let old_start = &self.start;
+            let new_start = &start;
+            new.par_chunks_mut(CHUNK * 4).enumerate().for_each(|(ci, chunk)| {
+                let k0 = ci * CHUNK * 4;
+                let k1 = k0 + chunk.len();
+                // first element whose range intersects [k0, k1)
+                let mut i = new_start.partition_point(|&s| (s as usize) <= k0).saturating_sub(1);
+                while i < n && (new_start[i] as usize) < k1 {
+                    let (a0, a1) = (old_start[i] as usize, old_start[i + 1] as usize);
+                    let (b0, b1) = ((new_start[i] as usize).max(k0), (new_start[i + 1] as usize).min(k1));
+                    let mut a = a0;
+                    for b in b0..b1 {
+                        let j = chunk[b - k0].j;
+                        while a < a1 && old[a].j < j {
+                            a += 1;
+                        }
+                        if a < a1 && old[a].j == j {
+                            let o = &old[a];
+                            let c = &mut chunk[b - k0];
+                            c.sx = o.sx;
+                            c.sy = o.sy;
+                            c.m = o.m;
+                            c.touching = o.touching;
+                        }
+                    }
+                    i += 1;
+                }
+            });
+        }
+
+        // Wall list: elements within r + skin of each segment, sorted by (element, segment).
+        let mut wall_new: Vec<WallContact> = Vec::new();
+        let reach = rmax + skin;
+        for (si, s) in segments.iter().enumerate() {
+            let (c0x, c0y) = grid.coords(s.ax.min(s.bx) - reach, s.ay.min(s.by) - reach);
+            let (c1x, c1y) = grid.coords(s.ax.max(s.bx) + reach, s.ay.max(s.by) + reach);
+            for cy in c0y..=c1y {
+                for cx in c0x..=c1x {
+                    for &e in grid.cell(cx, cy) {
+                        let el = &elems[e as usize];
+                        let t = seg_param(s, el.x, el.y).clamp(0.0, 1.0);
+                        let qx = s.ax + t * (s.bx - s.ax);
+                        let qy = s.ay + t * (s.by - s.ay);
+                        let cut = el.r + skin;
+                        if (el.x - qx).powi(2) + (el.y - qy).powi(2) < cut * cut {
+                            wall_new.push(WallContact { e, seg: si as u32, ..Default::default() });
+                        }
+                    }
+                }
+            }
+        }
+        wall_new.sort_unstable_by_key(|c| (c.e, c.seg));
+        {
+            let mut a = 0;
+            let old = &self.wall_contacts;
+            for c in wall_new.iter_mut() {
+                while a < old.len() && (old[a].e, old[a].seg) < (c.e, c.seg) {
+                    a += 1;
+                }
+                if a < old.len() && (old[a].e, old[a].seg) == (c.e, c.seg) {
+                    c.sx = old[a].sx;
+                    c.sy = old[a].sy;
+                    c.m = old[a].m;
+                    c.touching = old[a].touching;
+                }
+            }
+        }
+        let mut wall_start = vec![0u32; n + 1];
+        for c in &wall_new {
+            wall_start[c.e as usize + 1] += 1;
+        }
+        for k in 0..n {
+            wall_start[k + 1] += wall_start[k];
+        }
+
+        self.start = start;
+        self.contacts = new;
+        self.wall_start = wall_start;
+        self.wall_contacts = wall_new;
+        self.ref_x = elems.iter().map(|e| e.x).collect();
+        self.ref_y = elems.iter().map(|e| e.y).collect();
+        self.builds += 1;
+    }
+}

@@ -1,0 +1,489 @@
+//! Snapshots: the whole state of a world (bodies, walls, contact history, lists, counters) as bytes.
+//!
+//! Continuing from a snapshot is bitwise identical to never stopping, because the neighbour lists, their build
+//! reference positions and the forces of the last evaluation are saved too. The format is a little-endian
+//! record stream with a magic header, a version and an FNV-1a checksum at the end.
+
+use crate::bodies::{BodySet, BodyState, Elem};
+use crate::broadphase::{Contact, NeighborLists, WallContact};
+use crate::error::{DemError, Result};
+use crate::material::{ContactModel, Damping, MaterialTable, Stiffness};
+use crate::timefn::{Term, TimeFn};
+use crate::walls::{build_segments, Motion, Wall};
+use crate::world::{EnergyAccount, Settings, World};
+
+const MAGIC: &[u8; 8] = b"DEM2DSNP";
+const VERSION: u32 = 1;
+
+fn fnv1a(data: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in data {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+#[derive(Default)]
+struct W(Vec<u8>);
+
+impl W {
+    fn u8(&mut self, v: u8) {
+        self.0.push(v);
+    }
+    fn u32(&mut self, v: u32) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn u64(&mut self, v: u64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f64(&mut self, v: f64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn bool(&mut self, v: bool) {
+        self.u8(v as u8);
+    }
+    fn f64s(&mut self, v: &[f64]) {
+        self.u64(v.len() as u64);
+        for &x in v {
+            self.f64(x);
+        }
+    }
+    fn u32s(&mut self, v: &[u32]) {
+        self.u64(v.len() as u64);
+        for &x in v {
+            self.u32(x);
+        }
+    }
+    fn str(&mut self, s: &str) {
+        self.u64(s.len() as u64);
+        self.0.extend_from_slice(s.as_bytes());
+    }
+    fn timefn(&mut self, f: &TimeFn) {
+        self.u64(f.terms.len() as u64);
+        for t in &f.terms {
+            match t {
+                Term::Constant(c) => {
+                    self.u8(0);
+                    self.f64(*c);
+                }
+                Term::PiecewiseLinear { t, v } => {
+                    self.u8(1);
+                    self.f64s(t);
+                    self.f64s(v);
+                }
+                Term::Sine { amplitude, freq_hz, phase } => {
+                    self.u8(2);
+                    self.f64(*amplitude);
+                    self.f64(*freq_hz);
+                    self.f64(*phase);
+                }
+            }
+        }
+    }
+}
+
+struct R<'a> {
+    d: &'a [u8],
+    p: usize,
+}
+
+fn short() -> DemError {
+    DemError::CorruptSnapshot("the data ends early (truncated file?)".into())
+}
+
+impl<'a> R<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8]> {
+        if self.p + n > self.d.len() {
+            return Err(short());
+        }
+        let s = &self.d[self.p..self.p + n];
+        self.p += n;
+        Ok(s)
+    }
+    fn u8(&mut self) -> Result<u8> {
+        Ok(self.take(1)?[0])
+    }
+    fn u32(&mut self) -> Result<u32> {
+        Ok(u32::from_le_bytes(self.take(4)?.try_into().unwrap()))
+    }
+    fn u64(&mut self) -> Result<u64> {
+        Ok(u64::from_le_bytes(self.take(8)?.try_into().unwrap()))
+    }
+    fn f64(&mut self) -> Result<f64> {
+        Ok(f64::from_le_bytes(self.take(8)?.try_into().unwrap()))
+    }
+    fn bool(&mut self) -> Result<bool> {
+        Ok(self.u8()? != 0)
+    }
+    fn len(&mut self, item: usize) -> Result<usize> {
+        let n = self.u64()? as usize;
+        if n.saturating_mul(item) > self.d.len() - self.p {
+            return Err(short());
+        }
+        Ok(n)
+    }
+    fn f64s(&mut self) -> Result<Vec<f64>> {
+        let n = self.len(8)?;
+        (0..n).map(|_| self.f64()).collect()
+    }
+    fn u32s(&mut self) -> Result<Vec<u32>> {
+        let n = self.len(4)?;
+        (0..n).map(|_| self.u32()).collect()
+    }
+    fn str(&mut self) -> Result<String> {
+        let n = self.len(1)?;
+        String::from_utf8(self.take(n)?.to_vec()).map_err(|_| DemError::CorruptSnapshot("a name is not UTF-8".into()))
+    }
+    fn timefn(&mut self) -> Result<TimeFn> {
+        let n = self.len(1)?;
+        let mut terms = Vec::with_capacity(n);
+        for _ in 0..n {
+            terms.push(match self.u8()? {
+                0 => Term::Constant(self.f64()?),
+                1 => Term::PiecewiseLinear { t: self.f64s()?, v: self.f64s()? },
+                2 => Term::Sine { amplitude: self.f64()?, freq_hz: self.f64()?, phase: self.f64()? },
+                k => return Err(DemError::CorruptSnapshot(format!("unknown time-function term {k}"))),
+            });
+        }
+        Ok(TimeFn { terms })
+    }
+}
+
+fn put_model(w: &mut W, m: &Option<ContactModel>) {
+    match m {
+        None => w.u8(0),
+        Some(m) => {
+            w.u8(1);
+            match m.stiffness {
+                Stiffness::Direct { kn, ks } => {
+                    w.u8(0);
+                    w.f64(kn);
+                    w.f64(ks);
+                }
+                Stiffness::Deformability { emod, kratio } => {
+                    w.u8(1);
+                    w.f64(emod);
+                    w.f64(kratio);
+                }
+            }
+            match m.damping {
+                Damping::Critical { beta_n, beta_s } => {
+                    w.u8(0);
+                    w.f64(beta_n);
+                    w.f64(beta_s);
+                }
+                Damping::MassProportional { gamma_n, gamma_t } => {
+                    w.u8(1);
+                    w.f64(gamma_n);
+                    w.f64(gamma_t);
+                }
+            }
+            w.f64(m.friction);
+            w.f64(m.rolling_friction);
+            w.bool(m.no_tension);
+        }
+    }
+}
+
+fn get_model(r: &mut R) -> Result<Option<ContactModel>> {
+    if r.u8()? == 0 {
+        return Ok(None);
+    }
+    let stiffness = match r.u8()? {
+        0 => Stiffness::Direct { kn: r.f64()?, ks: r.f64()? },
+        _ => Stiffness::Deformability { emod: r.f64()?, kratio: r.f64()? },
+    };
+    let damping = match r.u8()? {
+        0 => Damping::Critical { beta_n: r.f64()?, beta_s: r.f64()? },
+        _ => Damping::MassProportional { gamma_n: r.f64()?, gamma_t: r.f64()? },
+    };
+    Ok(Some(ContactModel { stiffness, damping, friction: r.f64()?, rolling_friction: r.f64()?, no_tension: r.bool()? }))
+}
+
+impl World {
+    /// Serialise the whole state.
+    pub fn snapshot(&self) -> Vec<u8> {
+        let mut w = W::default();
+        w.0.extend_from_slice(MAGIC);
+        w.u32(VERSION);
+        let s = &self.settings;
+        w.f64(s.dt);
+        w.f64(s.gravity[0]);
+        w.f64(s.gravity[1]);
+        w.f64(s.thickness);
+        w.f64(s.skin.unwrap_or(f64::NAN));
+        w.bool(s.domain.is_some());
+        for v in s.domain.unwrap_or([0.0; 4]) {
+            w.f64(v);
+        }
+        w.f64(s.max_overlap);
+        w.bool(s.track_energy);
+        w.u64(s.record_walls_every);
+        w.u64(s.threads as u64);
+        // materials
+        w.u64(self.materials.names.len() as u64);
+        for n in &self.materials.names {
+            w.str(n);
+        }
+        for m in self.materials.models() {
+            put_model(&mut w, m);
+        }
+        // bodies
+        let b = &self.bodies;
+        w.u64(b.state.len() as u64);
+        for s in &b.state {
+            for v in [s.x, s.y, s.theta, s.vx, s.vy, s.w, s.fx, s.fy, s.torque, s.dtfm, s.dtfi] {
+                w.f64(v);
+            }
+            w.u8(s.fix);
+            w.bool(s.disc);
+        }
+        for v in [&b.mass, &b.inertia, &b.fix_vx, &b.fix_vy, &b.fix_w, &b.local_damping, &b.local_x, &b.local_y] {
+            w.f64s(v);
+        }
+        w.u32s(&b.material);
+        w.u32s(&b.elem_start);
+        w.u64(b.elems.len() as u64);
+        for e in &b.elems {
+            for v in [e.x, e.y, e.vx, e.vy, e.w, e.r, e.m] {
+                w.f64(v);
+            }
+            w.u32(e.body);
+            w.u32(e.material);
+        }
+        // walls
+        w.u64(self.walls.len() as u64);
+        for wall in &self.walls {
+            w.u64(wall.vertices0.len() as u64);
+            for v in &wall.vertices0 {
+                w.f64(v[0]);
+                w.f64(v[1]);
+            }
+            w.bool(wall.closed);
+            w.f64(wall.pivot0[0]);
+            w.f64(wall.pivot0[1]);
+            w.u32(wall.material);
+            match &wall.motion {
+                Motion::Velocity { vx, vy, omega } => {
+                    w.u8(0);
+                    w.timefn(vx);
+                    w.timefn(vy);
+                    w.timefn(omega);
+                }
+                Motion::Position { x, y, angle } => {
+                    w.u8(1);
+                    w.timefn(x);
+                    w.timefn(y);
+                    w.timefn(angle);
+                }
+                Motion::Servo { axis, target, gain, max_speed, base_vx, base_vy } => {
+                    w.u8(2);
+                    w.f64(axis[0]);
+                    w.f64(axis[1]);
+                    w.f64(*target);
+                    w.f64(*gain);
+                    w.f64(*max_speed);
+                    w.timefn(base_vx);
+                    w.timefn(base_vy);
+                }
+            }
+            for v in [wall.disp[0], wall.disp[1], wall.angle, wall.vel[0], wall.vel[1], wall.omega, wall.force[0], wall.force[1], wall.moment, wall.power, wall.work, wall.moved_since_build] {
+                w.f64(v);
+            }
+        }
+        // lists
+        let l = &self.lists;
+        w.u32s(&l.start);
+        w.u64(l.contacts.len() as u64);
+        for c in &l.contacts {
+            for v in [c.sx, c.sy, c.m, c.m_eff] {
+                w.f64(v);
+            }
+            w.u32(c.j);
+            w.u32(c.touching);
+        }
+        w.u32s(&l.wall_start);
+        w.u64(l.wall_contacts.len() as u64);
+        for c in &l.wall_contacts {
+            w.u32(c.e);
+            w.u32(c.seg);
+            for v in [c.sx, c.sy, c.m, c.fx, c.fy, c.t, c.qx, c.qy] {
+                w.f64(v);
+            }
+            w.bool(c.touching);
+        }
+        w.f64s(&l.ref_x);
+        w.f64s(&l.ref_y);
+        w.u64(l.builds);
+        // counters
+        w.u64(self.step);
+        w.f64(self.time);
+        for v in [self.energy.dashpot, self.energy.friction, self.energy.rolling, self.energy.local_damping, self.skin] {
+            w.f64(v);
+        }
+        w.bool(self.forces_valid);
+        w.f64s(&self.wall_history);
+        let h = fnv1a(&w.0);
+        w.u64(h);
+        w.0
+    }
+
+    /// Rebuild a world from [`World::snapshot`] bytes.
+    pub fn from_snapshot(data: &[u8]) -> Result<World> {
+        if data.len() < 20 || &data[..8] != MAGIC {
+            return Err(DemError::CorruptSnapshot("not a dem2d snapshot (bad magic bytes)".into()));
+        }
+        let body = &data[..data.len() - 8];
+        let stored = u64::from_le_bytes(data[data.len() - 8..].try_into().unwrap());
+        if fnv1a(body) != stored {
+            return Err(DemError::CorruptSnapshot("checksum mismatch: the file is damaged or truncated".into()));
+        }
+        let mut r = R { d: body, p: 8 };
+        let version = r.u32()?;
+        if version != VERSION {
+            return Err(DemError::CorruptSnapshot(format!(
+                "snapshot format version {version}, this engine reads version {VERSION}"
+            )));
+        }
+        let dt = r.f64()?;
+        let gravity = [r.f64()?, r.f64()?];
+        let thickness = r.f64()?;
+        let skin = r.f64()?;
+        let has_domain = r.bool()?;
+        let dom = [r.f64()?, r.f64()?, r.f64()?, r.f64()?];
+        let settings = Settings {
+            dt,
+            gravity,
+            thickness,
+            skin: if skin.is_nan() { None } else { Some(skin) },
+            domain: if has_domain { Some(dom) } else { None },
+            max_overlap: r.f64()?,
+            track_energy: r.bool()?,
+            record_walls_every: r.u64()?,
+            threads: r.u64()? as usize,
+        };
+        let mut world = World::new(settings)?;
+        let nm = r.len(1)?;
+        let names = (0..nm).map(|_| r.str()).collect::<Result<Vec<_>>>()?;
+        let models = (0..nm * nm).map(|_| get_model(&mut r)).collect::<Result<Vec<_>>>()?;
+        world.materials = MaterialTable::from_parts(names, models);
+        let mut b = BodySet::default();
+        let ns = r.len(90)?;
+        for _ in 0..ns {
+            let mut v = [0.0; 11];
+            for x in v.iter_mut() {
+                *x = r.f64()?;
+            }
+            let [x, y, theta, vx, vy, w, fx, fy, torque, dtfm, dtfi] = v;
+            b.state.push(BodyState { x, y, theta, vx, vy, w, fx, fy, torque, dtfm, dtfi, fix: r.u8()?, disc: r.bool()? });
+        }
+        {
+            let fields: [&mut Vec<f64>; 8] =
+                [&mut b.mass, &mut b.inertia, &mut b.fix_vx, &mut b.fix_vy, &mut b.fix_w, &mut b.local_damping, &mut b.local_x, &mut b.local_y];
+            for f in fields {
+                *f = r.f64s()?;
+            }
+        }
+        b.material = r.u32s()?;
+        b.elem_start = r.u32s()?;
+        let ne = r.len(64)?;
+        for _ in 0..ne {
+            b.elems.push(Elem {
+                x: r.f64()?,
+                y: r.f64()?,
+                vx: r.f64()?,
+                vy: r.f64()?,
+                w: r.f64()?,
+                r: r.f64()?,
+                m: r.f64()?,
+                body: r.u32()?,
+                material: r.u32()?,
+            });
+        }
+        let nbody = b.state.len();
+        if [b.inertia.len(), b.fix_vx.len(), b.mass.len(), b.local_damping.len(), b.material.len()].iter().any(|&l| l != nbody)
+            || b.elem_start.len() != nbody + 1
+            || b.local_x.len() != ne
+        {
+            return Err(DemError::CorruptSnapshot("inconsistent body array lengths".into()));
+        }
+        world.bodies = b;
+        let nw = r.len(1)?;
+        for _ in 0..nw {
+            let nv = r.len(16)?;
+            let vertices = (0..nv).map(|_| Ok([r.f64()?, r.f64()?])).collect::<Result<Vec<_>>>()?;
+            let closed = r.bool()?;
+            let pivot = [r.f64()?, r.f64()?];
+            let material = r.u32()?;
+            let motion = match r.u8()? {
+                0 => Motion::Velocity { vx: r.timefn()?, vy: r.timefn()?, omega: r.timefn()? },
+                1 => Motion::Position { x: r.timefn()?, y: r.timefn()?, angle: r.timefn()? },
+                _ => Motion::Servo {
+                    axis: [r.f64()?, r.f64()?],
+                    target: r.f64()?,
+                    gain: r.f64()?,
+                    max_speed: r.f64()?,
+                    base_vx: r.timefn()?,
+                    base_vy: r.timefn()?,
+                },
+            };
+            let mut wall = Wall::new(vertices, closed, Some(pivot), material, motion)?;
+            wall.disp = [r.f64()?, r.f64()?];
+            wall.angle = r.f64()?;
+            wall.vel = [r.f64()?, r.f64()?];
+            wall.omega = r.f64()?;
+            wall.force = [r.f64()?, r.f64()?];
+            wall.moment = r.f64()?;
+            wall.power = r.f64()?;
+            wall.work = r.f64()?;
+            wall.moved_since_build = r.f64()?;
+            world.walls.push(wall);
+        }
+        let mut l = NeighborLists { start: r.u32s()?, ..Default::default() };
+        let nc = r.len(40)?;
+        for _ in 0..nc {
+            l.contacts.push(Contact {
+                sx: r.f64()?,
+                sy: r.f64()?,
+                m: r.f64()?,
+                m_eff: r.f64()?,
+                j: r.u32()?,
+                touching: r.u32()?,
+            });
+        }
+        l.wall_start = r.u32s()?;
+        let nwc = r.len(8)?;
+        for _ in 0..nwc {
+            l.wall_contacts.push(WallContact {
+                e: r.u32()?,
+                seg: r.u32()?,
+                sx: r.f64()?,
+                sy: r.f64()?,
+                m: r.f64()?,
+                fx: r.f64()?,
+                fy: r.f64()?,
+                t: r.f64()?,
+                qx: r.f64()?,
+                qy: r.f64()?,
+                touching: r.bool()?,
+            });
+        }
+        l.ref_x = r.f64s()?;
+        l.ref_y = r.f64s()?;
+        l.builds = r.u64()?;
+        world.lists = l;
+        world.step = r.u64()?;
+        world.time = r.f64()?;
+        world.energy = EnergyAccount { dashpot: r.f64()?, friction: r.f64()?, rolling: r.f64()?, local_damping: r.f64()? };
+        world.skin = r.f64()?;
+        world.forces_valid = r.bool()?;
+        world.wall_history = r.f64s()?;
+        if r.p != body.len() {
+            return Err(DemError::CorruptSnapshot("trailing bytes after the last record".into()));
+        }
+        world.materials.derive(world.settings.thickness);
+        world.segments = build_segments(&mut world.walls);
+        Ok(world)
+    }
+}

@@ -1,0 +1,1171 @@
+//! The world: bodies, walls, materials, lists and the time step
+//! (first half kick + drift -> walls -> broad phase -> contacts -> reduction + gravity + second half kick).
+//!
+//! Velocity Verlet as LAMMPS `fix nve/sphere` (equivalent to PFC's leapfrog): velocities are full-step between
+//! calls. All parallel work is split in chunks of fixed size and every sum runs in a fixed order, so results are
+//! bitwise identical for any thread count.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::bodies::{BodySet, BodyState, Elem, FIX_ROT, FIX_X, FIX_Y};
+use crate::broadphase::{NeighborLists, WallContact};
+use crate::contact::{force_law, Dissipation, Kinematics};
+use crate::error::{invalid, DemError, Result};
+use crate::material::{ContactModel, MaterialTable};
+use crate::walls::{build_segments, refresh_segments, seg_param, Motion, Segment, Wall, NONE};
+
+const BODY_CHUNK: usize = 1024;
+/// Elements per contact block (fixed, so results do not depend on the thread count).
+const BLOCK: usize = 2048;
+
+/// Accumulated energy bookkeeping (only while `track_energy` is on) [J].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EnergyAccount {
+    pub dashpot: f64,
+    pub friction: f64,
+    pub rolling: f64,
+    pub local_damping: f64,
+}
+
+/// Wall-clock seconds spent per stage of the step.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StageTimers {
+    pub integrate: f64,
+    pub walls: f64,
+    pub neighbor: f64,
+    pub contacts: f64,
+    pub reduce: f64,
+}
+
+/// Settings of a world.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    /// Time step [s].
+    pub dt: f64,
+    /// Gravity [m/s^2].
+    pub gravity: [f64; 2],
+    /// Out-of-plane thickness of every body [m] (PFC2D: 1 m).
+    pub thickness: f64,
+    /// Verlet skin [m]; None = 0.25 x the largest element radius.
+    pub skin: Option<f64>,
+    /// Bodies leaving [xmin, xmax] x [ymin, ymax] stop the run.
+    pub domain: Option<[f64; 4]>,
+    /// Largest overlap allowed, as a fraction of the smaller radius, before the run stops.
+    pub max_overlap: f64,
+    /// Accumulate dissipated energies (costs a little per contact).
+    pub track_energy: bool,
+    /// Record the wall time series every this many steps (0 = off).
+    pub record_walls_every: u64,
+    /// Worker threads (0 = all cores).
+    pub threads: usize,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            dt: 1e-6,
+            gravity: [0.0, -9.81],
+            thickness: 1.0,
+            skin: None,
+            domain: None,
+            max_overlap: 0.5,
+            track_energy: false,
+            record_walls_every: 0,
+            threads: 0,
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+struct SyncPtr<T>(*mut T);
+unsafe impl<T> Sync for SyncPtr<T> {}
+unsafe impl<T> Send for SyncPtr<T> {}
+impl<T> SyncPtr<T> {
+    #[inline(always)]
+    unsafe fn at(&self, i: usize) -> &mut T {
+        &mut *self.0.add(i)
+    }
+}
+
+/// Per-chunk result of a parallel stage: first error (lowest index wins), largest displacement, energies.
+#[derive(Default)]
+struct ChunkOut {
+    error: Option<DemError>,
+    max_disp_sq: f64,
+    diss: Dissipation,
+    local: f64,
+}
+
+fn merge(outs: Vec<ChunkOut>) -> ChunkOut {
+    let mut acc = ChunkOut::default();
+    for o in outs {
+        if acc.error.is_none() {
+            acc.error = o.error;
+        }
+        acc.max_disp_sq = acc.max_disp_sq.max(o.max_disp_sq);
+        acc.diss.add(&o.diss);
+        acc.local += o.local;
+    }
+    acc
+}
+
+/// A 2D DEM world.
+pub struct World {
+    pub settings: Settings,
+    pub bodies: BodySet,
+    pub walls: Vec<Wall>,
+    pub segments: Vec<Segment>,
+    pub materials: MaterialTable,
+    pub lists: NeighborLists,
+    pub step: u64,
+    pub time: f64,
+    pub energy: EnergyAccount,
+    /// Wall time series: per record and wall, [t, fx, fy, moment, power, work, dx, dy, angle].
+    pub wall_history: Vec<f64>,
+    pub timers: StageTimers,
+    pub(crate) forces_valid: bool,
+    pub(crate) skin: f64,
+    /// Per-element force accumulators of the last evaluation [fx, fy, moment] (derived each step).
+    acc: Vec<[f64; 3]>,
+    cross: Vec<Vec<(u32, [f64; 3])>>,
+    cross_acc: Vec<[f64; 3]>,
+    cross_stamp: Vec<u64>,
+    cross_touched: Vec<u32>,
+    pool: Option<Arc<rayon::ThreadPool>>,
+}
+
+impl World {
+    pub fn new(settings: Settings) -> Result<Self> {
+        let mut w = World {
+            settings: Settings::default(),
+            bodies: BodySet::default(),
+            walls: vec![],
+            segments: vec![],
+            materials: MaterialTable::default(),
+            lists: NeighborLists::default(),
+            step: 0,
+            time: 0.0,
+            energy: EnergyAccount::default(),
+            wall_history: vec![],
+            timers: StageTimers::default(),
+            forces_valid: false,
+            skin: 0.0,
+            acc: vec![],
+            cross: vec![],
+            cross_acc: vec![],
+            cross_stamp: vec![],
+            cross_touched: vec![],
+            pool: None,
+        };
+        w.set_settings(settings)?;
+        Ok(w)
+    }
+
+    pub fn set_settings(&mut self, s: Settings) -> Result<()> {
+        if !(s.dt.is_finite() && s.dt > 0.0) {
+            return Err(invalid("dt", s.dt, "a finite time step > 0 s"));
+        }
+        if !s.gravity.iter().all(|g| g.is_finite()) {
+            return Err(invalid("gravity", format!("{:?}", s.gravity), "finite components [m/s^2]"));
+        }
+        if !(s.thickness.is_finite() && s.thickness > 0.0) {
+            return Err(invalid("thickness", s.thickness, "a finite thickness > 0 m"));
+        }
+        if let Some(skin) = s.skin {
+            if !(skin.is_finite() && skin > 0.0) {
+                return Err(invalid("skin", skin, "a finite Verlet skin > 0 m"));
+            }
+        }
+        if let Some(d) = s.domain {
+            if !(d.iter().all(|v| v.is_finite()) && d[0] < d[1] && d[2] < d[3]) {
+                return Err(invalid("domain", format!("{d:?}"), "[xmin, xmax, ymin, ymax] with xmin < xmax, ymin < ymax"));
+            }
+        }
+        if !(s.max_overlap.is_finite() && s.max_overlap > 0.0) {
+            return Err(invalid("max_overlap", s.max_overlap, "a fraction > 0 of the smaller radius"));
+        }
+        let rebuild_pool = self.pool.is_none() || self.settings.threads != s.threads;
+        let thickness_changed = self.settings.thickness != s.thickness;
+        self.settings = s;
+        if rebuild_pool {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(self.settings.threads)
+                .build()
+                .map_err(|e| invalid("threads", self.settings.threads, &format!("a usable thread count ({e})")))?;
+            self.pool = Some(Arc::new(pool));
+        }
+        if thickness_changed {
+            self.forces_valid = false;
+        }
+        Ok(())
+    }
+
+    pub fn threads(&self) -> usize {
+        self.pool.as_ref().map(|p| p.current_num_threads()).unwrap_or(1)
+    }
+
+    // ----------------------------------------------------------------------------------------- building
+
+    /// Index of a material, created if new.
+    pub fn material(&mut self, name: &str) -> usize {
+        self.materials.material(name)
+    }
+
+    pub fn set_contact(&mut self, a: &str, b: &str, model: ContactModel) -> Result<()> {
+        let ia = self.material(a);
+        let ib = self.material(b);
+        self.materials.set(ia, ib, model)?;
+        self.forces_valid = false;
+        Ok(())
+    }
+
+    /// Add a disc of radius r and areal density rho_t = rho * thickness ... given as density [kg/m^3].
+    pub fn add_disc(&mut self, x: f64, y: f64, r: f64, density: f64, material: usize) -> Result<usize> {
+        if !(x.is_finite() && y.is_finite()) {
+            return Err(invalid("disc position", format!("({x}, {y})"), "finite coordinates [m]"));
+        }
+        if !(r.is_finite() && r > 0.0) {
+            return Err(invalid("disc radius", r, "a finite radius > 0 m"));
+        }
+        if !(density.is_finite() && density > 0.0) {
+            return Err(invalid("density", density, "a finite density > 0 kg/m^3"));
+        }
+        self.check_material(material)?;
+        let m = density * std::f64::consts::PI * r * r * self.settings.thickness;
+        self.bodies.push_body(x, y, 0.0, m, 0.5 * m * r * r, material as u32, &[(0.0, 0.0, r)]);
+        self.forces_valid = false;
+        Ok(self.bodies.n_bodies() - 1)
+    }
+
+    /// Add a rigid clump: pebbles (x, y, r) in its body frame about its centre of mass, with mass [kg] and polar
+    /// inertia about the centre of mass [kg m^2], placed at (x, y) with angle theta.
+    #[allow(clippy::too_many_arguments)]
+    pub fn add_clump(
+        &mut self,
+        x: f64,
+        y: f64,
+        theta: f64,
+        pebbles: &[(f64, f64, f64)],
+        mass: f64,
+        inertia: f64,
+        material: usize,
+    ) -> Result<usize> {
+        if pebbles.is_empty() {
+            return Err(invalid("clump pebbles", 0, "at least one pebble"));
+        }
+        if pebbles.iter().any(|p| !(p.0.is_finite() && p.1.is_finite() && p.2.is_finite() && p.2 > 0.0)) {
+            return Err(invalid("clump pebbles", "a pebble", "finite offsets and radii > 0 [m]"));
+        }
+        if !(x.is_finite() && y.is_finite() && theta.is_finite()) {
+            return Err(invalid("clump pose", format!("({x}, {y}, {theta})"), "finite position [m] and angle [rad]"));
+        }
+        if !(mass.is_finite() && mass > 0.0) {
+            return Err(invalid("clump mass", mass, "a finite mass > 0 kg"));
+        }
+        if !(inertia.is_finite() && inertia > 0.0) {
+            return Err(invalid("clump inertia", inertia, "a finite polar inertia > 0 kg m^2"));
+        }
+        self.check_material(material)?;
+        self.bodies.push_body(x, y, theta, mass, inertia, material as u32, pebbles);
+        self.forces_valid = false;
+        Ok(self.bodies.n_bodies() - 1)
+    }
+
+    pub fn add_wall(&mut self, vertices: Vec<[f64; 2]>, closed: bool, pivot: Option<[f64; 2]>, material: usize, motion: Motion) -> Result<usize> {
+        self.check_material(material)?;
+        self.walls.push(Wall::new(vertices, closed, pivot, material as u32, motion)?);
+        self.forces_valid = false;
+        Ok(self.walls.len() - 1)
+    }
+
+    pub fn set_wall_motion(&mut self, wall: usize, motion: Motion) -> Result<()> {
+        motion.validate()?;
+        let w = self.walls.get_mut(wall).ok_or_else(|| invalid("wall", wall, "an existing wall id"))?;
+        w.motion = motion;
+        Ok(())
+    }
+
+    fn check_material(&self, m: usize) -> Result<()> {
+        if m >= self.materials.n() {
+            return Err(invalid("material", m, &format!("an existing material id (0..{})", self.materials.n())));
+        }
+        Ok(())
+    }
+
+    fn check_body(&self, b: usize) -> Result<()> {
+        if b >= self.bodies.n_bodies() {
+            return Err(invalid("body", b, &format!("an existing body id (0..{})", self.bodies.n_bodies())));
+        }
+        Ok(())
+    }
+
+    /// Fix degrees of freedom (bits FIX_X, FIX_Y, FIX_ROT) at prescribed velocities.
+    pub fn set_fixity(&mut self, b: usize, flags: u8, vx: f64, vy: f64, w: f64) -> Result<()> {
+        self.check_body(b)?;
+        if !(vx.is_finite() && vy.is_finite() && w.is_finite()) {
+            return Err(invalid("prescribed velocity", format!("({vx}, {vy}, {w})"), "finite values"));
+        }
+        self.bodies.state[b].fix = flags & (FIX_X | FIX_Y | FIX_ROT);
+        self.bodies.fix_vx[b] = vx;
+        self.bodies.fix_vy[b] = vy;
+        self.bodies.fix_w[b] = w;
+        if flags & FIX_X != 0 {
+            self.bodies.state[b].vx = vx;
+        }
+        if flags & FIX_Y != 0 {
+            self.bodies.state[b].vy = vy;
+        }
+        if flags & FIX_ROT != 0 {
+            self.bodies.state[b].w = w;
+        }
+        self.sync_elems_of(b);
+        self.forces_valid = false;
+        Ok(())
+    }
+
+    pub fn set_velocity(&mut self, b: usize, vx: f64, vy: f64, w: f64) -> Result<()> {
+        self.check_body(b)?;
+        if !(vx.is_finite() && vy.is_finite() && w.is_finite()) {
+            return Err(invalid("velocity", format!("({vx}, {vy}, {w})"), "finite values"));
+        }
+        self.bodies.state[b].vx = vx;
+        self.bodies.state[b].vy = vy;
+        self.bodies.state[b].w = w;
+        self.sync_elems_of(b);
+        Ok(())
+    }
+
+    pub fn set_pose(&mut self, b: usize, x: f64, y: f64, theta: f64) -> Result<()> {
+        self.check_body(b)?;
+        if !(x.is_finite() && y.is_finite() && theta.is_finite()) {
+            return Err(invalid("pose", format!("({x}, {y}, {theta})"), "finite values"));
+        }
+        self.bodies.state[b].x = x;
+        self.bodies.state[b].y = y;
+        self.bodies.state[b].theta = theta;
+        self.sync_elems_of(b);
+        self.forces_valid = false;
+        Ok(())
+    }
+
+    pub fn set_local_damping(&mut self, b: usize, alpha: f64) -> Result<()> {
+        self.check_body(b)?;
+        if !(alpha.is_finite() && (0.0..1.0).contains(&alpha)) {
+            return Err(invalid("local damping", alpha, "a coefficient in [0, 1)"));
+        }
+        self.bodies.local_damping[b] = alpha;
+        Ok(())
+    }
+
+    fn sync_elems_of(&mut self, b: usize) {
+        let bs = &mut self.bodies;
+        let (s, c) = bs.state[b].theta.sin_cos();
+        let m = bs.contact_mass(b);
+        for e in bs.elems_of(b) {
+            let ox = c * bs.local_x[e] - s * bs.local_y[e];
+            let oy = s * bs.local_x[e] + c * bs.local_y[e];
+            let el = &mut bs.elems[e];
+            el.x = bs.state[b].x + ox;
+            el.y = bs.state[b].y + oy;
+            el.vx = bs.state[b].vx - bs.state[b].w * oy;
+            el.vy = bs.state[b].vy + bs.state[b].w * ox;
+            el.w = bs.state[b].w;
+            el.m = m;
+        }
+    }
+
+    // ----------------------------------------------------------------------------------------- checks
+
+    /// Critical time-step estimate [s]: min over bodies of sqrt(m / k) and sqrt(I / k_rot), with the stiffest
+    /// contact the body can have, corrected for dashpots (k / (sqrt(1 + beta^2) - beta)^2). Returns the bound and
+    /// the body that sets it.
+    pub fn critical_dt(&mut self) -> Result<(f64, usize)> {
+        self.materials.derive(self.settings.thickness);
+        self.require_materials()?;
+        let nm = self.materials.n();
+        let mut used = vec![false; nm];
+        for &m in &self.bodies.material {
+            used[m as usize] = true;
+        }
+        for w in &self.walls {
+            used[w.material as usize] = true;
+        }
+        let mut best = (f64::INFINITY, 0usize);
+        for b in 0..self.bodies.n_bodies() {
+            let mb = self.bodies.material[b] as usize;
+            let m = self.bodies.mass[b];
+            let mut k = 0.0f64;
+            let mut ks = 0.0f64;
+            let mut beta = 0.0f64;
+            let mut rolling = false;
+            for (other, &u) in used.iter().enumerate() {
+                if !u || !self.materials.pair(mb, other).defined {
+                    continue;
+                }
+                let p = self.materials.pair(mb, other);
+                k = k.max(p.kn_max());
+                ks = ks.max(p.kn_max() * p.ks_over_kn);
+                beta = beta.max(p.beta_max(m));
+                rolling |= p.mu_r > 0.0;
+            }
+            if k == 0.0 {
+                continue;
+            }
+            let corr = ((1.0 + beta * beta).sqrt() - beta).powi(2);
+            let arm = self
+                .bodies
+                .elems_of(b)
+                .map(|e| (self.bodies.local_x[e].hypot(self.bodies.local_y[e])) + self.bodies.elems[e].r)
+                .fold(0.0, f64::max);
+            let rmax = self.bodies.elems_of(b).map(|e| self.bodies.elems[e].r).fold(0.0, f64::max);
+            let k_rot = ks * arm * arm + if rolling { ks * rmax * rmax } else { 0.0 };
+            let mut dt_b = (m * corr / k).sqrt();
+            if k_rot > 0.0 {
+                dt_b = dt_b.min((self.bodies.inertia[b] * corr / k_rot).sqrt());
+            }
+            if dt_b < best.0 {
+                best = (dt_b, b);
+            }
+        }
+        Ok(best)
+    }
+
+    fn require_materials(&self) -> Result<()> {
+        let nm = self.materials.n();
+        let mut body_mats = vec![false; nm];
+        for &m in &self.bodies.material {
+            body_mats[m as usize] = true;
+        }
+        for a in 0..nm {
+            if !body_mats[a] {
+                continue;
+            }
+            for b in 0..nm {
+                if body_mats[b] {
+                    self.materials.require(a, b)?;
+                }
+            }
+            for w in &self.walls {
+                self.materials.require(a, w.material as usize)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Validate, derive constants, build lists and evaluate the forces of the current state (history untouched).
+    pub fn prepare(&mut self) -> Result<()> {
+        if self.bodies.n_bodies() == 0 {
+            return Err(invalid("bodies", 0, "at least one body before running"));
+        }
+        self.require_materials()?;
+        let (crit, body) = self.critical_dt()?;
+        if self.settings.dt > crit {
+            return Err(DemError::UnsafeTimeStep { dt: self.settings.dt, critical: crit, body });
+        }
+        self.materials.derive(self.settings.thickness);
+        for b in 0..self.bodies.n_bodies() {
+            self.sync_elems_of(b);
+        }
+        let rmax = self.bodies.elems.iter().map(|e| e.r).fold(0.0, f64::max);
+        self.skin = self.settings.skin.unwrap_or(0.25 * rmax);
+        self.segments = build_segments(&mut self.walls);
+        let n = self.bodies.n_elems();
+        // Elements appended since the last build keep the history of the old ones.
+        if self.lists.builds > 0 && self.lists.start.len() < n + 1 {
+            let last = *self.lists.start.last().unwrap();
+            self.lists.start.resize(n + 1, last);
+        }
+        self.lists.rebuild(&self.bodies.elems, &self.segments, self.skin);
+        for w in self.walls.iter_mut() {
+            w.moved_since_build = 0.0;
+        }
+        self.compute_forces(false)?;
+        self.bodies.update_kick_factors(self.settings.dt);
+        let out = self.finish_sweep(false);
+        if let Some(e) = out.error {
+            return Err(e);
+        }
+        self.forces_valid = true;
+        Ok(())
+    }
+
+    // ----------------------------------------------------------------------------------------- stepping
+
+    /// Advance `steps` time steps.
+    pub fn run(&mut self, steps: u64) -> Result<()> {
+        if steps == 0 {
+            return Ok(());
+        }
+        if !self.forces_valid {
+            self.prepare()?;
+        }
+        let pool = self.pool.clone().expect("thread pool");
+        pool.install(|| self.run_inner(steps))
+    }
+
+    fn run_inner(&mut self, steps: u64) -> Result<()> {
+        self.bodies.update_kick_factors(self.settings.dt);
+        let mut pending_finish = false;
+        for _ in 0..steps {
+            let t0 = Instant::now();
+            let out = if pending_finish { self.finish_and_start() } else { self.start_sweep() };
+            self.timers.integrate += t0.elapsed().as_secs_f64();
+            if let Some(e) = out.error {
+                self.forces_valid = false;
+                return Err(e);
+            }
+            self.energy.local_damping += out.local;
+            let mut max_disp_sq = out.max_disp_sq;
+
+            let t1 = Instant::now();
+            let dt = self.settings.dt;
+            let t = self.time;
+            if !self.walls.is_empty() {
+                for w in self.walls.iter_mut() {
+                    if !w.is_static() {
+                        w.advance(t, dt);
+                    }
+                    max_disp_sq = max_disp_sq.max(w.moved_since_build * w.moved_since_build);
+                }
+                refresh_segments(&self.walls, &mut self.segments);
+            }
+            self.step += 1;
+            self.time = t + dt;
+            let t2 = Instant::now();
+            self.timers.walls += (t2 - t1).as_secs_f64();
+
+            if self.lists.needs_rebuild(max_disp_sq, self.skin) {
+                self.lists.rebuild(&self.bodies.elems, &self.segments, self.skin);
+                for w in self.walls.iter_mut() {
+                    w.moved_since_build = 0.0;
+                }
+            }
+            let t3 = Instant::now();
+            self.timers.neighbor += (t3 - t2).as_secs_f64();
+
+            if let Err(e) = self.compute_forces(true) {
+                self.forces_valid = false;
+                return Err(e);
+            }
+            self.timers.contacts += t3.elapsed().as_secs_f64();
+            pending_finish = true;
+        }
+        let t4 = Instant::now();
+        let out = self.finish_sweep(true);
+        self.timers.reduce += t4.elapsed().as_secs_f64();
+        if let Some(e) = out.error {
+            self.forces_valid = false;
+            return Err(e);
+        }
+        self.energy.local_damping += out.local;
+        self.record_walls();
+        Ok(())
+    }
+
+    /// Evaluate all contact forces at the current positions (half-step velocities).
+    fn compute_forces(&mut self, update: bool) -> Result<()> {
+        let track = self.settings.track_energy && update;
+        let out = if track { self.particle_contacts::<true>(update) } else { self.particle_contacts::<false>(update) };
+        if let Some(e) = out.error {
+            return Err(e);
+        }
+        let wout = if track { self.wall_contacts::<true>(update) } else { self.wall_contacts::<false>(update) };
+        if let Some(e) = wout.error {
+            return Err(e);
+        }
+        if track {
+            self.energy.dashpot += out.diss.dashpot + wout.diss.dashpot;
+            self.energy.friction += out.diss.friction + wout.diss.friction;
+            self.energy.rolling += out.diss.rolling + wout.diss.rolling;
+        }
+        self.wall_totals(update);
+        Ok(())
+    }
+
+    /// Particle-particle contacts. Elements are split in blocks of fixed size (independent of the thread count);
+    /// each block scatters its forces into the accumulators of its own elements in list order, and forces on
+    /// elements of later blocks go to a per-block buffer that is applied afterwards in block order. Every
+    /// element therefore sums its forces in the same order whatever the number of threads.
+    fn particle_contacts<const ENERGY: bool>(&mut self, update: bool) -> ChunkOut {
+        let n = self.bodies.n_elems();
+        self.acc.resize(n, [0.0; 3]);
+        let nblocks = n.div_ceil(BLOCK);
+        self.cross.resize_with(nblocks, Vec::new);
+        let elems = &self.bodies.elems;
+        let start = &self.lists.start;
+        let contacts = SyncPtr(self.lists.contacts.as_mut_ptr());
+        let acc = SyncPtr(self.acc.as_mut_ptr());
+        let mats = &self.materials;
+        let dt = self.settings.dt;
+        let max_overlap = self.settings.max_overlap;
+        let step = self.step;
+        let outs: Vec<ChunkOut> = self
+            .cross
+            .par_iter_mut()
+            .enumerate()
+            .map(|(blk, cross)| {
+                let mut out = ChunkOut::default();
+                cross.clear();
+                let (i0, i1) = (blk * BLOCK, ((blk + 1) * BLOCK).min(n));
+                // SAFETY: a block writes only the accumulators of its own elements and its own contacts.
+                for e in i0..i1 {
+                    *unsafe { acc.at(e) } = [0.0; 3];
+                }
+                for i in i0..i1 {
+                    let ei = &elems[i];
+                    let mut fi = *unsafe { acc.at(i) };
+                    for k in start[i] as usize..start[i + 1] as usize {
+                        let c = unsafe { contacts.at(k) };
+                        let ej = &elems[c.j as usize];
+                        let dx = ei.x - ej.x;
+                        let dy = ei.y - ej.y;
+                        let rsq = dx * dx + dy * dy;
+                        let radsum = ei.r + ej.r;
+                        if rsq >= radsum * radsum {
+                            if update && c.touching != 0 {
+                                c.sx = 0.0;
+                                c.sy = 0.0;
+                                c.m = 0.0;
+                                c.touching = 0;
+                            }
+                            continue;
+                        }
+                        let r = rsq.sqrt();
+                        let delta = radsum - r;
+                        if (delta > max_overlap * ei.r.min(ej.r) || r == 0.0) && out.error.is_none() {
+                            out.error = Some(DemError::RunawayOverlap {
+                                step,
+                                body_a: ei.body as usize,
+                                body_b: Some(ej.body as usize),
+                                wall: None,
+                                overlap_ratio: delta / ei.r.min(ej.r),
+                            });
+                        }
+                        let rinv = 1.0 / r;
+                        let p = mats.pair(ei.material as usize, ej.material as usize);
+                        let kin = Kinematics {
+                            nx: dx * rinv,
+                            ny: dy * rinv,
+                            delta,
+                            vrx: ei.vx - ej.vx,
+                            vry: ei.vy - ej.vy,
+                            wr: ei.r * ei.w + ej.r * ej.w,
+                            dw: ei.w - ej.w,
+                            m_eff: c.m_eff,
+                            kn: p.kn_pair(ei.r, ej.r),
+                            r1: ei.r,
+                            r2: ej.r,
+                        };
+                        let f = force_law::<ENERGY>(&kin, p, &mut c.sx, &mut c.sy, &mut c.m, dt, update, &mut out.diss);
+                        c.touching = 1;
+                        fi[0] += f.fx;
+                        fi[1] += f.fy;
+                        fi[2] += -ei.r * f.tor_shear + f.m_roll;
+                        let fj = [-f.fx, -f.fy, -ej.r * f.tor_shear - f.m_roll];
+                        let j = c.j as usize;
+                        if j < i1 {
+                            let a = unsafe { acc.at(j) };
+                            a[0] += fj[0];
+                            a[1] += fj[1];
+                            a[2] += fj[2];
+                        } else {
+                            cross.push((c.j, fj));
+                        }
+                    }
+                    *unsafe { acc.at(i) } = fi;
+                }
+                out
+            })
+            .collect();
+        // Forces across blocks, applied in block order: the partial sum of every earlier block comes first.
+        self.cross_stamp.resize(n, u64::MAX);
+        self.cross_acc.resize(n, [0.0; 3]);
+        let stamp = self.step.wrapping_add(update as u64 * (1 << 63));
+        self.cross_touched.clear();
+        for list in &self.cross {
+            for &(j, f) in list {
+                let j = j as usize;
+                if self.cross_stamp[j] != stamp {
+                    self.cross_stamp[j] = stamp;
+                    self.cross_acc[j] = [0.0; 3];
+                    self.cross_touched.push(j as u32);
+                }
+                let a = &mut self.cross_acc[j];
+                a[0] += f[0];
+                a[1] += f[1];
+                a[2] += f[2];
+            }
+        }
+        for &j in &self.cross_touched {
+            let (c, a) = (self.cross_acc[j as usize], &mut self.acc[j as usize]);
+            *a = [c[0] + a[0], c[1] + a[1], c[2] + a[2]];
+        }
+        merge(outs)
+    }
+
+    fn wall_contacts<const ENERGY: bool>(&mut self, update: bool) -> ChunkOut {
+        let mut out = ChunkOut::default();
+        let elems = &self.bodies.elems;
+        let segs = &self.segments;
+        let walls = &self.walls;
+        let mats = &self.materials;
+        let dt = self.settings.dt;
+        for (k, wc) in self.lists.wall_contacts.iter_mut().enumerate() {
+            let e = &elems[wc.e as usize];
+            let s = &segs[wc.seg as usize];
+            let touching = wall_geometry(e, s, wc.seg, segs);
+            let Some((qx, qy, rsq)) = touching else {
+                reset_wall_contact(wc, update);
+                continue;
+            };
+            let r = rsq.sqrt();
+            let delta = e.r - r;
+            if (delta / e.r > self.settings.max_overlap || r == 0.0) && out.error.is_none() {
+                out.error = Some(DemError::RunawayOverlap {
+                    step: self.step,
+                    body_a: e.body as usize,
+                    body_b: None,
+                    wall: Some(s.wall as usize),
+                    overlap_ratio: delta / e.r,
+                });
+            }
+            let _ = k;
+            let wall = &walls[s.wall as usize];
+            let piv = wall.pivot();
+            let vwx = wall.vel[0] - wall.omega * (qy - piv[1]);
+            let vwy = wall.vel[1] + wall.omega * (qx - piv[0]);
+            let p = mats.pair(e.material as usize, wall.material as usize);
+            let rinv = 1.0 / r;
+            let kin = Kinematics {
+                nx: (e.x - qx) * rinv,
+                ny: (e.y - qy) * rinv,
+                delta,
+                vrx: e.vx - vwx,
+                vry: e.vy - vwy,
+                wr: e.r * e.w,
+                dw: e.w - wall.omega,
+                m_eff: e.m,
+                kn: p.kn_wall(),
+                r1: e.r,
+                r2: f64::INFINITY,
+            };
+            let f = force_law::<ENERGY>(&kin, p, &mut wc.sx, &mut wc.sy, &mut wc.m, dt, update, &mut out.diss);
+            wc.fx = f.fx;
+            wc.fy = f.fy;
+            wc.t = -e.r * f.tor_shear + f.m_roll;
+            wc.qx = qx;
+            wc.qy = qy;
+            wc.touching = true;
+        }
+        out
+    }
+
+    /// Sum the forces on each wall (fixed order), then power and work.
+    fn wall_totals(&mut self, update: bool) {
+        if self.walls.is_empty() {
+            return;
+        }
+        let mut f = vec![[0.0f64; 3]; self.walls.len()];
+        for wc in &self.lists.wall_contacts {
+            if !wc.touching {
+                continue;
+            }
+            let w = self.segments[wc.seg as usize].wall as usize;
+            let piv = self.walls[w].pivot();
+            let fx = -wc.fx;
+            let fy = -wc.fy;
+            f[w][0] += fx;
+            f[w][1] += fy;
+            f[w][2] += (wc.qx - piv[0]) * fy - (wc.qy - piv[1]) * fx - wc.m;
+        }
+        let dt = self.settings.dt;
+        for (wall, fw) in self.walls.iter_mut().zip(f) {
+            let (old_f, old_m) = (wall.force, wall.moment);
+            wall.force = [fw[0], fw[1]];
+            wall.moment = fw[2];
+            // power delivered to the particles: minus the particles' force on the wall times the wall velocity
+            wall.power = -(fw[0] * wall.vel[0] + fw[1] * wall.vel[1] + fw[2] * wall.omega);
+            if update {
+                let fx = 0.5 * (old_f[0] + fw[0]);
+                let fy = 0.5 * (old_f[1] + fw[1]);
+                let m = 0.5 * (old_m + fw[2]);
+                wall.work -= (fx * wall.vel[0] + fy * wall.vel[1] + m * wall.omega) * dt;
+            }
+        }
+    }
+
+    fn record_walls(&mut self) {
+        let every = self.settings.record_walls_every;
+        if every == 0 || self.walls.is_empty() || self.step % every != 0 {
+            return;
+        }
+        for w in &self.walls {
+            self.wall_history.extend_from_slice(&[
+                self.time, w.force[0], w.force[1], w.moment, w.power, w.work, w.disp[0], w.disp[1], w.angle,
+            ]);
+        }
+    }
+
+    /// Reduce the element forces to body forces, add gravity and local damping, and give the second half kick.
+    fn finish_sweep(&mut self, kick: bool) -> ChunkOut {
+        self.body_sweep(true, kick, false)
+    }
+
+    fn start_sweep(&mut self) -> ChunkOut {
+        self.body_sweep(false, false, true)
+    }
+
+    fn finish_and_start(&mut self) -> ChunkOut {
+        self.record_walls();
+        self.body_sweep(true, true, true)
+    }
+
+    /// One parallel sweep over bodies: optionally finish the previous step (reduce, kick), optionally start the
+    /// next one (kick, drift, refresh elements).
+    fn body_sweep(&mut self, finish: bool, kick2: bool, start: bool) -> ChunkOut {
+        let nb = self.bodies.n_bodies();
+        let ctx = SweepCtx {
+            finish,
+            kick2,
+            start,
+            dt: self.settings.dt,
+            g: self.settings.gravity,
+            step: self.step,
+            domain: self.settings.domain,
+            track: self.settings.track_energy,
+            lists: &self.lists,
+            acc: &self.acc,
+            bodies: &self.bodies,
+            state: SyncPtr(self.bodies.state.as_ptr() as *mut BodyState),
+            elems: SyncPtr(self.bodies.elems.as_ptr() as *mut Elem),
+        };
+        let outs: Vec<ChunkOut> =
+            (0..nb).into_par_iter().step_by(BODY_CHUNK).map(|b0| ctx.chunk(b0, (b0 + BODY_CHUNK).min(nb))).collect();
+        merge(outs)
+    }
+
+    // ----------------------------------------------------------------------------------------- observers
+
+    /// Translational and rotational kinetic energy [J].
+    pub fn kinetic_energy(&self) -> (f64, f64) {
+        let b = &self.bodies;
+        let mut et = 0.0;
+        let mut er = 0.0;
+        for i in 0..b.n_bodies() {
+            et += 0.5 * b.mass[i] * (b.state[i].vx * b.state[i].vx + b.state[i].vy * b.state[i].vy);
+            er += 0.5 * b.inertia[i] * b.state[i].w * b.state[i].w;
+        }
+        (et, er)
+    }
+
+    /// Gravitational potential energy relative to the origin [J].
+    pub fn potential_energy(&self) -> f64 {
+        let b = &self.bodies;
+        let g = self.settings.gravity;
+        (0..b.n_bodies()).map(|i| -b.mass[i] * (g[0] * b.state[i].x + g[1] * b.state[i].y)).sum()
+    }
+
+    /// Elastic energy stored in the springs of all touching contacts [J].
+    pub fn elastic_energy(&self) -> f64 {
+        let elems = &self.bodies.elems;
+        let mut e = 0.0;
+        for i in 0..elems.len().min(self.lists.start.len().saturating_sub(1)) {
+            let ei = &elems[i];
+            for c in &self.lists.contacts[self.lists.start[i] as usize..self.lists.start[i + 1] as usize] {
+                let ej = &elems[c.j as usize];
+                let d = ((ei.x - ej.x).powi(2) + (ei.y - ej.y).powi(2)).sqrt();
+                let delta = ei.r + ej.r - d;
+                if delta > 0.0 {
+                    let p = self.materials.pair(ei.material as usize, ej.material as usize);
+                    let rbar = ei.r * ej.r / (ei.r + ej.r);
+                    e += crate::contact::elastic_energy(p, p.kn_pair(ei.r, ej.r), delta, rbar, c.sx, c.sy, c.m);
+                }
+            }
+        }
+        for wc in &self.lists.wall_contacts {
+            let el = &elems[wc.e as usize];
+            if let Some((_, _, rsq)) = wall_geometry(el, &self.segments[wc.seg as usize], wc.seg, &self.segments) {
+                let delta = el.r - rsq.sqrt();
+                let wall = &self.walls[self.segments[wc.seg as usize].wall as usize];
+                let p = self.materials.pair(el.material as usize, wall.material as usize);
+                e += crate::contact::elastic_energy(p, p.kn_wall(), delta, el.r, wc.sx, wc.sy, wc.m);
+            }
+        }
+        e
+    }
+
+    /// Work done by all walls on the particles so far [J].
+    pub fn wall_work(&self) -> f64 {
+        self.walls.iter().map(|w| w.work).sum()
+    }
+
+    /// Number of touching particle-particle contacts and of touching wall contacts.
+    pub fn contact_counts(&self) -> (usize, usize) {
+        let pp = self.lists.contacts.iter().filter(|c| c.touching != 0).count();
+        let pw = self.lists.wall_contacts.iter().filter(|c| c.touching).count();
+        (pp, pw)
+    }
+
+    /// Coordination number 2 C / N over bodies (particle-particle contacts only, as LAMMPS contact/atom).
+    pub fn coordination_number(&self) -> f64 {
+        let elems = &self.bodies.elems;
+        let mut pairs = std::collections::BTreeSet::new();
+        for i in 0..self.lists.start.len().saturating_sub(1) {
+            for c in &self.lists.contacts[self.lists.start[i] as usize..self.lists.start[i + 1] as usize] {
+                let (a, b) = (elems[i].body, elems[c.j as usize].body);
+                let (ei, ej) = (&elems[i], &elems[c.j as usize]);
+                let rsq = (ei.x - ej.x).powi(2) + (ei.y - ej.y).powi(2);
+                if rsq < (ei.r + ej.r).powi(2) {
+                    pairs.insert((a.min(b), a.max(b)));
+                }
+            }
+        }
+        2.0 * pairs.len() as f64 / self.bodies.n_bodies().max(1) as f64
+    }
+
+    /// Touching particle-particle contacts: (body i, body j, contact point x, y, force on i fx, fy) [m, N].
+    ///
+    /// The forces are evaluated afresh from the current state and history (nothing is changed).
+    pub fn contact_list(&self) -> Vec<(usize, usize, f64, f64, f64, f64)> {
+        let elems = &self.bodies.elems;
+        let mut out = Vec::new();
+        let mut sink = Dissipation::default();
+        for i in 0..self.lists.start.len().saturating_sub(1) {
+            for c in &self.lists.contacts[self.lists.start[i] as usize..self.lists.start[i + 1] as usize] {
+                let (ei, ej) = (&elems[i], &elems[c.j as usize]);
+                let (dx, dy) = (ei.x - ej.x, ei.y - ej.y);
+                let d = (dx * dx + dy * dy).sqrt();
+                let radsum = ei.r + ej.r;
+                if d >= radsum || d == 0.0 {
+                    continue;
+                }
+                let p = self.materials.pair(ei.material as usize, ej.material as usize);
+                let kin = Kinematics {
+                    nx: dx / d,
+                    ny: dy / d,
+                    delta: radsum - d,
+                    vrx: ei.vx - ej.vx,
+                    vry: ei.vy - ej.vy,
+                    wr: ei.r * ei.w + ej.r * ej.w,
+                    dw: ei.w - ej.w,
+                    m_eff: c.m_eff,
+                    kn: p.kn_pair(ei.r, ej.r),
+                    r1: ei.r,
+                    r2: ej.r,
+                };
+                let (mut sx, mut sy, mut m) = (c.sx, c.sy, c.m);
+                let f = force_law::<false>(&kin, p, &mut sx, &mut sy, &mut m, self.settings.dt, false, &mut sink);
+                let s = (ei.r - 0.5 * (radsum - d)) / d;
+                out.push((ei.body as usize, ej.body as usize, ei.x - dx * s, ei.y - dy * s, f.fx, f.fy));
+            }
+        }
+        out
+    }
+}
+
+struct SweepCtx<'a> {
+    finish: bool,
+    kick2: bool,
+    start: bool,
+    dt: f64,
+    g: [f64; 2],
+    step: u64,
+    domain: Option<[f64; 4]>,
+    track: bool,
+    lists: &'a NeighborLists,
+    acc: &'a [[f64; 3]],
+    bodies: &'a BodySet,
+    state: SyncPtr<BodyState>,
+    elems: SyncPtr<Elem>,
+}
+
+impl SweepCtx<'_> {
+    #[inline(never)]
+    fn chunk(&self, b0: usize, b1: usize) -> ChunkOut {
+        let mut out = ChunkOut::default();
+        let bs = self.bodies;
+        let (dt, g) = (self.dt, self.g);
+        for b in b0..b1 {
+            // SAFETY: each body and its elements are touched by exactly one chunk; `bodies` is only read
+            // in fields other than `state` and `elems`.
+            let st = unsafe { self.state.at(b) };
+            let (e0, e1) = (bs.elem_start[b] as usize, bs.elem_start[b + 1] as usize);
+            if self.finish {
+                let (mut fx, mut fy, mut t);
+                if st.disc {
+                    (fx, fy, t) = reduce_elem(self.lists, self.acc, e0);
+                } else {
+                    (fx, fy, t) = (0.0, 0.0, 0.0);
+                    for e in e0..e1 {
+                        let el = unsafe { self.elems.at(e) };
+                        let (fex, fey, te) = reduce_elem(self.lists, self.acc, e);
+                        fx += fex;
+                        fy += fey;
+                        t += te + (el.x - st.x) * fey - (el.y - st.y) * fex;
+                    }
+                }
+                let m = bs.mass[b];
+                fx += m * g[0];
+                fy += m * g[1];
+                let alpha = bs.local_damping[b];
+                if alpha > 0.0 {
+                    // Cundall local damping with the on-step velocity estimate (as Yade)
+                    let ex = st.vx + st.dtfm * fx;
+                    let ey = st.vy + st.dtfm * fy;
+                    let ew = st.w + st.dtfi * t;
+                    let (dfx, dfy, dtq) = (-alpha * fx.abs() * sgn(ex), -alpha * fy.abs() * sgn(ey), -alpha * t.abs() * sgn(ew));
+                    if self.track {
+                        out.local -= (dfx * ex + dfy * ey + dtq * ew) * dt;
+                    }
+                    fx += dfx;
+                    fy += dfy;
+                    t += dtq;
+                }
+                st.fx = fx;
+                st.fy = fy;
+                st.torque = t;
+                if self.kick2 {
+                    kick(st, bs, b);
+                }
+            }
+            if self.start {
+                kick(st, bs, b);
+                st.x += dt * st.vx;
+                st.y += dt * st.vy;
+                st.theta += dt * st.w;
+                if !(st.x.is_finite() && st.y.is_finite() && st.vx.is_finite() && st.vy.is_finite() && st.w.is_finite()) {
+                    if out.error.is_none() {
+                        out.error = Some(DemError::NonFinite { step: self.step, body: b, what: "position or velocity" });
+                    }
+                    continue;
+                }
+                if let Some(d) = self.domain {
+                    if (st.x < d[0] || st.x > d[1] || st.y < d[2] || st.y > d[3]) && out.error.is_none() {
+                        out.error = Some(DemError::EscapedDomain { step: self.step, body: b, x: st.x, y: st.y });
+                    }
+                }
+                let lists = self.lists;
+                if st.disc {
+                    let el = unsafe { self.elems.at(e0) };
+                    el.x = st.x;
+                    el.y = st.y;
+                    el.vx = st.vx;
+                    el.vy = st.vy;
+                    el.w = st.w;
+                    if let (Some(rx), Some(ry)) = (lists.ref_x.get(e0), lists.ref_y.get(e0)) {
+                        out.max_disp_sq = out.max_disp_sq.max((el.x - rx).powi(2) + (el.y - ry).powi(2));
+                    }
+                } else {
+                    let (s, c) = st.theta.sin_cos();
+                    for e in e0..e1 {
+                        let el = unsafe { self.elems.at(e) };
+                        let ox = c * bs.local_x[e] - s * bs.local_y[e];
+                        let oy = s * bs.local_x[e] + c * bs.local_y[e];
+                        el.x = st.x + ox;
+                        el.y = st.y + oy;
+                        el.vx = st.vx - st.w * oy;
+                        el.vy = st.vy + st.w * ox;
+                        el.w = st.w;
+                        if let (Some(rx), Some(ry)) = (lists.ref_x.get(e), lists.ref_y.get(e)) {
+                            out.max_disp_sq = out.max_disp_sq.max((el.x - rx).powi(2) + (el.y - ry).powi(2));
+                        }
+                    }
+                }
+                            }
+        }
+        out
+    }
+}
+
+#[inline(always)]
+fn sgn(v: f64) -> f64 {
+    if v > 0.0 {
+        1.0
+    } else if v < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// Half kick of a body; fixed degrees of freedom take their prescribed velocity.
+#[inline(always)]
+fn kick(st: &mut BodyState, bs: &BodySet, b: usize) {
+    if st.fix == 0 {
+        st.vx += st.dtfm * st.fx;
+        st.vy += st.dtfm * st.fy;
+        st.w += st.dtfi * st.torque;
+        return;
+    }
+    if st.fix & FIX_X == 0 {
+        st.vx += st.dtfm * st.fx;
+    } else {
+        st.vx = bs.fix_vx[b];
+    }
+    if st.fix & FIX_Y == 0 {
+        st.vy += st.dtfm * st.fy;
+    } else {
+        st.vy = bs.fix_vy[b];
+    }
+    if st.fix & FIX_ROT == 0 {
+        st.w += st.dtfi * st.torque;
+    } else {
+        st.w = bs.fix_w[b];
+    }
+}
+
+/// Force on element e: particle contacts (accumulated in fixed order), then walls.
+#[inline(always)]
+fn reduce_elem(l: &NeighborLists, acc: &[[f64; 3]], e: usize) -> (f64, f64, f64) {
+    let [mut fx, mut fy, mut t] = acc[e];
+    for wc in &l.wall_contacts[l.wall_start[e] as usize..l.wall_start[e + 1] as usize] {
+        fx += wc.fx;
+        fy += wc.fy;
+        t += wc.t;
+    }
+    (fx, fy, t)
+}
+
+fn reset_wall_contact(wc: &mut WallContact, update: bool) {
+    if update {
+        wc.sx = 0.0;
+        wc.sy = 0.0;
+        wc.m = 0.0;
+        wc.touching = false;
+    }
+    wc.fx = 0.0;
+    wc.fy = 0.0;
+    wc.t = 0.0;
+}
+
+/// Closest point of segment s to element e if they touch (distance <= r), honouring the rule that a vertex
+/// shared by two segments of a polyline belongs to one of them only. Returns (qx, qy, distance^2).
+#[inline]
+fn wall_geometry(e: &Elem, s: &Segment, si: u32, segs: &[Segment]) -> Option<(f64, f64, f64)> {
+    let t = seg_param(s, e.x, e.y);
+    if t <= 0.0 && s.prev != NONE {
+        let tp = seg_param(&segs[s.prev as usize], e.x, e.y);
+        if (tp > 0.0 && tp < 1.0) || (tp >= 1.0 && s.prev < si) {
+            return None;
+        }
+    }
+    if t >= 1.0 && s.next != NONE {
+        let tn = seg_param(&segs[s.next as usize], e.x, e.y);
+        if (tn > 0.0 && tn < 1.0) || (tn <= 0.0 && s.next < si) {
+            return None;
+        }
+    }
+    let tc = t.clamp(0.0, 1.0);
+    let qx = s.ax + tc * (s.bx - s.ax);
+    let qy = s.ay + tc * (s.by - s.ay);
+    let dx = e.x - qx;
+    let dy = e.y - qy;
+    let rsq = dx * dx + dy * dy;
+    if rsq > e.r * e.r {
+        return None;
+    }
+    Some((qx, qy, rsq))
+}
