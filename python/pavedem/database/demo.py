@@ -95,6 +95,14 @@ def demo_stage(out: Path, analysis_dir: Path, seed: int, quick: bool) -> dict[st
     return result
 
 
+def _size_key(size_class: str | None) -> tuple[float, str]:
+    """Sort size classes such as ``"2-5.6"`` and ``"11.2-16"`` by their lower bound."""
+    try:
+        return float(str(size_class).split("-")[0]), str(size_class)
+    except ValueError:
+        return float("inf"), str(size_class)
+
+
 def _stats_table(db: Path, path: Path) -> Path:
     """Per (mineral, size class, abrasion): particle count, index means and template fidelity."""
     from pavedem.database.schema import connect
@@ -114,8 +122,9 @@ def _stats_table(db: Path, path: Path) -> Path:
             f"{means + ',' if means else ''} avg(t.n_pebbles) AS pebbles_mean, min(t.coverage) AS coverage_min, "
             "avg(t.coverage) AS coverage_mean, max(t.outside_fraction) AS outside_fraction_max "
             "FROM particles p LEFT JOIN templates t ON t.particle = p.id AND t.method = 'bubblepack' "
-            "GROUP BY p.mineral, p.size_class, p.abrasion ORDER BY p.mineral, p.size_class, p.abrasion"
+            "GROUP BY p.mineral, p.size_class, p.abrasion"
         ).fetchall()
+        rows.sort(key=lambda r: (str(r["mineral"]), _size_key(r["size_class"]), r["abrasion"] != "before", str(r["abrasion"])))
     finally:
         con.close()
     buf = io.StringIO()
