@@ -19,7 +19,7 @@ import sqlite3
 from pathlib import Path
 from typing import Any
 
-from pavedem.database.schema import SCHEMA_VERSION, DatabaseError, connect
+from pavedem.database.schema import SCHEMA_VERSION, DatabaseError, connect, transaction
 from pavedem.database.store import blob, unblob
 from pavedem.manifest import atomic_write_text
 
@@ -73,37 +73,29 @@ def import_json(db_path: str | Path, json_path: str | Path) -> dict[str, int]:
             f"{json_path} is from schema version {doc['schema_version']}, newer than this pavedem's "
             f"{SCHEMA_VERSION}; upgrade pavedem"
         )
-    con = connect(db_path, create=True)
     counts = {}
     try:
-        con.execute("BEGIN IMMEDIATE")
-        if con.execute("SELECT count(*) FROM particles").fetchone()[0] or con.execute("SELECT count(*) FROM imports").fetchone()[0]:
-            raise DatabaseError(f"{db_path} is not empty; restore a JSON export into a new database file")
-        for table in _TABLES:
-            rows = doc.get(table, [])
-            counts[table] = len(rows)
-            if not rows:
-                continue
-            cols = list(rows[0].keys())
-            values = []
-            for d in rows:
-                if list(d.keys()) != cols:
-                    raise DatabaseError(f"{json_path}: rows of {table!r} do not all have the same fields")
-                vals = [d[c] for c in cols]
-                for (tab, col), _ in _BLOBS.items():
-                    if tab == table:
-                        vals[cols.index(col)] = blob(d[col])
-                values.append(vals)
-            con.executemany(f"INSERT INTO {table} ({', '.join(cols)}) VALUES ({', '.join('?' * len(cols))})", values)
-        con.execute("COMMIT")
-    except BaseException as exc:
-        if con.in_transaction:
-            con.execute("ROLLBACK")
-        if isinstance(exc, sqlite3.Error):
-            raise DatabaseError(f"{json_path} does not fit the database schema ({exc}); nothing was imported") from None
-        raise
-    finally:
-        con.close()
+        with transaction(db_path) as con:
+            if con.execute("SELECT count(*) FROM particles").fetchone()[0] or con.execute("SELECT count(*) FROM imports").fetchone()[0]:
+                raise DatabaseError(f"{db_path} is not empty; restore a JSON export into a new database file")
+            for table in _TABLES:
+                rows = doc.get(table, [])
+                counts[table] = len(rows)
+                if not rows:
+                    continue
+                cols = list(rows[0].keys())
+                values = []
+                for d in rows:
+                    if list(d.keys()) != cols:
+                        raise DatabaseError(f"{json_path}: rows of {table!r} do not all have the same fields")
+                    vals = [d[c] for c in cols]
+                    for (tab, col), _ in _BLOBS.items():
+                        if tab == table:
+                            vals[cols.index(col)] = blob(d[col])
+                    values.append(vals)
+                con.executemany(f"INSERT INTO {table} ({', '.join(cols)}) VALUES ({', '.join('?' * len(cols))})", values)
+    except sqlite3.Error as exc:
+        raise DatabaseError(f"{json_path} does not fit the database schema ({exc}); nothing was imported") from None
     return counts
 
 

@@ -13,9 +13,11 @@ converts to SI (metres) for scenarios.
 from __future__ import annotations
 
 import sqlite3
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
-__all__ = ["APPLICATION_ID", "SCHEMA_VERSION", "DatabaseError", "connect", "init_db"]
+__all__ = ["APPLICATION_ID", "SCHEMA_VERSION", "DatabaseError", "connect", "init_db", "transaction"]
 
 #: "PAVD" as a 32-bit integer, written to the SQLite header.
 APPLICATION_ID = 0x50415644
@@ -204,6 +206,26 @@ def connect(path: str | Path, *, create: bool = False, migrate: bool = True) -> 
             "(`pavedem db import NEWFILE export.json`)"
         ) from None
     return con
+
+
+@contextmanager
+def transaction(path: str | Path) -> Iterator[sqlite3.Connection]:
+    """A connection inside one ``BEGIN IMMEDIATE`` write transaction (the database is created if missing).
+
+    Commits when the block ends, rolls back on any exception (including KeyboardInterrupt); a process
+    killed inside the block leaves the database as it was.
+    """
+    con = connect(path, create=True)
+    try:
+        con.execute("BEGIN IMMEDIATE")
+        yield con
+        con.execute("COMMIT")
+    except BaseException:
+        if con.in_transaction:
+            con.execute("ROLLBACK")
+        raise
+    finally:
+        con.close()
 
 
 def _migrate(con: sqlite3.Connection, version: int) -> None:

@@ -19,7 +19,7 @@ from typing import Any, Iterable, Literal, Mapping, Sequence
 
 import numpy as np
 
-from pavedem.database.schema import DatabaseError, DuplicateImageError, connect
+from pavedem.database.schema import DatabaseError, DuplicateImageError, transaction
 
 __all__ = ["ImportReport", "import_analysis", "read_analysis", "register_model"]
 
@@ -95,14 +95,11 @@ def register_model(
         params_json = json.dumps(dict(params), sort_keys=True)
     except (TypeError, ValueError) as exc:
         raise DatabaseError(f"model params must be JSON-serialisable: {exc}") from None
-    con = connect(db_path, create=True)
-    try:
-        con.execute("BEGIN IMMEDIATE")
+    with transaction(db_path) as con:
         row = con.execute(
             "SELECT id, training_data, params FROM models WHERE name = ? AND checkpoint_sha256 = ?", (name, sha)
         ).fetchone()
         if row is not None:
-            con.execute("ROLLBACK")
             if row["training_data"] != training_data or row["params"] != params_json:
                 raise DatabaseError(
                     f"model {name!r} with checkpoint {sha[:12]}... is already registered (id {row['id']}) "
@@ -113,14 +110,7 @@ def register_model(
             "INSERT INTO models (name, training_data, params, checkpoint_sha256, created_utc) VALUES (?, ?, ?, ?, ?)",
             (name, training_data, params_json, sha, utc_now()),
         )
-        con.execute("COMMIT")
         return int(cur.lastrowid)
-    except BaseException:
-        if con.in_transaction:
-            con.execute("ROLLBACK")
-        raise
-    finally:
-        con.close()
 
 
 # --------------------------------------------------------------------------------------------------
@@ -455,11 +445,10 @@ def import_analysis(
                 f"got source {row.source!r} with model_id {model_id!r}"
             )
 
-    con = connect(db_path, create=True)
-    try:
+    fids: list[dict[str, float]] = []
+    with transaction(db_path) as con:
         if model_id is not None and con.execute("SELECT 1 FROM models WHERE id = ?", (model_id,)).fetchone() is None:
             raise DatabaseError(f"model_id {model_id} is not registered in {db_path}; call register_model() first")
-        con.execute("BEGIN IMMEDIATE")
         existing = {
             r[0]: r[1]
             for r in con.execute(
@@ -476,6 +465,8 @@ def import_analysis(
                 "import only the new images"
             )
         rows = [r for r in rows if r.image_sha256 not in existing]
+        if not rows:
+            return ImportReport(Path(db_path), None, 0, 0, skipped_images, len(dup_rows), invalid, time.perf_counter() - t0)
         config = {
             "analysis_dir": str(Path(analysis_dir).resolve()),
             "source_override": source_override,
@@ -496,8 +487,6 @@ def import_analysis(
             ).lastrowid
         )
         image_ids: dict[str, int] = {}
-        coverages, outsides, pebbles = [], [], []
-        n_templates = 0
         for row in tqdm(rows, desc="importing particles", unit="particle", disable=not progress, mininterval=0.2):
             if row.image_sha256 not in image_ids:
                 image_ids[row.image_sha256] = int(
@@ -528,34 +517,21 @@ def import_analysis(
                 tpl = make_template(row.contour, method, **params)
                 con.execute(f"INSERT INTO templates ({TEMPLATE_COLUMNS}) VALUES ({', '.join('?' * 21)})",
                             _template_row(pid, tpl))
-                n_templates += 1
-                coverages.append(tpl.fidelity["coverage"])
-                outsides.append(tpl.fidelity["outside_fraction"])
-                pebbles.append(len(tpl.pebbles))
-        if not rows:
-            con.execute("ROLLBACK")
-            import_id = None
-        else:
-            con.execute("COMMIT")
-    except BaseException:
-        if con.in_transaction:
-            con.execute("ROLLBACK")
-        raise
-    finally:
-        con.close()
+                fids.append(tpl.fidelity)
     fidelity = {}
-    if coverages:
+    if fids:
+        cov = [f["coverage"] for f in fids]
         fidelity = {
-            "coverage_min": float(np.min(coverages)),
-            "coverage_median": float(np.median(coverages)),
-            "outside_fraction_max": float(np.max(outsides)),
-            "pebbles_median": float(np.median(pebbles)),
+            "coverage_min": float(np.min(cov)),
+            "coverage_median": float(np.median(cov)),
+            "outside_fraction_max": float(max(f["outside_fraction"] for f in fids)),
+            "pebbles_median": float(np.median([f["n_pebbles"] for f in fids])),
         }
     return ImportReport(
         db_path=Path(db_path),
         import_id=import_id,
         n_imported=len(rows),
-        n_templates=n_templates,
+        n_templates=len(fids),
         skipped_images=skipped_images,
         n_skipped_duplicates=len(dup_rows),
         invalid_rows=invalid,
