@@ -26,9 +26,10 @@ from pathlib import Path
 
 def make_sample_set(work: Path) -> Path:
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "python")}
-    for args in (["samples", "generate", "--out", str(work / "samples")],
-                 ["images", "analyze", str(work / "samples"), "--out", str(work / "analysis")]):
-        subprocess.run([sys.executable, "-m", "pavedem.cli", *args], check=True, env=env,
+    for app, args in (("samples_app", ["generate", "--out", str(work / "samples")]),
+                      ("images_app", ["analyze", str(work / "samples"), "--out", str(work / "analysis")])):
+        code = f"from pavedem.imaging.cli import {app}; {app}()"  # = pavedem samples generate / images analyze
+        subprocess.run([sys.executable, "-c", code, *args], check=True, env=env,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     return work / "analysis"
 

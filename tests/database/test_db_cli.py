@@ -1,4 +1,8 @@
-"""`pavedem db ...`: every command on a real database, and clear errors instead of tracebacks."""
+"""`pavedem db ...`: every command on a real database, and clear errors instead of tracebacks.
+
+The commands are invoked on ``db_app`` itself (what ``pavedem db`` mounts), so these tests do not depend
+on the other stages' command groups.
+"""
 
 from __future__ import annotations
 
@@ -9,13 +13,13 @@ import sqlite3
 import pytest
 from typer.testing import CliRunner
 
-from pavedem.cli import app
+from pavedem.database.cli import db_app
 
 runner = CliRunner()
 
 
 def run(*args: str, code: int = 0):
-    result = runner.invoke(app, ["db", *map(str, args)])
+    result = runner.invoke(db_app, list(map(str, args)))
     assert "Traceback" not in result.output
     assert result.exit_code == code, result.output
     return result.output
@@ -46,7 +50,7 @@ def test_cli_commands_end_to_end(tmp_path, analysis_dir, other_analysis_dir):
     con.close()
     assert all(json.loads(p)["distance"] == 160 for p in params)
     assert "bubblepack" in run("stats", path)
-    for fmt, name in (("json", "x.json"), ("csv", "x.csv"), ("pfc2d", "x.p2dat"), ("yade", "x.txt")):
+    for fmt, name in (("json", "x.json"), ("csv", "x.csv"), ("pfc2d", "x.p2dat"), ("yade", "x.txt"), ("gallery", "x.png")):
         run("export", path, tmp_path / name, "--format", fmt)
         assert (tmp_path / name).stat().st_size > 100
     assert "restored 48 particles" in run("import", tmp_path / "restored.sqlite", tmp_path / "x.json")
@@ -73,5 +77,5 @@ def test_cli_bad_files_give_one_clear_line(tmp_path, built_db):
 def test_cli_check_on_empty_or_truncated_sqlite_header(tmp_path, bad):
     path = tmp_path / "odd.sqlite"
     path.write_bytes(bad)
-    result = runner.invoke(app, ["db", "check", str(path)])
+    result = runner.invoke(db_app, ["check", str(path)])
     assert "Traceback" not in result.output and result.exit_code in (1, 2)

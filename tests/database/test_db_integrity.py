@@ -125,7 +125,7 @@ def test_foreign_corrupt_and_missing_files_give_clear_errors(tmp_path, built_db)
 def _start_import(db_path: Path, folder: Path) -> tuple[subprocess.Popen, list[str]]:
     env = {**os.environ, "PYTHONPATH": PYTHONPATH}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "pavedem.cli", "db", "import", str(db_path), str(folder), "--method", "bubblepack", "--method", "edt"],
+        [sys.executable, "-c", "from pavedem.database.cli import db_app; db_app()", "import", str(db_path), str(folder), "--method", "bubblepack", "--method", "edt"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
     )
     chunks: list[str] = []

@@ -11,7 +11,7 @@ import pytest
 from typer.testing import CliRunner
 
 import pavedem.database as db
-from pavedem.cli import app
+from pavedem.imaging.cli import images_app, samples_app
 from pavedem.database.demo import demo_stage
 
 
@@ -19,8 +19,8 @@ from pavedem.database.demo import demo_stage
 def sample_analysis(tmp_path_factory):
     root = tmp_path_factory.mktemp("samples")
     runner = CliRunner()
-    for args in (["samples", "generate", "--out", str(root / "images")],
-                 ["images", "analyze", str(root / "images"), "--out", str(root / "analysis")]):
+    for app, args in ((samples_app, ["generate", "--out", str(root / "images")]),
+                      (images_app, ["analyze", str(root / "images"), "--out", str(root / "analysis")])):
         result = runner.invoke(app, args)
         assert result.exit_code == 0, result.output
     return root / "analysis"

@@ -220,3 +220,17 @@ def test_template_is_in_the_centroid_principal_frame():
     np.testing.assert_allclose(back, validate_outline(outline), atol=1e-9)
     with pytest.raises(ValueError, match="unknown bubblepack parameter"):
         make_template(outline, spacing=3)
+
+
+def test_rotated_and_shifted_copies_give_the_same_template():
+    outline = synthetic_outlines(1, seed=21)[0]
+    ref = make_template(outline)
+    for deg in (37.0, 180.0, 251.0):
+        a = np.radians(deg)
+        rot = outline @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]]) + np.array([12.0, -7.0])
+        tpl = make_template(rot)
+        np.testing.assert_allclose(tpl.outline, ref.outline, atol=1e-9)  # same local frame, no half-turn flip
+        assert tpl.polar_inertia == pytest.approx(ref.polar_inertia, rel=1e-12)
+        assert abs(len(tpl.pebbles) - len(ref.pebbles)) <= 1
+        assert tpl.fidelity["coverage"] == pytest.approx(ref.fidelity["coverage"], abs=0.01)
+        np.testing.assert_allclose(tpl.pebbles[0], ref.pebbles[0], atol=1e-3 * tpl.sizes["equivalent"])

@@ -10,7 +10,8 @@ Reading
     :func:`query`, :func:`get_particle`, :func:`stats`, :func:`check_db`, :func:`draw_templates`
     (seeded templates scaled to a gradation, SI units).
 Exporting
-    :func:`export` / :func:`export_json`, :func:`export_csv`, :func:`export_pfc2d`, :func:`export_yade`.
+    :func:`export` / :func:`export_json`, :func:`export_csv`, :func:`export_pfc2d`, :func:`export_yade`,
+    :func:`export_gallery` (PNG).
 
 Stored lengths are millimetres; :func:`draw_templates` returns metres. The submodules load lazily, so
 importing this package (and the CLI) stays fast.
@@ -27,7 +28,7 @@ _API = {
     "ImportReport": "store", "import_analysis": "store", "read_analysis": "store", "register_model": "store",
     "CheckReport": "read", "DrawnClump": "read", "check_db": "read", "draw_templates": "read",
     "get_particle": "read", "query": "read", "stats": "read",
-    "EXPORT_FORMATS": "exchange", "export": "exchange", "export_csv": "exchange", "export_json": "exchange",
+    "EXPORT_FORMATS": "exchange", "export": "exchange", "export_csv": "exchange", "export_json": "exchange", "export_gallery": "exchange",
     "export_pfc2d": "exchange", "export_yade": "exchange", "import_json": "exchange",
 }
 

@@ -246,10 +246,10 @@ def stats_cmd(file: Path = FILE, as_json: bool = typer.Option(False, "--json", h
 def export_cmd(
     file: Path = FILE,
     out: Path = typer.Argument(..., help="Output file."),
-    fmt: str = typer.Option("json", "--format", help="json (complete) | csv | pfc2d | yade."),
+    fmt: str = typer.Option("json", "--format", help="json (complete) | csv | pfc2d | yade | gallery (PNG)."),
     method: str = typer.Option("bubblepack", help="Template method for csv / pfc2d / yade."),
 ) -> None:
-    """Export FILE as JSON, CSV, PFC2D clump templates or a Yade clump list."""
+    """Export FILE as JSON, CSV, PFC2D clump templates, a Yade clump list or a template gallery PNG."""
     from pavedem.database.exchange import export
 
     path = _run(lambda: export(file, out, fmt, method))

@@ -6,6 +6,7 @@
 * PFC2D: a data file of ``clump template create`` commands, one per template, pebbles ``r x y``, with the
   polygon mass properties given as ``volume`` (area per unit thickness) and ``inertia`` (polar, unit
   density), in metres, as PFC templates are unit density (``../shared/specs/physics.md`` section 2.1).
+* gallery: a PNG of the first templates, each outline with its pebbles.
 * Yade: the ``#format x_y_z_r_clumpId`` text read by ``yade.ymport.textClumps`` (z = 0), in metres,
   templates laid side by side along x so that they do not overlap.
 """
@@ -23,10 +24,12 @@ from pavedem.database.schema import SCHEMA_VERSION, DatabaseError, connect, tran
 from pavedem.database.store import blob, unblob
 from pavedem.manifest import atomic_write_text
 
-__all__ = ["EXPORT_FORMATS", "export", "export_csv", "export_json", "export_pfc2d", "export_yade", "import_json"]
+__all__ = [
+    "EXPORT_FORMATS", "export", "export_csv", "export_gallery", "export_json", "export_pfc2d", "export_yade", "import_json",
+]
 
 JSON_FORMAT = "pavedem-aggregate-database"
-EXPORT_FORMATS = ("json", "csv", "pfc2d", "yade")
+EXPORT_FORMATS = ("json", "csv", "pfc2d", "yade", "gallery")
 _TABLES = ("imports", "models", "images", "particles", "indices", "templates")
 _BLOBS = {("particles", "contour"): 2, ("templates", "pebbles"): 3}
 
@@ -187,10 +190,36 @@ def export_yade(db_path: str | Path, out: str | Path, method: str = "bubblepack"
     return Path(out)
 
 
+def export_gallery(db_path: str | Path, out: str | Path, method: str = "bubblepack", limit: int = 24) -> Path:
+    """PNG of the first ``limit`` templates of ``method``: outline (template frame) and pebbles, in mm."""
+    from pavedem.shape.clump import principal_frame
+    from pavedem.shape.clump_plot import plot_templates
+
+    con = connect(db_path, migrate=False)
+    try:
+        rows = con.execute(
+            "SELECT p.uuid, p.contour, p.mineral, p.size_class, p.abrasion, t.pebbles, t.coverage FROM templates t "
+            "JOIN particles p ON p.id = t.particle WHERE t.method = ? ORDER BY t.id LIMIT ?",
+            (method, int(limit)),
+        ).fetchall()
+    finally:
+        con.close()
+    if not rows:
+        raise DatabaseError(f"no {method} templates in {db_path} to draw")
+    items = []
+    for r in rows:
+        peb = unblob(r["pebbles"], 3)
+        labels = " ".join(str(r[k]) for k in ("mineral", "size_class", "abrasion") if r[k])
+        title = f"{r['uuid'][:8]} {labels}\n{len(peb)} pebbles, coverage {r['coverage']:.3f}"
+        items.append((principal_frame(unblob(r["contour"], 2))[0], peb, title))
+    return plot_templates(items, Path(out))
+
+
 def export(db_path: str | Path, out: str | Path, fmt: str, method: str = "bubblepack") -> Path:
     """Export in one of :data:`EXPORT_FORMATS` (``json`` ignores ``method``: it holds everything)."""
     if fmt not in EXPORT_FORMATS:
         raise DatabaseError(f"export format must be one of {EXPORT_FORMATS}; got {fmt!r}")
     if fmt == "json":
         return export_json(db_path, out)
-    return {"csv": export_csv, "pfc2d": export_pfc2d, "yade": export_yade}[fmt](db_path, out, method)
+    writers = {"csv": export_csv, "pfc2d": export_pfc2d, "yade": export_yade, "gallery": export_gallery}
+    return writers[fmt](db_path, out, method)

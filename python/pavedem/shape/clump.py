@@ -37,7 +37,7 @@ envelope, and the inertia of the pebble union against the outline's.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -216,13 +216,22 @@ def principal_frame(outline: Any) -> tuple[np.ndarray, MassProperties]:
     local : ndarray, shape (K, 2)
         ``R(-angle) @ (p - centroid)``; the inverse map is ``p = centroid + R(angle) @ local``.
     props : MassProperties
-        Mass properties in the original frame (``principal_angle`` is the rotation used).
+        Mass properties in the original frame; ``principal_angle`` is the rotation used, in (-pi, pi]:
+        of the two directions of the major axis, the one towards which ``int x^3 dA >= 0``.
     """
     pts = validate_outline(outline)
     props = polygon_mass_properties(pts)
     ca, sa = np.cos(props.principal_angle), np.sin(props.principal_angle)
     d = pts - props.centroid
     local = np.column_stack([ca * d[:, 0] + sa * d[:, 1], -sa * d[:, 0] + ca * d[:, 1]])
+    # the axes fix the frame only up to a half turn: choose the one with int x^3 dA >= 0 (the longer
+    # "tail" towards +x), so a rotated copy of an outline gives the same template
+    x0, y0 = local[:, 0], local[:, 1]
+    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
+    if float(((x0 * y1 - x1 * y0) * (x0 + x1) * (x0 * x0 + x1 * x1)).sum()) < 0.0:
+        local = -local
+        angle = props.principal_angle + np.pi
+        props = replace(props, principal_angle=float(angle - 2 * np.pi if angle > np.pi else angle))
     return local, props
 
 
