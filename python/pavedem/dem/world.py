@@ -1,0 +1,399 @@
+"""The Python face of the Rust engine: a :class:`World` built from NumPy arrays.
+
+Units are SI throughout (m, kg, s, N). Bodies have the out-of-plane thickness ``thickness`` (default 1 m, as
+PFC2D): a disc of radius r weighs ``density * pi * r**2 * thickness`` and has inertia ``m r**2 / 2``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Iterable, Optional, Sequence
+
+import numpy as np
+
+from pavedem import _core
+from pavedem.dem.contact import ContactModel
+from pavedem.dem.motion import FIXED, Motion
+from pavedem.manifest import atomic_write_bytes
+
+SimulationError = _core.SimulationError
+SnapshotError = _core.SnapshotError
+
+#: Columns of :meth:`World.wall_history` per record.
+WALL_HISTORY_COLUMNS = ("t", "fx", "fy", "moment", "power", "work", "dx", "dy", "angle")
+
+
+class World:
+    """A 2D DEM world: discs, clumps, walls and their contacts.
+
+    Parameters
+    ----------
+    dt : float
+        Time step [s]. Checked against the critical estimate (:meth:`critical_dt`) before running.
+    gravity : (float, float)
+        Gravity [m/s^2].
+    thickness : float
+        Out-of-plane thickness of every body [m].
+    skin : float, optional
+        Verlet skin [m]; default 0.25 x the largest radius.
+    domain : (xmin, xmax, ymin, ymax), optional
+        A body leaving it stops the run with :class:`SimulationError`.
+    max_overlap : float
+        Overlap (fraction of the smaller radius) that stops the run as a runaway.
+    track_energy : bool
+        Accumulate the energy dissipated by dashpots, friction, rolling and local damping.
+    record_walls_every : int
+        Record the wall time series every this many steps (0 = off).
+    threads : int, optional
+        Worker threads (default: all cores). Results are bitwise identical for any count.
+    """
+
+    def __init__(
+        self,
+        dt: float,
+        gravity: tuple[float, float] = (0.0, -9.81),
+        thickness: float = 1.0,
+        skin: Optional[float] = None,
+        domain: Optional[tuple[float, float, float, float]] = None,
+        max_overlap: float = 0.5,
+        track_energy: bool = False,
+        record_walls_every: int = 0,
+        threads: Optional[int] = None,
+        _core_world: Optional[object] = None,
+    ) -> None:
+        if _core_world is not None:
+            self._w = _core_world
+            return
+        self._w = _core.World(
+            float(dt), tuple(map(float, gravity)), float(thickness), skin, domain, float(max_overlap),
+            bool(track_energy), int(record_walls_every), int(threads or 0),
+        )
+
+    # ------------------------------------------------------------------ configuration
+    def configure(self, **settings) -> None:
+        """Change settings (dt, gravity, skin, domain, max_overlap, track_energy, record_walls_every, threads)."""
+        for key, value in settings.items():
+            self._w.configure(key, value)
+
+    def material(self, name: str) -> int:
+        """Index of a material, created if new."""
+        return self._w.material(name)
+
+    def set_contact(self, a: str, b: str, model: ContactModel) -> None:
+        """Contact law between materials ``a`` and ``b`` (symmetric)."""
+        self._w.set_contact(a, b, *model.core_args())
+
+    # ------------------------------------------------------------------ bodies
+    def add_discs(self, x, y, r, density: float, material: str = "aggregate") -> np.ndarray:
+        """Add discs from arrays of centres [m] and radii [m]; returns their body ids."""
+        x, y, r = (np.ascontiguousarray(a, dtype=np.float64).ravel() for a in (x, y, r))
+        mat = self.material(material)
+        first = self._w.add_discs(x, y, r, float(density), mat)
+        return np.arange(first, first + len(x))
+
+    def add_clump(self, x: float, y: float, theta: float, pebbles, *, mass: Optional[float] = None,
+                  inertia: Optional[float] = None, density: Optional[float] = None, material: str = "aggregate") -> int:
+        """Add a rigid clump.
+
+        Parameters
+        ----------
+        pebbles : (P, 3) array
+            Pebble centres and radii (x, y, r) in the body frame, about the centre of mass [m].
+        mass, inertia : float, optional
+            Mass [kg] and polar inertia about the centre of mass [kg m^2], e.g. from the outline polygon
+            (``pavedem.shape.clump``). If omitted, computed from the union of the pebbles with ``density``.
+        """
+        p = np.ascontiguousarray(pebbles, dtype=np.float64).reshape(-1, 3)
+        if mass is None or inertia is None:
+            if density is None:
+                raise ValueError("give mass and inertia, or a density to compute them from the pebbles")
+            m, cx, cy, j = pebble_mass_properties(p, density * self.thickness)
+            p = p - [cx, cy, 0.0]
+            mass, inertia = m, j
+        return self._w.add_clump(float(x), float(y), float(theta), p, float(mass), float(inertia), self.material(material))
+
+    def add_wall(self, vertices, material: str = "wall", *, closed: bool = False, motion: Motion = FIXED,
+                 pivot: Optional[tuple[float, float]] = None) -> int:
+        """Add a polyline wall [m] with its kinematics (default fixed); ``pivot`` is its rotation centre."""
+        v = np.ascontiguousarray(vertices, dtype=np.float64).reshape(-1, 2)
+        kind, fns, params = motion.spec()
+        return self._w.add_wall(v, bool(closed), self.material(material), kind, fns, params, pivot)
+
+    def set_wall_motion(self, wall: int, motion: Motion) -> None:
+        kind, fns, params = motion.spec()
+        self._w.set_wall_motion(int(wall), kind, fns, params)
+
+    def fix(self, ids, x: bool = True, y: bool = True, rotation: bool = True,
+            velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        """Fix degrees of freedom of bodies at a prescribed velocity (vx, vy [m/s], omega [rad/s])."""
+        flags = (_core.FIX_X if x else 0) | (_core.FIX_Y if y else 0) | (_core.FIX_ROT if rotation else 0)
+        self._w.set_fixity(np.atleast_1d(np.asarray(ids, dtype=np.int64)), flags, *map(float, velocity))
+
+    def set_velocities(self, ids, vx, vy, omega) -> None:
+        ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
+        b = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), ids.shape))
+        self._w.set_velocities(ids, b(vx), b(vy), b(omega))
+
+    def set_poses(self, ids, x, y, theta) -> None:
+        ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
+        b = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), ids.shape))
+        self._w.set_poses(ids, b(x), b(y), b(theta))
+
+    def set_local_damping(self, ids, alpha: float) -> None:
+        """Cundall local damping coefficient (0 <= alpha < 1, default 0) for bodies."""
+        self._w.set_local_damping(np.atleast_1d(np.asarray(ids, dtype=np.int64)), float(alpha))
+
+    # ------------------------------------------------------------------ running
+    def critical_dt(self) -> float:
+        """Critical time-step estimate [s] (refused above it); use about 0.2 of it."""
+        return self._w.critical_dt()[0]
+
+    def prepare(self) -> None:
+        """Validate, build the lists and evaluate the initial forces (done automatically by :meth:`run`)."""
+        self._w.prepare()
+
+    def run(self, steps: Optional[int] = None, until: Optional[float] = None, progress: bool = False,
+            chunk: Optional[int] = None, callback=None) -> None:
+        """Advance ``steps`` steps, or until simulation time ``until`` [s].
+
+        Parameters
+        ----------
+        progress : bool
+            Show a progress bar (tqdm).
+        chunk : int, optional
+            Steps per engine call; ``callback(world)`` is called after each (for recorders and output).
+        """
+        if (steps is None) == (until is None):
+            raise ValueError("give exactly one of steps= or until=")
+        if until is not None:
+            steps = max(0, math.ceil(round((until - self.time) / self.dt, 9)))
+        steps = int(steps)
+        if steps < 0:
+            raise ValueError(f"steps = {steps}: expected >= 0")
+        chunk = int(chunk or max(1, min(steps, 2000)))
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=steps, unit="step", desc="dem", leave=False)
+        done = 0
+        try:
+            while done < steps:
+                k = min(chunk, steps - done)
+                self._w.run(k)
+                done += k
+                if bar is not None:
+                    bar.update(k)
+                if callback is not None:
+                    callback(self)
+        finally:
+            if bar is not None:
+                bar.close()
+
+    def settle(self, ke_per_body: float = 1e-8, max_time: float = 10.0, check_every: int = 1000,
+               progress: bool = False) -> float:
+        """Deposit under gravity until the mean kinetic energy per body falls below ``ke_per_body`` [J].
+
+        Returns the simulation time reached; raises :class:`SimulationError` if ``max_time`` [s] passes first.
+        """
+        t_end = self.time + max_time
+        while True:
+            self.run(steps=check_every, progress=False)
+            ke = sum(self.kinetic_energy()) / max(1, self.n_bodies)
+            if ke < ke_per_body and self.step > check_every:
+                return self.time
+            if self.time >= t_end:
+                raise SimulationError(
+                    f"not settled after {max_time} s: kinetic energy per body {ke:.3e} J > {ke_per_body:.3e} J; "
+                    "raise max_time, add damping or lower the threshold")
+
+    # ------------------------------------------------------------------ state (copies)
+    @property
+    def step(self) -> int:
+        return self._w.step
+
+    @property
+    def time(self) -> float:
+        """Simulation time [s]."""
+        return self._w.time
+
+    @property
+    def dt(self) -> float:
+        return self._w.dt
+
+    @property
+    def threads(self) -> int:
+        return self._w.threads
+
+    @property
+    def n_bodies(self) -> int:
+        return self._w.n_bodies
+
+    @property
+    def n_walls(self) -> int:
+        return self._w.n_walls
+
+    @property
+    def thickness(self) -> float:
+        """Out-of-plane thickness [m]."""
+        return self._w.thickness
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(N, 2) centres of mass [m]."""
+        return self._w.poses()[:, :2]
+
+    @property
+    def angles(self) -> np.ndarray:
+        """(N,) rotation [rad]."""
+        return self._w.poses()[:, 2]
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """(N, 2) velocities [m/s]."""
+        return self._w.velocities()[:, :2]
+
+    @property
+    def angular_velocities(self) -> np.ndarray:
+        """(N,) angular velocities [rad/s]."""
+        return self._w.velocities()[:, 2]
+
+    @property
+    def forces(self) -> np.ndarray:
+        """(N, 3) force [N] and moment [N m] of the last evaluation (including gravity)."""
+        return self._w.forces()
+
+    @property
+    def masses(self) -> np.ndarray:
+        """(N,) masses [kg]."""
+        return self._w.mass_properties()[:, 0]
+
+    @property
+    def inertias(self) -> np.ndarray:
+        """(N,) polar moments of inertia [kg m^2]."""
+        return self._w.mass_properties()[:, 1]
+
+    @property
+    def elements(self) -> np.ndarray:
+        """(E, 4) contact elements (disc or pebble): x, y, r [m], body id."""
+        return self._w.elements()
+
+    def wall_vertices(self, wall: int) -> np.ndarray:
+        """(K, 2) current vertices of a wall [m] (closed walls repeat the first)."""
+        return self._w.wall_vertices(int(wall))
+
+    def wall_state(self, wall: int) -> dict:
+        """Force [N], moment [N m], power [W], work [J] done on the particles, displacement [m] and angle [rad]."""
+        s = self._w.wall_state()[int(wall)]
+        keys = ("fx", "fy", "moment", "power", "work", "dx", "dy", "angle", "vx", "vy", "omega")
+        return dict(zip(keys, map(float, s)))
+
+    def wall_history(self) -> dict[str, np.ndarray]:
+        """Recorded wall time series: each column of :data:`WALL_HISTORY_COLUMNS` as an (R, W) array."""
+        h = self._w.wall_history()
+        w = max(1, self.n_walls)
+        h = h.reshape(-1, w, len(WALL_HISTORY_COLUMNS))
+        return {name: h[:, :, k] for k, name in enumerate(WALL_HISTORY_COLUMNS)}
+
+    # ------------------------------------------------------------------ observers (never mutate)
+    def kinetic_energy(self) -> tuple[float, float]:
+        """Translational and rotational kinetic energy [J]."""
+        return self._w.kinetic_energy()
+
+    def energy(self) -> dict[str, float]:
+        """Energy bookkeeping [J]: kinetic, potential (gravity), elastic, dissipated (needs ``track_energy``),
+        work done by walls on the particles, and their balance."""
+        kt, kr = self._w.kinetic_energy()
+        dash, fric, roll, local = self._w.dissipated()
+        e = {
+            "kinetic_translational": kt,
+            "kinetic_rotational": kr,
+            "potential": self._w.potential_energy(),
+            "elastic": self._w.elastic_energy(),
+            "dissipated_dashpot": dash,
+            "dissipated_friction": fric,
+            "dissipated_rolling": roll,
+            "dissipated_local_damping": local,
+            "wall_work": self._w.wall_work(),
+        }
+        e["mechanical"] = kt + kr + e["potential"] + e["elastic"]
+        e["dissipated"] = dash + fric + roll + local
+        return e
+
+    def coordination_number(self) -> float:
+        """2 x particle-particle contacts / bodies (walls excluded)."""
+        return self._w.coordination_number()
+
+    def contact_counts(self) -> tuple[int, int]:
+        """Touching particle-particle and particle-wall contacts."""
+        return self._w.contact_counts()
+
+    def contacts(self) -> np.ndarray:
+        """(C, 6) touching particle contacts: body i, body j, point x, y [m], force on i fx, fy [N]."""
+        return self._w.contact_list()
+
+    def timers(self) -> dict[str, float]:
+        """Wall-clock seconds per stage of the step so far."""
+        return dict(self._w.timers())
+
+    # ------------------------------------------------------------------ snapshots
+    def snapshot(self) -> bytes:
+        """The whole state (including contact history) as bytes; :meth:`from_snapshot` continues bitwise."""
+        return bytes(self._w.snapshot())
+
+    @classmethod
+    def from_snapshot(cls, data: bytes) -> "World":
+        return cls(0.0, _core_world=_core.World.from_snapshot(bytes(data)))
+
+    def save(self, path) -> Path:
+        """Write a snapshot file atomically."""
+        path = Path(path)
+        atomic_write_bytes(path, self.snapshot())
+        return path
+
+    @classmethod
+    def load(cls, path) -> "World":
+        """Read a snapshot file (clear :class:`SnapshotError` if it is damaged)."""
+        path = Path(path)
+        try:
+            data = path.read_bytes()
+        except OSError as exc:
+            raise SnapshotError(f"cannot read snapshot {path}: {exc.strerror}") from None
+        try:
+            return cls.from_snapshot(data)
+        except SnapshotError as exc:
+            raise SnapshotError(f"{path}: {exc}") from None
+
+
+def pebble_mass_properties(pebbles, areal_density: float, resolution: int = 200) -> tuple[float, float, float, float]:
+    """Mass, centroid (x, y) and polar inertia about the centroid of a union of discs (overlaps counted once).
+
+    A grid of ``resolution`` cells across the largest extent; areal_density = density x thickness [kg/m^2].
+    """
+    p = np.asarray(pebbles, dtype=np.float64).reshape(-1, 3)
+    x0, x1 = (p[:, 0] - p[:, 2]).min(), (p[:, 0] + p[:, 2]).max()
+    y0, y1 = (p[:, 1] - p[:, 2]).min(), (p[:, 1] + p[:, 2]).max()
+    h = max(x1 - x0, y1 - y0) / resolution
+    xs = np.arange(x0 + h / 2, x1, h)
+    ys = np.arange(y0 + h / 2, y1, h)
+    X, Y = np.meshgrid(xs, ys)
+    inside = np.zeros(X.shape, dtype=bool)
+    for cx, cy, r in p:
+        inside |= (X - cx) ** 2 + (Y - cy) ** 2 <= r * r
+    a = inside.sum() * h * h
+    cx = (X[inside].sum() * h * h) / a
+    cy = (Y[inside].sum() * h * h) / a
+    j = (((X[inside] - cx) ** 2 + (Y[inside] - cy) ** 2).sum() + inside.sum() * h * h / 6) * h * h
+    return areal_density * a, cx, cy, areal_density * j
+
+
+def place_discs(radii, region, obstacles=None, seed: int = 0, max_attempts: int = 10000) -> np.ndarray:
+    """Random non-overlapping centres for ``radii`` [m] inside ``region`` (xmin, xmax, ymin, ymax).
+
+    Radii are placed in the order given (largest first packs densest). Raises ValueError when there is no
+    room, naming how many were placed.
+    """
+    r = np.ascontiguousarray(radii, dtype=np.float64).ravel()
+    obs = None if obstacles is None else np.ascontiguousarray(obstacles, dtype=np.float64).reshape(-1, 3)
+    return _core.place_discs(r, tuple(map(float, region)), obs, int(seed), int(max_attempts))
