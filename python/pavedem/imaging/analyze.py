@@ -103,7 +103,7 @@ def _polygon_iou(a: np.ndarray, b: np.ndarray) -> float:
 
     pa, pb = shapely.make_valid(shapely.Polygon(a)), shapely.make_valid(shapely.Polygon(b))
     inter = pa.intersection(pb).area
-    union = pa.union(pb).area
+    union = pa.area + pb.area - inter
     return float(inter / union) if union > 0 else 0.0
 
 
@@ -196,12 +196,13 @@ def analyze_array(
     image_label: dict = {}
     for r in labels or []:
         if r.get("x_px") and r.get("y_px"):
-            x, y = int(round(float(r["x_px"]))), int(round(float(r["y_px"])))
+            x = int(round(float(r["x_px"]))) // seg.factor
+            y = int(round(float(r["y_px"]))) // seg.factor
             if 0 <= y < seg.labels.shape[0] and 0 <= x < seg.labels.shape[1] and seg.labels[y, x] > 0:
                 point_label[int(seg.labels[y, x])] = r
         else:
             image_label = r
-    ref_iou = _mask_ious(seg.labels, reference_mask)[0] if reference_mask is not None else {}
+    ref_iou = _mask_ious(seg.full_labels(), reference_mask)[0] if reference_mask is not None else {}
 
     for pid, (lab_id, c_px) in enumerate(sorted(contours.items()), start=1):
         key = f"{name}#{pid}"
@@ -209,8 +210,7 @@ def analyze_array(
             cen, c_mm = _to_mm(c_px, s)
             idx = compute_indices(c_mm, shcfg)
             if ga_pixel:
-                sl = tuple(slice(max(a.start - 1, 0), a.stop + 1) for a in _bbox(seg.labels, lab_id))
-                idx["ga_pixel"] = gradient_angularity_pixel(seg.labels[sl] == lab_id)
+                idx["ga_pixel"] = gradient_angularity_pixel(_rasterise(c_px))
         except ValueError as exc:
             report["failed_indices"] += 1
             res.warnings.append(f"{key}: skipped ({exc})")
@@ -249,9 +249,15 @@ def analyze_array(
     return res
 
 
-def _bbox(lab: np.ndarray, i: int) -> tuple[slice, slice]:
-    rows, cols = np.nonzero(lab == i)
-    return slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1)
+def _rasterise(c_px: np.ndarray) -> np.ndarray:
+    """Pixel mask (pixel centres inside) of an image-frame contour, cropped with a 2 px margin."""
+    from skimage.draw import polygon
+
+    lo = np.floor(c_px.min(axis=0)).astype(int) - 2
+    size = np.ceil(c_px.max(axis=0)).astype(int) - lo + 3
+    m = np.zeros((size[1], size[0]), bool)
+    m[polygon(c_px[:, 1] - lo[1], c_px[:, 0] - lo[0], m.shape)] = True
+    return m
 
 
 def analyze_path(

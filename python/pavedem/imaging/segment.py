@@ -19,7 +19,8 @@ the top-left pixel.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from dataclasses import field as dc_field
 
 import numpy as np
 from scipy import ndimage as ndi
@@ -55,7 +56,11 @@ class SegmentConfig:
     exclude_border : bool
         Drop particles touching the image border (they are counted in the report).
     canny_sigma : float
-        Gaussian width of the Canny detector, px.
+        Gaussian width of the Canny detector, px (at detection resolution).
+    detect_binning : int or None
+        Detection (threshold, labels, split, Canny level) runs on the image binned f x f; contours are
+        always traced at full resolution. None: 2 for images above 1 Mpx, else 1 (speed; the binned
+        image still resolves particles of the default ``min_area_px``).
     """
 
     method: str = "threshold"
@@ -67,6 +72,7 @@ class SegmentConfig:
     split_solidity: float = 0.93
     exclude_border: bool = True
     canny_sigma: float = 1.0
+    detect_binning: int | None = None
 
     def __post_init__(self) -> None:
         if self.method not in ("threshold", "texture"):
@@ -79,6 +85,8 @@ class SegmentConfig:
             raise ValueError(f"min_area_px must be >= 1, got {self.min_area_px}")
         if not 0 < self.split_h < 1:
             raise ValueError(f"split_h must be in (0, 1), got {self.split_h}")
+        if self.detect_binning is not None and (int(self.detect_binning) != self.detect_binning or self.detect_binning < 1):
+            raise ValueError(f"detect_binning must be None or an integer >= 1, got {self.detect_binning}")
         if not 0 < self.split_solidity <= 1:
             raise ValueError(f"split_solidity must be in (0, 1], got {self.split_solidity}")
 
@@ -89,19 +97,24 @@ class SegmentResult:
 
     Attributes
     ----------
-    labels : ndarray of int32 (H, W)
-        0 = background, 1..n = kept particles (numbered in raster order of their first pixel).
-    field : ndarray of float32 (H, W)
-        Smoothed image oriented so particles are bright (used for the sub-pixel contours); empty when
-        the contours follow the label regions (instance masks, texture method).
+    labels : ndarray of int32
+        0 = background, 1..n = kept particles (raster order), at the *detection* resolution: the image
+        binned by ``factor`` (see :meth:`full_labels`).
+    field : ndarray of float32
+        Smoothed image at detection resolution, oriented so particles are bright; empty when the
+        contours follow the label regions (instance masks, texture method).
     level : float
         Otsu threshold on ``field``.
-    n_border : int
-        Particles dropped because they touch the border.
-    n_small : int
-        Particles dropped because smaller than ``min_area_px``.
+    n_border, n_small : int
+        Particles dropped because they touch the border / are smaller than ``min_area_px``.
     polarity : str
-        "dark" or "light" (particles relative to background), as detected or given.
+        "dark" or "light" (particles relative to background), "mask" or "texture".
+    image : ndarray of float32
+        Full-resolution image oriented like ``field`` (unsmoothed); empty for masks and texture.
+    factor : int
+        Binning of the detection resolution (1 = full resolution).
+    shape : tuple
+        Full-resolution image shape.
     """
 
     labels: np.ndarray
@@ -110,6 +123,19 @@ class SegmentResult:
     n_border: int = 0
     n_small: int = 0
     polarity: str = "dark"
+    image: np.ndarray = dc_field(default_factory=lambda: np.zeros(0, np.float32))
+    factor: int = 1
+    shape: tuple = ()
+
+    def full_labels(self) -> np.ndarray:
+        """Labels at the full image resolution (nearest-neighbour upsampling of :attr:`labels`)."""
+        if self.factor == 1:
+            return self.labels
+        up = np.repeat(np.repeat(self.labels, self.factor, 0), self.factor, 1)
+        out = np.zeros(self.shape, np.int32)
+        h, w = min(up.shape[0], self.shape[0]), min(up.shape[1], self.shape[1])
+        out[:h, :w] = up[:h, :w]
+        return out
 
 
 def _solidity(own: np.ndarray) -> float:
@@ -212,8 +238,6 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
     Returns a :class:`SegmentResult`; an image with no contrast or no particle gives zero labels, not an
     error.
     """
-    from skimage.filters import threshold_otsu
-
     cfg = config or SegmentConfig()
     g = np.asarray(grey)
     if g.ndim != 2:
@@ -221,24 +245,27 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
     if cfg.method == "texture":
         return segment_texture(g, cfg)
     g = g.astype(np.float32)
-    sm = ndi.gaussian_filter(g, cfg.sigma) if cfg.sigma > 0 else g
-    empty = SegmentResult(np.zeros(g.shape, np.int32), sm, 0.5)
+    f = cfg.detect_binning or (2 if g.size > 1_000_000 else 1)
+    small = g if f == 1 else _bin(g, f)
+    sm = ndi.gaussian_filter(small, cfg.sigma / f) if cfg.sigma > 0 else small
+    empty = SegmentResult(np.zeros(sm.shape, np.int32), sm, 0.5, factor=f, shape=g.shape, image=g)
     if float(sm.max() - sm.min()) < 1e-3:
         return empty
-    step = max(1, int(np.sqrt(sm.size / 250_000)))  # Otsu on about 250 000 pixels
-    t = float(threshold_otsu(sm[::step, ::step]))
+    t = _otsu(sm)
     border = np.concatenate([sm[0], sm[-1], sm[:, 0], sm[:, -1]])
     polarity = cfg.polarity
     if polarity == "auto":
         polarity = "dark" if np.mean(border > t) >= 0.5 else "light"
-    field, level = (-sm, -t) if polarity == "dark" else (sm, t)
-    fg = _fill_holes(field > level)
+    if polarity == "dark":
+        sm, t, g = -sm, -t, -g
+    fg = _fill_holes(sm > t)
     lab, n = ndi.label(fg)
+    min_area = max(1, int(np.ceil(cfg.min_area_px / f**2)))
     if cfg.split and n:
         areas = np.bincount(lab.ravel())
         nxt = n + 1
         for i, sl in enumerate(ndi.find_objects(lab), start=1):
-            if areas[i] < 2 * cfg.min_area_px:
+            if areas[i] < 2 * min_area:
                 continue
             own = lab[sl] == i
             if _solidity(own) >= cfg.split_solidity:
@@ -248,8 +275,32 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
                 view = lab[sl]
                 view[sub > 1] = sub[sub > 1] + nxt - 2
                 nxt += k - 1
-    lab, n_border, n_small = _finish(lab, cfg)
-    return SegmentResult(lab, field, level, n_border, n_small, polarity)
+    lab, n_border, n_small = _finish(lab, replace(cfg, min_area_px=min_area))
+    return SegmentResult(lab, sm, t, n_border, n_small, polarity, image=g, factor=f, shape=g.shape)
+
+
+def _bin(g: np.ndarray, f: int) -> np.ndarray:
+    """Mean over f x f blocks (edge-padded to a multiple of f)."""
+    h, w = g.shape
+    hp, wp = -(-h // f) * f, -(-w // f) * f
+    if (hp, wp) != (h, w):
+        g = np.pad(g, ((0, hp - h), (0, wp - w)), mode="edge")
+    out = np.zeros((hp // f, wp // f), np.float32)
+    for dr in range(f):
+        for dc in range(f):
+            out += g[dr::f, dc::f]
+    return out * np.float32(1.0 / f**2)
+
+
+def _otsu(img: np.ndarray) -> float:
+    """Otsu threshold from a 1024-bin histogram of the image (fast for large images)."""
+    from skimage.filters import threshold_otsu
+
+    lo, hi = float(img.min()), float(img.max())
+    idx = ((img - lo) * (1023.0 / (hi - lo))).astype(np.int32)
+    counts = np.bincount(idx.ravel(), minlength=1024)
+    centres = lo + (np.arange(1024) + 0.5) * ((hi - lo) / 1024.0)
+    return float(threshold_otsu(hist=(counts, centres)))
 
 
 def labels_from_mask(mask: np.ndarray, config: SegmentConfig | None = None) -> SegmentResult:
@@ -299,35 +350,45 @@ def particle_contours(seg: SegmentResult, config: SegmentConfig | None = None) -
     cfg = config or SegmentConfig()
     lab = seg.labels
     out: dict[int, np.ndarray] = {}
-    use_mask = seg.field.size == 0
-    pad = 2 if use_mask else 10
+    use_mask = seg.image.size == 0
+    fct = seg.factor
+    ps = 2 if use_mask else -(-10 // fct)  # crop margin at detection resolution
     H, W = lab.shape
+    HF, WF = seg.shape if seg.shape else lab.shape
     for i, sl in enumerate(ndi.find_objects(lab), start=1):
         if sl is None:
             continue
-        r0, r1 = max(sl[0].start - pad, 0), min(sl[0].stop + pad, H)
-        c0, c1 = max(sl[1].start - pad, 0), min(sl[1].stop + pad, W)
-        crop = lab[r0:r1, c0:c1]
+        rs0, rs1 = max(sl[0].start - ps, 0), min(sl[0].stop + ps, H)
+        cs0, cs1 = max(sl[1].start - ps, 0), min(sl[1].stop + ps, W)
+        crop = lab[rs0:rs1, cs0:cs1]
         own = crop == i
         if use_mask:
             f = ndi.gaussian_filter(np.pad(own.astype(np.float64), 2), 0.8)
-            level, off = 0.5, 2
+            level, off, r0, c0 = 0.5, 2, rs0, cs0
         else:
             # the particle's neighbourhood (8 px, not into other particles); outside it the field is
             # flattened to the background so that neighbours do not join the iso-line
             d_out = ndi.distance_transform_edt(~own)
-            near = (d_out <= 8) & ((crop == 0) | own)
-            f = seg.field[r0:r1, c0:c1]
-            low = float(f[near & ~own].min()) if (near & ~own).any() else float(f.min())
-            f = np.pad(np.where(near, f, low), 1, constant_values=low)
-            near = np.pad(near, 1)
-            off = 1
-            edges = canny(f, sigma=cfg.canny_sigma, mask=near)
-            band = np.pad((d_out <= 4) & ~ndi.binary_erosion(own, iterations=3), 1)
-            vals = f[edges & band]
+            near = (d_out <= 8 / fct) & ((crop == 0) | own)
+            # Canny (detection resolution) on the boundary band: grey level of the steepest gradient
+            fs = seg.field[rs0:rs1, cs0:cs1]
+            bg = near & ~own
+            low = float(fs[bg].min()) if bg.any() else float(fs.min())
+            edges = canny(np.where(near, fs, low), sigma=cfg.canny_sigma, mask=near)
+            band = (d_out <= 4 / fct) & ~ndi.binary_erosion(own, iterations=max(1, 3 // fct))
+            vals = fs[edges & band]
             level = float(np.median(vals)) if vals.size >= 8 else seg.level
-            if not low < level < float(f.max()):
+            if not low < level < float(fs.max()):
                 level = seg.level
+            # full-resolution field of the crop
+            r0, r1, c0, c1 = rs0 * fct, min(rs1 * fct, HF), cs0 * fct, min(cs1 * fct, WF)
+            if fct == 1:
+                f = fs
+            else:
+                f = ndi.gaussian_filter(seg.image[r0:r1, c0:c1], cfg.sigma)
+                near = np.repeat(np.repeat(near, fct, 0), fct, 1)[: r1 - r0, : c1 - c0]
+            f = np.pad(np.where(near, f, low), 1, constant_values=low)
+            off = 1
         c = _largest_closed(find_contours(f, level))
         if c is None:
             continue

@@ -151,9 +151,12 @@ def gradient_angularity(contour, n_points: int = 180, sigma: float = 2.0) -> flo
     count fully, below ~2 % hardly) and concavities. The defaults (n = 180, sigma = 2) were chosen so
     that the same outline imaged at 100, 200 and 400 px gives GA within 5 % (tests/imaging). Units: degrees; not the AIMS 0-10 000 scale (see ``ShapeConfig.ga_class_factor``).
     """
-    c = resample(as_contour(contour), n=int(n_points))
-    theta = np.degrees(turning_normals(smooth(c, sigma)))
-    return _ga_from_theta(theta, cyclic=True)
+    return _ga(resample(as_contour(contour), n=int(n_points)), sigma)
+
+
+def _ga(c: np.ndarray, sigma: float) -> float:
+    """GA of an already resampled CCW contour."""
+    return _ga_from_theta(np.degrees(turning_normals(smooth(c, sigma))), cyclic=True)
 
 
 def gradient_angularity_pixel(mask: np.ndarray) -> float:
@@ -198,7 +201,10 @@ def polar_radii(contour, step_deg: float = 5.0, centre=None) -> tuple[np.ndarray
     more than once (non-star-shaped particles) the farthest crossing is used. Returns (angles_rad, R).
     """
     c = as_contour(contour)
-    p = centroid(c) if centre is None else np.asarray(centre, float)
+    return _polar(c, step_deg, centroid(c) if centre is None else np.asarray(centre, float))
+
+
+def _polar(c: np.ndarray, step_deg: float, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     ang = np.radians(np.arange(0.0, 360.0, step_deg))
     u = np.column_stack([np.cos(ang), np.sin(ang)])  # (M, 2)
     a = c - p
@@ -225,6 +231,10 @@ def form2d(contour, step_deg: float = 5.0) -> float:
     ``integral |dR|/R``, e.g. ``4 ln 2 = 2.77`` for an ellipse of aspect 2.
     """
     _, r = polar_radii(contour, step_deg)
+    return _form2d(r)
+
+
+def _form2d(r: np.ndarray) -> float:
     return float(np.sum(np.abs(np.roll(r, -1) - r) / r))
 
 
@@ -250,12 +260,15 @@ def radius_angularity(contour, step_deg: float = 5.0) -> float:
     """
     c = as_contour(contour)
     area, g, cov = _moments(c)
+    return _radius_angularity(*_polar(c, step_deg, g), area, cov)
+
+
+def _radius_angularity(ang: np.ndarray, r: np.ndarray, area: float, cov: np.ndarray) -> float:
     lam, vec = np.linalg.eigh(cov)
     a_ax, b_ax = 2.0 * np.sqrt(lam[::-1])
     k = np.sqrt(area / (np.pi * a_ax * b_ax))
     a_ax, b_ax = a_ax * k, b_ax * k
     phi = np.arctan2(vec[1, 1], vec[0, 1])
-    ang, r = polar_radii(c, step_deg, centre=g)
     ree = a_ax * b_ax / np.hypot(b_ax * np.cos(ang - phi), a_ax * np.sin(ang - phi))
     return float(np.sum(np.abs(r - ree) / ree))
 
@@ -333,7 +346,11 @@ def wadell_roundness(contour, r_inscribed: float, n_points: int = 180, sigma_fra
     Circle 1 > rounded square > square > triangle (a sharp corner smoothed at a fixed relative scale gets
     a radius inversely proportional to its turning angle).
     """
-    c = resample(as_contour(contour), n=int(n_points))
+    return _roundness(resample(as_contour(contour), n=int(n_points)), r_inscribed, sigma_frac)
+
+
+def _roundness(c: np.ndarray, r_inscribed: float, sigma_frac: float) -> float:
+    """Wadell roundness of an already resampled CCW contour."""
     ds = perimeter(c) / len(c)
     c = smooth(c, sigma_frac * r_inscribed / ds)
     d1 = (np.roll(c, -1, axis=0) - np.roll(c, 1, axis=0)) / 2.0
@@ -456,7 +473,7 @@ def compute_indices(contour_mm, config: ShapeConfig | None = None) -> dict[str, 
         poly = shapely.make_valid(poly)
         if poly.geom_type != "Polygon":
             raise ValueError("contour self-intersects; a simple closed outline is needed")
-    area = signed_area(c)
+    area, g, cov = _moments(c)
     per = perimeter(c)
     hull_poly = shapely.convex_hull(poly)
     hull = np.asarray(hull_poly.exterior.coords)[:-1]
@@ -464,6 +481,7 @@ def compute_indices(contour_mm, config: ShapeConfig | None = None) -> dict[str, 
     r_c = float(shapely.minimum_bounding_radius(poly))
     r_ins = float(shapely.maximum_inscribed_circle(poly, tolerance=2e-3 * size).length)
     f = feret(hull)
+    ang, r_polar = _polar(c, cfg.form_step_deg, g)
     out = {
         "area_mm2": area,
         "perimeter_mm": per,
@@ -475,9 +493,9 @@ def compute_indices(contour_mm, config: ShapeConfig | None = None) -> dict[str, 
         "sieve_size_mm": sieve_size(hull),
         "r_inscribed_mm": r_ins,
         "r_circumscribed_mm": r_c,
-        "ga": gradient_angularity(c, cfg.n_points, cfg.ga_sigma),
-        "form2d": form2d(c, cfg.form_step_deg),
-        "radius_angularity": radius_angularity(c, cfg.form_step_deg),
+        "ga": _ga(c, cfg.ga_sigma),
+        "form2d": _form2d(r_polar),
+        "radius_angularity": _radius_angularity(ang, r_polar, area, cov),
         "aspect_ratio": f["length"] / f["feret_min"],
         "circularity": 4 * np.pi * area / per**2,
         "convexity": float(hull_poly.length) / per,
@@ -487,7 +505,7 @@ def compute_indices(contour_mm, config: ShapeConfig | None = None) -> dict[str, 
         "sphericity_circle_ratio": r_ins / r_c,
         "sphericity_perimeter": 2 * np.sqrt(np.pi * area) / per,
         "sphericity_width_length": f["feret_min"] / f["length"],
-        "roundness": wadell_roundness(c, r_ins, cfg.n_points, cfg.roundness_sigma),
+        "roundness": _roundness(c, r_ins, cfg.roundness_sigma),
     }
     amp = np.sqrt((elliptic_fourier(c, cfg.efd_order) ** 2).sum(axis=1))
     for i in range(1, cfg.efd_order):
