@@ -167,3 +167,25 @@ def test_sigkill_mid_import_leaves_no_partial_rows_and_readers_keep_working(db_c
     # the lock is gone: the same import now runs to the end
     rep = db.import_analysis(db_copy, folder, progress=False)
     assert rep.n_imported == 120 and db.check_db(db_copy).counts["particles"] == before["particles"] + 120
+
+
+def test_a_second_writer_gets_a_clear_message_while_one_holds_the_database(db_copy, monkeypatch, analysis_dir):
+    import pavedem.database.schema as schema
+
+    holder = sqlite3.connect(db_copy, isolation_level=None)
+    holder.execute("BEGIN IMMEDIATE")  # another process importing
+    real_connect = schema.connect
+
+    def impatient(path, **kw):  # the default 30 s busy timeout, shortened for the test
+        con = real_connect(path, **kw)
+        con.execute("PRAGMA busy_timeout = 100")
+        return con
+
+    monkeypatch.setattr(schema, "connect", impatient)
+    try:
+        with pytest.raises(db.DatabaseError, match="being written by another process"):
+            db.register_model(db_copy, "m", "d", {}, "0" * 64)
+        assert len(db.query(db_copy)) == 32  # readers are not blocked
+    finally:
+        holder.execute("ROLLBACK")
+        holder.close()

@@ -217,7 +217,15 @@ def transaction(path: str | Path) -> Iterator[sqlite3.Connection]:
     """
     con = connect(path, create=True)
     try:
-        con.execute("BEGIN IMMEDIATE")
+        try:
+            con.execute("BEGIN IMMEDIATE")
+        except sqlite3.OperationalError as exc:
+            if "locked" not in str(exc) and "busy" not in str(exc):
+                raise
+            raise DatabaseError(
+                f"{path} is being written by another process (an import holds it for its whole duration); "
+                "wait for it to finish and retry. Readers are not blocked"
+            ) from None
         yield con
         con.execute("COMMIT")
     except BaseException:
