@@ -25,12 +25,16 @@ from pathlib import Path
 
 
 def make_sample_set(work: Path) -> Path:
+    """``pavedem samples generate`` then ``pavedem images analyze``, in a subprocess."""
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "python")}
-    for app, args in (("samples_app", ["generate", "--out", str(work / "samples")]),
-                      ("images_app", ["analyze", str(work / "samples"), "--out", str(work / "analysis")])):
-        code = f"from pavedem.imaging.cli import {app}; {app}()"  # = pavedem samples generate / images analyze
+    code = (
+        "import sys, typer; from pavedem.imaging.cli import images_app, samples_app; cli = typer.Typer(); "
+        "cli.add_typer(samples_app, name='samples'); cli.add_typer(images_app, name='images'); cli(sys.argv[1:])"
+    )
+    for args in (["samples", "generate", "--out", str(work / "samples")],
+                 ["images", "analyze", str(work / "samples"), "--out", str(work / "analysis")]):
         subprocess.run([sys.executable, "-c", code, *args], check=True, env=env,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     return work / "analysis"
 
 

@@ -8,6 +8,7 @@ import sqlite3
 
 import numpy as np
 import pytest
+import typer
 from typer.testing import CliRunner
 
 import pavedem.database as db
@@ -18,10 +19,12 @@ from pavedem.database.demo import demo_stage
 @pytest.fixture(scope="module")
 def sample_analysis(tmp_path_factory):
     root = tmp_path_factory.mktemp("samples")
-    runner = CliRunner()
-    for app, args in ((samples_app, ["generate", "--out", str(root / "images")]),
-                      (images_app, ["analyze", str(root / "images"), "--out", str(root / "analysis")])):
-        result = runner.invoke(app, args)
+    cli = typer.Typer()  # the two groups mounted as `pavedem` mounts them
+    cli.add_typer(samples_app, name="samples")
+    cli.add_typer(images_app, name="images")
+    for args in (["samples", "generate", "--out", str(root / "images")],
+                 ["images", "analyze", str(root / "images"), "--out", str(root / "analysis")]):
+        result = CliRunner().invoke(cli, args)
         assert result.exit_code == 0, result.output
     return root / "analysis"
 

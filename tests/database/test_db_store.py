@@ -181,6 +181,12 @@ def test_draw_templates_is_seeded_scaled_and_filtered(built_db):
         # the scaled pebbles fit inside a circle of the drawn diameter (plus the allowed protrusion)
         reach = np.max(np.hypot(d.pebbles[:, 0], d.pebbles[:, 1]) + d.pebbles[:, 2])
         assert reach <= 1.06 * d.size_m
+    turned = db.draw_templates(built_db, sizes, seed=7, random_rotation=True)
+    assert [x.uuid for x in turned] == [x.uuid for x in a]
+    for x, y in zip(a, turned):
+        np.testing.assert_allclose(np.hypot(*y.pebbles[:, :2].T), np.hypot(*x.pebbles[:, :2].T), rtol=1e-9, atol=1e-15)
+        np.testing.assert_array_equal(y.pebbles[:, 2], x.pebbles[:, 2])
+    assert not np.allclose(turned[0].pebbles, a[0].pebbles)
     only = db.draw_templates(built_db, [8.0] * 20, seed=1, where={"mineral": "greywacke"}, method="edt")
     assert {d.labels["mineral"] for d in only} == {"greywacke"}
     with pytest.raises(db.DatabaseError, match="sizes_mm"):

@@ -146,8 +146,8 @@ def get_particle(db_path: str | Path, uuid: str) -> dict[str, Any]:
         As :func:`query` with ``contour`` and ``templates`` (list of dicts with ``pebbles`` (P, 3) mm
         and every stored template column).
     """
-    if len(uuid) < 6:
-        raise DatabaseError("give at least 6 characters of the particle UUID")
+    if len(uuid) < 6 or any(ch not in "0123456789abcdef-" for ch in uuid.lower()):
+        raise DatabaseError(f"give at least 6 characters of the particle UUID (hex digits and '-'); got {uuid!r}")
     con = connect(db_path, migrate=False)
     try:
         rows = con.execute(f"{_PARTICLE_SELECT} WHERE p.uuid LIKE ? LIMIT 2", (uuid.lower() + "%",)).fetchall()
@@ -320,6 +320,7 @@ def draw_templates(
     ranges: Mapping[str, tuple[float | None, float | None]] | None = None,
     method: str = "bubblepack",
     size_definition: str = "circumscribed",
+    random_rotation: bool = False,
 ) -> list[DrawnClump]:
     """Seeded random templates for a gradation: one per drawn size, scaled to it, in SI units.
 
@@ -344,6 +345,9 @@ def draw_templates(
         Which size the drawn size is: ``circumscribed`` (diameter of the smallest enclosing circle, the
         paper's "diameter of the external sphere"; default), the equal-area ``equivalent`` diameter,
         a Feret diameter, or ``sieve`` (the particle's 2D sieve size index ``sieve_size_mm``).
+    random_rotation : bool
+        Rotate each clump about its centroid by a uniform random angle (drawn after the choices, so
+        the chosen templates are the same either way); otherwise principal axes lie along x and y.
 
     Returns
     -------
@@ -375,14 +379,19 @@ def draw_templates(
         )
     rng = np.random.default_rng(seed)
     picks = rng.integers(0, len(rows), size=len(sizes))
+    angles = rng.uniform(0.0, 2.0 * np.pi, size=len(sizes)) if random_rotation else np.zeros(len(sizes))
     out = []
-    for size, k in zip(sizes, picks):
+    for size, k, angle in zip(sizes, picks, angles):
         r = rows[int(k)]
         s = float(size) / float(r["size"])
         m = 1e-3 * s
+        pebbles = unblob(r["pebbles"], 3) * m
+        if angle:
+            c, sn = np.cos(angle), np.sin(angle)
+            pebbles[:, :2] = pebbles[:, :2] @ np.array([[c, sn], [-sn, c]])
         out.append(
             DrawnClump(
-                uuid=r["uuid"], size_m=float(size) * 1e-3, scale=s, pebbles=unblob(r["pebbles"], 3) * m,
+                uuid=r["uuid"], size_m=float(size) * 1e-3, scale=s, pebbles=pebbles,
                 area=r["area_mm2"] * m * m, polar_inertia=r["polar_inertia_mm4"] * m**4,
                 labels={k2: r[k2] for k2 in ("source", "mineral", "size_class", "abrasion")},
             )

@@ -255,7 +255,7 @@ def _validate_row(rec, npz, keys, seen, source_override, validate_outline) -> An
         raise ValueError(f"particle_id must be an integer; got {pid!r}")
     source = source_override or rec.get("source")
     if source not in SOURCES:
-        raise ValueError(f"source must be one of {SOURCES}; got {source!r}")
+        raise ValueError(f"source must be one of {SOURCES}; got {source!r} (fill the column or pass source_override / --source)")
     abrasion = None if _missing(rec.get("abrasion")) else str(rec.get("abrasion"))
     if abrasion is not None and abrasion not in ABRASION:
         raise ValueError(f"abrasion must be 'before', 'after' or empty; got {abrasion!r}")
