@@ -32,7 +32,7 @@ def test_cli_commands_end_to_end(tmp_path, analysis_dir, other_analysis_dir):
     assert "imported 32 particles, 32 templates" in out and "coverage min" in out
     assert "skipped 32 particles of 4 image(s)" in run("import", path, analysis_dir, "--no-progress")
     assert "already in" in run("import", path, analysis_dir, "--on-duplicate", "refuse", "--no-progress", code=2)
-    run("import", path, other_analysis_dir, "--no-progress", "--method", "edt", "--max-pebbles", "12")
+    run("import", path, other_analysis_dir, "--no-progress", "--method", "edt", "--max-pebbles", "12", "--div", "40")
     listing = run("list", path, "--limit", "5", "--index", "circularity")
     assert len(listing.strip().splitlines()) == 6 and "circularity" in listing
     rows = json.loads(run("query", path, "--where", "mineral=basalt", "--range", "circularity=0.7:", "--format", "json"))
@@ -49,6 +49,10 @@ def test_cli_commands_end_to_end(tmp_path, analysis_dir, other_analysis_dir):
     params = {r[0] for r in con.execute("SELECT params FROM templates WHERE method = 'bubblepack'")}
     con.close()
     assert all(json.loads(p)["distance"] == 160 for p in params)
+    con = sqlite3.connect(path)
+    edt = {r[0] for r in con.execute("SELECT params FROM templates WHERE method = 'edt'")}
+    con.close()
+    assert [json.loads(p)["div"] for p in edt] == [40]
     assert "bubblepack" in run("stats", path)
     for fmt, name in (("json", "x.json"), ("csv", "x.csv"), ("pfc2d", "x.p2dat"), ("yade", "x.txt"), ("gallery", "x.png")):
         run("export", path, tmp_path / name, "--format", fmt)

@@ -98,7 +98,9 @@ def import_cmd(
     ratio: Optional[float] = typer.Option(None, help="Bubble pack: smallest pebble radius / largest (default 0.2)."),
     distance: Optional[float] = typer.Option(None, help="Bubble pack: overlap angle limit, degrees (default 150)."),
     radfactor: Optional[float] = typer.Option(None, help="Bubble pack: protrusion factor > 1 (default 1.05)."),
-    max_pebbles: Optional[int] = typer.Option(None, help="Pebble budget per template."),
+    div: Optional[int] = typer.Option(None, help="EDT: pixels along the shorter side (default 60)."),
+    overlap: Optional[float] = typer.Option(None, help="EDT: pebble overlap fraction in [0, 1) (default 0.5)."),
+    max_pebbles: Optional[int] = typer.Option(None, help="Pebble budget per template (EDT default 40)."),
     target_coverage: Optional[float] = typer.Option(None, help="Stop a template at this covered area share (0-1]."),
     no_templates: bool = typer.Option(False, help="Store the particles without building templates."),
     progress: bool = typer.Option(True, help="Show a progress bar."),
@@ -113,10 +115,10 @@ def import_cmd(
     from pavedem.database.store import import_analysis
 
     common = {"max_pebbles": max_pebbles, "target_coverage": target_coverage}
-    bubble = {"ratio": ratio, "distance": distance, "radfactor": radfactor}
+    own = {"bubblepack": {"ratio": ratio, "distance": distance, "radfactor": radfactor}, "edt": {"div": div, "overlap": overlap}}
     specs = []
     for m in method:
-        params = {k: v for k, v in {**common, **(bubble if m == "bubblepack" else {})}.items() if v is not None}
+        params = {k: v for k, v in {**common, **own.get(m, {})}.items() if v is not None}
         specs.append((m, params))
     report = _run(
         lambda: import_analysis(
