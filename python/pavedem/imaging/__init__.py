@@ -22,7 +22,6 @@ _EXPORTS = {
     "write_outputs": "pavedem.imaging.analyze",
     "mask_agreement": "pavedem.imaging.analyze",
     "SegmentConfig": "pavedem.imaging.segment",
-    "segment": "pavedem.imaging.segment",
     "generate_samples": "pavedem.imaging.samples",
 }
 

@@ -250,14 +250,14 @@ def analyze_array(
 
 
 def _rasterise(c_px: np.ndarray) -> np.ndarray:
-    """Pixel mask (pixel centres inside) of an image-frame contour, cropped with a 2 px margin."""
-    from skimage.draw import polygon
+    """Pixel mask of an image-frame contour (pixel centres at integers), cropped with a 2 px margin."""
+    from PIL import Image, ImageDraw
 
     lo = np.floor(c_px.min(axis=0)).astype(int) - 2
-    size = np.ceil(c_px.max(axis=0)).astype(int) - lo + 3
-    m = np.zeros((size[1], size[0]), bool)
-    m[polygon(c_px[:, 1] - lo[1], c_px[:, 0] - lo[0], m.shape)] = True
-    return m
+    w, h = (np.ceil(c_px.max(axis=0)).astype(int) - lo + 3).tolist()
+    im = Image.new("1", (w, h), 0)
+    ImageDraw.Draw(im).polygon([tuple(q) for q in (c_px - lo + 0.5).tolist()], fill=1)
+    return np.asarray(im, dtype=bool)
 
 
 def analyze_path(
