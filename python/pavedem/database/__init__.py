@@ -15,6 +15,24 @@ Exporting
 
 Stored lengths are millimetres; :func:`draw_templates` returns metres. The submodules load lazily, so
 importing this package (and the CLI) stays fast.
+
+Examples
+--------
+Generated particles of a GAN (analyse its images with ``pavedem images analyze`` first)::
+
+    from pavedem.database import import_analysis, register_model
+    mid = register_model("aggregates.sqlite", "acwgan-gp-64", "aggregates.sqlite, source=generated",
+                         {"latent_dim": 128, "epochs": 200}, checkpoint_sha256)
+    report = import_analysis("aggregates.sqlite", "gan_analysis/", source_override="gan", model_id=mid)
+
+Training silhouettes, by label (outlines in mm)::
+
+    rows = query("aggregates.sqlite", where={"source": ["real", "generated"]}, contours=True)
+
+Clumps for a scenario, one per drawn sieve size (SI units)::
+
+    clumps = draw_templates("aggregates.sqlite", sizes_mm, seed=1, where={"mineral": "basalt"})
+    mass = clumps[0].mass(density=2700.0, thickness=1.0)
 """
 
 from __future__ import annotations

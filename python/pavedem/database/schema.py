@@ -257,8 +257,13 @@ def _migrate(con: sqlite3.Connection, version: int) -> None:
                 )
             con.execute(f"PRAGMA user_version = {target}")
             con.execute("COMMIT")
-        except BaseException:
+        except BaseException as exc:
             con.execute("ROLLBACK")
+            if isinstance(exc, sqlite3.Error):
+                raise DatabaseError(
+                    f"migrating the database to schema version {target} failed ({exc}); it was left at "
+                    f"version {target - 1}, unchanged. Please report this with `pavedem db check` output"
+                ) from None
             raise
     con.execute("PRAGMA journal_mode = WAL")
 
