@@ -62,13 +62,15 @@ def test_the_660_particle_sample_set_imports_with_templates(sample_analysis, tmp
 
 def test_demo_stage_writes_database_gallery_and_stats(tmp_path, analysis_dir):
     result = demo_stage(tmp_path / "demo", analysis_dir, seed=5, quick=True)
-    assert result["db"] == tmp_path / "demo" / "aggregates.sqlite" and db.check_db(result["db"]).ok
+    paths = result["paths"]
+    assert paths["db"] == tmp_path / "demo" / "aggregates.sqlite" and db.check_db(paths["db"]).ok
     assert result["n_particles"] == 32 and result["n_templates"] == 32
-    assert result["coverage_min"] >= 0.95 and result["templates_per_s"] > 0
-    assert result["gallery"].stat().st_size > 10_000
-    rows = list(csv.DictReader(open(result["stats_table"])))
+    assert result["coverage_min"] >= 0.95 and result["import_particles_per_s"] > 0
+    assert paths["gallery"].stat().st_size > 10_000
+    rows = list(csv.DictReader(open(paths["stats_table"])))
     assert sum(int(r["n_particles"]) for r in rows) == 32 and len(rows) == 8
-    manifest = json.loads((tmp_path / "demo" / "manifest.json").read_text())
+    assert [r["size_class"] for r in rows[:4]] == ["5.6-8", "5.6-8", "8-11.2", "8-11.2"]  # numeric order
+    manifest = json.loads(paths["manifest"].read_text())
     assert manifest["seed"] == 5 and manifest["results"]["n_particles"] == 32
     # rerunning replaces the database instead of skipping its images as duplicates
     again = demo_stage(tmp_path / "demo", analysis_dir, seed=5, quick=True)

@@ -36,9 +36,9 @@ def demo_stage(out: Path, analysis_dir: Path, seed: int, quick: bool) -> dict[st
     Returns
     -------
     dict
-        ``db``, ``gallery``, ``stats_table``, ``stats_json`` (paths); ``n_particles``, ``n_templates``,
-        ``import_s``, ``templates_per_s``, ``coverage_min``, ``coverage_median``,
-        ``outside_fraction_max``, ``pebbles_median``.
+        ``n_particles``, ``n_templates``, ``import_s``, ``import_particles_per_s`` (templates included), ``coverage_min``,
+        ``coverage_median``, ``outside_fraction_max``, ``pebbles_median`` (bubble pack and EDT together
+        in full mode), and ``paths``: ``db``, ``gallery``, ``stats_table``, ``stats_json``, ``manifest``.
     """
     from pavedem.database.read import get_particle, query, stats
     from pavedem.database.store import import_analysis
@@ -77,20 +77,24 @@ def demo_stage(out: Path, analysis_dir: Path, seed: int, quick: bool) -> dict[st
 
     n_tpl = report.n_templates
     result = {
-        "db": db,
-        "gallery": gallery,
-        "stats_table": stats_table,
-        "stats_json": out / "database_stats.json",
         "n_particles": report.n_imported,
         "n_templates": n_tpl,
         "import_s": report.seconds,
-        "templates_per_s": n_tpl / report.seconds if report.seconds > 0 else float("nan"),
+        "import_particles_per_s": report.n_imported / report.seconds if report.seconds > 0 else float("nan"),
         **report.fidelity,
+        "paths": {
+            "db": db,
+            "gallery": gallery,
+            "stats_table": stats_table,
+            "stats_json": out / "database_stats.json",
+            "manifest": out / "manifest.json",
+        },
     }
+    figures = {k: v for k, v in result.items() if k != "paths"}
     write_manifest(
         out, "pavedem demo (database stage)", seed,
         {"analysis_dir": str(analysis_dir), "quick": quick, "methods": methods},
-        timings, extra={"results": {k: (str(v) if isinstance(v, Path) else v) for k, v in result.items()}},
+        timings, extra={"results": figures, "paths": {k: str(v) for k, v in result["paths"].items()}},
     )
     return result
 
