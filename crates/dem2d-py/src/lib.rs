@@ -142,7 +142,7 @@ impl World {
         self.inner.materials.names.clone()
     }
 
-    #[pyo3(signature = (a, b, stiffness, k1, k2, damping, d1, d2, friction, rolling_friction=0.0, no_tension=false))]
+    #[pyo3(signature = (a, b, stiffness, k1, k2, damping, d1, d2, friction, rolling_friction=0.0, no_tension=false, slip_cut=true))]
     #[allow(clippy::too_many_arguments)]
     fn set_contact(
         &mut self,
@@ -157,6 +157,7 @@ impl World {
         friction: f64,
         rolling_friction: f64,
         no_tension: bool,
+        slip_cut: bool,
     ) -> PyResult<()> {
         let stiffness = match stiffness {
             "direct" => Stiffness::Direct { kn: k1, ks: k2 },
@@ -169,7 +170,7 @@ impl World {
             _ => return Err(PyValueError::new_err(format!("damping {damping:?}: use 'critical' or 'mass'"))),
         };
         self.inner
-            .set_contact(a, b, ContactModel { stiffness, damping, friction, rolling_friction, no_tension })
+            .set_contact(a, b, ContactModel { stiffness, damping, friction, rolling_friction, no_tension, slip_cut })
             .map_err(err)
     }
 

@@ -13,7 +13,7 @@ fn main() {
     w.set_contact("disc", "disc", ContactModel {
         stiffness: Stiffness::Direct { kn: 1e6, ks: 5e5 },
         damping: Damping::MassProportional { gamma_n: 4450.0, gamma_t: 0.0 },
-        friction: 0.7, rolling_friction: 0.0, no_tension: false }).unwrap();
+        friction: 0.7, rolling_friction: 0.0, no_tension: false, slip_cut: false }).unwrap();
     for i in 0..d.id.len() { w.add_disc(d.x[i], d.y[i], d.r[i], 2650.0, mat).unwrap(); }
     let wd = d.bbox[1];
     w.add_wall(vec![[-10.0, 0.0], [wd + 10.0, 0.0]], false, None, mat, Motion::fixed()).unwrap();

@@ -147,6 +147,32 @@ impl BodySet {
     }
 }
 
+/// Mass, centroid (x, y) and polar inertia about the centroid of a polygon of areal density `areal_density`
+/// [kg/m^2] (the 2D analogue of PFC's `surfcalculate`; either orientation).
+pub fn polygon_mass_properties(v: &[[f64; 2]], areal_density: f64) -> crate::error::Result<(f64, f64, f64, f64)> {
+    let n = v.len();
+    let (mut a2, mut sx, mut sy, mut sj) = (0.0, 0.0, 0.0, 0.0);
+    for i in 0..n {
+        let [x0, y0] = v[i];
+        let [x1, y1] = v[(i + 1) % n];
+        let c = x0 * y1 - x1 * y0;
+        a2 += c;
+        sx += (x0 + x1) * c;
+        sy += (y0 + y1) * c;
+        sj += c * (x0 * x0 + x0 * x1 + x1 * x1 + y0 * y0 + y0 * y1 + y1 * y1);
+    }
+    let scale = v.iter().flat_map(|p| p.iter()).fold(0.0f64, |m, x| m.max(x.abs())).max(1e-300);
+    if n < 3 || !(a2.abs() > 1e-12 * scale * scale) || !a2.is_finite() {
+        return Err(crate::error::invalid("outline", format!("{n} vertices, area {}", 0.5 * a2), "a simple polygon with non-zero area"));
+    }
+    let area = 0.5 * a2;
+    let cx = sx / (3.0 * a2);
+    let cy = sy / (3.0 * a2);
+    let j_origin = sj / 12.0;
+    let j = (j_origin - area * (cx * cx + cy * cy)).abs();
+    Ok((areal_density * area.abs(), cx, cy, areal_density * j))
+}
+
 /// Mass, centroid and polar inertia of a union of pebbles (overlaps counted once), by a fine grid.
 ///
 /// Used when a clump is given without mass properties. The grid spacing is `min radius / resolution`.

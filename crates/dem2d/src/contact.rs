@@ -1,8 +1,12 @@
 //! Force laws: one code path for particle-particle and particle-wall contacts.
 //!
-//! Linear spring-dashpot normal force, a tangential spring kept per contact (LAMMPS gran/hooke/history style:
-//! the spring vector is incremented with the tangential relative velocity and projected on the current tangent
-//! each step), a Coulomb cap, and PFC rrlinear rolling resistance (k_r = k_s Rbar^2, |M| <= mu_r Rbar F_n).
+//! Linear spring-dashpot normal force, a tangential spring kept per contact (incremented with the tangential
+//! relative velocity and projected on the current tangent each step, as LAMMPS), a Coulomb cap, and PFC rrlinear
+//! rolling resistance (k_r = k_s Rbar^2, |M| <= mu_r Rbar F_n^l).
+//!
+//! With critical damping ratios the law is PFC's linear model: the spring force alone is capped at mu F_n^l and
+//! the dashpots act in parallel. With mass-proportional damping it is LAMMPS' gran/hooke/history: the total shear
+//! force is capped at mu |F_n| (F_n including the normal dashpot) and the spring is rescaled as LAMMPS does.
 //! A wall is a partner of infinite mass and radius: m_eff = m_i, Rbar = R_i, k_n per the wall rule.
 
 use crate::material::PairConstants;
@@ -93,7 +97,7 @@ pub(crate) fn force_law<const ENERGY: bool>(
         diss.dashpot += -(fn_tot - fn_el) * vn * dt;
     }
 
-    // tangential spring
+    // tangential spring, incremented with the relative velocity and projected on the current tangent
     if update {
         *sx += vtx * dt;
         *sy += vty * dt;
@@ -104,35 +108,54 @@ pub(crate) fn force_law<const ENERGY: bool>(
         *sx -= rsht * nx;
         *sy -= rsht * ny;
     }
-    let mut fsx = -(ks * *sx + cs * vtx);
-    let mut fsy = -(ks * *sy + cs * vty);
-    let fs = (fsx * fsx + fsy * fsy).sqrt();
-    let fmax = p.mu * fn_tot.abs();
-    let mut slipping = false;
-    if fs > fmax {
-        slipping = true;
-        if shrmag_sq != 0.0 && ks > 0.0 {
-            let ratio = fmax / fs;
-            if ENERGY {
-                // energy released by the slider: spring force above the limit times the slip
-                let f_spring = ks * (*sx * *sx + *sy * *sy).sqrt();
-                diss.friction += fmax * (f_spring - fmax).max(0.0) / ks;
+    let (fsx, fsy) = if p.damping_critical {
+        // PFC linear: the spring force alone is capped at mu F_n^l; the shear dashpot acts in parallel.
+        let fmax = p.mu * fn_el.max(0.0);
+        let f_spring = ks * (*sx * *sx + *sy * *sy).sqrt();
+        let slipping = f_spring > fmax;
+        if slipping {
+            let ratio = if f_spring > 0.0 { fmax / f_spring } else { 0.0 };
+            if ENERGY && ks > 0.0 {
+                diss.friction += fmax * (f_spring - fmax) / ks;
             }
-            let c_over_k = cs / ks;
-            let dx = c_over_k * vtx;
-            let dy = c_over_k * vty;
-            *sx = ratio * (*sx + dx) - dx;
-            *sy = ratio * (*sy + dy) - dy;
-            fsx *= ratio;
-            fsy *= ratio;
-        } else {
-            fsx = 0.0;
-            fsy = 0.0;
+            *sx *= ratio;
+            *sy *= ratio;
         }
-    }
-    if ENERGY && !slipping {
-        diss.dashpot += cs * (vtx * vtx + vty * vty) * dt;
-    }
+        // slip-cut (PFC dp_mode 2/3): no shear dashpot while sliding, so the sliding force is exactly mu F_n^l
+        let cs = if slipping && p.slip_cut { 0.0 } else { cs };
+        if ENERGY {
+            diss.dashpot += cs * (vtx * vtx + vty * vty) * dt;
+        }
+        (-(ks * *sx + cs * vtx), -(ks * *sy + cs * vty))
+    } else {
+        // LAMMPS gran/hooke/history: the total shear force (spring + dashpot) is capped at mu |F_n|.
+        let mut fsx = -(ks * *sx + cs * vtx);
+        let mut fsy = -(ks * *sy + cs * vty);
+        let fs = (fsx * fsx + fsy * fsy).sqrt();
+        let fmax = p.mu * fn_tot.abs();
+        if fs > fmax {
+            if shrmag_sq != 0.0 && ks > 0.0 {
+                let ratio = fmax / fs;
+                if ENERGY {
+                    let f_spring = ks * (*sx * *sx + *sy * *sy).sqrt();
+                    diss.friction += fmax * (f_spring - fmax).max(0.0) / ks;
+                }
+                let c_over_k = cs / ks;
+                let dx = c_over_k * vtx;
+                let dy = c_over_k * vty;
+                *sx = ratio * (*sx + dx) - dx;
+                *sy = ratio * (*sy + dy) - dy;
+                fsx *= ratio;
+                fsy *= ratio;
+            } else {
+                fsx = 0.0;
+                fsy = 0.0;
+            }
+        } else if ENERGY {
+            diss.dashpot += cs * (vtx * vtx + vty * vty) * dt;
+        }
+        (fsx, fsy)
+    };
 
     // rolling resistance (rrlinear)
     let mut m_roll = 0.0;

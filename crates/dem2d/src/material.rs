@@ -32,6 +32,9 @@ pub struct ContactModel {
     pub rolling_friction: f64,
     /// If true the total normal force is clipped at zero (PFC dp_mode 1, LAMMPS limit_damping).
     pub no_tension: bool,
+    /// If true the shear dashpot is off while the contact slides (PFC dp_mode 2; with no_tension dp_mode 3).
+    /// Only for critical damping ratios (the LAMMPS law caps the total shear force instead).
+    pub slip_cut: bool,
 }
 
 impl ContactModel {
@@ -97,6 +100,7 @@ pub(crate) struct PairConstants {
     pub mu: f64,
     pub mu_r: f64,
     pub no_tension: bool,
+    pub slip_cut: bool,
     pub defined: bool,
 }
 
@@ -120,6 +124,7 @@ impl PairConstants {
             mu: m.friction,
             mu_r: m.rolling_friction,
             no_tension: m.no_tension,
+            slip_cut: m.slip_cut,
             defined: true,
         }
     }

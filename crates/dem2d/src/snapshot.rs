@@ -182,6 +182,7 @@ fn put_model(w: &mut W, m: &Option<ContactModel>) {
             w.f64(m.friction);
             w.f64(m.rolling_friction);
             w.bool(m.no_tension);
+            w.bool(m.slip_cut);
         }
     }
 }
@@ -198,7 +199,7 @@ fn get_model(r: &mut R) -> Result<Option<ContactModel>> {
         0 => Damping::Critical { beta_n: r.f64()?, beta_s: r.f64()? },
         _ => Damping::MassProportional { gamma_n: r.f64()?, gamma_t: r.f64()? },
     };
-    Ok(Some(ContactModel { stiffness, damping, friction: r.f64()?, rolling_friction: r.f64()?, no_tension: r.bool()? }))
+    Ok(Some(ContactModel { stiffness, damping, friction: r.f64()?, rolling_friction: r.f64()?, no_tension: r.bool()?, slip_cut: r.bool()? }))
 }
 
 impl World {

@@ -23,6 +23,9 @@ class ContactModel(BaseModel):
         PFC rrlinear coefficient mu_r (k_r = k_s Rbar^2, |M| <= mu_r Rbar F_n); 0 = off.
     no_tension : bool
         Clip the total normal force at zero (PFC dp_mode 1).
+    slip_cut : bool
+        Switch the shear dashpot off while a contact slides (PFC dp_mode 2, or 3 with ``no_tension``), so the
+        sliding force is exactly mu F_n; default True. Ignored with ``gamma_n`` (LAMMPS law).
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -38,6 +41,7 @@ class ContactModel(BaseModel):
     friction: float = Field(0.0, ge=0)
     rolling_friction: float = Field(0.0, ge=0)
     no_tension: bool = False
+    slip_cut: bool = True
 
     @model_validator(mode="after")
     def _one_stiffness(self) -> "ContactModel":
@@ -69,4 +73,5 @@ class ContactModel(BaseModel):
             damp = ("mass", float(self.gamma_n), float(self.gamma_t))
         else:
             damp = ("critical", float(self.damping_n), float(self.damping_s))
-        return (*stiff, *damp, float(self.friction), float(self.rolling_friction), bool(self.no_tension))
+        return (*stiff, *damp, float(self.friction), float(self.rolling_friction), bool(self.no_tension),
+                bool(self.slip_cut))

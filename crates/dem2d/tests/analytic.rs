@@ -1,0 +1,206 @@
+//! Analytic verification cases (../shared/specs/physics.md section 4, copied into the docs of each test).
+
+mod common;
+use common::*;
+use dem2d::*;
+
+const RHO: f64 = 2650.0;
+
+/// Normal restitution of a disc on a wall and of two equal discs, for three damping ratios, with the dashpot
+/// allowed to pull (e = exp(-pi z / sqrt(1 - z^2))) and with no tension (Schwager & Poeschel 2007).
+#[test]
+fn restitution_disc_wall_and_disc_disc() {
+    for &no_tension in &[false, true] {
+        for &zeta in &[0.05, 0.2, 0.5] {
+            let expected = if no_tension { e_no_tension(zeta) } else { e_tension(zeta) };
+            // disc on a wall
+            let (kn, r, v0) = (1e6, 0.005, 0.5);
+            let m = RHO * std::f64::consts::PI * r * r;
+            let tc = std::f64::consts::PI / (kn / m).sqrt();
+            let (mut w, mat) = world(tc / 2000.0, [0.0, 0.0], linear(kn, 0.5 * kn, zeta, 0.0, 0.0, 0.0, no_tension));
+            let b = w.add_disc(0.0, r + 1e-4, r, RHO, mat).unwrap();
+            w.set_velocity(b, 0.0, -v0, 0.0).unwrap();
+            w.add_wall(vec![[-1.0, 0.0], [1.0, 0.0]], false, None, mat, Motion::fixed()).unwrap();
+            w.run((3.0 * tc / w.settings.dt) as u64 + 2000).unwrap();
+            let e = w.bodies.state[b].vy / v0;
+            eprintln!("wall zeta={zeta} no_tension={no_tension}: e={e:.5} expected {expected:.5}");
+            assert!((e / expected - 1.0).abs() < 0.01, "wall zeta={zeta} no_tension={no_tension}: e={e} expected {expected}");
+
+            // two equal discs head-on
+            let meff = 0.5 * m;
+            let tc = std::f64::consts::PI / (kn / meff).sqrt();
+            let (mut w, mat) = world(tc / 2000.0, [0.0, 0.0], linear(kn, 0.5 * kn, zeta, 0.0, 0.0, 0.0, no_tension));
+            let a = w.add_disc(-r - 1e-4, 0.0, r, RHO, mat).unwrap();
+            let c = w.add_disc(r + 1e-4, 0.0, r, RHO, mat).unwrap();
+            w.set_velocity(a, v0, 0.0, 0.0).unwrap();
+            w.set_velocity(c, -v0, 0.0, 0.0).unwrap();
+            w.run((3.0 * tc / w.settings.dt) as u64 + 2000).unwrap();
+            let e = (w.bodies.state[c].vx - w.bodies.state[a].vx) / (2.0 * v0);
+            assert!((e / expected - 1.0).abs() < 0.01, "pair zeta={zeta} no_tension={no_tension}: e={e} expected {expected}");
+        }
+    }
+}
+
+/// Slope velocity after `t` on a floor with gravity tilted by theta (equivalent to an incline).
+fn incline_run(theta: f64, mu: f64, mu_r: f64, block: bool, t_end: f64) -> (f64, f64, f64) {
+    let g = 9.81;
+    let kn = 1e7;
+    let r = 0.005;
+    let gravity = [g * theta.sin(), -g * theta.cos()];
+    let dt = 2e-6;
+    let (mut w, mat) = world(dt, gravity, linear(kn, 0.5 * kn, 0.5, 0.3, mu, mu_r, true));
+    w.add_wall(vec![[-5.0, 0.0], [5.0, 0.0]], false, None, mat, Motion::fixed()).unwrap();
+    let b = if block {
+        // a flat-based block of 5 pebbles, rotation locked; mass of a 5r x 2r rectangle
+        let pebbles: Vec<(f64, f64, f64)> = (0..5).map(|k| ((k as f64 - 2.0) * r, 0.0, r)).collect();
+        let m = RHO * 10.0 * r * r;
+        let b = w.add_clump(0.0, r, 0.0, &pebbles, m, m * (25.0 + 4.0) * r * r / 12.0, mat).unwrap();
+        w.set_fixity(b, FIX_ROT, 0.0, 0.0, 0.0).unwrap();
+        b
+    } else {
+        w.add_disc(0.0, r, r, RHO, mat).unwrap()
+    };
+    // settle the normal contact first (gravity normal only), then release along the slope
+    let mut s = w.settings.clone();
+    s.gravity = [0.0, gravity[1]];
+    w.set_settings(s.clone()).unwrap();
+    w.run(20_000).unwrap();
+    w.set_velocity(b, 0.0, 0.0, 0.0).unwrap();
+    s.gravity = gravity;
+    w.set_settings(s).unwrap();
+    let x0 = w.bodies.state[b].x;
+    w.run((0.05 / dt) as u64).unwrap();
+    let (t1, v1) = (w.time, w.bodies.state[b].vx);
+    w.run((t_end / dt) as u64).unwrap();
+    let (t2, v2) = (w.time, w.bodies.state[b].vx);
+    ((v2 - v1) / (t2 - t1), w.bodies.state[b].x - x0, v2)
+}
+
+/// A disc stays at rest iff tan(theta) <= min(mu, mu_r), a rotation-locked block iff tan(theta) <= mu; otherwise
+/// they accelerate at the analytic rate (rolling: 2/3 g (sin - mu_r cos); sliding: g (sin - mu cos)).
+#[test]
+fn incline_rest_and_acceleration() {
+    let g = 9.81;
+    let (mu, mu_r) = (0.5, 0.2);
+    // disc, rolling regime (friction demand below mu)
+    for &(tan, moves) in &[(0.9 * mu_r, false), (1.5 * mu_r, true), (3.0 * mu_r, true)] {
+        let th: f64 = f64::atan(tan);
+        let (a, dx, v) = incline_run(th, mu, mu_r, false, 0.2);
+        eprintln!("disc tan={tan:.3}: a={a:.5} dx={dx:.3e} v={v:.3e}");
+        if moves {
+            let a_roll = 2.0 / 3.0 * g * (th.sin() - mu_r * th.cos());
+            let demand = (g * th.sin() - a_roll) / (g * th.cos());
+            let expected = if demand <= mu { a_roll } else { g * (th.sin() - mu * th.cos()) };
+            assert!((a / expected - 1.0).abs() < 0.01, "disc tan={tan}: a={a} expected {expected}");
+        } else {
+            assert!(v.abs() < 1e-4 && dx.abs() < 1e-4, "disc tan={tan} should rest: v={v} dx={dx}");
+        }
+    }
+    // block: rest below mu, slide above
+    for &(tan, moves) in &[(0.9 * mu, false), (1.2 * mu, true), (2.0 * mu, true)] {
+        let th: f64 = f64::atan(tan);
+        let (a, dx, v) = incline_run(th, mu, mu_r, true, 0.2);
+        eprintln!("block tan={tan:.3}: a={a:.5} dx={dx:.3e} v={v:.3e} (slide {:.5})", g * (th.sin() - mu * th.cos()));
+        if moves {
+            let expected = g * (th.sin() - mu * th.cos());
+            assert!((a / expected - 1.0).abs() < 0.01, "block tan={tan}: a={a} expected {expected}");
+        } else {
+            assert!(v.abs() < 1e-4 && dx.abs() < 1e-4, "block tan={tan} should rest: v={v} dx={dx}");
+        }
+    }
+}
+
+/// PFC "single ball on a flat surface" (rrlinear): emod 1e7, kratio 1, dp_nratio 0.2, no tension, R = 5 mm,
+/// rho 2500, mu 0.8, mu_r 0.1, v0 = 1 m/s: the ball stops after 0.3475 m (closed form, physics.md 4.3).
+#[test]
+fn single_ball_on_flat_surface_stop_distance() {
+    let (r, mu, mu_r, v0, g) = (5e-3, 0.8, 0.1, 1.0, 9.81);
+    let model = ContactModel {
+        stiffness: Stiffness::Deformability { emod: 1e7, kratio: 1.0 },
+        damping: Damping::Critical { beta_n: 0.2, beta_s: 0.0 },
+        friction: mu,
+        rolling_friction: mu_r,
+        no_tension: true,
+        slip_cut: true,
+    };
+    let mut w = World::new(Settings { dt: 5e-6, gravity: [0.0, -g], threads: 1, ..Default::default() }).unwrap();
+    let mat = w.material("ball");
+    w.set_contact("ball", "ball", model).unwrap();
+    w.add_wall(vec![[-1.0, 0.0], [2.0, 0.0]], false, None, mat, Motion::fixed()).unwrap();
+    let kn = 2.0 * 1e7;
+    let m = 2500.0 * std::f64::consts::PI * r * r;
+    let b = w.add_disc(0.0, r - m * g / kn, r, 2500.0, mat).unwrap();
+    w.run(40_000).unwrap(); // rest the normal contact
+    let x0 = w.bodies.state[b].x;
+    w.set_velocity(b, v0, 0.0, 0.0).unwrap();
+    w.run((1.5 / 5e-6) as u64).unwrap();
+    let s = w.bodies.state[b].x - x0;
+    eprintln!("stop distance {s:.5} m");
+    let t1 = v0 / ((3.0 * mu - 2.0 * mu_r) * g);
+    let v1 = v0 - mu * g * t1;
+    let expected = v0 * t1 - 0.5 * mu * g * t1 * t1 + v1 * v1 * 1.5 / (2.0 * mu_r * g);
+    assert!((expected - 0.3475).abs() < 5e-4, "closed form {expected}");
+    assert!((s / expected - 1.0).abs() < 0.02, "stop distance {s} vs {expected}");
+    assert!(w.bodies.state[b].vx.abs() < 0.01, "still moving at {}", w.bodies.state[b].vx);
+
+    // without rolling resistance the ball keeps rolling at 2/3 v0
+    let mut w2 = World::new(Settings { dt: 5e-6, gravity: [0.0, -g], threads: 1, ..Default::default() }).unwrap();
+    let mat = w2.material("ball");
+    w2.set_contact("ball", "ball", ContactModel { rolling_friction: 0.0, ..model }).unwrap();
+    w2.add_wall(vec![[-1.0, 0.0], [2.0, 0.0]], false, None, mat, Motion::fixed()).unwrap();
+    let b = w2.add_disc(0.0, r - m * g / kn, r, 2500.0, mat).unwrap();
+    w2.run(40_000).unwrap();
+    w2.set_velocity(b, v0, 0.0, 0.0).unwrap();
+    w2.run((0.5 / 5e-6) as u64).unwrap();
+    assert!((w2.bodies.state[b].vx / (2.0 * v0 / 3.0) - 1.0).abs() < 0.01, "v = {}", w2.bodies.state[b].vx);
+}
+
+/// Polygon mass properties (the engine's own, for clumps built from outlines) against closed forms.
+#[test]
+fn polygon_mass_properties_closed_forms() {
+    use dem2d::bodies::polygon_mass_properties;
+    let rho = 2.0;
+    // square of side a, centred at (1, 2)
+    let a = 0.3;
+    let sq = [[1.0 - a / 2.0, 2.0 - a / 2.0], [1.0 + a / 2.0, 2.0 - a / 2.0], [1.0 + a / 2.0, 2.0 + a / 2.0], [1.0 - a / 2.0, 2.0 + a / 2.0]];
+    let (m, cx, cy, j) = polygon_mass_properties(&sq, rho).unwrap();
+    assert!((m - rho * a * a).abs() < 1e-12 && (cx - 1.0).abs() < 1e-12 && (cy - 2.0).abs() < 1e-12);
+    assert!((j - rho * a.powi(4) / 6.0).abs() < 1e-12 * j.abs().max(1.0));
+    // rectangle b x h (clockwise input is accepted)
+    let (b, h) = (0.4, 0.1);
+    let rect = [[0.0, 0.0], [0.0, h], [b, h], [b, 0.0]];
+    let (m, cx, cy, j) = polygon_mass_properties(&rect, rho).unwrap();
+    assert!((m - rho * b * h).abs() < 1e-12 && (cx - b / 2.0).abs() < 1e-12 && (cy - h / 2.0).abs() < 1e-12);
+    assert!((j / (rho * b * h * (b * b + h * h) / 12.0) - 1.0).abs() < 1e-12);
+    // L-shape: 2x2 square minus its upper-right 1x1 quarter
+    let l = [[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.0], [1.0, 2.0], [0.0, 2.0]];
+    let (m, cx, cy, j) = polygon_mass_properties(&l, 1.0).unwrap();
+    // composite: three unit squares at (0.5,0.5), (1.5,0.5), (0.5,1.5)
+    let (ecx, ecy) = (2.5 / 3.0, 2.5 / 3.0);
+    let cells: [(f64, f64); 3] = [(0.5, 0.5), (1.5, 0.5), (0.5, 1.5)];
+    let ej: f64 = cells.iter().map(|(x, y)| 1.0 / 6.0 + (x - ecx).powi(2) + (y - ecy).powi(2)).sum();
+    assert!((m - 3.0).abs() < 1e-12 && (cx - ecx).abs() < 1e-12 && (cy - ecy).abs() < 1e-12);
+    assert!((j - ej).abs() < 1e-12, "{j} vs {ej}");
+    // degenerate polygon is refused
+    assert!(polygon_mass_properties(&[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]], 1.0).is_err());
+}
+
+/// A clump given the outline's mass properties rotates and translates as one rigid body: with no gravity and
+/// one wall impact, momentum normal to the wall reverses and the energy is conserved (no damping, no friction).
+#[test]
+fn clump_rigid_body_energy_conserved_in_wall_impact() {
+    let (mut w, mat) = world(2e-6, [0.0, 0.0], linear(1e6, 5e5, 0.0, 0.0, 0.0, 0.0, false));
+    w.add_wall(vec![[-1.0, 0.0], [1.0, 0.0]], false, None, mat, Motion::fixed()).unwrap();
+    let r = 0.004;
+    let pebbles = [(-0.006, 0.0, r), (0.0, 0.0, r), (0.006, 0.0, r), (0.0, 0.006, r)];
+    let outline = [[-0.01, -0.004], [0.01, -0.004], [0.01, 0.004], [0.004, 0.004], [0.004, 0.01], [-0.004, 0.01], [-0.004, 0.004], [-0.01, 0.004]];
+    let (m, cx, cy, j) = dem2d::bodies::polygon_mass_properties(&outline, RHO).unwrap();
+    let peb: Vec<(f64, f64, f64)> = pebbles.iter().map(|p| (p.0 - cx, p.1 - cy, p.2)).collect();
+    let b = w.add_clump(0.0, 0.02, 0.3, &peb, m, j, mat).unwrap();
+    w.set_velocity(b, 0.1, -0.5, 2.0).unwrap();
+    let e0 = { let (t, r) = w.kinetic_energy(); t + r };
+    w.run(30_000).unwrap();
+    let (t, r) = w.kinetic_energy();
+    assert!(w.bodies.state[b].vy > 0.0, "the clump should have bounced");
+    assert!(((t + r + w.elastic_energy()) / e0 - 1.0).abs() < 1e-3, "energy {} vs {}", t + r, e0);
+}
