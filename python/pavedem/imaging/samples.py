@@ -81,13 +81,13 @@ class MineralParams:
 MINERALS = {
     "basalt": MineralParams(
         d2=(0.10, 0.04), d3=0.05, decay1=-1.6, d8=0.012, decay2=-2.0, n_facets=(6, 9),
-        facet_depth=(0.72, 0.92), roughness=0.004, n_chips=3, chip_depth=0.025, round_sigma=0.012,
-        wear=0.006,
+        facet_depth=(0.72, 0.92), roughness=0.005, n_chips=3, chip_depth=0.03, round_sigma=0.02,
+        wear=0.012,
     ),
     "greywacke": MineralParams(
         d2=(0.22, 0.06), d3=0.06, decay1=-1.5, d8=0.015, decay2=-2.0, n_facets=(4, 7),
-        facet_depth=(0.78, 0.95), roughness=0.006, n_chips=4, chip_depth=0.035, round_sigma=0.018,
-        wear=0.009,
+        facet_depth=(0.78, 0.95), roughness=0.007, n_chips=4, chip_depth=0.04, round_sigma=0.03,
+        wear=0.018,
     ),
 }  # fmt: skip
 

@@ -4,7 +4,7 @@ Pipeline (:func:`segment`): Gaussian smoothing -> Otsu threshold with automatic 
 holds most of the image border is the background) -> hole filling -> optional
 split of touching particles (for regions of solidity below ``split_solidity`` only: watershed on the
 distance transform, one marker per h-maximum deeper than ``split_h`` times the region's largest
-inscribed distance) -> particles touching the border excluded
+inscribed distance, pieces joined by a neck wider than ``split_neck`` merged back) -> particles touching the border excluded
 and counted -> minimum area.
 
 Contours (:func:`particle_contours`): the Canny edge pixels (``skimage.feature.canny``, as the paper's
@@ -53,6 +53,9 @@ class SegmentConfig:
         Only regions whose solidity (area / convex-hull area) is below this are candidates for a split:
         single crushed particles are nearly convex (solidity mostly 0.93-0.99), touching pairs are
         not (two equal discs in contact: 0.88).
+    split_neck : float
+        A split is kept only where the neck between two pieces is narrower than this fraction of the
+        smaller piece's inscribed diameter.
     exclude_border : bool
         Drop particles touching the image border (they are counted in the report).
     canny_sigma : float
@@ -70,6 +73,7 @@ class SegmentConfig:
     split: bool = True
     split_h: float = 0.25
     split_solidity: float = 0.93
+    split_neck: float = 0.7
     exclude_border: bool = True
     canny_sigma: float = 1.0
     detect_binning: int | None = None
@@ -87,6 +91,8 @@ class SegmentConfig:
             raise ValueError(f"split_h must be in (0, 1), got {self.split_h}")
         if self.detect_binning is not None and (int(self.detect_binning) != self.detect_binning or self.detect_binning < 1):
             raise ValueError(f"detect_binning must be None or an integer >= 1, got {self.detect_binning}")
+        if not 0 < self.split_neck <= 1:
+            raise ValueError(f"split_neck must be in (0, 1], got {self.split_neck}")
         if not 0 < self.split_solidity <= 1:
             raise ValueError(f"split_solidity must be in (0, 1], got {self.split_solidity}")
 
@@ -151,8 +157,14 @@ def _solidity(own: np.ndarray) -> float:
         return 1.0
 
 
-def _split_one(own: np.ndarray, h: float) -> tuple[np.ndarray, int]:
-    """Watershed split of one component (bool crop); returns local labels 1..k and k."""
+def _split_one(own: np.ndarray, h: float, neck: float) -> tuple[np.ndarray, int]:
+    """Watershed split of one component (bool crop); returns local labels 1..k and k.
+
+    Seeds are the h-maxima of the distance transform deeper than ``h`` x its maximum; two adjacent
+    pieces are merged back unless the neck between them (twice the distance value on their common
+    boundary) is narrower than ``neck`` x the inscribed diameter of the smaller piece -- a notch in
+    one side of a single particle leaves a wide neck, two touching particles a narrow one.
+    """
     from skimage.morphology import h_maxima
     from skimage.segmentation import watershed
 
@@ -163,7 +175,26 @@ def _split_one(own: np.ndarray, h: float) -> tuple[np.ndarray, int]:
     pk, k = ndi.label(h_maxima(d, hmax) & own)
     if k <= 1:
         return own.astype(np.int32), 1
-    return watershed(-d, pk, mask=own).astype(np.int32), k
+    ws = watershed(-d, pk, mask=own).astype(np.int32)
+    merged = True
+    while merged:
+        merged = False
+        ids = np.unique(ws[ws > 0])
+        dmax = dict(zip(ids, ndi.maximum(d, ws, ids)))
+        for a in ids:
+            ma = ws == a
+            ring = ndi.binary_dilation(ma) & (ws > 0) & ~ma
+            for b in np.unique(ws[ring]):
+                if d[ring & (ws == b)].max() >= neck * min(dmax[a], dmax[b]):
+                    ws[ws == b] = a
+                    merged = True
+                    break
+            if merged:
+                break
+    ids = np.unique(ws[ws > 0])
+    remap = np.zeros(ws.max() + 1, np.int32)
+    remap[ids] = np.arange(1, len(ids) + 1)
+    return remap[ws], len(ids)
 
 
 def _fill_holes(fg: np.ndarray) -> np.ndarray:
@@ -270,7 +301,7 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
             own = lab[sl] == i
             if _solidity(own) >= cfg.split_solidity:
                 continue
-            sub, k = _split_one(own, cfg.split_h)
+            sub, k = _split_one(own, cfg.split_h, cfg.split_neck)
             if k > 1:
                 view = lab[sl]
                 view[sub > 1] = sub[sub > 1] + nxt - 2
