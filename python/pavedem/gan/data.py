@@ -281,22 +281,64 @@ def load_analysis(analysis_dir: Path, label_names: Sequence[str] = DEFAULT_LABEL
     return contours, labels, keys
 
 
-def load_database(db_path: Path, label_names: Sequence[str] = DEFAULT_LABELS, source: str | None = None):
-    """Outlines and labels from a pavedem database (``source`` filters, e.g. ``"real"`` or ``"generated"``).
+def load_database(db_path: Path, label_names: Sequence[str] = DEFAULT_LABELS) -> tuple[list, dict, list]:
+    """Outlines and labels of the non-GAN particles (``real`` and ``generated``) of a pavedem database.
 
     Returns ``(contours, labels, keys)`` with the particle uuids as keys; GAN rows are never training data.
     """
-    from pavedem import database
+    from pavedem.database import query
 
-    rows = database.query_particles(db_path, source=source) if source else database.query_particles(db_path)
+    rows = query(db_path, where={"source": ["real", "generated"]}, contours=True)
     contours, labels, keys = [], {k: [] for k in label_names}, []
     for row in rows:
-        if row.get("source") == "gan" or any(not row.get(k) for k in label_names):
+        if any(not row.get(k) for k in label_names):
             continue
         contours.append(np.asarray(row["contour"], dtype=float))
         for k in label_names:
             labels[k].append(str(row[k]))
         keys.append(str(row["uuid"]))
     if not contours:
-        raise ValueError(f"{db_path}: no non-GAN particle carries all of the labels {list(label_names)}")
+        raise ValueError(f"{db_path}: no real or generated particle carries all of the labels {list(label_names)}")
     return contours, labels, keys
+
+
+def load_outlines(source: Path, label_names: Sequence[str] = DEFAULT_LABELS) -> tuple[list, dict, list]:
+    """Outlines, labels and keys from a database file or an analysis folder (decided by what ``source`` is)."""
+    source = Path(source)
+    if source.is_dir():
+        return load_analysis(source, label_names)
+    if source.is_file():
+        return load_database(source, label_names)
+    raise FileNotFoundError(f"{source}: neither a pavedem database file nor an analysis folder")
+
+
+def training_set(
+    source: Path,
+    label_names: Sequence[str] = DEFAULT_LABELS,
+    size: int = 64,
+    holdout: float = 0.2,
+    seed: int = 0,
+) -> tuple[SilhouetteSet, np.ndarray, np.ndarray]:
+    """All silhouettes of ``source`` with the stratified (train, holdout) split; the split is kept in ``meta``."""
+    contours, labels, keys = load_outlines(source, label_names)
+    data = build_silhouettes(contours, labels, keys, size=size)
+    train, hold = split_holdout(data, holdout, seed)
+    data.meta = {
+        "training_data": str(source),
+        "holdout_share": holdout,
+        "split_seed": seed,
+        "holdout_keys": [data.keys[i] for i in hold],
+    }
+    return data, train, hold
+
+
+def model_set(source: Path, meta: dict, vocab: Mapping[str, Sequence[str]] | None) -> tuple[SilhouetteSet, np.ndarray, np.ndarray]:
+    """The real silhouettes of ``source`` drawn as a trained model saw them (its pixel sizes, vocabulary, split)."""
+    names = list(vocab) if vocab else list(DEFAULT_LABELS)
+    contours, labels, keys = load_outlines(source, names)
+    data = build_silhouettes(contours, labels, keys, size=int(meta["size"]), scale_by=meta.get("scale_by"),
+                             scale=meta["scale"], vocab=meta["vocab"])  # fmt: skip
+    held = set(meta.get("holdout_keys", []))
+    hold = np.array([i for i, k in enumerate(data.keys) if k in held], dtype=np.int64)
+    train = np.array([i for i, k in enumerate(data.keys) if k not in held], dtype=np.int64)
+    return data, train, hold

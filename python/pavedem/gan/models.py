@@ -110,19 +110,28 @@ class Critic(nn.Module):
         return self.score(h).squeeze(1), [head(h) for head in self.heads]
 
 
+def interpolate(real: torch.Tensor, fake: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
+    """``x^ = alpha·real + (1 - alpha)·fake`` with one weight per sample (``alpha`` of shape ``(B, 1, ..., 1)``)."""
+    if alpha.shape != (real.shape[0],) + (1,) * (real.dim() - 1):
+        raise ValueError(f"alpha must have shape (B, 1, ...), got {tuple(alpha.shape)}")
+    return (alpha * real + (1.0 - alpha) * fake).requires_grad_(True)
+
+
+def penalty_from_scores(score_hat: torch.Tensor, x_hat: torch.Tensor) -> torch.Tensor:
+    """``E[(||grad_x D(x^)||_2 - 1)^2]``, the norm over all non-batch dimensions of each sample."""
+    (grad,) = torch.autograd.grad(score_hat.sum(), x_hat, create_graph=True)
+    return ((grad.flatten(1).norm(2, dim=1) - 1.0) ** 2).mean()
+
+
 def gradient_penalty(critic: nn.Module, real: torch.Tensor, fake: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
-    """WGAN-gp penalty ``E[(||grad_x D(x^)||_2 - 1)^2]`` on ``x^ = alpha·real + (1 - alpha)·fake``.
+    """WGAN-gp penalty on ``x^ = alpha·real + (1 - alpha)·fake`` (Gulrajani et al. 2017, eq. 3).
 
     ``alpha`` has one weight per sample (shape ``(B, 1, 1, 1)``); the gradient norm is taken over all non-batch
     dimensions of each sample; ``D`` is the raw score (the first output when the critic returns a tuple).
     """
-    if alpha.shape != (real.shape[0],) + (1,) * (real.dim() - 1):
-        raise ValueError(f"alpha must have shape (B, 1, ...), got {tuple(alpha.shape)}")
-    x = (alpha * real + (1.0 - alpha) * fake).requires_grad_(True)
+    x = interpolate(real, fake, alpha)
     out = critic(x)
-    score = out[0] if isinstance(out, tuple) else out
-    (grad,) = torch.autograd.grad(score.sum(), x, create_graph=True)
-    return ((grad.flatten(1).norm(2, dim=1) - 1.0) ** 2).mean()
+    return penalty_from_scores(out[0] if isinstance(out, tuple) else out, x)
 
 
 @dataclass
@@ -150,8 +159,13 @@ def critic_loss(
 ) -> tuple[torch.Tensor, dict[str, float]]:
     """Critic (discriminator) loss of ``model`` and the figures to log."""
     conditional, wasserstein = MODELS[model]
-    s_real, lg_real = critic(real)
-    s_fake, lg_fake = critic(fake)
+    b = len(real)
+    # one forward pass over [real, fake]: the critic normalises per sample, so this equals two separate passes,
+    # and the larger batch runs faster (the penalty's pass stays separate: its double backward should not
+    # run over the real and fake halves)
+    scores, logits = critic(torch.cat([real, fake]))
+    s_real, s_fake = scores[:b], scores[b:]
+    lg_real, lg_fake = [lg[:b] for lg in logits], [lg[b:] for lg in logits]
     logs: dict[str, float] = {}
     if wasserstein:
         w_est = s_real.mean() - s_fake.mean()

@@ -214,8 +214,14 @@ class Trainer:
 
     # -- checkpoints ------------------------------------------------------------------------------------------
     def data_meta(self) -> dict:
+        from pavedem.gan.pipeline import silhouette_area_px
+
         d = self.data
+        area = silhouette_area_px(d.images)
+        group = np.array([d.vocab[d.scale_by][c] for c in d.labels[d.scale_by]]) if d.scale_by else np.full(len(d), "*")
+        ranges = {str(g): [float(area[group == g].min()), float(area[group == g].max())] for g in np.unique(group)}
         return {
+            "area_px_range": ranges,
             "vocab": d.vocab,
             "scale": d.scale,
             "scale_by": d.scale_by,
@@ -299,7 +305,8 @@ def read_checkpoint(path: Path) -> dict:
         ck = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # truncated zip, garbage bytes, pickle errors...
         raise CheckpointError(
-            f"checkpoint {path} cannot be read ({type(exc).__name__}): the file is corrupt or not a checkpoint"
+            f"checkpoint {path} cannot be read ({type(exc).__name__}: {str(exc).splitlines()[0][:200] if str(exc) else ''}); "
+            "the file is corrupt or not a pavedem GAN checkpoint"
         ) from None
     if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"{path} is not a pavedem GAN checkpoint")
@@ -349,3 +356,63 @@ def plot_losses(history: list[dict], path: Path, title: str = "") -> Path:
     plt.close(fig)
     atomic_write_bytes(Path(path), buf.getvalue())
     return Path(path)
+
+
+def run_training(
+    source: Path,
+    out: Path,
+    resume: Path | None = None,
+    holdout: float = 0.2,
+    db: Path | None = None,
+    progress: bool = True,
+    data=None,
+    **config,
+) -> dict:
+    """``pavedem gan train``: data from ``source``, train (or resume), write the run folder, record the model.
+
+    Writes ``out/checkpoints/step_*.pt``, ``out/model.pt`` (the final checkpoint), ``out/losses.csv``,
+    ``out/losses.png`` and ``out/manifest.json``. The model goes into the models table of ``db`` (default:
+    ``source`` when it is a database file). ``data`` may pass a ready ``(SilhouetteSet, train, holdout)``.
+    """
+    from pavedem.gan.data import training_set
+    from pavedem.manifest import Timings, write_manifest
+
+    out = Path(out)
+    timings = Timings()
+    cfg = TrainConfig(**{k: v for k, v in config.items() if v is not None})
+    with timings("data"):
+        full, train, hold = data if data is not None else training_set(source, size=cfg.size, holdout=holdout, seed=cfg.seed)
+        tdata = full.subset(train)
+    with timings("train"):
+        if resume is not None:
+            trainer = Trainer.resume(resume, tdata, steps=cfg.steps, threads=cfg.threads, device=cfg.device)
+        else:
+            trainer = Trainer(cfg, tdata)
+        start = trainer.step
+        trainer.run(out_dir=out, progress=progress)
+    model_path = trainer.save(out / "model.pt")
+    trainer.write_log(out / "losses.csv")
+    plot_losses(trainer.history, out / "losses.png", title=trainer.cfg.model)
+    model_id = None
+    db = db if db is not None else (Path(source) if Path(source).is_file() else None)
+    if db is not None:
+        from pavedem.gan.sample import GanModel, register
+
+        model_id = register(GanModel.load(model_path), db)
+    train_s = timings.seconds["train"]
+    steps_run = trainer.step - start
+    figures = {
+        "model": trainer.cfg.model,
+        "steps": trainer.step,
+        "n_train": len(train),
+        "n_holdout": len(hold),
+        "model_path": str(model_path),
+        "model_id": model_id,
+        "train_s": train_s,
+        "critic_images_per_s": steps_run * trainer.cfg.n_critic * trainer.cfg.batch / train_s if steps_run else None,
+        "last": trainer.history[-1] if trainer.history else None,
+    }
+    write_manifest(out, "pavedem gan train", trainer.cfg.seed,
+                   {**asdict(trainer.cfg), "source": str(source), "holdout": holdout, "resume": str(resume) if resume else None},
+                   timings, extra={"figures": figures, "data": trainer.data_meta() | {"holdout_keys": len(hold)}})  # fmt: skip
+    return figures

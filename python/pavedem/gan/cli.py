@@ -1,0 +1,105 @@
+"""``pavedem gan``: train, sample and validate the ACWGAN-gp (and its baselines).
+
+torch is imported inside the commands only, so ``pavedem --help`` stays fast and works without it.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+gan_app = typer.Typer(help="Conditional GAN (ACWGAN-gp) that expands the aggregate database.", no_args_is_help=True)
+
+
+def _fail(exc: Exception) -> None:
+    typer.secho(f"error: {exc}", fg=typer.colors.RED, err=True)
+    raise typer.Exit(code=1)
+
+
+def _need_torch() -> None:
+    import importlib.util
+
+    if importlib.util.find_spec("torch") is None:
+        _fail(RuntimeError("the GAN stage needs PyTorch: pip install 'pavedem[gan]' (or pip install torch)"))
+
+
+@gan_app.command("train")
+def train_cmd(
+    source: Path = typer.Argument(..., help="Database file or `pavedem images analyze` folder with labelled particles."),
+    out: Path = typer.Option(Path("results/gan"), "--out", "-o", help="Run folder (checkpoints, losses, model.pt)."),
+    model: str = typer.Option("acwgan-gp", help="acwgan-gp | wgan-gp | dcgan | acgan"),
+    steps: int = typer.Option(2000, help="Generator steps (each after n-critic critic steps)."),
+    batch: int = typer.Option(64),
+    size: int = typer.Option(64, help="Image side in pixels (power of two)."),
+    dim: int = typer.Option(32, help="Base channel count of both networks."),
+    n_critic: Optional[int] = typer.Option(None, help="Critic steps per generator step (default 5 / 1)."),
+    lr: Optional[float] = typer.Option(None, help="Adam learning rate (default 1e-4 / 2e-4)."),
+    ac_weight_g: float = typer.Option(1.0, help="Weight of the auxiliary CE on fakes in the generator loss."),
+    holdout: float = typer.Option(0.2, help="Share of the real particles held out for validation."),
+    checkpoint_every: int = typer.Option(250, help="Checkpoint every N steps."),
+    seed: int = typer.Option(0),
+    resume: Optional[Path] = typer.Option(None, help="Continue this checkpoint (same source)."),
+    threads: Optional[int] = typer.Option(None, help="torch CPU threads (default: torch's choice)."),
+    device: str = typer.Option("cpu", help="cpu | cuda | auto"),
+    db: Optional[Path] = typer.Option(None, help="Database to record the model in (default: SOURCE if a database)."),
+    progress: bool = typer.Option(True, help="Progress bar."),
+) -> None:
+    """Train a model on the labelled silhouettes of SOURCE and record it in the database's models table."""
+    _need_torch()
+    try:
+        from pavedem.gan.train import run_training
+
+        res = run_training(
+            source, out, model=model, steps=steps, batch=batch, size=size, dim=dim, n_critic=n_critic, lr=lr,
+            ac_weight_g=ac_weight_g, holdout=holdout, checkpoint_every=checkpoint_every, seed=seed,
+            resume=resume, threads=threads, device=device, db=db, progress=progress,
+        )  # fmt: skip
+    except (ValueError, FileNotFoundError, OSError) as exc:
+        _fail(exc)
+    typer.echo(json.dumps(res, indent=2, default=str))
+
+
+@gan_app.command("sample")
+def sample_cmd(
+    model: Path = typer.Argument(..., help="Checkpoint (model.pt of a training run)."),
+    db: Path = typer.Option(..., "--db", help="Database that receives the particles (source = gan)."),
+    size_class: Optional[str] = typer.Option(None, "--size-class", help="Size class, e.g. 8-11.2."),
+    abrasion: Optional[str] = typer.Option(None, "--abrasion", help="before | after"),
+    n: int = typer.Option(500, "-n", help="Particles to add (after the quality filter)."),
+    out: Path = typer.Option(Path("results/gan_samples"), "--out", "-o", help="Folder for images and the analysis."),
+    seed: int = typer.Option(0),
+    templates: str = typer.Option("bubblepack", help="Clump templates to build on import ('none' for none)."),
+) -> None:
+    """Generate N particles of one class, pass them through the imaging pipeline and add them to DB."""
+    _need_torch()
+    try:
+        from pavedem.gan.sample import sample_to_database
+
+        labels = {k: v for k, v in {"size_class": size_class, "abrasion": abrasion}.items() if v is not None}
+        res = sample_to_database(model, db, out, n, labels, seed=seed, templates=None if templates == "none" else templates)
+    except Exception as exc:  # noqa: BLE001  every failure becomes a plain message
+        _fail(exc)
+    typer.echo(json.dumps(res, indent=2, default=str))
+
+
+@gan_app.command("validate")
+def validate_cmd(
+    model: Path = typer.Argument(..., help="Checkpoint of the model under test."),
+    source: Path = typer.Option(..., "--source", help="The database file or analysis folder it was trained on."),
+    compare: List[Path] = typer.Option([], "--compare", help="Further checkpoints (baselines) to compare."),
+    out: Path = typer.Option(Path("results/gan_validation"), "--out", "-o"),
+    n_per_class: int = typer.Option(100, help="Generated images per class and model."),
+    seed: int = typer.Option(0),
+) -> None:
+    """Write the validation report (figures + report.json): losses, per-class distributions, model comparison."""
+    _need_torch()
+    try:
+        from pavedem.gan.validate import validate
+
+        rep = validate([model, *compare], source, out, n_per_class=n_per_class, seed=seed)
+    except (ValueError, FileNotFoundError, OSError) as exc:
+        _fail(exc)
+    typer.echo(json.dumps({"pass": rep["pass"], "winners": rep["winners"], "report": str(out / "report.json")}, indent=2))

@@ -1,0 +1,218 @@
+"""Sampling a trained model: labelled silhouettes -> imaging pipeline -> quality filter -> database rows."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from pavedem.gan.data import SilhouetteSet
+from pavedem.gan.train import CheckpointError, TrainConfig, read_checkpoint
+
+
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+@dataclass
+class GanModel:
+    """A trained generator with what is needed to read its images in millimetres."""
+
+    path: Path
+    cfg: TrainConfig
+    generator: object
+    vocab: dict[str, list[str]]
+    label_names: list[str]
+    scale: dict[str, float]
+    scale_by: str | None
+    meta: dict
+    step: int
+
+    @classmethod
+    def load(cls, path: Path) -> "GanModel":
+        """Load a checkpoint (a :class:`CheckpointError` with a plain message if it is unusable)."""
+        from pavedem.gan.models import MODELS, Generator
+
+        ck = read_checkpoint(path)
+        cfg = TrainConfig.from_dict(ck["config"]).resolved()
+        vocab = ck["data"]["vocab"]
+        names = list(vocab) if MODELS[cfg.model][0] else []
+        g = Generator([len(vocab[k]) for k in names], cfg.size, cfg.dim, cfg.z_dim, cfg.emb_dim)
+        try:
+            g.load_state_dict(ck["generator"])
+        except RuntimeError as exc:
+            raise CheckpointError(f"{path}: generator weights do not fit its configuration ({exc})") from None
+        g.eval()
+        return cls(Path(path), cfg, g, vocab, names, ck["data"]["scale"], ck["data"]["scale_by"], ck["data"], int(ck["step"]))
+
+    @property
+    def conditional(self) -> bool:
+        return bool(self.label_names)
+
+    def codes(self, labels: Mapping[str, str]) -> list[int]:
+        out = []
+        for k in self.label_names:
+            if k not in labels or labels[k] is None:
+                raise ValueError(f"{self.cfg.model} is conditioned on {k!r}: give one of {self.vocab[k]}")
+            if str(labels[k]) not in self.vocab[k]:
+                raise ValueError(f"{k}={labels[k]!r} is not a class of this model; choose one of {self.vocab[k]}")
+            out.append(self.vocab[k].index(str(labels[k])))
+        return out
+
+    def mm_per_px(self, labels: Mapping[str, str] | None) -> float:
+        """Pixel size of images of the given labels (the median over classes when the class is not known)."""
+        if self.scale_by and labels and labels.get(self.scale_by) in self.scale:
+            return float(self.scale[labels[self.scale_by]])
+        return float(np.median(list(self.scale.values())))
+
+    def area_range(self, labels: Mapping[str, str] | None) -> tuple[float, float] | None:
+        ranges = self.meta.get("area_px_range", {})
+        key = self.scale_by and labels and labels.get(self.scale_by)
+        r = ranges.get(key) or ranges.get("*")
+        return (float(r[0]), float(r[1])) if r else None
+
+    def generate(self, n: int, labels: Mapping[str, str] | None = None, seed: int = 0, batch: int = 256) -> np.ndarray:
+        """``n`` silhouettes ``(n, size, size)`` in [-1, 1] of the given labels (ignored when unconditional)."""
+        import torch
+
+        codes = self.codes(labels or {}) if self.conditional else []
+        rng = torch.Generator().manual_seed(seed)
+        out = []
+        with torch.no_grad():
+            for start in range(0, n, batch):
+                m = min(batch, n - start)
+                z = torch.randn(m, self.cfg.z_dim, generator=rng)
+                y = [torch.full((m,), c, dtype=torch.long) for c in codes]
+                out.append(self.generator(z, y)[:, 0].numpy())
+        return np.concatenate(out) if out else np.zeros((0, self.cfg.size, self.cfg.size), np.float32)
+
+    def generate_like(self, data: SilhouetteSet, seed: int = 0) -> np.ndarray:
+        """One generated silhouette per image of ``data``, with that image's labels (for class-matched metrics)."""
+        import torch
+
+        rng = torch.Generator().manual_seed(seed)
+        n = len(data)
+        z = torch.randn(n, self.cfg.z_dim, generator=rng)
+        y = []
+        for k in self.label_names:
+            remap = np.array([self.vocab[k].index(v) for v in data.vocab[k]])
+            y.append(torch.from_numpy(remap[data.labels[k]]))
+        with torch.no_grad():
+            return np.concatenate([self.generator(z[s : s + 256], [t[s : s + 256] for t in y])[:, 0].numpy() for s in range(0, n, 256)])
+
+
+def sample_particles(
+    model: GanModel,
+    n: int,
+    labels: Mapping[str, str] | None,
+    seed: int = 0,
+    max_rounds: int = 10,
+    upsample: int = 4,
+    tag: str | None = None,
+):
+    """Generate until ``n`` silhouettes pass the quality filter and the imaging pipeline (at most ``max_rounds``).
+
+    Returns ``(result, rejected, pngs)`` as :func:`pavedem.gan.pipeline.analyse_silhouettes`, ``result`` holding
+    at most ``n`` rows labelled ``source="gan"`` with the requested labels.
+    """
+    from pavedem.gan.pipeline import REJECT_REASONS, analyse_silhouettes
+    from pavedem.imaging.analyze import AnalysisResult
+
+    labels = {k: v for k, v in (labels or {}).items() if v is not None}
+    if model.conditional:
+        model.codes(labels)  # validate early
+    s, area = model.mm_per_px(labels), model.area_range(labels)
+    tag = tag or f"{model.cfg.model}_s{model.step}_" + "_".join(f"{v}" for v in labels.values())
+    result, rejected, pngs = AnalysisResult(), {r: 0 for r in REJECT_REASONS}, {}
+    for rnd in range(max_rounds):
+        need = n - len(result.rows)
+        if need <= 0:
+            break
+        m = int(np.ceil(need * (1.25 if rnd == 0 else 2.0))) + 4
+        imgs = model.generate(m, labels, seed=seed * 1000 + rnd)
+        names = [f"{tag}_r{rnd}_{i:05d}.png" for i in range(m)]
+        res, acc, rej, png = analyse_silhouettes(
+            imgs, [s] * m, [labels] * m, names, [area] * m, upsample=upsample, keep_png=True
+        )
+        for k, v in rej.items():
+            rejected[k] += v
+        keep = res.rows[:need]
+        result.rows += keep
+        for r in keep:
+            result.contours[r["contour_key"]] = res.contours[r["contour_key"]]
+            pngs[r["image"]] = png[r["image"]]
+    return result, rejected, pngs
+
+
+def register(model: GanModel, db_path: Path) -> int:
+    """Record the model in the database's models table (idempotent) and return its id."""
+    from pavedem.database import register_model
+
+    params = {"config": {k: v for k, v in vars(model.cfg).items()}, "step": model.step, "vocab": model.vocab,
+              "scale_mm_per_px": model.scale, "scale_by": model.scale_by}  # fmt: skip
+    training = model.meta.get("training_data") or f"fingerprint {model.meta.get('fingerprint')}"
+    return register_model(db_path, model.cfg.model, str(training), params, file_sha256(model.path))
+
+
+def sample_to_database(
+    model_path: Path,
+    db_path: Path,
+    out_dir: Path,
+    n: int,
+    labels: Mapping[str, str] | None,
+    seed: int = 0,
+    templates: str | None = "bubblepack",
+    progress: bool = False,
+) -> dict:
+    """``pavedem gan sample``: generate, analyse, filter, write images + analysis folder, import as ``source=gan``.
+
+    Writes ``out_dir/images/*.png`` (the analysed, enlarged images), ``out_dir/analysis`` (``particles.csv``,
+    ``.parquet``, ``contours.npz``) and ``out_dir/manifest.json``; returns the figures of the run.
+    """
+    from pavedem.database import import_analysis
+    from pavedem.imaging.analyze import write_outputs
+    from pavedem.manifest import Timings, atomic_write_bytes, write_manifest
+
+    out_dir = Path(out_dir)
+    timings = Timings()
+    model = GanModel.load(model_path)
+    with timings("generate_and_analyse"):
+        result, rejected, pngs = sample_particles(model, n, labels, seed=seed)
+    for name, data in pngs.items():
+        atomic_write_bytes(out_dir / "images" / name, data)
+    paths = write_outputs(result, out_dir / "analysis") if result.rows else {}
+    model_id, imported = None, 0
+    if result.rows:
+        with timings("import"):
+            model_id = register(model, db_path)
+            rep = import_analysis(
+                db_path, out_dir / "analysis", source_override="gan", model_id=model_id,
+                templates=templates, progress=progress, command="pavedem gan sample",
+            )  # fmt: skip
+        imported = rep.n_imported
+    tried = len(result.rows) + sum(rejected.values())
+    figures = {
+        "requested": n,
+        "accepted": len(result.rows),
+        "generated": tried,
+        "acceptance": len(result.rows) / tried if tried else 0.0,
+        "rejected": rejected,
+        "model_id": model_id,
+        "imported": imported,
+        "labels": dict(labels or {}),
+        "mm_per_px": model.mm_per_px(labels),
+    }
+    write_manifest(
+        out_dir, "pavedem gan sample", seed,
+        {"model": str(model_path), "model_sha256": file_sha256(model_path), "db": str(db_path), "n": n,
+         "labels": dict(labels or {}), "templates": templates},
+        timings, extra={"figures": figures, "outputs": {k: str(v) for k, v in paths.items()}},
+    )  # fmt: skip
+    return figures

@@ -1,0 +1,149 @@
+"""Conditioning, sampling into the database through the imaging pipeline, validation report, CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from pavedem.gan.pipeline import quality_reason
+
+torch.set_num_threads(1)
+
+
+def _disc(n=32, r=8.0, c=(16, 16)):
+    rows, cols = np.indices((n, n)) + 0.5
+    return np.where((rows - c[0]) ** 2 + (cols - c[1]) ** 2 < r**2, 1.0, -1.0).astype(np.float32)
+
+
+def test_quality_filter_reasons():
+    good = _disc()
+    assert quality_reason(good) is None
+    assert quality_reason(-np.ones((32, 32))) == "empty"
+    two = np.maximum(_disc(r=4, c=(8, 8)), _disc(r=4, c=(24, 24)))
+    assert quality_reason(two) == "components"
+    holed = good.copy()
+    holed[15:18, 15:18] = -1
+    assert quality_reason(holed) == "holes"
+    assert quality_reason(_disc(r=8, c=(4, 16))) == "border"
+    area = ((good + 1) / 2).sum()
+    assert quality_reason(good, (area * 2, area * 3)) == "area"
+    assert quality_reason(good, (area * 0.9, area * 1.1)) is None
+
+
+@pytest.fixture(scope="session")
+def circles_squares(tmp_path_factory):
+    """An analysis folder of circles ('after' abrasion, round) and squares ('before', angular), and a model trained on it.
+
+    Trained briefly at 16 x 16 px with a raised learning rate (1e-3) so the test stays well under a minute.
+    """
+    from pavedem.database.testing import write_analysis_dir
+    from pavedem.gan.train import run_training
+
+    from conftest import square
+
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    outlines, labels = [], []
+    for _ in range(64):
+        r = rng.uniform(3.0, 5.0)
+        outlines.append(np.stack([r * np.cos(t), r * np.sin(t)], 1))
+        labels.append({"size_class": "8-11.2", "abrasion": "after"})
+        outlines.append(square(rng, rng.uniform(3.0, 5.0) * 0.85))
+        labels.append({"size_class": "8-11.2", "abrasion": "before"})
+    root = tmp_path_factory.mktemp("cs")
+    write_analysis_dir(root / "analysis", outlines, labels, tag="circles_squares")
+    fig = run_training(root / "analysis", root / "run", size=16, dim=16, z_dim=32, batch=32, steps=300, lr=1e-3,
+                       seed=0, checkpoint_every=150, threads=1, holdout=0.25, progress=False)  # fmt: skip
+    return root, fig
+
+
+def test_conditioning_is_recognised_by_an_independent_classifier(circles_squares):
+    from pavedem.gan.classifier import SilhouetteClassifier
+    from pavedem.gan.data import model_set
+    from pavedem.gan.sample import GanModel
+
+    root, fig = circles_squares
+    model = GanModel.load(root / "run" / "model.pt")
+    data, train, hold = model_set(root / "analysis", model.meta, model.vocab)
+    assert len(hold) == 32 and len(train) == 96
+    clf = SilhouetteClassifier(2, seed=1).fit(data.images[train], data.labels["abrasion"][train], steps=150)
+    assert (clf.predict(data.images[hold]) == data.labels["abrasion"][hold]).mean() >= 0.9
+    acc = {}
+    for ab in ("after", "before"):
+        gen = model.generate(100, {"size_class": "8-11.2", "abrasion": ab}, seed=5)
+        acc[ab] = (clf.predict(gen) == data.vocab["abrasion"].index(ab)).mean()
+    assert min(acc.values()) >= 0.7 and np.mean(list(acc.values())) >= 0.8, acc  # chance is 0.5
+
+
+def test_sampled_particles_become_database_rows(circles_squares, tmp_path):
+    from pavedem.database import init_db, query
+    from pavedem.database.schema import connect
+    from pavedem.gan.sample import sample_to_database
+
+    root, _ = circles_squares
+    db = tmp_path / "agg.sqlite"
+    init_db(db)
+    fig = sample_to_database(root / "run" / "model.pt", db, tmp_path / "s", 12, {"size_class": "8-11.2", "abrasion": "before"},
+                             seed=2, templates="bubblepack")  # fmt: skip
+    assert fig["accepted"] == fig["imported"] == 12
+    assert fig["generated"] == 12 + sum(fig["rejected"].values())
+    rows = query(db, where={"source": "gan"}, contours=True)
+    assert len(rows) == 12
+    for r in rows:
+        assert r["model_id"] == fig["model_id"] and r["size_class"] == "8-11.2" and r["abrasion"] == "before"
+        assert np.isfinite(r["indices"]["ga"]) and r["indices"]["area_mm2"] > 0
+        assert len(r["contour"]) >= 8
+    con = connect(db)
+    try:
+        (name,) = con.execute("SELECT name FROM models WHERE id = ?", (fig["model_id"],)).fetchone()
+    finally:
+        con.close()
+    assert name == "acwgan-gp"
+    assert len(list((tmp_path / "s" / "images").glob("*.png"))) == 12
+    assert json.loads((tmp_path / "s" / "manifest.json").read_text())["figures"]["accepted"] == 12
+    # the same model sampled again with the same seed gives the same images: skipped as duplicates
+    again = sample_to_database(root / "run" / "model.pt", db, tmp_path / "s2", 12, {"size_class": "8-11.2", "abrasion": "before"},
+                               seed=2, templates=None)  # fmt: skip
+    assert again["model_id"] == fig["model_id"] and again["imported"] == 0
+    with pytest.raises(ValueError, match="not a class"):
+        sample_to_database(root / "run" / "model.pt", db, tmp_path / "s3", 5, {"size_class": "2-5.6", "abrasion": "before"})
+
+
+def test_validation_report(circles_squares, tmp_path):
+    from pavedem.gan.train import run_training
+    from pavedem.gan.validate import validate
+
+    root, _ = circles_squares
+    base = run_training(root / "analysis", root / "wgan", model="wgan-gp", size=16, dim=8, z_dim=32, batch=32, steps=20,
+                        lr=1e-3, seed=0, threads=1, holdout=0.25, progress=False)  # fmt: skip
+    rep = validate([root / "run" / "model.pt", base["model_path"]], root / "analysis", tmp_path, n_per_class=30,
+                   classifier_steps=150)  # fmt: skip
+    for f in ("report.json", "manifest.json", "tsne.png", "cdf_ga.png", "losses_acwgan-gp.png", "samples.png"):
+        assert (tmp_path / f).is_file(), f
+    m = rep["models"]["acwgan-gp"]
+    assert set(m["per_class"]) == {"size_class=8-11.2,abrasion=after", "size_class=8-11.2,abrasion=before"}
+    assert m["classifier"]["ratio_to_real"] >= 0.8
+    assert 0 <= m["prdc_descriptors"]["coverage"] <= 1
+    assert rep["models"]["wgan-gp"]["conditional"] is False and "classifier" not in rep["models"]["wgan-gp"]
+    assert rep["pass"]["classifier_ratio_ok"] is True
+    # circles (after) are rounder than squares (before), for real and generated silhouettes
+    ab = m["abrasion_effect"]
+    assert ab["real_all_classes"] is True and ab["generated_all_classes"] is True
+    assert set(rep["winners"]) >= {"coverage (higher)", "frechet_classifier_features (lower)"}
+    json.loads((tmp_path / "report.json").read_text())
+
+
+def test_cli_train_sample_validate_errors(tmp_path):
+    from typer.testing import CliRunner
+
+    from pavedem.gan.cli import gan_app
+
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"\x00" * 100)
+    r = CliRunner().invoke(gan_app, ["sample", str(bad), "--db", str(tmp_path / "x.sqlite"), "-n", "3"])
+    assert r.exit_code == 1 and "corrupt" in r.output and "Traceback" not in r.output
+    r = CliRunner().invoke(gan_app, ["train", str(tmp_path / "nothing"), "--steps", "1"])
+    assert r.exit_code == 1 and "neither" in r.output
