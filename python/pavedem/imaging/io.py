@@ -1,6 +1,6 @@
 """Reading aggregate images, their pixel size and their labels.
 
-Images: PNG, JPEG, TIFF (8 or 16 bit, grey or RGB/RGBA) are read as a 2D float64 grey image in [0, 1].
+Images: PNG, JPEG, TIFF (8 or 16 bit, grey or RGB/RGBA) are read as a 2D float32 grey image in [0, 1].
 
 Side-car CSV files (in the image folder)
 ----------------------------------------
@@ -40,7 +40,7 @@ class ImageReadError(ValueError):
 
 
 def to_grey(arr: np.ndarray, name: str = "image") -> np.ndarray:
-    """Convert an image array (H, W), (H, W, 3) or (H, W, 4) of any numeric type to float64 grey in [0, 1].
+    """Convert an image array (H, W), (H, W, 3) or (H, W, 4) of any numeric type to float32 grey in [0, 1].
 
     Integer images are scaled by their type's range (8 bit by 255, 16 bit by 65535); float images are
     taken as they are when in [0, 1], else rescaled to their own min-max. Colour uses ITU-R BT.601 luma.
@@ -59,12 +59,15 @@ def to_grey(arr: np.ndarray, name: str = "image") -> np.ndarray:
     if a.size == 0 or min(a.shape[:2]) < 3:
         raise ImageReadError(f"{name}: image too small ({a.shape[:2]})")
     if a.dtype == bool:
-        g = a.astype(np.float64)
+        g = a.astype(np.float32)
     elif np.issubdtype(a.dtype, np.integer):
         info = np.iinfo(a.dtype)
-        g = (a.astype(np.float64) - info.min) / (info.max - info.min)
+        g = a.astype(np.float32)
+        if info.min:
+            g -= np.float32(info.min)
+        g *= np.float32(1.0 / (info.max - info.min))
     elif np.issubdtype(a.dtype, np.floating):
-        g = a.astype(np.float64)
+        g = a.astype(np.float32)
         if not np.all(np.isfinite(g)):
             raise ImageReadError(f"{name}: image holds NaN or infinite values")
         lo, hi = g.min(), g.max()
@@ -73,7 +76,7 @@ def to_grey(arr: np.ndarray, name: str = "image") -> np.ndarray:
     else:
         raise ImageReadError(f"{name}: unsupported pixel type {a.dtype}")
     if rgb:
-        g = g @ np.array([0.299, 0.587, 0.114])
+        g = g @ np.array([0.299, 0.587, 0.114], np.float32)
     return g
 
 
@@ -117,7 +120,7 @@ def sha256_file(path: Path) -> str:
 
 
 def read_image(path: Path) -> tuple[np.ndarray, str]:
-    """Read one image file as float64 grey in [0, 1] and return it with the file's SHA-256."""
+    """Read one image file as float32 grey in [0, 1] and return it with the file's SHA-256."""
     path = Path(path)
     return to_grey(read_raw(path), name=str(path)), sha256_file(path)
 

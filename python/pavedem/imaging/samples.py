@@ -301,7 +301,7 @@ def generate_samples(
             after.append(a)
             loss[mineral].append(ml)
         rot = rng.uniform(0, 2 * np.pi, k)
-        cell = max(np.ptp(c, axis=0).max() for c in before) * 1.25 / s + 20
+        cell = max(np.ptp(c, axis=0).max() for c in before) * 1.15 / s + 16
         nrow = int(np.ceil(k / ncol))
         shape = (int(nrow * cell), int(min(k, ncol) * cell))
         jitter = rng.uniform(-0.04, 0.04, (k, 2)) * cell

@@ -116,7 +116,10 @@ class SegmentResult:
     polarity : str
         "dark" or "light" (particles relative to background), "mask" or "texture".
     image : ndarray of float32
-        Full-resolution image oriented like ``field`` (unsmoothed); empty for masks and texture.
+        Full-resolution image (unsmoothed; ``sign * image`` is oriented like ``field``); empty for masks
+        and texture.
+    sign : float
+        -1 for dark particles, +1 for light ones.
     factor : int
         Binning of the detection resolution (1 = full resolution).
     shape : tuple
@@ -132,6 +135,7 @@ class SegmentResult:
     image: np.ndarray = dc_field(default_factory=lambda: np.zeros(0, np.float32))
     factor: int = 1
     shape: tuple = ()
+    sign: float = 1.0
 
     def full_labels(self) -> np.ndarray:
         """Labels at the full image resolution (nearest-neighbour upsampling of :attr:`labels`)."""
@@ -275,7 +279,7 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
         raise ValueError(f"segment needs a 2D image, got shape {g.shape}")
     if cfg.method == "texture":
         return segment_texture(g, cfg)
-    g = g.astype(np.float32)
+    g = g.astype(np.float32, copy=False)
     f = cfg.detect_binning or (2 if g.size > 1_000_000 else 1)
     small = g if f == 1 else _bin(g, f)
     sm = ndi.gaussian_filter(small, cfg.sigma / f) if cfg.sigma > 0 else small
@@ -287,8 +291,9 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
     polarity = cfg.polarity
     if polarity == "auto":
         polarity = "dark" if np.mean(border > t) >= 0.5 else "light"
+    sign = -1.0 if polarity == "dark" else 1.0
     if polarity == "dark":
-        sm, t, g = -sm, -t, -g
+        sm, t = -sm, -t
     fg = _fill_holes(sm > t)
     lab, n = ndi.label(fg)
     min_area = max(1, int(np.ceil(cfg.min_area_px / f**2)))
@@ -307,19 +312,16 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
                 view[sub > 1] = sub[sub > 1] + nxt - 2
                 nxt += k - 1
     lab, n_border, n_small = _finish(lab, replace(cfg, min_area_px=min_area))
-    return SegmentResult(lab, sm, t, n_border, n_small, polarity, image=g, factor=f, shape=g.shape)
+    return SegmentResult(lab, sm, t, n_border, n_small, polarity, image=g, factor=f, shape=g.shape, sign=sign)
 
 
 def _bin(g: np.ndarray, f: int) -> np.ndarray:
-    """Mean over f x f blocks (edge-padded to a multiple of f)."""
-    h, w = g.shape
-    hp, wp = -(-h // f) * f, -(-w // f) * f
-    if (hp, wp) != (h, w):
-        g = np.pad(g, ((0, hp - h), (0, wp - w)), mode="edge")
-    out = np.zeros((hp // f, wp // f), np.float32)
+    """Mean over f x f blocks; a last partial row or column of blocks is dropped (see full_labels)."""
+    h, w = g.shape[0] // f, g.shape[1] // f
+    out = np.zeros((h, w), np.float32)
     for dr in range(f):
         for dc in range(f):
-            out += g[dr::f, dc::f]
+            out += g[dr : h * f : f, dc : w * f : f]
     return out * np.float32(1.0 / f**2)
 
 
@@ -399,14 +401,14 @@ def particle_contours(seg: SegmentResult, config: SegmentConfig | None = None) -
         else:
             # the particle's neighbourhood (8 px, not into other particles); outside it the field is
             # flattened to the background so that neighbours do not join the iso-line
-            d_out = ndi.distance_transform_edt(~own)
-            near = (d_out <= 8 / fct) & ((crop == 0) | own)
+            d_out = ndi.distance_transform_cdt(~own, metric="taxicab")
+            near = (d_out <= 8 // fct) & ((crop == 0) | own)
             # Canny (detection resolution) on the boundary band: grey level of the steepest gradient
             fs = seg.field[rs0:rs1, cs0:cs1]
             bg = near & ~own
             low = float(fs[bg].min()) if bg.any() else float(fs.min())
             edges = canny(np.where(near, fs, low), sigma=cfg.canny_sigma, mask=near)
-            band = (d_out <= 4 / fct) & ~ndi.binary_erosion(own, iterations=max(1, 3 // fct))
+            band = (d_out <= 4 // fct) & ~ndi.binary_erosion(own, iterations=max(1, 3 // fct))
             vals = fs[edges & band]
             level = float(np.median(vals)) if vals.size >= 8 else seg.level
             if not low < level < float(fs.max()):
@@ -416,7 +418,7 @@ def particle_contours(seg: SegmentResult, config: SegmentConfig | None = None) -
             if fct == 1:
                 f = fs
             else:
-                f = ndi.gaussian_filter(seg.image[r0:r1, c0:c1], cfg.sigma)
+                f = seg.sign * ndi.gaussian_filter(seg.image[r0:r1, c0:c1], cfg.sigma, truncate=3.0)
                 near = np.repeat(np.repeat(near, fct, 0), fct, 1)[: r1 - r0, : c1 - c0]
             f = np.pad(np.where(near, f, low), 1, constant_values=low)
             off = 1
