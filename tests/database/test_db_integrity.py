@@ -149,11 +149,11 @@ def test_sigkill_mid_import_leaves_no_partial_rows_and_readers_keep_working(db_c
     done, deadline = 0, time.time() + 120
     readings = []
     while time.time() < deadline and proc.poll() is None:
+        readings.append(len(db.query(db_copy)))  # a reader, while the writer holds its transaction
         found = re.findall(r"(\d+)/120", "".join(chunks))
         done = int(found[-1]) if found else 0
         if done >= 30:
             break
-        readings.append(len(db.query(db_copy)))  # a reader while the writer holds its transaction
         time.sleep(0.05)
     assert proc.poll() is None, "the import finished before it could be killed: " + "".join(chunks)[-500:]
     assert 30 <= done < 120
