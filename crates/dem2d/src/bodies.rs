@@ -125,9 +125,15 @@ impl BodySet {
 
     pub(crate) fn update_kick_factors(&mut self, dt: f64) {
         let dtf = 0.5 * dt;
-        for (st, (m, i)) in self.state.iter_mut().zip(self.mass.iter().zip(&self.inertia)) {
-            st.dtfm = dtf / m;
-            st.dtfi = dtf / i;
+        for (b, st) in self.state.iter_mut().enumerate() {
+            st.dtfm = dtf / self.mass[b];
+            st.dtfi = if st.disc {
+                // as LAMMPS fix nve/sphere disc: (dtf / 0.5) / (r^2 m), the same value as dtf / I
+                let r = self.elems[self.elem_start[b] as usize].r;
+                (dtf / 0.5) / (r * r * self.mass[b])
+            } else {
+                dtf / self.inertia[b]
+            };
         }
     }
 

@@ -27,12 +27,17 @@ impl Dissipation {
     }
 }
 
-/// Geometry and kinematics of one touching contact, with n pointing from the partner to element i.
+/// Geometry and kinematics of one touching contact. d = (dx, dy) points from the partner (its centre, or the
+/// closest wall point) to the centre of element i.
 pub(crate) struct Kinematics {
-    pub nx: f64,
-    pub ny: f64,
-    pub delta: f64,
-    /// Relative velocity of i with respect to the partner (centres) [m/s].
+    pub dx: f64,
+    pub dy: f64,
+    pub rsq: f64,
+    pub r: f64,
+    pub rinv: f64,
+    /// Contact reach: r_i + r_j (pair) or r_i (wall); the overlap is reach - r.
+    pub reach: f64,
+    /// Relative velocity of i with respect to the partner [m/s].
     pub vrx: f64,
     pub vry: f64,
     /// r_i w_i + r_j w_j (the partner term is 0 for a wall, whose spin enters vr at the contact point).
@@ -41,6 +46,7 @@ pub(crate) struct Kinematics {
     pub dw: f64,
     pub m_eff: f64,
     pub kn: f64,
+    pub ks: f64,
     /// Radii of the two partners (infinite for a wall); Rbar = r1 r2 / (r1 + r2) is formed only when needed.
     pub r1: f64,
     pub r2: f64,
@@ -57,18 +63,18 @@ impl Kinematics {
     }
 }
 
-/// Result of one contact evaluation: force on i, moment on i from the contact (shear + rolling), and the
-/// partner's moment (shear lever arm of the partner + minus the rolling moment).
+/// Result of one contact evaluation: force on i [N], the shear moment factor (d x F_s)_z / r (the moment on a
+/// partner of radius R is -R tor) and the rolling moment on i [N m].
 pub(crate) struct ContactForce {
     pub fx: f64,
     pub fy: f64,
-    /// Shear force component along t (F_s x n)_z and the rolling moment, for the moment assembly.
     pub tor_shear: f64,
     pub m_roll: f64,
 }
 
 /// Evaluate the force law and update the history (sx, sy: tangential spring; m: rolling moment).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn force_law<const ENERGY: bool>(
     k: &Kinematics,
     p: &PairConstants,
@@ -79,16 +85,31 @@ pub(crate) fn force_law<const ENERGY: bool>(
     update: bool,
     diss: &mut Dissipation,
 ) -> ContactForce {
-    let (nx, ny) = (k.nx, k.ny);
+    let (fx, fy, tor_shear, fn_el) =
+        if p.damping_critical { pfc_linear::<ENERGY>(k, p, sx, sy, dt, update, diss) } else { lammps_hooke_history::<ENERGY>(k, p, sx, sy, dt, update, diss) };
+    let m_roll = if p.mu_r > 0.0 { rolling::<ENERGY>(k, p, m, fn_el, dt, update, diss) } else { 0.0 };
+    ContactForce { fx, fy, tor_shear, m_roll }
+}
+
+/// PFC linear model: F = F^l + F^d; the linear shear spring alone is capped at mu F_n^l.
+#[inline(always)]
+fn pfc_linear<const ENERGY: bool>(
+    k: &Kinematics,
+    p: &PairConstants,
+    sx: &mut f64,
+    sy: &mut f64,
+    dt: f64,
+    update: bool,
+    diss: &mut Dissipation,
+) -> (f64, f64, f64, f64) {
+    let nx = k.dx * k.rinv;
+    let ny = k.dy * k.rinv;
     let vn = k.vrx * nx + k.vry * ny;
     // tangential relative velocity at the contact, t = (-ny, nx)
     let vtx = k.vrx - vn * nx + k.wr * ny;
     let vty = k.vry - vn * ny - k.wr * nx;
-
-    let ks = k.kn * p.ks_over_kn;
     let cn = p.dashpot(p.damp_n, k.m_eff, k.kn);
-    let cs = p.dashpot(p.damp_s, k.m_eff, ks);
-    let fn_el = k.kn * k.delta;
+    let fn_el = k.kn * (k.reach - k.r);
     let mut fn_tot = fn_el - cn * vn;
     if p.no_tension && fn_tot < 0.0 {
         fn_tot = 0.0;
@@ -96,93 +117,126 @@ pub(crate) fn force_law<const ENERGY: bool>(
     if ENERGY {
         diss.dashpot += -(fn_tot - fn_el) * vn * dt;
     }
-
-    // tangential spring, incremented with the relative velocity and projected on the current tangent
     if update {
         *sx += vtx * dt;
         *sy += vty * dt;
-    }
-    let shrmag_sq = *sx * *sx + *sy * *sy;
-    let rsht = *sx * nx + *sy * ny;
-    if update {
+        let rsht = *sx * nx + *sy * ny;
         *sx -= rsht * nx;
         *sy -= rsht * ny;
     }
-    let (fsx, fsy) = if p.damping_critical {
-        // PFC linear: the spring force alone is capped at mu F_n^l; the shear dashpot acts in parallel.
-        let fmax = p.mu * fn_el.max(0.0);
-        let f_spring = ks * (*sx * *sx + *sy * *sy).sqrt();
-        let slipping = f_spring > fmax;
-        if slipping {
-            let ratio = if f_spring > 0.0 { fmax / f_spring } else { 0.0 };
-            if ENERGY && ks > 0.0 {
-                diss.friction += fmax * (f_spring - fmax) / ks;
-            }
-            *sx *= ratio;
-            *sy *= ratio;
+    let ks = k.ks;
+    let fmax = p.mu * fn_el.max(0.0);
+    let f_spring = ks * (*sx * *sx + *sy * *sy).sqrt();
+    let slipping = f_spring > fmax;
+    if slipping {
+        let ratio = if f_spring > 0.0 { fmax / f_spring } else { 0.0 };
+        if ENERGY && ks > 0.0 {
+            diss.friction += fmax * (f_spring - fmax) / ks;
         }
-        // slip-cut (PFC dp_mode 2/3): no shear dashpot while sliding, so the sliding force is exactly mu F_n^l
-        let cs = if slipping && p.slip_cut { 0.0 } else { cs };
-        if ENERGY {
-            diss.dashpot += cs * (vtx * vtx + vty * vty) * dt;
-        }
-        (-(ks * *sx + cs * vtx), -(ks * *sy + cs * vty))
-    } else {
-        // LAMMPS gran/hooke/history: the total shear force (spring + dashpot) is capped at mu |F_n|.
-        let mut fsx = -(ks * *sx + cs * vtx);
-        let mut fsy = -(ks * *sy + cs * vty);
-        let fs = (fsx * fsx + fsy * fsy).sqrt();
-        let fmax = p.mu * fn_tot.abs();
-        if fs > fmax {
-            if shrmag_sq != 0.0 && ks > 0.0 {
-                let ratio = fmax / fs;
-                if ENERGY {
-                    let f_spring = ks * (*sx * *sx + *sy * *sy).sqrt();
-                    diss.friction += fmax * (f_spring - fmax).max(0.0) / ks;
-                }
-                let c_over_k = cs / ks;
-                let dx = c_over_k * vtx;
-                let dy = c_over_k * vty;
-                *sx = ratio * (*sx + dx) - dx;
-                *sy = ratio * (*sy + dy) - dy;
-                fsx *= ratio;
-                fsy *= ratio;
-            } else {
-                fsx = 0.0;
-                fsy = 0.0;
-            }
-        } else if ENERGY {
-            diss.dashpot += cs * (vtx * vtx + vty * vty) * dt;
-        }
-        (fsx, fsy)
-    };
-
-    // rolling resistance (rrlinear)
-    let mut m_roll = 0.0;
-    if p.mu_r > 0.0 {
-        let rbar = k.rbar();
-        let kr = ks * rbar * rbar;
-        if update {
-            *m -= kr * k.dw * dt;
-        }
-        let mmax = p.mu_r * rbar * fn_el.max(0.0);
-        if m.abs() > mmax {
-            let lim = mmax.copysign(*m);
-            if ENERGY && kr > 0.0 {
-                diss.rolling += mmax * (m.abs() - mmax) / kr;
-            }
-            *m = lim;
-        }
-        m_roll = *m;
+        *sx *= ratio;
+        *sy *= ratio;
     }
+    // slip-cut (PFC dp_mode 2/3): no shear dashpot while sliding, so the sliding force is exactly mu F_n^l
+    let cs = if slipping && p.slip_cut { 0.0 } else { p.dashpot(p.damp_s, k.m_eff, ks) };
+    if ENERGY {
+        diss.dashpot += cs * (vtx * vtx + vty * vty) * dt;
+    }
+    let fsx = -(ks * *sx + cs * vtx);
+    let fsy = -(ks * *sy + cs * vty);
+    (nx * fn_tot + fsx, ny * fn_tot + fsy, nx * fsy - ny * fsx, fn_el)
+}
 
-    ContactForce { fx: nx * fn_tot + fsx, fy: ny * fn_tot + fsy, tor_shear: nx * fsy - ny * fsx, m_roll }
+/// LAMMPS gran/hooke/history in its own order of operations (so trajectories agree to rounding): the total
+/// shear force (spring + dashpot) is capped at mu |F_n|, F_n including the normal dashpot.
+#[inline(always)]
+fn lammps_hooke_history<const ENERGY: bool>(
+    k: &Kinematics,
+    p: &PairConstants,
+    sx: &mut f64,
+    sy: &mut f64,
+    dt: f64,
+    update: bool,
+    diss: &mut Dissipation,
+) -> (f64, f64, f64, f64) {
+    let (dx, dy) = (k.dx, k.dy);
+    let rsqinv = 1.0 / k.rsq;
+    let vnnr = k.vrx * dx + k.vry * dy;
+    let vt1 = k.vrx - dx * vnnr * rsqinv;
+    let vt2 = k.vry - dy * vnnr * rsqinv;
+    let wr3 = k.wr * k.rinv;
+    let meff_gn = k.m_eff * p.damp_n;
+    let damp = meff_gn * vnnr * rsqinv;
+    let el = k.kn * (k.reach - k.r) * k.rinv;
+    let mut ccel = el - damp;
+    if p.no_tension && ccel < 0.0 {
+        ccel = 0.0;
+    }
+    if ENERGY {
+        diss.dashpot += -(ccel - el) * vnnr * dt;
+    }
+    let vtr1 = vt1 + dy * wr3;
+    let vtr2 = vt2 - dx * wr3;
+    if update {
+        *sx += vtr1 * dt;
+        *sy += vtr2 * dt;
+    }
+    let shrmag = (*sx * *sx + *sy * *sy).sqrt();
+    let rsht = (*sx * dx + *sy * dy) * rsqinv;
+    if update {
+        *sx -= rsht * dx;
+        *sy -= rsht * dy;
+    }
+    let kt = k.ks;
+    let cs = k.m_eff * p.damp_s;
+    let mut fs1 = -(kt * *sx + cs * vtr1);
+    let mut fs2 = -(kt * *sy + cs * vtr2);
+    let fs = (fs1 * fs1 + fs2 * fs2).sqrt();
+    let fnmax = p.mu * (ccel * k.r).abs();
+    if fs > fnmax {
+        if shrmag != 0.0 && kt > 0.0 {
+            if ENERGY {
+                let f_spring = kt * (*sx * *sx + *sy * *sy).sqrt();
+                diss.friction += fnmax * (f_spring - fnmax).max(0.0) / kt;
+            }
+            let ratio = fnmax / fs;
+            let d1 = cs * vtr1 / kt;
+            let d2 = cs * vtr2 / kt;
+            *sx = ratio * (*sx + d1) - d1;
+            *sy = ratio * (*sy + d2) - d2;
+            fs1 *= ratio;
+            fs2 *= ratio;
+        } else {
+            fs1 = 0.0;
+            fs2 = 0.0;
+        }
+    } else if ENERGY {
+        diss.dashpot += cs * (vtr1 * vtr1 + vtr2 * vtr2) * dt;
+    }
+    (dx * ccel + fs1, dy * ccel + fs2, k.rinv * (dx * fs2 - dy * fs1), el * k.r)
+}
+
+/// PFC rrlinear rolling resistance: M <- M - k_r dtheta, |M| <= mu_r Rbar F_n^l, k_r = k_s Rbar^2.
+#[inline(always)]
+fn rolling<const ENERGY: bool>(k: &Kinematics, p: &PairConstants, m: &mut f64, fn_el: f64, dt: f64, update: bool, diss: &mut Dissipation) -> f64 {
+    let rbar = k.rbar();
+    let kr = k.ks * rbar * rbar;
+    if update {
+        *m -= kr * k.dw * dt;
+    }
+    let mmax = p.mu_r * rbar * fn_el.max(0.0);
+    if m.abs() > mmax {
+        if ENERGY && kr > 0.0 {
+            diss.rolling += mmax * (m.abs() - mmax) / kr;
+        }
+        *m = mmax.copysign(*m);
+    }
+    *m
 }
 
 /// Elastic energy stored in a touching contact [J].
 #[inline]
 pub(crate) fn elastic_energy(p: &PairConstants, kn: f64, delta: f64, rbar: f64, sx: f64, sy: f64, m: f64) -> f64 {
-    let ks = kn * p.ks_over_kn;
+    let ks = p.ks(kn);
     let mut e = 0.5 * kn * delta * delta + 0.5 * ks * (sx * sx + sy * sy);
     if p.mu_r > 0.0 && ks > 0.0 && rbar > 0.0 {
         e += 0.5 * m * m / (ks * rbar * rbar);

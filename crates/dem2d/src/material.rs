@@ -91,8 +91,9 @@ pub(crate) struct PairConstants {
     pub kn_base: f64,
     /// true for the deformability method.
     pub kn_geometric: bool,
-    /// ks = kn * ks_over_kn.
+    /// ks = kn * ks_over_kn (deformability) or ks_direct.
     pub ks_over_kn: f64,
+    pub ks_direct: f64,
     /// Critical: 2 beta; mass-proportional: gamma.
     pub damp_n: f64,
     pub damp_s: f64,
@@ -106,9 +107,9 @@ pub(crate) struct PairConstants {
 
 impl PairConstants {
     pub fn new(m: &ContactModel, thickness: f64) -> Self {
-        let (kn_base, kn_geometric, ks_over_kn) = match m.stiffness {
-            Stiffness::Direct { kn, ks } => (kn, false, ks / kn),
-            Stiffness::Deformability { emod, kratio } => (2.0 * emod * thickness, true, 1.0 / kratio),
+        let (kn_base, kn_geometric, ks_over_kn, ks_direct) = match m.stiffness {
+            Stiffness::Direct { kn, ks } => (kn, false, ks / kn, ks),
+            Stiffness::Deformability { emod, kratio } => (2.0 * emod * thickness, true, 1.0 / kratio, 0.0),
         };
         let (damp_n, damp_s, damping_critical) = match m.damping {
             Damping::Critical { beta_n, beta_s } => (2.0 * beta_n, 2.0 * beta_s, true),
@@ -118,6 +119,7 @@ impl PairConstants {
             kn_base,
             kn_geometric,
             ks_over_kn,
+            ks_direct,
             damp_n,
             damp_s,
             damping_critical,
@@ -136,6 +138,16 @@ impl PairConstants {
             self.kn_base * ri.min(rj) / (ri + rj)
         } else {
             self.kn_base
+        }
+    }
+
+    /// Shear stiffness for a normal stiffness kn of this pair.
+    #[inline(always)]
+    pub fn ks(&self, kn: f64) -> f64 {
+        if self.kn_geometric {
+            kn * self.ks_over_kn
+        } else {
+            self.ks_direct
         }
     }
 

@@ -234,7 +234,7 @@ impl World {
             return Err(invalid("density", density, "a finite density > 0 kg/m^3"));
         }
         self.check_material(material)?;
-        let m = density * std::f64::consts::PI * r * r * self.settings.thickness;
+        let m = std::f64::consts::PI * r * r * density * self.settings.thickness;
         self.bodies.push_body(x, y, 0.0, m, 0.5 * m * r * r, material as u32, &[(0.0, 0.0, r)]);
         self.forces_valid = false;
         Ok(self.bodies.n_bodies() - 1)
@@ -644,18 +644,22 @@ impl World {
                                 overlap_ratio: delta / ei.r.min(ej.r),
                             });
                         }
-                        let rinv = 1.0 / r;
                         let p = mats.pair(ei.material as usize, ej.material as usize);
+                        let kn = p.kn_pair(ei.r, ej.r);
                         let kin = Kinematics {
-                            nx: dx * rinv,
-                            ny: dy * rinv,
-                            delta,
+                            dx,
+                            dy,
+                            rsq,
+                            r,
+                            rinv: 1.0 / r,
+                            reach: radsum,
                             vrx: ei.vx - ej.vx,
                             vry: ei.vy - ej.vy,
                             wr: ei.r * ei.w + ej.r * ej.w,
                             dw: ei.w - ej.w,
                             m_eff: c.m_eff,
-                            kn: p.kn_pair(ei.r, ej.r),
+                            kn,
+                            ks: p.ks(kn),
                             r1: ei.r,
                             r2: ej.r,
                         };
@@ -738,17 +742,20 @@ impl World {
             let vwx = wall.vel[0] - wall.omega * (qy - piv[1]);
             let vwy = wall.vel[1] + wall.omega * (qx - piv[0]);
             let p = mats.pair(e.material as usize, wall.material as usize);
-            let rinv = 1.0 / r;
             let kin = Kinematics {
-                nx: (e.x - qx) * rinv,
-                ny: (e.y - qy) * rinv,
-                delta,
+                dx: e.x - qx,
+                dy: e.y - qy,
+                rsq,
+                r,
+                rinv: 1.0 / r,
+                reach: e.r,
                 vrx: e.vx - vwx,
                 vry: e.vy - vwy,
                 wr: e.r * e.w,
                 dw: e.w - wall.omega,
                 m_eff: e.m,
                 kn: p.kn_wall(),
+                ks: p.ks(p.kn_wall()),
                 r1: e.r,
                 r2: f64::INFINITY,
             };
@@ -943,16 +950,21 @@ impl World {
                     continue;
                 }
                 let p = self.materials.pair(ei.material as usize, ej.material as usize);
+                let kn = p.kn_pair(ei.r, ej.r);
                 let kin = Kinematics {
-                    nx: dx / d,
-                    ny: dy / d,
-                    delta: radsum - d,
+                    dx,
+                    dy,
+                    rsq: d * d,
+                    r: d,
+                    rinv: 1.0 / d,
+                    reach: radsum,
                     vrx: ei.vx - ej.vx,
                     vry: ei.vy - ej.vy,
                     wr: ei.r * ei.w + ej.r * ej.w,
                     dw: ei.w - ej.w,
                     m_eff: c.m_eff,
-                    kn: p.kn_pair(ei.r, ej.r),
+                    kn,
+                    ks: p.ks(kn),
                     r1: ei.r,
                     r2: ej.r,
                 };
@@ -1159,8 +1171,14 @@ fn wall_geometry(e: &Elem, s: &Segment, si: u32, segs: &[Segment]) -> Option<(f6
         }
     }
     let tc = t.clamp(0.0, 1.0);
-    let qx = s.ax + tc * (s.bx - s.ax);
-    let qy = s.ay + tc * (s.by - s.ay);
+    // exact closest points on axis-aligned segments (floors and side walls): no rounding in the normal
+    let (qx, qy) = if s.ay == s.by && tc > 0.0 && tc < 1.0 {
+        (e.x, s.ay)
+    } else if s.ax == s.bx && tc > 0.0 && tc < 1.0 {
+        (s.ax, e.y)
+    } else {
+        (s.ax + tc * (s.bx - s.ax), s.ay + tc * (s.by - s.ay))
+    };
     let dx = e.x - qx;
     let dy = e.y - qy;
     let rsq = dx * dx + dy * dy;
