@@ -193,3 +193,21 @@ def test_draw_templates_is_seeded_scaled_and_filtered(built_db):
         db.draw_templates(built_db, [1.0, -2.0], seed=1)
     with pytest.raises(db.DatabaseError, match="no bubblepack templates match"):
         db.draw_templates(built_db, [8.0], seed=1, where={"mineral": "granite"})
+
+
+def test_numeric_columns_become_indices_and_the_rest_extra_fields(tmp_path):
+    from pavedem.database.testing import synthetic_outlines
+
+    outlines = synthetic_outlines(4, seed=8)
+    labels = [{"ga_class": [None, "angular", "", "rounded"][i], "operator": None, "depth_mm": [1.0, None, 2.5, 3.0][i]}
+              for i in range(4)]
+    folder = write_analysis_dir(tmp_path / "mixed", outlines, labels, per_image=4)
+    for table in ("particles.parquet", None):
+        if table is None:
+            (folder / "particles.parquet").unlink()  # the CSV gives the same split
+        path = tmp_path / f"mixed_{bool(table)}.sqlite"
+        db.import_analysis(path, folder, templates=None, progress=False)
+        rows = db.query(path)
+        assert [r["indices"].get("depth_mm") for r in rows] == [1.0, None, 2.5, 3.0]
+        assert all("ga_class" not in r["indices"] and "operator" not in r["indices"] for r in rows)
+        assert rows[1]["extra"]["ga_class"] == "angular"

@@ -218,6 +218,7 @@ def read_analysis(
     rows: list[AnalysisRow] = []
     problems: list[str] = []
     seen: set[str] = set()
+    numeric = _numeric_columns(table)
     try:
         npz = np.load(npz_path, allow_pickle=False)
     except Exception as exc:
@@ -227,7 +228,7 @@ def read_analysis(
         for i, rec in enumerate(table):
             where = f"{folder.name}: row {i} (contour_key {rec.get('contour_key')!r})"
             try:
-                rows.append(_validate_row(rec, npz, keys, seen, source_override, validate_outline))
+                rows.append(_validate_row(rec, npz, keys, seen, source_override, numeric, validate_outline))
             except ValueError as exc:
                 problems.append(f"{where}: {exc}")
     if problems and on_invalid == "refuse":
@@ -240,7 +241,21 @@ def read_analysis(
     return rows, problems, manifest
 
 
-def _validate_row(rec, npz, keys, seen, source_override, validate_outline) -> AnalysisRow:
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def _numeric_columns(table: list[dict[str, Any]]) -> set[str]:
+    """Columns holding numbers in every row where they are not missing (and in at least one): the indices."""
+    names = {k for rec in table for k in rec} - set(LABEL_COLUMNS)
+    return {
+        n for n in names
+        if any(_is_number(rec.get(n)) for rec in table)
+        and all(_missing(rec.get(n)) or _is_number(rec.get(n)) for rec in table)
+    }
+
+
+def _validate_row(rec, npz, keys, seen, source_override, numeric, validate_outline) -> AnalysisRow:
     key = rec.get("contour_key")
     if _missing(key):
         raise ValueError("contour_key is empty")
@@ -272,10 +287,10 @@ def _validate_row(rec, npz, keys, seen, source_override, validate_outline) -> An
     for name, value in rec.items():
         if name in LABEL_COLUMNS:
             continue
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating, type(None))):
+        if name not in numeric:
             extra[name] = value if isinstance(value, (str, int, float, bool, type(None))) else str(value)
             continue
-        v = None if value is None else float(value)
+        v = None if _missing(value) else float(value)
         indices[name] = None if v is None or not math.isfinite(v) else v
     return AnalysisRow(
         image=str(rec["image"]),
