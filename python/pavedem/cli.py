@@ -28,7 +28,6 @@ _GROUPS = [
     ("samples", "pavedem.imaging.cli", "samples_app"),
     ("db", "pavedem.database.cli", "db_app"),
     ("gan", "pavedem.gan.cli", "gan_app"),
-    ("dem", "pavedem.dem.cli", "dem_app"),
 ]
 
 for _name, _module, _attr in _GROUPS:
