@@ -1,7 +1,9 @@
 """Throughput of the imaging chain (read, segment, contours, all shape indices) on one core.
 
 Prints ``dataset=... particles=... particles_per_s=...`` lines for the generated sample set and the real
-ImageGrains photographs (segmented, and with their instance masks). Overlays and file output are not timed.
+ImageGrains photographs (segmented, and with their instance masks). Overlays and file output are not timed;
+the reference-outline IoU of labelled sets is. ``particles_per_cpu_s`` divides by the process CPU time,
+which is the fairer figure on a shared machine.
 
     PYTHONPATH=python python bench/imaging.py [--n 660] [--real tests/data/imagegrains-fh/FH]
 """
@@ -29,13 +31,16 @@ REPO = Path(__file__).resolve().parents[1]
 
 def run(name: str, folders: list[Path], **kw) -> None:
     analyze_path(folders[0], **kw)  # warm-up (imports, caches)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     rows = []
     for f in folders:
         rows += analyze_path(f, **kw).rows
-    dt = time.perf_counter() - t0
+    dt, dc = time.perf_counter() - t0, time.process_time() - c0
     d = np.median([r["feret_max_mm"] / r["mm_per_px"] for r in rows]) if rows else 0
-    print(f"dataset={name} particles={len(rows)} seconds={dt:.2f} particles_per_s={len(rows) / dt:.1f} median_feret_px={d:.0f}")
+    print(
+        f"dataset={name} particles={len(rows)} seconds={dt:.2f} particles_per_s={len(rows) / dt:.1f} "
+        f"particles_per_cpu_s={len(rows) / dc:.1f} median_feret_px={d:.0f}"
+    )
 
 
 def main() -> None:

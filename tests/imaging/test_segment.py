@@ -189,7 +189,7 @@ def test_empty_and_corrupt_files(tmp_path):
 
 
 def test_stacks_are_rejected(tmp_path):
-    tifffile.imwrite(tmp_path / "stack.tif", np.zeros((3, 50, 50), np.uint8))
+    tifffile.imwrite(tmp_path / "stack.tif", np.zeros((3, 50, 50), np.uint8), photometric="minisblack")
     with pytest.raises(ImageReadError, match="multi-page|3D"):
         analyze_path(tmp_path / "stack.tif", mm_per_px=0.1)
     with pytest.raises(ImageReadError, match="3D stack"):

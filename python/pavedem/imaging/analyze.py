@@ -107,8 +107,8 @@ def _polygon_iou(a: np.ndarray, b: np.ndarray) -> float:
     return float(inter / union) if union > 0 else 0.0
 
 
-def _mask_ious(lab: np.ndarray, ref: np.ndarray) -> tuple[dict[int, float], dict[int, int]]:
-    """Best pixel IoU of each label with the instances of a reference mask (and which instance)."""
+def _mask_ious(lab: np.ndarray, ref: np.ndarray) -> dict[int, float]:
+    """Best pixel IoU of each label of ``lab`` with the instances of a reference mask ``ref``."""
     n, m = int(lab.max()), int(ref.max())
     both = (lab > 0) | (ref > 0)
     pair = np.bincount(lab[both].astype(np.int64) * (m + 1) + ref[both], minlength=(n + 1) * (m + 1))
@@ -117,8 +117,8 @@ def _mask_ious(lab: np.ndarray, ref: np.ndarray) -> tuple[dict[int, float], dict
     b = np.bincount(ref.ravel(), minlength=m + 1)
     iou = inter / np.maximum(a[:, None] + b[None, :] - inter, 1)
     iou[:, 0] = 0
-    best = iou.argmax(axis=1)
-    return {i: float(iou[i, best[i]]) for i in range(1, n + 1)}, {i: int(best[i]) for i in range(1, n + 1)}
+    best = iou.max(axis=1)
+    return {i: float(best[i]) for i in range(1, n + 1)}
 
 
 def analyze_array(
@@ -202,7 +202,7 @@ def analyze_array(
                 point_label[int(seg.labels[y, x])] = r
         else:
             image_label = r
-    ref_iou = _mask_ious(seg.full_labels(), reference_mask)[0] if reference_mask is not None else {}
+    ref_iou = _mask_ious(seg.full_labels(), reference_mask) if reference_mask is not None else {}
 
     for pid, (lab_id, c_px) in enumerate(sorted(contours.items()), start=1):
         key = f"{name}#{pid}"
@@ -480,7 +480,7 @@ def mask_agreement(labels: np.ndarray, reference: np.ndarray, exclude_border: bo
     from pavedem.imaging.segment import labels_from_mask
 
     ref = labels_from_mask(reference, SegmentConfig(exclude_border=exclude_border)).labels
-    best, _ = _mask_ious(ref, np.asarray(labels))
+    best = _mask_ious(ref, np.asarray(labels))
     ious = [v for v in best.values() if v >= min_iou]
     return {
         "in_mask": int(ref.max()),

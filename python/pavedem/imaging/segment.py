@@ -1,11 +1,11 @@
 """Segmentation of aggregate images and sub-pixel particle contours.
 
-Pipeline (:func:`segment`): Gaussian smoothing -> Otsu threshold with automatic polarity (the class that
-holds most of the image border is the background) -> hole filling -> optional
-split of touching particles (for regions of solidity below ``split_solidity`` only: watershed on the
-distance transform, one marker per h-maximum deeper than ``split_h`` times the region's largest
-inscribed distance, pieces joined by a neck wider than ``split_neck`` merged back) -> particles touching the border excluded
-and counted -> minimum area.
+Pipeline (:func:`segment`): Gaussian smoothing -> Otsu threshold with automatic polarity (the class
+that holds most of the image border is the background) -> hole filling -> optional split of touching
+particles (for regions of solidity below ``split_solidity`` only: watershed on the distance transform,
+one marker per h-maximum deeper than ``split_h`` times the region's largest inscribed distance, pieces
+joined by a neck wider than ``split_neck`` merged back) -> particles touching the border excluded and
+counted -> minimum area. Large images are binned for this detection step (``detect_binning``).
 
 Contours (:func:`particle_contours`): the Canny edge pixels (``skimage.feature.canny``, as the paper's
 MATLAB step) on the particle's boundary band give the grey level at which the intensity gradient peaks;

@@ -166,7 +166,7 @@ def gradient_angularity_pixel(mask: np.ndarray) -> float:
     largest component, about one point per boundary pixel), theta the direction of the 3 x 3 Sobel
     gradient of the binary image at those points (bilinear), unwrapped, and eq. 1 applied literally
     (open sum of n - 3 terms, ``1/(n/3 - 1)``). As in AIMS and in public implementations the pixel
-    staircase reads as angularity: a digitised disc scores about 3 x the smooth floor, and a square
+    staircase reads as angularity: a digitised disc scores about 1.5 x the default floor, and a square
     rotated on the grid far more than an aligned one. Kept for comparison with such implementations,
     not as pavedem's default.
     """
@@ -466,8 +466,7 @@ def compute_indices(contour_mm, config: ShapeConfig | None = None) -> dict[str, 
         For a malformed outline (see :func:`pavedem.shape.geometry.as_contour`) or a self-intersecting one.
     """
     cfg = config or ShapeConfig()
-    raw = as_contour(contour_mm)
-    c = resample(raw, n=cfg.n_points)
+    c = resample(as_contour(contour_mm), n=cfg.n_points)
     poly = shapely.Polygon(c)
     if not poly.is_valid:
         poly = shapely.make_valid(poly)
