@@ -301,10 +301,10 @@ def generate_samples(
             after.append(a)
             loss[mineral].append(ml)
         rot = rng.uniform(0, 2 * np.pi, k)
-        cell = max(np.ptp(c, axis=0).max() for c in before) * 1.15 / s + 16
+        cell = 2 * max(np.hypot(*c.T).max() for c in before) * 1.05 / s + 16  # any rotation fits
         nrow = int(np.ceil(k / ncol))
         shape = (int(nrow * cell), int(min(k, ncol) * cell))
-        jitter = rng.uniform(-0.04, 0.04, (k, 2)) * cell
+        jitter = rng.uniform(-0.03, 0.03, (k, 2)) * cell
         pair_ids = np.arange(pair, pair + k)
         pair += k
         for state, outlines in (("before", before), ("after", after)):
