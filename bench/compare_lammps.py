@@ -87,7 +87,7 @@ def main(argv=None) -> int:
                 (lmpdir / "in.settle_final").write_text(text)
                 script = "in.settle_final"
             out, wall = lammps(lmpdir, script, {"N": n, "steps": steps})
-            loop = float(re.search(r"Loop time of ([0-9.eE+-]+)", out).group(1))
+            loop = float(re.findall(r"Loop time of ([0-9.eE+-]+)", out)[-1])
             z = float(re.search(r"Z=([0-9.]+)", out).group(1))
             bed = lammps_bed_height(lmpdir / "final.dump") if scenario == "settle" else float("nan")
             lrate = n * steps / loop

@@ -8,7 +8,7 @@ fn main() {
     let threads: usize = a.get(3).map(|s| s.parse().unwrap()).unwrap_or(1);
     let dense = a.get(4).map(|s| s == "dense").unwrap_or(false);
     let d = lammps::read_data(&text).unwrap();
-    let mut w = World::new(Settings { dt: 1.5e-5, threads, skin: Some(5e-4), ..Default::default() }).unwrap();
+    let mut w = World::new(Settings { dt: 1.5e-5, threads, skin: Some(std::env::var("SKIN").map(|s| s.parse().unwrap()).unwrap_or(5e-4)), ..Default::default() }).unwrap();
     let mat = w.material("disc");
     w.set_contact("disc", "disc", ContactModel {
         stiffness: Stiffness::Direct { kn: 1e6, ks: 5e5 },
@@ -16,9 +16,9 @@ fn main() {
         friction: 0.7, rolling_friction: 0.0, no_tension: false, slip_cut: false }).unwrap();
     for i in 0..d.id.len() { w.add_disc(d.x[i], d.y[i], d.r[i], 2650.0, mat).unwrap(); }
     let wd = d.bbox[1];
-    w.add_wall(vec![[-10.0, 0.0], [wd + 10.0, 0.0]], false, None, mat, Motion::fixed()).unwrap();
     w.add_wall(vec![[0.0, 10.0], [0.0, -10.0]], false, None, mat, Motion::fixed()).unwrap();
     w.add_wall(vec![[wd, -10.0], [wd, 10.0]], false, None, mat, Motion::fixed()).unwrap();
+    w.add_wall(vec![[-10.0, 0.0], [wd + 10.0, 0.0]], false, None, mat, Motion::fixed()).unwrap();
     if dense {
         let y0 = (0..d.id.len()).map(|i| d.y[i] + d.r[i]).fold(f64::MIN, f64::max);
         w.add_wall(vec![[wd + 10.0, y0], [-10.0, y0]], false, None, mat,

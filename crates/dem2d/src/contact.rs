@@ -180,7 +180,8 @@ fn lammps_hooke_history<const ENERGY: bool>(
         *sx += vtr1 * dt;
         *sy += vtr2 * dt;
     }
-    let shrmag = (*sx * *sx + *sy * *sy).sqrt();
+    // LAMMPS tests |shear| != 0 and |F_s| > F_n with square roots; the squares decide the same way
+    let shrmag_sq = *sx * *sx + *sy * *sy;
     let rsht = (*sx * dx + *sy * dy) * rsqinv;
     if update {
         *sx -= rsht * dx;
@@ -190,10 +191,11 @@ fn lammps_hooke_history<const ENERGY: bool>(
     let cs = k.m_eff * p.damp_s;
     let mut fs1 = -(kt * *sx + cs * vtr1);
     let mut fs2 = -(kt * *sy + cs * vtr2);
-    let fs = (fs1 * fs1 + fs2 * fs2).sqrt();
+    let fs_sq = fs1 * fs1 + fs2 * fs2;
     let fnmax = p.mu * (ccel * k.r).abs();
-    if fs > fnmax {
-        if shrmag != 0.0 && kt > 0.0 {
+    if fs_sq > fnmax * fnmax {
+        let fs = fs_sq.sqrt();
+        if shrmag_sq != 0.0 && kt > 0.0 {
             if ENERGY {
                 let f_spring = kt * (*sx * *sx + *sy * *sy).sqrt();
                 diss.friction += fnmax * (f_spring - fnmax).max(0.0) / kt;
