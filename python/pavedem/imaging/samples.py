@@ -279,7 +279,8 @@ def generate_samples(
         raise ValueError(f"per_image must be an integer in [1, 48], got {per_image}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(seed)  # shapes, sizes, abrasion, placement
+    noise_rng = np.random.default_rng([seed, 1])  # image noise: separate, so layout never changes shapes
     groups = [(m, sc) for m in MINERALS for sc in SIZE_CLASSES]
     n_base = n_particles // 2
     counts = [n_base // len(groups) + (i < n_base % len(groups)) for i in range(len(groups))]
@@ -329,7 +330,7 @@ def generate_samples(
                         "pair_id": int(pair_ids[j]), "true_outline_key": key,
                     }
                 )  # fmt: skip
-            atomic_write_bytes(out_dir / name, _png(_render(px_list, shape, rng)))
+            atomic_write_bytes(out_dir / name, _png(_render(px_list, shape, noise_rng)))
         n_img += 1
     buf = _io.StringIO()
     w = csv.DictWriter(buf, fieldnames=LABEL_COLUMNS, lineterminator="\n")
