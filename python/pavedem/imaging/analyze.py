@@ -351,7 +351,7 @@ def analyze_path(
         if overlay_dir is not None:
             from pavedem.imaging.figures import write_overlay
 
-            write_overlay(Path(overlay_dir) / f"{f.stem}_overlay.png", io.to_grey(raw, f.name), r, s)
+            write_overlay(Path(overlay_dir) / f"{f.stem}_overlay.png", raw, r, s)
         result.extend(r)
     return result
 

@@ -26,6 +26,9 @@ def analyze(
     use_masks: bool = typer.Option(
         False, "--use-masks", help="Take particles from '<stem>_mask.tif' instance masks instead of segmenting."
     ),
+    method: str = typer.Option(
+        "threshold", help="'threshold' (Otsu; backlit/high-contrast images) or 'texture' (packed-bed photographs)."
+    ),
     split: bool = typer.Option(True, "--split/--no-split", help="Split touching particles (watershed)."),
     exclude_border: bool = typer.Option(True, "--exclude-border/--keep-border", help="Drop particles cut by the border."),
     min_area_px: int = typer.Option(64, "--min-area-px", min=1, help="Smallest particle kept, px^2."),
@@ -50,7 +53,9 @@ def analyze(
     if mm_per_px is not None and not mm_per_px > 0:
         raise typer.BadParameter(f"must be > 0, got {mm_per_px}", param_hint="--mm-per-px")
     try:
-        scfg = SegmentConfig(polarity=polarity, min_area_px=min_area_px, split=split, exclude_border=exclude_border)
+        scfg = SegmentConfig(
+            method=method, polarity=polarity, min_area_px=min_area_px, split=split, exclude_border=exclude_border
+        )
         shcfg = ShapeConfig(n_points=n_points, ga_class_factor=ga_class_factor)
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None

@@ -21,17 +21,24 @@ def _font(size: int):
         return ImageFont.load_default()
 
 
-def write_overlay(path: Path, grey: np.ndarray, result, mm_per_px: float) -> None:
-    """Draw every detected contour (green) and its particle id on the grey image and save a PNG.
+def write_overlay(path: Path, image: np.ndarray, result, mm_per_px: float) -> None:
+    """Draw every detected contour (green) and its particle id on the image and save a PNG.
 
-    Particles removed (border, too small) are not drawn; the title bar gives the counts.
+    ``image`` is the image as read (grey or colour, any bit depth). Particles removed (border, too
+    small) are not drawn; the title bar gives the counts.
     """
     from PIL import Image, ImageDraw
 
-    rgb = np.repeat((np.clip(grey, 0, 1) * 255).astype(np.uint8)[..., None], 3, axis=2)
-    im = Image.fromarray(rgb)
+    from pavedem.imaging.io import to_grey
+
+    a = np.asarray(image)
+    if a.ndim == 3 and a.shape[2] in (3, 4):  # colour: keep it, scaled to 8 bit per channel
+        rgb = np.stack([to_grey(a[..., k]) for k in range(3)], axis=2)
+    else:
+        rgb = np.repeat(to_grey(a)[..., None], 3, axis=2)
+    im = Image.fromarray((np.clip(rgb, 0, 1) * 255 + 0.5).astype(np.uint8))
     draw = ImageDraw.Draw(im)
-    h, w = grey.shape
+    h, w = a.shape[:2]
     lw = max(1, round(max(h, w) / 600))
     font = _font(max(10, round(max(h, w) / 60)))
     for row in result.rows:
