@@ -138,6 +138,11 @@ def _valid(c: np.ndarray) -> np.ndarray:
     return np.asarray(poly.exterior.coords)[:-1]
 
 
+def _hull(c: np.ndarray) -> np.ndarray:
+    """Convex-hull vertices of a polygon (first point not repeated)."""
+    return np.asarray(shapely.convex_hull(shapely.Polygon(c)).exterior.coords)[:-1]
+
+
 def _cut(c: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
     """Keep the part of polygon c with ``p . u <= h`` (u unit vector)."""
     poly = shapely.Polygon(_valid(c))
@@ -174,8 +179,7 @@ def make_outline(mineral: str, sieve_mm: float, rng: np.random.Generator) -> np.
         c = _cut(c, u, rng.uniform(*p.facet_depth) * (c @ u).max())
     c = as_contour(_valid(_roughen(c, p.roughness, rng)))
     c = c - centroid(c)
-    hull = np.asarray(shapely.convex_hull(shapely.Polygon(c)).exterior.coords)[:-1]
-    return c * (sieve_mm / sieve_size(hull))
+    return c * (sieve_mm / sieve_size(_hull(c)))
 
 
 def abrade(c: np.ndarray, mineral: str, rng: np.random.Generator) -> tuple[np.ndarray, float]:
@@ -187,7 +191,7 @@ def abrade(c: np.ndarray, mineral: str, rng: np.random.Generator) -> tuple[np.nd
     c = as_contour(c)
     a0 = shapely.Polygon(c).area
     d_eq = np.sqrt(4 * a0 / np.pi)
-    hull = np.asarray(shapely.convex_hull(shapely.Polygon(c)).exterior.coords)[:-1]
+    hull = _hull(c)
     e_in = hull - np.roll(hull, 1, axis=0)
     e_out = np.roll(hull, -1, axis=0) - hull
     turn = np.abs(np.arctan2(e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0], (e_in * e_out).sum(1)))
@@ -261,14 +265,14 @@ def generate_samples(
     seed : int
         Seed of every random choice; the same seed gives byte-identical images.
     per_image : int
-        Particles per image (grid of ceil(per_image/3) x 3).
+        Particles per image (a grid of up to 4 columns).
     progress : bool
         tqdm progress bar.
 
     Returns
     -------
     dict
-        ``images``, ``particles``, ``labels`` (path), ``true_outlines`` (path), ``mass_loss`` (median per
+        ``images``, ``particles``, ``labels`` (path), ``true_outlines`` (path), ``median_mass_loss`` (per
         mineral), ``config``.
     """
     from tqdm import tqdm
@@ -325,7 +329,7 @@ def generate_samples(
                         "image": name, "mm_per_px": s, "x_px": round(inside.x, 2), "y_px": round(inside.y, 2),
                         "centroid_x_mm": centre[0] * s, "centroid_y_mm": centre[1] * s, "source": "generated",
                         "mineral": mineral, "size_class": label, "abrasion": state,
-                        "sieve_size_mm": round(sieve_size(np.asarray(shapely.convex_hull(shapely.Polygon(cm)).exterior.coords)[:-1]), 4),
+                        "sieve_size_mm": round(sieve_size(_hull(cm)), 4),
                         "mass_loss": round(loss[mineral][-k + j], 5) if state == "after" else 0.0,
                         "pair_id": int(pair_ids[j]), "true_outline_key": key,
                     }
