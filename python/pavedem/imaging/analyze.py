@@ -37,7 +37,7 @@ from typing import Callable
 import numpy as np
 
 from pavedem.imaging import io
-from pavedem.imaging.segment import SegmentConfig, SegmentResult, labels_from_mask, particle_contours, segment
+from pavedem.imaging.segment import SegmentConfig, labels_from_mask, particle_contours, segment
 from pavedem.shape.geometry import as_contour, centroid, resample
 from pavedem.shape.indices import ShapeConfig, compute_indices, gradient_angularity_pixel
 

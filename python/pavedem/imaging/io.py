@@ -32,7 +32,6 @@ __all__ = ["IMAGE_SUFFIXES", "ImageReadError", "read_image", "list_images", "rea
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff")
 MASK_SUFFIX = "_mask"
-LABEL_FIELDS = ("source", "mineral", "size_class", "abrasion")
 
 
 class ImageReadError(ValueError):
