@@ -129,13 +129,14 @@ impl NeighborLists {
         let grid = Grid::new(elems, (2.0 * rmax + skin).max(1e-300));
 
         // Candidate partners per element, built in parallel chunks and concatenated in order.
-        let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n)
+        let chunks: Vec<(Vec<u32>, Vec<Contact>)> = (0..n)
             .into_par_iter()
             .step_by(CHUNK)
             .map(|i0| {
                 let i1 = (i0 + CHUNK).min(n);
                 let mut counts = Vec::with_capacity(i1 - i0);
-                let mut js = Vec::with_capacity((i1 - i0) * 4);
+                let mut js: Vec<u32> = Vec::with_capacity((i1 - i0) * 4);
+                let mut out: Vec<Contact> = Vec::with_capacity((i1 - i0) * 4);
                 for i in i0..i1 {
                     let ei = &elems[i];
                     let (cx, cy) = grid.coords(ei.x, ei.y);
@@ -161,8 +162,20 @@ impl NeighborLists {
                     }
                     js[before..].sort_unstable();
                     counts.push((js.len() - before) as u32);
+                    let mi = ei.m;
+                    out.extend(js[before..].iter().map(|&j| {
+                        let mj = elems[j as usize].m;
+                        let m_eff = if mi.is_infinite() {
+                            mj
+                        } else if mj.is_infinite() {
+                            mi
+                        } else {
+                            mi * mj / (mi + mj)
+                        };
+                        Contact { j, m_eff, ..Default::default() }
+                    }));
                 }
-                (counts, js)
+                (counts, out)
             })
             .collect();
 
@@ -173,20 +186,7 @@ impl NeighborLists {
             for &c in counts {
                 start.push(start.last().unwrap() + c);
             }
-            new.extend(js.iter().map(|&j| Contact { j, ..Default::default() }));
-        }
-        for i in 0..n {
-            let mi = elems[i].m;
-            for c in &mut new[start[i] as usize..start[i + 1] as usize] {
-                let mj = elems[c.j as usize].m;
-                c.m_eff = if mi.is_infinite() {
-                    mj
-                } else if mj.is_infinite() {
-                    mi
-                } else {
-                    mi * mj / (mi + mj)
-                };
-            }
+            new.extend_from_slice(js);
         }
 
         // Carry the history over: both lists are sorted by (i, j).
