@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-torch = pytest.importorskip("torch", reason="the GAN stage needs torch: pip install -e '.[gan]'")
+import torch  # noqa: F401  the GAN tests need the gan extra (pip install -e '.[test,gan]'): fail, never skip
 
 
 def blob(rng, radius, n_lobes, roughness, aspect=1.0, k=96):

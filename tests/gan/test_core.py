@@ -165,3 +165,11 @@ def test_holdout_is_stratified(tiny_set):
     assert len(np.intersect1d(tr, ho)) == 0 and len(tr) + len(ho) == len(tiny_set)
     codes = tiny_set.class_codes()
     assert all((codes[ho] == c).sum() == 4 for c in range(4))
+
+
+def test_cli_and_demo_import_without_torch():
+    import subprocess
+    import sys
+
+    code = "import sys, pavedem.gan.cli, pavedem.gan.demo, pavedem.gan.data; assert 'torch' not in sys.modules"
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -4,7 +4,7 @@ It serves two validations: label fidelity (does a generated "8-11.2 mm, after ab
 network that never saw a generated image?) and a domain Frechet distance on its penultimate features (the
 Inception network of FID is not available offline and knows nothing of aggregate silhouettes).
 
-Network: 4 convolutions (kernel 3; 16-32-64-64 channels, stride 2 from the second on), GroupNorm, ReLU,
+Network: 4 convolutions (kernel 3; 16-32-64-64 channels, stride 2 but the last), GroupNorm, ReLU,
 global average pooling -> 64 features -> linear layer to the joint classes. Trained with Adam (1e-3), batch 64,
 label smoothing 0.1, random flips/quarter turns, for a fixed number of steps.
 """
@@ -20,7 +20,7 @@ def _net(n_classes: int):
     def block(cin, cout, stride):
         return [nn.Conv2d(cin, cout, 3, stride, 1), nn.GroupNorm(4, cout), nn.ReLU(inplace=True)]
 
-    body = nn.Sequential(*block(1, 16, 1), *block(16, 32, 2), *block(32, 64, 2), *block(64, 64, 2),
+    body = nn.Sequential(*block(1, 16, 2), *block(16, 32, 2), *block(32, 64, 2), *block(64, 64, 1),
                          nn.AdaptiveAvgPool2d(1), nn.Flatten())  # fmt: skip
     return body, nn.Linear(64, n_classes)
 

@@ -316,7 +316,7 @@ def training_set(
     source: Path,
     label_names: Sequence[str] = DEFAULT_LABELS,
     size: int = 64,
-    holdout: float = 0.2,
+    holdout: float = 0.25,
     seed: int = 0,
 ) -> tuple[SilhouetteSet, np.ndarray, np.ndarray]:
     """All silhouettes of ``source`` with the stratified (train, holdout) split; the split is kept in ``meta``."""

@@ -95,7 +95,8 @@ def analyse_silhouettes(
     area_ranges : per image the plausible area range in pixels (None: not checked)
     upsample : enlargement before the imaging pipeline
     source : the ``source`` column of the rows
-    keep_png : also return the PNG bytes of each accepted image (for writing them out)
+    keep_png : also return the PNG bytes of each accepted image (for writing them out); the rows'
+        ``image_sha256`` is then the PNG file's hash, otherwise that of the raw 8-bit pixels
 
     Returns
     -------
@@ -114,7 +115,7 @@ def analyse_silhouettes(
         reason = quality_reason(img, area_ranges[i] if area_ranges is not None else None)
         if reason is None:
             grey = to_backlit(img, upsample)
-            data = png_bytes(grey)
+            data = png_bytes(grey) if keep_png else grey.tobytes()
             row_labels = {"source": source, **{k: v for k, v in labels[i].items() if v is not None}}
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")

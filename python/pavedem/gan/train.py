@@ -40,9 +40,9 @@ class TrainConfig:
 
     model: str = "acwgan-gp"
     steps: int = 2000
-    batch: int = 64
+    batch: int = 32
     size: int = 64
-    dim: int = 32
+    dim: int = 16
     z_dim: int = 64
     emb_dim: int = 16
     n_critic: int | None = None
@@ -59,12 +59,18 @@ class TrainConfig:
     device: str = "cpu"
 
     def resolved(self) -> "TrainConfig":
-        """Fill the model-dependent defaults: WGAN-gp paper (5, 1e-4, 0, 0.9) or DCGAN paper (1, 2e-4, 0.5, 0.999)."""
+        """Fill the model-dependent defaults ``(n_critic, lr, beta1, beta2)``.
+
+        Wasserstein models: ``(5, 4e-4, 0, 0.9)``: the WGAN-gp paper's settings but a 4x larger learning rate
+        (the paper's 1e-4 is ``lr=1e-4``): on our small networks and ~500 training images, 1e-4 had not begun
+        to learn the classes after 300 steps where 4e-4 to 1e-3 had, and the default training must reach the
+        validation marks in 20 minutes on 2 CPU cores. DCGAN/ACGAN: the DCGAN paper's ``(1, 2e-4, 0.5, 0.999)``.
+        """
         from pavedem.gan.models import MODELS, check_model_name
 
         check_model_name(self.model)
         wass = MODELS[self.model][1]
-        d = (5, 1e-4, 0.0, 0.9) if wass else (1, 2e-4, 0.5, 0.999)
+        d = (5, 4e-4, 0.0, 0.9) if wass else (1, 2e-4, 0.5, 0.999)
         out = TrainConfig(**asdict(self))
         for name, default in zip(("n_critic", "lr", "beta1", "beta2"), d):
             if getattr(out, name) is None:
@@ -362,7 +368,7 @@ def run_training(
     source: Path,
     out: Path,
     resume: Path | None = None,
-    holdout: float = 0.2,
+    holdout: float = 0.25,
     db: Path | None = None,
     progress: bool = True,
     data=None,

@@ -17,8 +17,10 @@
 
 Pass marks of the default model, each against a real-vs-real reference computed the same way:
 
-* per class, KS(GA; generated vs held-out real) <= 2 x KS_ref, where KS_ref is the median over 20 random
-  splits of the class's real images into two halves of the KS between the halves;
+* per class, KS(GA; generated vs held-out real) <= 2 x KS_ref. KS_ref is the median, over 50 random splits of
+  the class's real images into a part as large as its holdout and the rest, of the KS between the two parts:
+  the "two halves" of the real data, sized like the test so that both statistics carry the same sampling noise
+  (with a 16-image holdout, KS between even identical distributions is typically 0.2-0.3);
 * classifier accuracy on generated images >= 0.8 x its accuracy on held-out real images.
 """
 
@@ -34,6 +36,7 @@ INDICES = ("ga", "form2d", "sphericity_diameter", "aspect_ratio")
 #: dimensionless descriptors for precision/recall/coverage and the t-SNE-independent comparisons
 DESCRIPTORS = ("ga", "form2d", "sphericity_diameter", "aspect_ratio", "circularity", "solidity", "convexity", "roundness")
 KS_FACTOR = 2.0
+_REAL_CACHE: dict = {}
 ACC_RATIO = 0.8
 
 
@@ -51,18 +54,19 @@ def ks_w1(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     return float(ks_2samp(a, b).statistic), float(wasserstein_distance(a, b))
 
 
-def half_split_ks(values: np.ndarray, seed: int, repeats: int = 20) -> float:
-    """Median KS between two random halves of ``values`` (the real-vs-real reference)."""
+def split_ks(values: np.ndarray, n_part: int, seed: int, repeats: int = 50) -> float:
+    """Median KS between a random ``n_part`` of ``values`` and the rest (the real-vs-real reference)."""
     from scipy.stats import ks_2samp
 
     v = values[np.isfinite(values)]
+    n_part = min(max(n_part, 2), len(v) // 2)
     if len(v) < 4:
         return float("nan")
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(repeats):
         p = rng.permutation(len(v))
-        out.append(ks_2samp(v[p[: len(v) // 2]], v[p[len(v) // 2 :]]).statistic)
+        out.append(ks_2samp(v[p[:n_part]], v[p[n_part:]]).statistic)
     return float(np.median(out))
 
 
@@ -228,9 +232,13 @@ def validate(
                     "wasserstein_last_tenth": float(np.nanmean(w[-tenth:])) if np.isfinite(w).any() else None,
                 }
 
-    # real silhouettes through the pipeline
+    # real silhouettes through the pipeline (cached per process: the benchmark validates many checkpoints)
     with timings("real_pipeline"):
-        real_all = _Analysed(data.images, data.mm_per_px, codes, data, "real")
+        key = (data.fingerprint(), tuple(np.round(data.mm_per_px, 12)))
+        if key not in _REAL_CACHE:
+            _REAL_CACHE.clear()
+            _REAL_CACHE[key] = _Analysed(data.images, data.mm_per_px, codes, data, "real")
+        real_all = _REAL_CACHE[key]
     real_hold_mask = np.zeros(len(data), bool)
     real_hold_mask[hold] = True
 
@@ -253,6 +261,7 @@ def validate(
         feat_train = clf.features(data.images[train])
     report["classifier"] = {
         "accuracy_real_holdout": acc_real,
+        "per_label_real": _label_acc(pred_hold, codes[hold], data),
         "per_class_real": {data.joint_names()[c]: float((pred_hold[codes[hold] == c] == c).mean()) for c in range(n_joint)
                            if (codes[hold] == c).any()},  # fmt: skip
         "chance": 1.0 / n_joint,
@@ -273,7 +282,8 @@ def validate(
     # per class references
     ks_ref = {}
     for c in range(n_joint):
-        ks_ref[c] = {k: half_split_ks(real_all.of(k, c), seed + c) for k in INDICES}
+        n_hold = len(real_hold.of("ga", c))
+        ks_ref[c] = {k: split_ks(real_all.of(k, c), n_hold, seed + c) for k in INDICES}
 
     gens, feats = {}, {}
     for nm, m in zip(names, models):
@@ -308,6 +318,7 @@ def validate(
             acc = float((pred == gcodes).mean())
             mr["classifier"] = {
                 "accuracy_generated": acc,
+                "per_label_generated": _label_acc(pred, gcodes, data),
                 "ratio_to_real": acc / acc_real if acc_real > 0 else float("nan"),
                 "per_class": {data.joint_names()[c]: float((pred[gcodes == c] == c).mean()) for c in range(n_joint)},
             }
@@ -363,6 +374,16 @@ def _json(o):
     return str(o)
 
 
+def _label_acc(pred: np.ndarray, true: np.ndarray, data) -> dict[str, float]:
+    """Accuracy of each label alone (e.g. abrasion right whatever the size class) from joint predictions."""
+    out = {}
+    for name in data.vocab:
+        p = [data.decode_joint(int(c))[name] for c in pred]
+        t = [data.decode_joint(int(c))[name] for c in true]
+        out[name] = float(np.mean([a == b for a, b in zip(p, t)])) if len(t) else float("nan")
+    return out
+
+
 def _abrasion(gen: _Analysed, real: _Analysed, data) -> dict:
     """Median GA after vs before abrasion per size class, for generated and real silhouettes."""
     if "abrasion" not in data.vocab or "size_class" not in data.vocab:
@@ -408,27 +429,26 @@ def _winners(report: dict) -> dict:
     return out
 
 
-def _gallery(gens: dict, data, path: Path, per: int = 6) -> None:
+def _gallery(gens: dict, data, path: Path, per: int = 4) -> None:
+    """A sheet of generated silhouettes: a row of ``per`` images per class and model (first accepted ones)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    n_joint = data.n_joint()
-    fig, axes = plt.subplots(len(gens), 1, figsize=(1.0 * n_joint * 1.0 + 1, 1.2 * len(gens) + 0.4), squeeze=False)
-    for ax, (name, an) in zip(axes[:, 0], gens.items()):
-        tiles = []
+    n_joint, size = data.n_joint(), data.size
+    blank = -np.ones((size, size), np.float32)
+    fig, axes = plt.subplots(1, len(gens), figsize=(1.1 * per * len(gens) + 1.5, 0.9 * n_joint + 0.6), squeeze=False)
+    for ax, (name, an) in zip(axes[0], gens.items()):
+        rows = []
         for c in range(n_joint):
-            idx = np.flatnonzero(an.codes == c)[:per]
-            col = np.concatenate([an.images[i] for i in idx], axis=0) if len(idx) else np.zeros((1, 1))
-            tiles.append(col)
-        h = max(t.shape[0] for t in tiles)
-        sheet = np.concatenate([np.pad(t, ((0, h - t.shape[0]), (0, 2)), constant_values=-1) for t in tiles], axis=1)
-        ax.imshow(sheet.T if False else sheet[: data.size * 2], cmap="gray_r", vmin=-1, vmax=1)
-        ax.set_ylabel(name, fontsize=8)
-        ax.set_xticks([(i + 0.5) * (data.size + 2) for i in range(n_joint)])
-        ax.set_xticklabels([n.replace("size_class=", "").replace(",abrasion=", "\n") for n in data.joint_names()], fontsize=6)
-        ax.set_yticks([])
+            idx = list(np.flatnonzero(an.codes == c)[:per])
+            rows.append(np.concatenate([an.images[i] for i in idx] + [blank] * (per - len(idx)), axis=1))
+        ax.imshow(np.concatenate(rows, axis=0), cmap="gray_r", vmin=-1, vmax=1)
+        ax.set_title(name, fontsize=9)
+        ax.set_xticks([])
+        ax.set_yticks([(c + 0.5) * size for c in range(n_joint)])
+        ax.set_yticklabels([n.replace("size_class=", "").replace(",abrasion=", " ") for n in data.joint_names()], fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
