@@ -47,7 +47,6 @@ pub struct WallContact {
 pub struct NeighborLists {
     pub start: Vec<u32>,
     pub contacts: Vec<Contact>,
-    pub wall_start: Vec<u32>,
     pub wall_contacts: Vec<WallContact>,
     /// Element positions at the last build.
     pub ref_x: Vec<f64>,
@@ -259,17 +258,8 @@ impl NeighborLists {
                 }
             }
         }
-        let mut wall_start = vec![0u32; n + 1];
-        for c in &wall_new {
-            wall_start[c.e as usize + 1] += 1;
-        }
-        for k in 0..n {
-            wall_start[k + 1] += wall_start[k];
-        }
-
         self.start = start;
         self.contacts = new;
-        self.wall_start = wall_start;
         self.wall_contacts = wall_new;
         self.ref_x = elems.iter().map(|e| e.x).collect();
         self.ref_y = elems.iter().map(|e| e.y).collect();

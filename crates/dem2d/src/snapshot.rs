@@ -304,7 +304,6 @@ impl World {
             w.u32(c.j);
             w.u32(c.touching);
         }
-        w.u32s(&l.wall_start);
         w.u64(l.wall_contacts.len() as u64);
         for c in &l.wall_contacts {
             w.u32(c.e);
@@ -453,7 +452,6 @@ impl World {
                 touching: r.u32()?,
             });
         }
-        l.wall_start = r.u32s()?;
         let nwc = r.len(8)?;
         for _ in 0..nwc {
             l.wall_contacts.push(WallContact {
@@ -478,6 +476,7 @@ impl World {
         world.time = r.f64()?;
         world.energy = EnergyAccount { dashpot: r.f64()?, friction: r.f64()?, rolling: r.f64()?, local_damping: r.f64()? };
         world.skin = r.f64()?;
+        world.rmin = world.bodies.elems.iter().map(|e| e.r).fold(f64::INFINITY, f64::min);
         world.forces_valid = r.bool()?;
         world.wall_history = r.f64s()?;
         if r.p != body.len() {

@@ -128,6 +128,8 @@ pub struct World {
     pub timers: StageTimers,
     pub(crate) forces_valid: bool,
     pub(crate) skin: f64,
+    /// Smallest element radius (set by prepare).
+    pub(crate) rmin: f64,
     /// Per-element force accumulators of the last evaluation [fx, fy, moment] (derived each step).
     acc: Vec<[f64; 3]>,
     cross: Vec<Vec<(u32, [f64; 3])>>,
@@ -153,6 +155,7 @@ impl World {
             timers: StageTimers::default(),
             forces_valid: false,
             skin: 0.0,
+            rmin: 0.0,
             acc: vec![],
             cross: vec![],
             cross_acc: vec![],
@@ -471,6 +474,7 @@ impl World {
         }
         let rmax = self.bodies.elems.iter().map(|e| e.r).fold(0.0, f64::max);
         self.skin = self.settings.skin.unwrap_or(0.25 * rmax);
+        self.rmin = self.bodies.elems.iter().map(|e| e.r).fold(f64::INFINITY, f64::min);
         self.segments = build_segments(&mut self.walls);
         let n = self.bodies.n_elems();
         // Elements appended since the last build keep the history of the old ones.
@@ -601,6 +605,9 @@ impl World {
         let mats = &self.materials;
         let dt = self.settings.dt;
         let max_overlap = self.settings.max_overlap;
+        let overlap_screen = max_overlap * self.rmin;
+        // one material: no table look-up per contact
+        let single = if mats.n() == 1 { Some(mats.pair(0, 0)) } else { None };
         let step = self.step;
         let outs: Vec<ChunkOut> = self
             .cross
@@ -619,7 +626,8 @@ impl World {
                     let mut fi = *unsafe { acc.at(i) };
                     for k in start[i] as usize..start[i + 1] as usize {
                         let c = unsafe { contacts.at(k) };
-                        let ej = &elems[c.j as usize];
+                        // SAFETY: list entries index existing elements (built from this element array)
+                        let ej = unsafe { elems.get_unchecked(c.j as usize) };
                         let dx = ei.x - ej.x;
                         let dy = ei.y - ej.y;
                         let rsq = dx * dx + dy * dy;
@@ -635,7 +643,8 @@ impl World {
                         }
                         let r = rsq.sqrt();
                         let delta = radsum - r;
-                        if (delta > max_overlap * ei.r.min(ej.r) || r == 0.0) && out.error.is_none() {
+                        // cheap screen against the smallest radius first; the exact test only when it trips
+                        if delta > overlap_screen && (delta > max_overlap * ei.r.min(ej.r) || r == 0.0) && out.error.is_none() {
                             out.error = Some(DemError::RunawayOverlap {
                                 step,
                                 body_a: ei.body as usize,
@@ -644,7 +653,10 @@ impl World {
                                 overlap_ratio: delta / ei.r.min(ej.r),
                             });
                         }
-                        let p = mats.pair(ei.material as usize, ej.material as usize);
+                        let p = match single {
+                            Some(p) => p,
+                            None => mats.pair(ei.material as usize, ej.material as usize),
+                        };
                         let kn = p.kn_pair(ei.r, ej.r);
                         let kin = Kinematics {
                             dx,
@@ -712,6 +724,7 @@ impl World {
 
     fn wall_contacts<const ENERGY: bool>(&mut self, update: bool) -> ChunkOut {
         let mut out = ChunkOut::default();
+        let acc = &mut self.acc;
         let elems = &self.bodies.elems;
         let segs = &self.segments;
         let walls = &self.walls;
@@ -766,6 +779,11 @@ impl World {
             wc.qx = qx;
             wc.qy = qy;
             wc.touching = true;
+            // after the particle contacts, in list order (element, segment): a fixed summation order
+            let a = &mut acc[wc.e as usize];
+            a[0] += wc.fx;
+            a[1] += wc.fy;
+            a[2] += wc.t;
         }
         out
     }
@@ -835,9 +853,6 @@ impl World {
     fn body_sweep(&mut self, finish: bool, kick2: bool, start: bool) -> ChunkOut {
         let nb = self.bodies.n_bodies();
         let ctx = SweepCtx {
-            finish,
-            kick2,
-            start,
             dt: self.settings.dt,
             g: self.settings.gravity,
             step: self.step,
@@ -849,8 +864,15 @@ impl World {
             state: SyncPtr(self.bodies.state.as_ptr() as *mut BodyState),
             elems: SyncPtr(self.bodies.elems.as_ptr() as *mut Elem),
         };
+        let chunk = match (finish, kick2, start) {
+            (true, true, true) => SweepCtx::chunk::<true, true, true>,
+            (true, true, false) => SweepCtx::chunk::<true, true, false>,
+            (true, false, false) => SweepCtx::chunk::<true, false, false>,
+            (false, _, true) => SweepCtx::chunk::<false, false, true>,
+            _ => SweepCtx::chunk::<true, false, true>,
+        };
         let outs: Vec<ChunkOut> =
-            (0..nb).into_par_iter().step_by(BODY_CHUNK).map(|b0| ctx.chunk(b0, (b0 + BODY_CHUNK).min(nb))).collect();
+            (0..nb).into_par_iter().step_by(BODY_CHUNK).map(|b0| chunk(&ctx, b0, (b0 + BODY_CHUNK).min(nb))).collect();
         merge(outs)
     }
 
@@ -979,9 +1001,6 @@ impl World {
 }
 
 struct SweepCtx<'a> {
-    finish: bool,
-    kick2: bool,
-    start: bool,
     dt: f64,
     g: [f64; 2],
     step: u64,
@@ -996,7 +1015,7 @@ struct SweepCtx<'a> {
 
 impl SweepCtx<'_> {
     #[inline(never)]
-    fn chunk(&self, b0: usize, b1: usize) -> ChunkOut {
+    fn chunk<const FINISH: bool, const KICK2: bool, const START: bool>(&self, b0: usize, b1: usize) -> ChunkOut {
         let mut out = ChunkOut::default();
         let bs = self.bodies;
         let (dt, g) = (self.dt, self.g);
@@ -1005,15 +1024,15 @@ impl SweepCtx<'_> {
             // in fields other than `state` and `elems`.
             let st = unsafe { self.state.at(b) };
             let (e0, e1) = (bs.elem_start[b] as usize, bs.elem_start[b + 1] as usize);
-            if self.finish {
+            if FINISH {
                 let (mut fx, mut fy, mut t);
                 if st.disc {
-                    (fx, fy, t) = reduce_elem(self.lists, self.acc, e0);
+                    [fx, fy, t] = self.acc[e0];
                 } else {
                     (fx, fy, t) = (0.0, 0.0, 0.0);
                     for e in e0..e1 {
                         let el = unsafe { self.elems.at(e) };
-                        let (fex, fey, te) = reduce_elem(self.lists, self.acc, e);
+                        let [fex, fey, te] = self.acc[e];
                         fx += fex;
                         fy += fey;
                         t += te + (el.x - st.x) * fey - (el.y - st.y) * fex;
@@ -1039,16 +1058,17 @@ impl SweepCtx<'_> {
                 st.fx = fx;
                 st.fy = fy;
                 st.torque = t;
-                if self.kick2 {
+                if KICK2 {
                     kick(st, bs, b);
                 }
             }
-            if self.start {
+            if START {
                 kick(st, bs, b);
                 st.x += dt * st.vx;
                 st.y += dt * st.vy;
                 st.theta += dt * st.w;
-                if !(st.x.is_finite() && st.y.is_finite() && st.vx.is_finite() && st.vy.is_finite() && st.w.is_finite()) {
+                // one test for all five: a NaN or an infinity anywhere makes the sum non-finite
+                if !(st.x + st.y + st.vx + st.vy + st.w).is_finite() {
                     if out.error.is_none() {
                         out.error = Some(DemError::NonFinite { step: self.step, body: b, what: "position or velocity" });
                     }
@@ -1127,18 +1147,6 @@ fn kick(st: &mut BodyState, bs: &BodySet, b: usize) {
     } else {
         st.w = bs.fix_w[b];
     }
-}
-
-/// Force on element e: particle contacts (accumulated in fixed order), then walls.
-#[inline(always)]
-fn reduce_elem(l: &NeighborLists, acc: &[[f64; 3]], e: usize) -> (f64, f64, f64) {
-    let [mut fx, mut fy, mut t] = acc[e];
-    for wc in &l.wall_contacts[l.wall_start[e] as usize..l.wall_start[e + 1] as usize] {
-        fx += wc.fx;
-        fy += wc.fy;
-        t += wc.t;
-    }
-    (fx, fy, t)
 }
 
 fn reset_wall_contact(wc: &mut WallContact, update: bool) {
