@@ -183,3 +183,36 @@ def test_clump_from_pebbles_gets_union_mass_properties():
     assert w.masses[b] == pytest.approx(2 * m1, rel=0.005)
     assert w.inertias[b] == pytest.approx(2 * (0.5 * m1 * r * r + m1 * d * d), rel=0.01)
     assert np.allclose(w.elements[:, 1], 0.0, atol=1e-5)
+
+
+def test_time_series_csv_and_hdf5(tmp_path):
+    h5py = pytest.importorskip("h5py", reason="h5py is part of the test extra")
+    from pavedem.dem import write_csv, write_hdf5
+
+    cols = {"t": np.linspace(0, 1, 5), "f": np.arange(5.0)}
+    text = write_csv(tmp_path / "s.csv", cols).read_text().splitlines()
+    assert text[0] == "t,f" and len(text) == 6
+    with h5py.File(write_hdf5(tmp_path / "s.h5", cols), "r") as f:
+        assert np.array_equal(f["f"][:], cols["f"])
+    with pytest.raises(ValueError, match="different lengths"):
+        write_csv(tmp_path / "bad.csv", {"a": [1.0], "b": [1.0, 2.0]})
+    assert not (tmp_path / "bad.csv").exists()
+
+
+def test_clumps_from_arrays_fall_as_rigid_bodies():
+    w = World(dt=2e-6)
+    w.set_contact("aggregate", "aggregate", elastic(damping_n=0.3, damping_s=0.2))
+    w.set_contact("aggregate", "wall", elastic(damping_n=0.3, damping_s=0.2))
+    peb = np.array([[-0.002, 0.0, 0.0015], [0.002, 0.0, 0.0015], [0.0, 0.002, 0.001]])
+    m, j = 0.01, 4e-8
+    ids = w.add_clumps(x=[0.01, 0.02, 0.03], y=[0.01, 0.012, 0.014], theta=[0.0, 0.5, 1.0],
+                       templates=[(peb, m, j)], template_index=[0, 0, 0])
+    w.add_wall([[-1, 0], [1, 0]])
+    assert list(ids) == [0, 1, 2] and len(w.elements) == 9
+    w.run(steps=40000)
+    assert np.all(w.positions[:, 1] < 0.01) and np.all(np.isfinite(w.positions))
+    # pebbles keep their body-frame offsets (rigid)
+    el = w.elements
+    for b in ids:
+        e = el[el[:, 3] == b]
+        assert np.linalg.norm(e[0, :2] - e[1, :2]) == pytest.approx(0.004, rel=1e-9)

@@ -75,7 +75,7 @@ def pour_discs(out: Path, seed: int, n: int, threads: int | None = None) -> dict
         "steps": w.step,
         "dt_s": dt,
         "coordination_number": w.coordination_number(),
-        "floor_force_over_weight": series["floor_force_N"][-1] / weight if weight else float("nan"),
+        "box_load_over_weight": -series["floor_force_N"][-1] / weight if weight else float("nan"),
         "kinetic_energy_J": series["kinetic_J"][-1],
         "particle_steps_per_s": n * w.step / timings.seconds["run"],
         "threads": w.threads,

@@ -113,6 +113,28 @@ class World:
             mass, inertia = m, j
         return self._w.add_clump(float(x), float(y), float(theta), p, float(mass), float(inertia), self.material(material))
 
+    def add_clumps(self, x, y, theta, templates: Sequence[tuple], template_index, material: str = "aggregate") -> np.ndarray:
+        """Add many clumps at once from arrays of poses [m, rad].
+
+        Parameters
+        ----------
+        templates : sequence of (pebbles (P, 3) [m], mass [kg], inertia [kg m^2])
+            Clump templates about their centre of mass (e.g. ``pavedem.database.draw_templates`` scaled and
+            multiplied by density and thickness).
+        template_index : array of int
+            Which template each clump uses.
+        """
+        x, y, theta = (np.asarray(a, dtype=np.float64).ravel() for a in (x, y, theta))
+        idx = np.asarray(template_index, dtype=np.int64).ravel()
+        if not (len(x) == len(y) == len(theta) == len(idx)):
+            raise ValueError(f"x, y, theta, template_index differ in length: {len(x)}, {len(y)}, {len(theta)}, {len(idx)}")
+        if len(idx) and (idx.min() < 0 or idx.max() >= len(templates)):
+            raise ValueError(f"template_index must be in 0..{len(templates) - 1}")
+        mat = self.material(material)
+        prepared = [(np.ascontiguousarray(p, dtype=np.float64).reshape(-1, 3), float(m), float(j)) for p, m, j in templates]
+        ids = [self._w.add_clump(float(x[k]), float(y[k]), float(theta[k]), *prepared[idx[k]], mat) for k in range(len(x))]
+        return np.asarray(ids, dtype=np.int64)
+
     def add_wall(self, vertices, material: str = "wall", *, closed: bool = False, motion: Motion = FIXED,
                  pivot: Optional[tuple[float, float]] = None) -> int:
         """Add a polyline wall [m] with its kinematics (default fixed); ``pivot`` is its rotation centre."""
