@@ -147,3 +147,22 @@ def test_cli_train_sample_validate_errors(tmp_path):
     assert r.exit_code == 1 and "corrupt" in r.output and "Traceback" not in r.output
     r = CliRunner().invoke(gan_app, ["train", str(tmp_path / "nothing"), "--steps", "1"])
     assert r.exit_code == 1 and "neither" in r.output
+
+
+def test_demo_stage_quick(labelled_outlines, tmp_path):
+    from pavedem.database import import_analysis, query
+    from pavedem.database.testing import write_analysis_dir
+    from pavedem.gan.demo import demo_stage
+
+    contours, labels = labelled_outlines
+    rows = [{"size_class": s, "abrasion": a} for s, a in zip(labels["size_class"], labels["abrasion"])]
+    write_analysis_dir(tmp_path / "analysis", contours, rows, tag="demo_test")
+    db = tmp_path / "agg.sqlite"
+    import_analysis(db, tmp_path / "analysis", templates=None, progress=False)
+    res = demo_stage(tmp_path / "gan", db, seed=1, quick=True)
+    assert res["steps"] == 100 and res["model_id"] is not None
+    assert res["sampled"] == len(query(db, where={"source": "gan"})) > 0
+    assert res["sample_labels"] == {"size_class": "small", "abrasion": "after"}
+    for f in ("train/model.pt", "train/losses.png", "samples/manifest.json", "validation/report.json", "manifest.json"):
+        assert (tmp_path / "gan" / f).is_file(), f
+    assert isinstance(res["passed"], bool) and res["classifier_ratio"] > 0

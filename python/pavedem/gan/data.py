@@ -200,7 +200,7 @@ def build_silhouettes(
     if scale_by is not None and scale_by not in labels:
         scale_by = None
     str_labels = {k: [str(v) for v in vals] for k, vals in labels.items()}
-    vocab_out = {k: list(vocab[k]) if vocab and k in vocab else sorted(set(v)) for k, v in str_labels.items()}
+    vocab_out = {k: list(vocab[k]) if vocab and k in vocab else label_order(v) for k, v in str_labels.items()}
     codes = {}
     for k, vals in str_labels.items():
         lookup = {v: i for i, v in enumerate(vocab_out[k])}
@@ -230,6 +230,19 @@ def build_silhouettes(
         keys=[str(k) for k in keys] if keys is not None else [str(i) for i in range(n)],
         scale_by=scale_by,
     )
+
+
+def label_order(values: Sequence[str]) -> list[str]:
+    """Distinct label values in a natural order: ``before`` then ``after``; size classes by their lower bound."""
+    import re
+
+    vals = set(values)
+    if vals <= {"before", "after"}:
+        return [v for v in ("before", "after") if v in vals]
+    lead = {v: re.match(r"\s*([0-9]+(?:\.[0-9]*)?)", v) for v in vals}
+    if all(lead.values()):
+        return sorted(vals, key=lambda v: (float(lead[v].group(1)), v))
+    return sorted(vals)
 
 
 def split_holdout(data: SilhouetteSet, share: float, seed: int) -> tuple[np.ndarray, np.ndarray]:

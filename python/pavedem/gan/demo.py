@@ -1,6 +1,6 @@
 """The GAN stage of ``pavedem demo``: a short training on the demo database, samples back into it, a small report.
 
-The demo's training is **short on purpose** (quick: 150 steps at 32 x 32 px with a raised learning rate of
+The demo's training is **short on purpose** (quick: 100 steps at 32 x 32 px with a raised learning rate of
 1e-3, about half a minute; full: 600 steps of the default 64 x 64 px configuration): it shows the machinery end
 to end, and its validation figures are those of an under-trained model. ``pavedem gan train`` with its defaults
 (2000 steps) is the real training; ``bench/gan.py`` measures how long that takes to pass the validation marks.
@@ -48,8 +48,8 @@ def demo_stage(out: Path, db_path: Path, seed: int, quick: bool) -> dict[str, An
     out = Path(out)
     timings = Timings()
     if quick:
-        cfg = dict(size=32, dim=16, batch=32, steps=150, lr=1e-3, checkpoint_every=150)
-        n_sample, n_per_class, clf_steps = 24, 20, 150
+        cfg = dict(size=32, dim=16, batch=32, steps=100, lr=1e-3, checkpoint_every=100)
+        n_sample, n_per_class, clf_steps = 16, 16, 100
     else:
         cfg = dict(steps=600, checkpoint_every=200)
         n_sample, n_per_class, clf_steps = 100, 100, 600
@@ -59,7 +59,7 @@ def demo_stage(out: Path, db_path: Path, seed: int, quick: bool) -> dict[str, An
     from pavedem.gan.sample import GanModel
 
     vocab = GanModel.load(model).vocab
-    labels = {"size_class": vocab["size_class"][-1], "abrasion": vocab["abrasion"][0]}
+    labels = {"size_class": vocab["size_class"][-1], "abrasion": vocab["abrasion"][-1]}  # largest, after abrasion
     with timings("sample"):
         s = sample_to_database(model, db_path, out / "samples", n_sample, labels, seed=seed)
     with timings("validate"):
