@@ -65,6 +65,7 @@ impl Kinematics {
 
 /// Result of one contact evaluation: force on i [N], the shear moment factor (d x F_s)_z / r (the moment on a
 /// partner of radius R is -R tor) and the rolling moment on i [N m].
+#[derive(Clone, Copy)]
 pub(crate) struct ContactForce {
     pub fx: f64,
     pub fy: f64,

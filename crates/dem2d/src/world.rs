@@ -12,7 +12,7 @@ use rayon::prelude::*;
 
 use crate::bodies::{BodySet, BodyState, Elem, FIX_ROT, FIX_X, FIX_Y};
 use crate::broadphase::{NeighborLists, WallContact};
-use crate::contact::{force_law, Dissipation, Kinematics};
+use crate::contact::{force_law, ContactForce, Dissipation, Kinematics};
 use crate::error::{invalid, DemError, Result};
 use crate::material::{ContactModel, MaterialTable};
 use crate::walls::{build_segments, refresh_segments, seg_param, Motion, Segment, Wall, NONE};
@@ -677,19 +677,7 @@ impl World {
                         };
                         let f = force_law::<ENERGY>(&kin, p, &mut c.sx, &mut c.sy, &mut c.m, dt, update, &mut out.diss);
                         c.touching = 1;
-                        fi[0] += f.fx;
-                        fi[1] += f.fy;
-                        fi[2] += -ei.r * f.tor_shear + f.m_roll;
-                        let fj = [-f.fx, -f.fy, -ej.r * f.tor_shear - f.m_roll];
-                        let j = c.j as usize;
-                        if j < i1 {
-                            let a = unsafe { acc.at(j) };
-                            a[0] += fj[0];
-                            a[1] += fj[1];
-                            a[2] += fj[2];
-                        } else {
-                            cross.push((c.j, fj));
-                        }
+                        scatter(&mut fi, &f, ei.r, ej.r, c.j, i1, acc, cross);
                     }
                     *unsafe { acc.at(i) } = fi;
                 }
@@ -1146,6 +1134,26 @@ fn kick(st: &mut BodyState, bs: &BodySet, b: usize) {
         st.w += st.dtfi * st.torque;
     } else {
         st.w = bs.fix_w[b];
+    }
+}
+
+/// Add a contact's force to element i (a register) and to j (its accumulator if j is in this block, else the
+/// block's cross list, applied later in block order).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn scatter(fi: &mut [f64; 3], f: &ContactForce, ri: f64, rj: f64, j: u32, block_end: usize, acc: SyncPtr<[f64; 3]>, cross: &mut Vec<(u32, [f64; 3])>) {
+    fi[0] += f.fx;
+    fi[1] += f.fy;
+    fi[2] += -ri * f.tor_shear + f.m_roll;
+    let fj = [-f.fx, -f.fy, -rj * f.tor_shear - f.m_roll];
+    if (j as usize) < block_end {
+        // SAFETY: j belongs to the calling block
+        let a = unsafe { acc.at(j as usize) };
+        a[0] += fj[0];
+        a[1] += fj[1];
+        a[2] += fj[2];
+    } else {
+        cross.push((j, fj));
     }
 }
 
