@@ -135,7 +135,7 @@ pub struct World {
     cross: Vec<Vec<(u32, [f64; 3])>>,
     cross_acc: Vec<[f64; 3]>,
     cross_stamp: Vec<u64>,
-    cross_touched: Vec<u32>,
+    cross_epoch: u64,
     pool: Option<Arc<rayon::ThreadPool>>,
 }
 
@@ -160,7 +160,7 @@ impl World {
             cross: vec![],
             cross_acc: vec![],
             cross_stamp: vec![],
-            cross_touched: vec![],
+            cross_epoch: 0,
             pool: None,
         };
         w.set_settings(settings)?;
@@ -681,32 +681,48 @@ impl World {
                     }
                     *unsafe { acc.at(i) } = fi;
                 }
+                // stable: entries for one target block keep their list order
+                cross.sort_by_key(|e| e.0 as usize / BLOCK);
                 out
             })
             .collect();
         // Forces across blocks, applied in block order: the partial sum of every earlier block comes first.
-        self.cross_stamp.resize(n, u64::MAX);
+        // Each target block is done in parallel; within it, source blocks in order, entries in list order.
+        self.cross_stamp.resize(n, 0);
         self.cross_acc.resize(n, [0.0; 3]);
-        let stamp = self.step.wrapping_add(update as u64 * (1 << 63));
-        self.cross_touched.clear();
-        for list in &self.cross {
-            for &(j, f) in list {
-                let j = j as usize;
-                if self.cross_stamp[j] != stamp {
-                    self.cross_stamp[j] = stamp;
-                    self.cross_acc[j] = [0.0; 3];
-                    self.cross_touched.push(j as u32);
+        self.cross_epoch += 1;
+        let epoch = self.cross_epoch;
+        let cross = &self.cross;
+        let acc = SyncPtr(self.acc.as_mut_ptr());
+        let cacc = SyncPtr(self.cross_acc.as_mut_ptr());
+        let stamp = SyncPtr(self.cross_stamp.as_mut_ptr());
+        (1..nblocks).into_par_iter().for_each(|b| {
+            let mut touched: Vec<u32> = Vec::new();
+            for list in &cross[..b] {
+                // lists are sorted (stably) by target block
+                let lo = list.partition_point(|e| (e.0 as usize) / BLOCK < b);
+                let hi = list.partition_point(|e| (e.0 as usize) / BLOCK <= b);
+                for &(j, f) in &list[lo..hi] {
+                    let j = j as usize;
+                    // SAFETY: j lies in target block b, which only this task touches
+                    unsafe {
+                        if *stamp.at(j) != epoch {
+                            *stamp.at(j) = epoch;
+                            *cacc.at(j) = [0.0; 3];
+                            touched.push(j as u32);
+                        }
+                        let a = cacc.at(j);
+                        a[0] += f[0];
+                        a[1] += f[1];
+                        a[2] += f[2];
+                    }
                 }
-                let a = &mut self.cross_acc[j];
-                a[0] += f[0];
-                a[1] += f[1];
-                a[2] += f[2];
             }
-        }
-        for &j in &self.cross_touched {
-            let (c, a) = (self.cross_acc[j as usize], &mut self.acc[j as usize]);
-            *a = [c[0] + a[0], c[1] + a[1], c[2] + a[2]];
-        }
+            for &j in &touched {
+                let (c, a) = unsafe { (*cacc.at(j as usize), acc.at(j as usize)) };
+                *a = [c[0] + a[0], c[1] + a[1], c[2] + a[2]];
+            }
+        });
         merge(outs)
     }
 
