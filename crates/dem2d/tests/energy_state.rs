@@ -179,3 +179,22 @@ fn sliding_friction_dissipates_the_kinetic_energy() {
     assert!(w.bodies.state[b].vx.abs() < 0.01);
     assert!((fr / ke - 1.0).abs() < 0.01, "friction {fr} vs {ke}");
 }
+
+/// Regression: evaluating the forces twice in one step (prepare, then prepare again) must not add the
+/// cross-block contributions of the first evaluation to the second.
+#[test]
+fn regression_cross_block_forces_not_reused_within_a_step() {
+    // a slightly compressed lattice: every neighbour touches, across block boundaries too
+    let (mut w, m) = world(1e-6, [0.0, 0.0], linear(1e5, 5e4, 0.2, 0.1, 0.5, 0.0, false));
+    for k in 0..5000 {
+        let b = w.add_disc((k % 100) as f64 * 0.00199, (k / 100) as f64 * 0.00199, 0.001, 2650.0, m).unwrap();
+        w.set_velocity(b, 1e-3 * (k % 7) as f64, -1e-3 * (k % 5) as f64, 0.1 * (k % 3) as f64).unwrap();
+    }
+    w.run(10).unwrap();
+    w.prepare().unwrap();
+    let first: Vec<u64> = w.bodies.state.iter().flat_map(|s| [s.fx, s.fy, s.torque]).map(f64::to_bits).collect();
+    w.prepare().unwrap();
+    let second: Vec<u64> = w.bodies.state.iter().flat_map(|s| [s.fx, s.fy, s.torque]).map(f64::to_bits).collect();
+    assert!(w.contact_counts().0 > 9000);
+    assert_eq!(first, second);
+}
