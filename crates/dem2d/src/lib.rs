@@ -10,7 +10,6 @@ pub mod broadphase;
 pub mod contact;
 pub mod error;
 pub mod generate;
-pub mod lammps;
 pub mod material;
 pub mod snapshot;
 pub mod timefn;
