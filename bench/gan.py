@@ -56,7 +56,7 @@ def main() -> None:
         run_analysis(out / "samples", out / "analysis", overlays=False, progress=False)
         source = out / "analysis"
 
-    data, train, hold = training_set(source, seed=args.seed)
+    data, train, hold = training_set(source)  # the default split (split seed 0), as `pavedem gan train`
     tdata = data.subset(train)
     cfg = TrainConfig(seed=args.seed, threads=args.threads, **json.loads(args.config))
     probe = Trainer(cfg, tdata)
@@ -64,6 +64,7 @@ def main() -> None:
     flops_per_step = count_flops(probe.train_step)
     matmul = matmul_flops_per_s()
     del probe
+    print(f"# threads={args.threads} matmul_gflops={matmul / 1e9:.1f} gflop_per_step={flops_per_step / 1e9:.2f}", flush=True)
 
     trainer = Trainer(cfg, tdata)
     train_s, minutes_to_pass, log = 0.0, math.inf, []
@@ -86,8 +87,7 @@ def main() -> None:
     steps_per_s = trainer.step / train_s
     images_per_s = steps_per_s * trainer.cfg.n_critic * trainer.cfg.batch
     share = flops_per_step * steps_per_s / matmul
-    print(f"# threads={args.threads} matmul_gflops={matmul / 1e9:.1f} gflop_per_step={flops_per_step / 1e9:.2f} "
-          f"steps={trainer.step} out={out}")  # fmt: skip
+    print(f"# steps={trainer.step} train_s={train_s:.0f} out={out}")
     print(f"critic_images_per_s={images_per_s:.1f} flops_share={share:.3f} minutes_to_pass={minutes_to_pass:.2f}")
 
 

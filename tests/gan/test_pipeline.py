@@ -37,7 +37,7 @@ def test_quality_filter_reasons():
 def circles_squares(tmp_path_factory):
     """An analysis folder of circles ('after' abrasion, round) and squares ('before', angular), and a model trained on it.
 
-    Trained briefly at 16 x 16 px with a raised learning rate (1e-3) so the test stays well under a minute.
+    Trained briefly (400 steps at 16 x 16 px, learning rate 1e-3) so the test stays well under a minute.
     """
     from pavedem.database.testing import write_analysis_dir
     from pavedem.gan.train import run_training
@@ -55,7 +55,7 @@ def circles_squares(tmp_path_factory):
         labels.append({"size_class": "8-11.2", "abrasion": "before"})
     root = tmp_path_factory.mktemp("cs")
     write_analysis_dir(root / "analysis", outlines, labels, tag="circles_squares")
-    fig = run_training(root / "analysis", root / "run", size=16, dim=16, z_dim=32, batch=32, steps=300, lr=1e-3,
+    fig = run_training(root / "analysis", root / "run", size=16, dim=16, z_dim=32, batch=32, steps=400, lr=1e-3,
                        seed=0, checkpoint_every=150, threads=1, holdout=0.25, progress=False)  # fmt: skip
     return root, fig
 
@@ -89,7 +89,8 @@ def test_sampled_particles_become_database_rows(circles_squares, tmp_path):
     fig = sample_to_database(root / "run" / "model.pt", db, tmp_path / "s", 12, {"size_class": "8-11.2", "abrasion": "before"},
                              seed=2, templates="bubblepack")  # fmt: skip
     assert fig["accepted"] == fig["imported"] == 12
-    assert fig["generated"] == 12 + sum(fig["rejected"].values())
+    assert fig["generated"] >= 12 + sum(fig["rejected"].values())
+    assert fig["acceptance"] == pytest.approx(1 - sum(fig["rejected"].values()) / fig["generated"])
     rows = query(db, where={"source": "gan"}, contours=True)
     assert len(rows) == 12
     for r in rows:

@@ -41,7 +41,9 @@ def train_cmd(
     holdout: float = typer.Option(0.25, help="Share of the real particles held out for validation."),
     checkpoint_every: int = typer.Option(250, help="Checkpoint every N steps."),
     seed: int = typer.Option(0),
-    resume: Optional[Path] = typer.Option(None, help="Continue this checkpoint (same source)."),
+    resume: Optional[Path] = typer.Option(
+        None, help="Continue this checkpoint (same source; its configuration is kept, --steps sets the new end)."
+    ),
     threads: Optional[int] = typer.Option(None, help="torch CPU threads (default: torch's choice)."),
     device: str = typer.Option("cpu", help="cpu | cuda | auto"),
     db: Optional[Path] = typer.Option(None, help="Database to record the model in (default: SOURCE if a database)."),

@@ -93,20 +93,6 @@ class GanModel:
                 out.append(self.generator(z, y)[:, 0].numpy())
         return np.concatenate(out) if out else np.zeros((0, self.cfg.size, self.cfg.size), np.float32)
 
-    def generate_like(self, data: SilhouetteSet, seed: int = 0) -> np.ndarray:
-        """One generated silhouette per image of ``data``, with that image's labels (for class-matched metrics)."""
-        import torch
-
-        rng = torch.Generator().manual_seed(seed)
-        n = len(data)
-        z = torch.randn(n, self.cfg.z_dim, generator=rng)
-        y = []
-        for k in self.label_names:
-            remap = np.array([self.vocab[k].index(v) for v in data.vocab[k]])
-            y.append(torch.from_numpy(remap[data.labels[k]]))
-        with torch.no_grad():
-            return np.concatenate([self.generator(z[s : s + 256], [t[s : s + 256] for t in y])[:, 0].numpy() for s in range(0, n, 256)])
-
 
 def sample_particles(
     model: GanModel,
@@ -119,8 +105,10 @@ def sample_particles(
 ):
     """Generate until ``n`` silhouettes pass the quality filter and the imaging pipeline (at most ``max_rounds``).
 
-    Returns ``(result, rejected, pngs)`` as :func:`pavedem.gan.pipeline.analyse_silhouettes`, ``result`` holding
-    at most ``n`` rows labelled ``source="gan"`` with the requested labels.
+    Returns ``(result, rejected, pngs, n_generated)``: ``result``, ``rejected`` and ``pngs`` as
+    :func:`pavedem.gan.pipeline.analyse_silhouettes`, ``result`` holding at most ``n`` rows labelled
+    ``source="gan"`` with the requested labels (passing images beyond ``n`` are dropped), ``n_generated`` the
+    number of images generated.
     """
     from pavedem.gan.pipeline import REJECT_REASONS, analyse_silhouettes
     from pavedem.imaging.analyze import AnalysisResult
@@ -130,13 +118,14 @@ def sample_particles(
         model.codes(labels)  # validate early
     s, area = model.mm_per_px(labels), model.area_range(labels)
     tag = tag or f"{model.cfg.model}_s{model.step}_" + "_".join(f"{v}" for v in labels.values())
-    result, rejected, pngs = AnalysisResult(), {r: 0 for r in REJECT_REASONS}, {}
+    result, rejected, pngs, n_generated = AnalysisResult(), {r: 0 for r in REJECT_REASONS}, {}, 0
     for rnd in range(max_rounds):
         need = n - len(result.rows)
         if need <= 0:
             break
         m = int(np.ceil(need * (1.25 if rnd == 0 else 2.0))) + 4
         imgs = model.generate(m, labels, seed=seed * 1000 + rnd)
+        n_generated += m
         names = [f"{tag}_r{rnd}_{i:05d}.png" for i in range(m)]
         res, acc, rej, png = analyse_silhouettes(
             imgs, [s] * m, [labels] * m, names, [area] * m, upsample=upsample, keep_png=True
@@ -148,7 +137,7 @@ def sample_particles(
         for r in keep:
             result.contours[r["contour_key"]] = res.contours[r["contour_key"]]
             pngs[r["image"]] = png[r["image"]]
-    return result, rejected, pngs
+    return result, rejected, pngs, n_generated
 
 
 def register(model: GanModel, db_path: Path) -> int:
@@ -184,7 +173,7 @@ def sample_to_database(
     timings = Timings()
     model = GanModel.load(model_path)
     with timings("generate_and_analyse"):
-        result, rejected, pngs = sample_particles(model, n, labels, seed=seed)
+        result, rejected, pngs, n_generated = sample_particles(model, n, labels, seed=seed)
     for name, data in pngs.items():
         atomic_write_bytes(out_dir / "images" / name, data)
     paths = write_outputs(result, out_dir / "analysis") if result.rows else {}
@@ -197,12 +186,11 @@ def sample_to_database(
                 templates=templates, progress=progress, command="pavedem gan sample",
             )  # fmt: skip
         imported = rep.n_imported
-    tried = len(result.rows) + sum(rejected.values())
     figures = {
         "requested": n,
         "accepted": len(result.rows),
-        "generated": tried,
-        "acceptance": len(result.rows) / tried if tried else 0.0,
+        "generated": n_generated,
+        "acceptance": 1.0 - sum(rejected.values()) / n_generated if n_generated else 0.0,
         "rejected": rejected,
         "model_id": model_id,
         "imported": imported,

@@ -369,6 +369,7 @@ def run_training(
     out: Path,
     resume: Path | None = None,
     holdout: float = 0.25,
+    split_seed: int = 0,
     db: Path | None = None,
     progress: bool = True,
     data=None,
@@ -378,7 +379,9 @@ def run_training(
 
     Writes ``out/checkpoints/step_*.pt``, ``out/model.pt`` (the final checkpoint), ``out/losses.csv``,
     ``out/losses.png`` and ``out/manifest.json``. The model goes into the models table of ``db`` (default:
-    ``source`` when it is a database file). ``data`` may pass a ready ``(SilhouetteSet, train, holdout)``.
+    ``source`` when it is a database file). The holdout split depends on ``split_seed`` only, not on the training
+    seed, so models trained on one source with different seeds (or baselines) share their held-out particles.
+    ``data`` may pass a ready ``(SilhouetteSet, train, holdout)``.
     """
     from pavedem.gan.data import training_set
     from pavedem.manifest import Timings, write_manifest
@@ -387,7 +390,7 @@ def run_training(
     timings = Timings()
     cfg = TrainConfig(**{k: v for k, v in config.items() if v is not None})
     with timings("data"):
-        full, train, hold = data if data is not None else training_set(source, size=cfg.size, holdout=holdout, seed=cfg.seed)
+        full, train, hold = data if data is not None else training_set(source, size=cfg.size, holdout=holdout, seed=split_seed)
         tdata = full.subset(train)
     with timings("train"):
         if resume is not None:
@@ -419,6 +422,6 @@ def run_training(
         "last": trainer.history[-1] if trainer.history else None,
     }
     write_manifest(out, "pavedem gan train", trainer.cfg.seed,
-                   {**asdict(trainer.cfg), "source": str(source), "holdout": holdout, "resume": str(resume) if resume else None},
+                   {**asdict(trainer.cfg), "source": str(source), "holdout": holdout, "split_seed": split_seed, "resume": str(resume) if resume else None},
                    timings, extra={"figures": figures, "data": trainer.data_meta() | {"holdout_keys": len(hold)}})  # fmt: skip
     return figures

@@ -36,7 +36,7 @@ INDICES = ("ga", "form2d", "sphericity_diameter", "aspect_ratio")
 #: dimensionless descriptors for precision/recall/coverage and the t-SNE-independent comparisons
 DESCRIPTORS = ("ga", "form2d", "sphericity_diameter", "aspect_ratio", "circularity", "solidity", "convexity", "roundness")
 KS_FACTOR = 2.0
-_REAL_CACHE: dict = {}
+_REAL_CACHE: dict = {}  # per process: the real silhouettes' analysis and the classifier of the last source
 ACC_RATIO = 0.8
 
 
@@ -236,7 +236,7 @@ def validate(
     with timings("real_pipeline"):
         key = (data.fingerprint(), tuple(np.round(data.mm_per_px, 12)))
         if key not in _REAL_CACHE:
-            _REAL_CACHE.clear()
+            _REAL_CACHE.clear()  # one source at a time
             _REAL_CACHE[key] = _Analysed(data.images, data.mm_per_px, codes, data, "real")
         real_all = _REAL_CACHE[key]
     real_hold_mask = np.zeros(len(data), bool)
@@ -254,7 +254,10 @@ def validate(
 
     # independent classifier
     with timings("classifier"):
-        clf = SilhouetteClassifier(n_joint, seed=seed).fit(data.images[train], codes[train], steps=classifier_steps)
+        ckey = ("classifier", data.fingerprint(), tuple(train), seed, classifier_steps)
+        if ckey not in _REAL_CACHE:
+            _REAL_CACHE[ckey] = SilhouetteClassifier(n_joint, seed=seed).fit(data.images[train], codes[train], steps=classifier_steps)
+        clf = _REAL_CACHE[ckey]
         pred_hold = clf.predict(data.images[hold])
         acc_real = float((pred_hold == codes[hold]).mean())
         feat_real = clf.features(data.images[hold])
