@@ -102,8 +102,9 @@ def _state(t):
     return {**{f"G.{k}": v for k, v in t.G.state_dict().items()}, **{f"D.{k}": v for k, v in t.D.state_dict().items()}}
 
 
-def test_resume_reproduces_uninterrupted_run_bitwise(tiny_set, tmp_path):
-    cfg = TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=6, checkpoint_every=3, seed=3)
+@pytest.mark.parametrize("threads", [1, 2])
+def test_resume_reproduces_uninterrupted_run_bitwise(tiny_set, tmp_path, threads):
+    cfg = TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=6, checkpoint_every=3, seed=3, threads=threads)
     full = Trainer(cfg, tiny_set).run(progress=False)
     part = Trainer(cfg, tiny_set).run(until=3, out_dir=tmp_path, progress=False)
     ck = tmp_path / "checkpoints" / "step_000003.pt"
@@ -123,6 +124,7 @@ def test_resume_reproduces_uninterrupted_run_bitwise(tiny_set, tmp_path):
     # different seeds really differ (the comparison above can fail)
     other = Trainer(TrainConfig(**{**cfg.__dict__, "seed": 4}), tiny_set).run(progress=False)
     assert not torch.equal(_state(other)["G.fc.weight"], a["G.fc.weight"])
+    torch.set_num_threads(1)
 
 
 def test_resume_refuses_other_data(tiny_set, tmp_path):

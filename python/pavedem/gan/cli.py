@@ -46,6 +46,7 @@ def train_cmd(
     ),
     threads: Optional[int] = typer.Option(None, help="torch CPU threads (default: torch's choice)."),
     device: str = typer.Option("cpu", help="cpu | cuda | auto"),
+    deterministic: bool = typer.Option(False, help="Force torch's deterministic algorithms (slower)."),
     db: Optional[Path] = typer.Option(None, help="Database to record the model in (default: SOURCE if a database)."),
     progress: bool = typer.Option(True, help="Progress bar."),
 ) -> None:
@@ -57,7 +58,7 @@ def train_cmd(
         res = run_training(
             source, out, model=model, steps=steps, batch=batch, size=size, dim=dim, n_critic=n_critic, lr=lr,
             ac_weight_g=ac_weight_g, holdout=holdout, checkpoint_every=checkpoint_every, seed=seed,
-            resume=resume, threads=threads, device=device, db=db, progress=progress,
+            resume=resume, threads=threads, device=device, deterministic=deterministic, db=db, progress=progress,
         )  # fmt: skip
     except (ValueError, FileNotFoundError, OSError) as exc:
         _fail(exc)

@@ -3,8 +3,10 @@
 Every random choice after the weight initialisation (the real batch, the flips/quarter turns of augmentation,
 the noise, the labels of the fakes, the interpolation weights of the penalty) is drawn from one
 ``torch.Generator`` whose state goes into each checkpoint together with the weights, the optimiser states and the
-loss history. Resuming a checkpoint therefore continues the run exactly: on CPU (deterministic algorithms on) a
-run interrupted and resumed ends bitwise equal to the uninterrupted one.
+loss history. Resuming a checkpoint therefore continues the run exactly: on CPU a run interrupted and resumed
+ends bitwise equal to the uninterrupted one with the same thread count (tested for 1 and 2 threads). The CPU
+kernels used here are deterministic for a fixed thread count, so torch's deterministic-algorithm mode is off by
+default (it doubled the step time on our 2-core machine); ``deterministic=True`` forces it, e.g. on a GPU.
 
 One *step* is one generator update, preceded by ``n_critic`` critic updates (5 for the Wasserstein models,
 1 for DCGAN/ACGAN). The fakes of a critic update carry the labels of its real batch (igul222); the generator
@@ -57,6 +59,7 @@ class TrainConfig:
     checkpoint_every: int = 500
     threads: int | None = None
     device: str = "cpu"
+    deterministic: bool = False
 
     def resolved(self) -> "TrainConfig":
         """Fill the model-dependent defaults ``(n_critic, lr, beta1, beta2)``.
@@ -125,7 +128,7 @@ class Trainer:
         if c.threads:
             torch.set_num_threads(c.threads)
         self.device = resolve_device(c.device)
-        if self.device == "cpu":
+        if c.deterministic:
             torch.use_deterministic_algorithms(True)
         self.conditional = MODELS[c.model][0]
         self.label_names = list(self.data.vocab) if self.conditional else []
