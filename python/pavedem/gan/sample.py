@@ -9,7 +9,6 @@ from typing import Mapping
 
 import numpy as np
 
-from pavedem.gan.data import SilhouetteSet
 from pavedem.gan.train import CheckpointError, TrainConfig, read_checkpoint
 
 

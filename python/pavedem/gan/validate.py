@@ -191,7 +191,7 @@ def validate(
     from pavedem.gan.classifier import SilhouetteClassifier, frechet_distance, prdc
     from pavedem.gan.data import model_set
     from pavedem.gan.sample import GanModel
-    from pavedem.gan.train import plot_losses, read_checkpoint
+    from pavedem.gan.train import LOG_FIELDS, plot_losses, read_checkpoint
     from pavedem.manifest import Timings, atomic_write_text, write_manifest
 
     out_dir = Path(out_dir)
@@ -217,8 +217,6 @@ def validate(
     with timings("losses"):
         for nm, p in zip(names, model_paths):
             hist = read_checkpoint(p)["history"]
-            from pavedem.gan.train import LOG_FIELDS
-
             rows = [dict(zip(LOG_FIELDS, r)) for r in hist]
             if rows:
                 plot_losses(rows, out_dir / f"losses_{nm}.png", title=nm)
