@@ -178,39 +178,3 @@ pub fn polygon_mass_properties(v: &[[f64; 2]], areal_density: f64) -> crate::err
     let j = (j_origin - area * (cx * cx + cy * cy)).abs();
     Ok((areal_density * area.abs(), cx, cy, areal_density * j))
 }
-
-/// Mass, centroid and polar inertia of a union of pebbles (overlaps counted once), by a fine grid.
-///
-/// Used when a clump is given without mass properties. The grid spacing is `min radius / resolution`.
-pub fn pebble_mass_properties(pebbles: &[(f64, f64, f64)], areal_density: f64, resolution: usize) -> (f64, f64, f64, f64) {
-    let rmin = pebbles.iter().map(|p| p.2).fold(f64::INFINITY, f64::min);
-    let h = rmin / resolution.max(4) as f64;
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for &(x, y, r) in pebbles {
-        x0 = x0.min(x - r);
-        x1 = x1.max(x + r);
-        y0 = y0.min(y - r);
-        y1 = y1.max(y + r);
-    }
-    let nx = ((x1 - x0) / h).ceil() as usize;
-    let ny = ((y1 - y0) / h).ceil() as usize;
-    let (mut a, mut sx, mut sy, mut sxx) = (0.0, 0.0, 0.0, 0.0);
-    let cell = h * h;
-    for iy in 0..ny {
-        let y = y0 + (iy as f64 + 0.5) * h;
-        for ix in 0..nx {
-            let x = x0 + (ix as f64 + 0.5) * h;
-            if pebbles.iter().any(|&(px, py, r)| (x - px).powi(2) + (y - py).powi(2) <= r * r) {
-                a += cell;
-                sx += x * cell;
-                sy += y * cell;
-                // polar moment of the cell about the origin, including its own h^2/6 term
-                sxx += (x * x + y * y + h * h / 6.0) * cell;
-            }
-        }
-    }
-    let cx = sx / a;
-    let cy = sy / a;
-    let j = sxx - a * (cx * cx + cy * cy);
-    (areal_density * a, cx, cy, areal_density * j)
-}

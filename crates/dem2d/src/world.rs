@@ -734,7 +734,7 @@ impl World {
         let walls = &self.walls;
         let mats = &self.materials;
         let dt = self.settings.dt;
-        for (k, wc) in self.lists.wall_contacts.iter_mut().enumerate() {
+        for wc in self.lists.wall_contacts.iter_mut() {
             let e = &elems[wc.e as usize];
             let s = &segs[wc.seg as usize];
             let touching = wall_geometry(e, s, wc.seg, segs);
@@ -753,7 +753,6 @@ impl World {
                     overlap_ratio: delta / e.r,
                 });
             }
-            let _ = k;
             let wall = &walls[s.wall as usize];
             let piv = wall.pivot();
             let vwx = wall.vel[0] - wall.omega * (qy - piv[1]);
