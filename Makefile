@@ -7,9 +7,13 @@ RUST_SOURCES := $(shell find crates -name '*.rs' -o -name Cargo.toml) Cargo.toml
 
 .PHONY: setup demo test test-rust test-python bench clean
 
-setup: $(VENV)/.installed
+# the marker names the extras, so asking for other extras installs them
+comma := ,
+MARKER := $(VENV)/.installed-$(subst $(comma),-,$(EXTRAS))
 
-$(VENV)/.installed: $(RUST_SOURCES)
+setup: $(MARKER)
+
+$(MARKER): $(RUST_SOURCES)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]"
