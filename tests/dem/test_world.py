@@ -151,8 +151,9 @@ def test_bad_input_is_refused_with_a_clear_message():
     with pytest.raises(ValueError):
         ContactModel(kn=-1.0, ks=1.0)
     w = World(dt=1e-2)
-    with pytest.raises(ValueError, match="radius"):
-        w.add_discs([0.0], [0.0], [-1.0], RHO)
+    with pytest.raises(ValueError, match="disc 1 radius"):
+        w.add_discs([0.0, 1.0], [0.0, 0.0], [0.001, -1.0], RHO)
+    assert w.n_bodies == 0  # nothing half-added
     w.add_discs([0.0], [0.0], [0.001], RHO)
     with pytest.raises(ValueError, match="no contact properties"):
         w.run(steps=1)

@@ -178,14 +178,8 @@ impl World {
     fn add_discs(&mut self, x: PyReadonlyArray1<f64>, y: PyReadonlyArray1<f64>, r: PyReadonlyArray1<f64>, density: f64, material: usize) -> PyResult<usize> {
         let (x, y, r) = (x.as_slice()?, y.as_slice()?, r.as_slice()?);
         same_len("add_discs", x.len(), &[y.len(), r.len()])?;
-        let first = self.inner.bodies.n_bodies();
-        for i in 0..x.len() {
-            self.inner.add_disc(x[i], y[i], r[i], density, material).map_err(|e| {
-                // keep the world unchanged on error
-                PyValueError::new_err(format!("disc {i}: {e}"))
-            })?;
-        }
-        Ok(first)
+        let discs: Vec<(f64, f64, f64)> = (0..x.len()).map(|i| (x[i], y[i], r[i])).collect();
+        self.inner.add_discs(&discs, density, material).map_err(err)
     }
 
     #[allow(clippy::too_many_arguments)]

@@ -227,20 +227,31 @@ impl World {
 
     /// Add a disc of radius r and areal density rho_t = rho * thickness ... given as density [kg/m^3].
     pub fn add_disc(&mut self, x: f64, y: f64, r: f64, density: f64, material: usize) -> Result<usize> {
-        if !(x.is_finite() && y.is_finite()) {
-            return Err(invalid("disc position", format!("({x}, {y})"), "finite coordinates [m]"));
-        }
-        if !(r.is_finite() && r > 0.0) {
-            return Err(invalid("disc radius", r, "a finite radius > 0 m"));
-        }
+        self.add_discs(&[(x, y, r)], density, material)
+    }
+
+    /// Add discs (x, y, r) [m] of one density and material; returns the id of the first. Every disc is checked
+    /// before any is added, so a bad one leaves the world unchanged.
+    pub fn add_discs(&mut self, discs: &[(f64, f64, f64)], density: f64, material: usize) -> Result<usize> {
         if !(density.is_finite() && density > 0.0) {
             return Err(invalid("density", density, "a finite density > 0 kg/m^3"));
         }
         self.check_material(material)?;
-        let m = std::f64::consts::PI * r * r * density * self.settings.thickness;
-        self.bodies.push_body(x, y, 0.0, m, 0.5 * m * r * r, material as u32, &[(0.0, 0.0, r)]);
+        for (i, &(x, y, r)) in discs.iter().enumerate() {
+            if !(x.is_finite() && y.is_finite()) {
+                return Err(invalid(&format!("disc {i} position"), format!("({x}, {y})"), "finite coordinates [m]"));
+            }
+            if !(r.is_finite() && r > 0.0) {
+                return Err(invalid(&format!("disc {i} radius"), r, "a finite radius > 0 m"));
+            }
+        }
+        let first = self.bodies.n_bodies();
+        for &(x, y, r) in discs {
+            let m = std::f64::consts::PI * r * r * density * self.settings.thickness;
+            self.bodies.push_body(x, y, 0.0, m, 0.5 * m * r * r, material as u32, &[(0.0, 0.0, r)]);
+        }
         self.forces_valid = false;
-        Ok(self.bodies.n_bodies() - 1)
+        Ok(first)
     }
 
     /// Add a rigid clump: pebbles (x, y, r) in its body frame about its centre of mass, with mass [kg] and polar
