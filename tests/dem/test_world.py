@@ -154,7 +154,12 @@ def test_bad_input_is_refused_with_a_clear_message():
     with pytest.raises(ValueError, match="disc 1 radius"):
         w.add_discs([0.0, 1.0], [0.0, 0.0], [0.001, -1.0], RHO)
     assert w.n_bodies == 0  # nothing half-added
-    w.add_discs([0.0], [0.0], [0.001], RHO)
+    w.add_discs([0.0, 0.01], [0.0, 0.0], [0.001, 0.001], RHO)
+    with pytest.raises(ValueError, match="body ids"):
+        w.set_velocities([0, 5], 1.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="finite"):
+        w.set_poses([0, 1], [0.0, np.nan], 0.0, 0.0)
+    assert np.array_equal(w.velocities, np.zeros((2, 2)))
     with pytest.raises(ValueError, match="no contact properties"):
         w.run(steps=1)
     w.set_contact("aggregate", "aggregate", elastic())

@@ -152,15 +152,23 @@ class World:
         flags = (_core.FIX_X if x else 0) | (_core.FIX_Y if y else 0) | (_core.FIX_ROT if rotation else 0)
         self._w.set_fixity(np.atleast_1d(np.asarray(ids, dtype=np.int64)), flags, *map(float, velocity))
 
-    def set_velocities(self, ids, vx, vy, omega) -> None:
+    def _per_body(self, what: str, ids, *columns) -> tuple:
+        """Body ids and columns broadcast to them, all checked before anything is changed."""
         ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
-        b = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), ids.shape))
-        self._w.set_velocities(ids, b(vx), b(vy), b(omega))
+        if ids.size and (ids.min() < 0 or ids.max() >= self.n_bodies):
+            raise ValueError(f"{what}: body ids must be in 0..{self.n_bodies - 1}")
+        cols = [np.ascontiguousarray(np.broadcast_to(np.asarray(c, dtype=np.float64), ids.shape)) for c in columns]
+        if not all(np.isfinite(c).all() for c in cols):
+            raise ValueError(f"{what}: values must be finite")
+        return (ids, *cols)
+
+    def set_velocities(self, ids, vx, vy, omega) -> None:
+        """Set velocities [m/s] and angular velocities [rad/s] of bodies (scalars broadcast)."""
+        self._w.set_velocities(*self._per_body("set_velocities", ids, vx, vy, omega))
 
     def set_poses(self, ids, x, y, theta) -> None:
-        ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
-        b = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), ids.shape))
-        self._w.set_poses(ids, b(x), b(y), b(theta))
+        """Move bodies to positions [m] and angles [rad] (scalars broadcast)."""
+        self._w.set_poses(*self._per_body("set_poses", ids, x, y, theta))
 
     def set_local_damping(self, ids, alpha: float) -> None:
         """Cundall local damping coefficient (0 <= alpha < 1, default 0) for bodies."""
