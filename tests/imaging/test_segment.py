@@ -242,3 +242,66 @@ def test_instance_mask_input():
     d = sorted(r["d_eq_mm"] for r in res.rows)
     assert d == pytest.approx([25, 30], rel=0.02)
     assert compute_indices(res.contours[res.rows[0]["contour_key"]])["ga"] == pytest.approx(res.rows[0]["ga"])
+
+
+# --- the fast paths of particle_contours / segment reproduce the library routines they replace ---------
+
+
+def _smooth_field(rng, shape, blobs=6, sigma=3.0):
+    f = gaussian_filter(rng.random(shape), sigma)
+    f = (f - f.min()) / (f.max() - f.min())
+    f[:2], f[-2:], f[:, :2], f[:, -2:] = 0, 0, 0, 0  # closed lines only, as particle crops are padded
+    return f
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_iso_loop_matches_skimage_find_contours_point_for_point(seed):
+    from skimage.measure import find_contours
+
+    from pavedem.imaging.segment import _largest_closed, _largest_iso_loop
+
+    rng = np.random.default_rng(seed)
+    f = _smooth_field(rng, (60 + 7 * seed, 80))  # several loops, saddles, holes
+    for level in (0.35, 0.5, 0.62):
+        ref = _largest_closed(find_contours(f, level))
+        got = _largest_iso_loop(f, level)
+        assert (ref is None) == (got is None)
+        if ref is not None:
+            assert got.shape == ref.shape
+            assert np.array_equal(got, ref)  # same points, same start, same direction
+
+
+def test_iso_loop_falls_back_when_a_value_equals_the_level():
+    from skimage.measure import find_contours
+
+    from pavedem.imaging.segment import _largest_closed, _largest_iso_loop
+
+    f = _smooth_field(np.random.default_rng(9), (50, 50))
+    level = float(f[25, 25])  # exactly a pixel value: skimage joins segments by coordinates
+    assert np.array_equal(_largest_iso_loop(f, level), _largest_closed(find_contours(f, level)))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_lean_canny_matches_skimage(seed):
+    from skimage.feature import canny
+
+    from pavedem.imaging.segment import _canny
+
+    rng = np.random.default_rng(seed)
+    img = (_smooth_field(rng, (70, 90), sigma=2.0) + 0.02 * rng.standard_normal((70, 90))).astype(np.float32)
+    mask = gaussian_filter(rng.random((70, 90)), 6) > 0.48
+    for m in (mask, np.ones_like(mask)):
+        ref = canny(img, sigma=1.0, mask=m)
+        assert ref.any()
+        assert np.array_equal(_canny(img, m, 1.0), ref)
+
+
+def test_segment_objects_are_the_bounding_boxes_of_the_final_labels():
+    from scipy import ndimage as ndi
+
+    # two touching pairs (split), a speck (dropped as too small) and a border particle (dropped)
+    img = discs(shape=(220, 420), centres=((100, 70), (100, 145), (110, 300), (110, 372), (215, 200)), r=38)
+    img[40:43, 230:233] = 0.1
+    seg = segment(img)
+    assert seg.labels.max() == 4 and seg.n_border == 1
+    assert seg.objects == ndi.find_objects(seg.labels)

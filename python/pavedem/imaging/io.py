@@ -61,10 +61,13 @@ def to_grey(arr: np.ndarray, name: str = "image") -> np.ndarray:
         g = a.astype(np.float32)
     elif np.issubdtype(a.dtype, np.integer):
         info = np.iinfo(a.dtype)
-        g = a.astype(np.float32)
+        scale = np.float32(1.0 / (info.max - info.min))
         if info.min:
+            g = a.astype(np.float32)
             g -= np.float32(info.min)
-        g *= np.float32(1.0 / (info.max - info.min))
+            g *= scale
+        else:  # one pass: cast and scale (same float32 rounding as astype, then *=)
+            g = np.multiply(a, scale, dtype=np.float32)
     elif np.issubdtype(a.dtype, np.floating):
         g = a.astype(np.float32)
         if not np.all(np.isfinite(g)):

@@ -124,6 +124,9 @@ class SegmentResult:
         Binning of the detection resolution (1 = full resolution).
     shape : tuple
         Full-resolution image shape.
+    objects : list of tuple of slice, optional
+        Bounding slices of labels 1..n, as ``scipy.ndimage.find_objects(labels)`` (known from the
+        segmentation, so :func:`particle_contours` need not scan the label image again); None: unknown.
     """
 
     labels: np.ndarray
@@ -136,6 +139,7 @@ class SegmentResult:
     factor: int = 1
     shape: tuple = ()
     sign: float = 1.0
+    objects: list | None = None
 
     def full_labels(self) -> np.ndarray:
         """Labels at the full image resolution (nearest-neighbour upsampling of :attr:`labels`)."""
@@ -149,14 +153,21 @@ class SegmentResult:
 
 
 def _solidity(own: np.ndarray) -> float:
-    """Pixel area over convex-hull area of one component (pixel-corner hull, so a square gives 1)."""
+    """Pixel area over convex-hull area of one component (pixel-corner hull, so a square gives 1).
+
+    The hull of all pixel corners is the hull of the corners of each row's first and last pixel (every
+    other pixel lies between them), so only those 4 points per row go to Qhull.
+    """
     from scipy.spatial import ConvexHull, QhullError
 
-    edge = own & ~ndi.binary_erosion(own)
-    r, c = np.nonzero(edge)
-    pts = np.concatenate([np.column_stack([r + dr, c + dc]) for dr in (-0.5, 0.5) for dc in (-0.5, 0.5)])
+    r = np.flatnonzero(own.any(axis=1))
+    sub = own[r]
+    c_lo = sub.argmax(axis=1)
+    c_hi = own.shape[1] - 1 - sub[:, ::-1].argmax(axis=1)
+    rr = np.concatenate([r - 0.5, r + 0.5, r - 0.5, r + 0.5])
+    cc = np.concatenate([c_lo - 0.5, c_lo - 0.5, c_hi + 0.5, c_hi + 0.5])
     try:
-        return float(own.sum() / ConvexHull(pts).volume)
+        return float(own.sum() / ConvexHull(np.column_stack([rr, cc])).volume)
     except QhullError:
         return 1.0
 
@@ -213,12 +224,19 @@ def _fill_holes(fg: np.ndarray) -> np.ndarray:
     return ~outside[bg]
 
 
-def _finish(lab: np.ndarray, cfg: SegmentConfig) -> tuple[np.ndarray, int, int]:
-    """Drop border-touching and small particles, renumber 1..n; returns (labels, n_border, n_small)."""
+def _finish(
+    lab: np.ndarray, cfg: SegmentConfig, areas: np.ndarray | None = None
+) -> tuple[np.ndarray, int, int, np.ndarray]:
+    """Drop border-touching and small particles, renumber 1..n.
+
+    Returns (labels, n_border, n_small, kept) with ``kept`` the old label of each new one (new label
+    j = old label ``kept[j - 1]``). ``areas`` (pixels per label, index 0 unused) may be given when known.
+    """
     n = int(lab.max())
     if n == 0:
-        return lab.astype(np.int32), 0, 0
-    areas = np.bincount(lab.ravel(), minlength=n + 1)
+        return lab.astype(np.int32), 0, 0, np.zeros(0, np.int64)
+    if areas is None:
+        areas = np.bincount(lab.ravel(), minlength=n + 1)
     keep = np.ones(n + 1, bool)
     keep[0] = False
     n_border = 0
@@ -229,9 +247,12 @@ def _finish(lab: np.ndarray, cfg: SegmentConfig) -> tuple[np.ndarray, int, int]:
         n_border = len(edge)
     small = keep & (areas < cfg.min_area_px)
     keep &= ~small
+    kept = np.flatnonzero(keep)
+    if len(kept) == n:  # nothing dropped: labels are already 1..n (skip a pass over the image)
+        return lab.astype(np.int32, copy=False), n_border, int(small.sum()), kept
     remap = np.zeros(n + 1, np.int32)
     remap[keep] = np.arange(1, keep.sum() + 1)
-    return remap[lab], n_border, int(small.sum())
+    return np.take(remap, lab), n_border, int(small.sum()), kept
 
 
 def segment_texture(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentResult:
@@ -263,7 +284,7 @@ def segment_texture(grey: np.ndarray, config: SegmentConfig | None = None) -> Se
     lab = watershed(sobel2(ndi.gaussian_filter(g, 1.5)), markers)
     lab[lab == n + 1] = 0
     lab = np.where(ndi.binary_opening(lab > 0, structure=disk(1)), lab, 0)
-    lab, n_border, n_small = _finish(lab, cfg)
+    lab, n_border, n_small, _ = _finish(lab, cfg)
     return SegmentResult(lab, np.zeros(0), 0.5, n_border, n_small, "texture")
 
 
@@ -284,9 +305,11 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
     small = g if f == 1 else _bin(g, f)
     sm = ndi.gaussian_filter(small, cfg.sigma / f) if cfg.sigma > 0 else small
     empty = SegmentResult(np.zeros(sm.shape, np.int32), sm, 0.5, factor=f, shape=g.shape, image=g)
-    if float(sm.max() - sm.min()) < 1e-3:
+    mn, mx = sm.min(), sm.max()
+    if float(mx - mn) < 1e-3:
         return empty
-    t = _otsu(sm)
+    lo, hi = float(mn), float(mx)
+    t = _otsu(sm, lo, hi)
     border = np.concatenate([sm[0], sm[-1], sm[:, 0], sm[:, -1]])
     polarity = cfg.polarity
     if polarity == "auto":
@@ -297,40 +320,57 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
     fg = _fill_holes(sm > t)
     lab, n = ndi.label(fg)
     min_area = max(1, int(np.ceil(cfg.min_area_px / f**2)))
-    if cfg.split and n:
-        areas = np.bincount(lab.ravel())
-        nxt = n + 1
-        for i, sl in enumerate(ndi.find_objects(lab), start=1):
-            if areas[i] < 2 * min_area:
-                continue
-            own = lab[sl] == i
-            if _solidity(own) >= cfg.split_solidity:
-                continue
-            sub, k = _split_one(own, cfg.split_h, cfg.split_neck)
-            if k > 1:
-                view = lab[sl]
-                view[sub > 1] = sub[sub > 1] + nxt - 2
-                nxt += k - 1
-    lab, n_border, n_small = _finish(lab, replace(cfg, min_area_px=min_area))
-    return SegmentResult(lab, sm, t, n_border, n_small, polarity, image=g, factor=f, shape=g.shape, sign=sign)
+    # areas and bounding boxes per label from the label crops (cheaper than passes over the image)
+    objects = ndi.find_objects(lab)
+    areas = np.zeros(n + 1, np.int64)
+    for i, sl in enumerate(objects[:n], start=1):  # pieces split off are appended, not revisited
+        own = lab[sl] == i
+        areas[i] = np.count_nonzero(own)
+        if not cfg.split or areas[i] < 2 * min_area or _solidity(own) >= cfg.split_solidity:
+            continue
+        sub, k = _split_one(own, cfg.split_h, cfg.split_neck)
+        if k > 1:
+            view = lab[sl]
+            view[sub > 1] = sub[sub > 1] + len(objects) - 1
+            # label i keeps piece 1 and any pixel the watershed left unlabelled
+            pieces = np.where(own & (sub <= 1), 1, sub)
+            for j, ssl in enumerate(ndi.find_objects(pieces), start=1):
+                box = tuple(slice(a.start + b.start, a.start + b.stop) for a, b in zip(sl, ssl))
+                cnt = np.count_nonzero(pieces == j)
+                if j == 1:
+                    objects[i - 1], areas[i] = box, cnt
+                else:
+                    objects.append(box)
+                    areas = np.append(areas, cnt)
+    lab, n_border, n_small, kept = _finish(lab, replace(cfg, min_area_px=min_area), areas)
+    return SegmentResult(
+        lab, sm, t, n_border, n_small, polarity, image=g, factor=f, shape=g.shape, sign=sign,
+        objects=[objects[j - 1] for j in kept],
+    )  # fmt: skip
 
 
 def _bin(g: np.ndarray, f: int) -> np.ndarray:
     """Mean over f x f blocks; a last partial row or column of blocks is dropped (see full_labels)."""
     h, w = g.shape[0] // f, g.shape[1] // f
-    out = np.zeros((h, w), np.float32)
-    for dr in range(f):
+    out = None
+    for dr in range(f):  # summed in this order (same rounding whatever f)
         for dc in range(f):
-            out += g[dr : h * f : f, dc : w * f : f]
-    return out * np.float32(1.0 / f**2)
+            blk = g[dr : h * f : f, dc : w * f : f]
+            if out is None:
+                out = blk.astype(np.float32, copy=True)
+            else:
+                out += blk
+    out *= np.float32(1.0 / f**2)
+    return out
 
 
-def _otsu(img: np.ndarray) -> float:
-    """Otsu threshold from a 1024-bin histogram of the image (fast for large images)."""
+def _otsu(img: np.ndarray, lo: float | None = None, hi: float | None = None) -> float:
+    """Otsu threshold from a 1024-bin histogram of the image (fast for large images); lo, hi: its range."""
     from skimage.filters import threshold_otsu
 
-    lo, hi = float(img.min()), float(img.max())
-    idx = ((img - lo) * (1023.0 / (hi - lo))).astype(np.int32)
+    lo = float(img.min()) if lo is None else lo
+    hi = float(img.max()) if hi is None else hi
+    idx = ((img - lo) * (1023.0 / (hi - lo))).astype(np.intp)
     counts = np.bincount(idx.ravel(), minlength=1024)
     centres = lo + (np.arange(1024) + 0.5) * ((hi - lo) / 1024.0)
     return float(threshold_otsu(hist=(counts, centres)))
@@ -356,7 +396,7 @@ def labels_from_mask(mask: np.ndarray, config: SegmentConfig | None = None) -> S
     lab = inv.reshape(m.shape)
     if m.min() > 0:  # no background label 0 present
         lab = lab + 1
-    lab, n_border, n_small = _finish(lab, cfg)
+    lab, n_border, n_small, _ = _finish(lab, cfg)
     return SegmentResult(lab, np.zeros(0), 0.5, n_border, n_small, "mask")
 
 
@@ -372,14 +412,165 @@ def _largest_closed(contours: list[np.ndarray]) -> np.ndarray | None:
     return best
 
 
+# Marching-squares cases of skimage.measure.find_contours (fully_connected="low"): for each of the 16
+# corner patterns (bit 1 ul, 2 ur, 4 ll, 8 lr above the level) the (from, to) edges of its segments,
+# edges 0 top, 1 bottom, 2 left, 3 right, -1 = none; the saddles 6 and 9 have two segments.
+_MS_SEG = np.full((16, 4), -1, np.int64)
+for _k, _segs in {
+    1: [(0, 2)], 2: [(3, 0)], 3: [(3, 2)], 4: [(2, 1)], 5: [(0, 1)], 6: [(3, 0), (2, 1)], 7: [(3, 1)],
+    8: [(1, 3)], 9: [(0, 2), (1, 3)], 10: [(1, 0)], 11: [(1, 2)], 12: [(2, 3)], 13: [(0, 3)], 14: [(2, 0)],
+}.items():  # fmt: skip
+    for _j, (_a, _b) in enumerate(_segs):
+        _MS_SEG[_k, 2 * _j : 2 * _j + 2] = _a, _b
+
+
+def _largest_iso_loop(f: np.ndarray, level: float) -> np.ndarray | None:
+    """Largest closed iso-line of ``f`` at ``level`` as (K, 2) (row, col), first point not repeated.
+
+    The same polygon, point for point and from the same start point, as
+    ``_largest_closed(skimage.measure.find_contours(f, level))``: the same cases and edge
+    interpolation, the start at the end of the loop's last segment in raster order (where skimage's
+    assembly closes it). skimage links segments through a Python dict, which is most of its time on a
+    particle crop; here the segments are linked by edge index and ordered by pointer jumping. Falls back
+    to skimage when a value equals the level (skimage then joins segments by coordinates) or when a line
+    reaches the array border (open lines).
+    """
+    f = np.asarray(f, np.float64)
+    H, W = f.shape
+    b = f > level
+    if H < 3 or W < 3 or (f == level).any() or b[0].any() or b[-1].any() or b[:, 0].any() or b[:, -1].any():
+        from skimage.measure import find_contours
+
+        return _largest_closed(find_contours(f, level))
+    u = b.view(np.uint8)
+    case = u[:-1, :-1] | (u[:-1, 1:] << 1) | (u[1:, :-1] << 2) | (u[1:, 1:] << 3)
+    act = np.flatnonzero((case != 0) & (case != 15))  # raster order = skimage's processing order
+    if act.size == 0:
+        return None
+    k = case.ravel()[act]
+    r, c = np.divmod(act, W - 1)
+    node = r * W + c
+    HW = H * W
+    # edge ids: horizontal (r, c)-(r, c+1) -> r W + c, vertical (r, c)-(r+1, c) -> HW + r W + c
+    E = np.stack([node, node + W, node + HW, node + HW + 1], axis=1)
+    seg = _MS_SEG[k]
+    rows = np.arange(len(k))
+    two = np.flatnonzero(seg[:, 2] >= 0)
+    fr = np.concatenate([E[rows, seg[:, 0]], E[two, seg[two, 2]]])
+    to = np.concatenate([E[rows, seg[:, 1]], E[two, seg[two, 3]]])
+    key = np.concatenate([2 * rows, 2 * two + 1])  # processing order of the segments
+    n = len(fr)
+    order = np.argsort(fr)
+    ids = fr[order]
+    to_c = np.searchsorted(ids, to)
+    if np.any(ids[1:] == ids[:-1]) or np.any(to_c >= n) or not np.array_equal(ids[np.minimum(to_c, n - 1)], to):
+        from skimage.measure import find_contours  # not a set of closed loops (cannot happen when padded)
+
+        return _largest_closed(find_contours(f, level))
+    # node j = edge ids[j]; nxt[j] = node reached by the segment leaving j; kk[j] = that segment's order
+    inv_order = np.empty(n, np.int64)
+    inv_order[order] = np.arange(n)
+    nxt = np.empty(n, np.int64)
+    nxt[inv_order] = to_c
+    kk = np.empty(n, np.int64)
+    kk[inv_order] = key
+    # loop label = smallest node index on the loop (pointer jumping: log2(n) rounds)
+    lab, p, span = np.arange(n), nxt.copy(), 1
+    while span < n:
+        lab = np.minimum(lab, lab[p])
+        p = p[p]
+        span *= 2
+    # sub-pixel positions, interpolated as skimage (from the top/left node of each edge)
+    is_h = ids < HW
+    e = np.where(is_h, ids, ids - HW)
+    er, ec = np.divmod(e, W)
+    fl = f.ravel()
+    fa = fl[e]
+    fb = fl[np.where(is_h, e + 1, np.minimum(e + W, HW - 1))]
+    frac = (level - fa) / (fb - fa)
+    y = np.where(is_h, er, er + frac)
+    x = np.where(is_h, ec + frac, ec)
+    loops, inv, cnt = np.unique(lab, return_inverse=True, return_counts=True)
+    area = np.abs(0.5 * np.bincount(inv, x * y[nxt] - x[nxt] * y))
+    area[cnt < 4] = -1.0  # skimage's _largest_closed needs 4 distinct points
+    if area.max() <= 0:
+        return None
+    first = np.full(len(loops), np.iinfo(np.int64).max)
+    np.minimum.at(first, inv, kk)
+    cand = np.flatnonzero(area == area.max())
+    nodes = np.flatnonzero(inv == cand[np.argmin(first[cand])])  # ties: the loop skimage lists first
+    L = len(nodes)
+    loc = np.full(n, -1, np.int64)
+    loc[nodes] = np.arange(L)
+    succ = loc[nxt[nodes]]
+    start = succ[np.argmax(kk[nodes])]  # end of the loop's last segment
+    # list ranking: distance of every node to the one before the start, by pointer jumping
+    last = int(np.flatnonzero(succ == start)[0])
+    succ[last] = last
+    d = np.ones(L, np.int64)
+    d[last] = 0
+    span = 1
+    while span < L:
+        d = d + d[succ]
+        succ = succ[succ]
+        span *= 2
+    out = np.empty((L, 2))
+    rank = (L - 1) - d
+    out[rank, 0] = y[nodes]
+    out[rank, 1] = x[nodes]
+    return out
+
+
+def _canny(image: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
+    """``skimage.feature.canny(image, sigma, mask=mask)`` with its default thresholds, for float32 images.
+
+    The same steps and arithmetic (masked Gaussian with bleed-over correction, Sobel, skimage's bilinear
+    non-maximum suppression, hysteresis 0.1 / 0.2 by 8-connected labels) without the wrapper's input
+    conversions, which cost as much as the filtering on a particle crop. Other dtypes go to skimage.
+    """
+    try:
+        from skimage.feature._canny_cy import _nonmaximum_suppression_bilinear
+    except ImportError:  # private in skimage; keep working if it moves
+        _nonmaximum_suppression_bilinear = None
+    if image.dtype != np.float32 or _nonmaximum_suppression_bilinear is None:
+        from skimage.feature import canny
+
+        return canny(image, sigma=sigma, mask=mask)
+    bleed = ndi.gaussian_filter(mask.astype(np.float32), sigma, mode="constant", cval=0.0)
+    bleed += np.finfo(np.float32).eps
+    sm = ndi.gaussian_filter(np.where(mask, image, np.float32(0)), sigma, mode="constant", cval=0.0)
+    sm /= bleed
+    eroded = ndi.binary_erosion(mask, np.ones((3, 3), bool), border_value=0)
+    js = ndi.sobel(sm, axis=1)
+    isb = ndi.sobel(sm, axis=0)
+    mag = isb * isb
+    mag += js * js
+    np.sqrt(mag, out=mag)
+    low = _nonmaximum_suppression_bilinear(isb, js, mag, eroded, 0.1)
+    low_mask = low > 0
+    labels, count = ndi.label(low_mask, np.ones((3, 3), bool))
+    if count == 0:
+        return low_mask
+    good = np.zeros(count + 1, bool)
+    good[labels[low_mask & (low >= 0.2)]] = True
+    good[0] = False
+    return good[labels]
+
+
+def _erode4(a: np.ndarray) -> np.ndarray:
+    """``ndi.binary_erosion(a)`` (4-neighbour cross, outside counted as background), by slicing."""
+    out = a.copy()
+    out[0, :] = out[-1, :] = False
+    out[:, 0] = out[:, -1] = False
+    out[1:-1, 1:-1] &= a[:-2, 1:-1] & a[2:, 1:-1] & a[1:-1, :-2] & a[1:-1, 2:]
+    return out
+
+
 def particle_contours(seg: SegmentResult, config: SegmentConfig | None = None) -> dict[int, np.ndarray]:
     """Sub-pixel outline (K, 2) of every particle of a segmentation, pixels, image frame (x = col, y = row).
 
     Returns ``{label: contour}``; a particle whose outline cannot be closed is left out.
     """
-    from skimage.feature import canny
-    from skimage.measure import find_contours
-
     cfg = config or SegmentConfig()
     lab = seg.labels
     out: dict[int, np.ndarray] = {}
@@ -388,7 +579,9 @@ def particle_contours(seg: SegmentResult, config: SegmentConfig | None = None) -
     ps = 2 if use_mask else -(-10 // fct)  # crop margin at detection resolution
     H, W = lab.shape
     HF, WF = seg.shape if seg.shape else lab.shape
-    for i, sl in enumerate(ndi.find_objects(lab), start=1):
+    n_band = max(1, 3 // fct)
+    objects = seg.objects if seg.objects is not None else ndi.find_objects(lab)
+    for i, sl in enumerate(objects, start=1):
         if sl is None:
             continue
         rs0, rs1 = max(sl[0].start - ps, 0), min(sl[0].stop + ps, H)
@@ -407,22 +600,25 @@ def particle_contours(seg: SegmentResult, config: SegmentConfig | None = None) -
             fs = seg.field[rs0:rs1, cs0:cs1]
             bg = near & ~own
             low = float(fs[bg].min()) if bg.any() else float(fs.min())
-            edges = canny(np.where(near, fs, low), sigma=cfg.canny_sigma, mask=near)
-            band = (d_out <= 4 // fct) & ~ndi.binary_erosion(own, iterations=max(1, 3 // fct))
-            vals = fs[edges & band]
+            edges = _canny(np.where(near, fs, fs.dtype.type(low)), near, cfg.canny_sigma)
+            inner = own
+            for _ in range(n_band):
+                inner = _erode4(inner)
+            vals = fs[edges & (d_out <= 4 // fct) & ~inner]
             level = float(np.median(vals)) if vals.size >= 8 else seg.level
             if not low < level < float(fs.max()):
                 level = seg.level
-            # full-resolution field of the crop
+            # full-resolution field of the crop, flattened to `low` outside the neighbourhood and padded
             r0, r1, c0, c1 = rs0 * fct, min(rs1 * fct, HF), cs0 * fct, min(cs1 * fct, WF)
             if fct == 1:
-                f = fs
+                fr = fs
             else:
-                f = seg.sign * ndi.gaussian_filter(seg.image[r0:r1, c0:c1], cfg.sigma, truncate=3.0)
+                fr = seg.sign * ndi.gaussian_filter(seg.image[r0:r1, c0:c1], cfg.sigma, truncate=3.0)
                 near = np.repeat(np.repeat(near, fct, 0), fct, 1)[: r1 - r0, : c1 - c0]
-            f = np.pad(np.where(near, f, low), 1, constant_values=low)
+            f = np.full((fr.shape[0] + 2, fr.shape[1] + 2), low, fr.dtype)
+            np.copyto(f[1:-1, 1:-1], fr, where=near)
             off = 1
-        c = _largest_closed(find_contours(f, level))
+        c = _largest_iso_loop(f, level)
         if c is None:
             continue
         out[i] = np.column_stack([c[:, 1] + c0 - off, c[:, 0] + r0 - off])

@@ -287,8 +287,9 @@ def feret(hull: np.ndarray) -> dict[str, float]:
     convention of ASTM D4791 applied in 2D).
     """
     h = np.asarray(hull, float)
-    d = h[:, None, :] - h[None, :, :]
-    fmax = float(np.sqrt((d**2).sum(-1)).max())
+    dx = h[:, None, 0] - h[None, :, 0]
+    dy = h[:, None, 1] - h[None, :, 1]
+    fmax = float(np.sqrt((dx * dx + dy * dy).max()))
     e = np.roll(h, -1, axis=0) - h
     e = e / np.hypot(*e.T)[:, None]
     nrm = np.column_stack([-e[:, 1], e[:, 0]])
@@ -368,11 +369,38 @@ def _roundness(c: np.ndarray, r_inscribed: float, sigma_frac: float) -> float:
     kap = np.roll(kappa, -start)
     edges = np.flatnonzero(np.diff(corner.astype(np.int8)))
     starts, ends = edges[::2] + 1, edges[1::2] + 1
-    radii = []
-    for s0, s1 in zip(starts, ends):
-        r = _kasa_radius(pts[s0:s1]) if s1 - s0 >= 3 else 1.0 / kap[s0:s1].max()
-        radii.append(min(r, r_inscribed))
-    return float(np.mean(radii) / r_inscribed)
+    starts = starts[: len(ends)]
+    lens = ends - starts
+    radii = np.empty(len(starts))
+    short = lens < 3
+    for j in np.flatnonzero(short):
+        radii[j] = 1.0 / kap[starts[j] : ends[j]].max()
+    fit = np.flatnonzero(~short)
+    if fit.size:
+        radii[fit] = _kasa_radii(pts, starts[fit], lens[fit])
+    return float(np.mean(np.minimum(radii, r_inscribed)) / r_inscribed)
+
+
+def _kasa_radii(pts: np.ndarray, starts: np.ndarray, lens: np.ndarray) -> np.ndarray:
+    """Kasa circle radius of each run ``pts[s : s + n]`` at once (normal equations, runs centred).
+
+    The same fit as :func:`_kasa_radius` (equal up to rounding): centring each run first keeps the 3 x 3
+    normal equations well conditioned.
+    """
+    m = int(lens.max())
+    idx = starts[:, None] + np.arange(m)[None, :]
+    w = (np.arange(m)[None, :] < lens[:, None]).astype(float)  # padding rows get weight 0
+    p = pts[np.minimum(idx, len(pts) - 1)]
+    cen = (p * w[..., None]).sum(1) / lens[:, None]
+    x = (p[..., 0] - cen[:, :1]) * w
+    y = (p[..., 1] - cen[:, 1:]) * w
+    b = x * x + y * y
+    a = np.stack([x, y, w], axis=-1)  # (R, m, 3)
+    ata = np.einsum("rmi,rmj->rij", a, a)
+    atb = np.einsum("rmi,rm->ri", a, b)
+    sol = np.linalg.solve(ata, atb[..., None])[..., 0]
+    r2 = sol[:, 2] + (sol[:, 0] / 2) ** 2 + (sol[:, 1] / 2) ** 2
+    return np.where(r2 > 0, np.sqrt(np.maximum(r2, 0.0)), np.inf)
 
 
 def elliptic_fourier(contour, order: int = 10, normalize: bool = True) -> np.ndarray:
@@ -411,6 +439,34 @@ def elliptic_fourier(contour, order: int = 10, normalize: bool = True) -> np.nda
     for i in range(order):
         out[i] = (rpsi @ out[i].reshape(2, 2)).ravel() / scale
     return out
+
+
+def _efd_amplitudes(c: np.ndarray, order: int) -> np.ndarray:
+    """Amplitudes ``sqrt(a^2 + b^2 + c^2 + d^2)`` of the normalised harmonics of :func:`elliptic_fourier`.
+
+    The start-point and orientation normalisations are rotations (orthogonal 2 x 2 factors), which leave
+    each harmonic's amplitude unchanged, so only the size normalisation (the first harmonic's
+    semi-major axis) is applied: equal to the amplitudes of ``elliptic_fourier(c, order)`` up to rounding.
+    """
+    closed = np.vstack([c, c[:1]])
+    d = np.diff(closed, axis=0)
+    dt = np.hypot(d[:, 0], d[:, 1])
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    T = t[-1]
+    n = np.arange(1, order + 1)[:, None]
+    phi = 2 * np.pi * n * t[None, :] / T
+    dcos = np.diff(np.cos(phi), axis=1)
+    dsin = np.diff(np.sin(phi), axis=1)
+    k = T / (2 * n[:, 0] ** 2 * np.pi**2)
+    v = np.column_stack([d[:, 0] / dt, d[:, 1] / dt])  # (K, 2)
+    ac = k[:, None] * (dcos @ v)  # a_n, c_n
+    bd = k[:, None] * (dsin @ v)  # b_n, d_n
+    amp = np.sqrt(ac[:, 0] ** 2 + bd[:, 0] ** 2 + ac[:, 1] ** 2 + bd[:, 1] ** 2)
+    a1, c1 = ac[0]
+    b1, d1 = bd[0]
+    th1 = 0.5 * np.arctan2(2 * (a1 * b1 + c1 * d1), a1**2 - b1**2 + c1**2 - d1**2)
+    scale = np.hypot(a1 * np.cos(th1) + b1 * np.sin(th1), c1 * np.cos(th1) + d1 * np.sin(th1))
+    return amp / scale
 
 
 def classify(value: float, thresholds) -> str:
@@ -477,7 +533,7 @@ def compute_indices(contour_mm, config: ShapeConfig | None = None) -> dict[str, 
     hull_poly = shapely.convex_hull(poly)
     hull = np.asarray(hull_poly.exterior.coords)[:-1]
     size = np.sqrt(area)
-    r_c = float(shapely.minimum_bounding_radius(poly))
+    r_c = float(shapely.minimum_bounding_radius(hull_poly))  # the hull's circle is the outline's
     r_ins = float(shapely.maximum_inscribed_circle(poly, tolerance=2e-3 * size).length)
     f = feret(hull)
     ang, r_polar = _polar(c, cfg.form_step_deg, g)
@@ -506,7 +562,7 @@ def compute_indices(contour_mm, config: ShapeConfig | None = None) -> dict[str, 
         "sphericity_width_length": f["feret_min"] / f["length"],
         "roundness": _roundness(c, r_ins, cfg.roundness_sigma),
     }
-    amp = np.sqrt((elliptic_fourier(c, cfg.efd_order) ** 2).sum(axis=1))
+    amp = _efd_amplitudes(c, cfg.efd_order)
     for i in range(1, cfg.efd_order):
         out[f"efd_{i + 1}"] = float(amp[i])
     out = {k: float(v) for k, v in out.items()}
