@@ -88,7 +88,7 @@ struct World {
 #[pymethods]
 impl World {
     #[new]
-    #[pyo3(signature = (dt, gravity=(0.0, -9.81), thickness=1.0, skin=None, domain=None, max_overlap=0.5, track_energy=false, record_walls_every=0, threads=0))]
+    #[pyo3(signature = (dt, gravity=(0.0, -9.81), thickness=1.0, skin=None, domain=None, max_overlap=0.5, track_energy=false, record_walls_every=0, threads=0, sort_every=1000))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         dt: f64,
@@ -100,6 +100,7 @@ impl World {
         track_energy: bool,
         record_walls_every: u64,
         threads: usize,
+        sort_every: u64,
     ) -> PyResult<Self> {
         let settings = Settings {
             dt,
@@ -111,6 +112,7 @@ impl World {
             track_energy,
             record_walls_every,
             threads,
+            sort_every,
         };
         Ok(World { inner: dem2d::World::new(settings).map_err(err)? })
     }
@@ -129,6 +131,7 @@ impl World {
             "track_energy" => s.track_energy = value.extract()?,
             "record_walls_every" => s.record_walls_every = value.extract()?,
             "threads" => s.threads = value.extract()?,
+            "sort_every" => s.sort_every = value.extract()?,
             _ => return Err(PyValueError::new_err(format!("unknown setting {key:?}"))),
         }
         self.inner.set_settings(s).map_err(err)
@@ -297,34 +300,42 @@ impl World {
         self.inner.lists.builds
     }
 
+    // Per-body arrays are in id order (the engine stores bodies in a spatial order of its own).
+
     /// (N, 3): x, y, theta [m, m, rad].
     fn poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let s = &self.inner.bodies.state;
-        table(py, s.iter().flat_map(|b| [b.x, b.y, b.theta]).collect(), 3)
+        let b = &self.inner.bodies;
+        table(py, b.in_user_order().flat_map(|i| [b.state[i].x, b.state[i].y, b.state[i].theta]).collect(), 3)
     }
     /// (N, 3): vx, vy, omega [m/s, rad/s].
     fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let s = &self.inner.bodies.state;
-        table(py, s.iter().flat_map(|b| [b.vx, b.vy, b.w]).collect(), 3)
+        let b = &self.inner.bodies;
+        table(py, b.in_user_order().flat_map(|i| [b.state[i].vx, b.state[i].vy, b.state[i].w]).collect(), 3)
     }
     /// (N, 3): fx, fy, moment of the last evaluation [N, N m].
     fn forces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let s = &self.inner.bodies.state;
-        table(py, s.iter().flat_map(|b| [b.fx, b.fy, b.torque]).collect(), 3)
+        let b = &self.inner.bodies;
+        table(py, b.in_user_order().flat_map(|i| [b.state[i].fx, b.state[i].fy, b.state[i].torque]).collect(), 3)
     }
     /// (N, 2): mass [kg], polar inertia [kg m^2].
     fn mass_properties<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let b = &self.inner.bodies;
-        table(py, (0..b.n_bodies()).flat_map(|i| [b.mass[i], b.inertia[i]]).collect(), 2)
+        table(py, b.in_user_order().flat_map(|i| [b.mass[i], b.inertia[i]]).collect(), 2)
     }
     /// (N,) material index of each body.
     fn body_materials<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
-        PyArray1::from_vec(py, self.inner.bodies.material.iter().map(|&m| m as i64).collect())
+        let b = &self.inner.bodies;
+        PyArray1::from_vec(py, b.in_user_order().map(|i| b.material[i] as i64).collect())
     }
-    /// (E, 4): element x, y, r, body id.
+    /// (E, 4): element x, y, r, body id, grouped by body in id order.
     fn elements<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let e = &self.inner.bodies.elems;
-        table(py, e.iter().flat_map(|e| [e.x, e.y, e.r, e.body as f64]).collect(), 4)
+        let b = &self.inner.bodies;
+        let d: Vec<f64> = b
+            .in_user_order()
+            .flat_map(|i| b.elems_of(i).map(move |e| (e, b.user_id[i])))
+            .flat_map(|(e, id)| [b.elems[e].x, b.elems[e].y, b.elems[e].r, id as f64])
+            .collect();
+        table(py, d, 4)
     }
     /// (W, 9): t-independent wall state: fx, fy, moment, power, work, dx, dy, angle, pivot... see Python docs.
     fn wall_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {

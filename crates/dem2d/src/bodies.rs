@@ -68,6 +68,10 @@ pub struct BodySet {
     /// Body-frame offset of each element from the body centre of mass [m].
     pub local_x: Vec<f64>,
     pub local_y: Vec<f64>,
+    /// Bodies are stored in a spatial order (see `World::sort_bodies`): the id a user knows of each stored body,
+    /// and the stored index of each id.
+    pub user_id: Vec<u32>,
+    pub stored: Vec<u32>,
 }
 
 impl BodySet {
@@ -97,6 +101,9 @@ impl BodySet {
             self.elem_start.push(0);
         }
         let b = self.state.len() as u32;
+        // a new body is stored last and gets the next id
+        self.user_id.push(b);
+        self.stored.push(b);
         let disc = pebbles.len() == 1 && pebbles[0].0 == 0.0 && pebbles[0].1 == 0.0;
         self.state.push(BodyState { x, y, theta, disc, ..Default::default() });
         self.mass.push(mass);
@@ -137,6 +144,50 @@ impl BodySet {
         }
     }
 
+    /// Store the bodies in the order `order` (stored indices, a permutation). Returns the new index of every
+    /// element.
+    pub(crate) fn permute(&mut self, order: &[usize]) -> Vec<u32> {
+        fn take<T: Copy>(v: &[T], order: &[usize]) -> Vec<T> {
+            order.iter().map(|&o| v[o]).collect()
+        }
+        let ne = self.elems.len();
+        let mut elem_map = vec![0u32; ne];
+        let (mut elems, mut lx, mut ly) = (Vec::with_capacity(ne), Vec::with_capacity(ne), Vec::with_capacity(ne));
+        let mut elem_start = Vec::with_capacity(order.len() + 1);
+        elem_start.push(0u32);
+        for (nb, &ob) in order.iter().enumerate() {
+            for e in self.elems_of(ob) {
+                elem_map[e] = elems.len() as u32;
+                elems.push(Elem { body: nb as u32, ..self.elems[e] });
+                lx.push(self.local_x[e]);
+                ly.push(self.local_y[e]);
+            }
+            elem_start.push(elems.len() as u32);
+        }
+        (self.elems, self.local_x, self.local_y, self.elem_start) = (elems, lx, ly, elem_start);
+        self.state = take(&self.state, order);
+        for v in [&mut self.mass, &mut self.inertia, &mut self.fix_vx, &mut self.fix_vy, &mut self.fix_w, &mut self.local_damping] {
+            *v = take(v, order);
+        }
+        self.material = take(&self.material, order);
+        self.user_id = take(&self.user_id, order);
+        for (k, &u) in self.user_id.iter().enumerate() {
+            self.stored[u as usize] = k as u32;
+        }
+        elem_map
+    }
+
+    /// Stored index of the body a user knows as `id` (which must exist).
+    #[inline]
+    pub fn stored_index(&self, id: usize) -> usize {
+        self.stored[id] as usize
+    }
+
+    /// Stored indices in the order of user ids.
+    pub fn in_user_order(&self) -> impl Iterator<Item = usize> + '_ {
+        self.stored.iter().map(|&s| s as usize)
+    }
+
     /// Mass seen by contacts: infinite when translation is fixed in both directions.
     pub(crate) fn contact_mass(&self, b: usize) -> f64 {
         if self.state[b].fix & (FIX_X | FIX_Y) == (FIX_X | FIX_Y) {
@@ -148,7 +199,7 @@ impl BodySet {
 
     /// Recompute the world position and velocity of the elements of body b from its state.
     #[inline(always)]
-    pub(crate) fn elems_of(&self, b: usize) -> std::ops::Range<usize> {
+    pub fn elems_of(&self, b: usize) -> std::ops::Range<usize> {
         self.elem_start[b] as usize..self.elem_start[b + 1] as usize
     }
 }

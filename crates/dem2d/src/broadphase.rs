@@ -121,6 +121,39 @@ impl NeighborLists {
         self.builds == 0 || max_disp_sq > 0.25 * skin * skin
     }
 
+    /// Renumber the elements (element e becomes map[e]), keeping every pair's history; the lists must be
+    /// rebuilt before use. A pair whose order flips takes the partner's view of the history (negated).
+    pub fn renumber(&mut self, map: &[u32]) {
+        let n = map.len();
+        if self.start.len() == n + 1 {
+            let mut entries: Vec<(u32, Contact)> = Vec::with_capacity(self.contacts.len());
+            for i in 0..n {
+                for c in &self.contacts[self.start[i] as usize..self.start[i + 1] as usize] {
+                    let (a, b) = (map[i], map[c.j as usize]);
+                    entries.push(if a < b {
+                        (a, Contact { j: b, ..*c })
+                    } else {
+                        (b, Contact { j: a, sx: -c.sx, sy: -c.sy, m: -c.m, ..*c })
+                    });
+                }
+            }
+            entries.sort_unstable_by_key(|e| (e.0, e.1.j));
+            let mut start = vec![0u32; n + 1];
+            for e in &entries {
+                start[e.0 as usize + 1] += 1;
+            }
+            for i in 0..n {
+                start[i + 1] += start[i];
+            }
+            self.start = start;
+            self.contacts = entries.into_iter().map(|e| e.1).collect();
+        }
+        for wc in self.wall_contacts.iter_mut() {
+            wc.e = map[wc.e as usize];
+        }
+        self.wall_contacts.sort_unstable_by_key(|c| (c.e, c.seg));
+    }
+
     /// Rebuild both lists for the current positions, keeping the history of pairs present in both.
     pub fn rebuild(&mut self, elems: &[Elem], segments: &[Segment], skin: f64) {
         let n = elems.len();

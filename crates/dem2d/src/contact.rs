@@ -73,6 +73,12 @@ pub(crate) struct ContactForce {
     pub m_roll: f64,
 }
 
+/// Which damping law the pairs of a world use, known at compile time in the particle-contact loop so that it
+/// carries no per-contact branch on it: every pair critical (PFC), every pair mass-proportional (LAMMPS), or mixed.
+pub(crate) const LAW_MIXED: u8 = 0;
+pub(crate) const LAW_PFC: u8 = 1;
+pub(crate) const LAW_LAMMPS: u8 = 2;
+
 /// Evaluate the force law and update the history (sx, sy: tangential spring; m: rolling moment).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -86,8 +92,29 @@ pub(crate) fn force_law<const ENERGY: bool>(
     update: bool,
     diss: &mut Dissipation,
 ) -> ContactForce {
+    force_law_as::<LAW_MIXED, ENERGY>(k, p, sx, sy, m, dt, update, diss)
+}
+
+/// [`force_law`] for pairs known to follow `LAW` (`LAW_MIXED`: read it from the pair).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn force_law_as<const LAW: u8, const ENERGY: bool>(
+    k: &Kinematics,
+    p: &PairConstants,
+    sx: &mut f64,
+    sy: &mut f64,
+    m: &mut f64,
+    dt: f64,
+    update: bool,
+    diss: &mut Dissipation,
+) -> ContactForce {
+    let critical = match LAW {
+        LAW_PFC => true,
+        LAW_LAMMPS => false,
+        _ => p.damping_critical,
+    };
     let (fx, fy, tor_shear, fn_el) =
-        if p.damping_critical { pfc_linear::<ENERGY>(k, p, sx, sy, dt, update, diss) } else { lammps_hooke_history::<ENERGY>(k, p, sx, sy, dt, update, diss) };
+        if critical { pfc_linear::<ENERGY>(k, p, sx, sy, dt, update, diss) } else { lammps_hooke_history::<ENERGY>(k, p, sx, sy, dt, update, diss) };
     let m_roll = if p.mu_r > 0.0 { rolling::<ENERGY>(k, p, m, fn_el, dt, update, diss) } else { 0.0 };
     ContactForce { fx, fy, tor_shear, m_roll }
 }
@@ -109,7 +136,7 @@ fn pfc_linear<const ENERGY: bool>(
     // tangential relative velocity at the contact, t = (-ny, nx)
     let vtx = k.vrx - vn * nx + k.wr * ny;
     let vty = k.vry - vn * ny - k.wr * nx;
-    let cn = p.dashpot(p.damp_n, k.m_eff, k.kn);
+    let cn = p.damp_n * (k.m_eff * k.kn).sqrt();
     let fn_el = k.kn * (k.reach - k.r);
     let mut fn_tot = fn_el - cn * vn;
     if p.no_tension && fn_tot < 0.0 {
@@ -138,7 +165,7 @@ fn pfc_linear<const ENERGY: bool>(
         *sy *= ratio;
     }
     // slip-cut (PFC dp_mode 2/3): no shear dashpot while sliding, so the sliding force is exactly mu F_n^l
-    let cs = if slipping && p.slip_cut { 0.0 } else { p.dashpot(p.damp_s, k.m_eff, ks) };
+    let cs = if slipping && p.slip_cut { 0.0 } else { p.damp_s * (k.m_eff * ks).sqrt() };
     if ENERGY {
         diss.dashpot += cs * (vtx * vtx + vty * vty) * dt;
     }

@@ -11,6 +11,7 @@ pub mod contact;
 pub mod error;
 pub mod generate;
 pub mod material;
+mod pair_batch;
 pub mod snapshot;
 pub mod timefn;
 pub mod walls;

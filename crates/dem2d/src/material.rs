@@ -1,6 +1,7 @@
 //! Contact properties per material pair (PFC linear / rrlinear, LAMMPS gran/hooke/history damping).
 
 use crate::error::{invalid, DemError, Result};
+use crate::contact::{LAW_LAMMPS, LAW_MIXED, LAW_PFC};
 
 /// How the spring stiffnesses of a contact are obtained.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -162,16 +163,6 @@ impl PairConstants {
         self.kn_base
     }
 
-    /// Dashpot coefficient [N s/m] for a spring k and effective mass m_eff.
-    #[inline(always)]
-    pub fn dashpot(&self, ratio_or_rate: f64, m_eff: f64, k: f64) -> f64 {
-        if self.damping_critical {
-            ratio_or_rate * (m_eff * k).sqrt()
-        } else {
-            ratio_or_rate * m_eff
-        }
-    }
-
     /// Largest damping ratio this pair implies for the mass m (for the time-step correction).
     pub fn beta_max(&self, m: f64) -> f64 {
         if self.damping_critical {
@@ -189,6 +180,8 @@ pub struct MaterialTable {
     pub names: Vec<String>,
     models: Vec<Option<ContactModel>>,
     pub(crate) constants: Vec<PairConstants>,
+    /// The damping law shared by every defined pair (`contact::LAW_*`), set by `derive`.
+    pub(crate) law: u8,
 }
 
 impl MaterialTable {
@@ -236,6 +229,14 @@ impl MaterialTable {
         self.constants = (0..n * n)
             .map(|k| self.models[k].map(|m| PairConstants::new(&m, thickness)).unwrap_or_default())
             .collect();
+        let defined = || self.constants.iter().filter(|c| c.defined);
+        self.law = if defined().all(|c| c.damping_critical) {
+            LAW_PFC
+        } else if defined().all(|c| !c.damping_critical) {
+            LAW_LAMMPS
+        } else {
+            LAW_MIXED
+        };
     }
 
     #[inline(always)]
@@ -255,6 +256,6 @@ impl MaterialTable {
     }
 
     pub(crate) fn from_parts(names: Vec<String>, models: Vec<Option<ContactModel>>) -> Self {
-        Self { names, models, constants: vec![] }
+        Self { names, models, constants: vec![], law: LAW_MIXED }
     }
 }

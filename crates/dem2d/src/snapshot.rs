@@ -13,7 +13,8 @@ use crate::walls::{build_segments, Motion, Wall};
 use crate::world::{EnergyAccount, Settings, World};
 
 const MAGIC: &[u8; 8] = b"DEM2DSNP";
-const VERSION: u32 = 1;
+/// Version 2 added the spatial body order (`sort_every`, user ids, next sort step); version 1 still loads.
+const VERSION: u32 = 2;
 
 fn fnv1a(data: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
@@ -222,6 +223,7 @@ impl World {
         w.bool(s.track_energy);
         w.u64(s.record_walls_every);
         w.u64(s.threads as u64);
+        w.u64(s.sort_every);
         // materials
         w.u64(self.materials.names.len() as u64);
         for n in &self.materials.names {
@@ -253,6 +255,7 @@ impl World {
             w.u32(e.body);
             w.u32(e.material);
         }
+        w.u32s(&b.user_id);
         // walls
         w.u64(self.walls.len() as u64);
         for wall in &self.walls {
@@ -324,6 +327,7 @@ impl World {
         }
         w.bool(self.forces_valid);
         w.f64s(&self.wall_history);
+        w.u64(self.next_sort_step);
         let h = fnv1a(&w.0);
         w.u64(h);
         w.0
@@ -341,7 +345,7 @@ impl World {
         }
         let mut r = R { d: body, p: 8 };
         let version = r.u32()?;
-        if version != VERSION {
+        if version != VERSION && version != 1 {
             return Err(DemError::CorruptSnapshot(format!(
                 "snapshot format version {version}, this engine reads version {VERSION}"
             )));
@@ -362,6 +366,7 @@ impl World {
             track_energy: r.bool()?,
             record_walls_every: r.u64()?,
             threads: r.u64()? as usize,
+            sort_every: if version >= 2 { r.u64()? } else { Settings::default().sort_every },
         };
         let mut world = World::new(settings)?;
         let nm = r.len(1)?;
@@ -402,6 +407,17 @@ impl World {
             });
         }
         let nbody = b.state.len();
+        b.user_id = if version >= 2 { r.u32s()? } else { (0..nbody as u32).collect() };
+        if b.user_id.len() != nbody {
+            return Err(DemError::CorruptSnapshot("inconsistent body array lengths".into()));
+        }
+        b.stored = vec![u32::MAX; nbody];
+        for (k, &u) in b.user_id.iter().enumerate() {
+            match b.stored.get_mut(u as usize) {
+                Some(slot) if *slot == u32::MAX => *slot = k as u32,
+                _ => return Err(DemError::CorruptSnapshot("the body ids are not a permutation".into())),
+            }
+        }
         if [b.inertia.len(), b.fix_vx.len(), b.mass.len(), b.local_damping.len(), b.material.len()].iter().any(|&l| l != nbody)
             || b.elem_start.len() != nbody + 1
             || b.local_x.len() != ne
@@ -479,6 +495,7 @@ impl World {
         world.rmin = world.bodies.elems.iter().map(|e| e.r).fold(f64::INFINITY, f64::min);
         world.forces_valid = r.bool()?;
         world.wall_history = r.f64s()?;
+        world.next_sort_step = if version >= 2 { r.u64()? } else { world.step };
         if r.p != body.len() {
             return Err(DemError::CorruptSnapshot("trailing bytes after the last record".into()));
         }

@@ -11,10 +11,11 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::bodies::{BodySet, BodyState, Elem, FIX_ROT, FIX_X, FIX_Y};
-use crate::broadphase::{NeighborLists, WallContact};
-use crate::contact::{force_law, ContactForce, Dissipation, Kinematics};
+use crate::broadphase::{Contact, NeighborLists, WallContact};
+use crate::contact::{force_law, force_law_as, ContactForce, Dissipation, Kinematics, LAW_LAMMPS, LAW_MIXED, LAW_PFC};
 use crate::error::{invalid, DemError, Result};
-use crate::material::{ContactModel, MaterialTable};
+use crate::material::{ContactModel, MaterialTable, PairConstants};
+use crate::pair_batch::{lammps_lanes, Batch, BatchOut, LANES};
 use crate::walls::{build_segments, refresh_segments, seg_param, Motion, Segment, Wall, NONE};
 
 const BODY_CHUNK: usize = 1024;
@@ -61,6 +62,8 @@ pub struct Settings {
     pub record_walls_every: u64,
     /// Worker threads (0 = all cores).
     pub threads: usize,
+    /// Store the bodies in spatial order every this many steps (0 = never); see `World::sort_bodies`.
+    pub sort_every: u64,
 }
 
 impl Default for Settings {
@@ -75,6 +78,7 @@ impl Default for Settings {
             track_energy: false,
             record_walls_every: 0,
             threads: 0,
+            sort_every: 1000,
         }
     }
 }
@@ -127,12 +131,14 @@ pub struct World {
     pub wall_history: Vec<f64>,
     pub timers: StageTimers,
     pub(crate) forces_valid: bool,
+    /// Step at (or after) which the bodies are next sorted.
+    pub(crate) next_sort_step: u64,
     pub(crate) skin: f64,
     /// Smallest element radius (set by prepare).
     pub(crate) rmin: f64,
     /// Per-element force accumulators of the last evaluation [fx, fy, moment] (derived each step).
     acc: Vec<[f64; 3]>,
-    cross: Vec<Vec<(u32, [f64; 3])>>,
+    cross: Vec<CrossLists>,
     cross_acc: Vec<[f64; 3]>,
     cross_stamp: Vec<u64>,
     cross_epoch: u64,
@@ -154,6 +160,7 @@ impl World {
             wall_history: vec![],
             timers: StageTimers::default(),
             forces_valid: false,
+            next_sort_step: 0,
             skin: 0.0,
             rmin: 0.0,
             acc: vec![],
@@ -319,6 +326,7 @@ impl World {
     /// Fix degrees of freedom (bits FIX_X, FIX_Y, FIX_ROT) at prescribed velocities.
     pub fn set_fixity(&mut self, b: usize, flags: u8, vx: f64, vy: f64, w: f64) -> Result<()> {
         self.check_body(b)?;
+        let b = self.bodies.stored_index(b);
         if !(vx.is_finite() && vy.is_finite() && w.is_finite()) {
             return Err(invalid("prescribed velocity", format!("({vx}, {vy}, {w})"), "finite values"));
         }
@@ -342,6 +350,7 @@ impl World {
 
     pub fn set_velocity(&mut self, b: usize, vx: f64, vy: f64, w: f64) -> Result<()> {
         self.check_body(b)?;
+        let b = self.bodies.stored_index(b);
         if !(vx.is_finite() && vy.is_finite() && w.is_finite()) {
             return Err(invalid("velocity", format!("({vx}, {vy}, {w})"), "finite values"));
         }
@@ -354,6 +363,7 @@ impl World {
 
     pub fn set_pose(&mut self, b: usize, x: f64, y: f64, theta: f64) -> Result<()> {
         self.check_body(b)?;
+        let b = self.bodies.stored_index(b);
         if !(x.is_finite() && y.is_finite() && theta.is_finite()) {
             return Err(invalid("pose", format!("({x}, {y}, {theta})"), "finite values"));
         }
@@ -367,6 +377,7 @@ impl World {
 
     pub fn set_local_damping(&mut self, b: usize, alpha: f64) -> Result<()> {
         self.check_body(b)?;
+        let b = self.bodies.stored_index(b);
         if !(alpha.is_finite() && (0.0..1.0).contains(&alpha)) {
             return Err(invalid("local damping", alpha, "a coefficient in [0, 1)"));
         }
@@ -441,7 +452,7 @@ impl World {
                 dt_b = dt_b.min((self.bodies.inertia[b] * corr / k_rot).sqrt());
             }
             if dt_b < best.0 {
-                best = (dt_b, b);
+                best = (dt_b, self.bodies.user_id[b] as usize);
             }
         }
         Ok(best)
@@ -471,6 +482,10 @@ impl World {
 
     /// Validate, derive constants, build lists and evaluate the forces of the current state (history untouched).
     pub fn prepare(&mut self) -> Result<()> {
+        self.prepare_stored().map_err(|e| self.to_user(e))
+    }
+
+    fn prepare_stored(&mut self) -> Result<()> {
         if self.bodies.n_bodies() == 0 {
             return Err(invalid("bodies", 0, "at least one body before running"));
         }
@@ -518,7 +533,49 @@ impl World {
             self.prepare()?;
         }
         let pool = self.pool.clone().expect("thread pool");
-        pool.install(|| self.run_inner(steps))
+        pool.install(|| self.run_inner(steps)).map_err(|e| self.to_user(e))
+    }
+
+    /// An error raised inside the step names stored bodies: name them by their ids.
+    fn to_user(&self, e: DemError) -> DemError {
+        let id = |b: usize| self.bodies.user_id.get(b).map_or(b, |&u| u as usize);
+        match e {
+            DemError::NonFinite { step, body, what } => DemError::NonFinite { step, body: id(body), what },
+            DemError::RunawayOverlap { step, body_a, body_b, wall, overlap_ratio } => {
+                DemError::RunawayOverlap { step, body_a: id(body_a), body_b: body_b.map(id), wall, overlap_ratio }
+            }
+            DemError::EscapedDomain { step, body, x, y } => DemError::EscapedDomain { step, body: id(body), x, y },
+            other => other,
+        }
+    }
+
+    /// Store the bodies in Morton (Z-curve) order of their broad-phase cells, so that neighbours sit close in
+    /// memory and in the same contact block (LAMMPS sorts its atoms for the same reason). Changes no physics,
+    /// only the order in which forces are summed; the ids users see do not change.
+    fn sort_bodies(&mut self) {
+        let nb = self.bodies.n_bodies();
+        if nb < 2 {
+            return;
+        }
+        let st = &self.bodies.state;
+        let rmax = self.bodies.elems.iter().map(|e| e.r).fold(0.0, f64::max);
+        let inv = 1.0 / (2.0 * rmax + self.skin).max(1e-300);
+        let x0 = st.iter().map(|s| s.x).fold(f64::INFINITY, f64::min);
+        let y0 = st.iter().map(|s| s.y).fold(f64::INFINITY, f64::min);
+        // float-to-int casts saturate, so far-flung bodies share the last cells
+        let keys: Vec<u64> = st.iter().map(|s| morton(((s.x - x0) * inv) as u32, ((s.y - y0) * inv) as u32)).collect();
+        let mut order: Vec<usize> = (0..nb).collect();
+        order.sort_by_key(|&b| keys[b]); // stable: ties keep their order
+        if order.iter().enumerate().all(|(k, &b)| k == b) {
+            return;
+        }
+        let map = self.bodies.permute(&order);
+        self.lists.renumber(&map);
+    }
+
+    /// State of the body with id `id` (ids are given in the order bodies were added).
+    pub fn body(&self, id: usize) -> &BodyState {
+        &self.bodies.state[self.bodies.stored_index(id)]
     }
 
     fn run_inner(&mut self, steps: u64) -> Result<()> {
@@ -552,7 +609,13 @@ impl World {
             let t2 = Instant::now();
             self.timers.walls += (t2 - t1).as_secs_f64();
 
-            if self.lists.needs_rebuild(max_disp_sq, self.skin) {
+            let mut rebuild = self.lists.needs_rebuild(max_disp_sq, self.skin);
+            if self.settings.sort_every > 0 && self.step >= self.next_sort_step {
+                self.sort_bodies();
+                self.next_sort_step = self.step + self.settings.sort_every;
+                rebuild = true;
+            }
+            if rebuild {
                 self.lists.rebuild(&self.bodies.elems, &self.segments, self.skin);
                 for w in self.walls.iter_mut() {
                     w.moved_since_build = 0.0;
@@ -609,94 +672,29 @@ impl World {
         self.acc.resize(n, [0.0; 3]);
         let nblocks = n.div_ceil(BLOCK);
         self.cross.resize_with(nblocks, Vec::new);
-        let elems = &self.bodies.elems;
-        let start = &self.lists.start;
-        let contacts = SyncPtr(self.lists.contacts.as_mut_ptr());
-        let acc = SyncPtr(self.acc.as_mut_ptr());
         let mats = &self.materials;
-        let dt = self.settings.dt;
-        let max_overlap = self.settings.max_overlap;
-        let overlap_screen = max_overlap * self.rmin;
-        // one material: no table look-up per contact
-        let single = if mats.n() == 1 { Some(mats.pair(0, 0)) } else { None };
-        let step = self.step;
-        let outs: Vec<ChunkOut> = self
-            .cross
-            .par_iter_mut()
-            .enumerate()
-            .map(|(blk, cross)| {
-                let mut out = ChunkOut::default();
-                cross.clear();
-                let (i0, i1) = (blk * BLOCK, ((blk + 1) * BLOCK).min(n));
-                // SAFETY: a block writes only the accumulators of its own elements and its own contacts.
-                for e in i0..i1 {
-                    *unsafe { acc.at(e) } = [0.0; 3];
-                }
-                for i in i0..i1 {
-                    let ei = &elems[i];
-                    let mut fi = *unsafe { acc.at(i) };
-                    for k in start[i] as usize..start[i + 1] as usize {
-                        let c = unsafe { contacts.at(k) };
-                        // SAFETY: list entries index existing elements (built from this element array)
-                        let ej = unsafe { elems.get_unchecked(c.j as usize) };
-                        let dx = ei.x - ej.x;
-                        let dy = ei.y - ej.y;
-                        let rsq = dx * dx + dy * dy;
-                        let radsum = ei.r + ej.r;
-                        if rsq >= radsum * radsum {
-                            if update && c.touching != 0 {
-                                c.sx = 0.0;
-                                c.sy = 0.0;
-                                c.m = 0.0;
-                                c.touching = 0;
-                            }
-                            continue;
-                        }
-                        let r = rsq.sqrt();
-                        let delta = radsum - r;
-                        // cheap screen against the smallest radius first; the exact test only when it trips
-                        if delta > overlap_screen && (delta > max_overlap * ei.r.min(ej.r) || r == 0.0) && out.error.is_none() {
-                            out.error = Some(DemError::RunawayOverlap {
-                                step,
-                                body_a: ei.body as usize,
-                                body_b: Some(ej.body as usize),
-                                wall: None,
-                                overlap_ratio: delta / ei.r.min(ej.r),
-                            });
-                        }
-                        let p = match single {
-                            Some(p) => p,
-                            None => mats.pair(ei.material as usize, ej.material as usize),
-                        };
-                        let kn = p.kn_pair(ei.r, ej.r);
-                        let kin = Kinematics {
-                            dx,
-                            dy,
-                            rsq,
-                            r,
-                            rinv: 1.0 / r,
-                            reach: radsum,
-                            vrx: ei.vx - ej.vx,
-                            vry: ei.vy - ej.vy,
-                            wr: ei.r * ei.w + ej.r * ej.w,
-                            dw: ei.w - ej.w,
-                            m_eff: c.m_eff,
-                            kn,
-                            ks: p.ks(kn),
-                            r1: ei.r,
-                            r2: ej.r,
-                        };
-                        let f = force_law::<ENERGY>(&kin, p, &mut c.sx, &mut c.sy, &mut c.m, dt, update, &mut out.diss);
-                        c.touching = 1;
-                        scatter(&mut fi, &f, ei.r, ej.r, c.j, i1, acc, cross);
-                    }
-                    *unsafe { acc.at(i) } = fi;
-                }
-                // stable: entries for one target block keep their list order
-                cross.sort_by_key(|e| e.0 as usize / BLOCK);
-                out
-            })
-            .collect();
+        let pass = PairPass {
+            elems: &self.bodies.elems,
+            start: &self.lists.start,
+            contacts: SyncPtr(self.lists.contacts.as_mut_ptr()),
+            acc: SyncPtr(self.acc.as_mut_ptr()),
+            mats,
+            // one material: no table look-up per contact
+            single: if mats.n() == 1 { Some(*mats.pair(0, 0)) } else { None },
+            dt: self.settings.dt,
+            max_overlap: self.settings.max_overlap,
+            overlap_screen: self.settings.max_overlap * self.rmin,
+            step: self.step,
+            update,
+        };
+        let batched = update && !ENERGY && pass.single.is_some();
+        let block = match mats.law {
+            LAW_LAMMPS if batched => PairPass::block_batched,
+            LAW_PFC => PairPass::block::<LAW_PFC, ENERGY>,
+            LAW_LAMMPS => PairPass::block::<LAW_LAMMPS, ENERGY>,
+            _ => PairPass::block::<LAW_MIXED, ENERGY>,
+        };
+        let outs: Vec<ChunkOut> = self.cross.par_iter_mut().enumerate().map(|(blk, cross)| block(&pass, blk, cross)).collect();
         // Forces across blocks, applied in block order: the partial sum of every earlier block comes first.
         // Each target block is done in parallel; within it, source blocks in order, entries in list order.
         self.cross_stamp.resize(n, 0);
@@ -709,11 +707,8 @@ impl World {
         let stamp = SyncPtr(self.cross_stamp.as_mut_ptr());
         (1..nblocks).into_par_iter().for_each(|b| {
             let mut touched: Vec<u32> = Vec::new();
-            for list in &cross[..b] {
-                // lists are sorted (stably) by target block
-                let lo = list.partition_point(|e| (e.0 as usize) / BLOCK < b);
-                let hi = list.partition_point(|e| (e.0 as usize) / BLOCK <= b);
-                for &(j, f) in &list[lo..hi] {
+            for (src, lists) in cross[..b].iter().enumerate() {
+                for &(j, f) in &lists[b - src - 1] {
                     let j = j as usize;
                     // SAFETY: j lies in target block b, which only this task touches
                     unsafe {
@@ -1007,8 +1002,194 @@ impl World {
                 let (mut sx, mut sy, mut m) = (c.sx, c.sy, c.m);
                 let f = force_law::<false>(&kin, p, &mut sx, &mut sy, &mut m, self.settings.dt, false, &mut sink);
                 let s = (ei.r - 0.5 * (radsum - d)) / d;
-                out.push((ei.body as usize, ej.body as usize, ei.x - dx * s, ei.y - dy * s, f.fx, f.fy));
+                let id = |e: &Elem| self.bodies.user_id[e.body as usize] as usize;
+                out.push((id(ei), id(ej), ei.x - dx * s, ei.y - dy * s, f.fx, f.fy));
             }
+        }
+        out
+    }
+}
+
+/// Everything one block of the particle-contact loop reads, passed by value so the loop keeps it in registers.
+struct PairPass<'a> {
+    elems: &'a [Elem],
+    start: &'a [u32],
+    contacts: SyncPtr<Contact>,
+    acc: SyncPtr<[f64; 3]>,
+    mats: &'a MaterialTable,
+    single: Option<PairConstants>,
+    dt: f64,
+    max_overlap: f64,
+    overlap_screen: f64,
+    step: u64,
+    update: bool,
+}
+
+impl PairPass<'_> {
+    /// The contacts of the elements of block `blk`: each scatters its forces into the accumulators of its own
+    /// elements in list order; forces on elements of later blocks go to `cross`, applied afterwards in block order.
+    #[inline(never)]
+    fn block<const LAW: u8, const ENERGY: bool>(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
+        let PairPass { elems, start, contacts, acc, mats, single, dt, max_overlap, overlap_screen, step, update } = *self;
+        let mut out = ChunkOut::default();
+        let n = elems.len();
+        let (i0, i1) = (blk * BLOCK, ((blk + 1) * BLOCK).min(n));
+        reset_cross(cross, n.div_ceil(BLOCK) - blk - 1);
+        // SAFETY: a block writes only the accumulators of its own elements and its own contacts.
+        for e in i0..i1 {
+            *unsafe { acc.at(e) } = [0.0; 3];
+        }
+        for i in i0..i1 {
+            let ei = &elems[i];
+            let mut fi = *unsafe { acc.at(i) };
+            for k in start[i] as usize..start[i + 1] as usize {
+                let c = unsafe { contacts.at(k) };
+                // SAFETY: list entries index existing elements (built from this element array)
+                let ej = unsafe { elems.get_unchecked(c.j as usize) };
+                let dx = ei.x - ej.x;
+                let dy = ei.y - ej.y;
+                let rsq = dx * dx + dy * dy;
+                let radsum = ei.r + ej.r;
+                if rsq >= radsum * radsum {
+                    if update && c.touching != 0 {
+                        c.sx = 0.0;
+                        c.sy = 0.0;
+                        c.m = 0.0;
+                        c.touching = 0;
+                    }
+                    continue;
+                }
+                let r = rsq.sqrt();
+                let delta = radsum - r;
+                // cheap screen against the smallest radius first; the exact test only when it trips
+                if delta > overlap_screen && (delta > max_overlap * ei.r.min(ej.r) || r == 0.0) && out.error.is_none() {
+                    out.error = Some(DemError::RunawayOverlap {
+                        step,
+                        body_a: ei.body as usize,
+                        body_b: Some(ej.body as usize),
+                        wall: None,
+                        overlap_ratio: delta / ei.r.min(ej.r),
+                    });
+                }
+                let p = match &single {
+                    Some(p) => p,
+                    None => mats.pair(ei.material as usize, ej.material as usize),
+                };
+                let kn = p.kn_pair(ei.r, ej.r);
+                let kin = Kinematics {
+                    dx,
+                    dy,
+                    rsq,
+                    r,
+                    rinv: 1.0 / r,
+                    reach: radsum,
+                    vrx: ei.vx - ej.vx,
+                    vry: ei.vy - ej.vy,
+                    wr: ei.r * ei.w + ej.r * ej.w,
+                    dw: ei.w - ej.w,
+                    m_eff: c.m_eff,
+                    kn,
+                    ks: p.ks(kn),
+                    r1: ei.r,
+                    r2: ej.r,
+                };
+                let f = force_law_as::<LAW, ENERGY>(&kin, p, &mut c.sx, &mut c.sy, &mut c.m, dt, update, &mut out.diss);
+                c.touching = 1;
+                scatter(&mut fi, &f, ei.r, ej.r, c.j, i1, acc, cross);
+            }
+            *unsafe { acc.at(i) } = fi;
+        }
+        out
+    }
+
+    /// [`PairPass::block`] for one LAMMPS-law pair, history updated, no energy tracking: the law is evaluated
+    /// on batches of list entries (see `pair_batch`); bitwise the same result. Wider vector units where the CPU
+    /// has them (the same operations in the same order: no fused multiply-add, so still bitwise the same).
+    fn block_batched(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU has the feature
+                return unsafe { self.block_batched_avx512(blk, cross) };
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has the feature
+                return unsafe { self.block_batched_avx2(blk, cross) };
+            }
+        }
+        self.block_batched_impl(blk, cross)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn block_batched_avx2(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
+        self.block_batched_impl(blk, cross)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn block_batched_avx512(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
+        self.block_batched_impl(blk, cross)
+    }
+
+    #[inline(always)]
+    fn block_batched_impl(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
+        let PairPass { elems, start, contacts, acc, single, dt, max_overlap, overlap_screen, step, .. } = *self;
+        let p = single.expect("batched pass needs a single pair");
+        let mut out = ChunkOut::default();
+        let n = elems.len();
+        let (i0, i1) = (blk * BLOCK, ((blk + 1) * BLOCK).min(n));
+        reset_cross(cross, n.div_ceil(BLOCK) - blk - 1);
+        // SAFETY: a block writes only the accumulators of its own elements and its own contacts.
+        for e in i0..i1 {
+            *unsafe { acc.at(e) } = [0.0; 3];
+        }
+        let (k1, mut k) = (start[i1] as usize, start[i0] as usize);
+        let mut b = Batch::default();
+        let mut o = BatchOut::default();
+        let mut owner = [0usize; LANES];
+        let mut i = i0;
+        while k < k1 {
+            let nb = LANES.min(k1 - k);
+            for l in 0..LANES {
+                if l < nb {
+                    while start[i + 1] as usize <= k + l {
+                        i += 1;
+                    }
+                    // SAFETY: k + l < k1 lies in this block's list range; list entries index existing elements
+                    let c = unsafe { contacts.at(k + l) };
+                    let ej = unsafe { elems.get_unchecked(c.j as usize) };
+                    b.set(l, &elems[i], ej, c);
+                    owner[l] = i;
+                } else {
+                    b.pad(l);
+                }
+            }
+            lammps_lanes(&mut b, &mut o, &p, dt);
+            for l in 0..nb {
+                let c = unsafe { contacts.at(k + l) };
+                c.sx = b.sx[l];
+                c.sy = b.sy[l];
+                c.m = b.m[l];
+                c.touching = o.touch[l] as u32;
+                if !o.touch[l] {
+                    continue;
+                }
+                let (ri, rj) = (b.ri[l], b.rj[l]);
+                let (delta, r) = (o.delta[l], o.r[l]);
+                if delta > overlap_screen && (delta > max_overlap * ri.min(rj) || r == 0.0) && out.error.is_none() {
+                    out.error = Some(DemError::RunawayOverlap {
+                        step,
+                        body_a: elems[owner[l]].body as usize,
+                        body_b: Some(elems[c.j as usize].body as usize),
+                        wall: None,
+                        overlap_ratio: delta / ri.min(rj),
+                    });
+                }
+                let f = ContactForce { fx: o.fx[l], fy: o.fy[l], tor_shear: o.tor[l], m_roll: o.m_roll[l] };
+                scatter(unsafe { acc.at(owner[l]) }, &f, ri, rj, c.j, i1, acc, cross);
+            }
+            k += nb;
         }
         out
     }
@@ -1163,11 +1344,35 @@ fn kick(st: &mut BodyState, bs: &BodySet, b: usize) {
     }
 }
 
+/// Interleave the bits of x and y (Morton / Z-curve key).
+fn morton(x: u32, y: u32) -> u64 {
+    fn spread(v: u32) -> u64 {
+        let mut x = v as u64;
+        x = (x | x << 16) & 0x0000_ffff_0000_ffff;
+        x = (x | x << 8) & 0x00ff_00ff_00ff_00ff;
+        x = (x | x << 4) & 0x0f0f_0f0f_0f0f_0f0f;
+        x = (x | x << 2) & 0x3333_3333_3333_3333;
+        (x | x << 1) & 0x5555_5555_5555_5555
+    }
+    spread(x) | spread(y) << 1
+}
+
+/// Forces a block sends to elements of later blocks: one list per target block (index target - source - 1),
+/// each in list order, so applying them needs no sort.
+type CrossLists = Vec<Vec<(u32, [f64; 3])>>;
+
+fn reset_cross(cross: &mut CrossLists, later_blocks: usize) {
+    cross.resize_with(later_blocks, Vec::new);
+    for list in cross.iter_mut() {
+        list.clear();
+    }
+}
+
 /// Add a contact's force to element i (a register) and to j (its accumulator if j is in this block, else the
 /// block's cross list, applied later in block order).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn scatter(fi: &mut [f64; 3], f: &ContactForce, ri: f64, rj: f64, j: u32, block_end: usize, acc: SyncPtr<[f64; 3]>, cross: &mut Vec<(u32, [f64; 3])>) {
+fn scatter(fi: &mut [f64; 3], f: &ContactForce, ri: f64, rj: f64, j: u32, block_end: usize, acc: SyncPtr<[f64; 3]>, cross: &mut CrossLists) {
     fi[0] += f.fx;
     fi[1] += f.fy;
     fi[2] += -ri * f.tor_shear + f.m_roll;
@@ -1179,7 +1384,8 @@ fn scatter(fi: &mut [f64; 3], f: &ContactForce, ri: f64, rj: f64, j: u32, block_
         a[1] += fj[1];
         a[2] += fj[2];
     } else {
-        cross.push((j, fj));
+        // j > i, so j lies in a later block
+        cross[j as usize / BLOCK - block_end.div_ceil(BLOCK)].push((j, fj));
     }
 }
 

@@ -22,7 +22,7 @@ fn restitution_disc_wall_and_disc_disc() {
             w.set_velocity(b, 0.0, -v0, 0.0).unwrap();
             w.add_wall(vec![[-1.0, 0.0], [1.0, 0.0]], false, None, mat, Motion::fixed()).unwrap();
             w.run((3.0 * tc / w.settings.dt) as u64 + 2000).unwrap();
-            let e = w.bodies.state[b].vy / v0;
+            let e = w.body(b).vy / v0;
             eprintln!("wall zeta={zeta} no_tension={no_tension}: e={e:.5} expected {expected:.5}");
             assert!((e / expected - 1.0).abs() < 0.01, "wall zeta={zeta} no_tension={no_tension}: e={e} expected {expected}");
 
@@ -35,7 +35,7 @@ fn restitution_disc_wall_and_disc_disc() {
             w.set_velocity(a, v0, 0.0, 0.0).unwrap();
             w.set_velocity(c, -v0, 0.0, 0.0).unwrap();
             w.run((3.0 * tc / w.settings.dt) as u64 + 2000).unwrap();
-            let e = (w.bodies.state[c].vx - w.bodies.state[a].vx) / (2.0 * v0);
+            let e = (w.body(c).vx - w.body(a).vx) / (2.0 * v0);
             assert!((e / expected - 1.0).abs() < 0.01, "pair zeta={zeta} no_tension={no_tension}: e={e} expected {expected}");
         }
     }
@@ -68,12 +68,12 @@ fn incline_run(theta: f64, mu: f64, mu_r: f64, block: bool, t_end: f64) -> (f64,
     w.set_velocity(b, 0.0, 0.0, 0.0).unwrap();
     s.gravity = gravity;
     w.set_settings(s).unwrap();
-    let x0 = w.bodies.state[b].x;
+    let x0 = w.body(b).x;
     w.run((0.05 / dt) as u64).unwrap();
-    let (t1, v1) = (w.time, w.bodies.state[b].vx);
+    let (t1, v1) = (w.time, w.body(b).vx);
     w.run((t_end / dt) as u64).unwrap();
-    let (t2, v2) = (w.time, w.bodies.state[b].vx);
-    ((v2 - v1) / (t2 - t1), w.bodies.state[b].x - x0, v2)
+    let (t2, v2) = (w.time, w.body(b).vx);
+    ((v2 - v1) / (t2 - t1), w.body(b).x - x0, v2)
 }
 
 /// A disc stays at rest iff tan(theta) <= min(mu, mu_r), a rotation-locked block iff tan(theta) <= mu; otherwise
@@ -131,17 +131,17 @@ fn single_ball_on_flat_surface_stop_distance() {
     let m = 2500.0 * std::f64::consts::PI * r * r;
     let b = w.add_disc(0.0, r - m * g / kn, r, 2500.0, mat).unwrap();
     w.run(40_000).unwrap(); // rest the normal contact
-    let x0 = w.bodies.state[b].x;
+    let x0 = w.body(b).x;
     w.set_velocity(b, v0, 0.0, 0.0).unwrap();
     w.run((1.5 / 5e-6) as u64).unwrap();
-    let s = w.bodies.state[b].x - x0;
+    let s = w.body(b).x - x0;
     eprintln!("stop distance {s:.5} m");
     let t1 = v0 / ((3.0 * mu - 2.0 * mu_r) * g);
     let v1 = v0 - mu * g * t1;
     let expected = v0 * t1 - 0.5 * mu * g * t1 * t1 + v1 * v1 * 1.5 / (2.0 * mu_r * g);
     assert!((expected - 0.3475).abs() < 5e-4, "closed form {expected}");
     assert!((s / expected - 1.0).abs() < 0.02, "stop distance {s} vs {expected}");
-    assert!(w.bodies.state[b].vx.abs() < 0.01, "still moving at {}", w.bodies.state[b].vx);
+    assert!(w.body(b).vx.abs() < 0.01, "still moving at {}", w.body(b).vx);
 
     // without rolling resistance the ball keeps rolling at 2/3 v0
     let mut w2 = World::new(Settings { dt: 5e-6, gravity: [0.0, -g], threads: 1, ..Default::default() }).unwrap();
@@ -152,7 +152,7 @@ fn single_ball_on_flat_surface_stop_distance() {
     w2.run(40_000).unwrap();
     w2.set_velocity(b, v0, 0.0, 0.0).unwrap();
     w2.run((0.5 / 5e-6) as u64).unwrap();
-    assert!((w2.bodies.state[b].vx / (2.0 * v0 / 3.0) - 1.0).abs() < 0.01, "v = {}", w2.bodies.state[b].vx);
+    assert!((w2.body(b).vx / (2.0 * v0 / 3.0) - 1.0).abs() < 0.01, "v = {}", w2.body(b).vx);
 }
 
 /// Polygon mass properties (the engine's own, for clumps built from outlines) against closed forms.
@@ -201,6 +201,6 @@ fn clump_rigid_body_energy_conserved_in_wall_impact() {
     let e0 = { let (t, r) = w.kinetic_energy(); t + r };
     w.run(30_000).unwrap();
     let (t, r) = w.kinetic_energy();
-    assert!(w.bodies.state[b].vy > 0.0, "the clump should have bounced");
+    assert!(w.body(b).vy > 0.0, "the clump should have bounced");
     assert!(((t + r + w.elastic_energy()) / e0 - 1.0).abs() < 1e-3, "energy {} vs {}", t + r, e0);
 }

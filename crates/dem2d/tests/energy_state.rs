@@ -175,8 +175,8 @@ fn sliding_friction_dissipates_the_kinetic_energy() {
     let ke = 0.5 * mass * 0.25;
     w.run(200_000).unwrap();
     let fr = w.energy.friction - f0;
-    eprintln!("friction {fr:.6e} dashpot {:.3e} vs ke {ke:.6e}, v = {}", w.energy.dashpot - d0, w.bodies.state[b].vx);
-    assert!(w.bodies.state[b].vx.abs() < 0.01);
+    eprintln!("friction {fr:.6e} dashpot {:.3e} vs ke {ke:.6e}, v = {}", w.energy.dashpot - d0, w.body(b).vx);
+    assert!(w.body(b).vx.abs() < 0.01);
     assert!((fr / ke - 1.0).abs() < 0.01, "friction {fr} vs {ke}");
 }
 

@@ -47,6 +47,9 @@ class World:
         Record the wall time series every this many steps (0 = off).
     threads : int, optional
         Worker threads (default: all cores). Results are bitwise identical for any count.
+    sort_every : int
+        Store the bodies in a spatial (Morton) order every this many steps, as LAMMPS sorts its atoms, so that
+        neighbours sit close in memory (0 = never). Only the order of force sums changes; body ids do not.
     """
 
     def __init__(
@@ -60,6 +63,7 @@ class World:
         track_energy: bool = False,
         record_walls_every: int = 0,
         threads: Optional[int] = None,
+        sort_every: int = 1000,
         _core_world: Optional[object] = None,
     ) -> None:
         if _core_world is not None:
@@ -67,12 +71,13 @@ class World:
             return
         self._w = _core.World(
             float(dt), tuple(map(float, gravity)), float(thickness), skin, domain, float(max_overlap),
-            bool(track_energy), int(record_walls_every), int(threads or 0),
+            bool(track_energy), int(record_walls_every), int(threads or 0), int(sort_every),
         )
 
     # ------------------------------------------------------------------ configuration
     def configure(self, **settings) -> None:
-        """Change settings (dt, gravity, skin, domain, max_overlap, track_energy, record_walls_every, threads)."""
+        """Change settings (dt, gravity, skin, domain, max_overlap, track_energy, record_walls_every, threads,
+        sort_every)."""
         for key, value in settings.items():
             self._w.configure(key, value)
 

@@ -1,0 +1,190 @@
+//! The particle-contact loop in batches of list entries: gather LANES entries into small arrays, evaluate the
+//! force law on all lanes without branches (so the compiler vectorises it), then scatter in list order.
+//!
+//! Every lane does exactly the floating-point operations of the scalar law in `contact.rs`, and the scatter adds
+//! forces in the same order as the scalar loop, so the results are bitwise identical to it (a test checks this).
+//! Used when the run updates the history, energy is not tracked and every particle pair shares one law.
+
+use crate::bodies::Elem;
+use crate::broadphase::Contact;
+use crate::material::PairConstants;
+
+pub(crate) const LANES: usize = 8;
+
+/// Gathered inputs of one batch (structure of arrays).
+#[derive(Default)]
+pub(crate) struct Batch {
+    pub dx: [f64; LANES],
+    pub dy: [f64; LANES],
+    pub ri: [f64; LANES],
+    pub rj: [f64; LANES],
+    pub vrx: [f64; LANES],
+    pub vry: [f64; LANES],
+    pub wi: [f64; LANES],
+    pub wj: [f64; LANES],
+    pub sx: [f64; LANES],
+    pub sy: [f64; LANES],
+    pub m: [f64; LANES],
+    pub m_eff: [f64; LANES],
+}
+
+/// Outputs of one batch: force on i, shear moment factor, rolling moment, whether the pair touches, overlap and
+/// distance.
+#[derive(Default)]
+pub(crate) struct BatchOut {
+    pub fx: [f64; LANES],
+    pub fy: [f64; LANES],
+    pub tor: [f64; LANES],
+    pub m_roll: [f64; LANES],
+    pub touch: [bool; LANES],
+    pub delta: [f64; LANES],
+    pub r: [f64; LANES],
+}
+
+impl Batch {
+    /// Lane l from elements i and j and their list entry c.
+    #[inline(always)]
+    pub fn set(&mut self, l: usize, ei: &Elem, ej: &Elem, c: &Contact) {
+        self.dx[l] = ei.x - ej.x;
+        self.dy[l] = ei.y - ej.y;
+        self.ri[l] = ei.r;
+        self.rj[l] = ej.r;
+        self.vrx[l] = ei.vx - ej.vx;
+        self.vry[l] = ei.vy - ej.vy;
+        self.wi[l] = ei.w;
+        self.wj[l] = ej.w;
+        self.sx[l] = c.sx;
+        self.sy[l] = c.sy;
+        self.m[l] = c.m;
+        self.m_eff[l] = c.m_eff;
+    }
+
+    /// An unused lane: two unit discs far apart (never touching, all values finite).
+    #[inline(always)]
+    pub fn pad(&mut self, l: usize) {
+        self.dx[l] = 4.0;
+        self.dy[l] = 0.0;
+        self.ri[l] = 1.0;
+        self.rj[l] = 1.0;
+        self.vrx[l] = 0.0;
+        self.vry[l] = 0.0;
+        self.wi[l] = 0.0;
+        self.wj[l] = 0.0;
+        self.sx[l] = 0.0;
+        self.sy[l] = 0.0;
+        self.m[l] = 0.0;
+        self.m_eff[l] = 1.0;
+    }
+}
+
+/// LAMMPS gran/hooke/history on every lane, history updated (see `contact::lammps_hooke_history`, whose order of
+/// operations this repeats exactly), plus PFC rrlinear rolling resistance when the pair has it. Written with
+/// selects only (`&` not `&&`, no early exits) so that the lane loops vectorise; the square roots and divisions
+/// of the Coulomb rescale, the shear dashpot and rolling run only when some lane needs them.
+#[inline(always)]
+pub(crate) fn lammps_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, dt: f64) {
+    let (geometric, kn_base, ks_over_kn, ks_direct) = (p.kn_geometric, p.kn_base, p.ks_over_kn, p.ks_direct);
+    let (damp_n, damp_s, mu, no_tension) = (p.damp_n, p.damp_s, p.mu, p.no_tension);
+    let mut kt = [0.0; LANES];
+    let mut cs = [0.0; LANES];
+    let mut vtr = [[0.0; LANES]; 2];
+    let mut fs = [[0.0; LANES]; 2];
+    let mut fnmax = [0.0; LANES];
+    let mut el_r = [0.0; LANES];
+    let mut slip = [false; LANES];
+    let mut any_slip = false;
+    for l in 0..LANES {
+        let (dx, dy, ri, rj) = (b.dx[l], b.dy[l], b.ri[l], b.rj[l]);
+        let rsq = dx * dx + dy * dy;
+        let reach = ri + rj;
+        let r = rsq.sqrt();
+        let rinv = 1.0 / r;
+        // material::PairConstants::kn_pair and ks
+        let kn = if geometric { kn_base * ri.min(rj) / (ri + rj) } else { kn_base };
+        kt[l] = if geometric { kn * ks_over_kn } else { ks_direct };
+        let m_eff = b.m_eff[l];
+        let (vrx, vry) = (b.vrx[l], b.vry[l]);
+        let wr = ri * b.wi[l] + rj * b.wj[l];
+
+        let rsqinv = 1.0 / rsq;
+        let vnnr = vrx * dx + vry * dy;
+        let vt1 = vrx - dx * vnnr * rsqinv;
+        let vt2 = vry - dy * vnnr * rsqinv;
+        let wr3 = wr * rinv;
+        let meff_gn = m_eff * damp_n;
+        let damp = meff_gn * vnnr * rsqinv;
+        let el = kn * (reach - r) * rinv;
+        let c0 = el - damp;
+        let ccel = if no_tension & (c0 < 0.0) { 0.0 } else { c0 };
+        let vtr1 = vt1 + dy * wr3;
+        let vtr2 = vt2 - dx * wr3;
+        let sx0 = b.sx[l] + vtr1 * dt;
+        let sy0 = b.sy[l] + vtr2 * dt;
+        let shrmag_sq = sx0 * sx0 + sy0 * sy0;
+        let rsht = (sx0 * dx + sy0 * dy) * rsqinv;
+        let sx1 = sx0 - rsht * dx;
+        let sy1 = sy0 - rsht * dy;
+        cs[l] = m_eff * damp_s;
+        let fs1 = -(kt[l] * sx1 + cs[l] * vtr1);
+        let fs2 = -(kt[l] * sy1 + cs[l] * vtr2);
+        let fs_sq = fs1 * fs1 + fs2 * fs2;
+        fnmax[l] = mu * (ccel * r).abs();
+        let touch = rsq < reach * reach;
+        // `slip` keeps LAMMPS' zero force for a sliding contact without spring; only touching lanes count
+        slip[l] = touch & (fs_sq > fnmax[l] * fnmax[l]);
+        any_slip |= slip[l] & (shrmag_sq != 0.0) & (kt[l] > 0.0);
+        let zero_force = slip[l] & !((shrmag_sq != 0.0) & (kt[l] > 0.0));
+        vtr[0][l] = vtr1;
+        vtr[1][l] = vtr2;
+        fs[0][l] = if zero_force { 0.0 } else { fs1 };
+        fs[1][l] = if zero_force { 0.0 } else { fs2 };
+        slip[l] &= !zero_force;
+        el_r[l] = el * r;
+        o.touch[l] = touch;
+        o.delta[l] = reach - r;
+        o.r[l] = r;
+        o.fx[l] = dx * ccel;
+        o.fy[l] = dy * ccel;
+        // a pair that does not touch loses its history
+        b.sx[l] = if touch { sx1 } else { 0.0 };
+        b.sy[l] = if touch { sy1 } else { 0.0 };
+        o.tor[l] = rinv;
+    }
+    if any_slip {
+        // Coulomb: F_s <- F_s mu|F_n|/|F_s|, and the spring as LAMMPS rescales it
+        for l in 0..LANES {
+            if slip[l] {
+                let ratio = fnmax[l] / (fs[0][l] * fs[0][l] + fs[1][l] * fs[1][l]).sqrt();
+                let d1 = cs[l] * vtr[0][l] / kt[l];
+                let d2 = cs[l] * vtr[1][l] / kt[l];
+                b.sx[l] = ratio * (b.sx[l] + d1) - d1;
+                b.sy[l] = ratio * (b.sy[l] + d2) - d2;
+                fs[0][l] *= ratio;
+                fs[1][l] *= ratio;
+            }
+        }
+    }
+    for l in 0..LANES {
+        let (dx, dy) = (b.dx[l], b.dy[l]);
+        let (f1, f2) = (fs[0][l], fs[1][l]);
+        o.fx[l] += f1;
+        o.fy[l] += f2;
+        o.tor[l] *= dx * f2 - dy * f1;
+    }
+    if p.mu_r > 0.0 {
+        // contact::rolling
+        for l in 0..LANES {
+            let (ri, rj) = (b.ri[l], b.rj[l]);
+            let rbar = ri * rj / (ri + rj);
+            let kr = kt[l] * rbar * rbar;
+            let m0 = b.m[l] - kr * (b.wi[l] - b.wj[l]) * dt;
+            let mmax = p.mu_r * rbar * el_r[l].max(0.0);
+            let m = if m0.abs() > mmax { mmax.copysign(m0) } else { m0 };
+            o.m_roll[l] = m;
+            b.m[l] = if o.touch[l] { m } else { 0.0 };
+        }
+    } else {
+        o.m_roll = [0.0; LANES];
+        b.m = [0.0; LANES];
+    }
+}

@@ -1,0 +1,123 @@
+//! The engine stores bodies in its own spatial order and evaluates LAMMPS-law contacts in vector batches: neither
+//! may change what a user sees (ids, physics) beyond the order of force sums.
+mod common;
+use common::*;
+use dem2d::generate::Rng;
+use dem2d::*;
+
+/// Discs of distinct radii on a loose lattice, added in a shuffled order, in a box with a floor.
+fn shuffled_box(model: ContactModel, sort_every: u64, track_energy: bool) -> World {
+    let mut w =
+        World::new(Settings { dt: 2e-6, threads: 1, sort_every, track_energy, skin: Some(5e-4), ..Default::default() }).unwrap();
+    let m = w.material("a");
+    w.set_contact("a", "a", model).unwrap();
+    let (cols, rows, s) = (30usize, 20usize, 0.0042);
+    let mut sites: Vec<usize> = (0..cols * rows).collect();
+    let mut rng = Rng::new(7);
+    for k in (1..sites.len()).rev() {
+        let j = (rng.uniform() * (k + 1) as f64) as usize;
+        sites.swap(k, j.min(k));
+    }
+    for (n, &k) in sites.iter().enumerate() {
+        let r = 0.0018 + 0.00025 * (n as f64 / sites.len() as f64);
+        let x = ((k % cols) as f64 + 0.5) * s + 1e-4 * (rng.uniform() - 0.5);
+        let y = ((k / cols) as f64 + 0.5) * s;
+        w.add_disc(x, y, r, 2650.0, m).unwrap();
+        w.set_velocity(n, rng.uniform() - 0.5, rng.uniform() - 1.0, 20.0 * (rng.uniform() - 0.5)).unwrap();
+    }
+    let width = cols as f64 * s;
+    w.add_wall(vec![[0.0, 1.0], [0.0, -1.0]], false, None, m, Motion::fixed()).unwrap();
+    w.add_wall(vec![[width, -1.0], [width, 1.0]], false, None, m, Motion::fixed()).unwrap();
+    w.add_wall(vec![[-1.0, 0.0], [width + 1.0, 0.0]], false, None, m, Motion::fixed()).unwrap();
+    w
+}
+
+fn hooke(stiffness: Stiffness, gamma_t: f64, mu_r: f64) -> ContactModel {
+    ContactModel {
+        stiffness,
+        damping: Damping::MassProportional { gamma_n: 4450.0, gamma_t },
+        friction: 0.3,
+        rolling_friction: mu_r,
+        no_tension: false,
+        slip_cut: false,
+    }
+}
+
+fn user_state(w: &World) -> Vec<[f64; 6]> {
+    (0..w.bodies.n_bodies()).map(|b| w.body(b)).map(|s| [s.x, s.y, s.theta, s.vx, s.vy, s.w]).collect()
+}
+
+#[test]
+fn sorting_keeps_ids_and_physics() {
+    let model = linear(1e6, 5e5, 0.2, 0.1, 0.5, 0.1, false);
+    let mut plain = shuffled_box(model, 0, false);
+    let mut sorted = shuffled_box(model, 50, false);
+    plain.run(1000).unwrap();
+    sorted.run(1000).unwrap();
+    let n = plain.bodies.n_bodies();
+    // the sort did reorder storage, and every id still names the same disc (each has its own mass)
+    assert!((0..n).any(|b| sorted.bodies.stored_index(b) != b));
+    for b in 0..n {
+        assert_eq!(plain.bodies.mass[b], sorted.bodies.mass[sorted.bodies.stored_index(b)]);
+    }
+    // only the order of force sums differs: the trajectories agree to rounding growth
+    let (a, s) = (user_state(&plain), user_state(&sorted));
+    let worst = a.iter().zip(&s).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f64::max);
+    assert!(worst < 1e-9, "largest position difference {worst:e} m");
+    assert!(plain.contact_counts().0 > 100, "the test needs touching pairs");
+    // contact lists name the same bodies
+    let pairs = |w: &World| {
+        let mut v: Vec<(usize, usize)> = w.contact_list().iter().map(|c| (c.0.min(c.1), c.0.max(c.1))).collect();
+        v.sort();
+        v
+    };
+    assert_eq!(pairs(&plain), pairs(&sorted));
+}
+
+#[test]
+fn resuming_across_a_sort_is_bitwise() {
+    let model = hooke(Stiffness::Direct { kn: 1e6, ks: 5e5 }, 0.0, 0.0);
+    let mut a = shuffled_box(model, 70, false);
+    a.run(100).unwrap();
+    let snap = a.snapshot();
+    a.run(200).unwrap();
+    let mut b = World::from_snapshot(&snap).unwrap();
+    b.run(200).unwrap();
+    let bits = |w: &World| user_state(w).iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&a), bits(&b));
+}
+
+#[test]
+fn vector_batches_match_the_scalar_law_bitwise() {
+    // energy tracking runs the scalar loop; without it the LAMMPS law runs in vector batches
+    for (stiffness, gamma_t, mu_r) in [
+        (Stiffness::Direct { kn: 1e6, ks: 5e5 }, 0.0, 0.0),
+        (Stiffness::Direct { kn: 1e6, ks: 5e5 }, 2000.0, 0.1),
+        (Stiffness::Deformability { emod: 2e6, kratio: 2.5 }, 1000.0, 0.05),
+    ] {
+        let model = hooke(stiffness, gamma_t, mu_r);
+        let mut scalar = shuffled_box(model, 100, true);
+        let mut batched = shuffled_box(model, 100, false);
+        scalar.run(1000).unwrap();
+        batched.run(1000).unwrap();
+        assert!(scalar.contact_counts().0 > 100);
+        let bits = |w: &World| user_state(w).iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert!(bits(&scalar) == bits(&batched), "{stiffness:?} gamma_t={gamma_t} mu_r={mu_r}: batched differs");
+    }
+}
+
+#[test]
+fn errors_name_the_ids_users_know() {
+    let model = hooke(Stiffness::Direct { kn: 1e6, ks: 5e5 }, 0.0, 0.0);
+    let mut w = shuffled_box(model, 10, false);
+    let mut s = w.settings.clone();
+    s.domain = Some([-0.01, 0.2, -0.01, 0.2]);
+    w.set_settings(s).unwrap();
+    // the highest disc, shot upwards out of the domain
+    let runaway = (0..w.bodies.n_bodies()).max_by(|&a, &b| w.body(a).y.total_cmp(&w.body(b).y)).unwrap();
+    w.set_velocity(runaway, 0.0, 50.0, 0.0).unwrap();
+    match w.run(5000) {
+        Err(DemError::EscapedDomain { body, .. }) => assert_eq!(body, runaway),
+        other => panic!("expected the escape of body {runaway}, got {other:?}"),
+    }
+}
