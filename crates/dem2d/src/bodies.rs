@@ -72,6 +72,9 @@ pub struct BodySet {
     /// and the stored index of each id.
     pub user_id: Vec<u32>,
     pub stored: Vec<u32>,
+    /// Number of clumps, and whether any body has local damping (both select the fast disc-only sweep).
+    pub n_clumps: usize,
+    pub damped: bool,
 }
 
 impl BodySet {
@@ -106,6 +109,7 @@ impl BodySet {
         self.stored.push(b);
         let disc = pebbles.len() == 1 && pebbles[0].0 == 0.0 && pebbles[0].1 == 0.0;
         self.state.push(BodyState { x, y, theta, disc, ..Default::default() });
+        self.n_clumps += usize::from(!disc);
         self.mass.push(mass);
         self.inertia.push(inertia);
         self.fix_vx.push(0.0);

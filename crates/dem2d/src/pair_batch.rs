@@ -79,29 +79,23 @@ impl Batch {
 
 /// LAMMPS gran/hooke/history on every lane, history updated (see `contact::lammps_hooke_history`, whose order of
 /// operations this repeats exactly), plus PFC rrlinear rolling resistance when the pair has it. Written with
-/// selects only (`&` not `&&`, no early exits) so that the lane loops vectorise; the square roots and divisions
-/// of the Coulomb rescale, the shear dashpot and rolling run only when some lane needs them.
+/// selects only (`&` not `&&`, no early exits) so that the lane loops vectorise.
 #[inline(always)]
 pub(crate) fn lammps_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, dt: f64) {
     let (geometric, kn_base, ks_over_kn, ks_direct) = (p.kn_geometric, p.kn_base, p.ks_over_kn, p.ks_direct);
     let (damp_n, damp_s, mu, no_tension) = (p.damp_n, p.damp_s, p.mu, p.no_tension);
-    let mut kt = [0.0; LANES];
-    let mut cs = [0.0; LANES];
-    let mut vtr = [[0.0; LANES]; 2];
-    let mut fs = [[0.0; LANES]; 2];
-    let mut fnmax = [0.0; LANES];
+    let mut kts = [0.0; LANES];
     let mut el_r = [0.0; LANES];
-    let mut slip = [false; LANES];
-    let mut any_slip = false;
     for l in 0..LANES {
         let (dx, dy, ri, rj) = (b.dx[l], b.dy[l], b.ri[l], b.rj[l]);
         let rsq = dx * dx + dy * dy;
         let reach = ri + rj;
+        let touch = rsq < reach * reach;
         let r = rsq.sqrt();
         let rinv = 1.0 / r;
         // material::PairConstants::kn_pair and ks
         let kn = if geometric { kn_base * ri.min(rj) / (ri + rj) } else { kn_base };
-        kt[l] = if geometric { kn * ks_over_kn } else { ks_direct };
+        let kt = if geometric { kn * ks_over_kn } else { ks_direct };
         let m_eff = b.m_eff[l];
         let (vrx, vry) = (b.vrx[l], b.vry[l]);
         let wr = ri * b.wi[l] + rj * b.wj[l];
@@ -124,59 +118,38 @@ pub(crate) fn lammps_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, d
         let rsht = (sx0 * dx + sy0 * dy) * rsqinv;
         let sx1 = sx0 - rsht * dx;
         let sy1 = sy0 - rsht * dy;
-        cs[l] = m_eff * damp_s;
-        let fs1 = -(kt[l] * sx1 + cs[l] * vtr1);
-        let fs2 = -(kt[l] * sy1 + cs[l] * vtr2);
+        let cs = m_eff * damp_s;
+        let fs1 = -(kt * sx1 + cs * vtr1);
+        let fs2 = -(kt * sy1 + cs * vtr2);
         let fs_sq = fs1 * fs1 + fs2 * fs2;
-        fnmax[l] = mu * (ccel * r).abs();
-        let touch = rsq < reach * reach;
-        // `slip` keeps LAMMPS' zero force for a sliding contact without spring; only touching lanes count
-        slip[l] = touch & (fs_sq > fnmax[l] * fnmax[l]);
-        any_slip |= slip[l] & (shrmag_sq != 0.0) & (kt[l] > 0.0);
-        let zero_force = slip[l] & !((shrmag_sq != 0.0) & (kt[l] > 0.0));
-        vtr[0][l] = vtr1;
-        vtr[1][l] = vtr2;
-        fs[0][l] = if zero_force { 0.0 } else { fs1 };
-        fs[1][l] = if zero_force { 0.0 } else { fs2 };
-        slip[l] &= !zero_force;
+        let fnmax = mu * (ccel * r).abs();
+        let slip = fs_sq > fnmax * fnmax;
+        let scale = slip & (shrmag_sq != 0.0) & (kt > 0.0);
+        let ratio = fnmax / fs_sq.sqrt();
+        let d1 = cs * vtr1 / kt;
+        let d2 = cs * vtr2 / kt;
+        let sx = if scale { ratio * (sx1 + d1) - d1 } else { sx1 };
+        let sy = if scale { ratio * (sy1 + d2) - d2 } else { sy1 };
+        let f1 = if scale { fs1 * ratio } else if slip { 0.0 } else { fs1 };
+        let f2 = if scale { fs2 * ratio } else if slip { 0.0 } else { fs2 };
+        kts[l] = kt;
         el_r[l] = el * r;
+        // a pair that does not touch loses its history
         o.touch[l] = touch;
         o.delta[l] = reach - r;
         o.r[l] = r;
-        o.fx[l] = dx * ccel;
-        o.fy[l] = dy * ccel;
-        // a pair that does not touch loses its history
-        b.sx[l] = if touch { sx1 } else { 0.0 };
-        b.sy[l] = if touch { sy1 } else { 0.0 };
-        o.tor[l] = rinv;
-    }
-    if any_slip {
-        // Coulomb: F_s <- F_s mu|F_n|/|F_s|, and the spring as LAMMPS rescales it
-        for l in 0..LANES {
-            if slip[l] {
-                let ratio = fnmax[l] / (fs[0][l] * fs[0][l] + fs[1][l] * fs[1][l]).sqrt();
-                let d1 = cs[l] * vtr[0][l] / kt[l];
-                let d2 = cs[l] * vtr[1][l] / kt[l];
-                b.sx[l] = ratio * (b.sx[l] + d1) - d1;
-                b.sy[l] = ratio * (b.sy[l] + d2) - d2;
-                fs[0][l] *= ratio;
-                fs[1][l] *= ratio;
-            }
-        }
-    }
-    for l in 0..LANES {
-        let (dx, dy) = (b.dx[l], b.dy[l]);
-        let (f1, f2) = (fs[0][l], fs[1][l]);
-        o.fx[l] += f1;
-        o.fy[l] += f2;
-        o.tor[l] *= dx * f2 - dy * f1;
+        b.sx[l] = if touch { sx } else { 0.0 };
+        b.sy[l] = if touch { sy } else { 0.0 };
+        o.fx[l] = dx * ccel + f1;
+        o.fy[l] = dy * ccel + f2;
+        o.tor[l] = rinv * (dx * f2 - dy * f1);
     }
     if p.mu_r > 0.0 {
-        // contact::rolling
+        // contact::rolling (its division only when the pair has rolling resistance)
         for l in 0..LANES {
             let (ri, rj) = (b.ri[l], b.rj[l]);
             let rbar = ri * rj / (ri + rj);
-            let kr = kt[l] * rbar * rbar;
+            let kr = kts[l] * rbar * rbar;
             let m0 = b.m[l] - kr * (b.wi[l] - b.wj[l]) * dt;
             let mmax = p.mu_r * rbar * el_r[l].max(0.0);
             let m = if m0.abs() > mmax { mmax.copysign(m0) } else { m0 };

@@ -424,6 +424,8 @@ impl World {
         {
             return Err(DemError::CorruptSnapshot("inconsistent body array lengths".into()));
         }
+        b.n_clumps = b.state.iter().filter(|s| !s.disc).count();
+        b.damped = b.local_damping.iter().any(|&a| a > 0.0);
         world.bodies = b;
         let nw = r.len(1)?;
         for _ in 0..nw {

@@ -382,6 +382,7 @@ impl World {
             return Err(invalid("local damping", alpha, "a coefficient in [0, 1)"));
         }
         self.bodies.local_damping[b] = alpha;
+        self.bodies.damped |= alpha > 0.0;
         Ok(())
     }
 
@@ -873,7 +874,10 @@ impl World {
             state: SyncPtr(self.bodies.state.as_ptr() as *mut BodyState),
             elems: SyncPtr(self.bodies.elems.as_ptr() as *mut Elem),
         };
+        let bs = &self.bodies;
+        let discs_only = bs.n_clumps == 0 && !bs.damped && self.lists.ref_x.len() == bs.n_elems();
         let chunk = match (finish, kick2, start) {
+            (true, true, true) if discs_only => SweepCtx::disc_chunk,
             (true, true, true) => SweepCtx::chunk::<true, true, true>,
             (true, true, false) => SweepCtx::chunk::<true, true, false>,
             (true, false, false) => SweepCtx::chunk::<true, false, false>,
@@ -1209,6 +1213,51 @@ struct SweepCtx<'a> {
 }
 
 impl SweepCtx<'_> {
+    /// `chunk::<true, true, true>` for a world of discs without local damping (body b is element b): the same
+    /// operations without the per-body branches and look-ups that clumps and damping need.
+    #[inline(never)]
+    fn disc_chunk(&self, b0: usize, b1: usize) -> ChunkOut {
+        let mut out = ChunkOut::default();
+        let bs = self.bodies;
+        let (dt, g) = (self.dt, self.g);
+        let (acc, mass) = (&self.acc[b0..b1], &bs.mass[b0..b1]);
+        let (rx, ry) = (&self.lists.ref_x[b0..b1], &self.lists.ref_y[b0..b1]);
+        let mut finite = true;
+        for (k, b) in (b0..b1).enumerate() {
+            // SAFETY: each body and its element are touched by exactly one chunk
+            let st = unsafe { self.state.at(b) };
+            let [fx, fy, t] = acc[k];
+            st.fx = fx + mass[k] * g[0];
+            st.fy = fy + mass[k] * g[1];
+            st.torque = t;
+            kick(st, bs, b);
+            kick(st, bs, b);
+            st.x += dt * st.vx;
+            st.y += dt * st.vy;
+            st.theta += dt * st.w;
+            finite &= (st.x + st.y + st.vx + st.vy + st.w).is_finite();
+            if let Some(d) = self.domain {
+                if (st.x < d[0] || st.x > d[1] || st.y < d[2] || st.y > d[3]) && out.error.is_none() {
+                    out.error = Some(DemError::EscapedDomain { step: self.step, body: b, x: st.x, y: st.y });
+                }
+            }
+            let el = unsafe { self.elems.at(b) };
+            el.x = st.x;
+            el.y = st.y;
+            el.vx = st.vx;
+            el.vy = st.vy;
+            el.w = st.w;
+            out.max_disp_sq = out.max_disp_sq.max((el.x - rx[k]).powi(2) + (el.y - ry[k]).powi(2));
+        }
+        if !finite {
+            // a NaN or infinity is the root cause: report it before any escape it led to
+            let st = unsafe { std::slice::from_raw_parts(self.state.0.add(b0), b1 - b0) };
+            let k = st.iter().position(|s| !(s.x + s.y + s.vx + s.vy + s.w).is_finite()).unwrap_or(0);
+            out.error = Some(DemError::NonFinite { step: self.step, body: b0 + k, what: "position or velocity" });
+        }
+        out
+    }
+
     #[inline(never)]
     fn chunk<const FINISH: bool, const KICK2: bool, const START: bool>(&self, b0: usize, b1: usize) -> ChunkOut {
         let mut out = ChunkOut::default();
