@@ -47,6 +47,8 @@ pub struct WallContact {
 pub struct NeighborLists {
     pub start: Vec<u32>,
     pub contacts: Vec<Contact>,
+    /// Element i of each entry (derived from `start`).
+    pub owner: Vec<u32>,
     pub wall_contacts: Vec<WallContact>,
     /// Element positions at the last build.
     pub ref_x: Vec<f64>,
@@ -152,6 +154,16 @@ impl NeighborLists {
             wc.e = map[wc.e as usize];
         }
         self.wall_contacts.sort_unstable_by_key(|c| (c.e, c.seg));
+    }
+
+    /// Fill `owner` from `start`.
+    pub fn derive_owner(&mut self) {
+        self.owner.clear();
+        self.owner.reserve(self.contacts.len());
+        for i in 0..self.start.len().saturating_sub(1) {
+            let count = (self.start[i + 1] - self.start[i]) as usize;
+            self.owner.extend(std::iter::repeat_n(i as u32, count));
+        }
     }
 
     /// Rebuild both lists for the current positions, keeping the history of pairs present in both.
@@ -293,6 +305,7 @@ impl NeighborLists {
         }
         self.start = start;
         self.contacts = new;
+        self.derive_owner();
         self.wall_contacts = wall_new;
         self.ref_x = elems.iter().map(|e| e.x).collect();
         self.ref_y = elems.iter().map(|e| e.y).collect();

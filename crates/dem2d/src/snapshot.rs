@@ -489,6 +489,10 @@ impl World {
         l.ref_x = r.f64s()?;
         l.ref_y = r.f64s()?;
         l.builds = r.u64()?;
+        if l.start.last().map_or(0, |&e| e as usize) != l.contacts.len() || l.start.windows(2).any(|w| w[0] > w[1]) {
+            return Err(DemError::CorruptSnapshot("inconsistent contact list".into()));
+        }
+        l.derive_owner();
         world.lists = l;
         world.step = r.u64()?;
         world.time = r.f64()?;

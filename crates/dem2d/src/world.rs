@@ -677,6 +677,7 @@ impl World {
         let pass = PairPass {
             elems: &self.bodies.elems,
             start: &self.lists.start,
+            owner: &self.lists.owner,
             contacts: SyncPtr(self.lists.contacts.as_mut_ptr()),
             acc: SyncPtr(self.acc.as_mut_ptr()),
             mats,
@@ -1018,6 +1019,7 @@ impl World {
 struct PairPass<'a> {
     elems: &'a [Elem],
     start: &'a [u32],
+    owner: &'a [u32],
     contacts: SyncPtr<Contact>,
     acc: SyncPtr<[f64; 3]>,
     mats: &'a MaterialTable,
@@ -1034,7 +1036,7 @@ impl PairPass<'_> {
     /// elements in list order; forces on elements of later blocks go to `cross`, applied afterwards in block order.
     #[inline(never)]
     fn block<const LAW: u8, const ENERGY: bool>(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
-        let PairPass { elems, start, contacts, acc, mats, single, dt, max_overlap, overlap_screen, step, update } = *self;
+        let PairPass { elems, start, contacts, acc, mats, single, dt, max_overlap, overlap_screen, step, update, .. } = *self;
         let mut out = ChunkOut::default();
         let n = elems.len();
         let (i0, i1) = (blk * BLOCK, ((blk + 1) * BLOCK).min(n));
@@ -1149,21 +1151,19 @@ impl PairPass<'_> {
             *unsafe { acc.at(e) } = [0.0; 3];
         }
         let (k1, mut k) = (start[i1] as usize, start[i0] as usize);
+        let owners = &self.owner[k..k1];
         let mut b = Batch::default();
         let mut o = BatchOut::default();
         let mut owner = [0usize; LANES];
-        let mut i = i0;
         while k < k1 {
             let nb = LANES.min(k1 - k);
             for l in 0..LANES {
                 if l < nb {
-                    while start[i + 1] as usize <= k + l {
-                        i += 1;
-                    }
                     // SAFETY: k + l < k1 lies in this block's list range; list entries index existing elements
+                    let i = owners[k + l - start[i0] as usize] as usize;
                     let c = unsafe { contacts.at(k + l) };
-                    let ej = unsafe { elems.get_unchecked(c.j as usize) };
-                    b.set(l, &elems[i], ej, c);
+                    let (ei, ej) = unsafe { (elems.get_unchecked(i), elems.get_unchecked(c.j as usize)) };
+                    b.set(l, ei, ej, c);
                     owner[l] = i;
                 } else {
                     b.pad(l);
