@@ -19,6 +19,8 @@ use crate::pair_batch::{lammps_lanes, Batch, BatchOut, LANES};
 use crate::walls::{build_segments, refresh_segments, seg_param, Motion, Segment, Wall, NONE};
 
 const BODY_CHUNK: usize = 1024;
+/// Particle-wall list entries per parallel chunk (at least; a chunk never splits one element's entries).
+const WALL_CHUNK: usize = 512;
 /// Elements per contact block (fixed, so results do not depend on the thread count).
 const BLOCK: usize = 2048;
 
@@ -734,69 +736,88 @@ impl World {
         merge(outs)
     }
 
+    /// Particle-wall contacts, in parallel chunks of the list that never split one element's entries, so each
+    /// element sums its wall forces in list order (element, segment) whatever the number of threads.
     fn wall_contacts<const ENERGY: bool>(&mut self, update: bool) -> ChunkOut {
-        let mut out = ChunkOut::default();
-        let acc = &mut self.acc;
-        let elems = &self.bodies.elems;
-        let segs = &self.segments;
-        let walls = &self.walls;
-        let mats = &self.materials;
-        let dt = self.settings.dt;
-        for wc in self.lists.wall_contacts.iter_mut() {
-            let e = &elems[wc.e as usize];
-            let s = &segs[wc.seg as usize];
-            let touching = wall_geometry(e, s, wc.seg, segs);
-            let Some((qx, qy, rsq)) = touching else {
-                reset_wall_contact(wc, update);
-                continue;
-            };
-            let r = rsq.sqrt();
-            let delta = e.r - r;
-            if (delta / e.r > self.settings.max_overlap || r == 0.0) && out.error.is_none() {
-                out.error = Some(DemError::RunawayOverlap {
-                    step: self.step,
-                    body_a: e.body as usize,
-                    body_b: None,
-                    wall: Some(s.wall as usize),
-                    overlap_ratio: delta / e.r,
-                });
+        let wcs = &mut self.lists.wall_contacts;
+        let mut pieces: Vec<&mut [WallContact]> = Vec::new();
+        let mut rest: &mut [WallContact] = wcs;
+        while rest.len() > WALL_CHUNK {
+            let mut cut = WALL_CHUNK;
+            while cut < rest.len() && rest[cut].e == rest[cut - 1].e {
+                cut += 1;
             }
-            let wall = &walls[s.wall as usize];
-            let piv = wall.pivot();
-            let vwx = wall.vel[0] - wall.omega * (qy - piv[1]);
-            let vwy = wall.vel[1] + wall.omega * (qx - piv[0]);
-            let p = mats.pair(e.material as usize, wall.material as usize);
-            let kin = Kinematics {
-                dx: e.x - qx,
-                dy: e.y - qy,
-                rsq,
-                r,
-                rinv: 1.0 / r,
-                reach: e.r,
-                vrx: e.vx - vwx,
-                vry: e.vy - vwy,
-                wr: e.r * e.w,
-                dw: e.w - wall.omega,
-                m_eff: e.m,
-                kn: p.kn_wall(),
-                ks: p.ks(p.kn_wall()),
-                r1: e.r,
-                r2: f64::INFINITY,
-            };
-            let f = force_law::<ENERGY>(&kin, p, &mut wc.sx, &mut wc.sy, &mut wc.m, dt, update, &mut out.diss);
-            wc.fx = f.fx;
-            wc.fy = f.fy;
-            wc.t = -e.r * f.tor_shear + f.m_roll;
-            wc.qx = qx;
-            wc.qy = qy;
-            wc.touching = true;
-            // after the particle contacts, in list order (element, segment): a fixed summation order
-            let a = &mut acc[wc.e as usize];
-            a[0] += wc.fx;
-            a[1] += wc.fy;
-            a[2] += wc.t;
+            let (head, tail) = std::mem::take(&mut rest).split_at_mut(cut);
+            pieces.push(head);
+            rest = tail;
         }
-        out
+        pieces.push(rest);
+        let acc = SyncPtr(self.acc.as_mut_ptr());
+        let (elems, segs, walls, mats) = (&self.bodies.elems, &self.segments, &self.walls, &self.materials);
+        let (dt, step, max_overlap) = (self.settings.dt, self.step, self.settings.max_overlap);
+        let outs: Vec<ChunkOut> = pieces
+            .into_par_iter()
+            .map(|piece| {
+                let mut out = ChunkOut::default();
+                for wc in piece.iter_mut() {
+                    let e = &elems[wc.e as usize];
+                    let s = &segs[wc.seg as usize];
+                    let touching = wall_geometry(e, s, wc.seg, segs);
+                    let Some((qx, qy, rsq)) = touching else {
+                        reset_wall_contact(wc, update);
+                        continue;
+                    };
+                    let r = rsq.sqrt();
+                    let delta = e.r - r;
+                    if (delta / e.r > max_overlap || r == 0.0) && out.error.is_none() {
+                        out.error = Some(DemError::RunawayOverlap {
+                            step,
+                            body_a: e.body as usize,
+                            body_b: None,
+                            wall: Some(s.wall as usize),
+                            overlap_ratio: delta / e.r,
+                        });
+                    }
+                    let wall = &walls[s.wall as usize];
+                    let piv = wall.pivot();
+                    let vwx = wall.vel[0] - wall.omega * (qy - piv[1]);
+                    let vwy = wall.vel[1] + wall.omega * (qx - piv[0]);
+                    let p = mats.pair(e.material as usize, wall.material as usize);
+                    let kin = Kinematics {
+                        dx: e.x - qx,
+                        dy: e.y - qy,
+                        rsq,
+                        r,
+                        rinv: 1.0 / r,
+                        reach: e.r,
+                        vrx: e.vx - vwx,
+                        vry: e.vy - vwy,
+                        wr: e.r * e.w,
+                        dw: e.w - wall.omega,
+                        m_eff: e.m,
+                        kn: p.kn_wall(),
+                        ks: p.ks(p.kn_wall()),
+                        r1: e.r,
+                        r2: f64::INFINITY,
+                    };
+                    let f = force_law::<ENERGY>(&kin, p, &mut wc.sx, &mut wc.sy, &mut wc.m, dt, update, &mut out.diss);
+                    wc.fx = f.fx;
+                    wc.fy = f.fy;
+                    wc.t = -e.r * f.tor_shear + f.m_roll;
+                    wc.qx = qx;
+                    wc.qy = qy;
+                    wc.touching = true;
+                    // after the particle contacts, in list order: a fixed summation order
+                    // SAFETY: the entries of one element all lie in this piece
+                    let a = unsafe { acc.at(wc.e as usize) };
+                    a[0] += wc.fx;
+                    a[1] += wc.fy;
+                    a[2] += wc.t;
+                }
+                out
+            })
+            .collect();
+        merge(outs)
     }
 
     /// Sum the forces on each wall (fixed order), then power and work.
