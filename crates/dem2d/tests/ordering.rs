@@ -121,3 +121,27 @@ fn errors_name_the_ids_users_know() {
         other => panic!("expected the escape of body {runaway}, got {other:?}"),
     }
 }
+
+#[test]
+fn wall_contacts_in_chunks_do_not_depend_on_threads() {
+    // 3000 discs resting on one floor: several parallel chunks of the particle-wall list
+    let run = |threads: usize| {
+        let mut w = World::new(Settings { dt: 2e-6, threads, ..Default::default() }).unwrap();
+        let m = w.material("a");
+        w.set_contact("a", "a", hooke(Stiffness::Direct { kn: 1e6, ks: 5e5 }, 0.0, 0.0)).unwrap();
+        let mut rng = Rng::new(3);
+        for k in 0..3000 {
+            let r = 0.001 + 0.0005 * rng.uniform();
+            w.add_disc(k as f64 * 0.0031, r - 2e-5, r, 2650.0, m).unwrap();
+            w.set_velocity(k, rng.uniform() - 0.5, 0.0, 0.0).unwrap();
+        }
+        w.add_wall(vec![[-1.0, 0.0], [10.0, 0.0]], false, None, m, Motion::fixed()).unwrap();
+        w.run(300).unwrap();
+        assert!(w.lists.wall_contacts.len() > 2000);
+        let f = w.walls[0].force;
+        (user_state(&w).iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>(), f[0].to_bits(), f[1].to_bits())
+    };
+    let one = run(1);
+    assert!(one == run(2), "2 threads differ");
+    assert!(one == run(3), "3 threads differ");
+}
