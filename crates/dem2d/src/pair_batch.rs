@@ -9,7 +9,8 @@ use crate::bodies::Elem;
 use crate::broadphase::Contact;
 use crate::material::PairConstants;
 
-pub(crate) const LANES: usize = 8;
+/// Lanes per batch: two AVX-512 registers per quantity (16 measured faster than 8 and as fast as 32).
+pub(crate) const LANES: usize = 16;
 
 /// Gathered inputs of one batch (structure of arrays).
 #[derive(Default)]
