@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 import shapely
 
+from pavedem.shape import indices as I
+
 from pavedem.shape import (
     ShapeConfig,
     classify,
@@ -241,3 +243,16 @@ def test_fast_efd_amplitudes_and_corner_circles_match_the_reference_routines():
     starts, lens = np.array([0, 40, 100]), np.array([5, 12, 30])
     want = [_kasa_radius(c[s : s + n]) for s, n in zip(starts, lens)]
     np.testing.assert_allclose(_kasa_radii(c, starts, lens), want, rtol=1e-9)
+
+
+def test_roundness_does_not_depend_on_where_the_outline_starts():
+    # two sharp and two rounded corners: a start point inside a corner must not lose that corner
+    pts = []
+    for k, (x, y) in enumerate([(-1, -1), (1, -1), (1, 1), (-1, 1)]):
+        r = 0.4 if k % 2 else 0.0
+        cx, cy = x - np.sign(x) * r, y - np.sign(y) * r
+        a0 = np.arctan2(y, x) - np.pi / 4
+        pts += [(cx + r * np.cos(a), cy + r * np.sin(a)) for a in np.linspace(a0, a0 + np.pi / 2, 20)]
+    c = I.resample(I.as_contour(np.array(pts)), n=720)
+    vals = [I.wadell_roundness(np.roll(c, -s, axis=0), 1.0) for s in range(0, 720, 9)]
+    assert max(vals) - min(vals) < 0.02 * np.mean(vals), (min(vals), max(vals))

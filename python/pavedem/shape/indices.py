@@ -369,7 +369,9 @@ def _roundness(c: np.ndarray, r_inscribed: float, sigma_frac: float) -> float:
     kap = np.roll(kappa, -start)
     edges = np.flatnonzero(np.diff(corner.astype(np.int8)))
     starts, ends = edges[::2] + 1, edges[1::2] + 1
-    starts = starts[: len(ends)]
+    if corner[-1]:
+        # a corner running to the end of the sequence (it cannot wrap: point 0 is outside every corner)
+        ends = np.append(ends, len(corner))
     lens = ends - starts
     radii = np.empty(len(starts))
     short = lens < 3
