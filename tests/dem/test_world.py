@@ -160,6 +160,12 @@ def test_bad_input_is_refused_with_a_clear_message():
     with pytest.raises(ValueError, match="finite"):
         w.set_poses([0, 1], [0.0, np.nan], 0.0, 0.0)
     assert np.array_equal(w.velocities, np.zeros((2, 2)))
+    # fix and local damping also check every id before changing any body
+    with pytest.raises(ValueError, match="body ids"):
+        w.fix([0, 7], velocity=(1.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="alpha"):
+        w.set_local_damping([0, 1], 1.5)
+    assert np.array_equal(w.velocities, np.zeros((2, 2)))
     with pytest.raises(ValueError, match="no contact properties"):
         w.run(steps=1)
     w.set_contact("aggregate", "aggregate", elastic())

@@ -155,7 +155,8 @@ class World:
             velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         """Fix degrees of freedom of bodies at a prescribed velocity (vx, vy [m/s], omega [rad/s])."""
         flags = (_core.FIX_X if x else 0) | (_core.FIX_Y if y else 0) | (_core.FIX_ROT if rotation else 0)
-        self._w.set_fixity(np.atleast_1d(np.asarray(ids, dtype=np.int64)), flags, *map(float, velocity))
+        ids, *v = self._per_body("fix", ids, *velocity)
+        self._w.set_fixity(ids, flags, *(float(c[0]) if c.size else 0.0 for c in v))
 
     def _per_body(self, what: str, ids, *columns) -> tuple:
         """Body ids and columns broadcast to them, all checked before anything is changed."""
@@ -177,7 +178,9 @@ class World:
 
     def set_local_damping(self, ids, alpha: float) -> None:
         """Cundall local damping coefficient (0 <= alpha < 1, default 0) for bodies."""
-        self._w.set_local_damping(np.atleast_1d(np.asarray(ids, dtype=np.int64)), float(alpha))
+        if not 0.0 <= float(alpha) < 1.0:
+            raise ValueError(f"set_local_damping: alpha = {alpha}, expected 0 <= alpha < 1")
+        self._w.set_local_damping(self._per_body("set_local_damping", ids)[0], float(alpha))
 
     # ------------------------------------------------------------------ running
     def critical_dt(self) -> float:
