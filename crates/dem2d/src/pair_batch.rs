@@ -145,14 +145,79 @@ pub(crate) fn lammps_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, d
         o.fy[l] = dy * ccel + f2;
         o.tor[l] = rinv * (dx * f2 - dy * f1);
     }
+    rolling_lanes(b, o, p, &kts, &el_r, dt);
+}
+
+/// PFC linear model on every lane, history updated (see `contact::pfc_linear`, whose operations this repeats
+/// exactly): the spring alone capped at mu F_n^l, dashpots in parallel, optional slip-cut and no-tension.
+#[inline(always)]
+pub(crate) fn pfc_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, dt: f64) {
+    let (geometric, kn_base, ks_over_kn, ks_direct) = (p.kn_geometric, p.kn_base, p.ks_over_kn, p.ks_direct);
+    let (damp_n, damp_s, mu, no_tension, slip_cut) = (p.damp_n, p.damp_s, p.mu, p.no_tension, p.slip_cut);
+    let mut kss = [0.0; LANES];
+    let mut fn_el = [0.0; LANES];
+    for l in 0..LANES {
+        let (dx, dy, ri, rj) = (b.dx[l], b.dy[l], b.ri[l], b.rj[l]);
+        let rsq = dx * dx + dy * dy;
+        let reach = ri + rj;
+        let touch = rsq < reach * reach;
+        let r = rsq.sqrt();
+        let rinv = 1.0 / r;
+        let kn = if geometric { kn_base * ri.min(rj) / (ri + rj) } else { kn_base };
+        let ks = if geometric { kn * ks_over_kn } else { ks_direct };
+        let m_eff = b.m_eff[l];
+        let (vrx, vry) = (b.vrx[l], b.vry[l]);
+        let wr = ri * b.wi[l] + rj * b.wj[l];
+
+        let nx = dx * rinv;
+        let ny = dy * rinv;
+        let vn = vrx * nx + vry * ny;
+        let vtx = vrx - vn * nx + wr * ny;
+        let vty = vry - vn * ny - wr * nx;
+        let cn = damp_n * (m_eff * kn).sqrt();
+        let fel = kn * (reach - r);
+        let f0 = fel - cn * vn;
+        let fn_tot = if no_tension & (f0 < 0.0) { 0.0 } else { f0 };
+        let sx0 = b.sx[l] + vtx * dt;
+        let sy0 = b.sy[l] + vty * dt;
+        let rsht = sx0 * nx + sy0 * ny;
+        let sx1 = sx0 - rsht * nx;
+        let sy1 = sy0 - rsht * ny;
+        let fmax = mu * fel.max(0.0);
+        let f_spring = ks * (sx1 * sx1 + sy1 * sy1).sqrt();
+        let slipping = f_spring > fmax;
+        let ratio = if f_spring > 0.0 { fmax / f_spring } else { 0.0 };
+        let sx = if slipping { sx1 * ratio } else { sx1 };
+        let sy = if slipping { sy1 * ratio } else { sy1 };
+        let cs = if slipping & slip_cut { 0.0 } else { damp_s * (m_eff * ks).sqrt() };
+        let fsx = -(ks * sx + cs * vtx);
+        let fsy = -(ks * sy + cs * vty);
+        kss[l] = ks;
+        fn_el[l] = fel;
+        o.touch[l] = touch;
+        o.delta[l] = reach - r;
+        o.r[l] = r;
+        b.sx[l] = if touch { sx } else { 0.0 };
+        b.sy[l] = if touch { sy } else { 0.0 };
+        o.fx[l] = nx * fn_tot + fsx;
+        o.fy[l] = ny * fn_tot + fsy;
+        o.tor[l] = nx * fsy - ny * fsx;
+    }
+    rolling_lanes(b, o, p, &kss, &fn_el, dt);
+}
+
+/// PFC rrlinear rolling resistance on every lane (see `contact::rolling`), given k_s and F_n^l per lane; its
+/// division only when the pair has rolling resistance.
+#[inline(always)]
+fn rolling_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, ks: &[f64; LANES], fn_el: &[f64; LANES], dt: f64) {
     if p.mu_r > 0.0 {
         // contact::rolling (its division only when the pair has rolling resistance)
         for l in 0..LANES {
             let (ri, rj) = (b.ri[l], b.rj[l]);
             let rbar = ri * rj / (ri + rj);
-            let kr = kts[l] * rbar * rbar;
+            let kr = ks[l] * rbar * rbar;
             let m0 = b.m[l] - kr * (b.wi[l] - b.wj[l]) * dt;
-            let mmax = p.mu_r * rbar * el_r[l].max(0.0);
+            let mmax = p.mu_r * rbar * fn_el[l].max(0.0);
             let m = if m0.abs() > mmax { mmax.copysign(m0) } else { m0 };
             o.m_roll[l] = m;
             b.m[l] = if o.touch[l] { m } else { 0.0 };

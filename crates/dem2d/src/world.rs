@@ -15,7 +15,7 @@ use crate::broadphase::{Contact, NeighborLists, WallContact};
 use crate::contact::{force_law, force_law_as, ContactForce, Dissipation, Kinematics, LAW_LAMMPS, LAW_MIXED, LAW_PFC};
 use crate::error::{invalid, DemError, Result};
 use crate::material::{ContactModel, MaterialTable, PairConstants};
-use crate::pair_batch::{lammps_lanes, Batch, BatchOut, LANES};
+use crate::pair_batch::{lammps_lanes, pfc_lanes, Batch, BatchOut, LANES};
 use crate::walls::{build_segments, refresh_segments, seg_param, Motion, Segment, Wall, NONE};
 
 const BODY_CHUNK: usize = 1024;
@@ -693,7 +693,8 @@ impl World {
         };
         let batched = update && !ENERGY && pass.single.is_some();
         let block = match mats.law {
-            LAW_LAMMPS if batched => PairPass::block_batched,
+            LAW_LAMMPS if batched => PairPass::block_batched::<LAW_LAMMPS>,
+            LAW_PFC if batched => PairPass::block_batched::<LAW_PFC>,
             LAW_PFC => PairPass::block::<LAW_PFC, ENERGY>,
             LAW_LAMMPS => PairPass::block::<LAW_LAMMPS, ENERGY>,
             _ => PairPass::block::<LAW_MIXED, ENERGY>,
@@ -1129,38 +1130,38 @@ impl PairPass<'_> {
         out
     }
 
-    /// [`PairPass::block`] for one LAMMPS-law pair, history updated, no energy tracking: the law is evaluated
+    /// [`PairPass::block`] for one pair of either law, history updated, no energy tracking: the law is evaluated
     /// on batches of list entries (see `pair_batch`); bitwise the same result. Wider vector units where the CPU
     /// has them (the same operations in the same order: no fused multiply-add, so still bitwise the same).
-    fn block_batched(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
+    fn block_batched<const LAW: u8>(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f") {
                 // SAFETY: the CPU has the feature
-                return unsafe { self.block_batched_avx512(blk, cross) };
+                return unsafe { self.block_batched_avx512::<LAW>(blk, cross) };
             }
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU has the feature
-                return unsafe { self.block_batched_avx2(blk, cross) };
+                return unsafe { self.block_batched_avx2::<LAW>(blk, cross) };
             }
         }
-        self.block_batched_impl(blk, cross)
+        self.block_batched_impl::<LAW>(blk, cross)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn block_batched_avx2(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
-        self.block_batched_impl(blk, cross)
+    unsafe fn block_batched_avx2<const LAW: u8>(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
+        self.block_batched_impl::<LAW>(blk, cross)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
-    unsafe fn block_batched_avx512(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
-        self.block_batched_impl(blk, cross)
+    unsafe fn block_batched_avx512<const LAW: u8>(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
+        self.block_batched_impl::<LAW>(blk, cross)
     }
 
     #[inline(always)]
-    fn block_batched_impl(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
+    fn block_batched_impl<const LAW: u8>(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
         let PairPass { elems, start, contacts, acc, single, dt, max_overlap, overlap_screen, step, .. } = *self;
         let p = single.expect("batched pass needs a single pair");
         let mut out = ChunkOut::default();
@@ -1190,7 +1191,11 @@ impl PairPass<'_> {
                     b.pad(l);
                 }
             }
-            lammps_lanes(&mut b, &mut o, &p, dt);
+            if LAW == LAW_PFC {
+                pfc_lanes(&mut b, &mut o, &p, dt);
+            } else {
+                lammps_lanes(&mut b, &mut o, &p, dt);
+            }
             for l in 0..nb {
                 let c = unsafe { contacts.at(k + l) };
                 c.sx = b.sx[l];

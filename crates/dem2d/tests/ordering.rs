@@ -90,19 +90,31 @@ fn resuming_across_a_sort_is_bitwise() {
 #[test]
 fn vector_batches_match_the_scalar_law_bitwise() {
     // energy tracking runs the scalar loop; without it the LAMMPS law runs in vector batches
-    for (stiffness, gamma_t, mu_r) in [
-        (Stiffness::Direct { kn: 1e6, ks: 5e5 }, 0.0, 0.0),
-        (Stiffness::Direct { kn: 1e6, ks: 5e5 }, 2000.0, 0.1),
-        (Stiffness::Deformability { emod: 2e6, kratio: 2.5 }, 1000.0, 0.05),
+    let pfc = |stiffness, no_tension, slip_cut, mu_r| ContactModel {
+        stiffness,
+        damping: Damping::Critical { beta_n: 0.3, beta_s: 0.2 },
+        friction: 0.3,
+        rolling_friction: mu_r,
+        no_tension,
+        slip_cut,
+    };
+    let direct = Stiffness::Direct { kn: 1e6, ks: 5e5 };
+    let deformable = Stiffness::Deformability { emod: 2e6, kratio: 2.5 };
+    for model in [
+        hooke(direct, 0.0, 0.0),
+        hooke(direct, 2000.0, 0.1),
+        hooke(deformable, 1000.0, 0.05),
+        pfc(direct, false, false, 0.0),
+        pfc(direct, true, true, 0.1),
+        pfc(deformable, false, true, 0.05),
     ] {
-        let model = hooke(stiffness, gamma_t, mu_r);
         let mut scalar = shuffled_box(model, 100, true);
         let mut batched = shuffled_box(model, 100, false);
         scalar.run(1000).unwrap();
         batched.run(1000).unwrap();
         assert!(scalar.contact_counts().0 > 100);
         let bits = |w: &World| user_state(w).iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
-        assert!(bits(&scalar) == bits(&batched), "{stiffness:?} gamma_t={gamma_t} mu_r={mu_r}: batched differs");
+        assert!(bits(&scalar) == bits(&batched), "{model:?}: batched differs");
     }
 }
 
