@@ -498,7 +498,7 @@ impl World {
         world.time = r.f64()?;
         world.energy = EnergyAccount { dashpot: r.f64()?, friction: r.f64()?, rolling: r.f64()?, local_damping: r.f64()? };
         world.skin = r.f64()?;
-        world.rmin = world.bodies.elems.iter().map(|e| e.r).fold(f64::INFINITY, f64::min);
+        world.derive_element_facts();
         world.forces_valid = r.bool()?;
         world.wall_history = r.f64s()?;
         world.next_sort_step = if version >= 2 { r.u64()? } else { world.step };

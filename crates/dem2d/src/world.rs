@@ -138,6 +138,8 @@ pub struct World {
     pub(crate) skin: f64,
     /// Smallest element radius (set by prepare).
     pub(crate) rmin: f64,
+    /// The material of every element when they all share one (set by prepare): particle pairs then have one law.
+    pub(crate) particle_material: Option<usize>,
     /// Per-element force accumulators of the last evaluation [fx, fy, moment] (derived each step).
     acc: Vec<[f64; 3]>,
     cross: Vec<CrossLists>,
@@ -165,6 +167,7 @@ impl World {
             next_sort_step: 0,
             skin: 0.0,
             rmin: 0.0,
+            particle_material: None,
             acc: vec![],
             cross: vec![],
             cross_acc: vec![],
@@ -503,7 +506,7 @@ impl World {
         }
         let rmax = self.bodies.elems.iter().map(|e| e.r).fold(0.0, f64::max);
         self.skin = self.settings.skin.unwrap_or(0.25 * rmax);
-        self.rmin = self.bodies.elems.iter().map(|e| e.r).fold(f64::INFINITY, f64::min);
+        self.derive_element_facts();
         self.segments = build_segments(&mut self.walls);
         let n = self.bodies.n_elems();
         // Elements appended since the last build keep the history of the old ones.
@@ -574,6 +577,14 @@ impl World {
         }
         let map = self.bodies.permute(&order);
         self.lists.renumber(&map);
+    }
+
+    /// Smallest element radius and the shared element material, if any.
+    pub(crate) fn derive_element_facts(&mut self) {
+        let elems = &self.bodies.elems;
+        self.rmin = elems.iter().map(|e| e.r).fold(f64::INFINITY, f64::min);
+        let first = elems.first().map(|e| e.material);
+        self.particle_material = first.filter(|&m| elems.iter().all(|e| e.material == m)).map(|m| m as usize);
     }
 
     /// State of the body with id `id` (ids are given in the order bodies were added).
@@ -683,8 +694,8 @@ impl World {
             contacts: SyncPtr(self.lists.contacts.as_mut_ptr()),
             acc: SyncPtr(self.acc.as_mut_ptr()),
             mats,
-            // one material: no table look-up per contact
-            single: if mats.n() == 1 { Some(*mats.pair(0, 0)) } else { None },
+            // every particle of one material: no table look-up per contact
+            single: self.particle_material.map(|m| *mats.pair(m, m)),
             dt: self.settings.dt,
             max_overlap: self.settings.max_overlap,
             overlap_screen: self.settings.max_overlap * self.rmin,
@@ -692,7 +703,12 @@ impl World {
             update,
         };
         let batched = update && !ENERGY && pass.single.is_some();
-        let block = match mats.law {
+        let law = match &pass.single {
+            Some(p) if p.damping_critical => LAW_PFC,
+            Some(_) => LAW_LAMMPS,
+            None => mats.law,
+        };
+        let block = match law {
             LAW_LAMMPS if batched => PairPass::block_batched::<LAW_LAMMPS>,
             LAW_PFC if batched => PairPass::block_batched::<LAW_PFC>,
             LAW_PFC => PairPass::block::<LAW_PFC, ENERGY>,

@@ -7,6 +7,11 @@ use dem2d::*;
 
 /// Discs of distinct radii on a loose lattice, added in a shuffled order, in a box with a floor.
 fn shuffled_box(model: ContactModel, sort_every: u64, track_energy: bool) -> World {
+    shuffled_box_walls(model, None, sort_every, track_energy)
+}
+
+/// The same, with the walls of their own material when `wall_model` is given.
+fn shuffled_box_walls(model: ContactModel, wall_model: Option<ContactModel>, sort_every: u64, track_energy: bool) -> World {
     let mut w =
         World::new(Settings { dt: 2e-6, threads: 1, sort_every, track_energy, skin: Some(5e-4), ..Default::default() }).unwrap();
     let m = w.material("a");
@@ -26,6 +31,14 @@ fn shuffled_box(model: ContactModel, sort_every: u64, track_energy: bool) -> Wor
         w.set_velocity(n, rng.uniform() - 0.5, rng.uniform() - 1.0, 20.0 * (rng.uniform() - 0.5)).unwrap();
     }
     let width = cols as f64 * s;
+    let m = match wall_model {
+        Some(wm) => {
+            let mw = w.material("wall");
+            w.set_contact("a", "wall", wm).unwrap();
+            mw
+        }
+        None => m,
+    };
     w.add_wall(vec![[0.0, 1.0], [0.0, -1.0]], false, None, m, Motion::fixed()).unwrap();
     w.add_wall(vec![[width, -1.0], [width, 1.0]], false, None, m, Motion::fixed()).unwrap();
     w.add_wall(vec![[-1.0, 0.0], [width + 1.0, 0.0]], false, None, m, Motion::fixed()).unwrap();
@@ -108,8 +121,10 @@ fn vector_batches_match_the_scalar_law_bitwise() {
         pfc(direct, true, true, 0.1),
         pfc(deformable, false, true, 0.05),
     ] {
-        let mut scalar = shuffled_box(model, 100, true);
-        let mut batched = shuffled_box(model, 100, false);
+        // walls of their own material (another law) leave the particle pairs batched
+        let wall = Some(hooke(Stiffness::Direct { kn: 2e6, ks: 1e6 }, 0.0, 0.0));
+        let mut scalar = shuffled_box_walls(model, wall, 100, true);
+        let mut batched = shuffled_box_walls(model, wall, 100, false);
         scalar.run(1000).unwrap();
         batched.run(1000).unwrap();
         assert!(scalar.contact_counts().0 > 100);
