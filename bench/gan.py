@@ -1,6 +1,7 @@
 """Benchmark of GAN training: throughput, share of the machine's matmul FLOP/s, wall time to pass the marks.
 
     PYTHONPATH=python python bench/gan.py [--source DB_OR_ANALYSIS] [--threads 2] [--max-minutes 20]
+    PYTHONPATH=python python bench/gan.py --baselines 6 [--threads 1]   # equal-budget model comparison
 
 Prints one line::
 
@@ -12,7 +13,13 @@ Prints one line::
   :func:`pavedem.gan.perf.count_flops`) times steps per second, over the FLOP/s of a 1024 x 1024 float32
   matmul measured with the same thread count;
 * ``minutes_to_pass``: training wall time (validation excluded) to the first checkpoint whose validation passes
-  the marks of :mod:`pavedem.gan.validate`; ``inf`` when none passes within ``--max-minutes``.
+  the marks of :mod:`pavedem.gan.validate` (GA KS per class, abrasion effect, classifier ratio); ``inf`` when
+  none passes within ``--max-minutes``. The process CPU time of the training is printed too (``# cpu_min``),
+  so a run on a shared machine can be judged.
+
+``--baselines M`` trains acwgan-gp, wgan-gp, dcgan and acgan for ``M`` minutes of training wall time each
+(same networks and batch; each model's own optimiser defaults), validates them together and prints, per
+comparison figure, each model's value and the winner (``report.json`` of the comparison has everything).
 
 Without ``--source`` the labelled sample set is generated and analysed first (``pavedem samples generate``).
 """
@@ -27,15 +34,84 @@ import time
 from pathlib import Path
 
 
+def _train_for(trainer, minutes: float, chunk: int, on_chunk=None) -> tuple[float, float]:
+    """Train in chunks of ``chunk`` steps until ``minutes`` of training wall time; returns (wall_s, cpu_s)."""
+    wall = cpu = 0.0
+    while wall < minutes * 60 and trainer.step < trainer.cfg.steps:  # the learning rate reaches 0 at cfg.steps
+        t0, c0 = time.perf_counter(), time.process_time()
+        trainer.run(until=min(trainer.step + chunk, trainer.cfg.steps), progress=False)
+        wall += time.perf_counter() - t0
+        cpu += time.process_time() - c0
+        if on_chunk is not None and on_chunk(wall, cpu):
+            break
+    return wall, cpu
+
+
+def baselines(args, cfg_over: dict, source: Path, tdata, out: Path) -> None:
+    from pavedem.gan.models import MODELS
+    from pavedem.gan.train import Trainer, TrainConfig
+    from pavedem.gan.validate import validate
+
+    paths = []
+    for model in ["acwgan-gp"] + [m for m in MODELS if m != "acwgan-gp"]:
+        cfg = TrainConfig(**{**cfg_over, "model": model, "seed": args.seed, "threads": args.threads})
+        probe = Trainer(cfg, tdata)
+        probe.train_step()
+        t0 = time.perf_counter()
+        for _ in range(5):
+            probe.train_step()
+        # as many steps as fit in the budget, so every model's learning rate decays to 0 within it
+        steps = max(10, int(args.baselines * 60 / ((time.perf_counter() - t0) / 5)))
+        trainer = Trainer(TrainConfig(**{**vars(cfg), "steps": steps}), tdata)
+        wall, cpu = _train_for(trainer, 1.5 * args.baselines, 50)
+        paths.append(trainer.save(out / f"{model}.pt"))
+        print(f"# {model}: steps={trainer.step} train_min={wall / 60:.1f} cpu_min={cpu / 60:.1f}", flush=True)
+    rep = validate(paths, source, out / "comparison", n_per_class=args.n_per_class, seed=args.seed)
+    ms = rep["models"]
+    figures = {
+        "pooled GA KS (lower)": lambda m: m["pooled"]["ga"]["ks"],
+        "pooled Form2D KS (lower)": lambda m: m["pooled"]["form2d"]["ks"],
+        "pooled sphericity KS (lower)": lambda m: m["pooled"]["sphericity_diameter"]["ks"],
+        "pooled aspect ratio KS (lower)": lambda m: m["pooled"]["aspect_ratio"]["ks"],
+        "precision (higher)": lambda m: (m["prdc_descriptors"] or {}).get("precision"),
+        "recall (higher)": lambda m: (m["prdc_descriptors"] or {}).get("recall"),
+        "coverage (higher)": lambda m: (m["prdc_descriptors"] or {}).get("coverage"),
+        "Frechet classifier features (lower)": lambda m: m["frechet_classifier_features"],
+        "acceptance (higher)": lambda m: m["acceptance"],
+        "classifier accuracy (higher)": lambda m: m.get("classifier", {}).get("accuracy_generated"),
+        "max per-class GA KS / 2 KS_ref (lower)": lambda m: max(v["ga"]["ks"] / (2 * v["ga"]["ks_ref"]) for v in m["per_class"].values())
+        if "per_class" in m else None,
+        "memorisation ratio (closest to 1)": lambda m: m["memorisation"]["ratio_to_holdout"],
+    }  # fmt: skip
+    names = list(ms)
+    print("| figure | " + " | ".join(names) + " | winner |")
+    print("|---|" + "---|" * (len(names) + 1))
+    for fig, f in figures.items():
+        vals = {n: f(ms[n]) for n in names}
+        ok = {n: v for n, v in vals.items() if v is not None and math.isfinite(v)}
+        if "closest to 1" in fig:
+            win = min(ok, key=lambda n: abs(math.log(ok[n]))) if ok else "-"
+        else:
+            win = (max if "higher" in fig else min)(ok, key=ok.get) if ok else "-"
+        cells = " | ".join("-" if v is None else f"{v:.3f}" for v in vals.values())
+        print(f"| {fig} | {cells} | {win} |")
+    ab = ms["acwgan-gp"]["abrasion_effect"]
+    print(f"# abrasion effect in every size class: acwgan-gp {ab['generated_all_classes']}, acgan "
+          f"{ms['acgan']['abrasion_effect']['generated_all_classes']}, real {ab['real_all_classes']}; report {out / 'comparison'}")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--source", type=Path, help="database file or analysis folder (default: the generated sample set)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--max-minutes", type=float, default=20.0)
     ap.add_argument("--validate-every", type=int, default=250, help="generator steps between validations")
+    ap.add_argument("--n-per-class", type=int, default=500, help="generated images per class in each validation")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--config", type=str, default="{}", help="JSON overrides of TrainConfig (e.g. '{\"dim\": 32}')")
+    ap.add_argument("--baselines", type=float, default=None, metavar="MINUTES",
+                    help="compare the four models, each trained this many minutes, instead of the time-to-pass run")  # fmt: skip
     args = ap.parse_args()
 
     import torch
@@ -56,9 +132,15 @@ def main() -> None:
         run_analysis(out / "samples", out / "analysis", overlays=False, progress=False)
         source = out / "analysis"
 
-    data, train, hold = training_set(source)  # the default split (split seed 0), as `pavedem gan train`
+    cfg_over = json.loads(args.config)
+    blur = cfg_over.pop("blur", None)
+    # the default split (split seed 0) and rendering, as `pavedem gan train`
+    data, train, hold = training_set(source, **({} if blur is None else {"blur": blur}))
     tdata = data.subset(train)
-    cfg = TrainConfig(seed=args.seed, threads=args.threads, **json.loads(args.config))
+    if args.baselines is not None:
+        baselines(args, cfg_over, source, tdata, out)
+        return
+    cfg = TrainConfig(seed=args.seed, threads=args.threads, **cfg_over)
     probe = Trainer(cfg, tdata)
     probe.train_step()  # warm-up
     flops_per_step = count_flops(probe.train_step)
@@ -67,28 +149,30 @@ def main() -> None:
     print(f"# threads={args.threads} matmul_gflops={matmul / 1e9:.1f} gflop_per_step={flops_per_step / 1e9:.2f}", flush=True)
 
     trainer = Trainer(cfg, tdata)
-    train_s, minutes_to_pass, log = 0.0, math.inf, []
-    while train_s < args.max_minutes * 60 and trainer.step < 100_000:
-        t0 = time.perf_counter()
-        trainer.run(until=trainer.step + args.validate_every, progress=False)
-        train_s += time.perf_counter() - t0
+    state = {"minutes_to_pass": math.inf}
+    log = []
+
+    def check(wall, cpu):
         ck = trainer.save(out / "checkpoints" / f"step_{trainer.step:06d}.pt")
-        rep = validate([ck], source, out / f"validation_{trainer.step:06d}", n_per_class=100, seed=args.seed, tsne=False)
+        rep = validate([ck], source, out / f"validation_{trainer.step:06d}", n_per_class=args.n_per_class,
+                       seed=args.seed, tsne=False)  # fmt: skip
         p = rep["pass"]
-        ks = rep["models"][cfg.model]["per_class"]
+        ks = rep["models"][trainer.cfg.model]["per_class"]
         worst = max(v["ga"]["ks"] / (2 * v["ga"]["ks_ref"]) for v in ks.values())
-        log.append({"step": trainer.step, "train_min": train_s / 60, "passed": p["passed"],
-                    "classifier_ratio": p["classifier_ratio"], "ga_ks_worst_ratio": worst,
-                    "abrasion_ok": p["abrasion_effect_ok"]})  # fmt: skip
+        log.append({"step": trainer.step, "train_min": round(wall / 60, 2), "cpu_min": round(cpu / 60, 2),
+                    "passed": p["passed"], "classifier_ratio": round(p["classifier_ratio"], 3),
+                    "ga_ks_worst_ratio": round(worst, 3), "abrasion_ok": p["abrasion_effect_ok"]})  # fmt: skip
         print(json.dumps(log[-1]), flush=True)
         if p["passed"]:
-            minutes_to_pass = train_s / 60
-            break
+            state["minutes_to_pass"] = wall / 60
+        return p["passed"]
+
+    train_s, cpu_s = _train_for(trainer, args.max_minutes, args.validate_every, check)
     steps_per_s = trainer.step / train_s
     images_per_s = steps_per_s * trainer.cfg.n_critic * trainer.cfg.batch
     share = flops_per_step * steps_per_s / matmul
-    print(f"# steps={trainer.step} train_s={train_s:.0f} out={out}")
-    print(f"critic_images_per_s={images_per_s:.1f} flops_share={share:.3f} minutes_to_pass={minutes_to_pass:.2f}")
+    print(f"# steps={trainer.step} train_s={train_s:.0f} cpu_min={cpu_s / 60:.1f} out={out}")
+    print(f"critic_images_per_s={images_per_s:.1f} flops_share={share:.3f} minutes_to_pass={state['minutes_to_pass']:.2f}")
 
 
 if __name__ == "__main__":

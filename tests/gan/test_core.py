@@ -53,9 +53,10 @@ def test_critic_has_no_batch_norm_and_scores_each_sample_alone(size):
     assert not any(isinstance(m, torch.nn.Sigmoid) for m in critic.modules())
 
 
-@pytest.mark.parametrize("size", [32, 64])
-def test_shapes(size):
-    g, d = Generator([4, 2], size=size, dim=8, z_dim=16), Critic([4, 2], size=size, dim=8)
+@pytest.mark.parametrize("size,upsample", [(32, "deconv"), (64, "deconv"), (32, "nearest"), (64, "bilinear")])
+def test_shapes(size, upsample):
+    g, d = Generator([4, 2], size=size, dim=8, z_dim=16, upsample=upsample), Critic([4, 2], size=size, dim=8)
+    assert any(isinstance(m, torch.nn.Upsample) for m in g.modules()) == (upsample != "deconv")
     z = torch.randn(3, 16)
     y = [torch.tensor([0, 1, 3]), torch.tensor([1, 0, 1])]
     img = g(z, y)
@@ -127,6 +128,22 @@ def test_resume_reproduces_uninterrupted_run_bitwise(tiny_set, tmp_path, threads
     torch.set_num_threads(1)
 
 
+def test_learning_rate_decays_linearly_to_zero(tiny_set):
+    cfg = TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=4, seed=1, lr=1e-3)
+    t = Trainer(cfg, tiny_set)
+    seen = []
+    for _ in range(4):
+        t.train_step()
+        seen.append([g["lr"] for opt in (t.opt_d, t.opt_g) for g in opt.param_groups])
+    assert np.allclose(seen, [[1e-3 * f] * 2 for f in (1.0, 0.75, 0.5, 0.25)])
+    flat = Trainer(TrainConfig(**{**cfg.__dict__, "lr_decay": False}), tiny_set).run(progress=False)
+    assert all(g["lr"] == 1e-3 for g in flat.opt_g.param_groups)
+    # checkpoints from before the options existed: transposed convolutions, constant rate
+    old = TrainConfig.from_dict({"model": "acwgan-gp", "steps": 10})
+    assert old.upsample == "deconv" and old.lr_decay is False
+    assert TrainConfig().upsample == "nearest" and TrainConfig().lr_decay is True
+
+
 def test_resume_refuses_other_data(tiny_set, tmp_path):
     t = Trainer(TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=1), tiny_set).run(progress=False)
     p = t.save(tmp_path / "c.pt")
@@ -160,6 +177,24 @@ def test_render_centres_and_keeps_size_within_a_class():
     area = ((s.images + 1) / 2).sum(axis=(1, 2))
     assert area[1] / area[0] == pytest.approx(4.0, rel=0.05)  # size within class a survives
     assert area[2] == pytest.approx(area[1], rel=0.05)  # each class fills its own canvas alike
+
+
+def test_blurred_render_keeps_area_and_centre_and_is_recorded():
+    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    sq = np.array([[-2.0, -2.0], [2.0, -2.0], [2.0, 2.0], [-2.0, 2.0]])
+    sharp = render_silhouette(sq, mm_per_px=0.1, size=64)
+    soft = render_silhouette(sq, mm_per_px=0.1, size=64, blur=1.0)
+    cover = lambda img: (img + 1) / 2  # noqa: E731
+    assert cover(soft).sum() == pytest.approx(cover(sharp).sum(), rel=1e-3)  # the blur moves area, never loses it
+    # the edge is wider: more partly covered pixels, and the straight edges stay where they were (cover 0.5)
+    partial = lambda img: ((cover(img) > 0.02) & (cover(img) < 0.98)).sum()  # noqa: E731
+    assert partial(soft) > 2 * partial(sharp)
+    row = cover(soft)[32]
+    assert row[11] < 0.5 < row[12] and row[51] > 0.5 > row[52]
+    with pytest.raises(ValueError, match="blur"):
+        render_silhouette(sq, mm_per_px=0.1, blur=-1.0)
+    s = build_silhouettes([sq, 2 * np.stack([np.cos(t), np.sin(t)], 1)], {"size_class": ["a", "a"]}, size=32, blur=0.8)
+    assert s.meta["blur"] == 0.8
 
 
 def test_holdout_is_stratified(tiny_set):

@@ -37,7 +37,8 @@ def test_quality_filter_reasons():
 def circles_squares(tmp_path_factory):
     """An analysis folder of circles ('after' abrasion, round) and squares ('before', angular), and a model trained on it.
 
-    Trained briefly (400 steps at 16 x 16 px, learning rate 1e-3) so the test stays well under a minute.
+    Trained briefly (400 steps at 16 x 16 px, constant learning rate 1e-3: the default linear decay halves the
+    mean rate, too little for so short a run) so the test stays well under a minute.
     """
     from pavedem.database.testing import write_analysis_dir
     from pavedem.gan.train import run_training
@@ -56,7 +57,7 @@ def circles_squares(tmp_path_factory):
     root = tmp_path_factory.mktemp("cs")
     write_analysis_dir(root / "analysis", outlines, labels, tag="circles_squares")
     fig = run_training(root / "analysis", root / "run", size=16, dim=16, z_dim=32, batch=32, steps=400, lr=1e-3,
-                       seed=0, checkpoint_every=150, threads=1, holdout=0.25, progress=False)  # fmt: skip
+                       lr_decay=False, seed=0, checkpoint_every=150, threads=1, holdout=0.25, progress=False)  # fmt: skip
     return root, fig
 
 

@@ -35,6 +35,8 @@ def train_cmd(
     batch: int = typer.Option(32),
     size: int = typer.Option(64, help="Image side in pixels (power of two)."),
     dim: int = typer.Option(16, help="Base channel count of both networks."),
+    upsample: str = typer.Option("nearest", help="Generator enlargement: nearest | bilinear (resize + conv) | deconv."),
+    blur: float = typer.Option(0.0, help="Gaussian blur of the rendered training silhouettes, pixels."),
     n_critic: Optional[int] = typer.Option(None, help="Critic steps per generator step (default 5 / 1)."),
     lr: Optional[float] = typer.Option(None, help="Adam learning rate (default 4e-4 Wasserstein / 2e-4)."),
     ac_weight_g: float = typer.Option(1.0, help="Weight of the auxiliary CE on fakes in the generator loss."),
@@ -56,7 +58,7 @@ def train_cmd(
         from pavedem.gan.train import run_training
 
         res = run_training(
-            source, out, model=model, steps=steps, batch=batch, size=size, dim=dim, n_critic=n_critic, lr=lr,
+            source, out, model=model, steps=steps, batch=batch, size=size, dim=dim, upsample=upsample, blur=blur, n_critic=n_critic, lr=lr,
             ac_weight_g=ac_weight_g, holdout=holdout, checkpoint_every=checkpoint_every, seed=seed,
             resume=resume, threads=threads, device=device, deterministic=deterministic, db=db, progress=progress,
         )  # fmt: skip
@@ -94,7 +96,7 @@ def validate_cmd(
     source: Path = typer.Option(..., "--source", help="The database file or analysis folder it was trained on."),
     compare: List[Path] = typer.Option([], "--compare", help="Further checkpoints (baselines) to compare."),
     out: Path = typer.Option(Path("results/gan_validation"), "--out", "-o"),
-    n_per_class: int = typer.Option(100, help="Generated images per class and model."),
+    n_per_class: int = typer.Option(500, help="Generated images per class and model."),
     seed: int = typer.Option(0),
 ) -> None:
     """Write the validation report (figures + report.json): losses, per-class distributions, model comparison."""

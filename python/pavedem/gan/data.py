@@ -46,7 +46,9 @@ def polygon_centroid(xy: np.ndarray) -> np.ndarray:
     return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area)
 
 
-def render_silhouette(contour_mm: np.ndarray, mm_per_px: float, size: int = 64, supersample: int = 4) -> np.ndarray:
+def render_silhouette(
+    contour_mm: np.ndarray, mm_per_px: float, size: int = 64, supersample: int = 4, blur: float = 0.0
+) -> np.ndarray:
     """Draw one outline, centred, as an anti-aliased silhouette in ``[-1, 1]``.
 
     Parameters
@@ -59,6 +61,8 @@ def render_silhouette(contour_mm: np.ndarray, mm_per_px: float, size: int = 64, 
         Canvas side in pixels.
     supersample : int
         Sub-pixel factor of the anti-aliasing.
+    blur : float
+        Standard deviation (pixels) of a Gaussian blur of the area-share image (0: none).
 
     Returns
     -------
@@ -81,6 +85,12 @@ def render_silhouette(contour_mm: np.ndarray, mm_per_px: float, size: int = 64, 
     canvas = np.zeros((big, big), dtype=np.float32)
     canvas[rows, cols] = 1.0
     cover = canvas.reshape(size, supersample, size, supersample).mean(axis=(1, 3))
+    if blur > 0:
+        from scipy.ndimage import gaussian_filter
+
+        cover = gaussian_filter(cover, blur, mode="constant")
+    elif blur < 0:
+        raise ValueError(f"blur must be >= 0, got {blur}")
     return (cover * 2.0 - 1.0).astype(np.float32)
 
 
@@ -178,6 +188,7 @@ def build_silhouettes(
     scale_by: str | None = "size_class",
     scale: Mapping[str, float] | None = None,
     vocab: Mapping[str, Sequence[str]] | None = None,
+    blur: float = 0.0,
 ) -> SilhouetteSet:
     """Render outlines with labels into a :class:`SilhouetteSet` (see the module notes).
 
@@ -190,6 +201,7 @@ def build_silhouettes(
     scale_by : label whose classes get their own pixel size (``None``: one for all)
     scale : pixel sizes to reuse (e.g. a trained model's), instead of deriving them from these contours
     vocab : label values to reuse (a trained model's), instead of the sorted values found here
+    blur : Gaussian blur of the rendered images, pixels (see :func:`render_silhouette`)
     """
     n = len(contours)
     if n == 0:
@@ -220,7 +232,7 @@ def build_silhouettes(
     if missing:
         raise ValueError(f"no pixel size for classes {missing}")
     mmpp = np.array([scale[g] for g in group])
-    images = np.stack([render_silhouette(c, s, size, supersample) for c, s in zip(contours, mmpp)])
+    images = np.stack([render_silhouette(c, s, size, supersample, blur) for c, s in zip(contours, mmpp)])
     return SilhouetteSet(
         images=images,
         labels=codes,
@@ -229,6 +241,7 @@ def build_silhouettes(
         scale=scale,
         keys=[str(k) for k in keys] if keys is not None else [str(i) for i in range(n)],
         scale_by=scale_by,
+        meta={"blur": float(blur)},
     )
 
 
@@ -331,12 +344,14 @@ def training_set(
     size: int = 64,
     holdout: float = 0.25,
     seed: int = 0,
+    blur: float = 0.0,
 ) -> tuple[SilhouetteSet, np.ndarray, np.ndarray]:
     """All silhouettes of ``source`` with the stratified (train, holdout) split; the split is kept in ``meta``."""
     contours, labels, keys = load_outlines(source, label_names)
-    data = build_silhouettes(contours, labels, keys, size=size)
+    data = build_silhouettes(contours, labels, keys, size=size, blur=blur)
     train, hold = split_holdout(data, holdout, seed)
     data.meta = {
+        "blur": float(blur),
         "training_data": str(source),
         "holdout_share": holdout,
         "split_seed": seed,
@@ -350,7 +365,7 @@ def model_set(source: Path, meta: dict, vocab: Mapping[str, Sequence[str]] | Non
     names = list(vocab) if vocab else list(DEFAULT_LABELS)
     contours, labels, keys = load_outlines(source, names)
     data = build_silhouettes(contours, labels, keys, size=int(meta["size"]), scale_by=meta.get("scale_by"),
-                             scale=meta["scale"], vocab=meta["vocab"])  # fmt: skip
+                             scale=meta["scale"], vocab=meta["vocab"], blur=float(meta.get("blur", 0.0)))  # fmt: skip
     held = set(meta.get("holdout_keys", []))
     hold = np.array([i for i, k in enumerate(data.keys) if k in held], dtype=np.int64)
     train = np.array([i for i, k in enumerate(data.keys) if k not in held], dtype=np.int64)

@@ -3,8 +3,15 @@
 Backbone (DCGAN layout, Radford et al. 2016, as in the official WGAN-gp ``gan_64x64.py``):
 
 * **Generator**: noise ``z`` (``z_dim``) concatenated with one learnt embedding per label -> Linear ->
-  ``8·dim x 4 x 4`` -> transposed convolutions (kernel 4, stride 2) halving the channels and doubling the side
-  up to ``size`` -> ``tanh``. Batch normalisation + ReLU between layers (batch norm is harmless in the
+  ``8·dim x 4 x 4`` -> stages that double the side and halve the channels up to ``size`` -> ``tanh``. A stage
+  is, by default (``upsample="nearest"``), a nearest-neighbour 2x enlargement followed by a 3 x 3 convolution;
+  ``upsample="deconv"`` gives DCGAN's transposed convolution (kernel 4, stride 2). Departure from DCGAN,
+  measured on the 660-particle sample set: transposed convolutions overlap unevenly and print a fine
+  periodic pattern on the output (Odena, Dumoulin & Olah 2016, "Deconvolution and checkerboard artifacts");
+  on a silhouette this is a wavy boundary, which gradient angularity reads as angularity. With them the
+  generated GA medians stayed at 26-28 degrees from step 300 to 2400 against 21-23 for the real images (per
+  class KS 0.33-0.89); with resize + convolution they were 20-25 after 300 steps (KS 0.19-0.65), at about the
+  same cost per step. Batch normalisation + ReLU between layers (batch norm is harmless in the
   generator; at sampling time the generator runs in eval mode on its running statistics, so a sample never
   depends on the other samples of its batch).
 * **Critic**: convolutions (kernel 4, stride 2) ``dim, 2·dim, 4·dim, 8·dim`` down to ``4 x 4``, LeakyReLU 0.2,
@@ -39,6 +46,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+#: generator upsampling layers: transposed convolution (DCGAN) or resize + 3 x 3 convolution
+UPSAMPLE = ("deconv", "nearest", "bilinear")
+
 #: model name -> (conditional, wasserstein)
 MODELS = {
     "acwgan-gp": (True, True),
@@ -64,19 +74,27 @@ def _n_stages(size: int) -> int:
 class Generator(nn.Module):
     """Noise + label embeddings -> ``(B, 1, size, size)`` image in ``[-1, 1]``."""
 
-    def __init__(self, n_classes: list[int], size: int = 64, dim: int = 32, z_dim: int = 64, emb_dim: int = 16):
+    def __init__(self, n_classes: list[int], size: int = 64, dim: int = 32, z_dim: int = 64, emb_dim: int = 16,
+                 upsample: str = "deconv"):  # fmt: skip
         super().__init__()
         stages = _n_stages(size)
+        if upsample not in UPSAMPLE:
+            raise ValueError(f"upsample must be one of {UPSAMPLE}, got {upsample!r}")
         self.z_dim, self.size = z_dim, size
         self.embeds = nn.ModuleList(nn.Embedding(n, emb_dim) for n in n_classes)
         ch = dim * 2 ** (stages - 1)
         self.fc = nn.Linear(z_dim + emb_dim * len(n_classes), ch * 16)
         self.bn0 = nn.BatchNorm2d(ch)
         layers: list[nn.Module] = []
+        def up(cin, cout):
+            if upsample == "deconv":
+                return [nn.ConvTranspose2d(cin, cout, 4, 2, 1)]
+            return [nn.Upsample(scale_factor=2, mode=upsample), nn.Conv2d(cin, cout, 3, 1, 1)]
+
         for _ in range(stages - 1):
-            layers += [nn.ConvTranspose2d(ch, ch // 2, 4, 2, 1), nn.BatchNorm2d(ch // 2), nn.ReLU(inplace=True)]
+            layers += [*up(ch, ch // 2), nn.BatchNorm2d(ch // 2), nn.ReLU(inplace=True)]
             ch //= 2
-        layers += [nn.ConvTranspose2d(ch, 1, 4, 2, 1), nn.Tanh()]
+        layers += [*up(ch, 1), nn.Tanh()]
         self.net = nn.Sequential(*layers)
         self.ch0 = dim * 2 ** (stages - 1)
 

@@ -43,7 +43,7 @@ class GanModel:
         cfg = TrainConfig.from_dict(ck["config"]).resolved()
         vocab = ck["data"]["vocab"]
         names = list(vocab) if MODELS[cfg.model][0] else []
-        g = Generator([len(vocab[k]) for k in names], cfg.size, cfg.dim, cfg.z_dim, cfg.emb_dim)
+        g = Generator([len(vocab[k]) for k in names], cfg.size, cfg.dim, cfg.z_dim, cfg.emb_dim, cfg.upsample)
         try:
             g.load_state_dict(ck["generator"])
         except RuntimeError as exc:

@@ -38,7 +38,16 @@ class CheckpointError(ValueError):
 
 @dataclass
 class TrainConfig:
-    """Settings of one training run (``None`` = the model's default, see :meth:`resolved`)."""
+    """Settings of one training run (``None`` = the model's default, see :meth:`resolved`).
+
+    ``lr_decay``: the learning rate falls linearly from ``lr`` at step 0 to 0 at step ``steps`` (both networks;
+    igul222's ResNet WGAN-gp, ``gan_cifar_resnet.py``, does the same). It depends on the step only, so a resumed
+    run continues it exactly (with the same ``steps``).
+    ``upsample``: the generator's enlargement layers (see :mod:`pavedem.gan.models`; ``"nearest"`` by default,
+    ``"deconv"`` for DCGAN's transposed convolutions). ``channels_last``: keep images and weights in NHWC
+    memory order, which oneDNN's CPU convolutions run about 1.3x faster (one core, dim 16, batch 32: 601 vs
+    783 ms CPU per step, same FLOPs); the results are the same up to float rounding.
+    """
 
     model: str = "acwgan-gp"
     steps: int = 2000
@@ -47,10 +56,13 @@ class TrainConfig:
     dim: int = 16
     z_dim: int = 64
     emb_dim: int = 16
+    upsample: str = "nearest"
+    channels_last: bool = True
     n_critic: int | None = None
     lr: float | None = None
     beta1: float | None = None
     beta2: float | None = None
+    lr_decay: bool = True
     gp_weight: float = 10.0
     ac_weight_d: float = 1.0
     ac_weight_g: float = 1.0
@@ -86,6 +98,8 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, d: dict) -> "TrainConfig":
         names = {f.name for f in fields(cls)}
+        # checkpoints written before these options had transposed convolutions and a constant learning rate
+        d = {"upsample": "deconv", "lr_decay": False, **d}
         return cls(**{k: v for k, v in d.items() if k in names})
 
 
@@ -134,8 +148,11 @@ class Trainer:
         self.label_names = list(self.data.vocab) if self.conditional else []
         n_classes = [len(self.data.vocab[k]) for k in self.label_names]
         torch.manual_seed(c.seed)
-        self.G = Generator(n_classes, c.size, c.dim, c.z_dim, c.emb_dim).to(self.device)
+        self.G = Generator(n_classes, c.size, c.dim, c.z_dim, c.emb_dim, c.upsample).to(self.device)
         self.D = Critic(n_classes, c.size, c.dim).to(self.device)
+        self.memory_format = torch.channels_last if c.channels_last else torch.contiguous_format
+        self.G.to(memory_format=self.memory_format)
+        self.D.to(memory_format=self.memory_format)
         self.opt_g = torch.optim.Adam(self.G.parameters(), lr=c.lr, betas=(c.beta1, c.beta2))
         self.opt_d = torch.optim.Adam(self.D.parameters(), lr=c.lr, betas=(c.beta1, c.beta2))
         self.rng = torch.Generator().manual_seed(c.seed + 1)
@@ -153,7 +170,7 @@ class Trainer:
         x = self.x[idx]
         if self.cfg.augment:
             x = _dihedral(x, torch.randint(8, (len(idx),), generator=self.rng))
-        return x.to(self.device), [y[idx].to(self.device) for y in self.y]
+        return x.to(self.device).contiguous(memory_format=self.memory_format), [y[idx].to(self.device) for y in self.y]
 
     def _noise(self, n: int):
         import torch
@@ -168,6 +185,10 @@ class Trainer:
 
         c, logs = self.cfg, {}
         t0 = time.perf_counter()
+        lr = c.lr * (max(0.0, 1.0 - self.step / c.steps) if c.lr_decay else 1.0)
+        for opt in (self.opt_d, self.opt_g):
+            for group in opt.param_groups:
+                group["lr"] = lr
         for _ in range(c.n_critic):
             real, y = self._real_batch()
             with torch.no_grad():
@@ -376,6 +397,7 @@ def run_training(
     db: Path | None = None,
     progress: bool = True,
     data=None,
+    blur: float = 0.0,
     **config,
 ) -> dict:
     """``pavedem gan train``: data from ``source``, train (or resume), write the run folder, record the model.
@@ -384,7 +406,9 @@ def run_training(
     ``out/losses.png`` and ``out/manifest.json``. The model goes into the models table of ``db`` (default:
     ``source`` when it is a database file). The holdout split depends on ``split_seed`` only, not on the training
     seed, so models trained on one source with different seeds (or baselines) share their held-out particles.
-    ``data`` may pass a ready ``(SilhouetteSet, train, holdout)``.
+    ``data`` may pass a ready ``(SilhouetteSet, train, holdout)``; ``blur`` is the Gaussian blur (pixels) of the
+    rendered training images (:func:`pavedem.gan.data.render_silhouette`; validation renders the held-out real
+    images the same way).
     """
     from pavedem.gan.data import training_set
     from pavedem.manifest import Timings, write_manifest
@@ -392,8 +416,10 @@ def run_training(
     out = Path(out)
     timings = Timings()
     cfg = TrainConfig(**{k: v for k, v in config.items() if v is not None})
+    if resume is not None:  # the checkpoint's rendering, whatever ``blur`` says
+        blur = float(read_checkpoint(resume)["data"].get("blur", 0.0))
     with timings("data"):
-        full, train, hold = data if data is not None else training_set(source, size=cfg.size, holdout=holdout, seed=split_seed)
+        full, train, hold = data if data is not None else training_set(source, size=cfg.size, holdout=holdout, seed=split_seed, blur=blur)
         tdata = full.subset(train)
     with timings("train"):
         if resume is not None:
@@ -425,6 +451,6 @@ def run_training(
         "last": trainer.history[-1] if trainer.history else None,
     }
     write_manifest(out, "pavedem gan train", trainer.cfg.seed,
-                   {**asdict(trainer.cfg), "source": str(source), "holdout": holdout, "split_seed": split_seed, "resume": str(resume) if resume else None},
+                   {**asdict(trainer.cfg), "source": str(source), "holdout": holdout, "split_seed": split_seed, "blur": blur, "resume": str(resume) if resume else None},
                    timings, extra={"figures": figures, "data": trainer.data_meta() | {"holdout_keys": len(hold)}})  # fmt: skip
     return figures

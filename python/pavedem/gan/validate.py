@@ -18,10 +18,21 @@
 Pass marks of the default model, each against a real-vs-real reference computed the same way:
 
 * per class, KS(GA; generated vs held-out real) <= 2 x KS_ref. KS_ref is the median, over 50 random splits of
-  the class's real images into a part as large as its holdout and the rest, of the KS between the two parts:
-  the "two halves" of the real data, sized like the test so that both statistics carry the same sampling noise
-  (with a 16-image holdout, KS between even identical distributions is typically 0.2-0.3);
+  all the class's real images (training and holdout) into two halves, of the KS between the halves. Both
+  statistics then carry about the same sampling noise: KS noise goes with the effective size
+  ``n m / (n + m)``, 20.2 for 21 held-out real against 500 generated images and 20.7 for two halves of 83 real
+  ones (the sample set's class size); with 21 real against 100 generated it would be 17.4, and a reference
+  between the holdout and the rest of the class (21 vs 62) 15.7, i.e. about 10 % more lenient;
+* the abrasion effect survives: in every size class the median GA of the generated "after abrasion" images is
+  below that of the generated "before abrasion" ones (strict inequality of the medians, all generated images of
+  the class); the same rule on all real images of the class is reported as the reference (it holds on the
+  generated sample set, by 1.3-2.3 degrees);
 * classifier accuracy on generated images >= 0.8 x its accuracy on held-out real images.
+
+Sample sizes: the real side is what the holdout gives (about 20 images per class on the 660-particle sample set);
+the generated side is ``n_per_class`` images (500 by default: more generated images only remove the generated
+side's sampling noise from the KS statistic, the reference keeps the noise of the real side, so the mark is not
+loosened by it).
 """
 
 from __future__ import annotations
@@ -171,7 +182,7 @@ def validate(
     model_paths: Sequence[Path],
     source: Path,
     out_dir: Path,
-    n_per_class: int = 100,
+    n_per_class: int = 500,
     seed: int = 0,
     classifier_steps: int = 600,
     tsne: bool = True,
@@ -283,8 +294,7 @@ def validate(
     # per class references
     ks_ref = {}
     for c in range(n_joint):
-        n_hold = len(real_hold.of("ga", c))
-        ks_ref[c] = {k: split_ks(real_all.of(k, c), n_hold, seed + c) for k in INDICES}
+        ks_ref[c] = {k: split_ks(real_all.of(k, c), len(real_all.of(k, c)) // 2, seed + c) for k in INDICES}
 
     gens, feats = {}, {}
     for nm, m in zip(names, models):
@@ -346,7 +356,8 @@ def validate(
             "classifier_ratio": mr["classifier"]["ratio_to_real"],
             "classifier_ratio_ok": acc_ok,
             "abrasion_effect_ok": mr["abrasion_effect"]["generated_all_classes"],
-            "passed": bool(all(ks_ok.values()) and acc_ok),
+            "abrasion_effect_real": mr["abrasion_effect"]["real_all_classes"],
+            "passed": bool(all(ks_ok.values()) and acc_ok and mr["abrasion_effect"]["generated_all_classes"] is not False),
         }
     else:
         report["pass"] = {"passed": None, "note": "pass marks need a conditional model (per-class samples)"}
