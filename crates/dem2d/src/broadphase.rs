@@ -162,7 +162,7 @@ impl NeighborLists {
         self.owner.reserve(self.contacts.len());
         for i in 0..self.start.len().saturating_sub(1) {
             let count = (self.start[i + 1] - self.start[i]) as usize;
-            self.owner.extend(std::iter::repeat_n(i as u32, count));
+            self.owner.extend(std::iter::repeat(i as u32).take(count));
         }
     }
 
