@@ -12,13 +12,14 @@ Prints one line::
 * ``flops_share``: FLOPs of one training step (matmuls and convolutions, counted at the dispatcher by
   :func:`pavedem.gan.perf.count_flops`) times steps per second, over the FLOP/s of a 1024 x 1024 float32
   matmul measured with the same thread count;
-* ``minutes_to_pass``: training wall time (validation excluded) to the first checkpoint whose validation passes
+* ``minutes_to_pass``: training wall time (at most the ``steps`` of the configuration, 2000 by default) (validation excluded) to the first checkpoint whose validation passes
   the marks of :mod:`pavedem.gan.validate` (GA KS per class, abrasion effect, classifier ratio); ``inf`` when
   none passes within ``--max-minutes``. The process CPU time of the training is printed too (``# cpu_min``),
   so a run on a shared machine can be judged.
 
-``--baselines M`` trains acwgan-gp, wgan-gp, dcgan and acgan for ``M`` minutes of training wall time each
-(same networks and batch; each model's own optimiser defaults), validates them together and prints, per
+``--baselines M`` trains acwgan-gp, wgan-gp, dcgan and acgan for about ``M`` minutes of training wall time each
+(same networks and batch; each model's own optimiser defaults; as many steps as fit in ``M`` minutes at the
+speed of 5 probe steps, the learning rate decaying linearly to 0 over them), validates them together and prints, per
 comparison figure, each model's value and the winner (``report.json`` of the comparison has everything).
 
 Without ``--source`` the labelled sample set is generated and analysed first (``pavedem samples generate``).
@@ -60,9 +61,10 @@ def baselines(args, cfg_over: dict, source: Path, tdata, out: Path) -> None:
         t0 = time.perf_counter()
         for _ in range(5):
             probe.train_step()
-        # as many steps as fit in the budget, so every model's learning rate decays to 0 within it
+        # as many steps as fit in the budget, every model's learning rate decaying to 0 within it (so none is
+        # judged in the middle of a large-step phase)
         steps = max(10, int(args.baselines * 60 / ((time.perf_counter() - t0) / 5)))
-        trainer = Trainer(TrainConfig(**{**vars(cfg), "steps": steps}), tdata)
+        trainer = Trainer(TrainConfig(**{**vars(cfg), "steps": steps, "lr_decay": True}), tdata)
         wall, cpu = _train_for(trainer, 1.5 * args.baselines, 50)
         paths.append(trainer.save(out / f"{model}.pt"))
         print(f"# {model}: steps={trainer.step} train_min={wall / 60:.1f} cpu_min={cpu / 60:.1f}", flush=True)

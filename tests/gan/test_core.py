@@ -129,7 +129,7 @@ def test_resume_reproduces_uninterrupted_run_bitwise(tiny_set, tmp_path, threads
 
 
 def test_learning_rate_decays_linearly_to_zero(tiny_set):
-    cfg = TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=4, seed=1, lr=1e-3)
+    cfg = TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=4, seed=1, lr=1e-3, lr_decay=True)
     t = Trainer(cfg, tiny_set)
     seen = []
     for _ in range(4):
@@ -141,7 +141,7 @@ def test_learning_rate_decays_linearly_to_zero(tiny_set):
     # checkpoints from before the options existed: transposed convolutions, constant rate
     old = TrainConfig.from_dict({"model": "acwgan-gp", "steps": 10})
     assert old.upsample == "deconv" and old.lr_decay is False
-    assert TrainConfig().upsample == "nearest" and TrainConfig().lr_decay is True
+    assert TrainConfig().upsample == "nearest" and TrainConfig().lr_decay is False
 
 
 def test_resume_refuses_other_data(tiny_set, tmp_path):

@@ -37,8 +37,8 @@ def test_quality_filter_reasons():
 def circles_squares(tmp_path_factory):
     """An analysis folder of circles ('after' abrasion, round) and squares ('before', angular), and a model trained on it.
 
-    Trained briefly (400 steps at 16 x 16 px, constant learning rate 1e-3: the default linear decay halves the
-    mean rate, too little for so short a run) so the test stays well under a minute.
+    Trained briefly (400 steps at 16 x 16 px, constant learning rate 1e-3; with ``lr_decay`` the mean rate halves,
+    too little for so short a run) so the test stays well under a minute.
     """
     from pavedem.database.testing import write_analysis_dir
     from pavedem.gan.train import run_training

@@ -40,9 +40,11 @@ class CheckpointError(ValueError):
 class TrainConfig:
     """Settings of one training run (``None`` = the model's default, see :meth:`resolved`).
 
-    ``lr_decay``: the learning rate falls linearly from ``lr`` at step 0 to 0 at step ``steps`` (both networks;
-    igul222's ResNet WGAN-gp, ``gan_cifar_resnet.py``, does the same). It depends on the step only, so a resumed
-    run continues it exactly (with the same ``steps``).
+    ``lr_decay``: the learning rate falls linearly from ``lr`` at step 0 to 0 at step ``steps`` (both networks,
+    as igul222's ResNet WGAN-gp ``gan_cifar_resnet.py``). It depends on the step only, so a resumed run continues
+    it exactly (with the same ``steps``). Off by default: on the sample set it did not keep the generated GA from
+    rising after step 500 (worst per-class GA KS over its allowance at steps 250/500/750/1000: 2.10/1.58/2.59/2.20
+    with the decay, 2.04/1.24/1.94/2.04 without; one core, ``bench/gan.py``).
     ``upsample``: the generator's enlargement layers (see :mod:`pavedem.gan.models`; ``"nearest"`` by default,
     ``"deconv"`` for DCGAN's transposed convolutions). ``channels_last``: keep images and weights in NHWC
     memory order, which oneDNN's CPU convolutions run about 1.3x faster (one core, dim 16, batch 32: 601 vs
@@ -62,7 +64,7 @@ class TrainConfig:
     lr: float | None = None
     beta1: float | None = None
     beta2: float | None = None
-    lr_decay: bool = True
+    lr_decay: bool = False
     gp_weight: float = 10.0
     ac_weight_d: float = 1.0
     ac_weight_g: float = 1.0

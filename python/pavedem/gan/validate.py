@@ -159,6 +159,9 @@ def _plot_tsne(feats: dict[str, np.ndarray], real: np.ndarray, path: Path, seed:
     import matplotlib.pyplot as plt
     from sklearn.manifold import TSNE
 
+    # at most 800 points per model (a random subset): t-SNE time grows faster than linearly with the points
+    rng = np.random.default_rng(seed)
+    feats = {n: f[np.sort(rng.permutation(len(f))[:800])] for n, f in feats.items()}
     allx = np.concatenate([real] + list(feats.values()))
     emb = TSNE(n_components=2, perplexity=min(30.0, (len(allx) - 1) / 3), init="pca", random_state=seed).fit_transform(allx)
     nr = len(real)
