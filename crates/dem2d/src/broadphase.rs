@@ -139,7 +139,8 @@ impl NeighborLists {
                     });
                 }
             }
-            entries.sort_unstable_by_key(|e| (e.0, e.1.j));
+            // pairs are unique, so the unstable parallel sort is deterministic
+            entries.par_sort_unstable_by_key(|e| (e.0, e.1.j));
             let mut start = vec![0u32; n + 1];
             for e in &entries {
                 start[e.0 as usize + 1] += 1;

@@ -571,7 +571,7 @@ impl World {
         // float-to-int casts saturate, so far-flung bodies share the last cells
         let keys: Vec<u64> = st.iter().map(|s| morton(((s.x - x0) * inv) as u32, ((s.y - y0) * inv) as u32)).collect();
         let mut order: Vec<usize> = (0..nb).collect();
-        order.sort_by_key(|&b| keys[b]); // stable: ties keep their order
+        order.par_sort_by_key(|&b| keys[b]); // stable: ties keep their order
         if order.iter().enumerate().all(|(k, &b)| k == b) {
             return;
         }
