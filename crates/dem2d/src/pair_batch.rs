@@ -78,28 +78,60 @@ impl Batch {
     }
 }
 
+/// What both laws first derive for a lane: geometry, stiffnesses (`material::PairConstants::kn_pair` and `ks`)
+/// and relative motion.
+struct Lane {
+    dx: f64,
+    dy: f64,
+    rsq: f64,
+    reach: f64,
+    touch: bool,
+    r: f64,
+    rinv: f64,
+    kn: f64,
+    ks: f64,
+    m_eff: f64,
+    vrx: f64,
+    vry: f64,
+    wr: f64,
+}
+
+impl Lane {
+    #[inline(always)]
+    fn new(b: &Batch, l: usize, p: &PairConstants) -> Self {
+        let (dx, dy, ri, rj) = (b.dx[l], b.dy[l], b.ri[l], b.rj[l]);
+        let rsq = dx * dx + dy * dy;
+        let reach = ri + rj;
+        let r = rsq.sqrt();
+        let kn = if p.kn_geometric { p.kn_base * ri.min(rj) / (ri + rj) } else { p.kn_base };
+        Lane {
+            dx,
+            dy,
+            rsq,
+            reach,
+            touch: rsq < reach * reach,
+            r,
+            rinv: 1.0 / r,
+            kn,
+            ks: if p.kn_geometric { kn * p.ks_over_kn } else { p.ks_direct },
+            m_eff: b.m_eff[l],
+            vrx: b.vrx[l],
+            vry: b.vry[l],
+            wr: ri * b.wi[l] + rj * b.wj[l],
+        }
+    }
+}
+
 /// LAMMPS gran/hooke/history on every lane, history updated (see `contact::lammps_hooke_history`, whose order of
 /// operations this repeats exactly), plus PFC rrlinear rolling resistance when the pair has it. Written with
 /// selects only (`&` not `&&`, no early exits) so that the lane loops vectorise.
 #[inline(always)]
 pub(crate) fn lammps_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, dt: f64) {
-    let (geometric, kn_base, ks_over_kn, ks_direct) = (p.kn_geometric, p.kn_base, p.ks_over_kn, p.ks_direct);
     let (damp_n, damp_s, mu, no_tension) = (p.damp_n, p.damp_s, p.mu, p.no_tension);
     let mut kts = [0.0; LANES];
     let mut el_r = [0.0; LANES];
     for l in 0..LANES {
-        let (dx, dy, ri, rj) = (b.dx[l], b.dy[l], b.ri[l], b.rj[l]);
-        let rsq = dx * dx + dy * dy;
-        let reach = ri + rj;
-        let touch = rsq < reach * reach;
-        let r = rsq.sqrt();
-        let rinv = 1.0 / r;
-        // material::PairConstants::kn_pair and ks
-        let kn = if geometric { kn_base * ri.min(rj) / (ri + rj) } else { kn_base };
-        let kt = if geometric { kn * ks_over_kn } else { ks_direct };
-        let m_eff = b.m_eff[l];
-        let (vrx, vry) = (b.vrx[l], b.vry[l]);
-        let wr = ri * b.wi[l] + rj * b.wj[l];
+        let Lane { dx, dy, rsq, reach, touch, r, rinv, kn, ks: kt, m_eff, vrx, vry, wr } = Lane::new(b, l, p);
 
         let rsqinv = 1.0 / rsq;
         let vnnr = vrx * dx + vry * dy;
@@ -152,22 +184,11 @@ pub(crate) fn lammps_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, d
 /// exactly): the spring alone capped at mu F_n^l, dashpots in parallel, optional slip-cut and no-tension.
 #[inline(always)]
 pub(crate) fn pfc_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, dt: f64) {
-    let (geometric, kn_base, ks_over_kn, ks_direct) = (p.kn_geometric, p.kn_base, p.ks_over_kn, p.ks_direct);
     let (damp_n, damp_s, mu, no_tension, slip_cut) = (p.damp_n, p.damp_s, p.mu, p.no_tension, p.slip_cut);
     let mut kss = [0.0; LANES];
     let mut fn_el = [0.0; LANES];
     for l in 0..LANES {
-        let (dx, dy, ri, rj) = (b.dx[l], b.dy[l], b.ri[l], b.rj[l]);
-        let rsq = dx * dx + dy * dy;
-        let reach = ri + rj;
-        let touch = rsq < reach * reach;
-        let r = rsq.sqrt();
-        let rinv = 1.0 / r;
-        let kn = if geometric { kn_base * ri.min(rj) / (ri + rj) } else { kn_base };
-        let ks = if geometric { kn * ks_over_kn } else { ks_direct };
-        let m_eff = b.m_eff[l];
-        let (vrx, vry) = (b.vrx[l], b.vry[l]);
-        let wr = ri * b.wi[l] + rj * b.wj[l];
+        let Lane { dx, dy, rsq: _, reach, touch, r, rinv, kn, ks, m_eff, vrx, vry, wr } = Lane::new(b, l, p);
 
         let nx = dx * rinv;
         let ny = dy * rinv;

@@ -1106,14 +1106,8 @@ impl PairPass<'_> {
                 let r = rsq.sqrt();
                 let delta = radsum - r;
                 // cheap screen against the smallest radius first; the exact test only when it trips
-                if delta > overlap_screen && (delta > max_overlap * ei.r.min(ej.r) || r == 0.0) && out.error.is_none() {
-                    out.error = Some(DemError::RunawayOverlap {
-                        step,
-                        body_a: ei.body as usize,
-                        body_b: Some(ej.body as usize),
-                        wall: None,
-                        overlap_ratio: delta / ei.r.min(ej.r),
-                    });
+                if delta > overlap_screen {
+                    check_overlap(&mut out, step, ei, ej, delta, r, max_overlap);
                 }
                 let p = match &single {
                     Some(p) => p,
@@ -1223,14 +1217,8 @@ impl PairPass<'_> {
                 }
                 let (ri, rj) = (b.ri[l], b.rj[l]);
                 let (delta, r) = (o.delta[l], o.r[l]);
-                if delta > overlap_screen && (delta > max_overlap * ri.min(rj) || r == 0.0) && out.error.is_none() {
-                    out.error = Some(DemError::RunawayOverlap {
-                        step,
-                        body_a: elems[owner[l]].body as usize,
-                        body_b: Some(elems[c.j as usize].body as usize),
-                        wall: None,
-                        overlap_ratio: delta / ri.min(rj),
-                    });
+                if delta > overlap_screen {
+                    check_overlap(&mut out, step, &elems[owner[l]], &elems[c.j as usize], delta, r, max_overlap);
                 }
                 let f = ContactForce { fx: o.fx[l], fy: o.fy[l], tor_shear: o.tor[l], m_roll: o.m_roll[l] };
                 scatter(unsafe { acc.at(owner[l]) }, &f, ri, rj, c.j, i1, acc, cross);
@@ -1432,6 +1420,22 @@ fn kick(st: &mut BodyState, bs: &BodySet, b: usize) {
         st.w += st.dtfi * st.torque;
     } else {
         st.w = bs.fix_w[b];
+    }
+}
+
+/// The exact runaway test of a pair that tripped the cheap screen (overlap above max_overlap of the smallest
+/// radius): the first runaway of a chunk is kept.
+#[cold]
+fn check_overlap(out: &mut ChunkOut, step: u64, ei: &Elem, ej: &Elem, delta: f64, r: f64, max_overlap: f64) {
+    let rmin = ei.r.min(ej.r);
+    if (delta > max_overlap * rmin || r == 0.0) && out.error.is_none() {
+        out.error = Some(DemError::RunawayOverlap {
+            step,
+            body_a: ei.body as usize,
+            body_b: Some(ej.body as usize),
+            wall: None,
+            overlap_ratio: delta / rmin,
+        });
     }
 }
 
