@@ -1024,24 +1024,7 @@ impl World {
                     continue;
                 }
                 let p = self.materials.pair(ei.material as usize, ej.material as usize);
-                let kn = p.kn_pair(ei.r, ej.r);
-                let kin = Kinematics {
-                    dx,
-                    dy,
-                    rsq: d * d,
-                    r: d,
-                    rinv: 1.0 / d,
-                    reach: radsum,
-                    vrx: ei.vx - ej.vx,
-                    vry: ei.vy - ej.vy,
-                    wr: ei.r * ei.w + ej.r * ej.w,
-                    dw: ei.w - ej.w,
-                    m_eff: c.m_eff,
-                    kn,
-                    ks: p.ks(kn),
-                    r1: ei.r,
-                    r2: ej.r,
-                };
+                let kin = pair_kinematics(ei, ej, dx, dy, dx * dx + dy * dy, d, c.m_eff, p);
                 let (mut sx, mut sy, mut m) = (c.sx, c.sy, c.m);
                 let f = force_law::<false>(&kin, p, &mut sx, &mut sy, &mut m, self.settings.dt, false, &mut sink);
                 let s = (ei.r - 0.5 * (radsum - d)) / d;
@@ -1113,24 +1096,7 @@ impl PairPass<'_> {
                     Some(p) => p,
                     None => mats.pair(ei.material as usize, ej.material as usize),
                 };
-                let kn = p.kn_pair(ei.r, ej.r);
-                let kin = Kinematics {
-                    dx,
-                    dy,
-                    rsq,
-                    r,
-                    rinv: 1.0 / r,
-                    reach: radsum,
-                    vrx: ei.vx - ej.vx,
-                    vry: ei.vy - ej.vy,
-                    wr: ei.r * ei.w + ej.r * ej.w,
-                    dw: ei.w - ej.w,
-                    m_eff: c.m_eff,
-                    kn,
-                    ks: p.ks(kn),
-                    r1: ei.r,
-                    r2: ej.r,
-                };
+                let kin = pair_kinematics(ei, ej, dx, dy, rsq, r, c.m_eff, p);
                 let f = force_law_as::<LAW, ENERGY>(&kin, p, &mut c.sx, &mut c.sy, &mut c.m, dt, update, &mut out.diss);
                 c.touching = 1;
                 scatter(&mut fi, &f, ei.r, ej.r, c.j, i1, acc, cross);
@@ -1420,6 +1386,30 @@ fn kick(st: &mut BodyState, bs: &BodySet, b: usize) {
         st.w += st.dtfi * st.torque;
     } else {
         st.w = bs.fix_w[b];
+    }
+}
+
+/// Kinematics of the touching pair (i, j) at distance r, d = (dx, dy) from j to i.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn pair_kinematics(ei: &Elem, ej: &Elem, dx: f64, dy: f64, rsq: f64, r: f64, m_eff: f64, p: &PairConstants) -> Kinematics {
+    let kn = p.kn_pair(ei.r, ej.r);
+    Kinematics {
+        dx,
+        dy,
+        rsq,
+        r,
+        rinv: 1.0 / r,
+        reach: ei.r + ej.r,
+        vrx: ei.vx - ej.vx,
+        vry: ei.vy - ej.vy,
+        wr: ei.r * ei.w + ej.r * ej.w,
+        dw: ei.w - ej.w,
+        m_eff,
+        kn,
+        ks: p.ks(kn),
+        r1: ei.r,
+        r2: ej.r,
     }
 }
 
