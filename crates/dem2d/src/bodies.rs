@@ -26,6 +26,18 @@ pub struct Elem {
     pub material: u32,
 }
 
+impl Elem {
+    /// Take the position and velocity of the disc this element is.
+    #[inline(always)]
+    pub(crate) fn follow_disc(&mut self, st: &BodyState) {
+        self.x = st.x;
+        self.y = st.y;
+        self.vx = st.vx;
+        self.vy = st.vy;
+        self.w = st.w;
+    }
+}
+
 /// Hot state of one body, packed for the integration sweep.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[repr(C, align(32))]

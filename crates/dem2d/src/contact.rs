@@ -79,26 +79,11 @@ pub(crate) const LAW_MIXED: u8 = 0;
 pub(crate) const LAW_PFC: u8 = 1;
 pub(crate) const LAW_LAMMPS: u8 = 2;
 
-/// Evaluate the force law and update the history (sx, sy: tangential spring; m: rolling moment).
+/// Evaluate the force law and update the history (sx, sy: tangential spring; m: rolling moment), for pairs
+/// known to follow `LAW` (`LAW_MIXED`: read it from the pair).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn force_law<const ENERGY: bool>(
-    k: &Kinematics,
-    p: &PairConstants,
-    sx: &mut f64,
-    sy: &mut f64,
-    m: &mut f64,
-    dt: f64,
-    update: bool,
-    diss: &mut Dissipation,
-) -> ContactForce {
-    force_law_as::<LAW_MIXED, ENERGY>(k, p, sx, sy, m, dt, update, diss)
-}
-
-/// [`force_law`] for pairs known to follow `LAW` (`LAW_MIXED`: read it from the pair).
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn force_law_as<const LAW: u8, const ENERGY: bool>(
+pub(crate) fn force_law<const LAW: u8, const ENERGY: bool>(
     k: &Kinematics,
     p: &PairConstants,
     sx: &mut f64,

@@ -12,7 +12,7 @@ use rayon::prelude::*;
 
 use crate::bodies::{BodySet, BodyState, Elem, FIX_ROT, FIX_X, FIX_Y};
 use crate::broadphase::{Contact, NeighborLists, WallContact};
-use crate::contact::{force_law, force_law_as, ContactForce, Dissipation, Kinematics, LAW_LAMMPS, LAW_MIXED, LAW_PFC};
+use crate::contact::{force_law, ContactForce, Dissipation, Kinematics, LAW_LAMMPS, LAW_MIXED, LAW_PFC};
 use crate::error::{invalid, DemError, Result};
 use crate::material::{ContactModel, MaterialTable, PairConstants};
 use crate::pair_batch::{lammps_lanes, pfc_lanes, Batch, BatchOut, LANES};
@@ -817,7 +817,7 @@ impl World {
                         r1: e.r,
                         r2: f64::INFINITY,
                     };
-                    let f = force_law::<ENERGY>(&kin, p, &mut wc.sx, &mut wc.sy, &mut wc.m, dt, update, &mut out.diss);
+                    let f = force_law::<LAW_MIXED, ENERGY>(&kin, p, &mut wc.sx, &mut wc.sy, &mut wc.m, dt, update, &mut out.diss);
                     wc.fx = f.fx;
                     wc.fy = f.fy;
                     wc.t = -e.r * f.tor_shear + f.m_roll;
@@ -1026,7 +1026,7 @@ impl World {
                 let p = self.materials.pair(ei.material as usize, ej.material as usize);
                 let kin = pair_kinematics(ei, ej, dx, dy, dx * dx + dy * dy, d, c.m_eff, p);
                 let (mut sx, mut sy, mut m) = (c.sx, c.sy, c.m);
-                let f = force_law::<false>(&kin, p, &mut sx, &mut sy, &mut m, self.settings.dt, false, &mut sink);
+                let f = force_law::<LAW_MIXED, false>(&kin, p, &mut sx, &mut sy, &mut m, self.settings.dt, false, &mut sink);
                 let s = (ei.r - 0.5 * (radsum - d)) / d;
                 let id = |e: &Elem| self.bodies.user_id[e.body as usize] as usize;
                 out.push((id(ei), id(ej), ei.x - dx * s, ei.y - dy * s, f.fx, f.fy));
@@ -1097,7 +1097,7 @@ impl PairPass<'_> {
                     None => mats.pair(ei.material as usize, ej.material as usize),
                 };
                 let kin = pair_kinematics(ei, ej, dx, dy, rsq, r, c.m_eff, p);
-                let f = force_law_as::<LAW, ENERGY>(&kin, p, &mut c.sx, &mut c.sy, &mut c.m, dt, update, &mut out.diss);
+                let f = force_law::<LAW, ENERGY>(&kin, p, &mut c.sx, &mut c.sy, &mut c.m, dt, update, &mut out.diss);
                 c.touching = 1;
                 scatter(&mut fi, &f, ei.r, ej.r, c.j, i1, acc, cross);
             }
@@ -1209,6 +1209,16 @@ struct SweepCtx<'a> {
 }
 
 impl SweepCtx<'_> {
+    /// A body outside the domain stops the run (the first of a chunk is reported).
+    #[inline(always)]
+    fn check_domain(&self, out: &mut ChunkOut, b: usize, st: &BodyState) {
+        if let Some(d) = self.domain {
+            if (st.x < d[0] || st.x > d[1] || st.y < d[2] || st.y > d[3]) && out.error.is_none() {
+                out.error = Some(DemError::EscapedDomain { step: self.step, body: b, x: st.x, y: st.y });
+            }
+        }
+    }
+
     /// `chunk::<true, true, true>` for a world of discs without local damping (body b is element b): the same
     /// operations without the per-body branches and look-ups that clumps and damping need.
     #[inline(never)]
@@ -1232,17 +1242,9 @@ impl SweepCtx<'_> {
             st.y += dt * st.vy;
             st.theta += dt * st.w;
             finite &= (st.x + st.y + st.vx + st.vy + st.w).is_finite();
-            if let Some(d) = self.domain {
-                if (st.x < d[0] || st.x > d[1] || st.y < d[2] || st.y > d[3]) && out.error.is_none() {
-                    out.error = Some(DemError::EscapedDomain { step: self.step, body: b, x: st.x, y: st.y });
-                }
-            }
+            self.check_domain(&mut out, b, st);
             let el = unsafe { self.elems.at(b) };
-            el.x = st.x;
-            el.y = st.y;
-            el.vx = st.vx;
-            el.vy = st.vy;
-            el.w = st.w;
+            el.follow_disc(st);
             out.max_disp_sq = out.max_disp_sq.max((el.x - rx[k]).powi(2) + (el.y - ry[k]).powi(2));
         }
         if !finite {
@@ -1314,19 +1316,11 @@ impl SweepCtx<'_> {
                     }
                     continue;
                 }
-                if let Some(d) = self.domain {
-                    if (st.x < d[0] || st.x > d[1] || st.y < d[2] || st.y > d[3]) && out.error.is_none() {
-                        out.error = Some(DemError::EscapedDomain { step: self.step, body: b, x: st.x, y: st.y });
-                    }
-                }
+                self.check_domain(&mut out, b, st);
                 let lists = self.lists;
                 if st.disc {
                     let el = unsafe { self.elems.at(e0) };
-                    el.x = st.x;
-                    el.y = st.y;
-                    el.vx = st.vx;
-                    el.vy = st.vy;
-                    el.w = st.w;
+                    el.follow_disc(st);
                     if let (Some(rx), Some(ry)) = (lists.ref_x.get(e0), lists.ref_y.get(e0)) {
                         out.max_disp_sq = out.max_disp_sq.max((el.x - rx).powi(2) + (el.y - ry).powi(2));
                     }
