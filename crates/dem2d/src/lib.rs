@@ -13,6 +13,7 @@ pub mod generate;
 pub mod material;
 mod pair_batch;
 pub mod snapshot;
+mod team;
 pub mod timefn;
 pub mod walls;
 pub mod world;

@@ -16,13 +16,16 @@ use crate::contact::{force_law, ContactForce, Dissipation, Kinematics, LAW_LAMMP
 use crate::error::{invalid, DemError, Result};
 use crate::material::{ContactModel, MaterialTable, PairConstants};
 use crate::pair_batch::{lammps_lanes, pfc_lanes, Batch, BatchOut, LANES};
+use crate::team::Team;
 use crate::walls::{build_segments, refresh_segments, seg_param, Motion, Segment, Wall, NONE};
 
 const BODY_CHUNK: usize = 1024;
 /// Particle-wall list entries per parallel chunk (at least; a chunk never splits one element's entries).
 const WALL_CHUNK: usize = 512;
-/// Elements per contact block (fixed, so results do not depend on the thread count).
-const BLOCK: usize = 2048;
+/// Elements per contact block (fixed, so results do not depend on the thread count). Small enough that the
+/// last block of a step leaves the other threads idle only briefly: 1024 ran 2-3 % faster than 2048 on 2 threads
+/// at N = 40 000 and the same on one.
+const BLOCK: usize = 1024;
 
 /// Accumulated energy bookkeeping (only while `track_energy` is on) [J].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -488,10 +491,16 @@ impl World {
 
     /// Validate, derive constants, build lists and evaluate the forces of the current state (history untouched).
     pub fn prepare(&mut self) -> Result<()> {
-        self.prepare_stored().map_err(|e| self.to_user(e))
+        self.in_team(|w, team| w.prepare_stored(team)).map_err(|e| self.to_user(e))
     }
 
-    fn prepare_stored(&mut self) -> Result<()> {
+    /// Run `f` on this world's thread pool with its threads as one team (see `crate::team`).
+    fn in_team<R: Send>(&mut self, f: impl FnOnce(&mut Self, &Team) -> R + Send) -> R {
+        let pool = self.pool.clone().expect("thread pool");
+        pool.install(|| Team::run(|team| f(self, team)))
+    }
+
+    fn prepare_stored(&mut self, team: &Team) -> Result<()> {
         if self.bodies.n_bodies() == 0 {
             return Err(invalid("bodies", 0, "at least one body before running"));
         }
@@ -518,9 +527,9 @@ impl World {
         for w in self.walls.iter_mut() {
             w.moved_since_build = 0.0;
         }
-        self.compute_forces(false)?;
+        self.compute_forces(team, false)?;
         self.bodies.update_kick_factors(self.settings.dt);
-        let out = self.finish_sweep(false);
+        let out = self.finish_sweep(team, false);
         if let Some(e) = out.error {
             return Err(e);
         }
@@ -538,8 +547,7 @@ impl World {
         if !self.forces_valid {
             self.prepare()?;
         }
-        let pool = self.pool.clone().expect("thread pool");
-        pool.install(|| self.run_inner(steps)).map_err(|e| self.to_user(e))
+        self.in_team(|w, team| w.run_inner(team, steps)).map_err(|e| self.to_user(e))
     }
 
     /// An error raised inside the step names stored bodies: name them by their ids.
@@ -592,12 +600,12 @@ impl World {
         &self.bodies.state[self.bodies.stored_index(id)]
     }
 
-    fn run_inner(&mut self, steps: u64) -> Result<()> {
+    fn run_inner(&mut self, team: &Team, steps: u64) -> Result<()> {
         self.bodies.update_kick_factors(self.settings.dt);
         let mut pending_finish = false;
         for _ in 0..steps {
             let t0 = Instant::now();
-            let out = if pending_finish { self.finish_and_start() } else { self.start_sweep() };
+            let out = if pending_finish { self.finish_and_start(team) } else { self.start_sweep(team) };
             self.timers.integrate += t0.elapsed().as_secs_f64();
             if let Some(e) = out.error {
                 self.forces_valid = false;
@@ -638,7 +646,7 @@ impl World {
             let t3 = Instant::now();
             self.timers.neighbor += (t3 - t2).as_secs_f64();
 
-            if let Err(e) = self.compute_forces(true) {
+            if let Err(e) = self.compute_forces(team, true) {
                 self.forces_valid = false;
                 return Err(e);
             }
@@ -646,7 +654,7 @@ impl World {
             pending_finish = true;
         }
         let t4 = Instant::now();
-        let out = self.finish_sweep(true);
+        let out = self.finish_sweep(team, true);
         self.timers.reduce += t4.elapsed().as_secs_f64();
         if let Some(e) = out.error {
             self.forces_valid = false;
@@ -658,13 +666,13 @@ impl World {
     }
 
     /// Evaluate all contact forces at the current positions (half-step velocities).
-    fn compute_forces(&mut self, update: bool) -> Result<()> {
+    fn compute_forces(&mut self, team: &Team, update: bool) -> Result<()> {
         let track = self.settings.track_energy && update;
-        let out = if track { self.particle_contacts::<true>(update) } else { self.particle_contacts::<false>(update) };
+        let out = if track { self.particle_contacts::<true>(team, update) } else { self.particle_contacts::<false>(team, update) };
         if let Some(e) = out.error {
             return Err(e);
         }
-        let wout = if track { self.wall_contacts::<true>(update) } else { self.wall_contacts::<false>(update) };
+        let wout = if track { self.wall_contacts::<true>(team, update) } else { self.wall_contacts::<false>(team, update) };
         if let Some(e) = wout.error {
             return Err(e);
         }
@@ -681,7 +689,7 @@ impl World {
     /// each block scatters its forces into the accumulators of its own elements in list order, and forces on
     /// elements of later blocks go to a per-block buffer that is applied afterwards in block order. Every
     /// element therefore sums its forces in the same order whatever the number of threads.
-    fn particle_contacts<const ENERGY: bool>(&mut self, update: bool) -> ChunkOut {
+    fn particle_contacts<const ENERGY: bool>(&mut self, team: &Team, update: bool) -> ChunkOut {
         let n = self.bodies.n_elems();
         self.acc.resize(n, [0.0; 3]);
         let nblocks = n.div_ceil(BLOCK);
@@ -715,7 +723,9 @@ impl World {
             LAW_LAMMPS => PairPass::block::<LAW_LAMMPS, ENERGY>,
             _ => PairPass::block::<LAW_MIXED, ENERGY>,
         };
-        let outs: Vec<ChunkOut> = self.cross.par_iter_mut().enumerate().map(|(blk, cross)| block(&pass, blk, cross)).collect();
+        let crosses = SyncPtr(self.cross.as_mut_ptr());
+        // SAFETY: task blk is the only user of cross[blk]
+        let outs = team.map(nblocks, |blk| block(&pass, blk, unsafe { crosses.at(blk) }));
         // Forces across blocks, applied in block order: the partial sum of every earlier block comes first.
         // Each target block is done in parallel; within it, source blocks in order, entries in list order.
         self.cross_stamp.resize(n, 0);
@@ -726,7 +736,8 @@ impl World {
         let acc = SyncPtr(self.acc.as_mut_ptr());
         let cacc = SyncPtr(self.cross_acc.as_mut_ptr());
         let stamp = SyncPtr(self.cross_stamp.as_mut_ptr());
-        (1..nblocks).into_par_iter().for_each(|b| {
+        team.map(nblocks.saturating_sub(1), |b| {
+            let b = b + 1;
             let mut touched: Vec<u32> = Vec::new();
             for (src, lists) in cross[..b].iter().enumerate() {
                 for &(j, f) in &lists[b - src - 1] {
@@ -755,7 +766,7 @@ impl World {
 
     /// Particle-wall contacts, in parallel chunks of the list that never split one element's entries, so each
     /// element sums its wall forces in list order (element, segment) whatever the number of threads.
-    fn wall_contacts<const ENERGY: bool>(&mut self, update: bool) -> ChunkOut {
+    fn wall_contacts<const ENERGY: bool>(&mut self, team: &Team, update: bool) -> ChunkOut {
         let wcs = &mut self.lists.wall_contacts;
         let mut pieces: Vec<&mut [WallContact]> = Vec::new();
         let mut rest: &mut [WallContact] = wcs;
@@ -772,68 +783,69 @@ impl World {
         let acc = SyncPtr(self.acc.as_mut_ptr());
         let (elems, segs, walls, mats) = (&self.bodies.elems, &self.segments, &self.walls, &self.materials);
         let (dt, step, max_overlap) = (self.settings.dt, self.step, self.settings.max_overlap);
-        let outs: Vec<ChunkOut> = pieces
-            .into_par_iter()
-            .map(|piece| {
-                let mut out = ChunkOut::default();
-                for wc in piece.iter_mut() {
-                    let e = &elems[wc.e as usize];
-                    let s = &segs[wc.seg as usize];
-                    let touching = wall_geometry(e, s, wc.seg, segs);
-                    let Some((qx, qy, rsq)) = touching else {
-                        reset_wall_contact(wc, update);
-                        continue;
-                    };
-                    let r = rsq.sqrt();
-                    let delta = e.r - r;
-                    if (delta / e.r > max_overlap || r == 0.0) && out.error.is_none() {
-                        out.error = Some(DemError::RunawayOverlap {
-                            step,
-                            body_a: e.body as usize,
-                            body_b: None,
-                            wall: Some(s.wall as usize),
-                            overlap_ratio: delta / e.r,
-                        });
-                    }
-                    let wall = &walls[s.wall as usize];
-                    let piv = wall.pivot();
-                    let vwx = wall.vel[0] - wall.omega * (qy - piv[1]);
-                    let vwy = wall.vel[1] + wall.omega * (qx - piv[0]);
-                    let p = mats.pair(e.material as usize, wall.material as usize);
-                    let kin = Kinematics {
-                        dx: e.x - qx,
-                        dy: e.y - qy,
-                        rsq,
-                        r,
-                        rinv: 1.0 / r,
-                        reach: e.r,
-                        vrx: e.vx - vwx,
-                        vry: e.vy - vwy,
-                        wr: e.r * e.w,
-                        dw: e.w - wall.omega,
-                        m_eff: e.m,
-                        kn: p.kn_wall(),
-                        ks: p.ks(p.kn_wall()),
-                        r1: e.r,
-                        r2: f64::INFINITY,
-                    };
-                    let f = force_law::<LAW_MIXED, ENERGY>(&kin, p, &mut wc.sx, &mut wc.sy, &mut wc.m, dt, update, &mut out.diss);
-                    wc.fx = f.fx;
-                    wc.fy = f.fy;
-                    wc.t = -e.r * f.tor_shear + f.m_roll;
-                    wc.qx = qx;
-                    wc.qy = qy;
-                    wc.touching = true;
-                    // after the particle contacts, in list order: a fixed summation order
-                    // SAFETY: the entries of one element all lie in this piece
-                    let a = unsafe { acc.at(wc.e as usize) };
-                    a[0] += wc.fx;
-                    a[1] += wc.fy;
-                    a[2] += wc.t;
+        let npieces = pieces.len();
+        let pieces = SyncPtr(pieces.as_mut_ptr());
+        let outs = team.map(npieces, |k| {
+            // SAFETY: task k is the only user of piece k
+            let piece: &mut [WallContact] = unsafe { pieces.at(k) };
+            let mut out = ChunkOut::default();
+            for wc in piece.iter_mut() {
+                let e = &elems[wc.e as usize];
+                let s = &segs[wc.seg as usize];
+                let touching = wall_geometry(e, s, wc.seg, segs);
+                let Some((qx, qy, rsq)) = touching else {
+                    reset_wall_contact(wc, update);
+                    continue;
+                };
+                let r = rsq.sqrt();
+                let delta = e.r - r;
+                if (delta / e.r > max_overlap || r == 0.0) && out.error.is_none() {
+                    out.error = Some(DemError::RunawayOverlap {
+                        step,
+                        body_a: e.body as usize,
+                        body_b: None,
+                        wall: Some(s.wall as usize),
+                        overlap_ratio: delta / e.r,
+                    });
                 }
-                out
-            })
-            .collect();
+                let wall = &walls[s.wall as usize];
+                let piv = wall.pivot();
+                let vwx = wall.vel[0] - wall.omega * (qy - piv[1]);
+                let vwy = wall.vel[1] + wall.omega * (qx - piv[0]);
+                let p = mats.pair(e.material as usize, wall.material as usize);
+                let kin = Kinematics {
+                    dx: e.x - qx,
+                    dy: e.y - qy,
+                    rsq,
+                    r,
+                    rinv: 1.0 / r,
+                    reach: e.r,
+                    vrx: e.vx - vwx,
+                    vry: e.vy - vwy,
+                    wr: e.r * e.w,
+                    dw: e.w - wall.omega,
+                    m_eff: e.m,
+                    kn: p.kn_wall(),
+                    ks: p.ks(p.kn_wall()),
+                    r1: e.r,
+                    r2: f64::INFINITY,
+                };
+                let f = force_law::<LAW_MIXED, ENERGY>(&kin, p, &mut wc.sx, &mut wc.sy, &mut wc.m, dt, update, &mut out.diss);
+                wc.fx = f.fx;
+                wc.fy = f.fy;
+                wc.t = -e.r * f.tor_shear + f.m_roll;
+                wc.qx = qx;
+                wc.qy = qy;
+                wc.touching = true;
+                // after the particle contacts, in list order: a fixed summation order
+                // SAFETY: the entries of one element all lie in this piece
+                let a = unsafe { acc.at(wc.e as usize) };
+                a[0] += wc.fx;
+                a[1] += wc.fy;
+                a[2] += wc.t;
+            }
+            out
+        });
         merge(outs)
     }
 
@@ -884,22 +896,22 @@ impl World {
     }
 
     /// Reduce the element forces to body forces, add gravity and local damping, and give the second half kick.
-    fn finish_sweep(&mut self, kick: bool) -> ChunkOut {
-        self.body_sweep(true, kick, false)
+    fn finish_sweep(&mut self, team: &Team, kick: bool) -> ChunkOut {
+        self.body_sweep(team, true, kick, false)
     }
 
-    fn start_sweep(&mut self) -> ChunkOut {
-        self.body_sweep(false, false, true)
+    fn start_sweep(&mut self, team: &Team) -> ChunkOut {
+        self.body_sweep(team, false, false, true)
     }
 
-    fn finish_and_start(&mut self) -> ChunkOut {
+    fn finish_and_start(&mut self, team: &Team) -> ChunkOut {
         self.record_walls();
-        self.body_sweep(true, true, true)
+        self.body_sweep(team, true, true, true)
     }
 
     /// One parallel sweep over bodies: optionally finish the previous step (reduce, kick), optionally start the
     /// next one (kick, drift, refresh elements).
-    fn body_sweep(&mut self, finish: bool, kick2: bool, start: bool) -> ChunkOut {
+    fn body_sweep(&mut self, team: &Team, finish: bool, kick2: bool, start: bool) -> ChunkOut {
         let nb = self.bodies.n_bodies();
         let ctx = SweepCtx {
             dt: self.settings.dt,
@@ -923,8 +935,7 @@ impl World {
             (false, _, true) => SweepCtx::chunk::<false, false, true>,
             _ => SweepCtx::chunk::<true, false, true>,
         };
-        let outs: Vec<ChunkOut> =
-            (0..nb).into_par_iter().step_by(BODY_CHUNK).map(|b0| chunk(&ctx, b0, (b0 + BODY_CHUNK).min(nb))).collect();
+        let outs = team.map(nb.div_ceil(BODY_CHUNK), |c| chunk(&ctx, c * BODY_CHUNK, ((c + 1) * BODY_CHUNK).min(nb)));
         merge(outs)
     }
 
