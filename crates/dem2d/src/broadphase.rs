@@ -58,6 +58,8 @@ pub struct NeighborLists {
 
 const CHUNK: usize = 512;
 
+/// Elements binned by cell (row-major), with copies of their positions, radii and bodies in the same order: the
+/// three cells of one stencil row are one contiguous run, scanned without touching the element array.
 struct Grid {
     x0: f64,
     y0: f64,
@@ -66,6 +68,10 @@ struct Grid {
     ny: usize,
     cell_start: Vec<u32>,
     items: Vec<u32>,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    r: Vec<f64>,
+    body: Vec<u32>,
 }
 
 impl Grid {
@@ -81,7 +87,19 @@ impl Grid {
         // Cap the grid size: far-flung elements share border cells (still correct, only slower).
         let nx = (((x1 - x0) * inv).floor() as usize + 1).min(1 << 14);
         let ny = (((y1 - y0) * inv).floor() as usize + 1).min(1 << 14);
-        let mut g = Grid { x0, y0, inv, nx, ny, cell_start: vec![0; nx * ny + 1], items: vec![0; elems.len()] };
+        let mut g = Grid {
+            x0,
+            y0,
+            inv,
+            nx,
+            ny,
+            cell_start: vec![0; nx * ny + 1],
+            items: vec![0; elems.len()],
+            x: vec![],
+            y: vec![],
+            r: vec![],
+            body: vec![],
+        };
         let cells: Vec<u32> = elems.iter().map(|e| g.cell_of(e.x, e.y) as u32).collect();
         for &c in &cells {
             g.cell_start[c as usize + 1] += 1;
@@ -94,7 +112,18 @@ impl Grid {
             g.items[fill[c as usize] as usize] = i as u32;
             fill[c as usize] += 1;
         }
+        g.x = g.items.iter().map(|&i| elems[i as usize].x).collect();
+        g.y = g.items.iter().map(|&i| elems[i as usize].y).collect();
+        g.r = g.items.iter().map(|&i| elems[i as usize].r).collect();
+        g.body = g.items.iter().map(|&i| elems[i as usize].body).collect();
         g
+    }
+
+    /// Item range of cells (cx0..=cx1, cy).
+    #[inline(always)]
+    fn row(&self, cx0: usize, cx1: usize, cy: usize) -> std::ops::Range<usize> {
+        let k = cy * self.nx;
+        self.cell_start[k + cx0] as usize..self.cell_start[k + cx1 + 1] as usize
     }
 
     #[inline(always)]
@@ -186,22 +215,15 @@ impl NeighborLists {
                     let ei = &elems[i];
                     let (cx, cy) = grid.coords(ei.x, ei.y);
                     let before = js.len();
+                    let (cx0, cx1) = (cx.saturating_sub(1), (cx + 1).min(grid.nx - 1));
                     for ny in cy.saturating_sub(1)..=(cy + 1).min(grid.ny - 1) {
-                        for nx in cx.saturating_sub(1)..=(cx + 1).min(grid.nx - 1) {
-                            for &j in grid.cell(nx, ny) {
-                                if j as usize <= i {
-                                    continue;
-                                }
-                                let ej = &elems[j as usize];
-                                if ej.body == ei.body {
-                                    continue;
-                                }
-                                let dx = ei.x - ej.x;
-                                let dy = ei.y - ej.y;
-                                let cut = ei.r + ej.r + skin;
-                                if dx * dx + dy * dy < cut * cut {
-                                    js.push(j);
-                                }
+                        for k in grid.row(cx0, cx1, ny) {
+                            let j = grid.items[k];
+                            let dx = ei.x - grid.x[k];
+                            let dy = ei.y - grid.y[k];
+                            let cut = ei.r + grid.r[k] + skin;
+                            if dx * dx + dy * dy < cut * cut && j as usize > i && grid.body[k] != ei.body {
+                                js.push(j);
                             }
                         }
                     }
