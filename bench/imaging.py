@@ -2,8 +2,8 @@
 
 Prints ``dataset=... particles=... particles_per_s=...`` lines for the generated sample set and the real
 ImageGrains photographs (segmented, and with their instance masks). Overlays and file output are not timed;
-the reference-outline IoU of labelled sets is. ``particles_per_cpu_s`` divides by the process CPU time,
-which is the fairer figure on a shared machine.
+the reference-outline IoU of labelled sets is (its median is printed as ``median_iou``).
+``particles_per_cpu_s`` divides by the process CPU time, which is the fairer figure on a shared machine.
 
     PYTHONPATH=python python bench/imaging.py [--n 660] [--real tests/data/imagegrains-fh/FH]
 """
@@ -37,9 +37,11 @@ def run(name: str, folders: list[Path], **kw) -> None:
         rows += analyze_path(f, **kw).rows
     dt, dc = time.perf_counter() - t0, time.process_time() - c0
     d = np.median([r["feret_max_mm"] / r["mm_per_px"] for r in rows]) if rows else 0
+    ious = [r["true_outline_iou"] for r in rows if r.get("true_outline_iou") is not None]
+    iou = f" median_iou={np.median(ious):.4f}" if ious else ""
     print(
         f"dataset={name} particles={len(rows)} seconds={dt:.2f} particles_per_s={len(rows) / dt:.1f} "
-        f"particles_per_cpu_s={len(rows) / dc:.1f} median_feret_px={d:.0f}"
+        f"particles_per_cpu_s={len(rows) / dc:.1f} median_feret_px={d:.0f}{iou}"
     )
 
 

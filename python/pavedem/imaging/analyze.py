@@ -307,6 +307,7 @@ def analyze_path(
     labels = io.read_labels(folder)
     truth_file = folder / "true_outlines.npz"
     truth = np.load(truth_file) if truth_file.is_file() else None
+    truth_keys = set(truth.files) if truth is not None else set()
     result = AnalysisResult()
     if not files:
         result.warnings.append(f"{path}: no image files ({', '.join(io.IMAGE_SUFFIXES)})")
@@ -323,8 +324,7 @@ def analyze_path(
     for f in tqdm(files, desc="images", unit="img", disable=not progress):
         s = mm_per_px if mm_per_px is not None else scales.get(f.name, scales.get(f.stem))
         try:
-            raw = io.read_raw(f)
-            sha = io.sha256_file(f)
+            raw, sha = io.read_raw_sha256(f)
             mpath = io.mask_for(f)
             m = io.read_mask(mpath) if mpath is not None else None
             r = analyze_array(
@@ -337,7 +337,7 @@ def analyze_path(
                 ga_pixel=ga_pixel,
                 image_sha256=sha,
                 labels=labels.get(f.name),
-                true_outlines=(lambda k: truth[k] if k in truth.files else None) if truth is not None else None,
+                true_outlines=(lambda k: truth[k] if k in truth_keys else None) if truth is not None else None,
                 reference_mask=None if use_masks else m,
             )
         except (io.ImageReadError, ValueError) as exc:

@@ -84,24 +84,43 @@ def to_grey(arr: np.ndarray, name: str = "image") -> np.ndarray:
 
 def read_raw(path: Path) -> np.ndarray:
     """Read an image file into its native array (no conversion). Raises ImageReadError on any failure."""
+    return decode_raw(_file_bytes(path), path)
+
+
+def read_raw_sha256(path: Path) -> tuple[np.ndarray, str]:
+    """:func:`read_raw` and the file's SHA-256, from one read of the file."""
+    data = _file_bytes(path)
+    return decode_raw(data, path), hashlib.sha256(data).hexdigest()
+
+
+def _file_bytes(path: Path) -> bytes:
     path = Path(path)
     if not path.is_file():
         raise ImageReadError(f"{path}: no such file")
-    if path.stat().st_size == 0:
+    data = path.read_bytes()
+    if not data:
         raise ImageReadError(f"{path}: file is empty")
+    return data
+
+
+def decode_raw(data: bytes, path: Path) -> np.ndarray:
+    """Decode the bytes of an image file (format from ``path``'s suffix) into its native array."""
+    import io as _io
+
+    path = Path(path)
     suffix = path.suffix.lower()
     try:
         if suffix in (".tif", ".tiff"):
             import tifffile
 
-            with tifffile.TiffFile(path) as tf:
+            with tifffile.TiffFile(_io.BytesIO(data)) as tf:
                 if len(tf.pages) > 1:
                     raise ImageReadError(f"{path}: multi-page TIFF ({len(tf.pages)} pages); pass one slice")
                 arr = tf.asarray()
         else:
             from PIL import Image
 
-            with Image.open(path) as im:
+            with Image.open(_io.BytesIO(data)) as im:
                 if getattr(im, "n_frames", 1) > 1:
                     raise ImageReadError(f"{path}: animated/multi-frame image; pass one frame")
                 if im.mode in ("P", "PA", "LA", "CMYK", "YCbCr"):
@@ -124,7 +143,8 @@ def sha256_file(path: Path) -> str:
 def read_image(path: Path) -> tuple[np.ndarray, str]:
     """Read one image file as float32 grey in [0, 1] and return it with the file's SHA-256."""
     path = Path(path)
-    return to_grey(read_raw(path), name=str(path)), sha256_file(path)
+    raw, sha = read_raw_sha256(path)
+    return to_grey(raw, name=str(path)), sha
 
 
 def is_mask_file(path: Path) -> bool:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from dataclasses import field as dc_field
+from functools import lru_cache
 
 import numpy as np
 from scipy import ndimage as ndi
@@ -145,7 +146,7 @@ class SegmentResult:
         """Labels at the full image resolution (nearest-neighbour upsampling of :attr:`labels`)."""
         if self.factor == 1:
             return self.labels
-        up = np.repeat(np.repeat(self.labels, self.factor, 0), self.factor, 1)
+        up = _upsample(self.labels, self.factor)
         out = np.zeros(self.shape, np.int32)
         h, w = min(up.shape[0], self.shape[0]), min(up.shape[1], self.shape[1])
         out[:h, :w] = up[:h, :w]
@@ -370,7 +371,9 @@ def _otsu(img: np.ndarray, lo: float | None = None, hi: float | None = None) -> 
 
     lo = float(img.min()) if lo is None else lo
     hi = float(img.max()) if hi is None else hi
-    idx = ((img - lo) * (1023.0 / (hi - lo))).astype(np.intp)
+    t = img - lo  # the same float32 arithmetic as ((img - lo) * k), one temporary fewer
+    t *= 1023.0 / (hi - lo)
+    idx = t.astype(np.intp)
     counts = np.bincount(idx.ravel(), minlength=1024)
     centres = lo + (np.arange(1024) + 0.5) * ((hi - lo) / 1024.0)
     return float(threshold_otsu(hist=(counts, centres)))
@@ -432,24 +435,31 @@ def _largest_iso_loop(f: np.ndarray, level: float) -> np.ndarray | None:
     interpolation, the start at the end of the loop's last segment in raster order (where skimage's
     assembly closes it). skimage links segments through a Python dict, which is most of its time on a
     particle crop; here the segments are linked by edge index and ordered by pointer jumping. Falls back
-    to skimage when a value equals the level (skimage then joins segments by coordinates) or when a line
-    reaches the array border (open lines).
+    to skimage when a value equal to the level lies on a crossed edge (skimage then joins segments by
+    coordinates) or when a line reaches the array border (open lines). A float32 ``f`` is not copied.
     """
-    f = np.asarray(f, np.float64)
+    f = np.asarray(f)
+    if f.dtype != np.float32:
+        f = f.astype(np.float64, copy=False)
     H, W = f.shape
-    b = f > level
-    if H < 3 or W < 3 or (f == level).any() or b[0].any() or b[-1].any() or b[:, 0].any() or b[:, -1].any():
+    b, eq = _above(f, level)
+    if H < 3 or W < 3 or b[0].any() or b[-1].any() or b[:, 0].any() or b[:, -1].any() or _level_on_line(b, eq):
         from skimage.measure import find_contours
 
-        return _largest_closed(find_contours(f, level))
-    u = b.view(np.uint8)
-    case = u[:-1, :-1] | (u[:-1, 1:] << 1) | (u[1:, :-1] << 2) | (u[1:, 1:] << 3)
-    act = np.flatnonzero((case != 0) & (case != 15))  # raster order = skimage's processing order
+        return _largest_closed(find_contours(f.astype(np.float64), level))
+    # active cells (corners not all on one side) = cells with a crossed edge; raster order = skimage's
+    hx = b[:, 1:] != b[:, :-1]
+    vy = b[1:] != b[:-1]
+    cell = hx[:-1] | hx[1:]
+    cell |= vy[:, :-1]
+    cell |= vy[:, 1:]
+    act = np.flatnonzero(cell)
     if act.size == 0:
         return None
-    k = case.ravel()[act]
     r, c = np.divmod(act, W - 1)
     node = r * W + c
+    u = b.ravel().view(np.uint8)
+    k = u[node] | (u[node + 1] << 1) | (u[node + W] << 2) | (u[node + W + 1] << 3)
     HW = H * W
     # edge ids: horizontal (r, c)-(r, c+1) -> r W + c, vertical (r, c)-(r+1, c) -> HW + r W + c
     E = np.stack([node, node + W, node + HW, node + HW + 1], axis=1)
@@ -485,20 +495,21 @@ def _largest_iso_loop(f: np.ndarray, level: float) -> np.ndarray | None:
     e = np.where(is_h, ids, ids - HW)
     er, ec = np.divmod(e, W)
     fl = f.ravel()
-    fa = fl[e]
-    fb = fl[np.where(is_h, e + 1, np.minimum(e + W, HW - 1))]
+    fa = fl[e].astype(np.float64)
+    fb = fl[np.where(is_h, e + 1, np.minimum(e + W, HW - 1))].astype(np.float64)
     frac = (level - fa) / (fb - fa)
     y = np.where(is_h, er, er + frac)
     x = np.where(is_h, ec + frac, ec)
-    loops, inv, cnt = np.unique(lab, return_inverse=True, return_counts=True)
-    area = np.abs(0.5 * np.bincount(inv, x * y[nxt] - x[nxt] * y))
-    area[cnt < 4] = -1.0  # skimage's _largest_closed needs 4 distinct points
+    # per loop (indexed by its label): point count, area, first segment in processing order
+    cnt = np.bincount(lab, minlength=n)
+    area = np.abs(0.5 * np.bincount(lab, x * y[nxt] - x[nxt] * y, minlength=n))
+    area[cnt < 4] = -1.0  # skimage's _largest_closed needs 4 distinct points (and labels without a loop)
     if area.max() <= 0:
         return None
-    first = np.full(len(loops), np.iinfo(np.int64).max)
-    np.minimum.at(first, inv, kk)
+    first = np.full(n, np.iinfo(np.int64).max)
+    np.minimum.at(first, lab, kk)
     cand = np.flatnonzero(area == area.max())
-    nodes = np.flatnonzero(inv == cand[np.argmin(first[cand])])  # ties: the loop skimage lists first
+    nodes = np.flatnonzero(lab == cand[np.argmin(first[cand])])  # ties: the loop skimage lists first
     L = len(nodes)
     loc = np.full(n, -1, np.int64)
     loc[nodes] = np.arange(L)
@@ -521,6 +532,36 @@ def _largest_iso_loop(f: np.ndarray, level: float) -> np.ndarray | None:
     return out
 
 
+def _above(f: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray | None]:
+    """``f > level`` and ``f == level`` (None when no value can equal it), as float64 comparisons.
+
+    A float32 ``f`` is compared with the largest float32 not above ``level`` instead of being copied to
+    float64: for float32 x, ``x > level`` exactly when x exceeds that value.
+    """
+    lv = np.float64(level)
+    if f.dtype != np.float32:
+        return f > lv, f == lv
+    t = np.float32(lv)
+    exact = np.float64(t) == lv
+    if np.float64(t) > lv:
+        t = np.nextafter(t, np.float32(-np.inf))
+    return f > t, (f == t) if exact else None
+
+
+def _level_on_line(b: np.ndarray, eq: np.ndarray | None) -> bool:
+    """True when a value equal to the level lies on a crossed edge (next to a value above it).
+
+    Only there does marching squares put a point exactly on a grid node, where skimage joins segments
+    by coordinates; a value equal to the level with no neighbour above it touches no segment.
+    """
+    if eq is None or not eq.any():
+        return False
+    return bool(
+        (eq[:, :-1] & b[:, 1:]).any() or (eq[:, 1:] & b[:, :-1]).any()
+        or (eq[:-1] & b[1:]).any() or (eq[1:] & b[:-1]).any()
+    )  # fmt: skip
+
+
 def _canny(image: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
     """``skimage.feature.canny(image, sigma, mask=mask)`` with its default thresholds, for float32 images.
 
@@ -528,25 +569,34 @@ def _canny(image: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
     non-maximum suppression, hysteresis 0.1 / 0.2 by 8-connected labels) without the wrapper's input
     conversions, which cost as much as the filtering on a particle crop. Other dtypes go to skimage.
     """
-    try:
-        from skimage.feature._canny_cy import _nonmaximum_suppression_bilinear
-    except ImportError:  # private in skimage; keep working if it moves
-        _nonmaximum_suppression_bilinear = None
-    if image.dtype != np.float32 or _nonmaximum_suppression_bilinear is None:
+    if image.dtype != np.float32 or _nms_bilinear() is None:
         from skimage.feature import canny
 
         return canny(image, sigma=sigma, mask=mask)
-    bleed = ndi.gaussian_filter(mask.astype(np.float32), sigma, mode="constant", cval=0.0)
+    return _canny_masked(np.where(mask, image, np.float32(0)), mask, sigma)
+
+
+def _nms_bilinear():
+    """skimage's Cython non-maximum suppression (private in skimage; None if it moves)."""
+    try:
+        from skimage.feature._canny_cy import _nonmaximum_suppression_bilinear
+    except ImportError:
+        return None
+    return _nonmaximum_suppression_bilinear
+
+
+def _canny_masked(masked: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
+    """Body of :func:`_canny` for a float32 image already set to 0 outside ``mask``."""
+    bleed = _gaussian(mask.astype(np.float32), sigma, mode="constant")
     bleed += np.finfo(np.float32).eps
-    sm = ndi.gaussian_filter(np.where(mask, image, np.float32(0)), sigma, mode="constant", cval=0.0)
+    sm = _gaussian(masked, sigma, mode="constant")
     sm /= bleed
-    eroded = ndi.binary_erosion(mask, np.ones((3, 3), bool), border_value=0)
-    js = ndi.sobel(sm, axis=1)
-    isb = ndi.sobel(sm, axis=0)
+    js = _sobel(sm, 1)
+    isb = _sobel(sm, 0)
     mag = isb * isb
     mag += js * js
     np.sqrt(mag, out=mag)
-    low = _nonmaximum_suppression_bilinear(isb, js, mag, eroded, 0.1)
+    low = _nms_bilinear()(isb, js, mag, _erode8(mask), 0.1)
     low_mask = low > 0
     labels, count = ndi.label(low_mask, np.ones((3, 3), bool))
     if count == 0:
@@ -555,6 +605,61 @@ def _canny(image: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
     good[labels[low_mask & (low >= 0.2)]] = True
     good[0] = False
     return good[labels]
+
+
+@lru_cache(maxsize=16)
+def _gauss_weights(sigma: float, truncate: float) -> np.ndarray:
+    """The correlation weights of ``scipy.ndimage.gaussian_filter1d(sigma, truncate=truncate)``."""
+    from scipy.ndimage._filters import _gaussian_kernel1d
+
+    return np.ascontiguousarray(_gaussian_kernel1d(sigma, 0, int(truncate * float(sigma) + 0.5))[::-1])
+
+
+def _gaussian(a: np.ndarray, sigma: float, mode: str = "reflect", truncate: float = 4.0) -> np.ndarray:
+    """``ndi.gaussian_filter(a, sigma, mode=mode, truncate=truncate)`` of a 2D array, the same two passes.
+
+    The kernel is built once per (sigma, truncate) instead of once per call and axis; the per-call
+    overhead is what counts on a particle crop.
+    """
+    w = _gauss_weights(float(sigma), float(truncate))
+    out = np.empty_like(a)
+    ndi.correlate1d(a, w, 0, out, mode, 0.0)
+    ndi.correlate1d(out, w, 1, out, mode, 0.0)
+    return out
+
+
+_SOBEL_D, _SOBEL_S = np.array([-1.0, 0.0, 1.0]), np.array([1.0, 2.0, 1.0])
+
+
+def _sobel(a: np.ndarray, axis: int) -> np.ndarray:
+    """``ndi.sobel(a, axis)`` of a 2D array (reflect mode), the same two correlation passes."""
+    out = np.empty_like(a)
+    ndi.correlate1d(a, _SOBEL_D, axis, out, "reflect", 0.0)
+    ndi.correlate1d(out, _SOBEL_S, 1 - axis, out, "reflect", 0.0)
+    return out
+
+
+def _erode8(a: np.ndarray) -> np.ndarray:
+    """``ndi.binary_erosion(a, np.ones((3, 3)), border_value=0)`` by slicing (a 3-run along rows, then columns)."""
+    out = np.zeros_like(a)
+    if a.shape[0] < 3 or a.shape[1] < 3:
+        return out
+    run = a[:, :-2] & a[:, 1:-1]
+    run &= a[:, 2:]
+    mid = out[1:-1, 1:-1]
+    np.logical_and(run[:-2], run[1:-1], out=mid)
+    mid &= run[2:]
+    return out
+
+
+def _dilate4(a: np.ndarray) -> np.ndarray:
+    """One step of taxicab dilation (4-neighbour cross) inside the array, by slicing."""
+    out = a.copy()
+    out[1:] |= a[:-1]
+    out[:-1] |= a[1:]
+    out[:, 1:] |= a[:, :-1]
+    out[:, :-1] |= a[:, 1:]
+    return out
 
 
 def _erode4(a: np.ndarray) -> np.ndarray:
@@ -592,34 +697,86 @@ def particle_contours(seg: SegmentResult, config: SegmentConfig | None = None) -
             f = ndi.gaussian_filter(np.pad(own.astype(np.float64), 2), 0.8)
             level, off, r0, c0 = 0.5, 2, rs0, cs0
         else:
-            # the particle's neighbourhood (8 px, not into other particles); outside it the field is
-            # flattened to the background so that neighbours do not join the iso-line
-            d_out = ndi.distance_transform_cdt(~own, metric="taxicab")
-            near = (d_out <= 8 // fct) & ((crop == 0) | own)
-            # Canny (detection resolution) on the boundary band: grey level of the steepest gradient
+            near, band = _neighbourhood(own, crop, fct)
             fs = seg.field[rs0:rs1, cs0:cs1]
-            bg = near & ~own
-            low = float(fs[bg].min()) if bg.any() else float(fs.min())
-            edges = _canny(np.where(near, fs, fs.dtype.type(low)), near, cfg.canny_sigma)
-            inner = own
-            for _ in range(n_band):
-                inner = _erode4(inner)
-            vals = fs[edges & (d_out <= 4 // fct) & ~inner]
-            level = float(np.median(vals)) if vals.size >= 8 else seg.level
-            if not low < level < float(fs.max()):
-                level = seg.level
-            # full-resolution field of the crop, flattened to `low` outside the neighbourhood and padded
+            level, low = _canny_level(fs, own, near, band, n_band, cfg.canny_sigma, seg.level)
             r0, r1, c0, c1 = rs0 * fct, min(rs1 * fct, HF), cs0 * fct, min(cs1 * fct, WF)
-            if fct == 1:
-                fr = fs
-            else:
-                fr = seg.sign * ndi.gaussian_filter(seg.image[r0:r1, c0:c1], cfg.sigma, truncate=3.0)
-                near = np.repeat(np.repeat(near, fct, 0), fct, 1)[: r1 - r0, : c1 - c0]
-            f = np.full((fr.shape[0] + 2, fr.shape[1] + 2), low, fr.dtype)
-            np.copyto(f[1:-1, 1:-1], fr, where=near)
+            f = _contour_field(seg, fs, near, (r0, r1, c0, c1), low, cfg.sigma)
             off = 1
         c = _largest_iso_loop(f, level)
         if c is None:
             continue
         out[i] = np.column_stack([c[:, 1] + c0 - off, c[:, 0] + r0 - off])
     return out
+
+
+def _neighbourhood(own: np.ndarray, crop: np.ndarray, fct: int) -> tuple[np.ndarray, np.ndarray]:
+    """The particle's neighbourhood ``near`` and boundary band ``band`` in its label crop.
+
+    ``near``: pixels within 8 // fct taxicab steps of the particle and not in another particle (outside
+    it the contour field is flattened, so that neighbours do not join the iso-line); ``band``: pixels
+    within 4 // fct steps (where the Canny edges are read). Taxicab distance <= k is the k-fold
+    4-neighbour dilation, cheaper than a distance transform for these few steps.
+    """
+    k_near, k_band = 8 // fct, 4 // fct
+    grow, band = own, own
+    for k in range(1, k_near + 1):
+        grow = _dilate4(grow)
+        if k == k_band:
+            band = grow
+    return grow & ((crop == 0) | own), band
+
+
+def _canny_level(
+    fs: np.ndarray, own: np.ndarray, near: np.ndarray, band: np.ndarray, n_band: int, sigma: float, fallback: float
+) -> tuple[float, float]:
+    """Grey level of the steepest gradient on the particle's boundary, and the background level ``low``.
+
+    The level is the median of the field at the Canny edge pixels (detection resolution, detector limited
+    to ``near``) that lie in ``band`` but not ``n_band`` pixels inside the particle; ``fallback`` (the
+    Otsu level) when fewer than 8 such pixels exist or the median leaves (low, max).
+    """
+    bg = near & ~own
+    low = float(fs[bg].min()) if bg.any() else float(fs.min())
+    if fs.dtype == np.float32 and _nms_bilinear() is not None:
+        edges = _canny_masked(np.where(near, fs, np.float32(0)), near, sigma)
+    else:
+        edges = _canny(np.where(near, fs, fs.dtype.type(low)), near, sigma)
+    inner = own
+    for _ in range(n_band):
+        inner = _erode4(inner)
+    vals = fs[edges & band & ~inner]
+    level = float(np.median(vals)) if vals.size >= 8 else fallback
+    if not low < level < float(fs.max()):
+        level = fallback
+    return level, low
+
+
+def _upsample(a: np.ndarray, f: int) -> np.ndarray:
+    """Nearest-neighbour upsampling by ``f`` (each value becomes an f x f block).
+
+    Columns by ``np.repeat``, rows by copying whole repeated rows (faster than repeating along both axes
+    or a 4D broadcast).
+    """
+    h, w = a.shape
+    cols = np.repeat(a, f, axis=1)
+    return np.broadcast_to(cols[:, None, :], (h, f, w * f)).reshape(h * f, w * f)
+
+
+def _contour_field(seg: SegmentResult, fs: np.ndarray, near: np.ndarray, box: tuple, low: float, sigma: float) -> np.ndarray:
+    """Full-resolution field of a crop ``box = (r0, r1, c0, c1)``, flattened to ``low`` outside ``near``, padded by 1.
+
+    ``fs`` is the crop of the detection field (used as it is at full resolution); for binned detection
+    the crop of the image is smoothed again (radius 3 sigma) and ``near`` upsampled.
+    """
+    r0, r1, c0, c1 = box
+    fct = seg.factor
+    if fct == 1:
+        fr = fs
+    else:
+        fr = _gaussian(seg.image[r0:r1, c0:c1], sigma, truncate=3.0)
+        fr *= fr.dtype.type(seg.sign)  # exact: sign is +-1
+        near = _upsample(near, fct)[: r1 - r0, : c1 - c0]
+    f = np.full((fr.shape[0] + 2, fr.shape[1] + 2), low, fr.dtype)
+    np.copyto(f[1:-1, 1:-1], fr, where=near)
+    return f

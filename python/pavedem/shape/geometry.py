@@ -18,7 +18,19 @@ __all__ = [
     "resample",
     "smooth",
     "turning_normals",
+    "roll_next",
+    "roll_prev",
 ]
+
+
+def roll_next(a: np.ndarray) -> np.ndarray:
+    """``np.roll(a, -1, axis=0)``: row i holds row i + 1 (cyclic). The same values, without np.roll's overhead."""
+    return np.concatenate((a[1:], a[:1]))
+
+
+def roll_prev(a: np.ndarray) -> np.ndarray:
+    """``np.roll(a, 1, axis=0)``: row i holds row i - 1 (cyclic)."""
+    return np.concatenate((a[-1:], a[:-1]))
 
 
 def as_contour(contour, min_points: int = 3, name: str = "contour") -> np.ndarray:
@@ -62,18 +74,18 @@ def as_contour(contour, min_points: int = 3, name: str = "contour") -> np.ndarra
 def signed_area(c: np.ndarray) -> float:
     """Shoelace area of a closed polygon, positive when counter-clockwise (units^2)."""
     x, y = c[:, 0], c[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    return 0.5 * float(np.dot(x, roll_next(y)) - np.dot(roll_next(x), y))
 
 
 def perimeter(c: np.ndarray) -> float:
     """Length of the closed polygon (units)."""
-    return float(np.sum(np.hypot(*(np.roll(c, -1, axis=0) - c).T)))
+    return float(np.sum(np.hypot(*(roll_next(c) - c).T)))
 
 
 def centroid(c: np.ndarray) -> np.ndarray:
     """Area centroid (x, y) of a closed polygon (units)."""
     x, y = c[:, 0], c[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    xn, yn = roll_next(x), roll_next(y)
     cross = x * yn - xn * y
     a = cross.sum() / 2.0
     return np.array([((x + xn) * cross).sum() / (6 * a), ((y + yn) * cross).sum() / (6 * a)])
@@ -126,6 +138,6 @@ def turning_normals(c: np.ndarray) -> np.ndarray:
     The outward normal of a CCW outline is the tangent turned by -90 degrees; it is the direction of the
     image-intensity gradient of a particle brighter than its background. Tangents use central differences.
     """
-    d = np.roll(c, -1, axis=0) - np.roll(c, 1, axis=0)
+    d = roll_next(c) - roll_prev(c)
     theta = np.arctan2(-d[:, 0], d[:, 1])  # normal (dy, -dx)
     return np.unwrap(theta)

@@ -17,6 +17,7 @@ intensity gradient, so this is "theta of the smoothed image gradient" without re
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import shapely
@@ -26,6 +27,8 @@ from pavedem.shape.geometry import (
     centroid,
     perimeter,
     resample,
+    roll_next,
+    roll_prev,
     signed_area,
     smooth,
     turning_normals,
@@ -208,7 +211,7 @@ def _polar(c: np.ndarray, step_deg: float, p: np.ndarray) -> tuple[np.ndarray, n
     ang = np.radians(np.arange(0.0, 360.0, step_deg))
     u = np.column_stack([np.cos(ang), np.sin(ang)])  # (M, 2)
     a = c - p
-    e = np.roll(c, -1, axis=0) - c  # (K, 2)
+    e = roll_next(c) - c  # (K, 2)
     den = u[:, :1] * e[None, :, 1] - u[:, 1:] * e[None, :, 0]  # cross(u, e)   (M, K)
     t_num = a[None, :, 0] * e[None, :, 1] - a[None, :, 1] * e[None, :, 0]  # cross(a, e)
     s_num = a[None, :, 0] * u[:, 1:] - a[None, :, 1] * u[:, :1]  # cross(a, u)
@@ -235,7 +238,7 @@ def form2d(contour, step_deg: float = 5.0) -> float:
 
 
 def _form2d(r: np.ndarray) -> float:
-    return float(np.sum(np.abs(np.roll(r, -1) - r) / r))
+    return float(np.sum(np.abs(roll_next(r) - r) / r))
 
 
 def _moments(c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
@@ -243,7 +246,7 @@ def _moments(c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
     a = signed_area(c)
     g = centroid(c)
     x, y = (c - g).T
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    xn, yn = roll_next(x), roll_next(y)
     cr = x * yn - xn * y
     ixx = np.sum(cr * (x * x + x * xn + xn * xn)) / 12.0
     iyy = np.sum(cr * (y * y + y * yn + yn * yn)) / 12.0
@@ -290,7 +293,7 @@ def feret(hull: np.ndarray) -> dict[str, float]:
     dx = h[:, None, 0] - h[None, :, 0]
     dy = h[:, None, 1] - h[None, :, 1]
     fmax = float(np.sqrt((dx * dx + dy * dy).max()))
-    e = np.roll(h, -1, axis=0) - h
+    e = roll_next(h) - h
     e = e / np.hypot(*e.T)[:, None]
     nrm = np.column_stack([-e[:, 1], e[:, 0]])
     pn = h @ nrm.T  # (H, E)
@@ -311,17 +314,26 @@ def sieve_size(hull: np.ndarray, n_angles: int = 360) -> float:
     """
     h = np.asarray(hull, float)
 
-    def side(phi: np.ndarray) -> np.ndarray:
-        cs, sn = np.cos(phi), np.sin(phi)
+    def side(cs: np.ndarray, sn: np.ndarray) -> np.ndarray:
         px = h[:, 0, None] * cs - h[:, 1, None] * sn
         py = h[:, 0, None] * sn + h[:, 1, None] * cs
         return np.maximum(px.max(0) - px.min(0), py.max(0) - py.min(0))
 
-    phi = np.linspace(0, np.pi / 2, n_angles, endpoint=False)
-    k = int(np.argmin(side(phi)))
+    phi, cs, sn = _quarter_turn(int(n_angles))
+    k = int(np.argmin(side(cs, sn)))
     step = phi[1] - phi[0]
     fine = phi[k] + np.linspace(-step, step, 41)
-    return float(side(fine).min())
+    return float(side(np.cos(fine), np.sin(fine)).min())
+
+
+@lru_cache(maxsize=8)
+def _quarter_turn(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ``n`` scan angles of :func:`sieve_size` over 90 degrees with their cosines and sines (read-only)."""
+    phi = np.linspace(0, np.pi / 2, n, endpoint=False)
+    out = (phi, np.cos(phi), np.sin(phi))
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def _kasa_radius(p: np.ndarray) -> float:
@@ -354,8 +366,9 @@ def _roundness(c: np.ndarray, r_inscribed: float, sigma_frac: float) -> float:
     """Wadell roundness of an already resampled CCW contour."""
     ds = perimeter(c) / len(c)
     c = smooth(c, sigma_frac * r_inscribed / ds)
-    d1 = (np.roll(c, -1, axis=0) - np.roll(c, 1, axis=0)) / 2.0
-    d2 = np.roll(c, -1, axis=0) - 2 * c + np.roll(c, 1, axis=0)
+    cn, cp = roll_next(c), roll_prev(c)
+    d1 = (cn - cp) / 2.0
+    d2 = cn - 2 * c + cp
     kappa = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.hypot(*d1.T) ** 3
     corner = kappa * r_inscribed > 1.0
     if not corner.any():
