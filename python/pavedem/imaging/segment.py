@@ -436,17 +436,16 @@ def _largest_iso_loop(f: np.ndarray, level: float) -> np.ndarray | None:
     assembly closes it). skimage links segments through a Python dict, which is most of its time on a
     particle crop; here the segments are linked by edge index and ordered by pointer jumping. Falls back
     to skimage when a value equal to the level lies on a crossed edge (skimage then joins segments by
-    coordinates) or when a line reaches the array border (open lines). A float32 ``f`` is not copied.
+    coordinates; elsewhere such a value touches no segment) or when a line reaches the array border (open
+    lines). A float32 ``f`` is not copied.
     """
     f = np.asarray(f)
     if f.dtype != np.float32:
         f = f.astype(np.float64, copy=False)
     H, W = f.shape
-    b, eq = _above(f, level)
-    if H < 3 or W < 3 or b[0].any() or b[-1].any() or b[:, 0].any() or b[:, -1].any() or _level_on_line(b, eq):
-        from skimage.measure import find_contours
-
-        return _largest_closed(find_contours(f.astype(np.float64), level))
+    b = _above(f, level)
+    if H < 3 or W < 3 or b[0].any() or b[-1].any() or b[:, 0].any() or b[:, -1].any():
+        return _skimage_loop(f, level)
     # active cells (corners not all on one side) = cells with a crossed edge; raster order = skimage's
     hx = b[:, 1:] != b[:, :-1]
     vy = b[1:] != b[:-1]
@@ -474,9 +473,7 @@ def _largest_iso_loop(f: np.ndarray, level: float) -> np.ndarray | None:
     ids = fr[order]
     to_c = np.searchsorted(ids, to)
     if np.any(ids[1:] == ids[:-1]) or np.any(to_c >= n) or not np.array_equal(ids[np.minimum(to_c, n - 1)], to):
-        from skimage.measure import find_contours  # not a set of closed loops (cannot happen when padded)
-
-        return _largest_closed(find_contours(f, level))
+        return _skimage_loop(f, level)  # not a set of closed loops (cannot happen when padded)
     # node j = edge ids[j]; nxt[j] = node reached by the segment leaving j; kk[j] = that segment's order
     inv_order = np.empty(n, np.int64)
     inv_order[order] = np.arange(n)
@@ -497,6 +494,8 @@ def _largest_iso_loop(f: np.ndarray, level: float) -> np.ndarray | None:
     fl = f.ravel()
     fa = fl[e].astype(np.float64)
     fb = fl[np.where(is_h, e + 1, np.minimum(e + W, HW - 1))].astype(np.float64)
+    if (fa == level).any() or (fb == level).any():
+        return _skimage_loop(f, level)  # a point exactly on a grid node: skimage joins by coordinates
     frac = (level - fa) / (fb - fa)
     y = np.where(is_h, er, er + frac)
     x = np.where(is_h, ec + frac, ec)
@@ -532,35 +531,26 @@ def _largest_iso_loop(f: np.ndarray, level: float) -> np.ndarray | None:
     return out
 
 
-def _above(f: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray | None]:
-    """``f > level`` and ``f == level`` (None when no value can equal it), as float64 comparisons.
+def _above(f: np.ndarray, level: float) -> np.ndarray:
+    """``f > level`` as a float64 comparison.
 
     A float32 ``f`` is compared with the largest float32 not above ``level`` instead of being copied to
     float64: for float32 x, ``x > level`` exactly when x exceeds that value.
     """
     lv = np.float64(level)
     if f.dtype != np.float32:
-        return f > lv, f == lv
+        return f > lv
     t = np.float32(lv)
-    exact = np.float64(t) == lv
     if np.float64(t) > lv:
         t = np.nextafter(t, np.float32(-np.inf))
-    return f > t, (f == t) if exact else None
+    return f > t
 
 
-def _level_on_line(b: np.ndarray, eq: np.ndarray | None) -> bool:
-    """True when a value equal to the level lies on a crossed edge (next to a value above it).
+def _skimage_loop(f: np.ndarray, level: float) -> np.ndarray | None:
+    """``_largest_closed(skimage.measure.find_contours(f, level))``: the reference the fast path reproduces."""
+    from skimage.measure import find_contours
 
-    Only there does marching squares put a point exactly on a grid node, where skimage joins segments
-    by coordinates; a value equal to the level with no neighbour above it touches no segment.
-    """
-    if eq is None or not eq.any():
-        return False
-    return bool(
-        (eq[:, :-1] & b[:, 1:]).any() or (eq[:, 1:] & b[:, :-1]).any()
-        or (eq[:-1] & b[1:]).any() or (eq[1:] & b[:-1]).any()
-    )  # fmt: skip
-
+    return _largest_closed(find_contours(np.asarray(f, np.float64), level))
 
 def _canny(image: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
     """``skimage.feature.canny(image, sigma, mask=mask)`` with its default thresholds, for float32 images.
