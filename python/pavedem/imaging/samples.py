@@ -25,8 +25,15 @@ driven wear (Bloore 1977: abrasion speed grows with local curvature) approximate
 smoothing of the outline with ``round_sigma`` x d_eq arc length, which removes asperities and rounds
 corners; (c) **wear**: uniform removal of a layer ``wear`` x d_eq (a negative buffer). The mass loss
 (area fraction) is recorded per particle; the change of GA and the other indices is a *result*.
-Greywacke is given a larger susceptibility than basalt (typical LA coefficients about 12 for basalt and
-18 for greywacke are assumptions here, **UNCONFIRMED**, used only to rank the two).
+
+Calibration (an assumption, **UNCONFIRMED**): the LA coefficient is the mass share worn to below 1.6 mm,
+i.e. the mean mass loss of the particles; typical values of about 12 (basalt) and 18 (greywacke) are
+assumed here, not measured. ``n_chips``, ``chip_depth``, ``round_sigma`` and ``wear`` were set so the median
+area loss matches them: on the default set (660 particles, seed 20240601) the median (mean) mass loss is
+0.120 (0.121) for basalt and 0.182 (0.184) for greywacke. The earlier, uncalibrated parameters removed only
+0.059 and 0.098, and their GA drop (before minus after, median per size class, full resolution) was 1.6-2.9
+degrees; with the calibration it is 4.7-5.3 degrees (3.2-4.6 on the GAN's 64 px renders), a result of the
+process, not a set value.
 
 Mineral parameters (``MINERALS``) are plausible choices that give the two minerals different shape
 statistics (greywacke more elongated and flakier, basalt more faceted and cubical); they are not fitted
@@ -81,13 +88,13 @@ class MineralParams:
 MINERALS = {
     "basalt": MineralParams(
         d2=(0.10, 0.04), d3=0.05, decay1=-1.6, d8=0.012, decay2=-2.0, n_facets=(6, 9),
-        facet_depth=(0.72, 0.92), roughness=0.005, n_chips=3, chip_depth=0.03, round_sigma=0.02,
-        wear=0.012,
+        facet_depth=(0.72, 0.92), roughness=0.005, n_chips=5, chip_depth=0.06, round_sigma=0.05,
+        wear=0.015,
     ),
     "greywacke": MineralParams(
         d2=(0.22, 0.06), d3=0.06, decay1=-1.5, d8=0.015, decay2=-2.0, n_facets=(4, 7),
-        facet_depth=(0.78, 0.95), roughness=0.007, n_chips=4, chip_depth=0.04, round_sigma=0.03,
-        wear=0.018,
+        facet_depth=(0.78, 0.95), roughness=0.007, n_chips=6, chip_depth=0.07, round_sigma=0.07,
+        wear=0.019,
     ),
 }  # fmt: skip
 
