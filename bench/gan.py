@@ -35,12 +35,31 @@ import time
 from pathlib import Path
 
 
-def _train_for(trainer, minutes: float, chunk: int, on_chunk=None) -> tuple[float, float]:
-    """Train in chunks of ``chunk`` steps until ``minutes`` of training wall time; returns (wall_s, cpu_s)."""
+def schedule(spec: str):
+    """``"250"``: every 250 steps; ``"100:1000,250"``: every 100 steps up to step 1000, then every 250."""
+    parts = []
+    for item in str(spec).split(","):
+        every, _, until = item.partition(":")
+        parts.append((int(every), int(until) if until else None))
+    if any(e <= 0 for e, _ in parts) or any(u is None for _, u in parts[:-1]) or parts[-1][1] is not None:
+        raise ValueError(f"bad validation schedule {spec!r}: 'N' or 'N:STEP,...,M'")
+
+    def chunk(step: int) -> int:
+        for every, until in parts:
+            if until is None or step < until:
+                return min(every, until - step) if until is not None else every
+        return parts[-1][0]
+
+    return chunk
+
+
+def _train_for(trainer, minutes: float, chunk, on_chunk=None) -> tuple[float, float]:
+    """Train in chunks (``chunk`` steps, or ``chunk(step)``) until ``minutes`` of training wall time; (wall_s, cpu_s)."""
     wall = cpu = 0.0
+    size = chunk if callable(chunk) else (lambda step: chunk)
     while wall < minutes * 60 and trainer.step < trainer.cfg.steps:  # the learning rate reaches 0 at cfg.steps
         t0, c0 = time.perf_counter(), time.process_time()
-        trainer.run(until=min(trainer.step + chunk, trainer.cfg.steps), progress=False)
+        trainer.run(until=min(trainer.step + size(trainer.step), trainer.cfg.steps), progress=False)
         wall += time.perf_counter() - t0
         cpu += time.process_time() - c0
         if on_chunk is not None and on_chunk(wall, cpu):
@@ -107,9 +126,12 @@ def main() -> None:
     ap.add_argument("--source", type=Path, help="database file or analysis folder (default: the generated sample set)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--max-minutes", type=float, default=20.0)
-    ap.add_argument("--validate-every", type=int, default=250, help="generator steps between validations")
+    ap.add_argument("--validate-every", type=str, default="250",
+                    help="generator steps between validations: N, or a schedule 'N:STEP,M' (every N up to STEP, then every M)")  # fmt: skip
     ap.add_argument("--n-per-class", type=int, default=500, help="generated images per class in each validation")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--compare-raw", action="store_true",
+                    help="with ema > 0, also validate the trained (not averaged) generator at every checkpoint (a log line with raw=true)")  # fmt: skip
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--config", type=str, default="{}", help="JSON overrides of TrainConfig (e.g. '{\"dim\": 32}')")
     ap.add_argument("--baselines", type=float, default=None, metavar="MINUTES",
@@ -155,21 +177,42 @@ def main() -> None:
     log = []
 
     def check(wall, cpu):
+        v0 = time.perf_counter()
         ck = trainer.save(out / "checkpoints" / f"step_{trainer.step:06d}.pt")
         rep = validate([ck], source, out / f"validation_{trainer.step:06d}", n_per_class=args.n_per_class,
                        seed=args.seed, tsne=False)  # fmt: skip
         p = rep["pass"]
         ks = rep["models"][trainer.cfg.model]["per_class"]
         worst = max(v["ga"]["ks"] / (2 * v["ga"]["ks_ref"]) for v in ks.values())
+        ab = rep["models"][trainer.cfg.model]["abrasion_effect"]["per_size_class"]  # before - after median GA
         log.append({"step": trainer.step, "train_min": round(wall / 60, 2), "cpu_min": round(cpu / 60, 2),
                     "passed": p["passed"], "classifier_ratio": round(p["classifier_ratio"], 3),
-                    "ga_ks_worst_ratio": round(worst, 3), "abrasion_ok": p["abrasion_effect_ok"]})  # fmt: skip
+                    "ga_ks_worst_ratio": round(worst, 3), "ga_classes_ok": sum(p["ga_ks_within_2x_reference"].values()),
+                    "abrasion_ok": p["abrasion_effect_ok"],
+                    "gen_ga_gap": [round(v["gen_before"] - v["gen_after"], 2) for v in ab.values()],
+                    "validate_s": round(time.perf_counter() - v0, 1)})  # fmt: skip
         print(json.dumps(log[-1]), flush=True)
+        if args.compare_raw and trainer.G_ema is not None:
+            raw = {k: v for k, v in trainer.state_dict().items() if k != "generator_ema"}
+            raw["config"] = {**raw["config"], "ema": 0.0}
+            rp = out / "checkpoints" / f"raw_{trainer.step:06d}.pt"
+            torch.save(raw, rp)
+            r2 = validate([rp], source, out / f"validation_raw_{trainer.step:06d}", n_per_class=args.n_per_class,
+                          seed=args.seed, tsne=False)  # fmt: skip
+            p2 = r2["pass"]
+            ks2 = r2["models"][trainer.cfg.model]["per_class"]
+            ab2 = r2["models"][trainer.cfg.model]["abrasion_effect"]["per_size_class"]
+            print(json.dumps({"step": trainer.step, "raw": True, "passed": p2["passed"],
+                              "classifier_ratio": round(p2["classifier_ratio"], 3),
+                              "ga_ks_worst_ratio": round(max(v["ga"]["ks"] / (2 * v["ga"]["ks_ref"]) for v in ks2.values()), 3),
+                              "ga_classes_ok": sum(p2["ga_ks_within_2x_reference"].values()),
+                              "abrasion_ok": p2["abrasion_effect_ok"],
+                              "gen_ga_gap": [round(v["gen_before"] - v["gen_after"], 2) for v in ab2.values()]}), flush=True)  # fmt: skip
         if p["passed"]:
             state["minutes_to_pass"] = wall / 60
         return p["passed"]
 
-    train_s, cpu_s = _train_for(trainer, args.max_minutes, args.validate_every, check)
+    train_s, cpu_s = _train_for(trainer, args.max_minutes, schedule(args.validate_every), check)
     steps_per_s = trainer.step / train_s
     images_per_s = steps_per_s * trainer.cfg.n_critic * trainer.cfg.batch
     share = flops_per_step * steps_per_s / matmul

@@ -210,3 +210,72 @@ def test_cli_and_demo_import_without_torch():
 
     code = "import sys, pavedem.gan.cli, pavedem.gan.demo, pavedem.gan.data; assert 'torch' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_projection_critic_shapes_and_label_dependence():
+    torch.manual_seed(0)
+    critic = Critic([4, 2], size=32, dim=8, projection=True)
+    x = torch.randn(5, 1, 32, 32)
+    y = [torch.tensor([0, 1, 2, 3, 0]), torch.tensor([0, 1, 0, 1, 1])]
+    s, logits = critic(x, y)
+    assert s.shape == (5,) and [lg.shape for lg in logits] == [(5, 4), (5, 2)]
+    # the score is psi(h) + sum_k <V_k[y_k], h>
+    h = critic.features(x)
+    want = critic.score(h).squeeze(1) + sum((e.weight[yk] * h).sum(1) for e, yk in zip(critic.proj, y))
+    assert torch.allclose(s, want, atol=1e-5)
+    s2, _ = critic(x, [y[0], 1 - y[1]])
+    assert not torch.allclose(s, s2)
+    with pytest.raises(ValueError, match="projection"):
+        critic(x)
+    # losses run and are finite with labels threaded through, penalty included
+    w = LossWeights()
+    loss, logs = critic_loss("acwgan-gp", critic, x, torch.randn_like(x), y, y, torch.rand(5, 1, 1, 1), w)
+    g_loss, _ = generator_loss("acwgan-gp", critic, torch.randn_like(x), y, w)
+    assert torch.isfinite(loss) and torch.isfinite(g_loss) and np.isfinite(logs["gp"])
+    # the penalty sees the labels: it equals the one computed by hand with them
+    alpha = torch.rand(5, 1, 1, 1)
+    fake = torch.randn_like(x)
+    xh = (alpha * x + (1 - alpha) * fake).requires_grad_(True)
+    (g,) = torch.autograd.grad(critic(xh, y)[0].sum(), xh)
+    assert torch.allclose(gradient_penalty(critic, x, fake, alpha, y), ((g.flatten(1).norm(dim=1) - 1) ** 2).mean(), rtol=1e-5)
+
+
+def test_projection_training_steps_and_old_configs(tiny_set):
+    t = Trainer(TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=2, seed=1, projection=True), tiny_set).run(progress=False)
+    assert t.D.projection and all(np.isfinite(r["d_loss"]) for r in t.history)
+    # unconditional models get no projection (nothing to project)
+    u = Trainer(TrainConfig(model="wgan-gp", size=32, dim=8, z_dim=16, batch=8, steps=1, projection=True), tiny_set)
+    assert not u.D.projection
+    old = TrainConfig.from_dict({"model": "acwgan-gp", "steps": 10})
+    assert old.projection is False and old.ema == 0.0
+
+
+def test_ema_is_the_running_average_and_resumes_bitwise(tiny_set, tmp_path):
+    from pavedem.gan.sample import GanModel
+
+    cfg = TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=6, checkpoint_every=3, seed=3, threads=1, ema=0.9)
+    t = Trainer(cfg, tiny_set)
+    t.train_step()
+    e0 = {k: v.clone() for k, v in t.G_ema.state_dict().items()}
+    t.train_step()  # the second update (step counter 2): d = min(0.9, (1 + 2) / (10 + 2))
+    d = 3.0 / 12.0
+    g, e = t.G.state_dict(), t.G_ema.state_dict()
+    for k in ("fc.weight", "bn0.running_mean"):
+        assert torch.allclose(e[k], d * e0[k] + (1 - d) * g[k], atol=1e-6), k
+    assert not torch.equal(e["fc.weight"], g["fc.weight"])
+    full = Trainer(cfg, tiny_set).run(progress=False)
+    Trainer(cfg, tiny_set).run(until=3, out_dir=tmp_path, progress=False)
+    ck = tmp_path / "checkpoints" / "step_000003.pt"
+    resumed = Trainer.resume(ck, tiny_set).run(progress=False)
+    a, b = full.G_ema.state_dict(), resumed.G_ema.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert all(torch.equal(v, resumed.G.state_dict()[k]) for k, v in full.G.state_dict().items())
+    # sampling uses the average by default, the trained weights on request
+    p = full.save(tmp_path / "m.pt")
+    m_ema, m_raw = GanModel.load(p), GanModel.load(p, ema=False)
+    assert torch.equal(m_ema.generator.state_dict()["fc.weight"], a["fc.weight"])
+    assert torch.equal(m_raw.generator.state_dict()["fc.weight"], full.G.state_dict()["fc.weight"])
+    # a checkpoint without an average cannot resume a run with one
+    plain = Trainer(TrainConfig(**{**cfg.__dict__, "ema": 0.0}), tiny_set).run(until=1, progress=False).save(tmp_path / "p.pt")
+    with pytest.raises(CheckpointError, match="ema"):
+        Trainer.resume(plain, tiny_set, ema=0.9)

@@ -105,9 +105,15 @@ class Generator(nn.Module):
 
 
 class Critic(nn.Module):
-    """Image -> (raw score ``(B,)``, list of raw class logits ``(B, n_k)``); features via :meth:`features`."""
+    """Image -> (raw score ``(B,)``, list of raw class logits ``(B, n_k)``); features via :meth:`features`.
 
-    def __init__(self, n_classes: list[int], size: int = 64, dim: int = 32):
+    ``projection=True`` adds the projection term of Miyato & Koyama (2018, "cGANs with projection
+    discriminator") to the score: ``D(x, y) = psi(h) + sum_k <V_k[y_k], h>`` with one learnt embedding
+    ``V_k`` (``n_k x n_features``) per label, so the score itself depends on the labels (``forward`` then needs
+    them); the auxiliary logits stay available.
+    """
+
+    def __init__(self, n_classes: list[int], size: int = 64, dim: int = 32, projection: bool = False):
         super().__init__()
         stages = _n_stages(size)
         layers: list[nn.Module] = [nn.Conv2d(1, dim, 4, 2, 1), nn.LeakyReLU(0.2, inplace=True)]
@@ -119,13 +125,23 @@ class Critic(nn.Module):
         self.n_features = ch * 16
         self.score = nn.Linear(self.n_features, 1)
         self.heads = nn.ModuleList(nn.Linear(self.n_features, n) for n in n_classes)
+        self.projection = bool(projection and n_classes)
+        if self.projection:
+            self.proj = nn.ModuleList(nn.Embedding(n, self.n_features) for n in n_classes)
+            for e in self.proj:  # small start: the score begins as the unconditional critic's
+                nn.init.normal_(e.weight, std=0.02)
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x).flatten(1)
 
-    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+    def forward(self, x: torch.Tensor, labels: list[torch.Tensor] | None = None) -> tuple[torch.Tensor, list[torch.Tensor]]:
         h = self.features(x)
-        return self.score(h).squeeze(1), [head(h) for head in self.heads]
+        score = self.score(h).squeeze(1)
+        if self.projection:
+            if labels is None or len(labels) != len(self.proj):
+                raise ValueError("a projection critic needs one label tensor per label")
+            score = score + sum((e(y) * h).sum(1) for e, y in zip(self.proj, labels))
+        return score, [head(h) for head in self.heads]
 
 
 def interpolate(real: torch.Tensor, fake: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
@@ -141,14 +157,16 @@ def penalty_from_scores(score_hat: torch.Tensor, x_hat: torch.Tensor) -> torch.T
     return ((grad.flatten(1).norm(2, dim=1) - 1.0) ** 2).mean()
 
 
-def gradient_penalty(critic: nn.Module, real: torch.Tensor, fake: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
+def gradient_penalty(critic: nn.Module, real: torch.Tensor, fake: torch.Tensor, alpha: torch.Tensor,
+                     labels: list[torch.Tensor] | None = None) -> torch.Tensor:  # fmt: skip
     """WGAN-gp penalty on ``x^ = alpha·real + (1 - alpha)·fake`` (Gulrajani et al. 2017, eq. 3).
 
     ``alpha`` has one weight per sample (shape ``(B, 1, 1, 1)``); the gradient norm is taken over all non-batch
     dimensions of each sample; ``D`` is the raw score (the first output when the critic returns a tuple).
+    ``labels`` (those of ``real``, which the fakes of a critic step share) go to a projection critic.
     """
     x = interpolate(real, fake, alpha)
-    out = critic(x)
+    out = critic(x, labels) if getattr(critic, "projection", False) else critic(x)
     return penalty_from_scores(out[0] if isinstance(out, tuple) else out, x)
 
 
@@ -181,13 +199,15 @@ def critic_loss(
     # one forward pass over [real, fake]: the critic normalises per sample, so this equals two separate passes,
     # and the larger batch runs faster (the penalty's pass stays separate: its double backward should not
     # run over the real and fake halves)
-    scores, logits = critic(torch.cat([real, fake]))
+    proj = getattr(critic, "projection", False)
+    both = [torch.cat([a, b]) for a, b in zip(y_real, y_fake)] if proj else None
+    scores, logits = critic(torch.cat([real, fake]), both) if proj else critic(torch.cat([real, fake]))
     s_real, s_fake = scores[:b], scores[b:]
     lg_real, lg_fake = [lg[:b] for lg in logits], [lg[b:] for lg in logits]
     logs: dict[str, float] = {}
     if wasserstein:
         w_est = s_real.mean() - s_fake.mean()
-        gp = gradient_penalty(critic, real, fake, alpha)
+        gp = gradient_penalty(critic, real, fake, alpha, y_real if proj else None)
         loss = -w_est + w.gp * gp
         logs.update(wasserstein=float(w_est.detach()), gp=float(gp.detach()))
     else:
@@ -211,7 +231,7 @@ def generator_loss(
 ) -> tuple[torch.Tensor, dict[str, float]]:
     """Generator loss of ``model`` and the figures to log."""
     conditional, wasserstein = MODELS[model]
-    s_fake, lg_fake = critic(fake)
+    s_fake, lg_fake = critic(fake, y_fake) if getattr(critic, "projection", False) else critic(fake)
     if wasserstein:
         loss = -s_fake.mean()
     else:

@@ -35,8 +35,12 @@ class GanModel:
     step: int
 
     @classmethod
-    def load(cls, path: Path) -> "GanModel":
-        """Load a checkpoint (a :class:`CheckpointError` with a plain message if it is unusable)."""
+    def load(cls, path: Path, ema: bool = True) -> "GanModel":
+        """Load a checkpoint (a :class:`CheckpointError` with a plain message if it is unusable).
+
+        With ``ema`` (default) a checkpoint trained with ``ema > 0`` samples from its generator weight average
+        (``generator_ema``); ``ema=False`` takes the trained weights.
+        """
         from pavedem.gan.models import MODELS, Generator
 
         ck = read_checkpoint(path)
@@ -45,7 +49,7 @@ class GanModel:
         names = list(vocab) if MODELS[cfg.model][0] else []
         g = Generator([len(vocab[k]) for k in names], cfg.size, cfg.dim, cfg.z_dim, cfg.emb_dim, cfg.upsample)
         try:
-            g.load_state_dict(ck["generator"])
+            g.load_state_dict(ck["generator_ema"] if ema and "generator_ema" in ck else ck["generator"])
         except RuntimeError as exc:
             raise CheckpointError(f"{path}: generator weights do not fit its configuration ({exc})") from None
         g.eval()

@@ -65,6 +65,8 @@ class TrainConfig:
     beta1: float | None = None
     beta2: float | None = None
     lr_decay: bool = False
+    ema: float = 0.0
+    projection: bool = False
     gp_weight: float = 10.0
     ac_weight_d: float = 1.0
     ac_weight_g: float = 1.0
@@ -101,7 +103,7 @@ class TrainConfig:
     def from_dict(cls, d: dict) -> "TrainConfig":
         names = {f.name for f in fields(cls)}
         # checkpoints written before these options had transposed convolutions and a constant learning rate
-        d = {"upsample": "deconv", "lr_decay": False, **d}
+        d = {"upsample": "deconv", "lr_decay": False, "ema": 0.0, "projection": False, **d}
         return cls(**{k: v for k, v in d.items() if k in names})
 
 
@@ -151,7 +153,16 @@ class Trainer:
         n_classes = [len(self.data.vocab[k]) for k in self.label_names]
         torch.manual_seed(c.seed)
         self.G = Generator(n_classes, c.size, c.dim, c.z_dim, c.emb_dim, c.upsample).to(self.device)
-        self.D = Critic(n_classes, c.size, c.dim).to(self.device)
+        self.D = Critic(n_classes, c.size, c.dim, projection=c.projection).to(self.device)
+        if not 0.0 <= c.ema < 1.0:
+            raise ValueError(f"ema must be in [0, 1), got {c.ema}")
+        self.G_ema = None
+        if c.ema > 0:
+            import copy
+
+            self.G_ema = copy.deepcopy(self.G)
+            for p in self.G_ema.parameters():
+                p.requires_grad_(False)
         self.memory_format = torch.channels_last if c.channels_last else torch.contiguous_format
         self.G.to(memory_format=self.memory_format)
         self.D.to(memory_format=self.memory_format)
@@ -212,12 +223,37 @@ class Trainer:
         for p in self.D.parameters():
             p.requires_grad_(True)
         self.step += 1
+        if self.G_ema is not None:
+            self._update_ema()
         row = {"step": self.step, **logs, **logs_g, "seconds": time.perf_counter() - t0}
         for k, v in row.items():
             if k != "step" and not np.isfinite(v):
                 raise FloatingPointError(f"{c.model}: {k} became {v} at step {self.step}")
         self.history.append(row)
         return row
+
+    def _update_ema(self) -> None:
+        """``ema <- d·ema + (1 - d)·G`` over parameters and batch-norm statistics, ``d = min(ema, (1 + t) / (10 + t))``.
+
+        The warm-up of ``d`` (as in TensorFlow's ``ExponentialMovingAverage`` with ``num_updates``) keeps the
+        average from being dominated by the random initial weights in a short training. Deterministic: it
+        depends on the step and the weights only, so resuming continues it exactly.
+        """
+        import torch
+
+        d = min(self.cfg.ema, (1.0 + self.step) / (10.0 + self.step))
+        with torch.no_grad():
+            for pe, p in zip(self.G_ema.parameters(), self.G.parameters()):
+                pe.lerp_(p, 1.0 - d)
+            for be, b in zip(self.G_ema.buffers(), self.G.buffers()):
+                if be.dtype.is_floating_point:
+                    be.lerp_(b, 1.0 - d)
+                else:
+                    be.copy_(b)
+
+    def sampling_generator(self):
+        """The generator that samples: the weight average when ``ema > 0``, else the trained weights."""
+        return self.G_ema if self.G_ema is not None else self.G
 
     def run(
         self,
@@ -270,6 +306,7 @@ class Trainer:
             "config": asdict(self.cfg),
             "step": self.step,
             "generator": self.G.state_dict(),
+            **({"generator_ema": self.G_ema.state_dict()} if self.G_ema is not None else {}),
             "critic": self.D.state_dict(),
             "opt_g": self.opt_g.state_dict(),
             "opt_d": self.opt_d.state_dict(),
@@ -296,6 +333,10 @@ class Trainer:
                 f"{ck['data']['fingerprint'][:12]} vs {fp[:12]}); resume with the same database/analysis and holdout"
             )
         self.G.load_state_dict(ck["generator"])
+        if self.G_ema is not None:
+            if "generator_ema" not in ck:
+                raise CheckpointError("the checkpoint has no weight average (ema) to resume; resume with ema=0")
+            self.G_ema.load_state_dict(ck["generator_ema"])
         self.D.load_state_dict(ck["critic"])
         self.opt_g.load_state_dict(ck["opt_g"])
         self.opt_d.load_state_dict(ck["opt_d"])
