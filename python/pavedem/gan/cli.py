@@ -40,6 +40,9 @@ def train_cmd(
     n_critic: Optional[int] = typer.Option(None, help="Critic steps per generator step (default 5 / 1)."),
     lr: Optional[float] = typer.Option(None, help="Adam learning rate (default 4e-4 Wasserstein / 2e-4)."),
     ac_weight_g: float = typer.Option(1.0, help="Weight of the auxiliary CE on fakes in the generator loss."),
+    ema: Optional[float] = typer.Option(None, help="Decay of the generator weight average used for sampling (0: none; default: TrainConfig's)."),
+    projection: Optional[bool] = typer.Option(None, "--projection/--no-projection",
+                                              help="Projection critic (Miyato & Koyama 2018) on top of the auxiliary classifier (default: TrainConfig's)."),
     holdout: float = typer.Option(0.25, help="Share of the real particles held out for validation."),
     checkpoint_every: int = typer.Option(250, help="Checkpoint every N steps."),
     seed: int = typer.Option(0),
@@ -59,7 +62,7 @@ def train_cmd(
 
         res = run_training(
             source, out, model=model, steps=steps, batch=batch, size=size, dim=dim, upsample=upsample, blur=blur, n_critic=n_critic, lr=lr,
-            ac_weight_g=ac_weight_g, holdout=holdout, checkpoint_every=checkpoint_every, seed=seed,
+            ac_weight_g=ac_weight_g, ema=ema, projection=projection, holdout=holdout, checkpoint_every=checkpoint_every, seed=seed,
             resume=resume, threads=threads, device=device, deterministic=deterministic, db=db, progress=progress,
         )  # fmt: skip
     except (ValueError, FileNotFoundError, OSError) as exc:

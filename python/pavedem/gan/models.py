@@ -32,6 +32,15 @@ dcgan       BCE(D(x), 1) + BCE(D(x~), 0) (unconditional)                 BCE(D(x
 acgan       BCE(real/fake) + CE(x, y) + CE(x~, y~) (Odena et al. 2017)    BCE(D(x~), 1) + CE(x~, y~)
 =========== ============================================================ =============================================
 
+**Projection** (``Critic(projection=True)``, the default of :class:`pavedem.gan.train.TrainConfig`): the score
+of the conditional critic is ``psi(h) + sum_k <V_k[y_k], h>`` (Miyato & Koyama 2018, "cGANs with projection
+discriminator"), one learnt embedding ``V_k`` per label, the auxiliary heads kept, so the Wasserstein term
+itself compares each class's real and generated images (``D(x~, y~)`` in the table above, the gradient penalty
+taken with the labels of the real batch, which a critic step's fakes share). On the sample set the abrasion
+labels are barely learnable by a classifier (the critic's class accuracy stays about 0.5); with the projection
+term the generated "after" GA stayed below "before" in every size class at every checkpoint from step 100 to
+700, against none of steps 100-300 without it (numbers in :class:`~pavedem.gan.train.TrainConfig`).
+
 The ACWGAN-gp critic learns the classes on real samples only (igul222 ``gan_cifar_resnet.py``; training it on
 fakes hurts, jalola/improved-wgan-pytorch#10). Default weights ``ac_weight_d = 1`` and ``ac_weight_g = 1``
 (jalola's ``ACGAN_SCALE_G``; igul222 uses 0.1, which our short trainings found too weak for the size classes).

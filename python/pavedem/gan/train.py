@@ -49,6 +49,26 @@ class TrainConfig:
     ``"deconv"`` for DCGAN's transposed convolutions). ``channels_last``: keep images and weights in NHWC
     memory order, which oneDNN's CPU convolutions run about 1.3x faster (one core, dim 16, batch 32: 601 vs
     783 ms CPU per step, same FLOPs); the results are the same up to float rounding.
+
+    ``ema``: decay of an exponential moving average of the generator's weights (and batch-norm statistics),
+    updated after every generator step with the warm-up ``d = min(ema, (1 + t) / (10 + t))`` (so in a short
+    training it averages roughly the last ``t / 9`` steps); checkpoints store it and sampling uses it
+    (:meth:`pavedem.gan.sample.GanModel.load`, ``ema=False`` for the trained weights); 0 turns it off (the
+    issue's plain training). ``projection``: the critic's score gets the projection term of Miyato & Koyama
+    (2018) in addition to the auxiliary classifier (see :mod:`pavedem.gan.models`); ``False`` is the issue's
+    plain ACWGAN-gp critic. Both on by default, measured with ``bench/gan.py --threads 1`` on one core on the
+    calibrated 660-particle sample set (seed 0, validation every 100 steps, 500 generated images per class;
+    classes within the GA allowance out of 8 / worst per-class KS over its allowance / abrasion effect in every
+    size class, at steps 100-600):
+
+    * plain (``ema=0``, ``projection=False``; the raw weights of the EMA run): 2, 2, 2, 1, 2, 1 / 2.73, 2.15,
+      2.50, 2.09, 1.86, 2.18 / no, no, no, yes, yes, no;
+    * ``ema=0.999``: 2, 2, 2, 3, 2, 2 / 2.89, 2.35, 2.38, 2.42, 2.07, 1.60 / no, no, no, yes, yes, yes;
+    * ``ema=0.999, projection=True``: 4, 4, 5, 3, 2, 1 / 2.68, 2.23, 2.32, 2.49, 2.10, 1.79 / yes at every
+      checkpoint (100-700).
+
+    None of them passes every mark (see the README). The projection critic is what makes the abrasion effect
+    hold; the weight average costs one parameter copy per step and keeps it more stable than the raw weights.
     """
 
     model: str = "acwgan-gp"
@@ -65,8 +85,8 @@ class TrainConfig:
     beta1: float | None = None
     beta2: float | None = None
     lr_decay: bool = False
-    ema: float = 0.0
-    projection: bool = False
+    ema: float = 0.999
+    projection: bool = True
     gp_weight: float = 10.0
     ac_weight_d: float = 1.0
     ac_weight_g: float = 1.0
