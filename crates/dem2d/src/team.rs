@@ -86,9 +86,9 @@ impl Team {
     /// Run `f(0..n)` on the team and return the results in task order.
     pub(crate) fn map<T: Send>(&self, n: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
         let mut out: Vec<Option<T>> = (0..n).map(|_| None).collect();
-        let slots = SlotPtr(out.as_mut_ptr());
+        let slots = SyncPtr(out.as_mut_ptr());
         // SAFETY: every task index is claimed by exactly one thread, and `out` outlives the stage
-        let task = move |i: usize| unsafe { slots.put(i, f(i)) };
+        let task = move |i: usize| unsafe { *slots.at(i) = Some(f(i)) };
         if self.helpers == 0 || n <= 1 {
             (0..n).for_each(task);
         } else {
@@ -175,20 +175,17 @@ impl Drop for StopOnDrop<'_> {
     }
 }
 
-struct SlotPtr<T>(*mut Option<T>);
-impl<T> Clone for SlotPtr<T> {
-    fn clone(&self) -> Self {
-        *self
+/// A raw pointer that the tasks of one stage share; each task touches only its own indices.
+#[derive(Clone, Copy)]
+pub(crate) struct SyncPtr<T>(pub(crate) *mut T);
+unsafe impl<T> Sync for SyncPtr<T> {}
+unsafe impl<T> Send for SyncPtr<T> {}
+impl<T> SyncPtr<T> {
+    #[inline(always)]
+    pub(crate) unsafe fn at(&self, i: usize) -> &mut T {
+        &mut *self.0.add(i)
     }
 }
-impl<T> Copy for SlotPtr<T> {}
-impl<T> SlotPtr<T> {
-    unsafe fn put(self, i: usize, v: T) {
-        *self.0.add(i) = Some(v);
-    }
-}
-unsafe impl<T: Send> Sync for SlotPtr<T> {}
-unsafe impl<T: Send> Send for SlotPtr<T> {}
 
 #[cfg(test)]
 mod tests {

@@ -16,7 +16,7 @@ use crate::contact::{force_law, ContactForce, Dissipation, Kinematics, LAW_LAMMP
 use crate::error::{invalid, DemError, Result};
 use crate::material::{ContactModel, MaterialTable, PairConstants};
 use crate::pair_batch::{lammps_lanes, pfc_lanes, Batch, BatchOut, LANES};
-use crate::team::Team;
+use crate::team::{SyncPtr, Team};
 use crate::walls::{build_segments, refresh_segments, seg_param, Motion, Segment, Wall, NONE};
 
 const BODY_CHUNK: usize = 1024;
@@ -85,17 +85,6 @@ impl Default for Settings {
             threads: 0,
             sort_every: 1000,
         }
-    }
-}
-
-#[derive(Clone, Copy)]
-struct SyncPtr<T>(*mut T);
-unsafe impl<T> Sync for SyncPtr<T> {}
-unsafe impl<T> Send for SyncPtr<T> {}
-impl<T> SyncPtr<T> {
-    #[inline(always)]
-    unsafe fn at(&self, i: usize) -> &mut T {
-        &mut *self.0.add(i)
     }
 }
 
