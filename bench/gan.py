@@ -179,41 +179,35 @@ def main() -> None:
     state = {"minutes_to_pass": math.inf}
     log = []
 
+    def summary(ck: Path, folder: str) -> dict:
+        """Validate checkpoint ``ck`` into ``out/folder``; the figures of one log line."""
+        rep = validate([ck], source, out / folder, n_per_class=args.n_per_class, seed=args.seed, tsne=False)
+        p = rep["pass"]
+        ks = rep["models"][trainer.cfg.model]["per_class"]
+        ab = rep["models"][trainer.cfg.model]["abrasion_effect"]["per_size_class"]  # before - after median GA
+        return {"passed": p["passed"], "classifier_ratio": round(p["classifier_ratio"], 3),
+                "ga_ks_worst_ratio": round(max(v["ga"]["ks"] / (2 * v["ga"]["ks_ref"]) for v in ks.values()), 3),
+                "ga_classes_ok": sum(p["ga_ks_within_2x_reference"].values()),
+                "abrasion_ok": p["abrasion_effect_ok"],
+                "gen_ga_gap": [round(v["gen_before"] - v["gen_after"], 2) for v in ab.values()]}  # fmt: skip
+
     def check(wall, cpu):
         v0 = time.perf_counter()
         ck = trainer.save(out / "checkpoints" / f"step_{trainer.step:06d}.pt")
-        rep = validate([ck], source, out / f"validation_{trainer.step:06d}", n_per_class=args.n_per_class,
-                       seed=args.seed, tsne=False)  # fmt: skip
-        p = rep["pass"]
-        ks = rep["models"][trainer.cfg.model]["per_class"]
-        worst = max(v["ga"]["ks"] / (2 * v["ga"]["ks_ref"]) for v in ks.values())
-        ab = rep["models"][trainer.cfg.model]["abrasion_effect"]["per_size_class"]  # before - after median GA
+        figures = summary(ck, f"validation_{trainer.step:06d}")
         log.append({"step": trainer.step, "train_min": round(wall / 60, 2), "cpu_min": round(cpu / 60, 2),
-                    "passed": p["passed"], "classifier_ratio": round(p["classifier_ratio"], 3),
-                    "ga_ks_worst_ratio": round(worst, 3), "ga_classes_ok": sum(p["ga_ks_within_2x_reference"].values()),
-                    "abrasion_ok": p["abrasion_effect_ok"],
-                    "gen_ga_gap": [round(v["gen_before"] - v["gen_after"], 2) for v in ab.values()],
-                    "validate_s": round(time.perf_counter() - v0, 1)})  # fmt: skip
+                    **figures, "validate_s": round(time.perf_counter() - v0, 1)})  # fmt: skip
         print(json.dumps(log[-1]), flush=True)
         if args.compare_raw and trainer.G_ema is not None:
             raw = {k: v for k, v in trainer.state_dict().items() if k != "generator_ema"}
             raw["config"] = {**raw["config"], "ema": 0.0}
             rp = out / "checkpoints" / f"raw_{trainer.step:06d}.pt"
             torch.save(raw, rp)
-            r2 = validate([rp], source, out / f"validation_raw_{trainer.step:06d}", n_per_class=args.n_per_class,
-                          seed=args.seed, tsne=False)  # fmt: skip
-            p2 = r2["pass"]
-            ks2 = r2["models"][trainer.cfg.model]["per_class"]
-            ab2 = r2["models"][trainer.cfg.model]["abrasion_effect"]["per_size_class"]
-            print(json.dumps({"step": trainer.step, "raw": True, "passed": p2["passed"],
-                              "classifier_ratio": round(p2["classifier_ratio"], 3),
-                              "ga_ks_worst_ratio": round(max(v["ga"]["ks"] / (2 * v["ga"]["ks_ref"]) for v in ks2.values()), 3),
-                              "ga_classes_ok": sum(p2["ga_ks_within_2x_reference"].values()),
-                              "abrasion_ok": p2["abrasion_effect_ok"],
-                              "gen_ga_gap": [round(v["gen_before"] - v["gen_after"], 2) for v in ab2.values()]}), flush=True)  # fmt: skip
-        if p["passed"]:
+            raw_figures = summary(rp, f"validation_raw_{trainer.step:06d}")
+            print(json.dumps({"step": trainer.step, "raw": True, **raw_figures}), flush=True)
+        if figures["passed"]:
             state["minutes_to_pass"] = wall / 60
-        return p["passed"]
+        return figures["passed"]
 
     train_s, cpu_s = _train_for(trainer, args.max_minutes, schedule(args.validate_every), check)
     steps_per_s = trainer.step / train_s
