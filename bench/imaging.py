@@ -1,8 +1,9 @@
 """Throughput of the imaging chain (read, segment, contours, all shape indices) on one core.
 
 Prints ``dataset=... particles=... particles_per_s=...`` lines for the generated sample set and the real
-ImageGrains photographs (segmented, and with their instance masks). Overlays and file output are not timed;
-the reference-outline IoU of labelled sets is (its median is printed as ``median_iou``).
+ImageGrains photographs (segmented, and with their instance masks). Overlays, file output and the comparison
+with the reference outlines are not timed (the comparison runs in a second, untimed pass; its median IoU is
+printed as ``median_iou``).
 ``particles_per_cpu_s`` divides by the process CPU time, which is the fairer figure on a shared machine.
 
     PYTHONPATH=python python bench/imaging.py [--n 660] [--real tests/data/imagegrains-fh/FH]
@@ -34,10 +35,11 @@ def run(name: str, folders: list[Path], **kw) -> None:
     t0, c0 = time.perf_counter(), time.process_time()
     rows = []
     for f in folders:
-        rows += analyze_path(f, **kw).rows
+        rows += analyze_path(f, references=False, **kw).rows
     dt, dc = time.perf_counter() - t0, time.process_time() - c0
     d = np.median([r["feret_max_mm"] / r["mm_per_px"] for r in rows]) if rows else 0
-    ious = [r["true_outline_iou"] for r in rows if r.get("true_outline_iou") is not None]
+    checked = [r for f in folders for r in analyze_path(f, **kw).rows]
+    ious = [r["true_outline_iou"] for r in checked if r.get("true_outline_iou") is not None]
     iou = f" median_iou={np.median(ious):.4f}" if ious else ""
     print(
         f"dataset={name} particles={len(rows)} seconds={dt:.2f} particles_per_s={len(rows) / dt:.1f} "

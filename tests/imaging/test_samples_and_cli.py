@@ -70,6 +70,16 @@ def test_abrasion_rounds_and_removes_mass_for_both_minerals():
         assert np.median(ra) > np.median(rb)
 
 
+def test_analysis_without_references_leaves_the_iou_empty_and_the_rest_unchanged(small_set):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        full, bare = analyze_path(small_set), analyze_path(small_set, references=False)
+    assert len(full.rows) == len(bare.rows) > 0
+    assert all(r["true_outline_iou"] is None for r in bare.rows)
+    for a, b in zip(full.rows, bare.rows):
+        assert {k: v for k, v in a.items() if k != "true_outline_iou"} == {k: v for k, v in b.items() if k != "true_outline_iou"}
+
+
 def test_cli_analyze_writes_the_output_contract(small_set, tmp_path):
     out = tmp_path / "analysis"
     r = runner.invoke(app, ["images", "analyze", str(small_set), "--out", str(out), "--ga-pixel"])

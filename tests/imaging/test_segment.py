@@ -247,55 +247,6 @@ def test_instance_mask_input():
 # --- the fast paths of particle_contours / segment reproduce the library routines they replace ---------
 
 
-def _smooth_field(rng, shape, blobs=6, sigma=3.0):
-    f = gaussian_filter(rng.random(shape), sigma)
-    f = (f - f.min()) / (f.max() - f.min())
-    f[:2], f[-2:], f[:, :2], f[:, -2:] = 0, 0, 0, 0  # closed lines only, as particle crops are padded
-    return f
-
-
-@pytest.mark.parametrize("seed", range(6))
-def test_iso_loop_matches_skimage_find_contours_point_for_point(seed):
-    from skimage.measure import find_contours
-
-    from pavedem.imaging.segment import _largest_closed, _largest_iso_loop
-
-    rng = np.random.default_rng(seed)
-    f = _smooth_field(rng, (60 + 7 * seed, 80))  # several loops, saddles, holes
-    for level in (0.35, 0.5, 0.62):
-        ref = _largest_closed(find_contours(f, level))
-        got = _largest_iso_loop(f, level)
-        assert (ref is None) == (got is None)
-        if ref is not None:
-            assert got.shape == ref.shape
-            assert np.array_equal(got, ref)  # same points, same start, same direction
-
-
-def test_iso_loop_falls_back_when_a_value_equals_the_level():
-    from skimage.measure import find_contours
-
-    from pavedem.imaging.segment import _largest_closed, _largest_iso_loop
-
-    f = _smooth_field(np.random.default_rng(9), (50, 50))
-    level = float(f[25, 25])  # exactly a pixel value: skimage joins segments by coordinates
-    assert np.array_equal(_largest_iso_loop(f, level), _largest_closed(find_contours(f, level)))
-
-
-@pytest.mark.parametrize("seed", range(4))
-def test_lean_canny_matches_skimage(seed):
-    from skimage.feature import canny
-
-    from pavedem.imaging.segment import _canny
-
-    rng = np.random.default_rng(seed)
-    img = (_smooth_field(rng, (70, 90), sigma=2.0) + 0.02 * rng.standard_normal((70, 90))).astype(np.float32)
-    mask = gaussian_filter(rng.random((70, 90)), 6) > 0.48
-    for m in (mask, np.ones_like(mask)):
-        ref = canny(img, sigma=1.0, mask=m)
-        assert ref.any()
-        assert np.array_equal(_canny(img, m, 1.0), ref)
-
-
 def test_segment_objects_are_the_bounding_boxes_of_the_final_labels():
     from scipy import ndimage as ndi
 
@@ -307,55 +258,9 @@ def test_segment_objects_are_the_bounding_boxes_of_the_final_labels():
     assert seg.objects == ndi.find_objects(seg.labels)
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_slicing_morphology_matches_scipy(seed):
-    from scipy import ndimage as ndi
+def test_upsample_repeats_each_label_into_a_block():
+    from pavedem.imaging.segment import _upsample
 
-    from pavedem.imaging.segment import _erode8, _neighbourhood, _upsample
-
-    rng = np.random.default_rng(seed)
-    lab = rng.integers(0, 5, (7, 9))
+    lab = np.random.default_rng(0).integers(0, 5, (7, 9))
     for f in (1, 2, 3):
         assert np.array_equal(_upsample(lab, f), np.repeat(np.repeat(lab, f, 0), f, 1))
-    for shape in ((1, 5), (2, 2), (3, 3), (37, 51)):
-        m = gaussian_filter(rng.random(shape), 2) > 0.5
-        assert np.array_equal(_erode8(m), ndi.binary_erosion(m, np.ones((3, 3), bool), border_value=0))
-    crop = np.zeros((60, 70), np.int32)
-    crop[gaussian_filter(rng.random((60, 70)), 4) > 0.5] = 2  # a neighbour the neighbourhood must not enter
-    crop[20:40, 15:45] = 1
-    own = crop == 1
-    d_out = ndi.distance_transform_cdt(~own, metric="taxicab")
-    for fct in (1, 2, 3, 9):
-        near, band = _neighbourhood(own, crop, fct)
-        assert np.array_equal(near, (d_out <= 8 // fct) & ((crop == 0) | own))
-        assert np.array_equal(band, d_out <= 4 // fct)
-
-
-def test_lean_filters_match_scipy():
-    from scipy import ndimage as ndi
-
-    from pavedem.imaging.segment import _gaussian, _sobel
-
-    a = np.random.default_rng(3).random((41, 57)).astype(np.float32)
-    for sigma, mode, truncate in ((1.0, "constant", 4.0), (0.5, "reflect", 4.0), (1.0, "reflect", 3.0)):
-        ref = ndi.gaussian_filter(a, sigma, mode=mode, truncate=truncate)
-        assert np.array_equal(_gaussian(a, sigma, mode=mode, truncate=truncate), ref)
-    for axis in (0, 1):
-        assert np.array_equal(_sobel(a, axis), ndi.sobel(a, axis=axis))
-
-
-def test_iso_loop_float32_and_level_values_off_the_line_match_skimage():
-    from skimage.measure import find_contours
-
-    from pavedem.imaging.segment import _largest_closed, _largest_iso_loop
-
-    f = _smooth_field(np.random.default_rng(11), (60, 70)).astype(np.float32)
-    for level in (0.3, 0.45, float(np.float32(0.55)), 0.55):
-        ref = _largest_closed(find_contours(f.astype(np.float64), level))
-        assert np.array_equal(_largest_iso_loop(f, level), ref)
-    # a value equal to the level far from the line (no neighbour above it) keeps the fast path exact
-    level = 0.5
-    g = f.copy()
-    g[1, 1] = level
-    assert not (g[:3, :3] > level).any()
-    assert np.array_equal(_largest_iso_loop(g, level), _largest_closed(find_contours(g.astype(np.float64), level)))

@@ -1,4 +1,4 @@
-//! Thin PyO3 binding of the dem2d engine as `pavedem._core`.
+//! Thin PyO3 binding of the dem2d engine and the imaging kernels as `pavedem._core`.
 //!
 //! Bulk data crosses as NumPy arrays; argument checks with messages live in the engine, documentation and
 //! conveniences in the Python package (`pavedem.dem`). Long runs release the GIL.
@@ -10,6 +10,8 @@ use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
+
+mod imaging;
 
 create_exception!(_core, SimulationError, PyRuntimeError, "A run stopped: instability, runaway overlap or escape.");
 create_exception!(_core, SnapshotError, PyValueError, "A snapshot could not be read.");
@@ -440,6 +442,10 @@ fn place_discs<'py>(
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<World>()?;
     m.add_function(wrap_pyfunction!(place_discs, m)?)?;
+    m.add_function(wrap_pyfunction!(imaging::correlate1d, m)?)?;
+    m.add_function(wrap_pyfunction!(imaging::canny_masked, m)?)?;
+    m.add_function(wrap_pyfunction!(imaging::largest_iso_loop, m)?)?;
+    m.add_function(wrap_pyfunction!(imaging::particle_contours, m)?)?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     m.add("SnapshotError", m.py().get_type::<SnapshotError>())?;
     m.add("FIX_X", dem2d::FIX_X)?;

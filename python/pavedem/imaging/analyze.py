@@ -270,6 +270,7 @@ def analyze_path(
     ga_pixel: bool = False,
     overlay_dir: Path | None = None,
     progress: bool = False,
+    references: bool = True,
 ) -> AnalysisResult:
     """Analyse one image file or every image of a folder (see :func:`analyze_array`).
 
@@ -287,6 +288,9 @@ def analyze_path(
         Write ``<image stem>_overlay.png`` there for each image.
     progress : bool
         Show a tqdm progress bar.
+    references : bool
+        Compare each particle with the reference beside the images (``true_outlines.npz`` of a generated
+        set, or an instance mask beside a photograph) in ``true_outline_iou``; False leaves it empty.
 
     Raises
     ------
@@ -306,7 +310,7 @@ def analyze_path(
                 scales.setdefault(k, v)
     labels = io.read_labels(folder)
     truth_file = folder / "true_outlines.npz"
-    truth = np.load(truth_file) if truth_file.is_file() else None
+    truth = np.load(truth_file) if references and truth_file.is_file() else None
     truth_keys = set(truth.files) if truth is not None else set()
     result = AnalysisResult()
     if not files:
@@ -338,7 +342,7 @@ def analyze_path(
                 image_sha256=sha,
                 labels=labels.get(f.name),
                 true_outlines=(lambda k: truth[k] if k in truth_keys else None) if truth is not None else None,
-                reference_mask=None if use_masks else m,
+                reference_mask=None if use_masks or not references else m,
             )
         except (io.ImageReadError, ValueError) as exc:
             if path.is_file():

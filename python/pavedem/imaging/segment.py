@@ -415,135 +415,20 @@ def _largest_closed(contours: list[np.ndarray]) -> np.ndarray | None:
     return best
 
 
-# Marching-squares cases of skimage.measure.find_contours (fully_connected="low"): for each of the 16
-# corner patterns (bit 1 ul, 2 ur, 4 ll, 8 lr above the level) the (from, to) edges of its segments,
-# edges 0 top, 1 bottom, 2 left, 3 right, -1 = none; the saddles 6 and 9 have two segments.
-_MS_SEG = np.full((16, 4), -1, np.int64)
-for _k, _segs in {
-    1: [(0, 2)], 2: [(3, 0)], 3: [(3, 2)], 4: [(2, 1)], 5: [(0, 1)], 6: [(3, 0), (2, 1)], 7: [(3, 1)],
-    8: [(1, 3)], 9: [(0, 2), (1, 3)], 10: [(1, 0)], 11: [(1, 2)], 12: [(2, 3)], 13: [(0, 3)], 14: [(2, 0)],
-}.items():  # fmt: skip
-    for _j, (_a, _b) in enumerate(_segs):
-        _MS_SEG[_k, 2 * _j : 2 * _j + 2] = _a, _b
-
-
 def _largest_iso_loop(f: np.ndarray, level: float) -> np.ndarray | None:
     """Largest closed iso-line of ``f`` at ``level`` as (K, 2) (row, col), first point not repeated.
 
     The same polygon, point for point and from the same start point, as
-    ``_largest_closed(skimage.measure.find_contours(f, level))``: the same cases and edge
-    interpolation, the start at the end of the loop's last segment in raster order (where skimage's
-    assembly closes it). skimage links segments through a Python dict, which is most of its time on a
-    particle crop; here the segments are linked by edge index and ordered by pointer jumping. Falls back
-    to skimage when a value equal to the level lies on a crossed edge (skimage then joins segments by
-    coordinates; elsewhere such a value touches no segment) or when a line reaches the array border (open
-    lines). A float32 ``f`` is not copied.
+    ``_largest_closed(skimage.measure.find_contours(f, level))``, traced by the compiled kernel
+    (``pavedem._core.largest_iso_loop``); skimage decides where a value equal to the level lies on a
+    crossed edge (it then joins segments by coordinates) or a line reaches the array border (open lines).
     """
+    from pavedem import _core
+
     f = np.asarray(f)
-    if f.dtype != np.float32:
-        f = f.astype(np.float64, copy=False)
-    H, W = f.shape
-    b = _above(f, level)
-    if H < 3 or W < 3 or b[0].any() or b[-1].any() or b[:, 0].any() or b[:, -1].any():
-        return _skimage_loop(f, level)
-    # active cells (corners not all on one side) = cells with a crossed edge; raster order = skimage's
-    hx = b[:, 1:] != b[:, :-1]
-    vy = b[1:] != b[:-1]
-    cell = hx[:-1] | hx[1:]
-    cell |= vy[:, :-1]
-    cell |= vy[:, 1:]
-    act = np.flatnonzero(cell)
-    if act.size == 0:
-        return None
-    r, c = np.divmod(act, W - 1)
-    node = r * W + c
-    u = b.ravel().view(np.uint8)
-    k = u[node] | (u[node + 1] << 1) | (u[node + W] << 2) | (u[node + W + 1] << 3)
-    HW = H * W
-    # edge ids: horizontal (r, c)-(r, c+1) -> r W + c, vertical (r, c)-(r+1, c) -> HW + r W + c
-    E = np.stack([node, node + W, node + HW, node + HW + 1], axis=1)
-    seg = _MS_SEG[k]
-    rows = np.arange(len(k))
-    two = np.flatnonzero(seg[:, 2] >= 0)
-    fr = np.concatenate([E[rows, seg[:, 0]], E[two, seg[two, 2]]])
-    to = np.concatenate([E[rows, seg[:, 1]], E[two, seg[two, 3]]])
-    key = np.concatenate([2 * rows, 2 * two + 1])  # processing order of the segments
-    n = len(fr)
-    order = np.argsort(fr)
-    ids = fr[order]
-    to_c = np.searchsorted(ids, to)
-    if np.any(ids[1:] == ids[:-1]) or np.any(to_c >= n) or not np.array_equal(ids[np.minimum(to_c, n - 1)], to):
-        return _skimage_loop(f, level)  # not a set of closed loops (cannot happen when padded)
-    # node j = edge ids[j]; nxt[j] = node reached by the segment leaving j; kk[j] = that segment's order
-    inv_order = np.empty(n, np.int64)
-    inv_order[order] = np.arange(n)
-    nxt = np.empty(n, np.int64)
-    nxt[inv_order] = to_c
-    kk = np.empty(n, np.int64)
-    kk[inv_order] = key
-    # loop label = smallest node index on the loop (pointer jumping: log2(n) rounds)
-    lab, p, span = np.arange(n), nxt.copy(), 1
-    while span < n:
-        lab = np.minimum(lab, lab[p])
-        p = p[p]
-        span *= 2
-    # sub-pixel positions, interpolated as skimage (from the top/left node of each edge)
-    is_h = ids < HW
-    e = np.where(is_h, ids, ids - HW)
-    er, ec = np.divmod(e, W)
-    fl = f.ravel()
-    fa = fl[e].astype(np.float64)
-    fb = fl[np.where(is_h, e + 1, np.minimum(e + W, HW - 1))].astype(np.float64)
-    if (fa == level).any() or (fb == level).any():
-        return _skimage_loop(f, level)  # a point exactly on a grid node: skimage joins by coordinates
-    frac = (level - fa) / (fb - fa)
-    y = np.where(is_h, er, er + frac)
-    x = np.where(is_h, ec + frac, ec)
-    # per loop (indexed by its label): point count, area, first segment in processing order
-    cnt = np.bincount(lab, minlength=n)
-    area = np.abs(0.5 * np.bincount(lab, x * y[nxt] - x[nxt] * y, minlength=n))
-    area[cnt < 4] = -1.0  # skimage's _largest_closed needs 4 distinct points (and labels without a loop)
-    if area.max() <= 0:
-        return None
-    first = np.full(n, np.iinfo(np.int64).max)
-    np.minimum.at(first, lab, kk)
-    cand = np.flatnonzero(area == area.max())
-    nodes = np.flatnonzero(lab == cand[np.argmin(first[cand])])  # ties: the loop skimage lists first
-    L = len(nodes)
-    loc = np.full(n, -1, np.int64)
-    loc[nodes] = np.arange(L)
-    succ = loc[nxt[nodes]]
-    start = succ[np.argmax(kk[nodes])]  # end of the loop's last segment
-    # list ranking: distance of every node to the one before the start, by pointer jumping
-    last = int(np.flatnonzero(succ == start)[0])
-    succ[last] = last
-    d = np.ones(L, np.int64)
-    d[last] = 0
-    span = 1
-    while span < L:
-        d = d + d[succ]
-        succ = succ[succ]
-        span *= 2
-    out = np.empty((L, 2))
-    rank = (L - 1) - d
-    out[rank, 0] = y[nodes]
-    out[rank, 1] = x[nodes]
-    return out
-
-
-def _above(f: np.ndarray, level: float) -> np.ndarray:
-    """``f > level`` as a float64 comparison.
-
-    A float32 ``f`` is compared with the largest float32 not above ``level`` instead of being copied to
-    float64: for float32 x, ``x > level`` exactly when x exceeds that value.
-    """
-    lv = np.float64(level)
-    if f.dtype != np.float32:
-        return f > lv
-    t = np.float32(lv)
-    if np.float64(t) > lv:
-        t = np.nextafter(t, np.float32(-np.inf))
-    return f > t
+    f = np.ascontiguousarray(f if f.dtype == np.float32 else f.astype(np.float64, copy=False))
+    pts, fallback = _core.largest_iso_loop(f, float(level))
+    return _skimage_loop(f, level) if fallback else pts
 
 
 def _skimage_loop(f: np.ndarray, level: float) -> np.ndarray | None:
@@ -551,51 +436,6 @@ def _skimage_loop(f: np.ndarray, level: float) -> np.ndarray | None:
     from skimage.measure import find_contours
 
     return _largest_closed(find_contours(np.asarray(f, np.float64), level))
-
-def _canny(image: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
-    """``skimage.feature.canny(image, sigma, mask=mask)`` with its default thresholds, for float32 images.
-
-    The same steps and arithmetic (masked Gaussian with bleed-over correction, Sobel, skimage's bilinear
-    non-maximum suppression, hysteresis 0.1 / 0.2 by 8-connected labels) without the wrapper's input
-    conversions, which cost as much as the filtering on a particle crop. Other dtypes go to skimage.
-    """
-    if image.dtype != np.float32 or _nms_bilinear() is None:
-        from skimage.feature import canny
-
-        return canny(image, sigma=sigma, mask=mask)
-    return _canny_masked(np.where(mask, image, np.float32(0)), mask, sigma)
-
-
-def _nms_bilinear():
-    """skimage's Cython non-maximum suppression (private in skimage; None if it moves)."""
-    try:
-        from skimage.feature._canny_cy import _nonmaximum_suppression_bilinear
-    except ImportError:
-        return None
-    return _nonmaximum_suppression_bilinear
-
-
-def _canny_masked(masked: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
-    """Body of :func:`_canny` for a float32 image already set to 0 outside ``mask``."""
-    bleed = _gaussian(mask.astype(np.float32), sigma, mode="constant")
-    bleed += np.finfo(np.float32).eps
-    sm = _gaussian(masked, sigma, mode="constant")
-    sm /= bleed
-    js = _sobel(sm, 1)
-    isb = _sobel(sm, 0)
-    mag = isb * isb
-    mag += js * js
-    np.sqrt(mag, out=mag)
-    low = _nms_bilinear()(isb, js, mag, _erode8(mask), 0.1)
-    low_mask = low > 0
-    labels, count = ndi.label(low_mask, np.ones((3, 3), bool))
-    if count == 0:
-        return low_mask
-    good = np.zeros(count + 1, bool)
-    good[labels[low_mask & (low >= 0.2)]] = True
-    good[0] = False
-    return good[labels]
-
 
 @lru_cache(maxsize=16)
 def _gauss_weights(sigma: float, truncate: float) -> np.ndarray:
@@ -605,141 +445,50 @@ def _gauss_weights(sigma: float, truncate: float) -> np.ndarray:
     return np.ascontiguousarray(_gaussian_kernel1d(sigma, 0, int(truncate * float(sigma) + 0.5))[::-1])
 
 
-def _gaussian(a: np.ndarray, sigma: float, mode: str = "reflect", truncate: float = 4.0) -> np.ndarray:
-    """``ndi.gaussian_filter(a, sigma, mode=mode, truncate=truncate)`` of a 2D array, the same two passes.
-
-    The kernel is built once per (sigma, truncate) instead of once per call and axis; the per-call
-    overhead is what counts on a particle crop.
-    """
-    w = _gauss_weights(float(sigma), float(truncate))
-    out = np.empty_like(a)
-    ndi.correlate1d(a, w, 0, out, mode, 0.0)
-    ndi.correlate1d(out, w, 1, out, mode, 0.0)
-    return out
-
-
-_SOBEL_D, _SOBEL_S = np.array([-1.0, 0.0, 1.0]), np.array([1.0, 2.0, 1.0])
-
-
-def _sobel(a: np.ndarray, axis: int) -> np.ndarray:
-    """``ndi.sobel(a, axis)`` of a 2D array (reflect mode), the same two correlation passes."""
-    out = np.empty_like(a)
-    ndi.correlate1d(a, _SOBEL_D, axis, out, "reflect", 0.0)
-    ndi.correlate1d(out, _SOBEL_S, 1 - axis, out, "reflect", 0.0)
-    return out
-
-
-def _erode8(a: np.ndarray) -> np.ndarray:
-    """``ndi.binary_erosion(a, np.ones((3, 3)), border_value=0)`` by slicing (a 3-run along rows, then columns)."""
-    out = np.zeros_like(a)
-    if a.shape[0] < 3 or a.shape[1] < 3:
-        return out
-    run = a[:, :-2] & a[:, 1:-1]
-    run &= a[:, 2:]
-    mid = out[1:-1, 1:-1]
-    np.logical_and(run[:-2], run[1:-1], out=mid)
-    mid &= run[2:]
-    return out
-
-
-def _dilate4(a: np.ndarray) -> np.ndarray:
-    """One step of taxicab dilation (4-neighbour cross) inside the array, by slicing."""
-    out = a.copy()
-    out[1:] |= a[:-1]
-    out[:-1] |= a[1:]
-    out[:, 1:] |= a[:, :-1]
-    out[:, :-1] |= a[:, 1:]
-    return out
-
-
-def _erode4(a: np.ndarray) -> np.ndarray:
-    """``ndi.binary_erosion(a)`` (4-neighbour cross, outside counted as background), by slicing."""
-    out = a.copy()
-    out[0, :] = out[-1, :] = False
-    out[:, 0] = out[:, -1] = False
-    out[1:-1, 1:-1] &= a[:-2, 1:-1] & a[2:, 1:-1] & a[1:-1, :-2] & a[1:-1, 2:]
-    return out
-
-
 def particle_contours(seg: SegmentResult, config: SegmentConfig | None = None) -> dict[int, np.ndarray]:
     """Sub-pixel outline (K, 2) of every particle of a segmentation, pixels, image frame (x = col, y = row).
 
-    Returns ``{label: contour}``; a particle whose outline cannot be closed is left out.
+    Returns ``{label: contour}``; a particle whose outline cannot be closed is left out. Threshold
+    segmentations are traced by the compiled kernel ``pavedem._core.particle_contours`` (the method is in
+    the module docstring; the kernel does scipy's and skimage's arithmetic, so the outline is the one
+    their functions give, bit for bit: ``tests/imaging/test_kernels.py``).
     """
     cfg = config or SegmentConfig()
     lab = seg.labels
-    out: dict[int, np.ndarray] = {}
-    use_mask = seg.image.size == 0
-    fct = seg.factor
-    ps = 2 if use_mask else -(-10 // fct)  # crop margin at detection resolution
-    H, W = lab.shape
-    HF, WF = seg.shape if seg.shape else lab.shape
-    n_band = max(1, 3 // fct)
     objects = seg.objects if seg.objects is not None else ndi.find_objects(lab)
-    for i, sl in enumerate(objects, start=1):
-        if sl is None:
-            continue
-        rs0, rs1 = max(sl[0].start - ps, 0), min(sl[0].stop + ps, H)
-        cs0, cs1 = max(sl[1].start - ps, 0), min(sl[1].stop + ps, W)
-        crop = lab[rs0:rs1, cs0:cs1]
-        own = crop == i
-        if use_mask:
-            f = ndi.gaussian_filter(np.pad(own.astype(np.float64), 2), 0.8)
-            level, off, r0, c0 = 0.5, 2, rs0, cs0
-        else:
-            near, band = _neighbourhood(own, crop, fct)
-            fs = seg.field[rs0:rs1, cs0:cs1]
-            level, low = _canny_level(fs, own, near, band, n_band, cfg.canny_sigma, seg.level)
-            r0, r1, c0, c1 = rs0 * fct, min(rs1 * fct, HF), cs0 * fct, min(cs1 * fct, WF)
-            f = _contour_field(seg, fs, near, (r0, r1, c0, c1), low, cfg.sigma)
-            off = 1
-        c = _largest_iso_loop(f, level)
-        if c is None:
-            continue
-        out[i] = np.column_stack([c[:, 1] + c0 - off, c[:, 0] + r0 - off])
+    boxes = [(i, sl[0].start, sl[0].stop, sl[1].start, sl[1].stop) for i, sl in enumerate(objects, 1) if sl is not None]
+    if seg.image.size == 0:
+        return _mask_contours(lab, boxes)
+    from pavedem import _core
+
+    found = _core.particle_contours(
+        np.ascontiguousarray(lab, np.int32), np.ascontiguousarray(seg.field, np.float32),
+        np.ascontiguousarray(seg.image if seg.factor > 1 else seg.field, np.float32),
+        np.array(boxes, np.int64).reshape(-1, 5), seg.factor, seg.sign, float(seg.level),
+        _gauss_weights(float(cfg.canny_sigma), 4.0), _gauss_weights(float(cfg.sigma), 3.0),
+    )  # fmt: skip
+    out: dict[int, np.ndarray] = {}
+    for i, pts, fallback in found:
+        if fallback is not None:  # skimage traces fields with a value exactly at the level
+            f, level, r0, c0 = fallback
+            c = _skimage_loop(f, level)
+            pts = None if c is None else np.column_stack([c[:, 1] + c0 - 1, c[:, 0] + r0 - 1])
+        if pts is not None:
+            out[i] = pts
     return out
 
 
-def _neighbourhood(own: np.ndarray, crop: np.ndarray, fct: int) -> tuple[np.ndarray, np.ndarray]:
-    """The particle's neighbourhood ``near`` and boundary band ``band`` in its label crop.
-
-    ``near``: pixels within 8 // fct taxicab steps of the particle and not in another particle (outside
-    it the contour field is flattened, so that neighbours do not join the iso-line); ``band``: pixels
-    within 4 // fct steps (where the Canny edges are read). Taxicab distance <= k is the k-fold
-    4-neighbour dilation, cheaper than a distance transform for these few steps.
-    """
-    k_near, k_band = 8 // fct, 4 // fct
-    grow, band = own, own
-    for k in range(1, k_near + 1):
-        grow = _dilate4(grow)
-        if k == k_band:
-            band = grow
-    return grow & ((crop == 0) | own), band
-
-
-def _canny_level(
-    fs: np.ndarray, own: np.ndarray, near: np.ndarray, band: np.ndarray, n_band: int, sigma: float, fallback: float
-) -> tuple[float, float]:
-    """Grey level of the steepest gradient on the particle's boundary, and the background level ``low``.
-
-    The level is the median of the field at the Canny edge pixels (detection resolution, detector limited
-    to ``near``) that lie in ``band`` but not ``n_band`` pixels inside the particle; ``fallback`` (the
-    Otsu level) when fewer than 8 such pixels exist or the median leaves (low, max).
-    """
-    bg = near & ~own
-    low = float(fs[bg].min()) if bg.any() else float(fs.min())
-    if fs.dtype == np.float32 and _nms_bilinear() is not None:
-        edges = _canny_masked(np.where(near, fs, np.float32(0)), near, sigma)
-    else:
-        edges = _canny(np.where(near, fs, fs.dtype.type(low)), near, sigma)
-    inner = own
-    for _ in range(n_band):
-        inner = _erode4(inner)
-    vals = fs[edges & band & ~inner]
-    level = float(np.median(vals)) if vals.size >= 8 else fallback
-    if not low < level < float(fs.max()):
-        level = fallback
-    return level, low
+def _mask_contours(lab: np.ndarray, boxes: list[tuple]) -> dict[int, np.ndarray]:
+    """Outlines of instance-mask labels: the 0.5 iso-line of each lightly smoothed particle mask."""
+    H, W = lab.shape
+    out: dict[int, np.ndarray] = {}
+    for i, r0, r1, c0, c1 in boxes:
+        rs0, cs0 = max(r0 - 2, 0), max(c0 - 2, 0)
+        own = lab[rs0 : min(r1 + 2, H), cs0 : min(c1 + 2, W)] == i
+        c = _largest_iso_loop(ndi.gaussian_filter(np.pad(own.astype(np.float64), 2), 0.8), 0.5)
+        if c is not None:
+            out[i] = np.column_stack([c[:, 1] + cs0 - 2, c[:, 0] + rs0 - 2])
+    return out
 
 
 def _upsample(a: np.ndarray, f: int) -> np.ndarray:
@@ -751,22 +500,3 @@ def _upsample(a: np.ndarray, f: int) -> np.ndarray:
     h, w = a.shape
     cols = np.repeat(a, f, axis=1)
     return np.broadcast_to(cols[:, None, :], (h, f, w * f)).reshape(h * f, w * f)
-
-
-def _contour_field(seg: SegmentResult, fs: np.ndarray, near: np.ndarray, box: tuple, low: float, sigma: float) -> np.ndarray:
-    """Full-resolution field of a crop ``box = (r0, r1, c0, c1)``, flattened to ``low`` outside ``near``, padded by 1.
-
-    ``fs`` is the crop of the detection field (used as it is at full resolution); for binned detection
-    the crop of the image is smoothed again (radius 3 sigma) and ``near`` upsampled.
-    """
-    r0, r1, c0, c1 = box
-    fct = seg.factor
-    if fct == 1:
-        fr = fs
-    else:
-        fr = _gaussian(seg.image[r0:r1, c0:c1], sigma, truncate=3.0)
-        fr *= fr.dtype.type(seg.sign)  # exact: sign is +-1
-        near = _upsample(near, fct)[: r1 - r0, : c1 - c0]
-    f = np.full((fr.shape[0] + 2, fr.shape[1] + 2), low, fr.dtype)
-    np.copyto(f[1:-1, 1:-1], fr, where=near)
-    return f

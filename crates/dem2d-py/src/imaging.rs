@@ -1,0 +1,128 @@
+//! Binding of the imaging kernels (`imaging-kernels`): C-contiguous NumPy arrays in, NumPy arrays out.
+
+use imaging_kernels::contours::{particle_contour, Contour, Detection};
+use imaging_kernels::filters::{correlate1d as correlate, Border};
+use imaging_kernels::iso::{largest_iso_loop as iso_loop, Iso};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+fn dims<T: numpy::Element>(a: &PyReadonlyArray2<T>) -> (usize, usize) {
+    let s = a.shape();
+    (s[0], s[1])
+}
+
+fn points<'py>(py: Python<'py>, p: Vec<[f64; 2]>) -> PyResult<Bound<'py, PyAny>> {
+    let n = p.len();
+    Ok(PyArray1::from_vec(py, p.into_iter().flatten().collect()).reshape([n, 2])?.into_any())
+}
+
+fn border(mode: &str) -> PyResult<Border> {
+    match mode {
+        "reflect" => Ok(Border::Reflect),
+        "constant" => Ok(Border::Zero),
+        _ => Err(PyValueError::new_err(format!("mode must be 'reflect' or 'constant' (cval 0), got {mode:?}"))),
+    }
+}
+
+/// `scipy.ndimage.correlate1d` of a float32 image (float32 out), modes "reflect" and "constant" (cval 0).
+#[pyfunction]
+pub fn correlate1d<'py>(py: Python<'py>, a: PyReadonlyArray2<f32>, weights: PyReadonlyArray1<f64>, axis: usize, mode: &str) -> PyResult<Bound<'py, PyAny>> {
+    if axis > 1 || weights.len() == 0 {
+        return Err(PyValueError::new_err("axis must be 0 or 1 and the weights non-empty"));
+    }
+    let (h, w) = dims(&a);
+    let out = correlate(a.as_slice()?, h, w, weights.as_slice()?, axis, border(mode)?);
+    Ok(PyArray1::from_vec(py, out).reshape([h, w])?.into_any())
+}
+
+/// `skimage.feature.canny(image, sigma, mask=mask)` (default thresholds) of a float32 image that is 0
+/// outside `mask`; `weights`: the Gaussian's 1-D correlation weights.
+#[pyfunction]
+pub fn canny_masked<'py>(py: Python<'py>, image: PyReadonlyArray2<f32>, mask: PyReadonlyArray2<bool>, weights: PyReadonlyArray1<f64>) -> PyResult<Bound<'py, PyAny>> {
+    let (h, w) = dims(&image);
+    if dims(&mask) != (h, w) {
+        return Err(PyValueError::new_err("image and mask shapes differ"));
+    }
+    let e = imaging_kernels::canny::canny_masked(image.as_slice()?, mask.as_slice()?, h, w, weights.as_slice()?);
+    Ok(PyArray1::from_vec(py, e).reshape([h, w])?.into_any())
+}
+
+fn loop_result<'py>(py: Python<'py>, r: Iso) -> PyResult<(Option<Bound<'py, PyAny>>, bool)> {
+    Ok(match r {
+        Iso::Loop(p) => (Some(points(py, p)?), false),
+        Iso::NoLoop => (None, false),
+        Iso::Fallback => (None, true),
+    })
+}
+
+/// Largest closed iso-line of a float32 or float64 field as (row, col) points, as skimage's
+/// `find_contours`; returns `(points or None, fallback)`, `fallback` True when skimage must decide.
+#[pyfunction]
+pub fn largest_iso_loop<'py>(py: Python<'py>, f: &Bound<'py, PyAny>, level: f64) -> PyResult<(Option<Bound<'py, PyAny>>, bool)> {
+    if let Ok(a) = f.extract::<PyReadonlyArray2<f32>>() {
+        let (h, w) = dims(&a);
+        let r = iso_loop(a.as_slice()?, h, w, level);
+        return loop_result(py, r);
+    }
+    let a: PyReadonlyArray2<f64> = f.extract()?;
+    let (h, w) = dims(&a);
+    let r = iso_loop(a.as_slice()?, h, w, level);
+    loop_result(py, r)
+}
+
+/// Contours of the particles of a threshold segmentation (see `pavedem.imaging.segment.particle_contours`).
+///
+/// `boxes` (n, 5): label, row start, row stop, column start, column stop at detection resolution.
+/// Returns one `(label, points or None, fallback or None)` per box: points (K, 2) as (x, y) in the image
+/// frame; fallback `(field, level, row0, col0)` where skimage must trace the field.
+#[pyfunction]
+#[pyo3(signature = (labels, field, image, boxes, factor, sign, otsu, canny_weights, field_weights))]
+#[allow(clippy::too_many_arguments)]
+pub fn particle_contours<'py>(
+    py: Python<'py>,
+    labels: PyReadonlyArray2<i32>,
+    field: PyReadonlyArray2<f32>,
+    image: PyReadonlyArray2<f32>,
+    boxes: PyReadonlyArray2<i64>,
+    factor: usize,
+    sign: f32,
+    otsu: f64,
+    canny_weights: PyReadonlyArray1<f64>,
+    field_weights: PyReadonlyArray1<f64>,
+) -> PyResult<Vec<(i64, Option<Bound<'py, PyAny>>, Option<Bound<'py, PyAny>>)>> {
+    let (rows, cols) = dims(&labels);
+    let (full_rows, full_cols) = dims(&image);
+    if dims(&field) != (rows, cols) || factor == 0 || (factor > 1 && (full_rows < rows * factor || full_cols < cols * factor)) {
+        return Err(PyValueError::new_err("labels and field must have one shape, the image that shape times factor (>= 1)"));
+    }
+    let bx = boxes.as_array();
+    if bx.ncols() != 5 {
+        return Err(PyValueError::new_err("boxes must be (n, 5): label, row0, row1, col0, col1"));
+    }
+    let mut spec = Vec::with_capacity(bx.nrows());
+    for b in bx.rows() {
+        let ok = b[1] >= 0 && b[1] < b[2] && b[2] as usize <= rows && b[3] >= 0 && b[3] < b[4] && b[4] as usize <= cols;
+        if !ok {
+            return Err(PyValueError::new_err(format!("box {b} outside the {rows} x {cols} labels")));
+        }
+        spec.push((b[0], (b[1] as usize, b[2] as usize, b[3] as usize, b[4] as usize)));
+    }
+    let d = Detection {
+        labels: labels.as_slice()?, field: field.as_slice()?, rows, cols, image: image.as_slice()?, full_rows, full_cols,
+        factor, sign, otsu, canny_w: canny_weights.as_slice()?, field_w: field_weights.as_slice()?,
+    };
+    let found: Vec<Contour> = py.allow_threads(|| spec.iter().map(|&(l, b)| particle_contour(&d, l as i32, b)).collect());
+    let mut out = Vec::with_capacity(found.len());
+    for ((label, _), c) in spec.iter().zip(found) {
+        out.push(match c {
+            Contour::Loop(p) => (*label, Some(points(py, p)?), None),
+            Contour::NoLoop => (*label, None, None),
+            Contour::Fallback { field, rows, cols, level, row0, col0 } => {
+                let f = PyArray1::from_vec(py, field).reshape([rows, cols])?.into_any();
+                (*label, None, Some((f, level, row0, col0).into_pyobject(py)?.into_any()))
+            }
+        });
+    }
+    Ok(out)
+}

@@ -1,0 +1,19 @@
+//! Per-particle image kernels of pavedem's imaging chain (`pavedem.imaging.segment`).
+//!
+//! The Python chain calls scipy.ndimage and scikit-image once per particle crop; on crops of a few hundred
+//! pixels the per-call overhead is most of the time. These kernels do the same arithmetic in one pass per
+//! particle, so the results are bit-identical to the library functions they replace (tests in
+//! `tests/imaging/test_kernels.py` compare them):
+//!
+//! * [`filters`]: `scipy.ndimage.correlate1d` (float32 in and out, float64 accumulation), Gaussian, Sobel;
+//! * [`canny`]: `skimage.feature.canny(image, sigma, mask=mask)` with its default thresholds;
+//! * [`iso`]: the largest closed iso-line of `skimage.measure.find_contours`, from the same start point;
+//! * [`contours`]: the particle contour of `pavedem.imaging.segment.particle_contours` (Canny level, then
+//!   the iso-line of the particle's own neighbourhood).
+//!
+//! Images are row-major slices with explicit `(rows, cols)`.
+
+pub mod canny;
+pub mod contours;
+pub mod filters;
+pub mod iso;

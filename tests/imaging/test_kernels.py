@@ -1,0 +1,150 @@
+"""The compiled imaging kernels (``pavedem._core``, crate ``imaging-kernels``) against the scipy and
+scikit-image routines they reproduce, bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import ndimage as ndi
+from skimage.feature import canny
+from skimage.measure import find_contours
+
+from pavedem import _core
+from pavedem.imaging.segment import (
+    SegmentConfig,
+    _gauss_weights,
+    _largest_closed,
+    _largest_iso_loop,
+    _upsample,
+    particle_contours,
+    segment,
+)
+
+
+def _smooth_field(rng, shape, sigma=3.0):
+    f = ndi.gaussian_filter(rng.random(shape), sigma)
+    f = (f - f.min()) / (f.max() - f.min())
+    f[:2], f[-2:], f[:, :2], f[:, -2:] = 0, 0, 0, 0  # closed lines only, as particle crops are padded
+    return f
+
+
+def test_correlate1d_matches_scipy():
+    a = np.random.default_rng(3).random((41, 57)).astype(np.float32)
+    for sigma, mode, truncate in ((1.0, "constant", 4.0), (0.5, "reflect", 4.0), (1.0, "reflect", 3.0), (2.5, "reflect", 4.0)):
+        w = _gauss_weights(sigma, truncate)
+        got = _core.correlate1d(_core.correlate1d(a, w, 0, mode), w, 1, mode)
+        assert np.array_equal(got, ndi.gaussian_filter(a, sigma, mode=mode, truncate=truncate))
+    for axis in (0, 1):
+        got = _core.correlate1d(_core.correlate1d(a, np.array([-1.0, 0, 1]), axis, "reflect"), np.array([1.0, 2, 1]), 1 - axis, "reflect")
+        assert np.array_equal(got, ndi.sobel(a, axis=axis))
+    w = np.array([0.1, 0.5, 0.3, 0.1])  # neither symmetric nor odd: scipy's general path
+    for mode in ("reflect", "constant"):
+        assert np.array_equal(_core.correlate1d(a, w, 1, mode), ndi.correlate1d(a, w, 1, mode=mode, cval=0.0))
+    tiny = a[:2, :3].copy()  # lines shorter than the kernel: reflected more than once
+    w = _gauss_weights(1.0, 4.0)
+    assert np.array_equal(_core.correlate1d(tiny, w, 0, "reflect"), ndi.correlate1d(tiny, w, 0, mode="reflect"))
+    with pytest.raises(ValueError, match="mode"):
+        _core.correlate1d(a, w, 0, "wrap")
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_canny_matches_skimage(seed):
+    rng = np.random.default_rng(seed)
+    img = (_smooth_field(rng, (70, 90), sigma=2.0) + 0.02 * rng.standard_normal((70, 90))).astype(np.float32)
+    mask = ndi.gaussian_filter(rng.random((70, 90)), 6) > 0.48
+    for m in (mask, np.ones_like(mask)):
+        ref = canny(img, sigma=1.0, mask=m)
+        assert ref.any()
+        got = _core.canny_masked(np.where(m, img, np.float32(0)), m, _gauss_weights(1.0, 4.0))
+        assert np.array_equal(got, ref)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_iso_loop_matches_skimage_find_contours_point_for_point(seed):
+    f = _smooth_field(np.random.default_rng(seed), (60 + 7 * seed, 80))  # several loops, saddles, holes
+    for level in (0.35, 0.5, 0.62):
+        ref = _largest_closed(find_contours(f, level))
+        got = _largest_iso_loop(f, level)
+        assert (ref is None) == (got is None)
+        if ref is not None:
+            assert got.shape == ref.shape
+            assert np.array_equal(got, ref)  # same points, same start, same direction
+
+
+def test_iso_loop_float32_exact_levels_and_border_lines_match_skimage():
+    f = _smooth_field(np.random.default_rng(11), (60, 70)).astype(np.float32)
+    for level in (0.3, 0.45, float(np.float32(0.55)), 0.55):
+        ref = _largest_closed(find_contours(f.astype(np.float64), level))
+        assert np.array_equal(_largest_iso_loop(f, level), ref)
+    # a value equal to the level on the line: the kernel hands the field to skimage
+    level = float(f[30, 35])
+    assert _core.largest_iso_loop(f, level)[1] or f[30, 35] <= level
+    assert np.array_equal(_largest_iso_loop(f, level), _largest_closed(find_contours(f.astype(np.float64), level)))
+    # a value equal to the level far from the line (no neighbour above it) keeps the kernel's own path
+    g = f.copy()
+    g[1, 1] = 0.5
+    pts, fallback = _core.largest_iso_loop(g, 0.5)
+    assert not fallback and np.array_equal(pts, _largest_closed(find_contours(g.astype(np.float64), 0.5)))
+    # lines reaching the border are open: skimage decides (here: no closed loop)
+    h = np.ones((20, 20))
+    h[5:15, :] = 0.0
+    assert _core.largest_iso_loop(h, 0.5) == (None, True)
+    assert _largest_iso_loop(h, 0.5) is None
+
+
+def _reference_contours(seg, cfg):
+    """``particle_contours`` written with the library routines the kernel reproduces (the method of
+    ``pavedem.imaging.segment``), for comparison."""
+    lab, fct = seg.labels, seg.factor
+    H, W = lab.shape
+    HF, WF = seg.shape
+    ps = -(-10 // fct)
+    out = {}
+    for i, sl in enumerate(ndi.find_objects(lab), start=1):
+        rs0, rs1 = max(sl[0].start - ps, 0), min(sl[0].stop + ps, H)
+        cs0, cs1 = max(sl[1].start - ps, 0), min(sl[1].stop + ps, W)
+        crop = lab[rs0:rs1, cs0:cs1]
+        own = crop == i
+        d = ndi.distance_transform_cdt(~own, metric="taxicab")
+        near = (d <= 8 // fct) & ((crop == 0) | own)
+        band = d <= 4 // fct
+        fs = seg.field[rs0:rs1, cs0:cs1]
+        bg = near & ~own
+        low = float(fs[bg].min()) if bg.any() else float(fs.min())
+        edges = canny(np.where(near, fs, np.float32(0)), sigma=cfg.canny_sigma, mask=near)
+        inner = ndi.binary_erosion(own, iterations=max(1, 3 // fct))
+        vals = fs[edges & band & ~inner]
+        level = float(np.median(vals)) if vals.size >= 8 else seg.level
+        if not low < level < float(fs.max()):
+            level = seg.level
+        r0, r1, c0, c1 = rs0 * fct, min(rs1 * fct, HF), cs0 * fct, min(cs1 * fct, WF)
+        if fct == 1:
+            fr = fs
+        else:
+            fr = ndi.gaussian_filter(seg.image[r0:r1, c0:c1], cfg.sigma, truncate=3.0) * np.float32(seg.sign)
+            near = _upsample(near, fct)[: r1 - r0, : c1 - c0]
+        f = np.full((fr.shape[0] + 2, fr.shape[1] + 2), low, np.float32)
+        np.copyto(f[1:-1, 1:-1], fr, where=near)
+        c = _largest_closed(find_contours(f.astype(np.float64), level))
+        if c is not None:
+            out[i] = np.column_stack([c[:, 1] + c0 - 1, c[:, 0] + r0 - 1])
+    return out
+
+
+@pytest.mark.parametrize("binning", [1, 2])
+def test_particle_contours_match_the_library_routines(binning):
+    from pavedem.imaging.io import to_grey
+    from pavedem.imaging.samples import _render, make_outline
+
+    rng = np.random.default_rng(binning)
+    mm_per_px = 0.04
+    centres = [(60, 60), (190, 70), (70, 200), (200, 210)]  # px (x, y)
+    outlines = [make_outline("basalt", d, rng) / mm_per_px * [1, -1] + c for d, c in zip((3.0, 4.0, 5.0, 6.0), centres)]
+    img = to_grey(_render(outlines, (300, 300), rng))  # backlit, with noise and blur, as the sample set
+    cfg = SegmentConfig(detect_binning=binning)
+    seg = segment(img, cfg)
+    assert seg.factor == binning and seg.labels.max() >= 3
+    got, ref = particle_contours(seg, cfg), _reference_contours(seg, cfg)
+    assert got.keys() == ref.keys()
+    for k in ref:
+        assert np.array_equal(got[k], ref[k])
