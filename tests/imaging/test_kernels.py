@@ -148,3 +148,61 @@ def test_particle_contours_match_the_library_routines(binning):
     assert got.keys() == ref.keys()
     for k in ref:
         assert np.array_equal(got[k], ref[k])
+
+
+def test_binning_histogram_and_gaussian_of_the_detection_step_match_numpy_and_scipy():
+    from pavedem.imaging.segment import _bin, _gaussian
+
+    g = np.random.default_rng(5).random((103, 131)).astype(np.float32)
+    for f in (1, 2, 3):
+        h, w = g.shape[0] // f, g.shape[1] // f
+        ref = g[0 : h * f : f, 0 : w * f : f].copy()
+        for dr in range(f):
+            for dc in range(f):
+                if dr or dc:
+                    ref += g[dr : h * f : f, dc : w * f : f]
+        ref *= np.float32(1.0 / f**2)
+        assert np.array_equal(_bin(g, f), ref)
+    assert np.array_equal(_gaussian(g, 0.5), ndi.gaussian_filter(g, 0.5))
+    lo, hi = float(g.min()), float(g.max())
+    k = 1023.0 / (hi - lo)
+    ref = np.bincount(((g - lo) * k).astype(np.intp).ravel(), minlength=1024)
+    assert np.array_equal(_core.histogram(g, np.float32(lo), np.float32(k), 1024), ref)
+    with pytest.raises(ValueError, match="below lo"):
+        _core.histogram(g, np.float32(0.5), np.float32(k), 1024)
+    with pytest.raises(ValueError, match="binning factor"):
+        _core.bin_mean(g, 0)
+
+
+def test_png_reader_gives_pillows_array_and_leaves_other_layouts_to_pillow(tmp_path):
+    import io as _io
+
+    from PIL import Image
+
+    from pavedem.imaging.io import _decode_png, read_raw
+
+    rng = np.random.default_rng(0)
+    a8 = rng.integers(0, 256, (37, 53, 4), dtype=np.uint8)
+    images = {
+        "grey8": Image.fromarray(a8[..., 0]),
+        "grey16": Image.fromarray(rng.integers(0, 65536, (37, 53)).astype(np.uint16)),
+        "rgb": Image.fromarray(a8[..., :3]),
+        "rgba": Image.fromarray(a8),
+        "palette": Image.fromarray(a8[..., :3]).convert("P"),
+        "grey_alpha": Image.fromarray(a8[..., :2].copy(), "LA"),
+        "bilevel": Image.fromarray(a8[..., 0] > 127),
+    }
+    for name, im in images.items():
+        buf = _io.BytesIO()
+        im.save(buf, format="PNG")
+        data = buf.getvalue()
+        fast = _decode_png(data)
+        if name in ("palette", "grey_alpha", "bilevel"):
+            assert fast is None, name
+        else:
+            ref = np.asarray(Image.open(_io.BytesIO(data)))
+            assert fast.dtype == ref.dtype and np.array_equal(fast, ref), name
+        (tmp_path / f"{name}.png").write_bytes(data)
+        assert read_raw(tmp_path / f"{name}.png").size > 0
+    assert _decode_png(b"\x89PNG\r\n\x1a\n garbage") is None  # Pillow reports corrupt files
+    assert _decode_png(b"GIF89a") is None

@@ -126,3 +126,43 @@ pub fn particle_contours<'py>(
     }
     Ok(out)
 }
+
+/// Mean over `f x f` blocks of a float32 image (a last partial row or column of blocks dropped).
+#[pyfunction]
+pub fn bin_mean<'py>(py: Python<'py>, a: PyReadonlyArray2<f32>, f: usize) -> PyResult<Bound<'py, PyAny>> {
+    let (h, w) = dims(&a);
+    if f == 0 || f > h || f > w {
+        return Err(PyValueError::new_err(format!("binning factor {f} must be between 1 and the image size {h} x {w}")));
+    }
+    let (out, bh, bw) = imaging_kernels::detect::bin_mean(a.as_slice()?, h, w, f);
+    Ok(PyArray1::from_vec(py, out).reshape([bh, bw])?.into_any())
+}
+
+/// Counts of `int((v - lo) * k)` (float32 arithmetic) over a float32 image, `bins` bins (the last one
+/// also takes anything above).
+#[pyfunction]
+pub fn histogram<'py>(py: Python<'py>, a: PyReadonlyArray2<f32>, lo: f32, k: f32, bins: usize) -> PyResult<Bound<'py, PyArray1<u64>>> {
+    if bins == 0 || !(lo.is_finite() && k.is_finite() && k > 0.0) {
+        return Err(PyValueError::new_err("histogram needs bins >= 1, a finite lo and a finite scale k > 0"));
+    }
+    let slice = a.as_slice()?;
+    if slice.iter().any(|&v| !(v >= lo)) {
+        return Err(PyValueError::new_err("histogram: a value below lo (or NaN)"));
+    }
+    Ok(PyArray1::from_vec(py, imaging_kernels::detect::histogram(slice, lo, k, bins)))
+}
+
+/// Decode PNG bytes into a uint8 / uint16 array (H, W) or (H, W, C); None for layouts left to Pillow
+/// (palette, grey with alpha, 16-bit colour, under 8 bits, animation). Corrupt data raises ValueError.
+#[pyfunction]
+pub fn decode_png<'py>(py: Python<'py>, data: &[u8]) -> PyResult<Option<Bound<'py, PyAny>>> {
+    use imaging_kernels::png_decode::Pixels;
+    let Some((px, h, w, c)) = py.allow_threads(|| imaging_kernels::png_decode::decode_png(data)).map_err(PyValueError::new_err)? else {
+        return Ok(None);
+    };
+    let shape: Vec<usize> = if c == 1 { vec![h, w] } else { vec![h, w, c] };
+    Ok(Some(match px {
+        Pixels::U8(v) => PyArray1::from_vec(py, v).reshape(shape)?.into_any(),
+        Pixels::U16(v) => PyArray1::from_vec(py, v).reshape(shape)?.into_any(),
+    }))
+}

@@ -8,12 +8,17 @@
 //! * [`filters`]: `scipy.ndimage.correlate1d` (float32 in and out, float64 accumulation), Gaussian, Sobel;
 //! * [`canny`]: `skimage.feature.canny(image, sigma, mask=mask)` with its default thresholds;
 //! * [`iso`]: the largest closed iso-line of `skimage.measure.find_contours`, from the same start point;
+//! * [`detect`]: the block mean and the threshold histogram of the whole-image detection step;
 //! * [`contours`]: the particle contour of `pavedem.imaging.segment.particle_contours` (Canny level, then
 //!   the iso-line of the particle's own neighbourhood).
+//!
+//! [`png_decode`] reads PNG files (the `png` crate) for the chain's first step.
 //!
 //! Images are row-major slices with explicit `(rows, cols)`.
 
 pub mod canny;
 pub mod contours;
+pub mod detect;
 pub mod filters;
 pub mod iso;
+pub mod png_decode;

@@ -304,7 +304,7 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
     g = g.astype(np.float32, copy=False)
     f = cfg.detect_binning or (2 if g.size > 1_000_000 else 1)
     small = g if f == 1 else _bin(g, f)
-    sm = ndi.gaussian_filter(small, cfg.sigma / f) if cfg.sigma > 0 else small
+    sm = _gaussian(small, cfg.sigma / f) if cfg.sigma > 0 else small
     empty = SegmentResult(np.zeros(sm.shape, np.int32), sm, 0.5, factor=f, shape=g.shape, image=g)
     mn, mx = sm.min(), sm.max()
     if float(mx - mn) < 1e-3:
@@ -351,18 +351,14 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
 
 
 def _bin(g: np.ndarray, f: int) -> np.ndarray:
-    """Mean over f x f blocks; a last partial row or column of blocks is dropped (see full_labels)."""
-    h, w = g.shape[0] // f, g.shape[1] // f
-    out = None
-    for dr in range(f):  # summed in this order (same rounding whatever f)
-        for dc in range(f):
-            blk = g[dr : h * f : f, dc : w * f : f]
-            if out is None:
-                out = blk.astype(np.float32, copy=True)
-            else:
-                out += blk
-    out *= np.float32(1.0 / f**2)
-    return out
+    """Mean over f x f blocks; a last partial row or column of blocks is dropped (see full_labels).
+
+    Compiled (``pavedem._core.bin_mean``): the blocks summed position by position in raster order and
+    scaled by 1 / f^2 in float32, as numpy slicing would.
+    """
+    from pavedem import _core
+
+    return _core.bin_mean(np.ascontiguousarray(g, np.float32), int(f))
 
 
 def _otsu(img: np.ndarray, lo: float | None = None, hi: float | None = None) -> float:
@@ -371,10 +367,12 @@ def _otsu(img: np.ndarray, lo: float | None = None, hi: float | None = None) -> 
 
     lo = float(img.min()) if lo is None else lo
     hi = float(img.max()) if hi is None else hi
-    t = img - lo  # the same float32 arithmetic as ((img - lo) * k), one temporary fewer
-    t *= 1023.0 / (hi - lo)
-    idx = t.astype(np.intp)
-    counts = np.bincount(idx.ravel(), minlength=1024)
+    if img.dtype == np.float32 and img.ndim == 2:  # compiled, one pass: int((v - lo) * k) in float32
+        from pavedem import _core
+
+        counts = _core.histogram(np.ascontiguousarray(img), np.float32(lo), np.float32(1023.0 / (hi - lo)), 1024)
+    else:
+        counts = np.bincount(((img - lo) * (1023.0 / (hi - lo))).astype(np.intp).ravel(), minlength=1024)
     centres = lo + (np.arange(1024) + 0.5) * ((hi - lo) / 1024.0)
     return float(threshold_otsu(hist=(counts, centres)))
 
@@ -443,6 +441,16 @@ def _gauss_weights(sigma: float, truncate: float) -> np.ndarray:
     from scipy.ndimage._filters import _gaussian_kernel1d
 
     return np.ascontiguousarray(_gaussian_kernel1d(sigma, 0, int(truncate * float(sigma) + 0.5))[::-1])
+
+
+def _gaussian(a: np.ndarray, sigma: float) -> np.ndarray:
+    """``ndi.gaussian_filter(a, sigma)`` of a float32 image, compiled (``pavedem._core.correlate1d``, the
+    same arithmetic)."""
+    from pavedem import _core
+
+    w = _gauss_weights(float(sigma), 4.0)
+    a = np.ascontiguousarray(a, np.float32)
+    return _core.correlate1d(_core.correlate1d(a, w, 0, "reflect"), w, 1, "reflect")
 
 
 def particle_contours(seg: SegmentResult, config: SegmentConfig | None = None) -> dict[int, np.ndarray]:
