@@ -206,3 +206,17 @@ def test_png_reader_gives_pillows_array_and_leaves_other_layouts_to_pillow(tmp_p
         assert read_raw(tmp_path / f"{name}.png").size > 0
     assert _decode_png(b"\x89PNG\r\n\x1a\n garbage") is None  # Pillow reports corrupt files
     assert _decode_png(b"GIF89a") is None
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_label_regions_match_scipy_labels_boxes_and_filled_holes(seed):
+    fg = ndi.gaussian_filter(np.random.default_rng(seed).random((90, 120)), 2) > 0.5
+    fg[30:50, 40:70] = True
+    fg[38:42, 50:55] = False  # a hole
+    lab, boxes, areas = _core.label_regions(fg, False)
+    ref, n = ndi.label(fg)
+    assert n > 3 and np.array_equal(lab, ref)
+    assert [(slice(a, b), slice(c, d)) for a, b, c, d in boxes.tolist()] == ndi.find_objects(ref)
+    assert np.array_equal(areas, np.bincount(ref.ravel())[1:])
+    filled, _, _ = _core.label_regions(fg, True)
+    assert np.array_equal(filled > 0, ndi.binary_fill_holes(fg))

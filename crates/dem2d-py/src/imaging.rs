@@ -166,3 +166,30 @@ pub fn decode_png<'py>(py: Python<'py>, data: &[u8]) -> PyResult<Option<Bound<'p
         Pixels::U16(v) => PyArray1::from_vec(py, v).reshape(shape)?.into_any(),
     }))
 }
+
+/// 4-connected components of a boolean image (after filling its holes when `fill_holes`), numbered
+/// 1.. in raster order as `scipy.ndimage.label`: `(labels int32, boxes (n, 4) [row0, row1, col0, col1],
+/// areas (n,))`.
+#[pyfunction]
+pub fn label_regions<'py>(py: Python<'py>, fg: PyReadonlyArray2<bool>, fill_holes: bool) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    use imaging_kernels::detect;
+    let (h, w) = dims(&fg);
+    let src = fg.as_slice()?;
+    let (lab, boxes, areas) = py.allow_threads(|| {
+        let filled;
+        let m = if fill_holes && h > 0 && w > 0 {
+            filled = detect::fill_holes(src, h, w);
+            &filled[..]
+        } else {
+            src
+        };
+        detect::label4(m, h, w)
+    });
+    let n = boxes.len();
+    let b: Vec<i64> = boxes.into_iter().flatten().map(|v| v as i64).collect();
+    Ok((
+        PyArray1::from_vec(py, lab).reshape([h, w])?.into_any(),
+        PyArray1::from_vec(py, b).reshape([n, 4])?.into_any(),
+        PyArray1::from_vec(py, areas.into_iter().map(|v| v as i64).collect::<Vec<i64>>()).into_any(),
+    ))
+}

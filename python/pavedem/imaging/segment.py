@@ -213,18 +213,6 @@ def _split_one(own: np.ndarray, h: float, neck: float) -> tuple[np.ndarray, int]
     return remap[ws], len(ids)
 
 
-def _fill_holes(fg: np.ndarray) -> np.ndarray:
-    """Fill background regions not connected to the image border (faster than iterative reconstruction)."""
-    bg, n = ndi.label(~fg)
-    if n <= 1:
-        return fg if n == 1 or fg.all() else np.ones_like(fg)
-    edge = np.unique(np.concatenate([bg[0], bg[-1], bg[:, 0], bg[:, -1]]))
-    outside = np.zeros(n + 1, bool)
-    outside[edge] = True
-    outside[0] = False
-    return ~outside[bg]
-
-
 def _finish(
     lab: np.ndarray, cfg: SegmentConfig, areas: np.ndarray | None = None
 ) -> tuple[np.ndarray, int, int, np.ndarray]:
@@ -295,6 +283,8 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
     Returns a :class:`SegmentResult`; an image with no contrast or no particle gives zero labels, not an
     error.
     """
+    from pavedem import _core
+
     cfg = config or SegmentConfig()
     g = np.asarray(grey)
     if g.ndim != 2:
@@ -318,16 +308,17 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
     sign = -1.0 if polarity == "dark" else 1.0
     if polarity == "dark":
         sm, t = -sm, -t
-    fg = _fill_holes(sm > t)
-    lab, n = ndi.label(fg)
+    # holes filled, 4-connected labels in raster order (as ndi.label), bounding boxes and areas: compiled
+    lab, boxes, counts = _core.label_regions(np.ascontiguousarray(sm > t), True)
+    n = len(boxes)
     min_area = max(1, int(np.ceil(cfg.min_area_px / f**2)))
-    # areas and bounding boxes per label from the label crops (cheaper than passes over the image)
-    objects = ndi.find_objects(lab)
-    areas = np.zeros(n + 1, np.int64)
+    objects = [(slice(r0, r1), slice(c0, c1)) for r0, r1, c0, c1 in boxes.tolist()]
+    areas = np.concatenate([[0], counts]).astype(np.int64)
     for i, sl in enumerate(objects[:n], start=1):  # pieces split off are appended, not revisited
+        if not cfg.split or areas[i] < 2 * min_area:
+            continue
         own = lab[sl] == i
-        areas[i] = np.count_nonzero(own)
-        if not cfg.split or areas[i] < 2 * min_area or _solidity(own) >= cfg.split_solidity:
+        if _solidity(own) >= cfg.split_solidity:
             continue
         sub, k = _split_one(own, cfg.split_h, cfg.split_neck)
         if k > 1:
