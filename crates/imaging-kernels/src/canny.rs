@@ -10,9 +10,20 @@ use crate::filters::{gaussian, sobel, Border};
 /// Binary erosion by a 3 x 3 square, outside the image counted as background.
 pub fn erode8(m: &[bool], rows: usize, cols: usize) -> Vec<bool> {
     let mut out = vec![false; m.len()];
-    for r in 1..rows.saturating_sub(1) {
+    if rows < 3 || cols < 3 {
+        return out;
+    }
+    // runs of three along each row, then three such rows
+    let mut run = vec![false; m.len()];
+    for (rr, row) in run.chunks_exact_mut(cols).zip(m.chunks_exact(cols)) {
         for c in 1..cols - 1 {
-            out[r * cols + c] = (r - 1..=r + 1).all(|rr| m[rr * cols + c - 1] && m[rr * cols + c] && m[rr * cols + c + 1]);
+            rr[c] = row[c - 1] & row[c] & row[c + 1];
+        }
+    }
+    for r in 1..rows - 1 {
+        let (up, mid, down) = (&run[(r - 1) * cols..r * cols], &run[r * cols..(r + 1) * cols], &run[(r + 1) * cols..(r + 2) * cols]);
+        for (c, o) in out[r * cols..(r + 1) * cols].iter_mut().enumerate() {
+            *o = up[c] & mid[c] & down[c];
         }
     }
     out

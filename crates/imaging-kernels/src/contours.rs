@@ -47,16 +47,24 @@ pub enum Contour {
     Fallback { field: Vec<f32>, rows: usize, cols: usize, level: f64, row0: usize, col0: usize },
 }
 
-/// One step of 4-neighbour dilation inside the array.
+/// One step of 4-neighbour dilation inside the array (whole rows at a time, so it vectorises).
 fn dilate4(a: &[bool], rows: usize, cols: usize) -> Vec<bool> {
     let mut out = a.to_vec();
     for r in 0..rows {
-        for c in 0..cols {
-            let i = r * cols + c;
-            if a[i] {
-                continue;
+        let o = &mut out[r * cols..(r + 1) * cols];
+        let row = &a[r * cols..(r + 1) * cols];
+        for (x, (&p, &q)) in o[1..].iter_mut().zip(row.iter().zip(&row[1..])) {
+            *x |= p | q; // left neighbour (and the pixel itself, already set)
+        }
+        for (x, &q) in o[..cols - 1].iter_mut().zip(&row[1..]) {
+            *x |= q;
+        }
+        for nb in [r.wrapping_sub(1), r + 1] {
+            if nb < rows {
+                for (x, &q) in o.iter_mut().zip(&a[nb * cols..(nb + 1) * cols]) {
+                    *x |= q;
+                }
             }
-            out[i] = (r > 0 && a[i - cols]) || (r + 1 < rows && a[i + cols]) || (c > 0 && a[i - 1]) || (c + 1 < cols && a[i + 1]);
         }
     }
     out
@@ -66,9 +74,10 @@ fn dilate4(a: &[bool], rows: usize, cols: usize) -> Vec<bool> {
 fn erode4(a: &[bool], rows: usize, cols: usize) -> Vec<bool> {
     let mut out = vec![false; a.len()];
     for r in 1..rows.saturating_sub(1) {
-        for c in 1..cols - 1 {
-            let i = r * cols + c;
-            out[i] = a[i] && a[i - cols] && a[i + cols] && a[i - 1] && a[i + 1];
+        let (up, row, down) = (&a[(r - 1) * cols..r * cols], &a[r * cols..(r + 1) * cols], &a[(r + 1) * cols..(r + 2) * cols]);
+        let o = &mut out[r * cols..(r + 1) * cols];
+        for c in 1..cols.saturating_sub(1) {
+            o[c] = row[c] & up[c] & down[c] & row[c - 1] & row[c + 1];
         }
     }
     out
@@ -178,6 +187,32 @@ pub fn particle_contour(d: &Detection, label: i32, (r0, r1, c0, c1): (usize, usi
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dilation_and_erosion_follow_the_taxicab_distance() {
+        let (rows, cols) = (9, 11);
+        let mut a = vec![false; rows * cols];
+        a[4 * cols + 5] = true;
+        a[0] = true; // a corner pixel: the dilation stays inside the array
+        let mut g = a.clone();
+        for _ in 0..3 {
+            g = dilate4(&g, rows, cols);
+        }
+        for r in 0..rows {
+            for c in 0..cols {
+                let d = (r.abs_diff(4) + c.abs_diff(5)).min(r + c);
+                assert_eq!(g[r * cols + c], d <= 3, "({r}, {c})");
+            }
+        }
+        let e = erode4(&g, rows, cols);
+        for r in 0..rows {
+            for c in 0..cols {
+                let d = r.abs_diff(4) + c.abs_diff(5);
+                let corner = r > 0 && c > 0 && r + c <= 2; // the corner blob, its border pixels removed
+                assert_eq!(e[r * cols + c], d <= 2 || corner, "({r}, {c})");
+            }
+        }
+    }
 
     #[test]
     fn a_dark_disc_on_a_light_ground_is_traced_at_its_edge() {

@@ -64,31 +64,31 @@ fn correlate_into<'a>(t: &mut [f64], w: &[f64], sym: Symmetry, x: impl Fn(usize)
     match sym {
         Symmetry::Even | Symmetry::Odd => {
             let c = x(size1);
-            for l in 0..n {
-                t[l] = c[l] as f64 * w[size1];
+            for (tl, &cl) in t.iter_mut().zip(&c[..n]) {
+                *tl = cl as f64 * w[size1];
             }
             for j in (1..=size1).rev() {
                 let (a, b, wj) = (x(size1 - j), x(size1 + j), w[size1 - j]);
                 if sym == Symmetry::Even {
-                    for l in 0..n {
-                        t[l] += (a[l] as f64 + b[l] as f64) * wj;
+                    for ((tl, &al), &bl) in t.iter_mut().zip(&a[..n]).zip(&b[..n]) {
+                        *tl += (al as f64 + bl as f64) * wj;
                     }
                 } else {
-                    for l in 0..n {
-                        t[l] += (a[l] as f64 - b[l] as f64) * wj;
+                    for ((tl, &al), &bl) in t.iter_mut().zip(&a[..n]).zip(&b[..n]) {
+                        *tl += (al as f64 - bl as f64) * wj;
                     }
                 }
             }
         }
         Symmetry::None => {
             let last = x(size1 + size2);
-            for l in 0..n {
-                t[l] = last[l] as f64 * w[size1 + size2];
+            for (tl, &v) in t.iter_mut().zip(&last[..n]) {
+                *tl = v as f64 * w[size1 + size2];
             }
             for k in 0..size1 + size2 {
                 let a = x(k);
-                for l in 0..n {
-                    t[l] += a[l] as f64 * w[k];
+                for (tl, &v) in t.iter_mut().zip(&a[..n]) {
+                    *tl += v as f64 * w[k];
                 }
             }
         }
