@@ -220,3 +220,17 @@ def test_label_regions_match_scipy_labels_boxes_and_filled_holes(seed):
     assert np.array_equal(areas, np.bincount(ref.ravel())[1:])
     filled, _, _ = _core.label_regions(fg, True)
     assert np.array_equal(filled > 0, ndi.binary_fill_holes(fg))
+
+
+def test_solidities_match_the_qhull_area_of_the_pixel_corners():
+    from scipy.spatial import ConvexHull
+
+    fg = ndi.gaussian_filter(np.random.default_rng(7).random((120, 150)), 3) > 0.52
+    lab, boxes, areas = _core.label_regions(fg, False)
+    ids = np.flatnonzero(areas >= 10) + 1
+    got = _core.solidities(lab, np.column_stack([ids, boxes[ids - 1]]).astype(np.int64))
+    assert len(ids) > 5 and got.min() < 0.9
+    for i, s in zip(ids, got):
+        r, c = np.nonzero(lab == i)
+        corners = np.concatenate([np.column_stack([r + dr, c + dc]) for dr in (-0.5, 0.5) for dc in (-0.5, 0.5)])
+        assert s == pytest.approx(areas[i - 1] / ConvexHull(corners).volume, rel=1e-12)

@@ -193,3 +193,23 @@ pub fn label_regions<'py>(py: Python<'py>, fg: PyReadonlyArray2<bool>, fill_hole
         PyArray1::from_vec(py, areas.into_iter().map(|v| v as i64).collect::<Vec<i64>>()).into_any(),
     ))
 }
+
+/// Solidity (pixel count over pixel-corner convex-hull area) of each `(label, row0, row1, col0, col1)`
+/// in `boxes` (n, 5) of an int32 label image.
+#[pyfunction]
+pub fn solidities<'py>(py: Python<'py>, labels: PyReadonlyArray2<i32>, boxes: PyReadonlyArray2<i64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let (rows, cols) = dims(&labels);
+    let bx = boxes.as_array();
+    if bx.ncols() != 5 {
+        return Err(PyValueError::new_err("boxes must be (n, 5): label, row0, row1, col0, col1"));
+    }
+    let lab = labels.as_slice()?;
+    let mut out = Vec::with_capacity(bx.nrows());
+    for b in bx.rows() {
+        if !(b[1] >= 0 && b[1] <= b[2] && b[2] as usize <= rows && b[3] >= 0 && b[3] <= b[4] && b[4] as usize <= cols) {
+            return Err(PyValueError::new_err(format!("box {b} outside the {rows} x {cols} labels")));
+        }
+        out.push(imaging_kernels::detect::solidity(lab, cols, b[0] as i32, (b[1] as usize, b[2] as usize, b[3] as usize, b[4] as usize)));
+    }
+    Ok(PyArray1::from_vec(py, out))
+}

@@ -153,26 +153,6 @@ class SegmentResult:
         return out
 
 
-def _solidity(own: np.ndarray) -> float:
-    """Pixel area over convex-hull area of one component (pixel-corner hull, so a square gives 1).
-
-    The hull of all pixel corners is the hull of the corners of each row's first and last pixel (every
-    other pixel lies between them), so only those 4 points per row go to Qhull.
-    """
-    from scipy.spatial import ConvexHull, QhullError
-
-    r = np.flatnonzero(own.any(axis=1))
-    sub = own[r]
-    c_lo = sub.argmax(axis=1)
-    c_hi = own.shape[1] - 1 - sub[:, ::-1].argmax(axis=1)
-    rr = np.concatenate([r - 0.5, r + 0.5, r - 0.5, r + 0.5])
-    cc = np.concatenate([c_lo - 0.5, c_lo - 0.5, c_hi + 0.5, c_hi + 0.5])
-    try:
-        return float(own.sum() / ConvexHull(np.column_stack([rr, cc])).volume)
-    except QhullError:
-        return 1.0
-
-
 def _split_one(own: np.ndarray, h: float, neck: float) -> tuple[np.ndarray, int]:
     """Watershed split of one component (bool crop); returns local labels 1..k and k.
 
@@ -314,12 +294,12 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
     min_area = max(1, int(np.ceil(cfg.min_area_px / f**2)))
     objects = [(slice(r0, r1), slice(c0, c1)) for r0, r1, c0, c1 in boxes.tolist()]
     areas = np.concatenate([[0], counts]).astype(np.int64)
-    for i, sl in enumerate(objects[:n], start=1):  # pieces split off are appended, not revisited
-        if not cfg.split or areas[i] < 2 * min_area:
-            continue
+    # split candidates: large enough and not nearly convex (solidity of the pixel-corner hull, compiled)
+    big = np.flatnonzero(areas[1:] >= 2 * min_area) + 1 if cfg.split else np.zeros(0, np.int64)
+    solid = _core.solidities(lab, np.column_stack([big, boxes[big - 1]]).astype(np.int64))
+    for i in big[solid < cfg.split_solidity].tolist():  # pieces split off are appended, not revisited
+        sl = objects[i - 1]
         own = lab[sl] == i
-        if _solidity(own) >= cfg.split_solidity:
-            continue
         sub, k = _split_one(own, cfg.split_h, cfg.split_neck)
         if k > 1:
             view = lab[sl]
