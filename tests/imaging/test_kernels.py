@@ -234,3 +234,44 @@ def test_solidities_match_the_qhull_area_of_the_pixel_corners():
         r, c = np.nonzero(lab == i)
         corners = np.concatenate([np.column_stack([r + dr, c + dc]) for dr in (-0.5, 0.5) for dc in (-0.5, 0.5)])
         assert s == pytest.approx(areas[i - 1] / ConvexHull(corners).volume, rel=1e-12)
+
+
+def test_outline_kernels_match_the_numpy_formulas():
+    from pavedem.shape import indices
+    from pavedem.shape.geometry import as_contour, centroid, resample, roll_next
+
+    rng = np.random.default_rng(4)
+    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    r = 1 + 0.3 * np.sin(3 * t) + 0.05 * rng.standard_normal(200)
+    c = resample(as_contour(np.column_stack([r * np.cos(t), 0.6 * r * np.sin(t)])), n=180)
+    p = centroid(c)
+    # polar radii: the farthest crossing of each ray (numpy, all rays x edges at once)
+    ang, r_got = indices._polar(c, 5.0, p)
+    u = np.column_stack([np.cos(ang), np.sin(ang)])
+    a, e = c - p, roll_next(c) - c
+    den = u[:, :1] * e[None, :, 1] - u[:, 1:] * e[None, :, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tt = (a[None, :, 0] * e[None, :, 1] - a[None, :, 1] * e[None, :, 0]) / den
+        ss = (a[None, :, 0] * u[:, 1:] - a[None, :, 1] * u[:, :1]) / den
+    ok = (np.abs(den) > 1e-15) & (ss >= 0) & (ss < 1) & (tt > 0)
+    assert np.array_equal(r_got, np.where(ok, tt, -np.inf).max(axis=1))
+    # calipers and the sieve square of the hull
+    import shapely
+
+    h = np.asarray(shapely.convex_hull(shapely.Polygon(c)).exterior.coords)[:-1]
+    d = np.hypot(h[:, None, 0] - h[None, :, 0], h[:, None, 1] - h[None, :, 1])
+    ed = roll_next(h) - h
+    ed /= np.hypot(*ed.T)[:, None]
+    pn = h[:, None, 0] * -ed[None, :, 1] + h[:, None, 1] * ed[None, :, 0]
+    width = pn.max(0) - pn.min(0)
+    k = int(np.argmin(width))
+    pe = h[:, 0] * ed[k, 0] + h[:, 1] * ed[k, 1]
+    f = indices.feret(h)
+    assert f["feret_max"] == d.max() and f["feret_min"] == width[k] and f["length"] == pe.max() - pe.min()
+    phi = np.linspace(0, np.pi / 2, 90, endpoint=False)
+    cs, sn = np.cos(phi), np.sin(phi)
+    px, py = h[:, 0, None] * cs - h[:, 1, None] * sn, h[:, 0, None] * sn + h[:, 1, None] * cs
+    ref = np.maximum(px.max(0) - px.min(0), py.max(0) - py.min(0))
+    assert np.array_equal(_core.square_sides(h, cs, sn), ref)
+    with pytest.raises(ValueError, match="same length"):
+        _core.square_sides(h, cs, sn[:-1])

@@ -213,3 +213,39 @@ pub fn solidities<'py>(py: Python<'py>, labels: PyReadonlyArray2<i32>, boxes: Py
     }
     Ok(PyArray1::from_vec(py, out))
 }
+
+fn xy(a: &PyReadonlyArray2<f64>) -> PyResult<Vec<[f64; 2]>> {
+    if a.shape()[1] != 2 || a.shape()[0] == 0 {
+        return Err(PyValueError::new_err(format!("expected (K, 2) points with K >= 1, got shape {:?}", a.shape())));
+    }
+    Ok(a.as_slice()?.chunks_exact(2).map(|p| [p[0], p[1]]).collect())
+}
+
+fn same_len(cos: &PyReadonlyArray1<f64>, sin: &PyReadonlyArray1<f64>) -> PyResult<()> {
+    if cos.len() != sin.len() {
+        return Err(PyValueError::new_err("cos and sin must have the same length"));
+    }
+    Ok(())
+}
+
+/// Polar radii of the closed polygon `c` (K, 2) from `centre` along the directions (cos, sin): the
+/// farthest edge crossing of each ray (see `pavedem.shape.indices.polar_radii`).
+#[pyfunction]
+pub fn polar_radii<'py>(py: Python<'py>, c: PyReadonlyArray2<f64>, centre: (f64, f64), cos: PyReadonlyArray1<f64>, sin: PyReadonlyArray1<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    same_len(&cos, &sin)?;
+    let r = imaging_kernels::outline::polar_radii(&xy(&c)?, [centre.0, centre.1], cos.as_slice()?, sin.as_slice()?);
+    Ok(PyArray1::from_vec(py, r))
+}
+
+/// Caliper dimensions of a convex polygon (H, 2): (feret_max, feret_min, length).
+#[pyfunction]
+pub fn feret(hull: PyReadonlyArray2<f64>) -> PyResult<(f64, f64, f64)> {
+    Ok(imaging_kernels::outline::feret(&xy(&hull)?))
+}
+
+/// Side of the bounding square of the polygon (H, 2) rotated by each angle (cos, sin).
+#[pyfunction]
+pub fn square_sides<'py>(py: Python<'py>, hull: PyReadonlyArray2<f64>, cos: PyReadonlyArray1<f64>, sin: PyReadonlyArray1<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    same_len(&cos, &sin)?;
+    Ok(PyArray1::from_vec(py, imaging_kernels::outline::square_sides(&xy(&hull)?, cos.as_slice()?, sin.as_slice()?)))
+}

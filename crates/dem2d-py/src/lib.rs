@@ -451,6 +451,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(imaging::decode_png, m)?)?;
     m.add_function(wrap_pyfunction!(imaging::label_regions, m)?)?;
     m.add_function(wrap_pyfunction!(imaging::solidities, m)?)?;
+    m.add_function(wrap_pyfunction!(imaging::polar_radii, m)?)?;
+    m.add_function(wrap_pyfunction!(imaging::feret, m)?)?;
+    m.add_function(wrap_pyfunction!(imaging::square_sides, m)?)?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     m.add("SnapshotError", m.py().get_type::<SnapshotError>())?;
     m.add("FIX_X", dem2d::FIX_X)?;

@@ -12,7 +12,7 @@
 //! * [`contours`]: the particle contour of `pavedem.imaging.segment.particle_contours` (Canny level, then
 //!   the iso-line of the particle's own neighbourhood).
 //!
-//! [`png_decode`] reads PNG files (the `png` crate) for the chain's first step.
+//! [`outline`] holds the angle-by-point loops of the shape indices; [`png_decode`] reads PNG files (the `png` crate) for the chain's first step.
 //!
 //! Images are row-major slices with explicit `(rows, cols)`.
 
@@ -21,4 +21,5 @@ pub mod contours;
 pub mod detect;
 pub mod filters;
 pub mod iso;
+pub mod outline;
 pub mod png_decode;

@@ -208,22 +208,20 @@ def polar_radii(contour, step_deg: float = 5.0, centre=None) -> tuple[np.ndarray
 
 
 def _polar(c: np.ndarray, step_deg: float, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    from pavedem import _core
+
+    ang, cos, sin = _directions(float(step_deg))
+    return ang, _core.polar_radii(np.ascontiguousarray(c, float), (float(p[0]), float(p[1])), cos, sin)
+
+
+@lru_cache(maxsize=8)
+def _directions(step_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Ray angles ``0, step, ..., 360 - step`` degrees (radians) with their cosines and sines (read-only)."""
     ang = np.radians(np.arange(0.0, 360.0, step_deg))
-    u = np.column_stack([np.cos(ang), np.sin(ang)])  # (M, 2)
-    a = c - p
-    e = roll_next(c) - c  # (K, 2)
-    den = u[:, :1] * e[None, :, 1] - u[:, 1:] * e[None, :, 0]  # cross(u, e)   (M, K)
-    t_num = a[None, :, 0] * e[None, :, 1] - a[None, :, 1] * e[None, :, 0]  # cross(a, e)
-    s_num = a[None, :, 0] * u[:, 1:] - a[None, :, 1] * u[:, :1]  # cross(a, u)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = t_num / den
-        s = s_num / den
-    ok = (np.abs(den) > 1e-15) & (s >= 0) & (s < 1) & (t > 0)
-    r = np.where(ok, t, -np.inf).max(axis=1)
-    if not np.all(np.isfinite(r)):  # centroid outside a strongly concave outline: fall back to nearest point
-        d = np.hypot(*(c - p).T)
-        r = np.where(np.isfinite(r), r, d.max())
-    return ang, r
+    out = (ang, np.cos(ang), np.sin(ang))
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def form2d(contour, step_deg: float = 5.0) -> float:
@@ -289,18 +287,10 @@ def feret(hull: np.ndarray) -> dict[str, float]:
     direction (length and width of the minimum-width bounding rectangle, the flat-and-elongated
     convention of ASTM D4791 applied in 2D).
     """
-    h = np.asarray(hull, float)
-    dx = h[:, None, 0] - h[None, :, 0]
-    dy = h[:, None, 1] - h[None, :, 1]
-    fmax = float(np.sqrt((dx * dx + dy * dy).max()))
-    e = roll_next(h) - h
-    e = e / np.hypot(*e.T)[:, None]
-    nrm = np.column_stack([-e[:, 1], e[:, 0]])
-    pn = h @ nrm.T  # (H, E)
-    width = pn.max(0) - pn.min(0)
-    k = int(np.argmin(width))
-    pe = h @ e[k]
-    return {"feret_max": fmax, "feret_min": float(width[k]), "length": float(pe.max() - pe.min())}
+    from pavedem import _core
+
+    fmax, fmin, length = _core.feret(np.ascontiguousarray(hull, float))
+    return {"feret_max": fmax, "feret_min": fmin, "length": length}
 
 
 def sieve_size(hull: np.ndarray, n_angles: int = 360) -> float:
@@ -312,12 +302,12 @@ def sieve_size(hull: np.ndarray, n_angles: int = 360) -> float:
     best one. Always between ``feret_min`` and ``feret_max``; an upper bound on a 3D sieve size, since a
     real particle may also pass tilted.
     """
-    h = np.asarray(hull, float)
+    from pavedem import _core
 
-    def side(cs: np.ndarray, sn: np.ndarray) -> np.ndarray:
-        px = h[:, 0, None] * cs - h[:, 1, None] * sn
-        py = h[:, 0, None] * sn + h[:, 1, None] * cs
-        return np.maximum(px.max(0) - px.min(0), py.max(0) - py.min(0))
+    h = np.ascontiguousarray(hull, float)
+
+    def side(cs: np.ndarray, sn: np.ndarray) -> np.ndarray:  # max(x extent, y extent) of h rotated by each angle
+        return _core.square_sides(h, np.ascontiguousarray(cs), np.ascontiguousarray(sn))
 
     phi, cs, sn = _quarter_turn(int(n_angles))
     k = int(np.argmin(side(cs, sn)))
