@@ -106,11 +106,11 @@ pub fn particle_contour(d: &Detection, label: i32, (r0, r1, c0, c1): (usize, usi
     let mut fs = vec![0f32; h * w];
     for r in 0..h {
         let src = (rs0 + r) * d.cols + cs0;
-        for c in 0..w {
-            let l = d.labels[src + c];
-            own[r * w + c] = l == label;
-            free[r * w + c] = l == 0 || l == label;
-            fs[r * w + c] = d.field[src + c];
+        let labels = &d.labels[src..src + w];
+        for (((o, fr), &l), (v, &x)) in own[r * w..(r + 1) * w].iter_mut().zip(&mut free[r * w..(r + 1) * w]).zip(labels).zip(fs[r * w..(r + 1) * w].iter_mut().zip(&d.field[src..src + w])) {
+            *o = l == label;
+            *fr = l == 0 || l == label;
+            *v = x;
         }
     }
     // neighbourhood and band: k-fold 4-neighbour dilations (taxicab distance <= k)
@@ -166,13 +166,15 @@ pub fn particle_contour(d: &Detection, label: i32, (r0, r1, c0, c1): (usize, usi
             crop.extend_from_slice(&d.image[r * d.full_cols + fc0..r * d.full_cols + fc1]);
         }
         let sm = gaussian(&crop, fh, fw, d.field_w, Border::Reflect);
-        let col_of: Vec<usize> = (0..fw).map(|c| c / f).collect(); // no division per pixel
         for r in 0..fh {
             let near_row = &near[(r / f) * w..(r / f + 1) * w];
             let (dst, src) = (&mut field[(r + 1) * pw + 1..(r + 1) * pw + 1 + fw], &sm[r * fw..(r + 1) * fw]);
-            for c in 0..fw {
-                if near_row[col_of[c]] {
-                    dst[c] = src[c] * d.sign;
+            // one detection pixel = f full-resolution columns
+            for ((dd, ss), &n) in dst.chunks_mut(f).zip(src.chunks(f)).zip(near_row) {
+                if n {
+                    for (x, &v) in dd.iter_mut().zip(ss) {
+                        *x = v * d.sign;
+                    }
                 }
             }
         }

@@ -127,8 +127,9 @@ fn correlate1d_body(a: &[f32], rows: usize, cols: usize, w: &[f64], axis: usize,
         let mut t = vec![0f64; cols];
         for r in 0..rows {
             let row = &a[r * cols..(r + 1) * cols];
-            for (i, e) in ext.iter_mut().enumerate() {
-                *e = extend(i as isize - size1 as isize, cols, border).map_or(0.0, |j| row[j]);
+            ext[size1..size1 + cols].copy_from_slice(row);
+            for i in (0..size1).chain(size1 + cols..ext.len()) {
+                ext[i] = extend(i as isize - size1 as isize, cols, border).map_or(0.0, |j| row[j]);
             }
             correlate_into(&mut t, w, sym, |k| &ext[k..k + cols]);
             for (o, v) in out[r * cols..(r + 1) * cols].iter_mut().zip(&t) {

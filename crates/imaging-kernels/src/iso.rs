@@ -44,6 +44,10 @@ pub fn largest_iso_loop<T: Copy + Into<f64>>(f: &[T], rows: usize, cols: usize, 
     for r in 0..rows - 1 {
         for c in 0..cols - 1 {
             let i = r * cols + c;
+            let a = above[i];
+            if a == above[i + 1] && a == above[i + cols] && a == above[i + cols + 1] {
+                continue; // all four corners on one side: no segment (most cells)
+            }
             let k = above[i] as usize | (above[i + 1] as usize) << 1 | (above[i + cols] as usize) << 2 | (above[i + cols + 1] as usize) << 3;
             let edge = [i, i + cols, hw + i, hw + i + 1];
             segs.extend(CASES[k].iter().map(|&(a, b)| (edge[a as usize], edge[b as usize])));
