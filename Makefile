@@ -25,7 +25,7 @@ demo: setup
 test: setup test-rust test-python
 
 test-rust:
-	cargo test --release -p dem2d
+	cargo test --release -p dem2d -p imaging-kernels
 
 test-python: setup
 	$(BIN)/python -m pytest -q

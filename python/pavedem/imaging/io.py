@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pavedem import _core
+
 __all__ = ["IMAGE_SUFFIXES", "ImageReadError", "read_image", "list_images", "read_scale_table", "read_labels"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff")
@@ -146,8 +148,6 @@ def _decode_png(data: bytes) -> np.ndarray | None:
     and RGBA). None for anything else, corrupt data included, which Pillow then reads or reports."""
     if not data.startswith(_PNG_SIGNATURE):
         return None
-    from pavedem import _core
-
     try:
         return _core.decode_png(data)
     except ValueError:

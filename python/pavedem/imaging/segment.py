@@ -26,6 +26,8 @@ from functools import lru_cache
 import numpy as np
 from scipy import ndimage as ndi
 
+from pavedem import _core
+
 __all__ = ["SegmentConfig", "SegmentResult", "segment", "segment_texture", "particle_contours", "labels_from_mask"]
 
 
@@ -263,8 +265,6 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
     Returns a :class:`SegmentResult`; an image with no contrast or no particle gives zero labels, not an
     error.
     """
-    from pavedem import _core
-
     cfg = config or SegmentConfig()
     g = np.asarray(grey)
     if g.ndim != 2:
@@ -327,8 +327,6 @@ def _bin(g: np.ndarray, f: int) -> np.ndarray:
     Compiled (``pavedem._core.bin_mean``): the blocks summed position by position in raster order and
     scaled by 1 / f^2 in float32, as numpy slicing would.
     """
-    from pavedem import _core
-
     return _core.bin_mean(np.ascontiguousarray(g, np.float32), int(f))
 
 
@@ -338,12 +336,8 @@ def _otsu(img: np.ndarray, lo: float | None = None, hi: float | None = None) -> 
 
     lo = float(img.min()) if lo is None else lo
     hi = float(img.max()) if hi is None else hi
-    if img.dtype == np.float32 and img.ndim == 2:  # compiled, one pass: int((v - lo) * k) in float32
-        from pavedem import _core
-
-        counts = _core.histogram(np.ascontiguousarray(img), np.float32(lo), np.float32(1023.0 / (hi - lo)), 1024)
-    else:
-        counts = np.bincount(((img - lo) * (1023.0 / (hi - lo))).astype(np.intp).ravel(), minlength=1024)
+    # compiled, one pass: the counts of int((v - lo) * k) in float32, as numpy's (img - lo) * k and bincount
+    counts = _core.histogram(np.ascontiguousarray(img, np.float32), np.float32(lo), np.float32(1023.0 / (hi - lo)), 1024)
     centres = lo + (np.arange(1024) + 0.5) * ((hi - lo) / 1024.0)
     return float(threshold_otsu(hist=(counts, centres)))
 
@@ -392,8 +386,6 @@ def _largest_iso_loop(f: np.ndarray, level: float) -> np.ndarray | None:
     (``pavedem._core.largest_iso_loop``); skimage decides where a value equal to the level lies on a
     crossed edge (it then joins segments by coordinates) or a line reaches the array border (open lines).
     """
-    from pavedem import _core
-
     f = np.asarray(f)
     f = np.ascontiguousarray(f if f.dtype == np.float32 else f.astype(np.float64, copy=False))
     pts, fallback = _core.largest_iso_loop(f, float(level))
@@ -417,8 +409,6 @@ def _gauss_weights(sigma: float, truncate: float) -> np.ndarray:
 def _gaussian(a: np.ndarray, sigma: float) -> np.ndarray:
     """``ndi.gaussian_filter(a, sigma)`` of a float32 image, compiled (``pavedem._core.correlate1d``, the
     same arithmetic)."""
-    from pavedem import _core
-
     w = _gauss_weights(float(sigma), 4.0)
     a = np.ascontiguousarray(a, np.float32)
     return _core.correlate1d(_core.correlate1d(a, w, 0, "reflect"), w, 1, "reflect")
@@ -438,8 +428,6 @@ def particle_contours(seg: SegmentResult, config: SegmentConfig | None = None) -
     boxes = [(i, sl[0].start, sl[0].stop, sl[1].start, sl[1].stop) for i, sl in enumerate(objects, 1) if sl is not None]
     if seg.image.size == 0:
         return _mask_contours(lab, boxes)
-    from pavedem import _core
-
     found = _core.particle_contours(
         np.ascontiguousarray(lab, np.int32), np.ascontiguousarray(seg.field, np.float32),
         np.ascontiguousarray(seg.image if seg.factor > 1 else seg.field, np.float32),

@@ -22,6 +22,7 @@ from functools import lru_cache
 import numpy as np
 import shapely
 
+from pavedem import _core
 from pavedem.shape.geometry import (
     as_contour,
     centroid,
@@ -208,8 +209,6 @@ def polar_radii(contour, step_deg: float = 5.0, centre=None) -> tuple[np.ndarray
 
 
 def _polar(c: np.ndarray, step_deg: float, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    from pavedem import _core
-
     ang, cos, sin = _directions(float(step_deg))
     return ang, _core.polar_radii(np.ascontiguousarray(c, float), (float(p[0]), float(p[1])), cos, sin)
 
@@ -287,8 +286,6 @@ def feret(hull: np.ndarray) -> dict[str, float]:
     direction (length and width of the minimum-width bounding rectangle, the flat-and-elongated
     convention of ASTM D4791 applied in 2D).
     """
-    from pavedem import _core
-
     fmax, fmin, length = _core.feret(np.ascontiguousarray(hull, float))
     return {"feret_max": fmax, "feret_min": fmin, "length": length}
 
@@ -302,8 +299,6 @@ def sieve_size(hull: np.ndarray, n_angles: int = 360) -> float:
     best one. Always between ``feret_min`` and ``feret_max``; an upper bound on a 3D sieve size, since a
     real particle may also pass tilted.
     """
-    from pavedem import _core
-
     h = np.ascontiguousarray(hull, float)
 
     def side(cs: np.ndarray, sn: np.ndarray) -> np.ndarray:  # max(x extent, y extent) of h rotated by each angle
