@@ -275,3 +275,14 @@ def test_outline_kernels_match_the_numpy_formulas():
     assert np.array_equal(_core.square_sides(h, cs, sn), ref)
     with pytest.raises(ValueError, match="same length"):
         _core.square_sides(h, cs, sn[:-1])
+
+
+def test_integer_images_scale_to_float32_as_numpy_does():
+    from pavedem.imaging.io import to_grey
+
+    rng = np.random.default_rng(1)
+    for dt in (np.uint8, np.uint16):
+        a = rng.integers(0, np.iinfo(dt).max, (31, 47), endpoint=True).astype(dt)
+        scale = np.float32(1.0 / np.iinfo(dt).max)
+        assert np.array_equal(_core.scale_to_f32(a, scale), np.multiply(a, scale, dtype=np.float32))
+        assert np.array_equal(to_grey(a), np.multiply(a, scale, dtype=np.float32))

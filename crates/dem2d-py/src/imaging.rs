@@ -249,3 +249,18 @@ pub fn square_sides<'py>(py: Python<'py>, hull: PyReadonlyArray2<f64>, cos: PyRe
     same_len(&cos, &sin)?;
     Ok(PyArray1::from_vec(py, imaging_kernels::outline::square_sides(&xy(&hull)?, cos.as_slice()?, sin.as_slice()?)))
 }
+
+/// `np.multiply(a, scale, dtype=np.float32)` of a uint8 or uint16 image (each value cast to float32, then
+/// multiplied by `scale` in float32).
+#[pyfunction]
+pub fn scale_to_f32<'py>(py: Python<'py>, a: &Bound<'py, PyAny>, scale: f32) -> PyResult<Bound<'py, PyAny>> {
+    fn go<'py, T: numpy::Element + Copy + Into<f32>>(py: Python<'py>, a: PyReadonlyArray2<T>, scale: f32) -> PyResult<Bound<'py, PyAny>> {
+        let (h, w) = dims(&a);
+        let out: Vec<f32> = a.as_slice()?.iter().map(|&v| v.into() * scale).collect();
+        Ok(PyArray1::from_vec(py, out).reshape([h, w])?.into_any())
+    }
+    if let Ok(x) = a.extract::<PyReadonlyArray2<u8>>() {
+        return go(py, x, scale);
+    }
+    go(py, a.extract::<PyReadonlyArray2<u16>>()?, scale)
+}

@@ -454,6 +454,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(imaging::polar_radii, m)?)?;
     m.add_function(wrap_pyfunction!(imaging::feret, m)?)?;
     m.add_function(wrap_pyfunction!(imaging::square_sides, m)?)?;
+    m.add_function(wrap_pyfunction!(imaging::scale_to_f32, m)?)?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     m.add("SnapshotError", m.py().get_type::<SnapshotError>())?;
     m.add("FIX_X", dem2d::FIX_X)?;

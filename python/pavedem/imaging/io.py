@@ -68,6 +68,8 @@ def to_grey(arr: np.ndarray, name: str = "image") -> np.ndarray:
             g = a.astype(np.float32)
             g -= np.float32(info.min)
             g *= scale
+        elif a.dtype in (np.uint8, np.uint16) and not rgb and a.flags.c_contiguous:  # compiled, the same rounding
+            g = _core.scale_to_f32(a, scale)
         else:  # one pass: cast and scale (same float32 rounding as astype, then *=)
             g = np.multiply(a, scale, dtype=np.float32)
     elif np.issubdtype(a.dtype, np.floating):
