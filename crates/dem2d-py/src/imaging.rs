@@ -25,6 +25,24 @@ fn border(mode: &str) -> PyResult<Border> {
     }
 }
 
+/// Add the imaging functions to the module.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(correlate1d, m)?)?;
+    m.add_function(wrap_pyfunction!(canny_masked, m)?)?;
+    m.add_function(wrap_pyfunction!(largest_iso_loop, m)?)?;
+    m.add_function(wrap_pyfunction!(particle_contours, m)?)?;
+    m.add_function(wrap_pyfunction!(bin_mean, m)?)?;
+    m.add_function(wrap_pyfunction!(histogram, m)?)?;
+    m.add_function(wrap_pyfunction!(decode_png, m)?)?;
+    m.add_function(wrap_pyfunction!(label_regions, m)?)?;
+    m.add_function(wrap_pyfunction!(solidities, m)?)?;
+    m.add_function(wrap_pyfunction!(polar_radii, m)?)?;
+    m.add_function(wrap_pyfunction!(feret, m)?)?;
+    m.add_function(wrap_pyfunction!(square_sides, m)?)?;
+    m.add_function(wrap_pyfunction!(scale_to_f32, m)?)?;
+    Ok(())
+}
+
 /// `scipy.ndimage.correlate1d` of a float32 image (float32 out), modes "reflect" and "constant" (cval 0).
 #[pyfunction]
 pub fn correlate1d<'py>(py: Python<'py>, a: PyReadonlyArray2<f32>, weights: PyReadonlyArray1<f64>, axis: usize, mode: &str) -> PyResult<Bound<'py, PyAny>> {

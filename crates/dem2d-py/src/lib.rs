@@ -442,19 +442,7 @@ fn place_discs<'py>(
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<World>()?;
     m.add_function(wrap_pyfunction!(place_discs, m)?)?;
-    m.add_function(wrap_pyfunction!(imaging::correlate1d, m)?)?;
-    m.add_function(wrap_pyfunction!(imaging::canny_masked, m)?)?;
-    m.add_function(wrap_pyfunction!(imaging::largest_iso_loop, m)?)?;
-    m.add_function(wrap_pyfunction!(imaging::particle_contours, m)?)?;
-    m.add_function(wrap_pyfunction!(imaging::bin_mean, m)?)?;
-    m.add_function(wrap_pyfunction!(imaging::histogram, m)?)?;
-    m.add_function(wrap_pyfunction!(imaging::decode_png, m)?)?;
-    m.add_function(wrap_pyfunction!(imaging::label_regions, m)?)?;
-    m.add_function(wrap_pyfunction!(imaging::solidities, m)?)?;
-    m.add_function(wrap_pyfunction!(imaging::polar_radii, m)?)?;
-    m.add_function(wrap_pyfunction!(imaging::feret, m)?)?;
-    m.add_function(wrap_pyfunction!(imaging::square_sides, m)?)?;
-    m.add_function(wrap_pyfunction!(imaging::scale_to_f32, m)?)?;
+    imaging::register(m)?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     m.add("SnapshotError", m.py().get_type::<SnapshotError>())?;
     m.add("FIX_X", dem2d::FIX_X)?;
