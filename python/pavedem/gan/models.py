@@ -80,11 +80,33 @@ def _n_stages(size: int) -> int:
     return n
 
 
+class GaussianBlur(nn.Module):
+    """Fixed (not trained) Gaussian blur of a one-channel image, ``sigma`` px, edges replicated.
+
+    Placed before the generator's ``tanh``: the field whose 0 level is the particle outline is then band-limited,
+    so its outline cannot carry pixel-scale wiggles, while ``tanh`` still makes the edge as sharp as the data's.
+    """
+
+    def __init__(self, sigma: float):
+        super().__init__()
+        if not sigma > 0:
+            raise ValueError(f"out_blur must be > 0 px, got {sigma}")
+        r = max(1, int(3 * sigma + 0.5))
+        x = torch.arange(-r, r + 1, dtype=torch.float32)
+        k = torch.exp(-0.5 * (x / sigma) ** 2)
+        self.r = r
+        self.register_buffer("k", (k / k.sum()).view(1, 1, 1, -1), persistent=False)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = F.conv2d(F.pad(x, (self.r, self.r, 0, 0), mode="replicate"), self.k)
+        return F.conv2d(F.pad(x, (0, 0, self.r, self.r), mode="replicate"), self.k.transpose(2, 3))
+
+
 class Generator(nn.Module):
     """Noise + label embeddings -> ``(B, 1, size, size)`` image in ``[-1, 1]``."""
 
     def __init__(self, n_classes: list[int], size: int = 64, dim: int = 32, z_dim: int = 64, emb_dim: int = 16,
-                 upsample: str = "deconv"):  # fmt: skip
+                 upsample: str = "deconv", out_blur: float = 0.0):  # fmt: skip
         super().__init__()
         stages = _n_stages(size)
         if upsample not in UPSAMPLE:
@@ -103,7 +125,7 @@ class Generator(nn.Module):
         for _ in range(stages - 1):
             layers += [*up(ch, ch // 2), nn.BatchNorm2d(ch // 2), nn.ReLU(inplace=True)]
             ch //= 2
-        layers += [*up(ch, 1), nn.Tanh()]
+        layers += [*up(ch, 1), *([GaussianBlur(out_blur)] if out_blur > 0 else []), nn.Tanh()]
         self.net = nn.Sequential(*layers)
         self.ch0 = dim * 2 ** (stages - 1)
 

@@ -47,7 +47,7 @@ class GanModel:
         cfg = TrainConfig.from_dict(ck["config"]).resolved()
         vocab = ck["data"]["vocab"]
         names = list(vocab) if MODELS[cfg.model][0] else []
-        g = Generator([len(vocab[k]) for k in names], cfg.size, cfg.dim, cfg.z_dim, cfg.emb_dim, cfg.upsample)
+        g = Generator([len(vocab[k]) for k in names], cfg.size, cfg.dim, cfg.z_dim, cfg.emb_dim, cfg.upsample, cfg.out_blur)
         try:
             g.load_state_dict(ck["generator_ema"] if ema and "generator_ema" in ck else ck["generator"])
         except RuntimeError as exc:

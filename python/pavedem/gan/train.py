@@ -79,6 +79,7 @@ class TrainConfig:
     z_dim: int = 64
     emb_dim: int = 16
     upsample: str = "nearest"
+    out_blur: float = 0.0
     channels_last: bool = True
     n_critic: int | None = None
     lr: float | None = None
@@ -172,7 +173,7 @@ class Trainer:
         self.label_names = list(self.data.vocab) if self.conditional else []
         n_classes = [len(self.data.vocab[k]) for k in self.label_names]
         torch.manual_seed(c.seed)
-        self.G = Generator(n_classes, c.size, c.dim, c.z_dim, c.emb_dim, c.upsample).to(self.device)
+        self.G = Generator(n_classes, c.size, c.dim, c.z_dim, c.emb_dim, c.upsample, c.out_blur).to(self.device)
         self.D = Critic(n_classes, c.size, c.dim, projection=c.projection).to(self.device)
         if not 0.0 <= c.ema < 1.0:
             raise ValueError(f"ema must be in [0, 1), got {c.ema}")
