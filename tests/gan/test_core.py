@@ -69,6 +69,26 @@ def test_shapes(size, upsample):
         Critic([2], size=48)
 
 
+def test_output_blur_is_a_fixed_normalised_gaussian_and_keeps_the_weights_layout():
+    from pavedem.gan.models import GaussianBlur
+
+    b = GaussianBlur(1.0)
+    img = torch.zeros(1, 1, 15, 15)
+    img[0, 0, 7, 7] = 1.0
+    out = b(img)
+    assert float(out.sum()) == pytest.approx(1.0, abs=1e-6)  # mass kept (edges replicated, far from the border)
+    assert torch.allclose(out[0, 0], out[0, 0].T, atol=1e-7) and float(out.max()) == pytest.approx(1 / (2 * np.pi), rel=0.02)
+    assert not list(b.parameters())  # fixed, not trained
+    g0 = Generator([4, 2], size=32, dim=8, z_dim=16, upsample="nearest")
+    g1 = Generator([4, 2], size=32, dim=8, z_dim=16, upsample="nearest", out_blur=0.7)
+    assert g0.state_dict().keys() == g1.state_dict().keys()  # checkpoints load either way
+    g1.load_state_dict(g0.state_dict())
+    z, y = torch.randn(2, 16), [torch.tensor([0, 3]), torch.tensor([1, 0])]
+    assert g1(z, y).shape == (2, 1, 32, 32) and not torch.allclose(g0(z, y), g1(z, y))
+    with pytest.raises(ValueError, match="out_blur"):
+        GaussianBlur(0.0)
+
+
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_losses_finite_for_every_model(model, tiny_set):
     t = Trainer(TrainConfig(model=model, size=32, dim=8, z_dim=16, batch=8, steps=3, seed=1), tiny_set)

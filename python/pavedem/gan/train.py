@@ -45,6 +45,9 @@ class TrainConfig:
     it exactly (with the same ``steps``). Off by default: on the sample set it did not keep the generated GA from
     rising after step 500 (worst per-class GA KS over its allowance at steps 250/500/750/1000: 2.10/1.58/2.59/2.20
     with the decay, 2.04/1.24/1.94/2.04 without; one core, ``bench/gan.py``).
+    ``out_blur``: a fixed Gaussian blur (sigma in px) before the generator's ``tanh``
+    (:class:`pavedem.gan.models.GaussianBlur`); 0 (default) leaves it out. Measured (README, GAN status): 0.8 px
+    makes the generated "after abrasion" GA fit but the "before" outlines too smooth, so it is off by default.
     ``upsample``: the generator's enlargement layers (see :mod:`pavedem.gan.models`; ``"nearest"`` by default,
     ``"deconv"`` for DCGAN's transposed convolutions). ``channels_last``: keep images and weights in NHWC
     memory order, which oneDNN's CPU convolutions run about 1.3x faster (one core, dim 16, batch 32: 601 vs
