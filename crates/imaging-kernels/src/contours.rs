@@ -105,12 +105,11 @@ pub fn particle_contour(d: &Detection, label: i32, (r0, r1, c0, c1): (usize, usi
     let mut free = vec![false; h * w]; // background or this particle
     let mut fs = vec![0f32; h * w];
     for r in 0..h {
-        let src = (rs0 + r) * d.cols + cs0;
-        let labels = &d.labels[src..src + w];
-        for (((o, fr), &l), (v, &x)) in own[r * w..(r + 1) * w].iter_mut().zip(&mut free[r * w..(r + 1) * w]).zip(labels).zip(fs[r * w..(r + 1) * w].iter_mut().zip(&d.field[src..src + w])) {
-            *o = l == label;
-            *fr = l == 0 || l == label;
-            *v = x;
+        let (src, dst) = ((rs0 + r) * d.cols + cs0, r * w);
+        fs[dst..dst + w].copy_from_slice(&d.field[src..src + w]);
+        for (c, &l) in d.labels[src..src + w].iter().enumerate() {
+            own[dst + c] = l == label;
+            free[dst + c] = l == 0 || l == label;
         }
     }
     // neighbourhood and band: k-fold 4-neighbour dilations (taxicab distance <= k)
