@@ -1,8 +1,8 @@
 //! Whole-image steps of the threshold segmentation (`segment` in `pavedem.imaging.segment`), with numpy's
 //! float32 arithmetic so the labels do not change.
 
-/// Mean over `f x f` blocks (a last partial row or column of blocks dropped), summed block position by
-/// block position in raster order and scaled by `1 / f^2` in float32, as `_bin` does with numpy.
+/// Mean over `f x f` blocks (a last partial row or column of blocks dropped): the block's samples added in
+/// raster order, then scaled by `1 / f^2`, in float32 (what adding numpy's strided slices in that order gives).
 pub fn bin_mean(a: &[f32], rows: usize, cols: usize, f: usize) -> (Vec<f32>, usize, usize) {
     assert!(f >= 1 && a.len() == rows * cols, "image size and factor");
     let (h, w) = (rows / f, cols / f);
@@ -101,7 +101,7 @@ fn run_components(m: &[bool], rows: usize, cols: usize) -> (Vec<Run>, Vec<u32>, 
 }
 
 /// `fg` with its holes filled: background regions (4-connected) that do not reach the image border
-/// become foreground, as `_fill_holes` does with `ndi.label`.
+/// become foreground, as `scipy.ndimage.binary_fill_holes` (tested).
 pub fn fill_holes(fg: &[bool], rows: usize, cols: usize) -> Vec<bool> {
     let bg: Vec<bool> = fg.iter().map(|&v| !v).collect();
     let (runs, comp, n) = run_components(&bg, rows, cols);
