@@ -85,10 +85,9 @@ fn correlate_into<'a>(t: &mut [f64], w: &[f64], sym: Symmetry, x: impl Fn(usize)
             for (tl, &v) in t.iter_mut().zip(&last[..n]) {
                 *tl = v as f64 * w[size1 + size2];
             }
-            for k in 0..size1 + size2 {
-                let a = x(k);
-                for (tl, &v) in t.iter_mut().zip(&a[..n]) {
-                    *tl += v as f64 * w[k];
+            for (k, &wk) in w[..size1 + size2].iter().enumerate() {
+                for (tl, &v) in t.iter_mut().zip(&x(k)[..n]) {
+                    *tl += v as f64 * wk;
                 }
             }
         }

@@ -18,7 +18,7 @@ pub fn polar_radii(c: &[[f64; 2]], p: [f64; 2], cos: &[f64], sin: &[f64]) -> Vec
             let den = u0 * e[i][1] - u1 * e[i][0];
             let s_num = a[i][0] * u1 - a[i][1] * u0;
             let (t, s) = (t_num[i] / den, s_num / den);
-            if den.abs() > 1e-15 && s >= 0.0 && s < 1.0 && t > 0.0 && t > best {
+            if den.abs() > 1e-15 && (0.0..1.0).contains(&s) && t > 0.0 && t > best {
                 best = t;
             }
         }
