@@ -17,6 +17,24 @@ fn points<'py>(py: Python<'py>, p: Vec<[f64; 2]>) -> PyResult<Bound<'py, PyAny>>
     Ok(PyArray1::from_vec(py, p.into_iter().flatten().collect()).reshape([n, 2])?.into_any())
 }
 
+/// Rows `(label, row0, row1, col0, col1)` of `boxes` (n, 5), each a non-empty box inside `rows x cols`.
+fn label_boxes(boxes: &PyReadonlyArray2<i64>, rows: usize, cols: usize) -> PyResult<Vec<(i32, (usize, usize, usize, usize))>> {
+    let bx = boxes.as_array();
+    if bx.ncols() != 5 {
+        return Err(PyValueError::new_err("boxes must be (n, 5): label, row0, row1, col0, col1"));
+    }
+    bx.rows()
+        .into_iter()
+        .map(|b| {
+            let ok = b[1] >= 0 && b[1] < b[2] && b[2] as usize <= rows && b[3] >= 0 && b[3] < b[4] && b[4] as usize <= cols;
+            if !ok {
+                return Err(PyValueError::new_err(format!("box {b} outside the {rows} x {cols} labels")));
+            }
+            Ok((b[0] as i32, (b[1] as usize, b[2] as usize, b[3] as usize, b[4] as usize)))
+        })
+        .collect()
+}
+
 fn border(mode: &str) -> PyResult<Border> {
     match mode {
         "reflect" => Ok(Border::Reflect),
@@ -114,31 +132,20 @@ pub fn particle_contours<'py>(
     if dims(&field) != (rows, cols) || factor == 0 || (factor > 1 && (full_rows < rows * factor || full_cols < cols * factor)) {
         return Err(PyValueError::new_err("labels and field must have one shape, the image that shape times factor (>= 1)"));
     }
-    let bx = boxes.as_array();
-    if bx.ncols() != 5 {
-        return Err(PyValueError::new_err("boxes must be (n, 5): label, row0, row1, col0, col1"));
-    }
-    let mut spec = Vec::with_capacity(bx.nrows());
-    for b in bx.rows() {
-        let ok = b[1] >= 0 && b[1] < b[2] && b[2] as usize <= rows && b[3] >= 0 && b[3] < b[4] && b[4] as usize <= cols;
-        if !ok {
-            return Err(PyValueError::new_err(format!("box {b} outside the {rows} x {cols} labels")));
-        }
-        spec.push((b[0], (b[1] as usize, b[2] as usize, b[3] as usize, b[4] as usize)));
-    }
+    let spec = label_boxes(&boxes, rows, cols)?;
     let d = Detection {
         labels: labels.as_slice()?, field: field.as_slice()?, rows, cols, image: image.as_slice()?, full_rows, full_cols,
         factor, sign, otsu, canny_w: canny_weights.as_slice()?, field_w: field_weights.as_slice()?,
     };
-    let found: Vec<Contour> = py.allow_threads(|| spec.iter().map(|&(l, b)| particle_contour(&d, l as i32, b)).collect());
+    let found: Vec<Contour> = py.allow_threads(|| spec.iter().map(|&(l, b)| particle_contour(&d, l, b)).collect());
     let mut out = Vec::with_capacity(found.len());
     for ((label, _), c) in spec.iter().zip(found) {
         out.push(match c {
-            Contour::Loop(p) => (*label, Some(points(py, p)?), None),
-            Contour::NoLoop => (*label, None, None),
+            Contour::Loop(p) => (*label as i64, Some(points(py, p)?), None),
+            Contour::NoLoop => (*label as i64, None, None),
             Contour::Fallback { field, rows, cols, level, row0, col0 } => {
                 let f = PyArray1::from_vec(py, field).reshape([rows, cols])?.into_any();
-                (*label, None, Some((f, level, row0, col0).into_pyobject(py)?.into_any()))
+                (*label as i64, None, Some((f, level, row0, col0).into_pyobject(py)?.into_any()))
             }
         });
     }
@@ -163,11 +170,9 @@ pub fn histogram<'py>(py: Python<'py>, a: PyReadonlyArray2<f32>, lo: f32, k: f32
     if bins == 0 || !(lo.is_finite() && k.is_finite() && k > 0.0) {
         return Err(PyValueError::new_err("histogram needs bins >= 1, a finite lo and a finite scale k > 0"));
     }
-    let slice = a.as_slice()?;
-    if slice.iter().any(|&v| !(v >= lo)) {
-        return Err(PyValueError::new_err("histogram: a value below lo (or NaN)"));
-    }
-    Ok(PyArray1::from_vec(py, imaging_kernels::detect::histogram(slice, lo, k, bins)))
+    let counts = imaging_kernels::detect::histogram(a.as_slice()?, lo, k, bins)
+        .ok_or_else(|| PyValueError::new_err("histogram: a value below lo (or NaN)"))?;
+    Ok(PyArray1::from_vec(py, counts))
 }
 
 /// Decode PNG bytes into a uint8 / uint16 array (H, W) or (H, W, C); None for layouts left to Pillow
@@ -217,18 +222,8 @@ pub fn label_regions<'py>(py: Python<'py>, fg: PyReadonlyArray2<bool>, fill_hole
 #[pyfunction]
 pub fn solidities<'py>(py: Python<'py>, labels: PyReadonlyArray2<i32>, boxes: PyReadonlyArray2<i64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let (rows, cols) = dims(&labels);
-    let bx = boxes.as_array();
-    if bx.ncols() != 5 {
-        return Err(PyValueError::new_err("boxes must be (n, 5): label, row0, row1, col0, col1"));
-    }
     let lab = labels.as_slice()?;
-    let mut out = Vec::with_capacity(bx.nrows());
-    for b in bx.rows() {
-        if !(b[1] >= 0 && b[1] <= b[2] && b[2] as usize <= rows && b[3] >= 0 && b[3] <= b[4] && b[4] as usize <= cols) {
-            return Err(PyValueError::new_err(format!("box {b} outside the {rows} x {cols} labels")));
-        }
-        out.push(imaging_kernels::detect::solidity(lab, cols, b[0] as i32, (b[1] as usize, b[2] as usize, b[3] as usize, b[4] as usize)));
-    }
+    let out = label_boxes(&boxes, rows, cols)?.into_iter().map(|(l, b)| imaging_kernels::detect::solidity(lab, cols, l, b)).collect();
     Ok(PyArray1::from_vec(py, out))
 }
 
@@ -240,10 +235,7 @@ fn xy(a: &PyReadonlyArray2<f64>) -> PyResult<Vec<[f64; 2]>> {
 }
 
 fn same_len(cos: &PyReadonlyArray1<f64>, sin: &PyReadonlyArray1<f64>) -> PyResult<()> {
-    if cos.len() != sin.len() {
-        return Err(PyValueError::new_err("cos and sin must have the same length"));
-    }
-    Ok(())
+    crate::same_len("cos and sin must have the same length", cos.len(), &[cos.len(), sin.len()])
 }
 
 /// Polar radii of the closed polygon `c` (K, 2) from `centre` along the directions (cos, sin): the

@@ -186,14 +186,18 @@ fn convex_hull_twice_area(pts: &mut Vec<(i64, i64)>) -> i64 {
 }
 
 /// Counts of `((v - lo) * k) as integer` in `bins` bins (float32 arithmetic, truncation), as
-/// `np.bincount(((img - lo) * k).astype(np.intp))` for values in `[lo, lo + (bins - 1) / k]`.
-pub fn histogram(a: &[f32], lo: f32, k: f32, bins: usize) -> Vec<u64> {
+/// `np.bincount(((img - lo) * k).astype(np.intp))` for values in `[lo, lo + (bins - 1) / k]`; None when a
+/// value is below `lo` or NaN.
+pub fn histogram(a: &[f32], lo: f32, k: f32, bins: usize) -> Option<Vec<u64>> {
     let mut counts = vec![0u64; bins];
     for &v in a {
+        if v.is_nan() || v < lo {
+            return None;
+        }
         let i = ((v - lo) * k) as usize; // float -> int `as` truncates toward 0, as astype does
         counts[i.min(bins - 1)] += 1;
     }
-    counts
+    Some(counts)
 }
 
 #[cfg(test)]
@@ -243,6 +247,7 @@ mod tests {
     #[test]
     fn histogram_counts_each_value_once() {
         let a = [0.0f32, 0.5, 1.0, 0.25];
-        assert_eq!(histogram(&a, 0.0, 3.0, 4), vec![2, 1, 0, 1]); // 0, 1.5, 3, 0.75 truncated
+        assert_eq!(histogram(&a, 0.0, 3.0, 4), Some(vec![2, 1, 0, 1])); // 0, 1.5, 3, 0.75 truncated
+        assert_eq!(histogram(&a, 0.1, 3.0, 4), None);
     }
 }

@@ -121,17 +121,17 @@ def decode_raw(data: bytes, path: Path) -> np.ndarray:
                 if len(tf.pages) > 1:
                     raise ImageReadError(f"{path}: multi-page TIFF ({len(tf.pages)} pages); pass one slice")
                 arr = tf.asarray()
-        elif (arr := _decode_png(data)) is not None:
-            pass
         else:
-            from PIL import Image
+            arr = _decode_png(data)
+            if arr is None:  # not a PNG the compiled reader takes: Pillow reads it, or says why not
+                from PIL import Image
 
-            with Image.open(_io.BytesIO(data)) as im:
-                if getattr(im, "n_frames", 1) > 1:
-                    raise ImageReadError(f"{path}: animated/multi-frame image; pass one frame")
-                if im.mode in ("P", "PA", "LA", "CMYK", "YCbCr"):
-                    im = im.convert("RGB")
-                arr = np.asarray(im)
+                with Image.open(_io.BytesIO(data)) as im:
+                    if getattr(im, "n_frames", 1) > 1:
+                        raise ImageReadError(f"{path}: animated/multi-frame image; pass one frame")
+                    if im.mode in ("P", "PA", "LA", "CMYK", "YCbCr"):
+                        im = im.convert("RGB")
+                    arr = np.asarray(im)
     except ImageReadError:
         raise
     except Exception as exc:  # PIL/tifffile raise many types for corrupt data

@@ -216,8 +216,12 @@ def _polar(c: np.ndarray, step_deg: float, p: np.ndarray) -> tuple[np.ndarray, n
 @lru_cache(maxsize=8)
 def _directions(step_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Ray angles ``0, step, ..., 360 - step`` degrees (radians) with their cosines and sines (read-only)."""
-    ang = np.radians(np.arange(0.0, 360.0, step_deg))
-    out = (ang, np.cos(ang), np.sin(ang))
+    return _with_cos_sin(np.radians(np.arange(0.0, 360.0, step_deg)))
+
+
+def _with_cos_sin(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(phi, cos phi, sin phi)``, read-only (they are cached and shared)."""
+    out = (phi, np.cos(phi), np.sin(phi))
     for a in out:
         a.flags.writeable = False
     return out
@@ -314,11 +318,7 @@ def sieve_size(hull: np.ndarray, n_angles: int = 360) -> float:
 @lru_cache(maxsize=8)
 def _quarter_turn(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The ``n`` scan angles of :func:`sieve_size` over 90 degrees with their cosines and sines (read-only)."""
-    phi = np.linspace(0, np.pi / 2, n, endpoint=False)
-    out = (phi, np.cos(phi), np.sin(phi))
-    for a in out:
-        a.flags.writeable = False
-    return out
+    return _with_cos_sin(np.linspace(0, np.pi / 2, n, endpoint=False))
 
 
 def _kasa_radius(p: np.ndarray) -> float:
