@@ -12,8 +12,6 @@ hash, timings and each stage's headline figures, OUT/summary.txt the same for pe
 from __future__ import annotations
 
 import importlib.util
-import json
-import time
 from pathlib import Path
 
 from pavedem.manifest import Timings, atomic_write_text, write_manifest

@@ -236,17 +236,25 @@ def test_solidities_match_the_qhull_area_of_the_pixel_corners():
         assert s == pytest.approx(areas[i - 1] / ConvexHull(corners).volume, rel=1e-12)
 
 
+def _wobbly(seed: int, n: int = 200, lobes: int = 3) -> np.ndarray:
+    """A non-convex, noisy closed outline (CCW, mm-like units)."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    r = 1 + 0.3 * np.sin(lobes * t) + 0.05 * rng.standard_normal(n)
+    return np.column_stack([r * np.cos(t), 0.6 * r * np.sin(t)])
+
+
 def test_outline_kernels_match_the_numpy_formulas():
+    import shapely
+
     from pavedem.shape import indices
     from pavedem.shape.geometry import as_contour, centroid, resample, roll_next
 
-    rng = np.random.default_rng(4)
-    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
-    r = 1 + 0.3 * np.sin(3 * t) + 0.05 * rng.standard_normal(200)
-    c = resample(as_contour(np.column_stack([r * np.cos(t), 0.6 * r * np.sin(t)])), n=180)
+    c = resample(as_contour(_wobbly(4)), n=180)
     p = centroid(c)
     # polar radii: the farthest crossing of each ray (numpy, all rays x edges at once)
-    ang, r_got = indices._polar(c, 5.0, p)
+    ang, r_got = indices.polar_radii(c, 5.0)
+    np.testing.assert_array_equal(ang, np.radians(np.arange(0.0, 360.0, 5.0)))
     u = np.column_stack([np.cos(ang), np.sin(ang)])
     a, e = c - p, roll_next(c) - c
     den = u[:, :1] * e[None, :, 1] - u[:, 1:] * e[None, :, 0]
@@ -254,10 +262,8 @@ def test_outline_kernels_match_the_numpy_formulas():
         tt = (a[None, :, 0] * e[None, :, 1] - a[None, :, 1] * e[None, :, 0]) / den
         ss = (a[None, :, 0] * u[:, 1:] - a[None, :, 1] * u[:, :1]) / den
     ok = (np.abs(den) > 1e-15) & (ss >= 0) & (ss < 1) & (tt > 0)
-    assert np.array_equal(r_got, np.where(ok, tt, -np.inf).max(axis=1))
-    # calipers and the sieve square of the hull
-    import shapely
-
+    np.testing.assert_allclose(r_got, np.where(ok, tt, -np.inf).max(axis=1), rtol=1e-14)
+    # calipers and the sieve square of the hull, by brute force over pairs, edges and angles
     h = np.asarray(shapely.convex_hull(shapely.Polygon(c)).exterior.coords)[:-1]
     d = np.hypot(h[:, None, 0] - h[None, :, 0], h[:, None, 1] - h[None, :, 1])
     ed = roll_next(h) - h
@@ -267,14 +273,118 @@ def test_outline_kernels_match_the_numpy_formulas():
     k = int(np.argmin(width))
     pe = h[:, 0] * ed[k, 0] + h[:, 1] * ed[k, 1]
     f = indices.feret(h)
-    assert f["feret_max"] == d.max() and f["feret_min"] == width[k] and f["length"] == pe.max() - pe.min()
-    phi = np.linspace(0, np.pi / 2, 90, endpoint=False)
-    cs, sn = np.cos(phi), np.sin(phi)
-    px, py = h[:, 0, None] * cs - h[:, 1, None] * sn, h[:, 0, None] * sn + h[:, 1, None] * cs
-    ref = np.maximum(px.max(0) - px.min(0), py.max(0) - py.min(0))
-    assert np.array_equal(_core.square_sides(h, cs, sn), ref)
-    with pytest.raises(ValueError, match="same length"):
-        _core.square_sides(h, cs, sn[:-1])
+    np.testing.assert_allclose([f["feret_max"], f["feret_min"], f["length"]], [d.max(), width[k], np.ptp(pe)], rtol=1e-13)
+
+    def sides(phi):
+        cs, sn = np.cos(phi), np.sin(phi)
+        px, py = h[:, 0, None] * cs - h[:, 1, None] * sn, h[:, 0, None] * sn + h[:, 1, None] * cs
+        return np.maximum(np.ptp(px, axis=0), np.ptp(py, axis=0))
+
+    phi = np.linspace(0, np.pi / 2, 360, endpoint=False)
+    best = phi[np.argmin(sides(phi))] + np.linspace(-phi[1], phi[1], 41)
+    assert indices.sieve_size(h) == pytest.approx(sides(best).min(), rel=1e-13)
+
+
+def _ga_reference(c: np.ndarray, sigma: float) -> float:
+    """GA of a resampled CCW outline with scipy's wrap-mode Gaussian and numpy's unwrap."""
+    from scipy.ndimage import gaussian_filter1d
+
+    s = gaussian_filter1d(c, sigma, axis=0, mode="wrap") if sigma > 0 else c
+    d = np.roll(s, -1, axis=0) - np.roll(s, 1, axis=0)
+    th = np.degrees(np.unwrap(np.arctan2(-d[:, 0], d[:, 1])))
+    return 3.0 * np.abs(np.concatenate([th, th[:3] + 360.0])[3:] - th).mean()
+
+
+def _roundness_reference(c: np.ndarray, r_ins: float, sigma_frac: float) -> float:
+    """Wadell roundness as documented in pavedem.shape.indices.wadell_roundness, in numpy (lstsq circles)."""
+    from scipy.ndimage import gaussian_filter1d
+
+    n = len(c)
+    ds = np.hypot(*(np.roll(c, -1, axis=0) - c).T).sum() / n
+    s = gaussian_filter1d(c, sigma_frac * r_ins / ds, axis=0, mode="wrap")
+    cn, cp = np.roll(s, -1, axis=0), np.roll(s, 1, axis=0)
+    d1, d2 = (cn - cp) / 2, cn - 2 * s + cp
+    kappa = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.hypot(*d1.T) ** 3
+
+    def kasa(p):
+        a = np.column_stack([p[:, 0], p[:, 1], np.ones(len(p))])
+        sol = np.linalg.lstsq(a, (p**2).sum(1), rcond=None)[0]
+        r2 = sol[2] + (sol[0] / 2) ** 2 + (sol[1] / 2) ** 2
+        return np.sqrt(r2) if r2 > 0 else np.inf
+
+    corner = kappa * r_ins > 1
+    if corner.all():
+        return min(1.0, kasa(s) / r_ins)
+    start = int(np.argmin(corner))
+    radii, run = [], []
+    for i in list(range(start, n)) + list(range(start)) + [None]:
+        if i is not None and corner[i]:
+            run.append(i)
+        elif run:
+            radii.append(min(1 / kappa[run].max() if len(run) < 3 else kasa(s[run]), r_ins))
+            run = []
+    return float(np.mean(radii)) / r_ins if radii else 1.0
+
+
+def test_shape_kernels_match_numpy_scipy_and_shapely():
+    import shapely
+
+    from pavedem.shape import compute_indices, elliptic_fourier, gradient_angularity, wadell_roundness
+    from pavedem.shape.geometry import as_contour, resample
+
+    for seed, lobes in [(5, 3), (6, 5), (7, 2)]:
+        raw = as_contour(_wobbly(seed, lobes=lobes))
+        # resampling: np.interp along the arc length
+        closed = np.vstack([raw, raw[:1]])
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(closed, axis=0).T))])
+        t = np.arange(180) * (s[-1] / 180)
+        c = resample(raw, n=180)
+        np.testing.assert_allclose(c, np.column_stack([np.interp(t, s, closed[:, i]) for i in (0, 1)]), rtol=0, atol=1e-14)
+        for sigma in (0.0, 2.0, 7.5):
+            assert gradient_angularity(raw, sigma=sigma) == pytest.approx(_ga_reference(c, sigma), rel=1e-12)
+        for r_ins, frac in [(0.3, 0.1), (0.3, 0.5), (2.0, 0.9)]:  # the last smooths over more than the outline
+            assert wadell_roundness(raw, r_ins, sigma_frac=frac) == pytest.approx(_roundness_reference(c, r_ins, frac), rel=1e-9)
+        # Fourier: the coefficients by their defining sums, the amplitudes from the normalised descriptors
+        d = np.diff(np.vstack([c, c[:1]]), axis=0)
+        dt = np.hypot(*d.T)
+        tt = np.concatenate([[0.0], np.cumsum(dt)])
+        n = np.arange(1, 11)[:, None]
+        phi = 2 * np.pi * n * tt / tt[-1]
+        k = tt[-1] / (2 * n**2 * np.pi**2)
+        dcos, dsin = np.diff(np.cos(phi), axis=1), np.diff(np.sin(phi), axis=1)
+        ref = np.column_stack([k[:, 0] * (dcos @ (d[:, 0] / dt)), k[:, 0] * (dsin @ (d[:, 0] / dt)),
+                               k[:, 0] * (dcos @ (d[:, 1] / dt)), k[:, 0] * (dsin @ (d[:, 1] / dt))])  # fmt: skip
+        np.testing.assert_allclose(elliptic_fourier(c, 10, normalize=False), ref, rtol=0, atol=1e-13)
+        got = compute_indices(raw)
+        amp = np.sqrt((elliptic_fourier(c, 10) ** 2).sum(axis=1))
+        np.testing.assert_allclose([got[f"efd_{i}"] for i in range(2, 11)], amp[1:], rtol=1e-11)
+        # polygon measures against shapely (GEOS)
+        poly = shapely.Polygon(c)
+        hull = shapely.convex_hull(poly)
+        assert got["area_mm2"] == pytest.approx(poly.area, rel=1e-13)
+        assert got["solidity"] == pytest.approx(poly.area / hull.area, rel=1e-13)
+        assert got["convexity"] == pytest.approx(hull.length / poly.length, rel=1e-13)
+        assert got["r_circumscribed_mm"] == pytest.approx(shapely.minimum_bounding_radius(hull), rel=1e-12)
+        tol = 1e-5 * np.sqrt(poly.area)
+        r_geos = shapely.maximum_inscribed_circle(poly, tolerance=tol).length
+        # both are within their tolerance below the true radius
+        assert abs(got["r_inscribed_mm"] - r_geos) <= 1e-4 * np.sqrt(poly.area) + tol
+
+
+def test_shape_kernels_refuse_bad_input():
+    c = _wobbly(8)
+    for call, match in [
+        (lambda: _core.resample_closed(c, 2), "n must be >= 3"),
+        (lambda: _core.resample_closed(c[:2], 10), ">= 3 finite"),
+        (lambda: _core.gradient_angularity(np.where(np.arange(len(c))[:, None] == 3, np.nan, c), 2.0), ">= 3 finite"),
+        (lambda: _core.wadell_roundness(c, 0.0, 0.1), "r_inscribed must be > 0"),
+        (lambda: _core.polar_radii(c, (0.0, 0.0), 0.0), "step_deg"),
+        (lambda: _core.efd_coefficients(c, 0), "order"),
+        (lambda: _core.sieve_size(c, 0), "n_angles"),
+        (lambda: _core.shape_measures(c, 2.0, 5.0, 10, 0.1, 0.0, 360), "inscribed_tol"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            call()
 
 
 def test_integer_images_scale_to_float32_as_numpy_does():

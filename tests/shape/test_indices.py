@@ -231,20 +231,6 @@ def test_bad_config_raises():
         ShapeConfig(ga_class_factor=0)
 
 
-def test_fast_efd_amplitudes_and_corner_circles_match_the_reference_routines():
-    from pavedem.shape.indices import _efd_amplitudes, _kasa_radii, _kasa_radius, elliptic_fourier
-
-    rng = np.random.default_rng(3)
-    t = np.linspace(0, 2 * np.pi, 180, endpoint=False)
-    r = 1 + 0.2 * np.cos(3 * t + 0.4) + 0.05 * rng.standard_normal(180)
-    c = np.column_stack([2.0 * r * np.cos(t), r * np.sin(t)])
-    ref = np.sqrt((elliptic_fourier(c, 10) ** 2).sum(axis=1))
-    np.testing.assert_allclose(_efd_amplitudes(c, 10), ref, rtol=1e-12)
-    starts, lens = np.array([0, 40, 100]), np.array([5, 12, 30])
-    want = [_kasa_radius(c[s : s + n]) for s, n in zip(starts, lens)]
-    np.testing.assert_allclose(_kasa_radii(c, starts, lens), want, rtol=1e-9)
-
-
 def test_roundness_does_not_depend_on_where_the_outline_starts():
     # two sharp and two rounded corners: a start point inside a corner must not lose that corner
     pts = []

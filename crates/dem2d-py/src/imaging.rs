@@ -3,9 +3,11 @@
 use imaging_kernels::contours::{particle_contour, Contour, Detection};
 use imaging_kernels::filters::{correlate1d as correlate, Border};
 use imaging_kernels::iso::{largest_iso_loop as iso_loop, Iso};
+use imaging_kernels::{polygon, shape};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
 fn dims<T: numpy::Element>(a: &PyReadonlyArray2<T>) -> (usize, usize) {
     let s = a.shape();
@@ -54,9 +56,15 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(decode_png, m)?)?;
     m.add_function(wrap_pyfunction!(label_regions, m)?)?;
     m.add_function(wrap_pyfunction!(solidities, m)?)?;
+    m.add_function(wrap_pyfunction!(resample_closed, m)?)?;
     m.add_function(wrap_pyfunction!(polar_radii, m)?)?;
+    m.add_function(wrap_pyfunction!(radius_method, m)?)?;
+    m.add_function(wrap_pyfunction!(gradient_angularity, m)?)?;
+    m.add_function(wrap_pyfunction!(wadell_roundness, m)?)?;
+    m.add_function(wrap_pyfunction!(efd_coefficients, m)?)?;
     m.add_function(wrap_pyfunction!(feret, m)?)?;
-    m.add_function(wrap_pyfunction!(square_sides, m)?)?;
+    m.add_function(wrap_pyfunction!(sieve_size, m)?)?;
+    m.add_function(wrap_pyfunction!(shape_measures, m)?)?;
     m.add_function(wrap_pyfunction!(scale_to_f32, m)?)?;
     Ok(())
 }
@@ -234,30 +242,109 @@ fn xy(a: &PyReadonlyArray2<f64>) -> PyResult<Vec<[f64; 2]>> {
     Ok(a.as_slice()?.chunks_exact(2).map(|p| [p[0], p[1]]).collect())
 }
 
-fn same_len(cos: &PyReadonlyArray1<f64>, sin: &PyReadonlyArray1<f64>) -> PyResult<()> {
-    crate::same_len("cos and sin must have the same length", cos.len(), &[cos.len(), sin.len()])
+/// A closed outline (K, 2), K >= 3, of finite coordinates.
+fn outline(a: &PyReadonlyArray2<f64>) -> PyResult<Vec<[f64; 2]>> {
+    let c = xy(a)?;
+    if c.len() < 3 || c.iter().flatten().any(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!("an outline needs >= 3 finite (x, y) points, got shape {:?}", a.shape())));
+    }
+    Ok(c)
 }
 
-/// Polar radii of the closed polygon `c` (K, 2) from `centre` along the directions (cos, sin): the
-/// farthest edge crossing of each ray (see `pavedem.shape.indices.polar_radii`).
-#[pyfunction]
-pub fn polar_radii<'py>(py: Python<'py>, c: PyReadonlyArray2<f64>, centre: (f64, f64), cos: PyReadonlyArray1<f64>, sin: PyReadonlyArray1<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    same_len(&cos, &sin)?;
-    let r = imaging_kernels::outline::polar_radii(&xy(&c)?, [centre.0, centre.1], cos.as_slice()?, sin.as_slice()?);
-    Ok(PyArray1::from_vec(py, r))
+fn step_deg(step: f64) -> PyResult<f64> {
+    if step > 0.0 && step <= 90.0 {
+        Ok(step)
+    } else {
+        Err(PyValueError::new_err(format!("step_deg must be in (0, 90], got {step}")))
+    }
 }
 
-/// Caliper dimensions of a convex polygon (H, 2): (feret_max, feret_min, length).
+/// `n` points at equal arc length along the closed polygon `c` (K, 2), from its first vertex.
 #[pyfunction]
-pub fn feret(hull: PyReadonlyArray2<f64>) -> PyResult<(f64, f64, f64)> {
-    Ok(imaging_kernels::outline::feret(&xy(&hull)?))
+pub fn resample_closed<'py>(py: Python<'py>, c: PyReadonlyArray2<f64>, n: usize) -> PyResult<Bound<'py, PyAny>> {
+    if n < 3 {
+        return Err(PyValueError::new_err(format!("n must be >= 3, got {n}")));
+    }
+    points(py, polygon::resample(&outline(&c)?, n))
 }
 
-/// Side of the bounding square of the polygon (H, 2) rotated by each angle (cos, sin).
+/// Polar radii of the closed polygon `c` (K, 2) from `centre` at `0, step_deg, ..., 360 - step_deg`
+/// degrees: (angles in radians, radii), the farthest edge crossing of each ray.
 #[pyfunction]
-pub fn square_sides<'py>(py: Python<'py>, hull: PyReadonlyArray2<f64>, cos: PyReadonlyArray1<f64>, sin: PyReadonlyArray1<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    same_len(&cos, &sin)?;
-    Ok(PyArray1::from_vec(py, imaging_kernels::outline::square_sides(&xy(&hull)?, cos.as_slice()?, sin.as_slice()?)))
+pub fn polar_radii<'py>(py: Python<'py>, c: PyReadonlyArray2<f64>, centre: (f64, f64), step_deg: f64) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    let (ang, r) = shape::polar_radii_at(&outline(&c)?, [centre.0, centre.1], self::step_deg(step_deg)?);
+    Ok((PyArray1::from_vec(py, ang), PyArray1::from_vec(py, r)))
+}
+
+/// Masad's radius method on a counter-clockwise polygon: (Form 2D, radius angularity).
+#[pyfunction]
+pub fn radius_method(c: PyReadonlyArray2<f64>, step_deg: f64) -> PyResult<(f64, f64)> {
+    Ok(shape::radius_method(&outline(&c)?, self::step_deg(step_deg)?))
+}
+
+/// Gradient angularity (degrees) of a resampled counter-clockwise outline, normals smoothed by `sigma` points.
+#[pyfunction]
+pub fn gradient_angularity(c: PyReadonlyArray2<f64>, sigma: f64) -> PyResult<f64> {
+    Ok(shape::gradient_angularity(&outline(&c)?, sigma))
+}
+
+/// Wadell roundness of a resampled counter-clockwise outline with inscribed radius `r_inscribed`.
+#[pyfunction]
+pub fn wadell_roundness(c: PyReadonlyArray2<f64>, r_inscribed: f64, sigma_frac: f64) -> PyResult<f64> {
+    if !(r_inscribed > 0.0 && r_inscribed.is_finite()) {
+        return Err(PyValueError::new_err(format!("r_inscribed must be > 0, got {r_inscribed}")));
+    }
+    Ok(shape::wadell_roundness(&outline(&c)?, r_inscribed, sigma_frac))
+}
+
+/// Unnormalised elliptic Fourier coefficients (order, 4): a_n, b_n, c_n, d_n.
+#[pyfunction]
+pub fn efd_coefficients<'py>(py: Python<'py>, c: PyReadonlyArray2<f64>, order: usize) -> PyResult<Bound<'py, PyAny>> {
+    if order == 0 {
+        return Err(PyValueError::new_err("order must be >= 1"));
+    }
+    let e = shape::efd_coefficients(&outline(&c)?, order);
+    Ok(PyArray1::from_vec(py, e.into_iter().flatten().collect()).reshape([order, 4])?.into_any())
+}
+
+/// Caliper dimensions of the convex hull of the points (H, 2): (feret_max, feret_min, length).
+#[pyfunction]
+pub fn feret(points: PyReadonlyArray2<f64>) -> PyResult<(f64, f64, f64)> {
+    Ok(imaging_kernels::outline::feret(&polygon::convex_hull(&outline(&points)?)))
+}
+
+/// Side of the smallest square holding the points (H, 2) in some orientation, scanning `n_angles`
+/// orientations over 90 degrees and refining the best.
+#[pyfunction]
+pub fn sieve_size(points: PyReadonlyArray2<f64>, n_angles: usize) -> PyResult<f64> {
+    if n_angles == 0 {
+        return Err(PyValueError::new_err("n_angles must be >= 1"));
+    }
+    Ok(imaging_kernels::outline::sieve_size(&polygon::convex_hull(&outline(&points)?), n_angles))
+}
+
+/// Every measured quantity of a resampled counter-clockwise outline (see `imaging_kernels::shape::Measures`),
+/// as a dict; `efd` holds the normalised amplitudes of harmonics 1..=efd_order.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+pub fn shape_measures<'py>(py: Python<'py>, c: PyReadonlyArray2<f64>, ga_sigma: f64, form_step_deg: f64, efd_order: usize, roundness_sigma: f64, inscribed_tol: f64, sieve_angles: usize) -> PyResult<Bound<'py, PyDict>> {
+    if efd_order == 0 || sieve_angles == 0 || !(inscribed_tol > 0.0) {
+        return Err(PyValueError::new_err("efd_order and sieve_angles must be >= 1 and inscribed_tol > 0"));
+    }
+    let cfg = shape::Config { ga_sigma, form_step_deg: step_deg(form_step_deg)?, efd_order, roundness_sigma, inscribed_tol, sieve_angles };
+    let c = outline(&c)?;
+    let m = py.allow_threads(|| shape::measures(&c, &cfg));
+    let d = PyDict::new(py);
+    for (k, v) in [
+        ("area", m.area), ("perimeter", m.perimeter), ("hull_area", m.hull_area), ("hull_perimeter", m.hull_perimeter),
+        ("feret_max", m.feret_max), ("feret_min", m.feret_min), ("length", m.length), ("sieve_size", m.sieve_size),
+        ("r_inscribed", m.r_inscribed), ("r_circumscribed", m.r_circumscribed), ("ga", m.ga), ("form2d", m.form2d),
+        ("radius_angularity", m.radius_angularity), ("roundness", m.roundness),
+    ] {
+        d.set_item(k, v)?;
+    }
+    d.set_item("efd", PyArray1::from_vec(py, m.efd))?;
+    Ok(d)
 }
 
 /// `np.multiply(a, scale, dtype=np.float32)` of a uint8 or uint16 image (each value cast to float32, then

@@ -12,7 +12,9 @@
 //! * [`contours`]: the particle contour of `pavedem.imaging.segment.particle_contours` (Canny level, then
 //!   the iso-line of the particle's own neighbourhood).
 //!
-//! [`outline`] holds the angle-by-point loops of the shape indices; [`png_decode`] reads PNG files (the `png` crate) for the chain's first step.
+//! [`shape`] computes the shape indices of `pavedem.shape.indices` on one outline, with the polygon
+//! geometry of [`polygon`] and the angle-by-point loops of [`outline`]; [`png_decode`] reads PNG files (the
+//! `png` crate) for the chain's first step.
 //!
 //! Images are row-major slices with explicit `(rows, cols)`.
 
@@ -23,3 +25,5 @@ pub mod filters;
 pub mod iso;
 pub mod outline;
 pub mod png_decode;
+pub mod polygon;
+pub mod shape;

@@ -10,7 +10,7 @@ advances at 0.08 m/s while oscillating vertically at 20 Hz (4 mm amplitude).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Sequence, Union
 
 Number = Union[int, float]

@@ -290,7 +290,6 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
         sm, t = -sm, -t
     # holes filled, 4-connected labels in raster order (as ndi.label), bounding boxes and areas: compiled
     lab, boxes, counts = _core.label_regions(np.ascontiguousarray(sm > t), True)
-    n = len(boxes)
     min_area = max(1, int(np.ceil(cfg.min_area_px / f**2)))
     objects = [(slice(r0, r1), slice(c0, c1)) for r0, r1, c0, c1 in boxes.tolist()]
     areas = np.concatenate([[0], counts]).astype(np.int64)

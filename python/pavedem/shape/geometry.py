@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from pavedem import _core
+
 __all__ = [
     "as_contour",
     "signed_area",
@@ -17,20 +19,13 @@ __all__ = [
     "centroid",
     "resample",
     "smooth",
-    "turning_normals",
     "roll_next",
-    "roll_prev",
 ]
 
 
 def roll_next(a: np.ndarray) -> np.ndarray:
     """``np.roll(a, -1, axis=0)``: row i holds row i + 1 (cyclic). The same values, without np.roll's overhead."""
     return np.concatenate((a[1:], a[:1]))
-
-
-def roll_prev(a: np.ndarray) -> np.ndarray:
-    """``np.roll(a, 1, axis=0)``: row i holds row i - 1 (cyclic)."""
-    return np.concatenate((a[-1:], a[:-1]))
 
 
 def as_contour(contour, min_points: int = 3, name: str = "contour") -> np.ndarray:
@@ -107,22 +102,19 @@ def resample(c: np.ndarray, n: int | None = None, spacing: float | None = None) 
     Returns
     -------
     ndarray, shape (n, 2)
-        Points on the polygon, starting at its first vertex.
+        Points on the polygon, starting at its first vertex, at arc lengths ``i P / n`` (linear
+        interpolation along the edges; compiled, ``crates/imaging-kernels/src/polygon.rs``).
     """
-    closed = np.vstack([c, c[:1]])
-    seg = np.hypot(*np.diff(closed, axis=0).T)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    total = s[-1]
     if (n is None) == (spacing is None):
         raise ValueError("give exactly one of n and spacing")
+    c = np.ascontiguousarray(c, dtype=np.float64)
     if n is None:
         if not spacing > 0:
             raise ValueError(f"spacing must be > 0, got {spacing}")
-        n = max(8, int(round(total / spacing)))
+        n = max(8, int(round(perimeter(c) / spacing)))
     if n < 3:
         raise ValueError(f"n must be >= 3, got {n}")
-    t = np.arange(n) * (total / n)
-    return np.column_stack([np.interp(t, s, closed[:, 0]), np.interp(t, s, closed[:, 1])])
+    return _core.resample_closed(c, int(n))
 
 
 def smooth(c: np.ndarray, sigma_points: float) -> np.ndarray:
@@ -130,14 +122,3 @@ def smooth(c: np.ndarray, sigma_points: float) -> np.ndarray:
     if sigma_points <= 0:
         return c
     return gaussian_filter1d(c, sigma_points, axis=0, mode="wrap")
-
-
-def turning_normals(c: np.ndarray) -> np.ndarray:
-    """Unwrapped orientation (radians) of the outward normal at each vertex of a CCW contour.
-
-    The outward normal of a CCW outline is the tangent turned by -90 degrees; it is the direction of the
-    image-intensity gradient of a particle brighter than its background. Tangents use central differences.
-    """
-    d = roll_next(c) - roll_prev(c)
-    theta = np.arctan2(-d[:, 0], d[:, 1])  # normal (dy, -dx)
-    return np.unwrap(theta)

@@ -12,28 +12,21 @@ resolution (a 100 px and a 400 px drawing of the same shape give the same sampli
 direction for GA is the outward normal of the resampled outline after a light periodic Gaussian
 smoothing (``ga_sigma`` points): the normal of an iso-intensity contour is the direction of the image
 intensity gradient, so this is "theta of the smoothed image gradient" without re-reading the image.
+
+The arithmetic runs in the compiled kernels of ``crates/imaging-kernels`` (``shape.rs``, ``polygon.rs``,
+``outline.rs``, through ``pavedem._core``); this module validates inputs, documents the formulas and forms
+the table's ratios.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import lru_cache
 
 import numpy as np
 import shapely
 
 from pavedem import _core
-from pavedem.shape.geometry import (
-    as_contour,
-    centroid,
-    perimeter,
-    resample,
-    roll_next,
-    roll_prev,
-    signed_area,
-    smooth,
-    turning_normals,
-)
+from pavedem.shape.geometry import as_contour, centroid, resample
 
 __all__ = [
     "GA_THRESHOLDS_UNCONFIRMED",
@@ -125,15 +118,10 @@ def ga_floor(n_points: int) -> float:
     return 3.0 * 3.0 * 360.0 / n_points
 
 
-def _ga_from_theta(theta_deg: np.ndarray, cyclic: bool) -> float:
-    n = len(theta_deg)
-    if cyclic:
-        # theta after the last point continues one full turn further (closed CCW outline)
-        ext = np.concatenate([theta_deg, theta_deg[:3] + 360.0])
-        d = np.abs(ext[3:] - ext[:-3])
-        return float(3.0 * d.mean())
+def _ga_open(theta_deg: np.ndarray) -> float:
+    """Eq. 1 literally on an open sequence of n directions: ``sum of the n - 3 terms / (n/3 - 1)``."""
     d = np.abs(theta_deg[3:] - theta_deg[:-3])
-    return float(d.sum() / (n / 3.0 - 1.0))
+    return float(d.sum() / (len(theta_deg) / 3.0 - 1.0))
 
 
 def gradient_angularity(contour, n_points: int = 180, sigma: float = 2.0) -> float:
@@ -155,12 +143,7 @@ def gradient_angularity(contour, n_points: int = 180, sigma: float = 2.0) -> flo
     count fully, below ~2 % hardly) and concavities. The defaults (n = 180, sigma = 2) were chosen so
     that the same outline imaged at 100, 200 and 400 px gives GA within 5 % (tests/imaging). Units: degrees; not the AIMS 0-10 000 scale (see ``ShapeConfig.ga_class_factor``).
     """
-    return _ga(resample(as_contour(contour), n=int(n_points)), sigma)
-
-
-def _ga(c: np.ndarray, sigma: float) -> float:
-    """GA of an already resampled CCW contour."""
-    return _ga_from_theta(np.degrees(turning_normals(smooth(c, sigma))), cyclic=True)
+    return _core.gradient_angularity(resample(as_contour(contour), n=int(n_points)), float(sigma))
 
 
 def gradient_angularity_pixel(mask: np.ndarray) -> float:
@@ -190,7 +173,7 @@ def gradient_angularity_pixel(mask: np.ndarray) -> float:
     gy = map_coordinates(sobel(f, axis=0), rc.T, order=1)
     gx = map_coordinates(sobel(f, axis=1), rc.T, order=1)
     theta = np.degrees(np.unwrap(np.arctan2(gy, gx)))
-    return _ga_from_theta(theta, cyclic=False)
+    return _ga_open(theta)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -205,26 +188,8 @@ def polar_radii(contour, step_deg: float = 5.0, centre=None) -> tuple[np.ndarray
     more than once (non-star-shaped particles) the farthest crossing is used. Returns (angles_rad, R).
     """
     c = as_contour(contour)
-    return _polar(c, step_deg, centroid(c) if centre is None else np.asarray(centre, float))
-
-
-def _polar(c: np.ndarray, step_deg: float, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    ang, cos, sin = _directions(float(step_deg))
-    return ang, _core.polar_radii(np.ascontiguousarray(c, float), (float(p[0]), float(p[1])), cos, sin)
-
-
-@lru_cache(maxsize=8)
-def _directions(step_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Ray angles ``0, step, ..., 360 - step`` degrees (radians) with their cosines and sines (read-only)."""
-    return _with_cos_sin(np.radians(np.arange(0.0, 360.0, step_deg)))
-
-
-def _with_cos_sin(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(phi, cos phi, sin phi)``, read-only (they are cached and shared)."""
-    out = (phi, np.cos(phi), np.sin(phi))
-    for a in out:
-        a.flags.writeable = False
-    return out
+    p = centroid(c) if centre is None else np.asarray(centre, float)
+    return _core.polar_radii(c, (float(p[0]), float(p[1])), float(step_deg))
 
 
 def form2d(contour, step_deg: float = 5.0) -> float:
@@ -234,25 +199,7 @@ def form2d(contour, step_deg: float = 5.0) -> float:
     implementation; AIMS's own step is UNCONFIRMED). Circle: 0; for a smooth outline it tends to
     ``integral |dR|/R``, e.g. ``4 ln 2 = 2.77`` for an ellipse of aspect 2.
     """
-    _, r = polar_radii(contour, step_deg)
-    return _form2d(r)
-
-
-def _form2d(r: np.ndarray) -> float:
-    return float(np.sum(np.abs(roll_next(r) - r) / r))
-
-
-def _moments(c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """Area, centroid and central second-moment matrix (per unit area) of a CCW polygon."""
-    a = signed_area(c)
-    g = centroid(c)
-    x, y = (c - g).T
-    xn, yn = roll_next(x), roll_next(y)
-    cr = x * yn - xn * y
-    ixx = np.sum(cr * (x * x + x * xn + xn * xn)) / 12.0
-    iyy = np.sum(cr * (y * y + y * yn + yn * yn)) / 12.0
-    ixy = np.sum(cr * (x * yn + 2 * x * y + 2 * xn * yn + xn * y)) / 24.0
-    return a, g, np.array([[ixx, ixy], [ixy, iyy]]) / a
+    return _core.radius_method(as_contour(contour), float(step_deg))[0]
 
 
 def radius_angularity(contour, step_deg: float = 5.0) -> float:
@@ -262,19 +209,7 @@ def radius_angularity(contour, step_deg: float = 5.0) -> float:
     the outline's second moments of area. Sum over ``theta = 0 .. 360 - step_deg``. Circle and ellipse: 0;
     sensitive to corners (square < triangle).
     """
-    c = as_contour(contour)
-    area, g, cov = _moments(c)
-    return _radius_angularity(*_polar(c, step_deg, g), area, cov)
-
-
-def _radius_angularity(ang: np.ndarray, r: np.ndarray, area: float, cov: np.ndarray) -> float:
-    lam, vec = np.linalg.eigh(cov)
-    a_ax, b_ax = 2.0 * np.sqrt(lam[::-1])
-    k = np.sqrt(area / (np.pi * a_ax * b_ax))
-    a_ax, b_ax = a_ax * k, b_ax * k
-    phi = np.arctan2(vec[1, 1], vec[0, 1])
-    ree = a_ax * b_ax / np.hypot(b_ax * np.cos(ang - phi), a_ax * np.sin(ang - phi))
-    return float(np.sum(np.abs(r - ree) / ree))
+    return _core.radius_method(as_contour(contour), float(step_deg))[1]
 
 
 # --------------------------------------------------------------------------------------------------
@@ -283,7 +218,7 @@ def _radius_angularity(ang: np.ndarray, r: np.ndarray, area: float, cov: np.ndar
 
 
 def feret(hull: np.ndarray) -> dict[str, float]:
-    """Caliper dimensions of a convex polygon (units of the input).
+    """Caliper dimensions of a convex polygon (units of the input; any points: their convex hull is used).
 
     Returns ``feret_max`` (largest vertex-to-vertex distance), ``feret_min`` (minimum width, reached with
     a caliper flush to a hull edge), and ``length``: the extent perpendicular to the minimum-width
@@ -301,35 +236,9 @@ def sieve_size(hull: np.ndarray, n_angles: int = 360) -> float:
     passes an opening of side ``a`` when its outline fits inside the square in some orientation. Found by
     scanning orientations over 90 degrees (``n_angles`` steps, 0.25 degrees by default) and refining the
     best one. Always between ``feret_min`` and ``feret_max``; an upper bound on a 3D sieve size, since a
-    real particle may also pass tilted.
+    real particle may also pass tilted. ``hull``: the outline's convex hull (any points: their hull is used).
     """
-    h = np.ascontiguousarray(hull, float)
-
-    def side(cs: np.ndarray, sn: np.ndarray) -> np.ndarray:  # max(x extent, y extent) of h rotated by each angle
-        return _core.square_sides(h, np.ascontiguousarray(cs), np.ascontiguousarray(sn))
-
-    phi, cs, sn = _quarter_turn(int(n_angles))
-    k = int(np.argmin(side(cs, sn)))
-    step = phi[1] - phi[0]
-    fine = phi[k] + np.linspace(-step, step, 41)
-    return float(side(np.cos(fine), np.sin(fine)).min())
-
-
-@lru_cache(maxsize=8)
-def _quarter_turn(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The ``n`` scan angles of :func:`sieve_size` over 90 degrees with their cosines and sines (read-only)."""
-    return _with_cos_sin(np.linspace(0, np.pi / 2, n, endpoint=False))
-
-
-def _kasa_radius(p: np.ndarray) -> float:
-    """Algebraic least-squares circle radius through points p (N >= 3)."""
-    x, y = p[:, 0], p[:, 1]
-    a = np.column_stack([x, y, np.ones_like(x)])
-    b = x * x + y * y
-    sol, *_ = np.linalg.lstsq(a, b, rcond=None)
-    cx, cy = sol[0] / 2, sol[1] / 2
-    r2 = sol[2] + cx * cx + cy * cy
-    return float(np.sqrt(r2)) if r2 > 0 else np.inf
+    return _core.sieve_size(np.ascontiguousarray(hull, float), int(n_angles))
 
 
 def wadell_roundness(contour, r_inscribed: float, n_points: int = 180, sigma_frac: float = 0.1) -> float:
@@ -344,63 +253,8 @@ def wadell_roundness(contour, r_inscribed: float, n_points: int = 180, sigma_fra
     Circle 1 > rounded square > square > triangle (a sharp corner smoothed at a fixed relative scale gets
     a radius inversely proportional to its turning angle).
     """
-    return _roundness(resample(as_contour(contour), n=int(n_points)), r_inscribed, sigma_frac)
-
-
-def _roundness(c: np.ndarray, r_inscribed: float, sigma_frac: float) -> float:
-    """Wadell roundness of an already resampled CCW contour."""
-    ds = perimeter(c) / len(c)
-    c = smooth(c, sigma_frac * r_inscribed / ds)
-    cn, cp = roll_next(c), roll_prev(c)
-    d1 = (cn - cp) / 2.0
-    d2 = cn - 2 * c + cp
-    kappa = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.hypot(*d1.T) ** 3
-    corner = kappa * r_inscribed > 1.0
-    if not corner.any():
-        return 1.0
-    if corner.all():
-        return min(1.0, _kasa_radius(c) / r_inscribed)
-    # rotate so the sequence starts outside a corner, then split into runs
-    start = int(np.argmin(corner))
-    corner = np.roll(corner, -start)
-    pts = np.roll(c, -start, axis=0)
-    kap = np.roll(kappa, -start)
-    edges = np.flatnonzero(np.diff(corner.astype(np.int8)))
-    starts, ends = edges[::2] + 1, edges[1::2] + 1
-    if corner[-1]:
-        # a corner running to the end of the sequence (it cannot wrap: point 0 is outside every corner)
-        ends = np.append(ends, len(corner))
-    lens = ends - starts
-    radii = np.empty(len(starts))
-    short = lens < 3
-    for j in np.flatnonzero(short):
-        radii[j] = 1.0 / kap[starts[j] : ends[j]].max()
-    fit = np.flatnonzero(~short)
-    if fit.size:
-        radii[fit] = _kasa_radii(pts, starts[fit], lens[fit])
-    return float(np.mean(np.minimum(radii, r_inscribed)) / r_inscribed)
-
-
-def _kasa_radii(pts: np.ndarray, starts: np.ndarray, lens: np.ndarray) -> np.ndarray:
-    """Kasa circle radius of each run ``pts[s : s + n]`` at once (normal equations, runs centred).
-
-    The same fit as :func:`_kasa_radius` (equal up to rounding): centring each run first keeps the 3 x 3
-    normal equations well conditioned.
-    """
-    m = int(lens.max())
-    idx = starts[:, None] + np.arange(m)[None, :]
-    w = (np.arange(m)[None, :] < lens[:, None]).astype(float)  # padding rows get weight 0
-    p = pts[np.minimum(idx, len(pts) - 1)]
-    cen = (p * w[..., None]).sum(1) / lens[:, None]
-    x = (p[..., 0] - cen[:, :1]) * w
-    y = (p[..., 1] - cen[:, 1:]) * w
-    b = x * x + y * y
-    a = np.stack([x, y, w], axis=-1)  # (R, m, 3)
-    ata = np.einsum("rmi,rmj->rij", a, a)
-    atb = np.einsum("rmi,rm->ri", a, b)
-    sol = np.linalg.solve(ata, atb[..., None])[..., 0]
-    r2 = sol[:, 2] + (sol[:, 0] / 2) ** 2 + (sol[:, 1] / 2) ** 2
-    return np.where(r2 > 0, np.sqrt(np.maximum(r2, 0.0)), np.inf)
+    c = resample(as_contour(contour), n=int(n_points))
+    return _core.wadell_roundness(c, float(r_inscribed), float(sigma_frac))
 
 
 def elliptic_fourier(contour, order: int = 10, normalize: bool = True) -> np.ndarray:
@@ -409,21 +263,7 @@ def elliptic_fourier(contour, order: int = 10, normalize: bool = True) -> np.nda
     With ``normalize`` the coefficients are made invariant to start point, rotation and size (divided by
     the semi-major axis of the first harmonic ellipse), as Kuhl and Giardina's normalisation.
     """
-    c = as_contour(contour)
-    closed = np.vstack([c, c[:1]])
-    d = np.diff(closed, axis=0)
-    dt = np.hypot(*d.T)
-    t = np.concatenate([[0.0], np.cumsum(dt)])
-    T = t[-1]
-    n = np.arange(1, order + 1)[:, None]
-    phi = 2 * np.pi * n * t[None, :] / T
-    dcos = np.cos(phi[:, 1:]) - np.cos(phi[:, :-1])
-    dsin = np.sin(phi[:, 1:]) - np.sin(phi[:, :-1])
-    k = T / (2 * n[:, 0] ** 2 * np.pi**2)
-    dxdt, dydt = d[:, 0] / dt, d[:, 1] / dt
-    coef = np.column_stack(
-        [k * (dcos @ dxdt), k * (dsin @ dxdt), k * (dcos @ dydt), k * (dsin @ dydt)]
-    )
+    coef = _core.efd_coefficients(as_contour(contour), int(order))
     if not normalize:
         return coef
     a1, b1, c1, d1 = coef[0]
@@ -439,34 +279,6 @@ def elliptic_fourier(contour, order: int = 10, normalize: bool = True) -> np.nda
     for i in range(order):
         out[i] = (rpsi @ out[i].reshape(2, 2)).ravel() / scale
     return out
-
-
-def _efd_amplitudes(c: np.ndarray, order: int) -> np.ndarray:
-    """Amplitudes ``sqrt(a^2 + b^2 + c^2 + d^2)`` of the normalised harmonics of :func:`elliptic_fourier`.
-
-    The start-point and orientation normalisations are rotations (orthogonal 2 x 2 factors), which leave
-    each harmonic's amplitude unchanged, so only the size normalisation (the first harmonic's
-    semi-major axis) is applied: equal to the amplitudes of ``elliptic_fourier(c, order)`` up to rounding.
-    """
-    closed = np.vstack([c, c[:1]])
-    d = np.diff(closed, axis=0)
-    dt = np.hypot(d[:, 0], d[:, 1])
-    t = np.concatenate([[0.0], np.cumsum(dt)])
-    T = t[-1]
-    n = np.arange(1, order + 1)[:, None]
-    phi = 2 * np.pi * n * t[None, :] / T
-    dcos = np.diff(np.cos(phi), axis=1)
-    dsin = np.diff(np.sin(phi), axis=1)
-    k = T / (2 * n[:, 0] ** 2 * np.pi**2)
-    v = np.column_stack([d[:, 0] / dt, d[:, 1] / dt])  # (K, 2)
-    ac = k[:, None] * (dcos @ v)  # a_n, c_n
-    bd = k[:, None] * (dsin @ v)  # b_n, d_n
-    amp = np.sqrt(ac[:, 0] ** 2 + bd[:, 0] ** 2 + ac[:, 1] ** 2 + bd[:, 1] ** 2)
-    a1, c1 = ac[0]
-    b1, d1 = bd[0]
-    th1 = 0.5 * np.arctan2(2 * (a1 * b1 + c1 * d1), a1**2 - b1**2 + c1**2 - d1**2)
-    scale = np.hypot(a1 * np.cos(th1) + b1 * np.sin(th1), c1 * np.cos(th1) + d1 * np.sin(th1))
-    return amp / scale
 
 
 def classify(value: float, thresholds) -> str:
@@ -490,6 +302,11 @@ INDEX_NAMES = (
     "sphericity_area", "sphericity_diameter", "sphericity_circle_ratio", "sphericity_perimeter",
     "sphericity_width_length", "roundness",
 )  # fmt: skip
+
+
+# Tolerance of the largest inscribed circle, as a fraction of sqrt(area): r_inscribed is within this of the
+# exact radius (pole-of-inaccessibility search, as GEOS's MaximumInscribedCircle).
+INSCRIBED_TOLERANCE = 1e-4
 
 
 def compute_indices(contour_mm, config: ShapeConfig | None = None) -> dict[str, float]:
@@ -528,43 +345,37 @@ def compute_indices(contour_mm, config: ShapeConfig | None = None) -> dict[str, 
         poly = shapely.make_valid(poly)
         if poly.geom_type != "Polygon":
             raise ValueError("contour self-intersects; a simple closed outline is needed")
-    area, g, cov = _moments(c)
-    per = perimeter(c)
-    hull_poly = shapely.convex_hull(poly)
-    hull = np.asarray(hull_poly.exterior.coords)[:-1]
-    size = np.sqrt(area)
-    r_c = float(shapely.minimum_bounding_radius(hull_poly))  # the hull's circle is the outline's
-    r_ins = float(shapely.maximum_inscribed_circle(poly, tolerance=2e-3 * size).length)
-    f = feret(hull)
-    ang, r_polar = _polar(c, cfg.form_step_deg, g)
+        # a repairable ring (say a zero-width spike): every index from the repaired outline
+        c = resample(as_contour(np.asarray(poly.exterior.coords)), n=cfg.n_points)
+    m = _core.shape_measures(c, cfg.ga_sigma, cfg.form_step_deg, cfg.efd_order, cfg.roundness_sigma, INSCRIBED_TOLERANCE, 360)
+    area, per, r_c, r_ins = m["area"], m["perimeter"], m["r_circumscribed"], m["r_inscribed"]
     out = {
         "area_mm2": area,
         "perimeter_mm": per,
-        "d_eq_mm": float(np.sqrt(4 * area / np.pi)),
-        "feret_max_mm": f["feret_max"],
-        "feret_min_mm": f["feret_min"],
-        "length_mm": f["length"],
-        "width_mm": f["feret_min"],
-        "sieve_size_mm": sieve_size(hull),
+        "d_eq_mm": np.sqrt(4 * area / np.pi),
+        "feret_max_mm": m["feret_max"],
+        "feret_min_mm": m["feret_min"],
+        "length_mm": m["length"],
+        "width_mm": m["feret_min"],
+        "sieve_size_mm": m["sieve_size"],
         "r_inscribed_mm": r_ins,
         "r_circumscribed_mm": r_c,
-        "ga": _ga(c, cfg.ga_sigma),
-        "form2d": _form2d(r_polar),
-        "radius_angularity": _radius_angularity(ang, r_polar, area, cov),
-        "aspect_ratio": f["length"] / f["feret_min"],
+        "ga": m["ga"],
+        "form2d": m["form2d"],
+        "radius_angularity": m["radius_angularity"],
+        "aspect_ratio": m["length"] / m["feret_min"],
         "circularity": 4 * np.pi * area / per**2,
-        "convexity": float(hull_poly.length) / per,
-        "solidity": area / float(hull_poly.area),
+        "convexity": m["hull_perimeter"] / per,
+        "solidity": area / m["hull_area"],
         "sphericity_area": area / (np.pi * r_c**2),
         "sphericity_diameter": np.sqrt(area / np.pi) / r_c,
         "sphericity_circle_ratio": r_ins / r_c,
         "sphericity_perimeter": 2 * np.sqrt(np.pi * area) / per,
-        "sphericity_width_length": f["feret_min"] / f["length"],
-        "roundness": _roundness(c, r_ins, cfg.roundness_sigma),
+        "sphericity_width_length": m["feret_min"] / m["length"],
+        "roundness": m["roundness"],
     }
-    amp = _efd_amplitudes(c, cfg.efd_order)
     for i in range(1, cfg.efd_order):
-        out[f"efd_{i + 1}"] = float(amp[i])
+        out[f"efd_{i + 1}"] = m["efd"][i]
     out = {k: float(v) for k, v in out.items()}
     bad = [k for k, v in out.items() if not np.isfinite(v)]
     if bad:
