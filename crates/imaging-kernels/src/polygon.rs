@@ -74,9 +74,8 @@ pub fn signed_area(c: &[Pt]) -> f64 {
     0.5 * (0..c.len()).map(|i| { let (a, b) = (c[i], next(c, i)); a[0] * b[1] - b[0] * a[1] }).sum::<f64>()
 }
 
-/// Area, centroid and the central second moments of area per unit area `[ixx, iyy, ixy]`
-/// (`ixx = mean of x^2` over the area, x from the centroid) of a counter-clockwise polygon.
-pub fn moments(c: &[Pt]) -> (f64, Pt, [f64; 3]) {
+/// Area and area centroid of a counter-clockwise polygon.
+pub fn centroid(c: &[Pt]) -> (f64, Pt) {
     let a = signed_area(c);
     let (mut gx, mut gy) = (0.0, 0.0);
     for i in 0..c.len() {
@@ -85,7 +84,13 @@ pub fn moments(c: &[Pt]) -> (f64, Pt, [f64; 3]) {
         gx += (p[0] + q[0]) * cr;
         gy += (p[1] + q[1]) * cr;
     }
-    let g = [gx / (6.0 * a), gy / (6.0 * a)];
+    (a, [gx / (6.0 * a), gy / (6.0 * a)])
+}
+
+/// Area, centroid and the central second moments of area per unit area `[ixx, iyy, ixy]`
+/// (`ixx = mean of x^2` over the area, x from the centroid) of a counter-clockwise polygon.
+pub fn moments(c: &[Pt]) -> (f64, Pt, [f64; 3]) {
+    let (a, g) = centroid(c);
     let (mut ixx, mut iyy, mut ixy) = (0.0, 0.0, 0.0);
     for i in 0..c.len() {
         let (p, q) = (c[i], next(c, i));
@@ -266,22 +271,21 @@ fn inscribed_radius_body(c: &[Pt], tol: f64) -> f64 {
     // a cell: (potential = d + h sqrt 2, d, x, y, h)
     let cell = |x: f64, y: f64, h: f64| {
         let d = edges.signed_distance(x, y);
-        (d + h * std::f64::consts::SQRT_2, d, x, y, h)
+        Cell((d + h * std::f64::consts::SQRT_2, d, x, y, h))
     };
     let mut heap = std::collections::BinaryHeap::new();
-    let push = |heap: &mut std::collections::BinaryHeap<Cell>, v: (f64, f64, f64, f64, f64)| heap.push(Cell(v));
     let h = size / 2.0;
     let mut y = y0;
     while y < y1 {
         let mut x = x0;
         while x < x1 {
-            push(&mut heap, cell(x + h, y + h, h));
+            heap.push(cell(x + h, y + h, h));
             x += size;
         }
         y += size;
     }
-    let (_, g, _) = moments(c);
-    let mut best = cell(g[0], g[1], 0.0).1.max(cell((x0 + x1) / 2.0, (y0 + y1) / 2.0, 0.0).1);
+    let (_, g) = centroid(c);
+    let mut best = edges.signed_distance(g[0], g[1]).max(edges.signed_distance((x0 + x1) / 2.0, (y0 + y1) / 2.0));
     while let Some(Cell((pot, d, x, y, h))) = heap.pop() {
         best = best.max(d);
         if pot - best <= tol {
@@ -289,7 +293,7 @@ fn inscribed_radius_body(c: &[Pt], tol: f64) -> f64 {
         }
         let h2 = h / 2.0;
         for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)] {
-            push(&mut heap, cell(x + sx * h2, y + sy * h2, h2));
+            heap.push(cell(x + sx * h2, y + sy * h2, h2));
         }
     }
     best.max(0.0)
