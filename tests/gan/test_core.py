@@ -7,8 +7,8 @@ import pytest
 import torch
 
 from pavedem.gan.data import build_silhouettes, render_silhouette, split_holdout
-from pavedem.gan.models import MODELS, Critic, Generator, critic_loss, generator_loss, gradient_penalty, LossWeights
-from pavedem.gan.train import CheckpointError, Trainer, TrainConfig, read_checkpoint
+from pavedem.gan.models import MODELS, Critic, Enlarge, Generator, critic_loss, generator_loss, gradient_penalty, LossWeights
+from pavedem.gan.train import CheckpointError, Trainer, TrainConfig, read_checkpoint, smooth_label
 
 torch.set_num_threads(1)
 
@@ -56,7 +56,7 @@ def test_critic_has_no_batch_norm_and_scores_each_sample_alone(size):
 @pytest.mark.parametrize("size,upsample", [(32, "deconv"), (64, "deconv"), (32, "nearest"), (64, "bilinear")])
 def test_shapes(size, upsample):
     g, d = Generator([4, 2], size=size, dim=8, z_dim=16, upsample=upsample), Critic([4, 2], size=size, dim=8)
-    assert any(isinstance(m, torch.nn.Upsample) for m in g.modules()) == (upsample != "deconv")
+    assert any(isinstance(m, Enlarge) for m in g.modules()) == (upsample != "deconv")
     z = torch.randn(3, 16)
     y = [torch.tensor([0, 1, 3]), torch.tensor([1, 0, 1])]
     img = g(z, y)
@@ -87,6 +87,43 @@ def test_output_blur_is_a_fixed_normalised_gaussian_and_keeps_the_weights_layout
     assert g1(z, y).shape == (2, 1, 32, 32) and not torch.allclose(g0(z, y), g1(z, y))
     with pytest.raises(ValueError, match="out_blur"):
         GaussianBlur(0.0)
+
+
+def test_bilinear_for_one_label_value_enlarges_those_samples_bilinearly():
+    torch.manual_seed(0)
+    g = Generator([4, 2], size=32, dim=8, z_dim=16, upsample="nearest", smooth_label=(1, 1)).eval()
+    near = Generator([4, 2], size=32, dim=8, z_dim=16, upsample="nearest").eval()
+    bil = Generator([4, 2], size=32, dim=8, z_dim=16, upsample="bilinear").eval()
+    near.load_state_dict(g.state_dict())  # same weights layout, so checkpoints load either way
+    bil.load_state_dict(g.state_dict())
+    z, y = torch.randn(4, 16), [torch.tensor([0, 1, 2, 3]), torch.tensor([0, 1, 1, 0])]
+    with torch.no_grad():
+        out, a, b = g(z, y), near(z, y), bil(z, y)
+    flagged = y[1] == 1
+    assert torch.equal(out[flagged], b[flagged]) and torch.equal(out[~flagged], a[~flagged])
+    assert not torch.allclose(a[flagged], b[flagged])  # the two enlargements really differ
+    x, mask = torch.randn(3, 2, 4, 4), torch.tensor([True, False, True])
+    near_x, bil_x = (torch.nn.functional.interpolate(x, scale_factor=2, mode=m) for m in ("nearest", "bilinear"))
+    half = Enlarge("nearest", 0.5)(x, mask)  # the default blend of TrainConfig
+    assert torch.allclose(half[mask], 0.5 * (near_x + bil_x)[mask], atol=1e-6) and torch.equal(half[~mask], near_x[~mask])
+    with pytest.raises(ValueError, match="bilinear_weight"):
+        Generator([4, 2], size=32, upsample="nearest", smooth_label=(1, 1), bilinear_weight=1.5)
+    with pytest.raises(ValueError, match="smooth_label"):
+        Generator([4, 2], size=32, upsample="deconv", smooth_label=(1, 1))
+    with pytest.raises(ValueError, match="smooth_label"):
+        Generator([4, 2], size=32, upsample="nearest", smooth_label=(1, 2))
+
+
+def test_bilinear_for_rule_resolution():
+    vocab = {"size_class": ["2-5.6", "5.6-8"], "abrasion": ["before", "after"]}
+    assert TrainConfig().bilinear_for == "abrasion=after" and TrainConfig().bilinear_weight == 0.5
+    assert smooth_label(TrainConfig(), vocab) == (1, 1)
+    assert smooth_label(TrainConfig(), {"size_class": ["2-5.6"]}) is None  # no abrasion label: unused
+    assert smooth_label(TrainConfig(), {}) is None  # unconditional model
+    assert smooth_label(TrainConfig(bilinear_for=""), vocab) is None
+    with pytest.raises(ValueError, match="label=value"):
+        smooth_label(TrainConfig(bilinear_for="abrasion"), vocab)
+    assert TrainConfig.from_dict({"upsample": "nearest"}).bilinear_for == ""  # checkpoints from before the rule
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))

@@ -36,6 +36,12 @@ def train_cmd(
     size: int = typer.Option(64, help="Image side in pixels (power of two)."),
     dim: int = typer.Option(16, help="Base channel count of both networks."),
     upsample: str = typer.Option("nearest", help="Generator enlargement: nearest | bilinear (resize + conv) | deconv."),
+    bilinear_for: Optional[str] = typer.Option(
+        None, help="'label=value' whose samples the generator enlarges bilinearly ('' for none; default: TrainConfig's, abrasion=after)."
+    ),
+    bilinear_weight: Optional[float] = typer.Option(
+        None, help="Share of the bilinear enlargement for those samples, the rest nearest (default: TrainConfig's, 0.5)."
+    ),
     blur: float = typer.Option(0.0, help="Gaussian blur of the rendered training silhouettes, pixels."),
     n_critic: Optional[int] = typer.Option(None, help="Critic steps per generator step (default 5 / 1)."),
     lr: Optional[float] = typer.Option(None, help="Adam learning rate (default 4e-4 Wasserstein / 2e-4)."),
@@ -61,7 +67,8 @@ def train_cmd(
         from pavedem.gan.train import run_training
 
         res = run_training(
-            source, out, model=model, steps=steps, batch=batch, size=size, dim=dim, upsample=upsample, blur=blur, n_critic=n_critic, lr=lr,
+            source, out, model=model, steps=steps, batch=batch, size=size, dim=dim, upsample=upsample, bilinear_for=bilinear_for, bilinear_weight=bilinear_weight,
+            blur=blur, n_critic=n_critic, lr=lr,
             ac_weight_g=ac_weight_g, ema=ema, projection=projection, holdout=holdout, checkpoint_every=checkpoint_every, seed=seed,
             resume=resume, threads=threads, device=device, deterministic=deterministic, db=db, progress=progress,
         )  # fmt: skip

@@ -11,9 +11,11 @@ Backbone (DCGAN layout, Radford et al. 2016, as in the official WGAN-gp ``gan_64
   on a silhouette this is a wavy boundary, which gradient angularity reads as angularity. With them the
   generated GA medians stayed at 26-28 degrees from step 300 to 2400 against 21-23 for the real images (per
   class KS 0.33-0.89); with resize + convolution they were 20-25 after 300 steps (KS 0.19-0.65), at about the
-  same cost per step. Batch normalisation + ReLU between layers (batch norm is harmless in the
-  generator; at sampling time the generator runs in eval mode on its running statistics, so a sample never
-  depends on the other samples of its batch).
+  same cost per step. The samples of one label value (``smooth_label``; "after abrasion" by default, see
+  ``bilinear_for`` in :class:`pavedem.gan.train.TrainConfig`) get a blend of bilinear and nearest-neighbour
+  enlargements instead (``bilinear_weight``, even by default), with the same weights. Batch normalisation +
+  ReLU between layers (batch norm is harmless in the generator; at sampling time the generator runs in eval
+  mode on its running statistics, so a sample never depends on the other samples of its batch).
 * **Critic**: convolutions (kernel 4, stride 2) ``dim, 2·dim, 4·dim, 8·dim`` down to ``4 x 4``, LeakyReLU 0.2,
   **GroupNorm(1, C)** (layer normalisation over ``C, H, W`` of each sample, with a per-channel affine) after every
   convolution but the first; never batch norm, which couples the samples of a batch and breaks the per-sample
@@ -102,15 +104,45 @@ class GaussianBlur(nn.Module):
         return F.conv2d(F.pad(x, (0, 0, self.r, self.r), mode="replicate"), self.k.transpose(2, 3))
 
 
+class Enlarge(nn.Module):
+    """2x enlargement by ``mode``; the samples flagged in ``smooth`` (a ``(B,)`` bool mask) get ``w·bilinear +
+    (1 - w)·mode`` instead (``w`` = ``bilinear_weight``)."""
+
+    def __init__(self, mode: str, bilinear_weight: float = 1.0):
+        super().__init__()
+        self.mode, self.bilinear_weight = mode, float(bilinear_weight)
+
+    def forward(self, x: torch.Tensor, smooth: torch.Tensor | None = None) -> torch.Tensor:
+        out = F.interpolate(x, scale_factor=2, mode=self.mode)
+        if smooth is None or self.mode == "bilinear" or not bool(smooth.any()):
+            return out
+        soft = torch.lerp(out, F.interpolate(x, scale_factor=2, mode="bilinear"), self.bilinear_weight)
+        return torch.where(smooth.view(-1, 1, 1, 1), soft, out)
+
+
 class Generator(nn.Module):
-    """Noise + label embeddings -> ``(B, 1, size, size)`` image in ``[-1, 1]``."""
+    """Noise + label embeddings -> ``(B, 1, size, size)`` image in ``[-1, 1]``.
+
+    ``smooth_label = (k, code)``: the samples whose label ``k`` is ``code`` are enlarged in every stage by
+    ``bilinear_weight`` x bilinear + the rest by ``upsample``, the others by ``upsample`` alone (see
+    :class:`pavedem.gan.train.TrainConfig`, ``bilinear_for``).
+    """
 
     def __init__(self, n_classes: list[int], size: int = 64, dim: int = 32, z_dim: int = 64, emb_dim: int = 16,
-                 upsample: str = "deconv", out_blur: float = 0.0):  # fmt: skip
+                 upsample: str = "deconv", out_blur: float = 0.0,
+                 smooth_label: tuple[int, int] | None = None, bilinear_weight: float = 1.0):  # fmt: skip
         super().__init__()
         stages = _n_stages(size)
         if upsample not in UPSAMPLE:
             raise ValueError(f"upsample must be one of {UPSAMPLE}, got {upsample!r}")
+        if smooth_label is not None:
+            k, code = smooth_label
+            if upsample == "deconv" or not (0 <= k < len(n_classes) and 0 <= code < n_classes[k]):
+                raise ValueError(f"smooth_label {smooth_label} needs resize enlargements and a label value of "
+                                 f"the generator's labels {n_classes}, upsample {upsample!r}")  # fmt: skip
+        if not 0.0 <= bilinear_weight <= 1.0:
+            raise ValueError(f"bilinear_weight must be in [0, 1], got {bilinear_weight}")
+        self.smooth_label = smooth_label
         self.z_dim, self.size = z_dim, size
         self.embeds = nn.ModuleList(nn.Embedding(n, emb_dim) for n in n_classes)
         ch = dim * 2 ** (stages - 1)
@@ -120,7 +152,7 @@ class Generator(nn.Module):
         def up(cin, cout):
             if upsample == "deconv":
                 return [nn.ConvTranspose2d(cin, cout, 4, 2, 1)]
-            return [nn.Upsample(scale_factor=2, mode=upsample), nn.Conv2d(cin, cout, 3, 1, 1)]
+            return [Enlarge(upsample, bilinear_weight), nn.Conv2d(cin, cout, 3, 1, 1)]
 
         for _ in range(stages - 1):
             layers += [*up(ch, ch // 2), nn.BatchNorm2d(ch // 2), nn.ReLU(inplace=True)]
@@ -131,8 +163,13 @@ class Generator(nn.Module):
 
     def forward(self, z: torch.Tensor, labels: list[torch.Tensor] | None = None) -> torch.Tensor:
         parts = [z] + [emb(y) for emb, y in zip(self.embeds, labels or [])]
-        h = self.fc(torch.cat(parts, dim=1)).view(len(z), self.ch0, 4, 4)
-        return self.net(F.relu(self.bn0(h)))
+        h = F.relu(self.bn0(self.fc(torch.cat(parts, dim=1)).view(len(z), self.ch0, 4, 4)))
+        smooth = None
+        if self.smooth_label is not None and labels:
+            smooth = labels[self.smooth_label[0]] == self.smooth_label[1]
+        for layer in self.net:
+            h = layer(h, smooth) if isinstance(layer, Enlarge) else layer(h)
+        return h
 
 
 class Critic(nn.Module):

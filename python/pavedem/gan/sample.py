@@ -9,7 +9,7 @@ from typing import Mapping
 
 import numpy as np
 
-from pavedem.gan.train import CheckpointError, TrainConfig, read_checkpoint
+from pavedem.gan.train import CheckpointError, TrainConfig, read_checkpoint, smooth_label
 
 
 def file_sha256(path: Path) -> str:
@@ -47,7 +47,9 @@ class GanModel:
         cfg = TrainConfig.from_dict(ck["config"]).resolved()
         vocab = ck["data"]["vocab"]
         names = list(vocab) if MODELS[cfg.model][0] else []
-        g = Generator([len(vocab[k]) for k in names], cfg.size, cfg.dim, cfg.z_dim, cfg.emb_dim, cfg.upsample, cfg.out_blur)
+        smooth = smooth_label(cfg, {k: vocab[k] for k in names})
+        g = Generator([len(vocab[k]) for k in names], cfg.size, cfg.dim, cfg.z_dim, cfg.emb_dim, cfg.upsample,
+                      cfg.out_blur, smooth, cfg.bilinear_weight)  # fmt: skip
         try:
             g.load_state_dict(ck["generator_ema"] if ema and "generator_ema" in ck else ck["generator"])
         except RuntimeError as exc:

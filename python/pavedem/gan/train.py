@@ -49,7 +49,18 @@ class TrainConfig:
     (:class:`pavedem.gan.models.GaussianBlur`); 0 (default) leaves it out. Measured (README, GAN status): 0.8 px
     makes the generated "after abrasion" GA fit but the "before" outlines too smooth, so it is off by default.
     ``upsample``: the generator's enlargement layers (see :mod:`pavedem.gan.models`; ``"nearest"`` by default,
-    ``"deconv"`` for DCGAN's transposed convolutions). ``channels_last``: keep images and weights in NHWC
+    ``"deconv"`` for DCGAN's transposed convolutions). ``bilinear_for``: ``"label=value"``; the generated
+    samples with that label value are enlarged in every stage by ``bilinear_weight`` x bilinear +
+    (1 - ``bilinear_weight``) x ``upsample`` (same weights), the others by ``upsample``; ``""`` turns it off,
+    and it is unused when the data lack that label value (see :func:`smooth_label`). Why "abrasion=after"
+    by default: the generator draws the fine roughness of an outline from its nearest-neighbour enlargements
+    (with bilinear ones for every class no abrasion gap forms), and Los Angeles abrasion is the loss of
+    exactly that roughness; no learnt alternative (label-conditional batch norm, per-label noise inputs or
+    output blur) found the difference in our trainings. Measured on the sample set (one thread, seed 0,
+    steps 250/500/750/1000; classes within the GA allowance / worst ratio; README, GAN status):
+    nearest for all 4, 2, 2, 4 / 2.34, 2.14, 2.19, 2.18; ``bilinear_weight`` 1: 1, 1, 5, 4 / 2.58, 1.97,
+    1.70, 1.64 ("after" slightly too smooth); 0.75: 1, 1, 7, 7 / 2.12, 1.79, 1.51, 1.50; 0.5 (default):
+    1, 5, 6 / 2.15, 1.89, 1.21 at steps 250-750. ``channels_last``: keep images and weights in NHWC
     memory order, which oneDNN's CPU convolutions run about 1.3x faster (one core, dim 16, batch 32: 601 vs
     783 ms CPU per step, same FLOPs); the results are the same up to float rounding.
 
@@ -83,6 +94,8 @@ class TrainConfig:
     emb_dim: int = 16
     upsample: str = "nearest"
     out_blur: float = 0.0
+    bilinear_for: str = "abrasion=after"
+    bilinear_weight: float = 0.5
     channels_last: bool = True
     n_critic: int | None = None
     lr: float | None = None
@@ -127,8 +140,25 @@ class TrainConfig:
     def from_dict(cls, d: dict) -> "TrainConfig":
         names = {f.name for f in fields(cls)}
         # checkpoints written before these options had transposed convolutions and a constant learning rate
-        d = {"upsample": "deconv", "lr_decay": False, "ema": 0.0, "projection": False, **d}
+        d = {"upsample": "deconv", "lr_decay": False, "ema": 0.0, "projection": False, "bilinear_for": "", **d}
         return cls(**{k: v for k, v in d.items() if k in names})
+
+
+def smooth_label(cfg: TrainConfig, vocab: dict) -> tuple[int, int] | None:
+    """``cfg.bilinear_for`` (``"label=value"``) as the generator's ``(label index, code)``; ``None`` when unused.
+
+    The rule is unused when it is empty, the model is unconditional (``vocab`` empty) or the data lack that
+    label value (a database without abrasion states trains as before); a malformed rule is an error.
+    """
+    if not cfg.bilinear_for:
+        return None
+    name, sep, value = cfg.bilinear_for.partition("=")
+    if not sep or not name or not value:
+        raise ValueError(f"bilinear_for must be 'label=value' (e.g. 'abrasion=after'), got {cfg.bilinear_for!r}")
+    names = list(vocab)
+    if name not in names or value not in vocab[name]:
+        return None
+    return names.index(name), list(vocab[name]).index(value)
 
 
 def resolve_device(device: str) -> str:
@@ -176,7 +206,9 @@ class Trainer:
         self.label_names = list(self.data.vocab) if self.conditional else []
         n_classes = [len(self.data.vocab[k]) for k in self.label_names]
         torch.manual_seed(c.seed)
-        self.G = Generator(n_classes, c.size, c.dim, c.z_dim, c.emb_dim, c.upsample, c.out_blur).to(self.device)
+        smooth = smooth_label(c, self.data.vocab if self.conditional else {})
+        self.G = Generator(n_classes, c.size, c.dim, c.z_dim, c.emb_dim, c.upsample, c.out_blur, smooth,
+                           c.bilinear_weight).to(self.device)  # fmt: skip
         self.D = Critic(n_classes, c.size, c.dim, projection=c.projection).to(self.device)
         if not 0.0 <= c.ema < 1.0:
             raise ValueError(f"ema must be in [0, 1), got {c.ema}")
