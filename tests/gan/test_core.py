@@ -123,6 +123,8 @@ def test_bilinear_for_rule_resolution():
     assert smooth_label(TrainConfig(bilinear_for=""), vocab) is None
     with pytest.raises(ValueError, match="label=value"):
         smooth_label(TrainConfig(bilinear_for="abrasion"), vocab)
+    with pytest.raises(ValueError, match="bilinear-for ''"):
+        smooth_label(TrainConfig(upsample="deconv"), vocab)
     assert TrainConfig.from_dict({"upsample": "nearest"}).bilinear_for == ""  # checkpoints from before the rule
 
 

@@ -158,6 +158,9 @@ def smooth_label(cfg: TrainConfig, vocab: dict) -> tuple[int, int] | None:
     names = list(vocab)
     if name not in names or value not in vocab[name]:
         return None
+    if cfg.upsample == "deconv":
+        raise ValueError("bilinear_for needs resize enlargements: with upsample='deconv' set bilinear_for='' "
+                         "(--bilinear-for '')")  # fmt: skip
     return names.index(name), list(vocab[name]).index(value)
 
 
