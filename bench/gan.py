@@ -12,9 +12,9 @@ Prints one line::
 * ``flops_share``: FLOPs of one training step (matmuls and convolutions, counted at the dispatcher by
   :func:`pavedem.gan.perf.count_flops`) times steps per second, over the FLOP/s of a 1024 x 1024 float32
   matmul measured with the same thread count;
-* ``minutes_to_pass``: training wall time (at most the ``steps`` of the configuration, 2000 by default) (validation excluded) to the first checkpoint whose validation passes
+* ``minutes_to_pass``: training wall time (at most the ``steps`` of the configuration, 1250 by default; validation excluded) to the first checkpoint whose validation passes
   the marks of :mod:`pavedem.gan.validate` (GA KS per class, abrasion effect, classifier ratio); ``inf`` when
-  none passes within ``--max-minutes``. The process CPU time of the training is printed too (``# cpu_min``),
+  none passes within ``--max-minutes`` (``--keep-going`` validates the later checkpoints too). The process CPU time of the training is printed too (``# cpu_min``),
   so a run on a shared machine can be judged. Checkpoints are validated every 100 steps up to step 1000, then
   every 250 (``--validate-every``; the closest checkpoints came early). Each log line has the step, training
   wall and CPU minutes, the classes within the GA allowance, the worst KS over its allowance, the abrasion
@@ -135,6 +135,8 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--compare-raw", action="store_true",
                     help="with ema > 0, also validate the trained (not averaged) generator at every checkpoint (a log line with raw=true)")  # fmt: skip
+    ap.add_argument("--keep-going", action="store_true",
+                    help="validate every checkpoint to the end of training instead of stopping at the first that passes")  # fmt: skip
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--config", type=str, default="{}", help="JSON overrides of TrainConfig (e.g. '{\"dim\": 32}')")
     ap.add_argument("--baselines", type=float, default=None, metavar="MINUTES",
@@ -205,9 +207,9 @@ def main() -> None:
             torch.save(raw, rp)
             raw_figures = summary(rp, f"validation_raw_{trainer.step:06d}")
             print(json.dumps({"step": trainer.step, "raw": True, **raw_figures}), flush=True)
-        if figures["passed"]:
+        if figures["passed"] and math.isinf(state["minutes_to_pass"]):
             state["minutes_to_pass"] = wall / 60
-        return figures["passed"]
+        return figures["passed"] and not args.keep_going
 
     train_s, cpu_s = _train_for(trainer, args.max_minutes, schedule(args.validate_every), check)
     steps_per_s = trainer.step / train_s

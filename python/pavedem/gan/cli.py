@@ -31,7 +31,7 @@ def train_cmd(
     source: Path = typer.Argument(..., help="Database file or `pavedem images analyze` folder with labelled particles."),
     out: Path = typer.Option(Path("results/gan"), "--out", "-o", help="Run folder (checkpoints, losses, model.pt)."),
     model: str = typer.Option("acwgan-gp", help="acwgan-gp | wgan-gp | dcgan | acgan"),
-    steps: int = typer.Option(2000, help="Generator steps (each after n-critic critic steps)."),
+    steps: Optional[int] = typer.Option(None, help="Generator steps, each after n-critic critic steps (default: TrainConfig's, 1250)."),
     batch: int = typer.Option(32),
     size: int = typer.Option(64, help="Image side in pixels (power of two)."),
     dim: int = typer.Option(16, help="Base channel count of both networks."),
@@ -45,7 +45,9 @@ def train_cmd(
     blur: float = typer.Option(0.0, help="Gaussian blur of the rendered training silhouettes, pixels."),
     n_critic: Optional[int] = typer.Option(None, help="Critic steps per generator step (default 5 / 1)."),
     lr: Optional[float] = typer.Option(None, help="Adam learning rate (default 4e-4 Wasserstein / 2e-4)."),
-    ac_weight_g: float = typer.Option(1.0, help="Weight of the auxiliary CE on fakes in the generator loss."),
+    ac_weight_g: Optional[float] = typer.Option(
+        None, help="Weight of the auxiliary CE on fakes in the generator loss (default: TrainConfig's, 1)."
+    ),
     ema: Optional[float] = typer.Option(None, help="Decay of the generator weight average used for sampling (0: none; default: TrainConfig's)."),
     projection: Optional[bool] = typer.Option(None, "--projection/--no-projection",
                                               help="Projection critic (Miyato & Koyama 2018) on top of the auxiliary classifier (default: TrainConfig's)."),

@@ -116,8 +116,9 @@ class Enlarge(nn.Module):
         out = F.interpolate(x, scale_factor=2, mode=self.mode)
         if smooth is None or self.mode == "bilinear" or not bool(smooth.any()):
             return out
-        soft = torch.lerp(out, F.interpolate(x, scale_factor=2, mode="bilinear"), self.bilinear_weight)
-        return torch.where(smooth.view(-1, 1, 1, 1), soft, out)
+        # one lerp with a per-sample weight (0 for the others: lerp(a, b, 0) is exactly a), no select pass
+        w = (smooth.to(x.dtype) * self.bilinear_weight).view(-1, 1, 1, 1)
+        return torch.lerp(out, F.interpolate(x, scale_factor=2, mode="bilinear"), w)
 
 
 class Generator(nn.Module):

@@ -64,6 +64,9 @@ class TrainConfig:
     memory order, which oneDNN's CPU convolutions run about 1.3x faster (one core, dim 16, batch 32: 601 vs
     783 ms CPU per step, same FLOPs); the results are the same up to float rounding.
 
+    ``steps``: 1250 by default: in the runs measured beyond it the "before" GA kept rising and the later
+    checkpoints fitted fewer classes (README, GAN status).
+
     ``ema``: decay of an exponential moving average of the generator's weights (and batch-norm statistics),
     updated after every generator step with the warm-up ``d = min(ema, (1 + t) / (10 + t))`` (so in a short
     training it averages roughly the last ``t / 9`` steps); checkpoints store it and sampling uses it
@@ -86,7 +89,7 @@ class TrainConfig:
     """
 
     model: str = "acwgan-gp"
-    steps: int = 2000
+    steps: int = 1250
     batch: int = 32
     size: int = 64
     dim: int = 16
