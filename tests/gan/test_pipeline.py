@@ -138,6 +138,16 @@ def test_validation_report(circles_squares, tmp_path):
     json.loads((tmp_path / "report.json").read_text())
 
 
+def test_run_training_resume_keeps_the_checkpoints_end_unless_steps_given(circles_squares, tmp_path):
+    from pavedem.gan.train import run_training
+
+    root, _ = circles_squares
+    ck = root / "run" / "checkpoints" / "step_000300.pt"  # of a 400-step training
+    kw = dict(resume=ck, threads=1, holdout=0.25, progress=False)
+    assert run_training(root / "analysis", tmp_path / "own_end", **kw)["steps"] == 400
+    assert run_training(root / "analysis", tmp_path / "new_end", steps=305, **kw)["steps"] == 305
+
+
 def test_cli_train_sample_validate_errors(tmp_path):
     from typer.testing import CliRunner
 

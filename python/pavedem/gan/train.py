@@ -521,14 +521,18 @@ def run_training(
     out = Path(out)
     timings = Timings()
     cfg = TrainConfig(**{k: v for k, v in config.items() if v is not None})
-    if resume is not None:  # the checkpoint's rendering, whatever ``blur`` says
-        blur = float(read_checkpoint(resume)["data"].get("blur", 0.0))
+    size = cfg.size
+    if resume is not None:  # the checkpoint's rendering, whatever ``size`` and ``blur`` say
+        ck = read_checkpoint(resume)
+        blur, size = float(ck["data"].get("blur", 0.0)), int(ck["config"].get("size", size))
     with timings("data"):
-        full, train, hold = data if data is not None else training_set(source, size=cfg.size, holdout=holdout, seed=split_seed, blur=blur)
+        full, train, hold = data if data is not None else training_set(source, size=size, holdout=holdout, seed=split_seed, blur=blur)
         tdata = full.subset(train)
     with timings("train"):
         if resume is not None:
-            trainer = Trainer.resume(resume, tdata, steps=cfg.steps, threads=cfg.threads, device=cfg.device)
+            # without an explicit ``steps`` the checkpoint's own end is kept
+            end = {"steps": config["steps"]} if config.get("steps") is not None else {}
+            trainer = Trainer.resume(resume, tdata, threads=cfg.threads, device=cfg.device, **end)
         else:
             trainer = Trainer(cfg, tdata)
         start = trainer.step
