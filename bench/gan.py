@@ -12,7 +12,7 @@ Prints one line::
 * ``flops_share``: FLOPs of one training step (matmuls and convolutions, counted at the dispatcher by
   :func:`pavedem.gan.perf.count_flops`) times steps per second, over the FLOP/s of a 1024 x 1024 float32
   matmul measured with the same thread count;
-* ``minutes_to_pass``: training wall time (at most the ``steps`` of the configuration, 1250 by default; validation excluded) to the first checkpoint whose validation passes
+* ``minutes_to_pass``: training wall time (at most the ``steps`` of the configuration, 1000 by default; validation excluded) to the first checkpoint whose validation passes
   the marks of :mod:`pavedem.gan.validate` (GA KS per class, abrasion effect, classifier ratio); ``inf`` when
   none passes within ``--max-minutes`` (``--keep-going`` validates the later checkpoints too). The process CPU time of the training is printed too (``# cpu_min``),
   so a run on a shared machine can be judged. Checkpoints are validated every 100 steps up to step 1000, then
@@ -162,9 +162,10 @@ def main() -> None:
         source = out / "analysis"
 
     cfg_over = json.loads(args.config)
-    blur = cfg_over.pop("blur", None)
+    # rendering keys of --config go to the data, the rest to TrainConfig
+    render = {k: cfg_over.pop(k) for k in ("blur", "max_size_ratio") if k in cfg_over}
     # the default split (split seed 0) and rendering, as `pavedem gan train`
-    data, train, hold = training_set(source, **({} if blur is None else {"blur": blur}))
+    data, train, hold = training_set(source, **render)
     tdata = data.subset(train)
     if args.baselines is not None:
         baselines(args, cfg_over, source, tdata, out)

@@ -231,11 +231,33 @@ def test_render_centres_and_keeps_size_within_a_class():
     assert abs(cover.sum() * 0.01 - np.pi * 4) / (np.pi * 4) < 0.01  # area in mm^2 within 1 %
     rows, cols = np.indices(cover.shape) + 0.5
     assert abs((cover * rows).sum() / cover.sum() - 32) < 0.05 and abs((cover * cols).sum() / cover.sum() - 32) < 0.05
-    s = build_silhouettes([circle(1.0), circle(2.0), circle(6.0)], {"size_class": ["a", "a", "b"]}, size=32)
+    s = build_silhouettes([circle(1.0), circle(2.0), circle(6.0)], {"size_class": ["a", "a", "b"]}, size=32, max_size_ratio=None)
     assert s.scale["a"] == pytest.approx(2 * 2.0 * 1.08 / 32, rel=1e-3)
     area = ((s.images + 1) / 2).sum(axis=(1, 2))
     assert area[1] / area[0] == pytest.approx(4.0, rel=0.05)  # size within class a survives
     assert area[2] == pytest.approx(area[1], rel=0.05)  # each class fills its own canvas alike
+
+
+def test_size_range_cap_draws_small_grains_larger_and_reads_them_back():
+    from pavedem.gan.data import pixel_size_of
+
+    t = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    circle = lambda r: np.stack([r * np.cos(t), r * np.sin(t)], 1)  # noqa: E731
+    radii = [1.0, 2.0, 4.0, 5.0, 6.0]
+    s = build_silhouettes([circle(r) for r in radii], {"size_class": ["a", "a", "a", "b", "b"]}, size=64, max_size_ratio=2.0)
+    assert s.size_law["a"]["gamma"] == pytest.approx(0.5, rel=1e-3) and "b" not in s.size_law  # b spans 1.2x only
+    area = ((s.images + 1) / 2).sum(axis=(1, 2))
+    assert area[0] < area[1] < area[2] and area[2] / area[0] == pytest.approx(4.0, rel=0.03)  # radius range 4 -> 2
+    assert area[4] / area[3] == pytest.approx(1.44, rel=0.03)  # within the cap: one pixel size, as before
+    assert (s.images[:, [0, -1], :] < -0.999).all() and (s.images[:, :, [0, -1]] < -0.999).all()  # all fit
+    for i, g in enumerate(["a", "a", "a", "b", "b"]):
+        mmpp = pixel_size_of(area[i], s.scale[g], s.size_law.get(g))
+        assert mmpp == pytest.approx(s.mm_per_px[i], rel=0.01)  # read back from the image alone
+        assert area[i] * mmpp**2 == pytest.approx(np.pi * radii[i] ** 2, rel=0.02)  # the true size in mm^2
+    flat = build_silhouettes([circle(r) for r in radii[:3]], {"size_class": ["a"] * 3}, size=64, max_size_ratio=None)
+    assert flat.size_law == {} and len(set(flat.mm_per_px)) == 1
+    with pytest.raises(ValueError, match="max_size_ratio"):
+        build_silhouettes([circle(1.0), circle(3.0)], {"size_class": ["a", "a"]}, max_size_ratio=1.0)
 
 
 def test_blurred_render_keeps_area_and_centre_and_is_recorded():

@@ -38,7 +38,8 @@ def circles_squares(tmp_path_factory):
     """An analysis folder of circles ('after' abrasion, round) and squares ('before', angular), and a model trained on it.
 
     Trained briefly (400 steps at 16 x 16 px, constant learning rate 1e-3; with ``lr_decay`` the mean rate halves,
-    too little for so short a run) so the test stays well under a minute.
+    too little for so short a run) so the test stays well under a minute. The sizes span 1.67x, drawn with the
+    size range capped at 1.4x, so sampling and validation read each image's pixel size from its area.
     """
     from pavedem.database.testing import write_analysis_dir
     from pavedem.gan.train import run_training
@@ -57,7 +58,7 @@ def circles_squares(tmp_path_factory):
     root = tmp_path_factory.mktemp("cs")
     write_analysis_dir(root / "analysis", outlines, labels, tag="circles_squares")
     fig = run_training(root / "analysis", root / "run", size=16, dim=16, z_dim=32, batch=32, steps=400, lr=1e-3,
-                       lr_decay=False, seed=0, checkpoint_every=150, threads=1, holdout=0.25, progress=False)  # fmt: skip
+                       lr_decay=False, seed=0, checkpoint_every=150, threads=1, holdout=0.25, max_size_ratio=1.4, progress=False)  # fmt: skip
     return root, fig
 
 
@@ -96,7 +97,8 @@ def test_sampled_particles_become_database_rows(circles_squares, tmp_path):
     assert len(rows) == 12
     for r in rows:
         assert r["model_id"] == fig["model_id"] and r["size_class"] == "8-11.2" and r["abrasion"] == "before"
-        assert np.isfinite(r["indices"]["ga"]) and r["indices"]["area_mm2"] > 0
+        assert np.isfinite(r["indices"]["ga"])
+        assert 0.7 * 5.1**2 < r["indices"]["area_mm2"] < 1.3 * 8.5**2  # the real squares' 26-72 mm^2, read back
         assert len(r["contour"]) >= 8
     con = connect(db)
     try:
@@ -139,12 +141,16 @@ def test_validation_report(circles_squares, tmp_path):
 
 
 def test_run_training_resume_keeps_the_checkpoints_end_unless_steps_given(circles_squares, tmp_path):
+    from pavedem.gan.sample import GanModel
     from pavedem.gan.train import run_training
 
     root, _ = circles_squares
     ck = root / "run" / "checkpoints" / "step_000300.pt"  # of a 400-step training
     kw = dict(resume=ck, threads=1, holdout=0.25, progress=False)
-    assert run_training(root / "analysis", tmp_path / "own_end", **kw)["steps"] == 400
+    own = run_training(root / "analysis", tmp_path / "own_end", **kw)
+    assert own["steps"] == 400
+    law = GanModel.load(root / "run" / "model.pt").meta["size_law"]
+    assert law["8-11.2"]["gamma"] < 1 and GanModel.load(own["model_path"]).meta["size_law"] == law  # kept on resume
     assert run_training(root / "analysis", tmp_path / "new_end", steps=305, **kw)["steps"] == 305
 
 

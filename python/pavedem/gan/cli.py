@@ -11,6 +11,8 @@ from typing import List, Optional
 
 import typer
 
+from pavedem.gan.data import MAX_SIZE_RATIO
+
 gan_app = typer.Typer(help="Conditional GAN (ACWGAN-gp) that expands the aggregate database.", no_args_is_help=True)
 
 
@@ -31,7 +33,7 @@ def train_cmd(
     source: Path = typer.Argument(..., help="Database file or `pavedem images analyze` folder with labelled particles."),
     out: Path = typer.Option(Path("results/gan"), "--out", "-o", help="Run folder (checkpoints, losses, model.pt)."),
     model: str = typer.Option("acwgan-gp", help="acwgan-gp | wgan-gp | dcgan | acgan"),
-    steps: Optional[int] = typer.Option(None, help="Generator steps, each after n-critic critic steps (default: TrainConfig's, 1250)."),
+    steps: Optional[int] = typer.Option(None, help="Generator steps, each after n-critic critic steps (default: TrainConfig's, 1000)."),
     batch: int = typer.Option(32),
     size: int = typer.Option(64, help="Image side in pixels (power of two)."),
     dim: int = typer.Option(16, help="Base channel count of both networks."),
@@ -43,6 +45,9 @@ def train_cmd(
         None, help="Share of the bilinear enlargement for those samples, the rest nearest (default: TrainConfig's, 0.5)."
     ),
     blur: float = typer.Option(0.0, help="Gaussian blur of the rendered training silhouettes, pixels."),
+    max_size_ratio: float = typer.Option(
+        MAX_SIZE_RATIO, help="Cap of the drawn size range within a size class (largest / smallest equivalent radius); 0: none."
+    ),
     n_critic: Optional[int] = typer.Option(None, help="Critic steps per generator step (default 5 / 1)."),
     lr: Optional[float] = typer.Option(None, help="Adam learning rate (default 4e-4 Wasserstein / 2e-4)."),
     ac_weight_g: Optional[float] = typer.Option(
@@ -70,7 +75,7 @@ def train_cmd(
 
         res = run_training(
             source, out, model=model, steps=steps, batch=batch, size=size, dim=dim, upsample=upsample, bilinear_for=bilinear_for, bilinear_weight=bilinear_weight,
-            blur=blur, n_critic=n_critic, lr=lr,
+            blur=blur, max_size_ratio=max_size_ratio or None, n_critic=n_critic, lr=lr,
             ac_weight_g=ac_weight_g, ema=ema, projection=projection, holdout=holdout, checkpoint_every=checkpoint_every, seed=seed,
             resume=resume, threads=threads, device=device, deterministic=deterministic, db=db, progress=progress,
         )  # fmt: skip

@@ -6,12 +6,21 @@ Every outline (a closed ``(K, 2)`` contour in millimetres) is drawn as a filled 
 ``size x size`` pixels (64 by default):
 
 * **centred**: the polygon's area centroid sits at the canvas centre;
-* **scaled per size class**: all particles of one size class share one pixel size ``mm_per_px[class]``, chosen
-  so the largest particle of that class (its largest centroid-to-boundary distance, times ``margin``) just fits.
-  Within a class the silhouettes therefore keep their true relative sizes (a 3 mm grain is drawn smaller than a
-  5 mm one of the same class), while every class uses the canvas resolution fully. The per-class pixel sizes are
-  stored with the model, so a generated image is read back in millimetres with the pixel size of the class it
-  was asked for. Without a size-class label one pixel size serves every particle;
+* **scaled per size class**: each size class has its own pixel size ``scale[class]``, chosen so that its
+  particles (their largest centroid-to-boundary distance, times ``margin``) just fit. Within a class the
+  silhouettes keep their relative sizes (a 3 mm grain is drawn smaller than a 5 mm one of the same class;
+  exactly in proportion for a class within the size cap below), while every class uses the canvas resolution
+  fully. The pixel sizes are stored with the model, so a generated image is read back in millimetres with the
+  pixel size of the class it was asked for. Without a size-class label one pixel size serves every particle;
+* **size range capped** (``max_size_ratio``, 1.6 by default): a class whose particles span a wider range of
+  area-equivalent radius ``r`` (largest over smallest) is drawn with a pixel size that shrinks with the
+  particle, ``mm_per_px = scale * (r / r_ref) ** (1 - gamma)`` (``r_ref`` the class's largest ``r``), so its
+  drawn radius grows as ``r ** gamma`` and its drawn range is the cap. On the sample sets 2-5.6 mm spans 3.2x
+  (``gamma`` 0.40) and the larger classes 1.65-1.8x (``gamma`` 0.79-0.94). Without the cap the smallest 2-5.6 mm
+  grains are 12-18 px across and their angularity sits at the scale of single pixels, which the generator did
+  not reproduce (README, GAN status). The map is monotone and stored with the model (``size_law``), so the
+  size order within a class survives and a generated image is read back in millimetres from its own pixel
+  area (:func:`pixel_size_of`). Classes within the cap keep ``gamma = 1``, one pixel size;
 * **orientation kept** as measured (shape descriptors do not depend on it; training augments with the eight
   flips/quarter turns);
 * **anti-aliased**: drawn at ``supersample`` times the resolution and block-averaged, so the boundary carries
@@ -33,6 +42,8 @@ import numpy as np
 
 #: label fields the GAN conditions on by default, in this order
 DEFAULT_LABELS = ("size_class", "abrasion")
+#: cap of the drawn size range within a class (see the module notes)
+MAX_SIZE_RATIO = 1.6
 
 
 def polygon_centroid(xy: np.ndarray) -> np.ndarray:
@@ -94,6 +105,46 @@ def render_silhouette(
     return (cover * 2.0 - 1.0).astype(np.float32)
 
 
+def polygon_area(xy: np.ndarray) -> float:
+    """Area of a simple polygon (shoelace formula), either orientation."""
+    x, y = xy[:, 0], xy[:, 1]
+    return float(abs((x * np.roll(y, -1) - np.roll(x, -1) * y).sum()) / 2.0)
+
+
+def size_gamma(radii: np.ndarray, max_ratio: float | None) -> float:
+    """Exponent of the drawn radius ``r ** gamma`` that brings the radii's max/min ratio down to ``max_ratio``."""
+    if max_ratio is None:
+        return 1.0
+    if max_ratio <= 1.0:
+        raise ValueError(f"max_size_ratio must be > 1 (or None for no cap), got {max_ratio}")
+    ratio = float(np.max(radii) / np.min(radii))
+    return 1.0 if ratio <= max_ratio else float(np.log(max_ratio) / np.log(ratio))
+
+
+def pixel_size_at(r_eq_mm, scale: float, law: Mapping[str, float] | None = None) -> np.ndarray:
+    """Pixel size (mm) at which particles of area-equivalent radius ``r_eq_mm`` are drawn in their class."""
+    r = np.asarray(r_eq_mm, dtype=float)
+    if not law or law["gamma"] >= 1.0:
+        return np.full(r.shape, float(scale))
+    return scale * (r / float(law["r_ref_mm"])) ** (1.0 - float(law["gamma"]))
+
+
+def pixel_size_of(area_px, scale: float, law: Mapping[str, float] | None = None) -> np.ndarray:
+    """Pixel size (mm) of silhouettes of ``area_px`` pixels drawn in a class with pixel size ``scale`` and ``law``.
+
+    ``law`` is the class's ``{"gamma": g, "r_ref_mm": r}`` (see the module notes); without one, or with
+    ``g = 1``, every image of the class has the pixel size ``scale``. Inverts the drawing (up to the error of the
+    anti-aliased area) of :func:`pixel_size_at`: the drawn area-equivalent radius is
+    ``rho = r / mm_per_px = (r_ref / scale) (r / r_ref) ** g``.
+    """
+    area_px = np.asarray(area_px, dtype=float)
+    if not law or law["gamma"] >= 1.0:
+        return np.full(area_px.shape, float(scale))
+    g = float(law["gamma"])
+    rho = np.sqrt(np.maximum(area_px, 1.0) / np.pi)
+    return scale * (rho * scale / float(law["r_ref_mm"])) ** ((1.0 - g) / g)
+
+
 def max_radius(contour_mm: np.ndarray) -> float:
     """Largest distance from the area centroid to an outline vertex."""
     xy = np.asarray(contour_mm, dtype=float)
@@ -110,7 +161,9 @@ class SilhouetteSet:
     labels : dict label name -> (N,) int codes into ``vocab[name]``
     vocab : dict label name -> list of the label's values (strings), sorted
     mm_per_px : (N,) pixel size of each image
-    scale : dict size-class value -> pixel size (or ``{"*": s}`` when not scaled per class)
+    scale : dict size-class value -> pixel size of its largest particle (or ``{"*": s}`` when not scaled per class)
+    size_law : dict size-class value -> ``{"gamma", "r_ref_mm"}`` for the classes drawn with a size-dependent
+        pixel size (see :func:`pixel_size_of`)
     keys : per-image identifier (contour key or database uuid)
     """
 
@@ -122,6 +175,7 @@ class SilhouetteSet:
     keys: list[str]
     scale_by: str | None = "size_class"
     meta: dict = field(default_factory=dict)
+    size_law: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.images)
@@ -141,6 +195,7 @@ class SilhouetteSet:
             keys=[self.keys[i] for i in idx],
             scale_by=self.scale_by,
             meta=self.meta,
+            size_law=self.size_law,
         )
 
     def class_codes(self) -> np.ndarray:
@@ -189,6 +244,8 @@ def build_silhouettes(
     scale: Mapping[str, float] | None = None,
     vocab: Mapping[str, Sequence[str]] | None = None,
     blur: float = 0.0,
+    max_size_ratio: float | None = MAX_SIZE_RATIO,
+    size_law: Mapping[str, Mapping[str, float]] | None = None,
 ) -> SilhouetteSet:
     """Render outlines with labels into a :class:`SilhouetteSet` (see the module notes).
 
@@ -202,6 +259,9 @@ def build_silhouettes(
     scale : pixel sizes to reuse (e.g. a trained model's), instead of deriving them from these contours
     vocab : label values to reuse (a trained model's), instead of the sorted values found here
     blur : Gaussian blur of the rendered images, pixels (see :func:`render_silhouette`)
+    max_size_ratio : cap of the drawn size range within a class (``None``: no cap, one pixel size per class)
+    size_law : per-class size laws to reuse with ``scale`` (a trained model's; ``None`` with ``scale``: one pixel
+        size per class, as models trained before the cap)
     """
     n = len(contours)
     if n == 0:
@@ -220,18 +280,26 @@ def build_silhouettes(
         if unknown:
             raise ValueError(f"label {k!r} has values {unknown} outside the model's vocabulary {vocab_out[k]}")
         codes[k] = np.array([lookup[v] for v in vals], dtype=np.int64)
-    group = str_labels[scale_by] if scale_by else ["*"] * n
+    group = np.array(str_labels[scale_by] if scale_by else ["*"] * n)
+    r_eq = np.array([np.sqrt(polygon_area(np.asarray(c, dtype=float)) / np.pi) for c in contours])
     if scale is None:
-        radii = np.array([max_radius(c) for c in contours])
-        scale = {}
+        r_max = np.array([max_radius(c) for c in contours])
+        scale, size_law = {}, {}
         for g in sorted(set(group)):
-            r = radii[[i for i in range(n) if group[i] == g]].max()
-            scale[g] = float(2.0 * r * margin / size)
+            m = group == g
+            law = {"gamma": size_gamma(r_eq[m], max_size_ratio), "r_ref_mm": float(r_eq[m].max())}
+            if law["gamma"] < 1.0:
+                size_law[g] = law
+            # the pixel size of the class's largest particle that lets every one of them fit the canvas
+            scale[g] = float(np.max(2.0 * r_max[m] * margin / size / pixel_size_at(r_eq[m], 1.0, law)))
     scale = {str(k): float(v) for k, v in scale.items()}
+    size_law = {str(k): {"gamma": float(v["gamma"]), "r_ref_mm": float(v["r_ref_mm"])} for k, v in (size_law or {}).items()}
     missing = sorted(set(group) - set(scale))
     if missing:
         raise ValueError(f"no pixel size for classes {missing}")
-    mmpp = np.array([scale[g] for g in group])
+    mmpp = np.zeros(n)
+    for g in set(group):
+        mmpp[group == g] = pixel_size_at(r_eq[group == g], scale[g], size_law.get(g))
     images = np.stack([render_silhouette(c, s, size, supersample, blur) for c, s in zip(contours, mmpp)])
     return SilhouetteSet(
         images=images,
@@ -241,7 +309,8 @@ def build_silhouettes(
         scale=scale,
         keys=[str(k) for k in keys] if keys is not None else [str(i) for i in range(n)],
         scale_by=scale_by,
-        meta={"blur": float(blur)},
+        meta={"blur": float(blur), "max_size_ratio": max_size_ratio},
+        size_law=size_law,
     )
 
 
@@ -345,13 +414,14 @@ def training_set(
     holdout: float = 0.25,
     seed: int = 0,
     blur: float = 0.0,
+    max_size_ratio: float | None = MAX_SIZE_RATIO,
 ) -> tuple[SilhouetteSet, np.ndarray, np.ndarray]:
     """All silhouettes of ``source`` with the stratified (train, holdout) split; the split is kept in ``meta``."""
     contours, labels, keys = load_outlines(source, label_names)
-    data = build_silhouettes(contours, labels, keys, size=size, blur=blur)
+    data = build_silhouettes(contours, labels, keys, size=size, blur=blur, max_size_ratio=max_size_ratio)
     train, hold = split_holdout(data, holdout, seed)
     data.meta = {
-        "blur": float(blur),
+        **data.meta,
         "training_data": str(source),
         "holdout_share": holdout,
         "split_seed": seed,
@@ -365,7 +435,8 @@ def model_set(source: Path, meta: dict, vocab: Mapping[str, Sequence[str]] | Non
     names = list(vocab) if vocab else list(DEFAULT_LABELS)
     contours, labels, keys = load_outlines(source, names)
     data = build_silhouettes(contours, labels, keys, size=int(meta["size"]), scale_by=meta.get("scale_by"),
-                             scale=meta["scale"], vocab=meta["vocab"], blur=float(meta.get("blur", 0.0)))  # fmt: skip
+                             scale=meta["scale"], vocab=meta["vocab"], blur=float(meta.get("blur", 0.0)),
+                             size_law=meta.get("size_law"))  # fmt: skip
     held = set(meta.get("holdout_keys", []))
     hold = np.array([i for i, k in enumerate(data.keys) if k in held], dtype=np.int64)
     train = np.array([i for i, k in enumerate(data.keys) if k not in held], dtype=np.int64)

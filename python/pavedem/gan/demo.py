@@ -3,7 +3,7 @@
 The demo's training is **short on purpose** (quick: 100 steps at 32 x 32 px with a raised learning rate of
 1e-3, about half a minute; full: 600 steps of the default 64 x 64 px configuration): it shows the machinery end
 to end, and its validation figures are those of an under-trained model. ``pavedem gan train`` with its defaults
-(1250 steps) is the real training; ``bench/gan.py`` measures how long that takes to pass the validation marks.
+(1000 steps) is the real training; ``bench/gan.py`` measures how long that takes to pass the validation marks.
 """
 
 from __future__ import annotations

@@ -72,10 +72,24 @@ class GanModel:
         return out
 
     def mm_per_px(self, labels: Mapping[str, str] | None) -> float:
-        """Pixel size of images of the given labels (the median over classes when the class is not known)."""
+        """Pixel size of the largest particle of the given labels' class (the median over classes when the class
+        is not known); every image of a class with one pixel size has it (see :meth:`pixel_sizes`)."""
         if self.scale_by and labels and labels.get(self.scale_by) in self.scale:
             return float(self.scale[labels[self.scale_by]])
         return float(np.median(list(self.scale.values())))
+
+    def pixel_sizes(self, images: np.ndarray, labels: Mapping[str, str] | None) -> np.ndarray:
+        """Pixel size (mm) of each of ``images`` of the given labels, read from its area where its class is drawn
+        with a size-dependent pixel size (:func:`pavedem.gan.data.pixel_size_of`); the median over the classes'
+        readings when the class is not known."""
+        from pavedem.gan.data import pixel_size_of
+        from pavedem.gan.pipeline import silhouette_area_px
+
+        area, laws = silhouette_area_px(images), self.meta.get("size_law") or {}
+        if self.scale_by and labels and labels.get(self.scale_by) in self.scale:
+            c = labels[self.scale_by]
+            return pixel_size_of(area, self.scale[c], laws.get(c))
+        return np.median([pixel_size_of(area, s, laws.get(c)) for c, s in self.scale.items()], axis=0)
 
     def area_range(self, labels: Mapping[str, str] | None) -> tuple[float, float] | None:
         ranges = self.meta.get("area_px_range", {})
@@ -121,7 +135,7 @@ def sample_particles(
     labels = {k: v for k, v in (labels or {}).items() if v is not None}
     if model.conditional:
         model.codes(labels)  # validate early
-    s, area = model.mm_per_px(labels), model.area_range(labels)
+    area = model.area_range(labels)
     tag = tag or f"{model.cfg.model}_s{model.step}_" + "_".join(f"{v}" for v in labels.values())
     result, rejected, pngs, n_generated = AnalysisResult(), {r: 0 for r in REJECT_REASONS}, {}, 0
     for rnd in range(max_rounds):
@@ -133,7 +147,7 @@ def sample_particles(
         n_generated += m
         names = [f"{tag}_r{rnd}_{i:05d}.png" for i in range(m)]
         res, acc, rej, png = analyse_silhouettes(
-            imgs, [s] * m, [labels] * m, names, [area] * m, upsample=upsample, keep_png=True
+            imgs, model.pixel_sizes(imgs, labels), [labels] * m, names, [area] * m, upsample=upsample, keep_png=True
         )
         for k, v in rej.items():
             rejected[k] += v
@@ -150,7 +164,7 @@ def register(model: GanModel, db_path: Path) -> int:
     from pavedem.database import register_model
 
     params = {"config": {k: v for k, v in vars(model.cfg).items()}, "step": model.step, "vocab": model.vocab,
-              "scale_mm_per_px": model.scale, "scale_by": model.scale_by}  # fmt: skip
+              "scale_mm_per_px": model.scale, "size_law": model.meta.get("size_law") or {}, "scale_by": model.scale_by}  # fmt: skip
     training = model.meta.get("training_data") or f"fingerprint {model.meta.get('fingerprint')}"
     return register_model(db_path, model.cfg.model, str(training), params, file_sha256(model.path))
 
@@ -200,7 +214,7 @@ def sample_to_database(
         "model_id": model_id,
         "imported": imported,
         "labels": dict(labels or {}),
-        "mm_per_px": model.mm_per_px(labels),
+        "mm_per_px": model.mm_per_px(labels),  # of the class's largest particle; each row has its own
     }
     write_manifest(
         out_dir, "pavedem gan sample", seed,

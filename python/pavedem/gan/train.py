@@ -24,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from pavedem.gan.data import SilhouetteSet
+from pavedem.gan.data import MAX_SIZE_RATIO, SilhouetteSet
 from pavedem.manifest import atomic_write_bytes, atomic_write_text
 
 CHECKPOINT_FORMAT = "pavedem-gan-checkpoint"
@@ -64,8 +64,9 @@ class TrainConfig:
     memory order, which oneDNN's CPU convolutions run about 1.3x faster (one core, dim 16, batch 32: 601 vs
     783 ms CPU per step, same FLOPs); the results are the same up to float rounding.
 
-    ``steps``: 1250 by default: in the runs measured beyond it the "before" GA kept rising and the later
-    checkpoints fitted fewer classes (README, GAN status).
+    ``steps``: 1000 by default: the generated GA keeps rising with training, and with the drawn size range
+    capped (:mod:`pavedem.gan.data`) step 1000 fitted the real GA better than step 1250 in all five runs
+    measured (worst per-class ratio 0.99-1.20 against 1.12-1.72; README, GAN status).
 
     ``ema``: decay of an exponential moving average of the generator's weights (and batch-norm statistics),
     updated after every generator step with the warm-up ``d = min(ema, (1 + t) / (10 + t))`` (so in a short
@@ -89,7 +90,7 @@ class TrainConfig:
     """
 
     model: str = "acwgan-gp"
-    steps: int = 1250
+    steps: int = 1000
     batch: int = 32
     size: int = 64
     dim: int = 16
@@ -354,6 +355,7 @@ class Trainer:
             "area_px_range": ranges,
             "vocab": d.vocab,
             "scale": d.scale,
+            "size_law": d.size_law,
             "scale_by": d.scale_by,
             "size": d.size,
             "fingerprint": d.fingerprint(),
@@ -503,6 +505,7 @@ def run_training(
     progress: bool = True,
     data=None,
     blur: float = 0.0,
+    max_size_ratio: float | None = MAX_SIZE_RATIO,
     **config,
 ) -> dict:
     """``pavedem gan train``: data from ``source``, train (or resume), write the run folder, record the model.
@@ -512,8 +515,9 @@ def run_training(
     ``source`` when it is a database file). The holdout split depends on ``split_seed`` only, not on the training
     seed, so models trained on one source with different seeds (or baselines) share their held-out particles.
     ``data`` may pass a ready ``(SilhouetteSet, train, holdout)``; ``blur`` is the Gaussian blur (pixels) of the
-    rendered training images (:func:`pavedem.gan.data.render_silhouette`; validation renders the held-out real
-    images the same way).
+    rendered training images (:func:`pavedem.gan.data.render_silhouette`) and ``max_size_ratio`` the cap of the
+    drawn size range within a class (:func:`pavedem.gan.data.build_silhouettes`); validation renders the
+    held-out real images the same way.
     """
     from pavedem.gan.data import training_set
     from pavedem.manifest import Timings, write_manifest
@@ -522,11 +526,14 @@ def run_training(
     timings = Timings()
     cfg = TrainConfig(**{k: v for k, v in config.items() if v is not None})
     size = cfg.size
-    if resume is not None:  # the checkpoint's rendering, whatever ``size`` and ``blur`` say
+    if resume is not None:  # the checkpoint's rendering, whatever ``size``, ``blur`` and ``max_size_ratio`` say
         ck = read_checkpoint(resume)
         blur, size = float(ck["data"].get("blur", 0.0)), int(ck["config"].get("size", size))
+        max_size_ratio = ck["data"].get("max_size_ratio")  # absent: trained before the cap existed
     with timings("data"):
-        full, train, hold = data if data is not None else training_set(source, size=size, holdout=holdout, seed=split_seed, blur=blur)
+        full, train, hold = data if data is not None else training_set(
+            source, size=size, holdout=holdout, seed=split_seed, blur=blur, max_size_ratio=max_size_ratio
+        )
         tdata = full.subset(train)
     with timings("train"):
         if resume is not None:
@@ -560,6 +567,6 @@ def run_training(
         "last": trainer.history[-1] if trainer.history else None,
     }
     write_manifest(out, "pavedem gan train", trainer.cfg.seed,
-                   {**asdict(trainer.cfg), "source": str(source), "holdout": holdout, "split_seed": split_seed, "blur": blur, "resume": str(resume) if resume else None},
+                   {**asdict(trainer.cfg), "source": str(source), "holdout": holdout, "split_seed": split_seed, "blur": blur, "max_size_ratio": max_size_ratio, "resume": str(resume) if resume else None},
                    timings, extra={"figures": figures, "data": trainer.data_meta() | {"holdout_keys": len(hold)}})  # fmt: skip
     return figures

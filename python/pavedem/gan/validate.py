@@ -307,7 +307,10 @@ def validate(
                 imgs = np.concatenate([m.generate(n_per_class, data.decode_joint(c), seed=seed + 17 * c) for c in range(n_joint)])
             else:
                 imgs = m.generate(n_joint * n_per_class, None, seed=seed)
-            mmpp = [m.mm_per_px(data.decode_joint(c)) for c in gcodes] if m.conditional else [m.mm_per_px(None)] * len(gcodes)
+            if m.conditional:
+                mmpp = np.concatenate([m.pixel_sizes(imgs[gcodes == c], data.decode_joint(c)) for c in range(n_joint)])
+            else:
+                mmpp = m.pixel_sizes(imgs, None)
             areas = [m.area_range(data.decode_joint(c)) for c in gcodes] if m.conditional else None
             an = _Analysed(imgs, mmpp, gcodes, data, nm, areas)
         gens[nm] = an
