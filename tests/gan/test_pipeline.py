@@ -133,6 +133,8 @@ def test_validation_report(circles_squares, tmp_path):
     assert 0 <= m["prdc_descriptors"]["coverage"] <= 1
     assert rep["models"]["wgan-gp"]["conditional"] is False and "classifier" not in rep["models"]["wgan-gp"]
     assert rep["pass"]["classifier_ratio_ok"] is True
+    assert set(rep["reference"]["ga_ks_ratio_training_images"]) == set(m["per_class"])
+    assert all(0 <= v < 5 for v in rep["reference"]["ga_ks_ratio_training_images"].values())
     # circles (after) are rounder than squares (before), for real and generated silhouettes
     ab = m["abrasion_effect"]
     assert ab["real_all_classes"] is True and ab["generated_all_classes"] is True

@@ -29,6 +29,11 @@ Pass marks of the default model, each against a real-vs-real reference computed 
   generated sample set, by 1.3-2.3 degrees);
 * classifier accuracy on generated images >= 0.8 x its accuracy on held-out real images.
 
+``reference.ga_ks_ratio_training_images`` in the report is the GA ratio (KS over 2 x KS_ref) of the real
+training images against the holdout: what a model that reproduced its training images exactly would score, a
+gauge of how near the mark is to the split's own noise (0.36-0.72 per class on the 660-particle sample set,
+0.48-1.08 on a 1320-particle one, split seed 0).
+
 Sample sizes: the real side is what the holdout gives (about 20 images per class on the 660-particle sample set);
 the generated side is ``n_per_class`` images (500 by default: more generated images only remove the generated
 side's sampling noise from the KS statistic, the reference keeps the noise of the real side, so the mark is not
@@ -298,6 +303,12 @@ def validate(
     ks_ref = {}
     for c in range(n_joint):
         ks_ref[c] = {k: split_ks(real_all.of(k, c), len(real_all.of(k, c)) // 2, seed + c) for k in INDICES}
+    # the score of a model that reproduced its training images exactly: how near the GA mark is to the split's noise
+    real_train = _View(real_all, ~real_hold_mask)
+    report["reference"]["ga_ks_ratio_training_images"] = {
+        data.joint_names()[c]: ks_w1(real_train.of("ga", c), real_hold.of("ga", c))[0] / (KS_FACTOR * ks_ref[c]["ga"])
+        for c in range(n_joint)
+    }
 
     gens, feats = {}, {}
     for nm, m in zip(names, models):
