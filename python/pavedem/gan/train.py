@@ -65,8 +65,8 @@ class TrainConfig:
     783 ms CPU per step, same FLOPs); the results are the same up to float rounding.
 
     ``steps``: 1000 by default: the generated GA keeps rising with training, and with the drawn size range
-    capped (:mod:`pavedem.gan.data`) step 1000 fitted the real GA better than step 1250 in all five runs
-    measured (worst per-class ratio 0.99-1.20 against 1.12-1.72; README, GAN status).
+    capped (:mod:`pavedem.gan.data`) step 1000 fitted the real GA better than step 1250 in all seven runs
+    measured (worst per-class ratio 0.99-1.58 against 1.12-1.78; README, GAN status).
 
     ``ema``: decay of an exponential moving average of the generator's weights (and batch-norm statistics),
     updated after every generator step with the warm-up ``d = min(ema, (1 + t) / (10 + t))`` (so in a short

@@ -31,8 +31,9 @@ Pass marks of the default model, each against a real-vs-real reference computed 
 
 ``reference.ga_ks_ratio_training_images`` in the report is the GA ratio (KS over 2 x KS_ref) of the real
 training images against the holdout: what a model that reproduced its training images exactly would score, a
-gauge of how near the mark is to the split's own noise (0.36-0.72 per class on the 660-particle sample set,
-0.48-1.08 on a 1320-particle one, split seed 0).
+gauge of how near the mark is to the split's own noise (per class, holdout split seed 0: 0.36-0.72 on the
+660-particle sample set with validation seed 0 and 0.36-0.82 with seed 1; 0.48-1.08 on a 1320-particle one,
+seed 0).
 
 Sample sizes: the real side is what the holdout gives (about 20 images per class on the 660-particle sample set);
 the generated side is ``n_per_class`` images (500 by default: more generated images only remove the generated
