@@ -105,12 +105,6 @@ def render_silhouette(
     return (cover * 2.0 - 1.0).astype(np.float32)
 
 
-def polygon_area(xy: np.ndarray) -> float:
-    """Area of a simple polygon (shoelace formula), either orientation."""
-    x, y = xy[:, 0], xy[:, 1]
-    return float(abs((x * np.roll(y, -1) - np.roll(x, -1) * y).sum()) / 2.0)
-
-
 def size_gamma(radii: np.ndarray, max_ratio: float | None) -> float:
     """Exponent of the drawn radius ``r ** gamma`` that brings the radii's max/min ratio down to ``max_ratio``."""
     if max_ratio is None:
@@ -281,7 +275,9 @@ def build_silhouettes(
             raise ValueError(f"label {k!r} has values {unknown} outside the model's vocabulary {vocab_out[k]}")
         codes[k] = np.array([lookup[v] for v in vals], dtype=np.int64)
     group = np.array(str_labels[scale_by] if scale_by else ["*"] * n)
-    r_eq = np.array([np.sqrt(polygon_area(np.asarray(c, dtype=float)) / np.pi) for c in contours])
+    from pavedem.shape.geometry import signed_area
+
+    r_eq = np.array([np.sqrt(abs(signed_area(np.asarray(c, dtype=float))) / np.pi) for c in contours])
     if scale is None:
         r_max = np.array([max_radius(c) for c in contours])
         scale, size_law = {}, {}
