@@ -360,3 +360,56 @@ def test_ema_is_the_running_average_and_resumes_bitwise(tiny_set, tmp_path):
     plain = Trainer(TrainConfig(**{**cfg.__dict__, "ema": 0.0}), tiny_set).run(until=1, progress=False).save(tmp_path / "p.pt")
     with pytest.raises(CheckpointError, match="ema"):
         Trainer.resume(plain, tiny_set, ema=0.9)
+
+
+def _disc(r, size=64, wobble=0.0, lobes=8):
+    yy, xx = np.mgrid[0:size, 0:size] + 0.5
+    d, th = np.hypot(xx - size / 2, yy - size / 2), np.arctan2(yy - size / 2, xx - size / 2)
+    img = np.clip(r * (1 + wobble * np.sin(lobes * th)) - d + 0.5, 0, 1) * 2 - 1
+    return torch.tensor(img, dtype=torch.float32)[None, None]
+
+
+def test_edge_roughness_is_the_mean_outline_curvature():
+    from pavedem.gan.models import EdgeRoughness
+
+    er = EdgeRoughness()
+    for r in (8.0, 12.0, 16.0):  # a circle's curvature is 1/r everywhere
+        assert float(er(_disc(r))) * r == pytest.approx(1.0, abs=0.1), r
+    # a lobed outline of the same size is rougher, and the figure is per image
+    both = er(torch.cat([_disc(12.0), _disc(12.0, wobble=0.15)]))
+    assert both.shape == (2,) and float(both[1]) > 2 * float(both[0])
+    x = _disc(12.0, wobble=0.1).requires_grad_(True)
+    (g,) = torch.autograd.grad(er(x).sum(), x)
+    assert torch.isfinite(g).all() and float(g.abs().max()) > 0
+
+
+def test_roughness_matching_is_zero_on_target_and_bounded_away_from_it():
+    from pavedem.gan.models import roughness_matching
+
+    mean, sd = torch.tensor([0.08, 0.06]), torch.tensor([0.01, 0.01])
+    group = torch.tensor([0, 0, 1, 1])
+    on = roughness_matching(torch.tensor([0.07, 0.09, 0.05, 0.07]), group, mean, sd)  # class means on target
+    assert float(on) == pytest.approx(0.0, abs=1e-9)
+    near = roughness_matching(torch.tensor([0.085, 0.085, 0.06, 0.06]), group, mean, sd)  # z = 0.5 in class 0
+    assert float(near) == pytest.approx(0.5 * 0.5**2 / 2, rel=1e-5)
+    far = torch.tensor([0.38, 0.38, 0.06, 0.06], requires_grad=True)  # z = 30: the Huber branch
+    loss = roughness_matching(far, group, mean, sd)
+    assert float(loss.detach()) == pytest.approx(0.5 * 29.5, rel=1e-5)
+    (g,) = torch.autograd.grad(loss, far)
+    assert torch.allclose(g[:2], torch.full((2,), 0.5 / 2 / 0.01))  # the pull stays 1/sd per class
+
+
+def test_roughness_matching_trains_and_resumes_bitwise(tiny_set, tmp_path):
+    cfg = TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=4, checkpoint_every=2, seed=3, threads=1, rough_weight=1.0)
+    full = Trainer(cfg, tiny_set).run(progress=False)
+    assert full.rough_mean.shape == (4,) and bool((full.rough_sd > 0).all())
+    assert all(np.isfinite(r["rough"]) and r["rough"] > 0 for r in full.history)
+    Trainer(cfg, tiny_set).run(until=2, out_dir=tmp_path, progress=False)
+    resumed = Trainer.resume(tmp_path / "checkpoints" / "step_000002.pt", tiny_set).run(progress=False)
+    assert all(torch.equal(v, resumed.G.state_dict()[k]) for k, v in full.G.state_dict().items())
+    assert [r["rough"] for r in full.history] == [r["rough"] for r in resumed.history]
+    # an unconditional model matches one pooled target
+    u = Trainer(TrainConfig(model="wgan-gp", size=32, dim=8, z_dim=16, batch=8, steps=1, rough_weight=1.0), tiny_set)
+    assert u.rough_mean.shape == (1,) and np.isfinite(u.train_step()["rough"])
+    with pytest.raises(ValueError, match="rough_weight"):
+        Trainer(TrainConfig(size=32, dim=8, z_dim=16, batch=8, rough_weight=-1.0), tiny_set)

@@ -53,6 +53,9 @@ def train_cmd(
     ac_weight_g: Optional[float] = typer.Option(
         None, help="Weight of the auxiliary CE on fakes in the generator loss (default: TrainConfig's, 1)."
     ),
+    rough_weight: Optional[float] = typer.Option(
+        None, help="Weight of the per-class edge-roughness matching term in the generator loss (0: none; default: TrainConfig's)."
+    ),
     ema: Optional[float] = typer.Option(None, help="Decay of the generator weight average used for sampling (0: none; default: TrainConfig's)."),
     projection: Optional[bool] = typer.Option(None, "--projection/--no-projection",
                                               help="Projection critic (Miyato & Koyama 2018) on top of the auxiliary classifier (default: TrainConfig's)."),
@@ -76,7 +79,7 @@ def train_cmd(
         res = run_training(
             source, out, model=model, steps=steps, batch=batch, size=size, dim=dim, upsample=upsample, bilinear_for=bilinear_for, bilinear_weight=bilinear_weight,
             blur=blur, max_size_ratio=max_size_ratio or None, n_critic=n_critic, lr=lr,
-            ac_weight_g=ac_weight_g, ema=ema, projection=projection, holdout=holdout, checkpoint_every=checkpoint_every, seed=seed,
+            ac_weight_g=ac_weight_g, rough_weight=rough_weight, ema=ema, projection=projection, holdout=holdout, checkpoint_every=checkpoint_every, seed=seed,
             resume=resume, threads=threads, device=device, deterministic=deterministic, db=db, progress=progress,
         )  # fmt: skip
     except (ValueError, FileNotFoundError, OSError) as exc:

@@ -34,6 +34,13 @@ dcgan       BCE(D(x), 1) + BCE(D(x~), 0) (unconditional)                 BCE(D(x
 acgan       BCE(real/fake) + CE(x, y) + CE(x~, y~) (Odena et al. 2017)    BCE(D(x~), 1) + CE(x~, y~)
 =========== ============================================================ =============================================
 
+**Edge-roughness matching** (``rough_weight`` of :class:`pavedem.gan.train.TrainConfig`, 5 by default, 0 for
+the table's losses alone): every generator loss gains ``rough_weight · roughness_matching``, which pulls each
+class's mean :class:`EdgeRoughness` (the mean absolute outline curvature, a differentiable stand-in for the
+gradient angularity) of the generated batch to that of the class's training images (one pooled target for the
+unconditional models). It holds the generated GA where the real one is instead of letting it drift with
+training (numbers in :class:`~pavedem.gan.train.TrainConfig`).
+
 **Projection** (``Critic(projection=True)``, the default of :class:`pavedem.gan.train.TrainConfig`): the score
 of the conditional critic is ``psi(h) + sum_k <V_k[y_k], h>`` (Miyato & Koyama 2018, "cGANs with projection
 discriminator"), one learnt embedding ``V_k`` per label, the auxiliary heads kept, so the Wasserstein term
@@ -102,6 +109,55 @@ class GaussianBlur(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         x = F.conv2d(F.pad(x, (self.r, self.r, 0, 0), mode="replicate"), self.k)
         return F.conv2d(F.pad(x, (0, 0, self.r, self.r), mode="replicate"), self.k.transpose(2, 3))
+
+
+def _central_gradient(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Central differences ``(d/dx, d/dy)`` of ``(B, 1, H, W)`` on the interior ``(H - 2) x (W - 2)``."""
+    return (x[..., 1:-1, 2:] - x[..., 1:-1, :-2]) / 2, (x[..., 2:, 1:-1] - x[..., :-2, 1:-1]) / 2
+
+
+class EdgeRoughness(nn.Module):
+    """A differentiable stand-in for the gradient angularity of a silhouette: the mean absolute curvature of
+    its outline, per image ``(B,)``.
+
+    The image (``[-1, 1]``, particle = 1) is blurred by ``sigma`` px, the outline normal is ``n = grad s /
+    |grad s|`` and its curvature ``div n``; the result is the ``|grad s|``-weighted mean of ``|div n|``, i.e.
+    the mean absolute curvature along the soft outline (1/px). GA sums the orientation change between
+    boundary points, which is the same quantity seen through a contour. On the training images of the
+    660-particle sample set the two correlate with r = 0.91 overall and r = 0.88-0.92 within each "before"
+    class (0.62-0.69 within the "after" classes, whose GA spread is small); sigma = 0.5 and 1.5 px gave 0.88
+    and 0.81 overall.
+    """
+
+    def __init__(self, sigma: float = 1.0):
+        super().__init__()
+        self.blur = GaussianBlur(sigma)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        s = self.blur((x + 1) / 2)
+        gx, gy = _central_gradient(s)
+        mag = torch.sqrt(gx * gx + gy * gy + 1e-8)
+        # the 1e-3 keeps the normal bounded (and its gradient finite) away from the outline, where |grad s| -> 0
+        nx, ny = gx / (mag + 1e-3), gy / (mag + 1e-3)
+        curvature = _central_gradient(nx)[0] + _central_gradient(ny)[1]
+        w = mag[..., 1:-1, 1:-1]
+        return (w * curvature.abs()).flatten(1).sum(1) / (w.flatten(1).sum(1) + 1e-6)
+
+
+def roughness_matching(rough: torch.Tensor, group: torch.Tensor, target_mean: torch.Tensor,
+                       target_sd: torch.Tensor) -> torch.Tensor:  # fmt: skip
+    """``sum_k (n_k / B) huber(z_k)``, ``z_k = (mean of rough in group k - target_mean_k) / target_sd_k``, over
+    the groups in the batch (``huber(z) = z^2 / 2`` for ``|z| <= 1``, ``|z| - 1/2`` beyond).
+
+    Matches each class's mean edge roughness to that of its real images (feature matching, Salimans et al.
+    2016, on one hand-made feature); ``group`` holds each sample's class index into the targets. The Huber
+    form bounds the pull while the generator's early images are far from any outline (``z`` of 20-30).
+    """
+    k = len(target_mean)
+    n = torch.bincount(group, minlength=k).to(rough.dtype)
+    mean = torch.zeros(k, dtype=rough.dtype, device=rough.device).index_add(0, group, rough) / n.clamp(min=1)
+    z = (mean - target_mean) / target_sd
+    return (n / len(rough) * F.huber_loss(z, torch.zeros_like(z), reduction="none", delta=1.0)).sum()
 
 
 class Enlarge(nn.Module):

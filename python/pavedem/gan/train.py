@@ -29,7 +29,7 @@ from pavedem.manifest import atomic_write_bytes, atomic_write_text
 
 CHECKPOINT_FORMAT = "pavedem-gan-checkpoint"
 CHECKPOINT_VERSION = 1
-LOG_FIELDS = ("step", "d_loss", "g_loss", "wasserstein", "gp", "ce_real", "acc_real", "ce_fake", "seconds")
+LOG_FIELDS = ("step", "d_loss", "g_loss", "wasserstein", "gp", "ce_real", "acc_real", "ce_fake", "seconds", "rough")
 
 
 class CheckpointError(ValueError):
@@ -67,6 +67,17 @@ class TrainConfig:
     ``steps``: 1000 by default: the generated GA keeps rising with training, and with the drawn size range
     capped (:mod:`pavedem.gan.data`) step 1000 fitted the real GA better than step 1250 in all seven runs
     measured (worst per-class ratio 0.99-1.58 against 1.12-1.78; README, GAN status).
+
+    ``rough_weight``: weight of a per-class edge-roughness matching term in the generator loss
+    (:func:`pavedem.gan.models.roughness_matching` of :class:`pavedem.gan.models.EdgeRoughness`, a
+    differentiable stand-in for the gradient angularity, against the mean and spread of each joint class's
+    training images; logged as ``rough``, not part of ``g_loss``); 0 turns it off (the issue's plain losses).
+    Why: without it the generated GA rose with training in every class ("before" too smooth early, "after" too
+    rough late), so a model passed only where the two crossed. 5 by default, measured on the 660-particle
+    sample set (one thread, ``bench/gan.py --validate-every 250``, README, GAN status): with it every class
+    was within the GA allowance at 15 of the 16 checkpoints at steps 250-1000 of seeds 0-3 (3 of 16 without;
+    seed 3 had never passed); weight 1 held to step 1000 (worst ratio 0.78-0.95) but drifted out by step 1250
+    (1.21), weight 5 stayed at 0.76-0.94 to step 1250 (seed 0).
 
     ``ema``: decay of an exponential moving average of the generator's weights (and batch-norm statistics),
     updated after every generator step with the warm-up ``d = min(ema, (1 + t) / (10 + t))`` (so in a short
@@ -111,6 +122,7 @@ class TrainConfig:
     gp_weight: float = 10.0
     ac_weight_d: float = 1.0
     ac_weight_g: float = 1.0
+    rough_weight: float = 5.0
     augment: bool = True
     seed: int = 0
     checkpoint_every: int = 500
@@ -144,7 +156,7 @@ class TrainConfig:
     def from_dict(cls, d: dict) -> "TrainConfig":
         names = {f.name for f in fields(cls)}
         # checkpoints written before these options had transposed convolutions and a constant learning rate
-        d = {"upsample": "deconv", "lr_decay": False, "ema": 0.0, "projection": False, "bilinear_for": "", **d}
+        d = {"upsample": "deconv", "lr_decay": False, "ema": 0.0, "projection": False, "bilinear_for": "", "rough_weight": 0.0, **d}
         return cls(**{k: v for k, v in d.items() if k in names})
 
 
@@ -237,6 +249,37 @@ class Trainer:
         from pavedem.gan.models import LossWeights
 
         self.weights = LossWeights(c.gp_weight, c.ac_weight_d, c.ac_weight_g)
+        if c.rough_weight < 0:
+            raise ValueError(f"rough_weight must be >= 0, got {c.rough_weight}")
+        self.roughness = None
+        if c.rough_weight > 0:
+            self._roughness_targets()
+
+    def _joint_class(self, y: list, n: int):
+        """The joint class index of each of ``n`` samples (0 for all of an unconditional model's)."""
+        import torch
+
+        code = torch.zeros(n, dtype=torch.long)
+        for k, yk in zip(self.label_names, y):
+            code = code * len(self.data.vocab[k]) + yk.cpu()
+        return code.to(self.device)
+
+    def _roughness_targets(self) -> None:
+        """Mean and spread of the edge roughness of each joint class's training images (the matching targets)."""
+        import torch
+
+        from pavedem.gan.models import EdgeRoughness
+
+        self.roughness = EdgeRoughness().to(self.device)
+        with torch.no_grad():
+            r = torch.cat([self.roughness(self.x[i:i + 256].to(self.device)) for i in range(0, len(self.x), 256)])
+        code = self._joint_class(self.y, len(self.x))
+        k = int(np.prod([len(self.data.vocab[n]) for n in self.label_names]))  # 1 when unconditional
+        n = torch.bincount(code, minlength=k).to(r.dtype)
+        mean = torch.zeros_like(n).index_add(0, code, r) / n.clamp(min=1)
+        var = torch.zeros_like(n).index_add(0, code, (r - mean[code]) ** 2) / n.clamp(min=1)
+        # a class without images is never drawn; one with a single image gets the spread of all of them
+        self.rough_mean, self.rough_sd = mean, torch.where(n > 1, var.sqrt(), r.std()).clamp(min=1e-6)
 
     # -- one step ---------------------------------------------------------------------------------------------
     def _real_batch(self):
@@ -280,6 +323,12 @@ class Trainer:
         for p in self.D.parameters():
             p.requires_grad_(False)
         loss_g, logs_g = generator_loss(c.model, self.D, fake, y_g, self.weights)
+        if self.roughness is not None:
+            from pavedem.gan.models import roughness_matching
+
+            rough = roughness_matching(self.roughness(fake), self._joint_class(y_g, c.batch), self.rough_mean, self.rough_sd)
+            loss_g = loss_g + c.rough_weight * rough
+            logs_g["rough"] = float(rough.detach())
         self.opt_g.zero_grad(set_to_none=True)
         loss_g.backward()
         self.opt_g.step()
