@@ -403,6 +403,12 @@ def test_roughness_matching_trains_and_resumes_bitwise(tiny_set, tmp_path):
     cfg = TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=4, checkpoint_every=2, seed=3, threads=1, rough_weight=1.0)
     full = Trainer(cfg, tiny_set).run(progress=False)
     assert full.rough_mean.shape == (4,) and bool((full.rough_sd > 0).all())
+    # the fixture's "before" outlines carry a rough edge, the "after" ones none: the targets tell them apart
+    vocab = full.data.vocab
+    assert list(vocab) == ["size_class", "abrasion"]  # joint class = size class x abrasion, abrasion fastest
+    per_class = full.rough_mean.view(len(vocab["size_class"]), 2)
+    before, after = vocab["abrasion"].index("before"), vocab["abrasion"].index("after")
+    assert bool((per_class[:, before] > per_class[:, after]).all()), per_class
     assert all(np.isfinite(r["rough"]) and r["rough"] > 0 for r in full.history)
     Trainer(cfg, tiny_set).run(until=2, out_dir=tmp_path, progress=False)
     resumed = Trainer.resume(tmp_path / "checkpoints" / "step_000002.pt", tiny_set).run(progress=False)
