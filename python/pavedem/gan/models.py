@@ -144,6 +144,12 @@ class EdgeRoughness(nn.Module):
         return (w * curvature.abs()).flatten(1).sum(1) / (w.flatten(1).sum(1) + 1e-6)
 
 
+def class_means(values: torch.Tensor, group: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mean of ``values`` in each of the ``k`` groups (0 for an empty one) and the group sizes."""
+    n = torch.bincount(group, minlength=k).to(values.dtype)
+    return torch.zeros(k, dtype=values.dtype, device=values.device).index_add(0, group, values) / n.clamp(min=1), n
+
+
 def roughness_matching(rough: torch.Tensor, group: torch.Tensor, target_mean: torch.Tensor,
                        target_sd: torch.Tensor) -> torch.Tensor:  # fmt: skip
     """``sum_k (n_k / B) huber(z_k)``, ``z_k = (mean of rough in group k - target_mean_k) / target_sd_k``, over
@@ -153,9 +159,7 @@ def roughness_matching(rough: torch.Tensor, group: torch.Tensor, target_mean: to
     2016, on one hand-made feature); ``group`` holds each sample's class index into the targets. The Huber
     form bounds the pull while the generator's early images are far from any outline (``z`` of 20-30).
     """
-    k = len(target_mean)
-    n = torch.bincount(group, minlength=k).to(rough.dtype)
-    mean = torch.zeros(k, dtype=rough.dtype, device=rough.device).index_add(0, group, rough) / n.clamp(min=1)
+    mean, n = class_means(rough, group, len(target_mean))
     z = (mean - target_mean) / target_sd
     return (n / len(rough) * F.huber_loss(z, torch.zeros_like(z), reduction="none", delta=1.0)).sum()
 

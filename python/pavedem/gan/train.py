@@ -255,29 +255,21 @@ class Trainer:
         if c.rough_weight > 0:
             self._roughness_targets()
 
-    def _joint_class(self, y: list, n: int):
-        """The joint class index of each of ``n`` samples (0 for all of an unconditional model's)."""
-        import torch
-
-        code = torch.zeros(n, dtype=torch.long)
-        for k, yk in zip(self.label_names, y):
-            code = code * len(self.data.vocab[k]) + yk.cpu()
-        return code.to(self.device)
-
     def _roughness_targets(self) -> None:
         """Mean and spread of the edge roughness of each joint class's training images (the matching targets)."""
         import torch
 
-        from pavedem.gan.models import EdgeRoughness
+        from pavedem.gan.models import EdgeRoughness, class_means
 
+        # each training image's joint class (one pooled class for an unconditional model), drawn with its batch
+        codes = self.data.class_codes() if self.conditional else np.zeros(len(self.data), dtype=np.int64)
+        self.joint_class = torch.from_numpy(codes)
         self.roughness = EdgeRoughness().to(self.device)
         with torch.no_grad():
             r = torch.cat([self.roughness(self.x[i:i + 256].to(self.device)) for i in range(0, len(self.x), 256)])
-        code = self._joint_class(self.y, len(self.x))
-        k = int(np.prod([len(self.data.vocab[n]) for n in self.label_names]))  # 1 when unconditional
-        n = torch.bincount(code, minlength=k).to(r.dtype)
-        mean = torch.zeros_like(n).index_add(0, code, r) / n.clamp(min=1)
-        var = torch.zeros_like(n).index_add(0, code, (r - mean[code]) ** 2) / n.clamp(min=1)
+        code = self.joint_class.to(self.device)
+        mean, n = class_means(r, code, self.data.n_joint() if self.conditional else 1)
+        var, _ = class_means((r - mean[code]) ** 2, code, len(n))
         # a class without images is never drawn; one with a single image gets the spread of all of them
         self.rough_mean, self.rough_sd = mean, torch.where(n > 1, var.sqrt(), r.std()).clamp(min=1e-6)
 
@@ -300,7 +292,7 @@ class Trainer:
         """One generator update after ``n_critic`` critic updates; returns the logged figures."""
         import torch
 
-        from pavedem.gan.models import critic_loss, generator_loss
+        from pavedem.gan.models import critic_loss, generator_loss, roughness_matching
 
         c, logs = self.cfg, {}
         t0 = time.perf_counter()
@@ -324,9 +316,8 @@ class Trainer:
             p.requires_grad_(False)
         loss_g, logs_g = generator_loss(c.model, self.D, fake, y_g, self.weights)
         if self.roughness is not None:
-            from pavedem.gan.models import roughness_matching
-
-            rough = roughness_matching(self.roughness(fake), self._joint_class(y_g, c.batch), self.rough_mean, self.rough_sd)
+            group = self.joint_class[idx].to(self.device)
+            rough = roughness_matching(self.roughness(fake), group, self.rough_mean, self.rough_sd)
             loss_g = loss_g + c.rough_weight * rough
             logs_g["rough"] = float(rough.detach())
         self.opt_g.zero_grad(set_to_none=True)
