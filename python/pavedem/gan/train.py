@@ -454,9 +454,10 @@ class Trainer:
         return self
 
     @classmethod
-    def resume(cls, path: Path, data: SilhouetteSet, **overrides) -> "Trainer":
-        """A trainer continuing the checkpoint ``path`` (``overrides`` may change e.g. ``steps``, ``threads``)."""
-        ck = read_checkpoint(path)
+    def resume(cls, checkpoint: Path | dict, data: SilhouetteSet, **overrides) -> "Trainer":
+        """A trainer continuing ``checkpoint`` (a path, or a dict from :func:`read_checkpoint`); ``overrides``
+        may change e.g. ``steps``, ``threads``."""
+        ck = checkpoint if isinstance(checkpoint, dict) else read_checkpoint(checkpoint)
         cfg = TrainConfig.from_dict({**ck["config"], **overrides})
         return cls(cfg, data).load_state(ck)
 
@@ -579,7 +580,7 @@ def run_training(
         if resume is not None:
             # without an explicit ``steps`` the checkpoint's own end is kept
             end = {"steps": config["steps"]} if config.get("steps") is not None else {}
-            trainer = Trainer.resume(resume, tdata, threads=cfg.threads, device=cfg.device, **end)
+            trainer = Trainer.resume(ck, tdata, threads=cfg.threads, device=cfg.device, **end)
         else:
             trainer = Trainer(cfg, tdata)
         start = trainer.step
