@@ -12,7 +12,7 @@ Prints one line::
 * ``flops_share``: FLOPs of one training step (matmuls and convolutions, counted at the dispatcher by
   :func:`pavedem.gan.perf.count_flops`) times steps per second, over the FLOP/s of a 1024 x 1024 float32
   matmul measured with the same thread count;
-* ``minutes_to_pass``: training wall time (at most the ``steps`` of the configuration, 1000 by default; validation excluded) to the first checkpoint whose validation passes
+* ``minutes_to_pass``: training wall time (at most the ``steps`` of the configuration, 750 by default; validation excluded) to the first checkpoint whose validation passes
   the marks of :mod:`pavedem.gan.validate` (GA KS per class, abrasion effect, classifier ratio); ``inf`` when
   none passes within ``--max-minutes`` (``--keep-going`` validates the later checkpoints too). The process CPU time of the training is printed too (``# cpu_min``),
   so a run on a shared machine can be judged. Checkpoints are validated every 100 steps up to step 1000, then

@@ -33,10 +33,10 @@ def train_cmd(
     source: Path = typer.Argument(..., help="Database file or `pavedem images analyze` folder with labelled particles."),
     out: Path = typer.Option(Path("results/gan"), "--out", "-o", help="Run folder (checkpoints, losses, model.pt)."),
     model: str = typer.Option("acwgan-gp", help="acwgan-gp | wgan-gp | dcgan | acgan"),
-    steps: Optional[int] = typer.Option(None, help="Generator steps, each after n-critic critic steps (default: TrainConfig's, 1000)."),
+    steps: Optional[int] = typer.Option(None, help="Generator steps, each after n-critic critic steps (default: TrainConfig's, 750)."),
     batch: int = typer.Option(32),
     size: int = typer.Option(64, help="Image side in pixels (power of two)."),
-    dim: int = typer.Option(16, help="Base channel count of both networks."),
+    dim: Optional[int] = typer.Option(None, help="Base channel count of both networks (default: TrainConfig's, 24)."),
     upsample: str = typer.Option("nearest", help="Generator enlargement: nearest | bilinear (resize + conv) | deconv."),
     bilinear_for: Optional[str] = typer.Option(
         None, help="'label=value' whose samples the generator enlarges bilinearly ('' for none; default: TrainConfig's, abrasion=after)."

@@ -1,9 +1,9 @@
 """The GAN stage of ``pavedem demo``: a short training on the demo database, samples back into it, a small report.
 
 The demo's training is **short on purpose** (quick: 100 steps at 32 x 32 px with a raised learning rate of
-1e-3, about half a minute; full: 600 steps of the default 64 x 64 px configuration): it shows the machinery end
+1e-3, about half a minute; full: 350 steps of the default 64 x 64 px configuration): it shows the machinery end
 to end, and its validation figures are those of an under-trained model. ``pavedem gan train`` with its defaults
-(1000 steps) is the real training; ``bench/gan.py`` measures how long that takes to pass the validation marks.
+(750 steps) is the real training; ``bench/gan.py`` measures how long that takes to pass the validation marks.
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ def demo_stage(out: Path, db_path: Path, seed: int, quick: bool) -> dict[str, An
         cfg = dict(size=32, dim=16, batch=32, steps=100, lr=1e-3, checkpoint_every=100)
         n_sample, n_per_class, clf_steps = 16, 16, 100
     else:
-        cfg = dict(steps=600, checkpoint_every=200)
+        cfg = dict(steps=350, checkpoint_every=175)
         n_sample, n_per_class, clf_steps = 100, 100, 600
     with timings("train"):
         fig = run_training(db_path, out / "train", seed=seed, progress=False, db=db_path, **cfg)

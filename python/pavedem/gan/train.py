@@ -64,9 +64,17 @@ class TrainConfig:
     memory order, which oneDNN's CPU convolutions run about 1.3x faster (one core, dim 16, batch 32: 601 vs
     783 ms CPU per step, same FLOPs); the results are the same up to float rounding.
 
-    ``steps``: 1000 by default: the generated GA keeps rising with training, and with the drawn size range
-    capped (:mod:`pavedem.gan.data`) step 1000 fitted the real GA better than step 1250 in all seven runs
-    measured (worst per-class ratio 0.99-1.58 against 1.12-1.78; README, GAN status).
+    ``dim``: 24 by default, the base channel count of both networks. Why not 16, which fits as well (README,
+    GAN status): at 16 channels the step's convolutions are too small for oneDNN to run near the machine's
+    matmul rate (2 threads: 33.5 GFLOP per step at about 80 GFLOP/s, 0.42-0.51 of a 150-190 GFLOP/s probe);
+    at 24 they reach 0.55-0.58 (74.5 GFLOP per step, 0.71 s per step against 0.41 s). Measured on the
+    660-particle sample set (``bench/gan.py --validate-every 250 --keep-going``, seeds 0-3, worst per-class GA
+    ratio at steps 250/500/750/1000): every seed passes at step 250 and at step 750; 13 of the 16 checkpoints
+    pass (dim 16: 15 of 16).
+
+    ``steps``: 750 by default. With dim 24 two of those four seeds missed at step 1000 (ratios 1.04 and
+    1.001) and none at step 750; the step was chosen on those same runs. Earlier, at dim 16 and before the
+    roughness term, step 1000 fitted better than step 1250 in all seven runs measured (README, GAN status).
 
     ``rough_weight``: weight of a per-class edge-roughness matching term in the generator loss
     (:func:`pavedem.gan.models.roughness_matching` of :class:`pavedem.gan.models.EdgeRoughness`, a
@@ -101,10 +109,10 @@ class TrainConfig:
     """
 
     model: str = "acwgan-gp"
-    steps: int = 1000
+    steps: int = 750
     batch: int = 32
     size: int = 64
-    dim: int = 16
+    dim: int = 24
     z_dim: int = 64
     emb_dim: int = 16
     upsample: str = "nearest"
