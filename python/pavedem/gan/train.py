@@ -67,10 +67,10 @@ class TrainConfig:
     ``dim``: 24 by default, the base channel count of both networks. Why not 16, which fits as well (README,
     GAN status): at 16 channels the step's convolutions are too small for oneDNN to run near the machine's
     matmul rate (2 threads: 33.5 GFLOP per step at about 80 GFLOP/s, 0.42-0.51 of a 150-190 GFLOP/s probe);
-    at 24 they reach 0.55-0.58 (74.5 GFLOP per step, 0.71 s per step against 0.41 s). Measured on the
-    660-particle sample set (``bench/gan.py --validate-every 250 --keep-going``, seeds 0-3, worst per-class GA
-    ratio at steps 250/500/750/1000): every seed passes at step 250 and at step 750; 13 of the 16 checkpoints
-    pass (dim 16: 15 of 16).
+    at 24 they reach 0.55-0.65 (74.5 GFLOP per step at 105-108 GFLOP/s, 0.71 s per step against 0.41 s).
+    Measured on the 660-particle sample set (``bench/gan.py --validate-every 250 --keep-going``, seeds 0-3,
+    steps 250/500/750/1000): every seed passes at step 250 and at step 750; 13 of the 16 checkpoints pass
+    (dim 16: 15 of 16).
 
     ``steps``: 750 by default. With dim 24 two of those four seeds missed at step 1000 (ratios 1.04 and
     1.001) and none at step 750; the step was chosen on those same runs. Earlier, at dim 16 and before the
@@ -534,7 +534,10 @@ def plot_losses(history: list[dict], path: Path, title: str = "") -> Path:
         ax2.set_ylim(0, 1)
         ax2.legend(loc="lower right")
     axes[1].set_xlabel("generator step")
-    axes[1].legend(loc="upper right")
+    if axes[1].get_legend_handles_labels()[0]:
+        axes[1].legend(loc="upper right")
+    else:  # a non-Wasserstein, unconditional model (dcgan) has neither series
+        axes[1].text(0.5, 0.5, "no Wasserstein estimate\nor class accuracy", ha="center", va="center", transform=axes[1].transAxes)
     fig.suptitle(title)
     fig.tight_layout()
     buf = io.BytesIO()
