@@ -534,9 +534,9 @@ def plot_losses(history: list[dict], path: Path, title: str = "") -> Path:
         ax2.set_ylim(0, 1)
         ax2.legend(loc="lower right")
     axes[1].set_xlabel("generator step")
-    if axes[1].get_legend_handles_labels()[0]:
+    if axes[1].get_legend_handles_labels()[0]:  # the Wasserstein estimate (not for dcgan / acgan)
         axes[1].legend(loc="upper right")
-    else:  # a non-Wasserstein, unconditional model (dcgan) has neither series
+    elif not np.isfinite(series("acc_real")).any():  # dcgan: neither series
         axes[1].text(0.5, 0.5, "no Wasserstein estimate\nor class accuracy", ha="center", va="center", transform=axes[1].transAxes)
     fig.suptitle(title)
     fig.tight_layout()
