@@ -526,18 +526,18 @@ def plot_losses(history: list[dict], path: Path, title: str = "") -> Path:
     axes[0].set_xlabel("generator step")
     axes[0].set_ylabel("loss")
     axes[0].legend()
-    if np.isfinite(series("wasserstein")).any():
+    has_w, has_acc = (bool(np.isfinite(series(k)).any()) for k in ("wasserstein", "acc_real"))
+    if has_w:
         axes[1].plot(steps, smooth(series("wasserstein")), color="C2", label="Wasserstein estimate")
-    if np.isfinite(series("acc_real")).any():
+        axes[1].legend(loc="upper right")
+    if has_acc:
         ax2 = axes[1].twinx()
         ax2.plot(steps, smooth(series("acc_real")), color="C3", alpha=0.6, label="critic class accuracy (real)")
         ax2.set_ylim(0, 1)
         ax2.legend(loc="lower right")
-    axes[1].set_xlabel("generator step")
-    if axes[1].get_legend_handles_labels()[0]:  # the Wasserstein estimate (not for dcgan / acgan)
-        axes[1].legend(loc="upper right")
-    elif not np.isfinite(series("acc_real")).any():  # dcgan: neither series
+    if not (has_w or has_acc):  # dcgan
         axes[1].text(0.5, 0.5, "no Wasserstein estimate\nor class accuracy", ha="center", va="center", transform=axes[1].transAxes)
+    axes[1].set_xlabel("generator step")
     fig.suptitle(title)
     fig.tight_layout()
     buf = io.BytesIO()
