@@ -40,72 +40,54 @@ class CheckpointError(ValueError):
 class TrainConfig:
     """Settings of one training run (``None`` = the model's default, see :meth:`resolved`).
 
-    ``lr_decay``: the learning rate falls linearly from ``lr`` at step 0 to 0 at step ``steps`` (both networks,
-    as igul222's ResNet WGAN-gp ``gan_cifar_resnet.py``). It depends on the step only, so a resumed run continues
-    it exactly (with the same ``steps``). Off by default: on the sample set it did not keep the generated GA from
-    rising after step 500 (worst per-class GA KS over its allowance at steps 250/500/750/1000: 2.10/1.58/2.59/2.20
-    with the decay, 2.04/1.24/1.94/2.04 without; one core, ``bench/gan.py``).
-    ``out_blur``: a fixed Gaussian blur (sigma in px) before the generator's ``tanh``
-    (:class:`pavedem.gan.models.GaussianBlur`); 0 (default) leaves it out. Measured (README, GAN status): 0.8 px
-    makes the generated "after abrasion" GA fit but the "before" outlines too smooth, so it is off by default.
-    ``upsample``: the generator's enlargement layers (see :mod:`pavedem.gan.models`; ``"nearest"`` by default,
-    ``"deconv"`` for DCGAN's transposed convolutions). ``bilinear_for``: ``"label=value"``; the generated
-    samples with that label value are enlarged in every stage by ``bilinear_weight`` x bilinear +
-    (1 - ``bilinear_weight``) x ``upsample`` (same weights), the others by ``upsample``; ``""`` turns it off,
-    and it is unused when the data lack that label value (see :func:`smooth_label`). Why "abrasion=after"
-    by default: the generator draws the fine roughness of an outline from its nearest-neighbour enlargements
-    (with bilinear ones for every class no abrasion gap forms), and Los Angeles abrasion is the loss of
-    exactly that roughness; no learnt alternative (label-conditional batch norm, per-label noise inputs or
-    output blur) found the difference in our trainings. Measured on the sample set (one thread, seed 0,
-    steps 250/500/750/1000; classes within the GA allowance / worst ratio; README, GAN status):
-    nearest for all 4, 2, 2, 4 / 2.34, 2.14, 2.19, 2.18; ``bilinear_weight`` 1: 1, 1, 5, 4 / 2.58, 1.97,
-    1.70, 1.64 ("after" slightly too smooth); 0.75: 1, 1, 7, 7 / 2.12, 1.79, 1.51, 1.50; 0.5 (default):
-    1, 5, 6 / 2.15, 1.89, 1.21 at steps 250-750. ``channels_last``: keep images and weights in NHWC
-    memory order, which oneDNN's CPU convolutions run about 1.3x faster (one core, dim 16, batch 32: 601 vs
-    783 ms CPU per step, same FLOPs); the results are the same up to float rounding.
+    Why the defaults are what they are, with the commands that measure it: ``docs/gan.md``.
 
-    ``dim``: 24 by default, the base channel count of both networks. Why not 16, which fits as well (README,
-    GAN status): at 16 channels the step's convolutions are too small for oneDNN to run near the machine's
-    matmul rate (2 threads: 33.5 GFLOP per step at about 80 GFLOP/s, 0.42-0.51 of a 150-190 GFLOP/s probe);
-    at 24 they reach 0.55-0.65 (74.5 GFLOP per step at 105-108 GFLOP/s, 0.71 s per step against 0.41 s).
-    Measured on the 660-particle sample set (``bench/gan.py --validate-every 250 --keep-going``, seeds 0-3,
-    steps 250/500/750/1000): every seed passes at step 250 and at step 750; 13 of the 16 checkpoints pass
-    (dim 16: 15 of 16).
-
-    ``steps``: 750 by default. With dim 24 two of those four seeds missed at step 1000 (ratios 1.04 and
-    1.001) and none at step 750; the step was chosen on those same runs. Earlier, at dim 16 and before the
-    roughness term, step 1000 fitted better than step 1250 in all seven runs measured (README, GAN status).
-
-    ``rough_weight``: weight of a per-class edge-roughness matching term in the generator loss
-    (:func:`pavedem.gan.models.roughness_matching` of :class:`pavedem.gan.models.EdgeRoughness`, a
-    differentiable stand-in for the gradient angularity, against the mean and spread of each joint class's
-    training images; logged as ``rough``, not part of ``g_loss``); 0 turns it off (the issue's plain losses).
-    Why: without it the generated GA rose with training in every class ("before" too smooth early, "after" too
-    rough late), so a model passed only where the two crossed. 5 by default, measured on the 660-particle
-    sample set (one thread, ``bench/gan.py --validate-every 250``, README, GAN status): with it every class
-    was within the GA allowance at 15 of the 16 checkpoints at steps 250-1000 of seeds 0-3 (3 of 16 without;
-    seed 3 had never passed); weight 1 held to step 1000 (worst ratio 0.78-0.95) but drifted out by step 1250
-    (1.21), weight 5 stayed at 0.76-0.94 to step 1250 (seed 0).
-
-    ``ema``: decay of an exponential moving average of the generator's weights (and batch-norm statistics),
-    updated after every generator step with the warm-up ``d = min(ema, (1 + t) / (10 + t))`` (so in a short
-    training it averages roughly the last ``t / 9`` steps); checkpoints store it and sampling uses it
-    (:meth:`pavedem.gan.sample.GanModel.load`, ``ema=False`` for the trained weights); 0 turns it off (the
-    issue's plain training). ``projection``: the critic's score gets the projection term of Miyato & Koyama
-    (2018) in addition to the auxiliary classifier (see :mod:`pavedem.gan.models`); ``False`` is the issue's
-    plain ACWGAN-gp critic. Both on by default, measured with ``bench/gan.py --threads 1`` on one core on the
-    calibrated 660-particle sample set (seed 0, validation every 100 steps, 500 generated images per class;
-    classes within the GA allowance out of 8 / worst per-class KS over its allowance / abrasion effect in every
-    size class, at steps 100-600):
-
-    * plain (``ema=0``, ``projection=False``; the raw weights of the EMA run): 2, 2, 2, 1, 2, 1 / 2.73, 2.15,
-      2.50, 2.09, 1.86, 2.18 / no, no, no, yes, yes, no;
-    * ``ema=0.999``: 2, 2, 2, 3, 2, 2 / 2.89, 2.35, 2.38, 2.42, 2.07, 1.60 / no, no, no, yes, yes, yes;
-    * ``ema=0.999, projection=True``: 4, 4, 5, 3, 2, 1 / 2.68, 2.23, 2.32, 2.49, 2.10, 1.79 / yes at every
-      checkpoint (100-700).
-
-    None of them passes every mark (see the README). The projection critic is what makes the abrasion effect
-    hold; the weight average costs one parameter copy per step and keeps it more stable than the raw weights.
+    Attributes
+    ----------
+    model : str
+        ``"acwgan-gp"``, ``"wgan-gp"``, ``"dcgan"`` or ``"acgan"`` (:data:`pavedem.gan.models.MODELS`).
+    steps, batch, size : int
+        Generator updates of the run; real images per critic update; side of the square images in pixels.
+    dim, z_dim, emb_dim : int
+        Base channel count of both networks; length of the noise vector; length of each label embedding.
+    upsample : str
+        The generator's enlargements: ``"nearest"`` (resize + 3x3 convolution) or ``"deconv"`` (transposed
+        convolutions, as DCGAN); see :mod:`pavedem.gan.models`.
+    out_blur : float
+        Sigma (px) of a fixed Gaussian blur before the generator's ``tanh`` (:class:`~pavedem.gan.models.GaussianBlur`);
+        0 leaves it out.
+    bilinear_for, bilinear_weight : str, float
+        ``"label=value"``: generated samples with that label value are enlarged in every stage by
+        ``bilinear_weight`` x bilinear + (1 - ``bilinear_weight``) x ``upsample`` (same weights), the others by
+        ``upsample``; ``""`` turns it off; unused when the data lack that label value.
+    channels_last : bool
+        Keep images and weights in NHWC memory order (faster CPU convolutions, same results up to rounding).
+    n_critic, lr, beta1, beta2 : int, float or None
+        Critic updates per generator update; Adam learning rate and moment decays of both networks.
+    lr_decay : bool
+        Decay the learning rate linearly from ``lr`` at step 0 to 0 at step ``steps`` (both networks); it depends
+        on the step only, so a resumed run with the same ``steps`` continues it exactly.
+    ema : float
+        Decay of an exponential moving average of the generator's weights and batch-norm statistics, updated
+        after every generator step with the warm-up ``min(ema, (1 + t) / (10 + t))``; stored in checkpoints and
+        used for sampling (:meth:`pavedem.gan.sample.GanModel.load`); 0 turns it off.
+    projection : bool
+        Add the projection term of Miyato & Koyama (2018) to the critic's score, besides the auxiliary classifier.
+    gp_weight, ac_weight_d, ac_weight_g : float
+        Gradient-penalty weight lambda; weights of the auxiliary cross-entropy in the critic loss (real samples)
+        and in the generator loss (generated samples).
+    rough_weight : float
+        Weight of the per-class edge-roughness matching term of the generator loss
+        (:func:`~pavedem.gan.models.roughness_matching` of :class:`~pavedem.gan.models.EdgeRoughness`, a
+        differentiable stand-in for the gradient angularity, against each joint class's training images;
+        logged as ``rough``, not part of ``g_loss``); 0 turns it off.
+    augment : bool
+        Random flips and quarter turns of the real batch.
+    seed, checkpoint_every, threads, device : int, int, int or None, str
+        Seed of every random draw; generator steps between checkpoints; torch CPU threads; torch device.
+    deterministic : bool
+        Force torch's deterministic algorithms (slower; the CPU kernels used are deterministic for a fixed
+        thread count without it).
     """
 
     model: str = "acwgan-gp"
@@ -141,10 +123,9 @@ class TrainConfig:
     def resolved(self) -> "TrainConfig":
         """Fill the model-dependent defaults ``(n_critic, lr, beta1, beta2)``.
 
-        Wasserstein models: ``(5, 4e-4, 0, 0.9)``: the WGAN-gp paper's settings but a 4x larger learning rate
-        (the paper's 1e-4 is ``lr=1e-4``): on our small networks and ~500 training images, 1e-4 had not begun
-        to learn the classes after 300 steps where 4e-4 to 1e-3 had, and the default training must reach the
-        validation marks in 20 minutes on 2 CPU cores. DCGAN/ACGAN: the DCGAN paper's ``(1, 2e-4, 0.5, 0.999)``.
+        Wasserstein models: ``(5, 4e-4, 0, 0.9)``, the WGAN-gp paper's settings with a 4x larger learning rate
+        (``lr=1e-4`` is the paper's; ``docs/gan.md`` says why). DCGAN/ACGAN: the DCGAN paper's
+        ``(1, 2e-4, 0.5, 0.999)``.
         """
         from pavedem.gan.models import MODELS, check_model_name
 
