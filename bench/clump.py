@@ -6,7 +6,9 @@ analysed 660-particle sample set into a new database, templates included). The s
 ``pavedem samples generate`` and ``pavedem images analyze`` unless ``--analysis DIR`` gives an existing
 analysis folder.
 
-    PYTHONPATH=python python bench/clump.py [--analysis DIR] [--keep DIR]
+    PYTHONPATH=python python bench/clump.py [--analysis DIR] [--keep DIR] [--record]
+
+``--record`` also writes the figures as a JSON record under ``bench/records/`` (``bench/_record.py``).
 """
 
 from __future__ import annotations
@@ -22,6 +24,9 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _record import add_record_options, write_record  # noqa: E402
 
 
 def make_sample_set(work: Path) -> Path:
@@ -42,6 +47,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--analysis", type=Path, help="an existing `pavedem images analyze` folder of the sample set")
     parser.add_argument("--keep", type=Path, help="folder for the sample set and database (default: a temporary one)")
+    add_record_options(parser)
     args = parser.parse_args()
 
     import numpy as np
@@ -76,6 +82,14 @@ def main() -> None:
     print(f"pebbles_median={np.median(peb):.0f} coverage_min={cov.min():.4f} coverage_median={np.median(cov):.4f} outside_fraction_max={out.max():.2e}")
     print(f"templates_per_s={len(contours) / dt:.1f}")
     print(f"import_660_s={import_s:.2f} (particles={report.n_imported} templates={report.n_templates})")
+    if args.record:
+        write_record("clump", {
+            "particles": len(contours), "median_contour_points": int(np.median([len(c) for c in contours])),
+            "sample_set_setup_s": round(setup_s, 1), "pebbles_median": float(np.median(peb)),
+            "coverage_min": round(float(cov.min()), 4), "coverage_median": round(float(np.median(cov)), 4),
+            "outside_fraction_max": float(f"{out.max():.2e}"), "templates_per_s": round(len(contours) / dt, 1),
+            "import_660_s": round(import_s, 2), "imported": report.n_imported, "templates": report.n_templates,
+        }, args.record_dir)
 
 
 if __name__ == "__main__":

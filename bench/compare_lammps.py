@@ -4,9 +4,11 @@
 2. Throughput table: particle-steps/s of LAMMPS (1 thread) and pavedem (1 and 2 threads), same run, same machine,
    with the end-state coordination number and bed height of both.
 
-Needs LAMMPS (`apt-get install lammps`, binary `lmp`) and the shared benchmark folder:
+Needs LAMMPS (`apt-get install lammps`, binary `lmp`). The LAMMPS inputs are ``bench/lammps/``; the data files are
+made on first use in ``bench/data/`` (``bench/peer_data.py``), the settled beds of "dense" by LAMMPS, so both
+engines start "dense" from the same bed:
 
-    python bench/compare_lammps.py --bench ../shared/bench [--n 1000,10000,40000] [--check-steps 5000]
+    python bench/compare_lammps.py [--n 1000,10000,40000] [--scenario settle,dense] [--check-steps 5000] [--record]
 """
 
 from __future__ import annotations
@@ -24,7 +26,9 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+import peer_data  # noqa: E402
 import settle  # noqa: E402
+from _record import add_record_options, write_record  # noqa: E402
 
 
 def lammps(workdir: Path, script: str, variables: dict) -> tuple[str, float]:
@@ -46,20 +50,30 @@ def lammps_bed_height(dumpfile: Path) -> float:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--bench", type=Path, default=HERE.parents[1] / "shared" / "bench")
+    ap.add_argument("--data", type=Path, default=peer_data.DATA,
+                    help="folder of settle_N.data and bed_N.data, made there on first use (default bench/data)")
     ap.add_argument("--n", default="1000,10000,40000")
     ap.add_argument("--scenario", default="settle,dense")
     ap.add_argument("--threads", default="1,2")
     ap.add_argument("--check-n", type=int, default=1000)
     ap.add_argument("--check-steps", type=int, default=5000)
     ap.add_argument("--skip-check", action="store_true")
+    add_record_options(ap)
     args = ap.parse_args(argv)
     if shutil.which("lmp") is None:
         ap.error("LAMMPS not found: apt-get install lammps")
+    scenarios = args.scenario.split(",")
+    sizes = list(map(int, args.n.split(",")))
+    for n in sorted(set(sizes + ([] if args.skip_check else [args.check_n]))):
+        peer_data.settle_file(args.data, n)
+        if "dense" in scenarios and n in sizes:
+            peer_data.bed_file(args.data, n, engine="lammps")
     work = Path(tempfile.mkdtemp(prefix="pavedem-peer-"))
-    shutil.copytree(args.bench, work / "bench")
+    shutil.copytree(peer_data.LAMMPS_INPUTS, work / "bench" / "lammps")
+    shutil.copytree(args.data, work / "bench" / "data", ignore=shutil.ignore_patterns(".gitignore", "*.tmp"))
     lmpdir = work / "bench" / "lammps"
     data = work / "bench" / "data"
+    figures = {"check": None, "cases": []}
 
     if not args.skip_check:
         k, n = args.check_steps, args.check_n
@@ -76,9 +90,11 @@ def main(argv=None) -> int:
         dpos = np.hypot(ref[:, 1] - mine[:, 1], ref[:, 2] - mine[:, 2])
         print(f"check scenario=settle N={n} steps={k} max_position_diff_m={dpos.max():.3e} "
               f"median_position_diff_m={np.median(dpos):.3e} pass={bool(dpos.max() < 1e-8)}", flush=True)
+        figures["check"] = {"scenario": "settle", "N": n, "steps": k, "max_position_diff_m": float(dpos.max()),
+                            "median_position_diff_m": float(np.median(dpos)), "pass": bool(dpos.max() < 1e-8)}
 
-    for scenario in args.scenario.split(","):
-        for n in map(int, args.n.split(",")):
+    for scenario in scenarios:
+        for n in sizes:
             steps = settle.STEPS[scenario]
             script = "in.settle" if scenario == "settle" else "in.dense"
             if scenario == "settle":
@@ -100,6 +116,13 @@ def main(argv=None) -> int:
                       f"Z={r['Z']:.4f} dZ={(r['Z'] / z - 1) * 100:+.2f}% bed_height_m={r['bed_height_m']:.5g}"
                       + (f" dbed={(r['bed_height_m'] / bed - 1) * 100:+.2f}%" if scenario == "settle" else "")
                       + f" peak_rss_mb={r['peak_rss_mb']:.0f}", flush=True)
+                figures["cases"].append({"scenario": scenario, "N": n, "steps": steps, "threads": threads,
+                                         "lammps_particle_steps_per_s": lrate, "lammps_Z": z, "lammps_bed_height_m": bed,
+                                         "pavedem_particle_steps_per_s": r["particle_steps_per_s"],
+                                         "ratio_vs_lammps": r["particle_steps_per_s"] / lrate, "pavedem_Z": r["Z"],
+                                         "pavedem_bed_height_m": r["bed_height_m"], "peak_rss_mb": r["peak_rss_mb"]})
+    if args.record:
+        write_record("compare_lammps", figures, args.record_dir)
     return 0
 
 

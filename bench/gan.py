@@ -26,6 +26,8 @@ speed of 5 probe steps, the learning rate decaying linearly to 0 over them), val
 comparison figure, each model's value and the winner (``report.json`` of the comparison has everything).
 
 Without ``--source`` the labelled sample set is generated and analysed first (``pavedem samples generate``).
+``--record`` also writes the figures (and the per-checkpoint log) as a JSON record under ``bench/records/``
+(``bench/_record.py``).
 """
 
 from __future__ import annotations
@@ -33,9 +35,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import tempfile
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _record import add_record_options, write_record  # noqa: E402
 
 
 def schedule(spec: str):
@@ -108,6 +114,7 @@ def baselines(args, cfg_over: dict, source: Path, tdata, out: Path) -> None:
         "memorisation ratio (closest to 1)": lambda m: m["memorisation"]["ratio_to_holdout"],
     }  # fmt: skip
     names = list(ms)
+    table = {}
     print("| figure | " + " | ".join(names) + " | winner |")
     print("|---|" + "---|" * (len(names) + 1))
     for fig, f in figures.items():
@@ -119,9 +126,13 @@ def baselines(args, cfg_over: dict, source: Path, tdata, out: Path) -> None:
             win = (max if "higher" in fig else min)(ok, key=ok.get) if ok else "-"
         cells = " | ".join("-" if v is None else f"{v:.3f}" for v in vals.values())
         print(f"| {fig} | {cells} | {win} |")
+        table[fig] = {**{n: (None if v is None else round(float(v), 4)) for n, v in vals.items()}, "winner": win}
     ab = ms["acwgan-gp"]["abrasion_effect"]
     print(f"# abrasion effect in every size class: acwgan-gp {ab['generated_all_classes']}, acgan "
           f"{ms['acgan']['abrasion_effect']['generated_all_classes']}, real {ab['real_all_classes']}; report {out / 'comparison'}")  # fmt: skip
+    if args.record:
+        write_record("gan_baselines", {"minutes_per_model": args.baselines, "threads": args.threads, "seed": args.seed,
+                                       "comparison": table}, args.record_dir)  # fmt: skip
 
 
 def main() -> None:
@@ -141,6 +152,7 @@ def main() -> None:
     ap.add_argument("--config", type=str, default="{}", help="JSON overrides of TrainConfig (e.g. '{\"dim\": 32}')")
     ap.add_argument("--baselines", type=float, default=None, metavar="MINUTES",
                     help="compare the four models, each trained this many minutes, instead of the time-to-pass run")  # fmt: skip
+    add_record_options(ap)
     args = ap.parse_args()
 
     import torch
@@ -218,6 +230,13 @@ def main() -> None:
     share = flops_per_step * steps_per_s / matmul
     print(f"# steps={trainer.step} train_s={train_s:.0f} cpu_min={cpu_s / 60:.1f} out={out}")
     print(f"critic_images_per_s={images_per_s:.1f} flops_share={share:.3f} minutes_to_pass={state['minutes_to_pass']:.2f}")
+    if args.record:
+        write_record("gan", {
+            "threads": args.threads, "seed": args.seed, "config": json.loads(args.config), "steps": trainer.step,
+            "train_s": round(train_s), "cpu_min": round(cpu_s / 60, 1), "matmul_gflops": round(matmul / 1e9, 1),
+            "gflop_per_step": round(flops_per_step / 1e9, 2), "critic_images_per_s": round(images_per_s, 1),
+            "flops_share": round(share, 3), "minutes_to_pass": state["minutes_to_pass"], "checkpoints": log,
+        }, args.record_dir)  # fmt: skip
 
 
 if __name__ == "__main__":

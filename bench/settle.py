@@ -1,4 +1,4 @@
-"""Peer benchmark "settle" / "dense" (../shared/bench/README.md): pavedem throughput and end state.
+"""Peer benchmark "settle" / "dense" (``bench/README.md``): pavedem throughput and end state.
 
 Reproduces both scenarios exactly from the LAMMPS data files: discs of areal density 2650 kg/m^2, the contact
 law of LAMMPS gran/hooke/history (kn 1e6, kt 5e5, gamma_n 4450 1/s mass-proportional, no tangential dashpot,
@@ -7,8 +7,12 @@ mu 0.7, normal force not clipped), flat frictional floor and side walls, gravity
 
     scenario=settle N=10000 threads=1 steps=20000 particle_steps_per_s=... peak_rss_mb=... Z=... bed_height_m=...
 
-Usage: python bench/settle.py --data ../shared/bench/data [--scenario settle,dense] [--n 1000,10000,40000]
-       [--threads 1,2] [--steps K] [--dump-after K FILE]
+The data files are made on first use in ``bench/data/`` (``bench/peer_data.py``): the initial lattice by
+``bench/gen_lattice.py``; the settled bed of "dense" by LAMMPS when ``lmp`` is on the PATH (the peer's bed), else
+by pavedem (``--bed-engine``; printed as ``bed=...``).
+
+Usage: python bench/settle.py [--data bench/data] [--scenario settle,dense] [--n 1000,10000,40000]
+       [--threads 1,2] [--steps K] [--dump-after K FILE] [--bed-engine lammps|pavedem] [--record]
 """
 
 from __future__ import annotations
@@ -23,6 +27,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import peer_data  # noqa: E402
+from _record import add_record_options, write_record  # noqa: E402
 from lammps_data import read_lammps_data  # noqa: E402
 
 from pavedem.dem import ContactModel, Velocity, World  # noqa: E402
@@ -63,9 +69,15 @@ def dump(path: Path, ids, w: World) -> None:
             out.writerow([int(i)] + [repr(float(v)) for v in (pos[k, 0], pos[k, 1], vel[k, 0], vel[k, 1], vel[k, 2])])
 
 
-def run_case(datadir: Path, scenario: str, n: int, threads: int, steps: int | None, dump_after=None) -> dict:
-    fname = f"{'settle' if scenario == 'settle' else 'bed'}_{n}.data"
-    data = read_lammps_data(datadir / fname)
+def run_case(datadir: Path, scenario: str, n: int, threads: int | None, steps: int | None, dump_after=None,
+             bed_engine: str | None = None) -> dict:
+    if scenario == "settle":
+        path = peer_data.settle_file(datadir, n)
+    elif scenario == "dense":
+        path = peer_data.bed_file(datadir, n, bed_engine)
+    else:
+        raise ValueError(f"scenario {scenario!r} unknown: use 'settle' or 'dense'")
+    data = read_lammps_data(path)
     if scenario == "dense":
         data["vx"][:] = 0.0
         data["vy"][:] = 0.0
@@ -82,6 +94,7 @@ def run_case(datadir: Path, scenario: str, n: int, threads: int, steps: int | No
     loop = time.perf_counter() - t0
     return {
         "scenario": scenario,
+        **({"bed": peer_data.bed_engine(path)} if scenario == "dense" else {}),
         "N": n,
         "threads": w.threads,
         "steps": steps,
@@ -97,26 +110,31 @@ def run_case(datadir: Path, scenario: str, n: int, threads: int, steps: int | No
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=Path(__file__).resolve().parents[1].parent / "shared" / "bench" / "data",
-                    help="folder with settle_N.data and bed_N.data (default ../shared/bench/data)")
+    ap.add_argument("--data", type=Path, default=peer_data.DATA,
+                    help="folder of settle_N.data and bed_N.data, made there on first use (default bench/data)")
     ap.add_argument("--scenario", default="settle,dense")
     ap.add_argument("--n", default="1000,10000,40000")
     ap.add_argument("--threads", default="1,2")
     ap.add_argument("--steps", type=int, default=None, help="override the scenario's step count")
     ap.add_argument("--dump-after", nargs=2, metavar=("K", "FILE"), default=None,
                     help="write id, x, y, vx, vy, omega of every disc after K steps as CSV and stop")
+    ap.add_argument("--bed-engine", choices=("lammps", "pavedem"), default=None,
+                    help="engine that settles a missing bed_N.data (default: lammps if lmp is on the PATH, else pavedem)")
+    add_record_options(ap)
     args = ap.parse_args(argv)
-    if not args.data.is_dir():
-        ap.error(f"data folder {args.data} not found: pass --data PATH/TO/shared/bench/data")
+    results = []
     for scenario in args.scenario.split(","):
         for n in map(int, args.n.split(",")):
             if args.dump_after:
-                r = run_case(args.data, scenario, n, 1, None, args.dump_after)
+                r = run_case(args.data, scenario, n, 1, None, args.dump_after, args.bed_engine)
                 print(f"scenario={scenario} N={n} dumped={r['dumped']} after={r['steps']}")
                 continue
             for threads in map(int, args.threads.split(",")):
-                r = run_case(args.data, scenario, n, threads, args.steps)
+                r = run_case(args.data, scenario, n, threads, args.steps, bed_engine=args.bed_engine)
+                results.append(r)
                 print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in r.items()), flush=True)
+    if args.record and results:
+        write_record("settle", {"cases": results}, args.record_dir)
     return 0
 
 
