@@ -1,1 +1,62 @@
-"""pavedem.scenarios"""
+"""pavedem.scenarios: experiments stored as data.
+
+A scenario file (TOML) names the materials and contact laws, the particles (discs, or clumps drawn from the
+aggregate database for a gradation), the geometry, a list of stages, the recorders, the outputs and a seed.
+:func:`load_scenario` validates all of it before anything runs; :func:`run` executes it and writes a run
+record (manifest, series, ParaView frames, snapshots, figures); :func:`sweep` runs a grid of them on Dask.
+
+>>> from pavedem.scenarios import load_scenario, run            # doctest: +SKIP
+>>> scenario = load_scenario("scenarios/pour-discs.toml", overrides=["stages[0].count=200"])
+>>> record = run(scenario, out="runs")
+>>> record.figures["solid_fraction"], record.path
+
+New geometry, stages and analyses are plug-ins: see :mod:`pavedem.scenarios.registry`.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+#: Modules whose import registers scenario kinds (the general ones first).
+PLUGINS = ("pavedem.scenarios.builtin", "pavedem.scenarios.repose", "pavedem.scenarios.paving")
+
+_API = {
+    "Scenario": "schema", "ScenarioError": "schema", "load_scenario": "schema", "scenario_from_dict": "schema",
+    "RunRecord": "runner", "run_scenario": "runner", "resume_scenario": "runner",
+    "RunContext": "context", "register": "registry",
+    "sweep": "sweep", "SweepRecord": "sweep",
+    "Gradation": "gradation",
+}
+
+__all__ = sorted([*_API, "run", "load_plugins"])
+
+_loaded = False
+
+
+def load_plugins() -> None:
+    """Import the modules that register scenario kinds (once)."""
+    global _loaded
+    if _loaded:
+        return
+    _loaded = True
+    for name in PLUGINS:
+        if importlib.util.find_spec(name) is not None:
+            importlib.import_module(name)
+
+
+def run(scenario, out="runs", **kwargs):
+    """Run a scenario and write its run record; see :func:`pavedem.scenarios.runner.run_scenario`."""
+    from pavedem.scenarios.runner import run_scenario
+
+    return run_scenario(scenario, out, **kwargs)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _API:
+        return getattr(importlib.import_module(f"pavedem.scenarios.{_API[name]}"), name)
+    raise AttributeError(f"module 'pavedem.scenarios' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return __all__

@@ -1,0 +1,55 @@
+"""``pavedem run``: run a scenario file and write its run record."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from pavedem.scenarios.schema import ScenarioError
+
+
+def _fail(lines: list[str], code: int = 2) -> None:
+    for line in lines:
+        typer.echo(f"pavedem: error: {line}", err=True)
+    raise typer.Exit(code)
+
+
+def run_command(
+    file: Optional[Path] = typer.Argument(None, help="Scenario file (TOML).", show_default=False),
+    set_: list[str] = typer.Option([], "--set", help="Override a key: --set stages[1].lift_speed=0.05 (repeatable)."),
+    out: Path = typer.Option(Path("runs"), "--out", "-o", help="Folder that receives the run record."),
+    threads: Optional[int] = typer.Option(None, "--threads", min=1, help="Worker threads (default: all cores)."),
+    resume: Optional[Path] = typer.Option(None, "--resume", help="Continue an interrupted run from its .partial folder."),
+    check: bool = typer.Option(False, "--check", help="Only validate the file (and its database), run nothing."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+) -> None:
+    """Run a scenario FILE and write its run record (manifest, series, frames, snapshots, figures)."""
+    from pavedem.dem.world import SimulationError
+    from pavedem.scenarios.runner import resume_scenario, run_scenario
+    from pavedem.scenarios.schema import load_scenario
+
+    if (file is None) == (resume is None):
+        _fail(["give a scenario FILE, or --resume DIR to continue an interrupted run"])
+    try:
+        if resume is not None:
+            record = resume_scenario(resume, threads=threads, progress=not quiet)
+        else:
+            scenario = load_scenario(file, overrides=set_)
+            if check:
+                typer.echo(f"{file}: valid ({len(scenario.stages)} stages, hash {scenario.hash()[:12]})")
+                return
+            record = run_scenario(scenario, out, threads=threads, progress=not quiet)
+    except ScenarioError as exc:
+        _fail(exc.problems)
+    except (FileExistsError, ValueError) as exc:
+        _fail([str(exc)])
+    except SimulationError as exc:
+        _fail([f"{file or resume}: simulation failed: {exc}"], code=1)
+    typer.echo(f"run record: {record.path}")
+    for key, value in record.figures.items():
+        if isinstance(value, float):
+            typer.echo(f"  {key}: {value:.6g}")
+        elif isinstance(value, (int, str)):
+            typer.echo(f"  {key}: {value}")
