@@ -32,6 +32,7 @@ nav:
       - The DEM engine: engine.md
       - Scenarios: scenarios.md
       - Gradations: gradations.md
+      - Sweeps: sweeps.md
   - Validation: validation.md
   - Performance: performance.md
 
