@@ -16,7 +16,7 @@ Prints one line::
   the marks of :mod:`pavedem.gan.validate` (GA KS per class, abrasion effect, classifier ratio); ``inf`` when
   none passes within ``--max-minutes`` (``--keep-going`` validates the later checkpoints too). The process CPU time of the training is printed too (``# cpu_min``),
   so a run on a shared machine can be judged. Checkpoints are validated every 100 steps up to step 1000, then
-  every 250 (``--validate-every``; the closest checkpoints came early). Each log line has the step, training
+  every 250 (``--validate-every``). Each log line has the step, training
   wall and CPU minutes, the classes within the GA allowance, the worst KS over its allowance, the abrasion
   check and the generated before-minus-after median GA per size class.
 
@@ -141,7 +141,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--max-minutes", type=float, default=20.0)
     ap.add_argument("--validate-every", type=str, default="100:1000,250",
-                    help="generator steps between validations: N, or a schedule 'N:STEP,M' (every N up to STEP, then every M; default: every 100 to step 1000, where the closest checkpoints were, then every 250)")  # fmt: skip
+                    help="generator steps between validations: N, or a schedule 'N:STEP,M' (every N up to STEP, then every M; default: every 100 to step 1000, then every 250)")  # fmt: skip
     ap.add_argument("--n-per-class", type=int, default=500, help="generated images per class in each validation")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--compare-raw", action="store_true",
