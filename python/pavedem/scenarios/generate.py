@@ -305,7 +305,11 @@ def _resolve_database(database: Any) -> Path:
     if database is None:
         raise GenerationError("database = None: clumps need a database file (or 'sample' for the built-in one)")
     if isinstance(database, str) and database == "sample":
-        return sample_database()
+        try:
+            return sample_database()
+        except Exception as exc:  # noqa: BLE001  any failure of the build is reported as one line
+            text = " ".join(str(exc).split()) or type(exc).__name__
+            raise GenerationError(f"database = 'sample': the built-in sample database could not be built ({text})") from exc
     return Path(database)
 
 
