@@ -118,10 +118,19 @@ def test_sweep_on_two_workers_records_failures_and_reuses_points(tmp_path):
     assert manifest["counts"] == {"done": 4, "reused": 0, "failed": 4}
     assert manifest["vary_paths"]["rolling_friction"] == ["contacts[0].rolling_friction", "contacts[1].rolling_friction"]
 
-    # a rerun reuses the complete records (untouched) and runs only the failed points again
+    assert manifest["figure"] == "figures/sweep.png" and (out / "figures" / "sweep.png").stat().st_size > 10_000
+
+    # a rerun reuses the complete records (untouched) and runs only the failed points again, here on an
+    # existing cluster named by its scheduler address
+    from distributed import LocalCluster
+
     stamps = {r["name"]: (Path(r["record"]) / "manifest.json").stat().st_mtime_ns for r in done}
-    again = sweep(shipped("pour-discs"), vary, 2, out, workers=2, progress=False, overrides=TINY)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        again = sweep(shipped("pour-discs"), vary, 2, out, scheduler=cluster.scheduler_address, progress=False,
+                      overrides=TINY)
     assert again.manifest["counts"] == {"done": 0, "reused": 4, "failed": 4}
+    assert again.manifest["cluster"]["scheduler"] == cluster.scheduler_address
+    assert again.manifest["cluster"]["local"] is False and again.manifest["cluster"]["workers"] == 1
     for r in again.points:
         if r["name"] in stamps:
             assert r["status"] == "reused" and r["worker"] is None

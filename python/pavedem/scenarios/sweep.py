@@ -17,6 +17,7 @@ The sweep folder::
     points.csv        the same table as CSV
     summary.parquet   the numeric figures per combination of the parameters: mean and standard deviation over
     summary.csv       the seeds (``<figure>.mean``, ``<figure>.std``), with the number of completed seeds
+    figures/sweep.png the runs' figures (mean +- standard deviation) against the first varied key
     points/           the run record of every point, named ``<params>-seed<seed>-<hash8>``
     errors/           the traceback of every failed point
 
@@ -454,6 +455,63 @@ def _summary(rows: list[dict[str, Any]], keys: list[str], figure_names: list[str
     return out
 
 
+#: Run figures that describe the run rather than its result (left out of the sweep's figure).
+_BOOKKEEPING = {"bodies", "elements", "steps", "t_end_s", "dt_s", "critical_dt_s", "element_steps_per_s"}
+
+
+def plot_summary(summary: list[dict[str, Any]], keys: list[str], figures: list[str], path: Path,
+                 title: str = "") -> Optional[Path]:
+    """The sweep's figure: each run figure's mean +- standard deviation over the seeds against the first
+    varied key (numeric values on a numeric axis), one line per combination of the other keys.
+
+    Returns the PNG path, or ``None`` when no figure has a numeric mean.
+    """
+    panels = [f for f in figures if f not in _BOOKKEEPING and any(f"{f}.mean" in r for r in summary)][:9]
+    if not panels or not keys:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    xkey, others = keys[0], keys[1:]
+    xs = list(dict.fromkeys(json.dumps(r[xkey], default=str) for r in summary))
+    numeric = all(isinstance(r[xkey], (int, float)) and not isinstance(r[xkey], bool) for r in summary)
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for r in summary:
+        groups.setdefault(", ".join(f"{k}={r[k]}" for k in others), []).append(r)
+    cols = min(3, len(panels))
+    rows = math.ceil(len(panels) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), dpi=110, squeeze=False)
+    for ax, name in zip(axes.flat, panels):
+        for label, members in groups.items():
+            pts = [(m[xkey] if numeric else xs.index(json.dumps(m[xkey], default=str)), m.get(f"{name}.mean"),
+                    m.get(f"{name}.std")) for m in members if m.get(f"{name}.mean") is not None]
+            if not pts:
+                continue
+            pts.sort(key=lambda t: t[0])
+            x, y, e = zip(*pts)
+            err = [0.0 if (v is None or math.isnan(v)) else v for v in e]
+            ax.errorbar(x, y, yerr=err, marker="o", ms=4, capsize=3, label=label or None)
+        ax.set_xlabel(xkey)
+        ax.set_title(name, fontsize=10)
+        if not numeric:
+            ax.set_xticks(range(len(xs)), [json.loads(v) if v.startswith('"') else v for v in xs])
+        if others and ax is axes.flat[0]:
+            ax.legend(fontsize=7)
+    for ax in list(axes.flat)[len(panels):]:
+        ax.set_visible(False)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
 # ------------------------------------------------------------------------------------------ the sweep
 
 def _client(scheduler: Optional[str], workers: Optional[int]):
@@ -581,10 +639,12 @@ def sweep(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds: Union
     errors_dir = out / "errors"
     rows: list[dict[str, Any]] = []
     figure_names: dict[str, None] = {}
+    run_figures: dict[str, None] = {}  # the runs' own figures (not the stages'), for the sweep's figure
     for p in points:
         res = results[p.scenario_hash]
         figs = _figures_of(res["manifest"])
         figure_names.update(dict.fromkeys(figs))
+        run_figures.update(dict.fromkeys((res["manifest"] or {}).get("figures", {})))
         if res["status"] == "failed" and res.get("traceback"):
             errors_dir.mkdir(exist_ok=True)
             (errors_dir / f"{p.name}.txt").write_text(res["traceback"])
@@ -596,8 +656,11 @@ def sweep(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds: Union
     _write_table(table, out, "points")
     keys = list(paths)
     summary = _summary(rows, keys, list(figure_names))
+    plot = None
     if summary:
         _write_table(_table(summary), out, "summary")
+        plot = plot_summary(summary, keys, [f for f in run_figures if f not in keys], out / "figures" / "sweep.png",
+                            title=f"{base.name}: mean and standard deviation over {len(set(p.seed for p in points))} seeds")
     counts = {s: sum(r["status"] == s for r in rows) for s in ("done", "reused", "failed")}
     manifest = {
         "pavedem_version": __version__, "git_revision": git_revision(), "machine": machine_info(),
@@ -606,7 +669,7 @@ def sweep(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds: Union
         "source": str(scenario_or_path) if not hasattr(scenario_or_path, "resolved") else None,
         "overrides": list(overrides), "vary": {k: list(v) for k, v in vary.items()}, "vary_paths": paths,
         "seeds": sorted({p.seed for p in points}), "points": len(points), "distinct_runs": len({p.scenario_hash for p in points}),
-        "counts": counts, "cluster": cluster_info,
+        "counts": counts, "cluster": cluster_info, "figure": str(plot.relative_to(out)) if plot else None,
         "timings_s": {"validate": t_valid, "cluster_start": t_cluster, "run": t_run,
                       "total": time.perf_counter() - t_start},
     }
