@@ -326,6 +326,10 @@ class _Candidates:
     classes: list[tuple[float, float] | None]
     labels_present: dict[str, list[str]]
 
+    def __post_init__(self) -> None:
+        self.lo = np.array([c[0] if c else np.inf for c in self.classes])
+        self.hi = np.array([c[1] if c else -np.inf for c in self.classes])
+
     def class_names(self) -> list[str]:
         names = sorted({r["size_class"] for r in self.rows if r["size_class"]}, key=lambda s: (parse_size_class(s) or (math.inf,))[0])
         return names
@@ -386,8 +390,9 @@ def _load_candidates(database: Any, where: Mapping[str, Any] | None, method: str
     return _Candidates(path, rows, [parse_size_class(r["size_class"]) for r in rows], present)
 
 
-def _serving(cands: _Candidates, size: float) -> list[int]:
-    return [i for i, c in enumerate(cands.classes) if c is not None and c[0] <= size <= c[1]]
+def _serving(cands: _Candidates, size: float) -> np.ndarray:
+    """Indices of the candidate rows whose size class contains ``size`` (bounds inclusive)."""
+    return np.flatnonzero((cands.lo <= size) & (size <= cands.hi))
 
 
 def _unserved_message(cands: _Candidates, size: float, where: Mapping[str, Any] | None, method: str) -> str:
@@ -486,12 +491,12 @@ def make_particles(
     from pavedem.database.store import unblob
 
     cands = _load_candidates(database, where, method)
-    everything = list(range(len(cands.rows)))
+    everything = np.arange(len(cands.rows))
     rng = np.random.default_rng([int(seed), 0x7E3])
     picks = np.empty(n, dtype=np.int64)
     for k, d in enumerate(sizes):
         pool = _serving(cands, float(d))
-        if not pool:
+        if len(pool) == 0:
             if class_match:
                 raise GenerationError(_unserved_message(cands, float(d), where, method))
             pool = everything
@@ -564,7 +569,7 @@ def check_database(
     problems = []
     if sizes_mm is not None:
         sizes = np.unique(np.asarray(sizes_mm, dtype=np.float64).ravel())
-        bad = [float(d) for d in sizes if not _serving(cands, float(d))]
+        bad = [float(d) for d in sizes if len(_serving(cands, float(d))) == 0]
         if bad:
             msg = _unserved_message(cands, bad[0], where, method)
             if len(bad) > 1:
