@@ -191,7 +191,7 @@ def test_template_choice_is_seeded_and_filtered(gen_db):
     assert {lab["abrasion"] for lab in after.labels} == {"after"}
 
 
-def test_unserved_sizes_and_bad_databases(gen_db, gen_db_unlabelled, gen_db_no_templates, gen_db_empty, tmp_path):
+def test_unserved_sizes_and_bad_databases(gen_db, gen_db_unlabelled, tmp_path):
     with pytest.raises(GenerationError, match=r"size 3 mm: no bubblepack template of a size class containing it .*"
                                               r"size classes present: \['5.6-8', '8-11.2'\]") as exc:
         make_particles("clumps", [9.0, 3.0], seed=0, density=2650.0, database=gen_db)
@@ -287,7 +287,7 @@ def test_placement_without_overlap_and_in_the_world(kind, gen_db):
     assert not np.array_equal(x, place_particles(ps, region, seed=10)[0])
 
 
-def test_placement_errors(gen_db):
+def test_placement_errors():
     from pavedem.dem import World
 
     ps = make_particles("discs", draw_sizes(SERVED, 8, count=200), seed=0, density=2650.0)
