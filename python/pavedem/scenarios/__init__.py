@@ -16,6 +16,8 @@ New geometry, stages and analyses are plug-ins: see :mod:`pavedem.scenarios.regi
 from __future__ import annotations
 
 import importlib
+import importlib.util
+from pathlib import Path
 from typing import Any
 
 #: Modules whose import registers scenario kinds (the general ones first).
@@ -29,7 +31,19 @@ _API = {
     "Gradation": "gradation",
 }
 
-__all__ = sorted([*_API, "run", "load_plugins"])
+__all__ = sorted([*_API, "run", "load_plugins", "shipped", "LIBRARY"])
+
+#: The scenario files shipped with pavedem (``scenarios/`` in the repository links here).
+LIBRARY = Path(__file__).resolve().parent / "library"
+
+
+def shipped(name: str) -> Path:
+    """Path of a shipped scenario file by name (``"pour-discs"`` or ``"pour-discs.toml"``)."""
+    path = LIBRARY / (name if name.endswith(".toml") else f"{name}.toml")
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in LIBRARY.glob("*.toml")))
+        raise FileNotFoundError(f"no shipped scenario {name!r}; shipped: {known}")
+    return path
 
 _loaded = False
 

@@ -123,11 +123,12 @@ class Fill(StageSpec):
         gradation = gradation_of(sc)
         rng = ctx.rng()
         size_seed, template_seed, place_seed = (int(s) for s in rng.integers(0, 2**31 - 1, size=3))
-        sizes = draw_sizes(gradation, size_seed, count=self.count, solid_area_m2=self.target_area(),
-                           cutoff_mm=p.cutoff_mm)
+        sizes, info = draw_sizes(gradation, size_seed, count=self.count, solid_area_m2=self.target_area(),
+                                 cutoff_mm=p.cutoff_mm, area_factor=p.area_factor, return_info=True)
         pset = make_particles(p.kind, sizes, seed=template_seed, density=sc.density(p.material),
                               thickness=sc.engine.thickness, database=database_path(sc), where=p.where or None,
-                              method=p.method, class_match=p.class_match)
+                              method=p.method, class_match=p.class_match, cutoff_mm=p.cutoff_mm,
+                              dropped_mass_fraction=info["dropped_fraction"])
         x0, x1, y0, y1 = self.region
         if y1 == 0:
             loose = float(np.sum(np.pi * pset.radius_m**2)) / 0.45

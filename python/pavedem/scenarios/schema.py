@@ -129,6 +129,8 @@ class ParticlesConfig(_Strict):
     material: str = "aggregate"
     gradation: Union[str, GradationTable] = Field("5/8", description="built-in name, CSV path or inline table")
     cutoff_mm: float = Field(0.0, ge=0, description="sizes below this are left out (fines, mortar) [mm]")
+    area_factor: float = Field(1.0, gt=0, le=1, description="nominal solid area over the circumscribed circle's, "
+                               "for a solid-area target; keep it equal for disc and clump runs (same sizes)")
     database: str = Field("sample", description="'sample' (the built-in generated database) or a path")
     where: dict[str, Union[str, list[str]]] = Field(default_factory=dict, description="label filters, e.g. source")
     method: Literal["bubblepack", "edt"] = "bubblepack"
@@ -331,7 +333,10 @@ def _format_errors(source: str, exc: ValidationError, model: type[Scenario]) -> 
         loc = [p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-"))]
         path = _key_path(loc) or "(top level)"
         unit = _unit(_field_description(model, loc))
-        if err["type"] == "missing":
+        if err["type"] in ("union_tag_invalid", "union_tag_not_found"):
+            tag = (err.get("ctx") or {}).get("tag")
+            lines.append(f"{source}: {path}.kind = {_format_value(tag)}: {_expected(err, unit)}")
+        elif err["type"] == "missing":
             lines.append(f"{source}: {path}: {_expected(err, unit)}")
         else:
             lines.append(f"{source}: {path} = {_format_value(err.get('input'))}: {_expected(err, unit)}")
