@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 import typer
@@ -46,6 +47,11 @@ def test_grid_expands_aliases_and_seeds():
     _, pts, paths = expand_grid(shipped("pour-discs"), {"friction": [0.3], "kind": ["discs"]}, [7], TINY)
     assert paths == {"friction": ["contacts[0].friction"], "kind": ["particles.kind"]}
     assert [c["friction"] for c in pts[0].data["contacts"]] == [0.3, 0.5] and pts[0].seed == 7
+    # no vary key: the seeds alone; numpy arrays of values are lists
+    _, pts, _ = expand_grid(shipped("pour-discs"), {}, 2, TINY)
+    assert [p.seed for p in pts] == [base.seed, base.seed + 1] and pts[0].name.startswith("seed1-")
+    _, pts, _ = expand_grid(shipped("pour-discs"), {"rolling_friction": np.array([0.25, 0.5])}, 1, TINY)
+    assert [p.params["rolling_friction"] for p in pts] == [0.25, 0.5]
 
 
 def test_bad_grid_fails_before_anything_runs(tmp_path):

@@ -276,6 +276,7 @@ def expand_grid(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds:
         if not seed_list or any(s < 0 for s in seed_list) or len(set(seed_list)) != len(seed_list):
             problems.append(f"seeds = {list(seeds)}: expected distinct seeds >= 0 (at least one)")
     paths: dict[str, list[str]] = {}
+    vary = {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in vary.items()}  # numpy arrays too
     for key, values in vary.items():
         if key == "seed":
             problems.append("vary seed: give the seeds with seeds= (--seeds N or --seeds 1,2,3), not as a vary key")
@@ -298,7 +299,7 @@ def expand_grid(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds:
     for combo in itertools.product(*(vary[k] for k in keys)):
         params = dict(zip(keys, combo))
         changes = [(parse_overrides([f"{p}=0"])[0][0], value) for k, value in params.items() for p in paths[k]]
-        label = ", ".join(f"{k}={v!r}" for k, v in params.items())
+        label = ", ".join(f"{k}={v!r}" for k, v in params.items()) or "the seeds"
         for seed in seed_list:
             try:
                 point_data = _apply_overrides(data, [*changes, (["seed"], seed)], source)
@@ -571,6 +572,7 @@ def sweep(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds: Union
     if workers is not None and workers < 1:
         raise ValueError(f"workers = {workers}: expected >= 1")
     t_start = time.perf_counter()
+    vary = {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in vary.items()}
     base, points, paths = expand_grid(scenario_or_path, vary, seeds, overrides)
     t_valid = time.perf_counter() - t_start
     out = Path(out).resolve()
@@ -590,7 +592,7 @@ def sweep(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds: Union
             todo.setdefault(p.scenario_hash, p)  # identical points run once
 
     cluster_info: dict[str, Any] = {"scheduler": scheduler, "workers": None, "threads_per_run": threads_per_worker}
-    t_cluster = t_run = 0.0
+    t_cluster = t_run = t_close = 0.0
     if todo:
         t0 = time.perf_counter()
         client, cluster = _client(scheduler, workers)
@@ -631,9 +633,11 @@ def sweep(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds: Union
                 bar.close()
             t_run = time.perf_counter() - t0
         finally:
+            t0 = time.perf_counter()
             client.close()
             if cluster is not None:
                 cluster.close()
+            t_close = time.perf_counter() - t0
 
     # the sweep record
     errors_dir = out / "errors"
@@ -670,7 +674,7 @@ def sweep(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds: Union
         "overrides": list(overrides), "vary": {k: list(v) for k, v in vary.items()}, "vary_paths": paths,
         "seeds": sorted({p.seed for p in points}), "points": len(points), "distinct_runs": len({p.scenario_hash for p in points}),
         "counts": counts, "cluster": cluster_info, "figure": str(plot.relative_to(out)) if plot else None,
-        "timings_s": {"validate": t_valid, "cluster_start": t_cluster, "run": t_run,
+        "timings_s": {"validate": t_valid, "cluster_start": t_cluster, "run": t_run, "cluster_close": t_close,
                       "total": time.perf_counter() - t_start},
     }
     from pavedem.manifest import atomic_write_text
@@ -697,7 +701,10 @@ def sweep_command(
     check: bool = typer.Option(False, "--check", help="Only expand and validate the grid, run nothing."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
-    """Run a grid of a scenario FILE on Dask: one run record per point, one table of every point's figures."""
+    """Run a grid of a scenario FILE on Dask: one run record per point, one table of every point's figures.
+
+    Without --vary the points are the seeds alone.
+    """
     from pavedem.errors import BadInputError, RuntimeFailure
     from pavedem.scenarios.schema import ScenarioError
 
@@ -711,9 +718,6 @@ def sweep_command(
         seed_arg: Union[int, list[int]] = [int(s) for s in text.split(",")] if "," in text else int(text)
     except ValueError:
         raise BadInputError(f"--seeds {seeds!r}: expected a number of seeds (3) or a list of seeds (1,2,5)") from None
-    if not vary:
-        raise BadInputError("no --vary given; name at least one key and its values, e.g. "
-                            "--vary rolling_friction=0.25,0.5")
     try:
         grid = parse_vary(vary)
         if check:
