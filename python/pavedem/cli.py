@@ -2,6 +2,12 @@
 
 Each pipeline stage owns its sub-command group in ``pavedem/<stage>/cli.py``; this module only
 assembles them. Heavy imports happen inside the commands, so ``pavedem --help`` stays fast.
+
+Errors follow one policy (:mod:`pavedem.errors`, ``docs/reliability.md``): ``app`` is a
+:class:`pavedem.errors.PolicyGroup`, so every command added to it -- with ``@app.command()`` or
+``app.add_typer`` -- prints an expected failure as one line ``pavedem: error: ...`` and exits 2 (usage or
+bad input) or 1 (runtime failure), without a traceback unless ``pavedem --debug``. Commands only raise:
+a :class:`pavedem.errors.PavedemError` (or the library's own error types) for an expected failure.
 """
 
 from __future__ import annotations
@@ -14,8 +20,9 @@ from typing import Optional
 import typer
 
 from pavedem import __version__
+from pavedem.errors import policy_typer
 
-app = typer.Typer(
+app = policy_typer(
     name="pavedem",
     help="Aggregate images -> shape indices -> DEM templates -> database -> GAN -> 2D DEM scenarios.",
     no_args_is_help=True,
@@ -35,6 +42,22 @@ for _name, _module, _attr in _GROUPS:
         continue
     app.add_typer(getattr(importlib.import_module(_module), _attr), name=_name)
 
+# (command, module, function): single commands of the scenario stage and the report.
+_COMMANDS = [
+    ("run", "pavedem.scenarios.cli", "run_command"),
+    ("sweep", "pavedem.scenarios.sweep", "sweep_command"),
+    ("calibrate", "pavedem.scenarios.repose", "calibrate_command"),
+    ("compare", "pavedem.scenarios.compare", "compare_command"),
+    ("report", "pavedem.report", "report_command"),
+]
+
+for _name, _module, _attr in _COMMANDS:
+    if importlib.util.find_spec(_module) is None:
+        continue
+    _fn = getattr(importlib.import_module(_module), _attr, None)
+    if _fn is not None:
+        app.command(_name)(_fn)
+
 
 def _version_callback(value: bool) -> None:
     if value:
@@ -46,6 +69,9 @@ def _version_callback(value: bool) -> None:
 def main(
     version: Optional[bool] = typer.Option(
         None, "--version", callback=_version_callback, is_eager=True, help="Show the version and exit."
+    ),
+    debug: bool = typer.Option(
+        False, "--debug", help="Show the full traceback of a failure (also: PAVEDEM_DEBUG=1).", show_default=False
     ),
 ) -> None:
     """pavedem command line."""

@@ -27,7 +27,7 @@ def run(*args: str, code: int = 0):
 
 def test_cli_commands_end_to_end(tmp_path, analysis_dir, other_analysis_dir):
     path = tmp_path / "cli.sqlite"
-    assert "schema version 1" in run("init", path)
+    assert "schema version 2" in run("init", path)
     out = run("import", path, analysis_dir, "--no-progress", "--distance", "160")
     assert "imported 32 particles, 32 templates" in out and "coverage min" in out
     assert "skipped 32 particles of 4 image(s)" in run("import", path, analysis_dir, "--no-progress")

@@ -88,7 +88,7 @@ def test_newer_schema_is_refused_and_left_untouched(db_copy):
     con.close()
     before = db_copy.read_bytes()
     for call in (lambda: db.query(db_copy), lambda: db.check_db(db_copy), lambda: db.init_db(db_copy)):
-        with pytest.raises(db.DatabaseError, match=r"schema version 99, written by a newer pavedem.*up to 1"):
+        with pytest.raises(db.DatabaseError, match=r"schema version 99, written by a newer pavedem.*up to 2"):
             call()
     assert db_copy.read_bytes() == before
 
@@ -194,20 +194,20 @@ def test_a_second_writer_gets_a_clear_message_while_one_holds_the_database(db_co
 def test_migrations_run_in_order_on_open_and_readers_ask_for_them(db_copy, monkeypatch):
     import pavedem.database.schema as schema
 
-    monkeypatch.setattr(schema, "SCHEMA_VERSION", 2)
-    monkeypatch.setitem(schema.MIGRATIONS, 2, "ALTER TABLE particles ADD COLUMN colour TEXT")
-    with pytest.raises(db.DatabaseError, match="older than 2; run `pavedem db init"):
+    monkeypatch.setattr(schema, "SCHEMA_VERSION", 3)
+    monkeypatch.setitem(schema.MIGRATIONS, 3, "ALTER TABLE particles ADD COLUMN colour TEXT")
+    with pytest.raises(db.DatabaseError, match="older than 3; run `pavedem db init"):
         schema.connect(db_copy, migrate=False)
-    assert schema.init_db(db_copy) == 2
+    assert schema.init_db(db_copy) == 3
     con = sqlite3.connect(db_copy)
     cols = [r[1] for r in con.execute("PRAGMA table_info(particles)")]
     n = con.execute("SELECT count(*) FROM particles").fetchone()[0]
     con.close()
     assert "colour" in cols and n == 32  # migrated, nothing lost
-    monkeypatch.setitem(schema.MIGRATIONS, 3, "ALTER TABLE particles ADD COLUMN broken REFERENCES")
-    monkeypatch.setattr(schema, "SCHEMA_VERSION", 3)
-    with pytest.raises(db.DatabaseError, match="to schema version 3 failed.*left at version 2"):
+    monkeypatch.setitem(schema.MIGRATIONS, 4, "ALTER TABLE particles ADD COLUMN broken REFERENCES")
+    monkeypatch.setattr(schema, "SCHEMA_VERSION", 4)
+    with pytest.raises(db.DatabaseError, match="to schema version 4 failed.*left at version 3"):
         schema.init_db(db_copy)  # a failing migration is rolled back ...
     con = sqlite3.connect(db_copy)
-    assert con.execute("PRAGMA user_version").fetchone()[0] == 2  # ... and the version stays
+    assert con.execute("PRAGMA user_version").fetchone()[0] == 3  # ... and the version stays
     con.close()

@@ -184,11 +184,14 @@ pub fn histogram<'py>(py: Python<'py>, a: PyReadonlyArray2<f32>, lo: f32, k: f32
 }
 
 /// Decode PNG bytes into a uint8 / uint16 array (H, W) or (H, W, C); None for layouts left to Pillow
-/// (palette, grey with alpha, 16-bit colour, under 8 bits, animation). Corrupt data raises ValueError.
+/// (palette, grey with alpha, 16-bit colour, under 8 bits, animation). Corrupt data raises ValueError;
+/// a header over `max_pixels` (width x height, checked before allocating) raises ValueError whose
+/// message starts with "pixel limit: ".
 #[pyfunction]
-pub fn decode_png<'py>(py: Python<'py>, data: &[u8]) -> PyResult<Option<Bound<'py, PyAny>>> {
+#[pyo3(signature = (data, max_pixels=100_000_000))]
+pub fn decode_png<'py>(py: Python<'py>, data: &[u8], max_pixels: u64) -> PyResult<Option<Bound<'py, PyAny>>> {
     use imaging_kernels::png_decode::Pixels;
-    let Some((px, h, w, c)) = py.allow_threads(|| imaging_kernels::png_decode::decode_png(data)).map_err(PyValueError::new_err)? else {
+    let Some((px, h, w, c)) = py.allow_threads(|| imaging_kernels::png_decode::decode_png(data, max_pixels)).map_err(PyValueError::new_err)? else {
         return Ok(None);
     };
     let shape: Vec<usize> = if c == 1 { vec![h, w] } else { vec![h, w, c] };

@@ -1,7 +1,8 @@
 """``pavedem db``: the aggregate database from the command line. Every command takes the FILE first.
 
 Errors (a missing, foreign, corrupt or newer database, bad input) print one clear line and exit with
-status 2; ``check`` exits with status 1 when it finds problems.
+status 2 (:mod:`pavedem.errors`); ``check`` exits with status 1 when it finds problems, as does a database
+held by another writer.
 """
 
 from __future__ import annotations
@@ -12,7 +13,9 @@ from typing import Any, Callable, List, Optional
 
 import typer
 
-db_app = typer.Typer(
+from pavedem.errors import policy_typer
+
+db_app = policy_typer(
     name="db",
     help="The DEM aggregate database (SQLite): init | import | list | show | query | stats | export | check.",
     no_args_is_help=True,
@@ -23,19 +26,16 @@ FILE = typer.Argument(..., help="The database file (e.g. aggregates.sqlite).", d
 
 
 def _run(fn: Callable[[], Any]) -> Any:
-    """Run a command body; turn expected failures into one message and exit status 2."""
+    """Run a command body; an SQLite failure becomes a :class:`DatabaseError` (every other expected failure
+    is already one, or a ``ValueError`` / ``OSError``, which :mod:`pavedem.errors` reports as one line)."""
     import sqlite3
 
     from pavedem.database.schema import DatabaseError
 
     try:
         return fn()
-    except (DatabaseError, ValueError, OSError) as exc:
-        typer.secho(f"error: {exc}", err=True, fg=typer.colors.RED)
-        raise typer.Exit(2) from None
     except sqlite3.DatabaseError as exc:
-        typer.secho(f"error: the database is damaged or unreadable ({exc}); run `pavedem db check FILE`", err=True, fg=typer.colors.RED)
-        raise typer.Exit(2) from None
+        raise DatabaseError(f"the database is damaged or unreadable ({exc}); run `pavedem db check FILE`") from None
 
 
 def _parse_where(items: List[str]) -> dict[str, Any]:

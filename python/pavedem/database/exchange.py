@@ -20,6 +20,7 @@ import sqlite3
 from pathlib import Path
 from typing import Any
 
+from pavedem.database.checksum import fill_checksums
 from pavedem.database.schema import SCHEMA_VERSION, DatabaseError, connect, transaction
 from pavedem.database.store import blob, unblob
 from pavedem.manifest import atomic_write_text
@@ -51,7 +52,7 @@ def _dump(con) -> dict[str, Any]:
 
 def export_json(db_path: str | Path, out: str | Path) -> Path:
     """Write the whole database as JSON (see the module notes); returns the file."""
-    con = connect(db_path, migrate=False)
+    con = connect(db_path, readonly=True)
     try:
         doc = _dump(con)
     finally:
@@ -97,8 +98,15 @@ def import_json(db_path: str | Path, json_path: str | Path) -> dict[str, int]:
                             vals[cols.index(col)] = blob(d[col])
                     values.append(vals)
                 con.executemany(f"INSERT INTO {table} ({', '.join(cols)}) VALUES ({', '.join('?' * len(cols))})", values)
+            fill_checksums(con)  # rows of an export from schema version 1 have none
     except sqlite3.Error as exc:
         raise DatabaseError(f"{json_path} does not fit the database schema ({exc}); nothing was imported") from None
+    except (TypeError, KeyError, AttributeError, ValueError, OverflowError) as exc:
+        if isinstance(exc, DatabaseError):
+            raise
+        raise DatabaseError(
+            f"{json_path} is not a well-formed pavedem database export ({type(exc).__name__}: {exc}); nothing was imported"
+        ) from None
     return counts
 
 
@@ -111,7 +119,7 @@ def _templates(con, method: str):
 
 def export_csv(db_path: str | Path, out: str | Path, method: str = "bubblepack") -> Path:
     """One CSV row per particle: labels, sieve size, every index (a column each), template summary."""
-    con = connect(db_path, migrate=False)
+    con = connect(db_path, readonly=True)
     try:
         names = [r[0] for r in con.execute("SELECT DISTINCT name FROM indices ORDER BY name")]
         tcols = ["n_pebbles", "coverage", "outside_fraction", "hausdorff_rel", "d_circumscribed_mm", "area_mm2", "polar_inertia_mm4"]
@@ -148,7 +156,7 @@ def export_pfc2d(db_path: str | Path, out: str | Path, method: str = "bubblepack
     with ``program call 'FILE'``; pebbles are ``r x y`` about the centroid, ``volume`` is the outline
     area per unit thickness and ``inertia`` its polar moment per unit density.
     """
-    con = connect(db_path, migrate=False)
+    con = connect(db_path, readonly=True)
     try:
         lines = [
             "; pavedem clump templates for PFC2D (bubble pack / EDT of image outlines)",
@@ -171,7 +179,7 @@ def export_pfc2d(db_path: str | Path, out: str | Path, method: str = "bubblepack
 
 def export_yade(db_path: str | Path, out: str | Path, method: str = "bubblepack") -> Path:
     """Yade ``textClumps`` file (``#format x_y_z_r_clumpId``, metres, z = 0), templates in a row along x."""
-    con = connect(db_path, migrate=False)
+    con = connect(db_path, readonly=True)
     try:
         lines = [
             f"# pavedem clump templates ({method}), metres; load with yade.ymport.textClumps(FILE)",
@@ -195,7 +203,7 @@ def export_gallery(db_path: str | Path, out: str | Path, method: str = "bubblepa
     from pavedem.shape.clump import principal_frame
     from pavedem.shape.clump_plot import plot_templates
 
-    con = connect(db_path, migrate=False)
+    con = connect(db_path, readonly=True)
     try:
         rows = con.execute(
             "SELECT p.uuid, p.contour, p.mineral, p.size_class, p.abrasion, t.pebbles, t.coverage FROM templates t "

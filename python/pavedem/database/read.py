@@ -15,6 +15,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from pavedem.database.checksum import verify_checksums
 from pavedem.database.schema import SCHEMA_VERSION, DatabaseError, connect
 from pavedem.database.store import unblob
 
@@ -126,7 +127,7 @@ def query(
         ``uuid, image, image_sha256, particle_id, contour_key, source, model_id, mineral, size_class,
         abrasion, sieve_mm, mm_per_px, import_id, extra, indices`` (dict name -> value).
     """
-    con = connect(db_path, migrate=False)
+    con = connect(db_path, readonly=True)
     try:
         cond, args = _filters(con, where, ranges)
         sql = f"{_PARTICLE_SELECT} WHERE {cond} ORDER BY p.id"
@@ -148,7 +149,7 @@ def get_particle(db_path: str | Path, uuid: str) -> dict[str, Any]:
     """
     if len(uuid) < 6 or any(ch not in "0123456789abcdef-" for ch in uuid.lower()):
         raise DatabaseError(f"give at least 6 characters of the particle UUID (hex digits and '-'); got {uuid!r}")
-    con = connect(db_path, migrate=False)
+    con = connect(db_path, readonly=True)
     try:
         rows = con.execute(f"{_PARTICLE_SELECT} WHERE p.uuid LIKE ? LIMIT 2", (uuid.lower() + "%",)).fetchall()
         if not rows:
@@ -177,7 +178,7 @@ def stats(db_path: str | Path) -> dict[str, Any]:
         count); ``indices`` (name -> n, mean, std, min, median, max); ``templates`` (method -> n,
         pebbles_mean, pebbles_max, coverage_min, coverage_median, outside_fraction_max, hausdorff_rel_median).
     """
-    con = connect(db_path, migrate=False)
+    con = connect(db_path, readonly=True)
     try:
         out: dict[str, Any] = {
             f"n_{t}": int(con.execute(f"SELECT count(*) FROM {t}").fetchone()[0])
@@ -231,7 +232,8 @@ class CheckReport:
 
 
 def check_db(db_path: str | Path) -> CheckReport:
-    """Verify a database: schema version, SQLite integrity, foreign keys, blob shapes, label rules.
+    """Verify a database: schema version, SQLite integrity, foreign keys, blob shapes, label rules, and the
+    stored content against the checksums written at import (:mod:`pavedem.database.checksum`).
 
     Raises
     ------
@@ -239,7 +241,7 @@ def check_db(db_path: str | Path) -> CheckReport:
         The file cannot be opened as a pavedem database at all (missing, foreign, corrupt header,
         newer schema); every finer problem is listed in the report instead.
     """
-    con = connect(db_path, migrate=False)
+    con = connect(db_path, readonly=True)
     problems: list[str] = []
     counts: dict[str, int] = {}
     try:
@@ -260,6 +262,11 @@ def check_db(db_path: str | Path) -> CheckReport:
                 peb = unblob(r["pebbles"], 3)
                 if not (np.all(np.isfinite(peb)) and np.all(peb[:, 2] > 0)):
                     problems.append(f"template {r['id']}: non-finite pebbles or radius <= 0")
+            if version >= 2:
+                sums, n_bad = verify_checksums(con)
+                problems.extend(sums)
+                if n_bad > len(sums):
+                    problems.append(f"... {n_bad - len(sums)} more rows do not match their checksums")
             bad = con.execute("SELECT count(*) FROM particles p LEFT JOIN templates t ON t.particle = p.id WHERE t.id IS NULL").fetchone()[0]
             if bad:
                 counts["particles_without_template"] = int(bad)
@@ -359,7 +366,7 @@ def draw_templates(
         raise DatabaseError("sizes_mm must be a non-empty list of finite sizes > 0 (mm)")
     if size_definition not in SIZE_COLUMNS:
         raise DatabaseError(f"size_definition must be one of {sorted(SIZE_COLUMNS)}; got {size_definition!r}")
-    con = connect(db_path, migrate=False)
+    con = connect(db_path, readonly=True)
     try:
         cond, args = _filters(con, where, ranges)
         rows = con.execute(

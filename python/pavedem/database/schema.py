@@ -17,11 +17,13 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
+from pavedem.errors import PavedemError
+
 __all__ = ["APPLICATION_ID", "SCHEMA_VERSION", "DatabaseError", "connect", "init_db", "transaction"]
 
 #: "PAVD" as a 32-bit integer, written to the SQLite header.
 APPLICATION_ID = 0x50415644
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
 _V1 = """
@@ -112,12 +114,39 @@ CREATE TABLE templates (
 CREATE INDEX templates_by_method ON templates (method, particle);
 """
 
+# version 2: a SHA-256 of the stored content of every particle and template (pavedem.database.checksum),
+# written at import and verified by `pavedem db check`; rows of a version-1 file get theirs at migration.
+_V2 = """
+ALTER TABLE particles ADD COLUMN checksum TEXT;
+ALTER TABLE templates ADD COLUMN checksum TEXT;
+"""
+
 #: ``MIGRATIONS[v]`` takes a database from schema ``v - 1`` to ``v``.
-MIGRATIONS: dict[int, str] = {1: _V1}
+MIGRATIONS: dict[int, str] = {1: _V1, 2: _V2}
 
 
-class DatabaseError(Exception):
-    """A database problem explained for the user (missing, corrupt, foreign, newer schema, bad input)."""
+def _fill_v2(con: sqlite3.Connection) -> None:
+    from pavedem.database.checksum import fill_checksums
+
+    fill_checksums(con)
+
+
+#: ``AFTER_MIGRATION[v]`` runs (in the same transaction) after the SQL of ``MIGRATIONS[v]``.
+AFTER_MIGRATION = {2: _fill_v2}
+
+
+class DatabaseError(PavedemError):
+    """A database problem explained for the user (missing, corrupt, foreign, newer schema, bad input).
+
+    The command line exits 2 for it (bad input, see :mod:`pavedem.errors`); :class:`DatabaseBusyError`
+    exits 1.
+    """
+
+
+class DatabaseBusyError(DatabaseError):
+    """Another process holds the database's write lock (a runtime condition: retry later)."""
+
+    exit_code = 1
 
 
 class DuplicateImageError(DatabaseError):
@@ -129,7 +158,39 @@ def _sqlite_header(path: Path) -> bytes:
         return fh.read(100)
 
 
-def connect(path: str | Path, *, create: bool = False, migrate: bool = True) -> sqlite3.Connection:
+def _writable(path: Path) -> bool:
+    """Whether this process may write ``path`` and create files beside it (the journal, the WAL index)."""
+    import os
+
+    folder = path.parent if str(path.parent) else Path(".")
+    return os.access(folder, os.W_OK | os.X_OK) and (not path.exists() or os.access(path, os.W_OK))
+
+
+def _read_only_error(path: Path) -> DatabaseError:
+    return DatabaseError(
+        "is read-only (the file or its folder cannot be written); reading commands (list, show, query, stats, "
+        "export, check) work on it", path,
+        "to change it, copy it to a writable folder or make the file and its folder writable",
+    )  # fmt: skip
+
+
+def _open_read_only(path: Path) -> sqlite3.Connection:
+    """A read-only connection: ``mode=ro``, or ``immutable=1`` where the WAL index cannot be created (a
+    read-only folder or file system: nobody can write the file there through this path)."""
+    from urllib.parse import quote
+
+    uri = "file:" + quote(str(path.resolve()))
+    try:
+        con = sqlite3.connect(uri + "?mode=ro", uri=True, timeout=30.0, isolation_level=None)
+        con.execute("SELECT count(*) FROM sqlite_master").fetchone()
+        return con
+    except sqlite3.OperationalError:
+        if _writable(path):
+            raise
+    return sqlite3.connect(uri + "?mode=ro&immutable=1", uri=True, timeout=30.0, isolation_level=None)
+
+
+def connect(path: str | Path, *, create: bool = False, migrate: bool = True, readonly: bool = False) -> sqlite3.Connection:
     """Open a pavedem database safely.
 
     Parameters
@@ -140,6 +201,10 @@ def connect(path: str | Path, *, create: bool = False, migrate: bool = True) -> 
         Create the file when it does not exist (otherwise that is an error).
     migrate : bool
         Bring an older schema up to date (each migration in its own transaction).
+    readonly : bool
+        Open for reading only (``create`` and ``migrate`` are ignored): the file is never written, and a
+        database in a read-only folder or file system opens normally. Without it, a read-only database
+        raises a :class:`DatabaseError` saying so.
 
     Returns
     -------
@@ -165,8 +230,12 @@ def connect(path: str | Path, *, create: bool = False, migrate: bool = True) -> 
             f"{path} is not a pavedem database (not an SQLite file); check the path, or create a new "
             "database with `pavedem db init NEWFILE`"
         )
+    if readonly:
+        create = migrate = False
+    elif path.exists() and not _writable(path):
+        raise _read_only_error(path)
     try:
-        con = sqlite3.connect(path, timeout=30.0, isolation_level=None)
+        con = _open_read_only(path) if readonly else sqlite3.connect(path, timeout=30.0, isolation_level=None)
     except sqlite3.Error as exc:
         raise DatabaseError(f"cannot open {path}: {exc}") from None
     try:
@@ -195,12 +264,15 @@ def connect(path: str | Path, *, create: bool = False, migrate: bool = True) -> 
                     f"`pavedem db init {path}` to migrate it"
                 )
             _migrate(con, version)
-        con.execute("PRAGMA synchronous = NORMAL")
+        if not readonly:
+            con.execute("PRAGMA synchronous = NORMAL")
     except DatabaseError:
         con.close()
         raise
     except sqlite3.DatabaseError as exc:
         con.close()
+        if not readonly and ("readonly" in str(exc) or "unable to open" in str(exc)) and not _writable(path):
+            raise _read_only_error(path) from None
         raise DatabaseError(
             f"{path} is corrupt or not a database ({exc}); restore it from a copy or an export "
             "(`pavedem db import NEWFILE export.json`)"
@@ -222,7 +294,7 @@ def transaction(path: str | Path) -> Iterator[sqlite3.Connection]:
         except sqlite3.OperationalError as exc:
             if "locked" not in str(exc) and "busy" not in str(exc):
                 raise
-            raise DatabaseError(
+            raise DatabaseBusyError(
                 f"{path} is being written by another process (an import holds it for its whole duration); "
                 "wait for it to finish and retry. Readers are not blocked"
             ) from None
@@ -248,6 +320,8 @@ def _migrate(con: sqlite3.Connection, version: int) -> None:
             for statement in MIGRATIONS[target].split(";"):
                 if statement.strip():
                     con.execute(statement)
+            if target in AFTER_MIGRATION:
+                AFTER_MIGRATION[target](con)
             if target == 1:
                 con.execute(f"PRAGMA application_id = {APPLICATION_ID}")
                 con.execute(

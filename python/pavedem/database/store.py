@@ -19,6 +19,7 @@ from typing import Any, Iterable, Literal, Mapping, Sequence
 
 import numpy as np
 
+from pavedem.database.checksum import fill_checksums
 from pavedem.database.schema import DatabaseError, DuplicateImageError, transaction
 
 __all__ = ["ImportReport", "import_analysis", "read_analysis", "register_model"]
@@ -130,23 +131,70 @@ def _read_table(folder: Path) -> list[dict[str, Any]]:
         except Exception as exc:  # pyarrow raises several types for damaged files
             raise DatabaseError(f"{parquet} cannot be read ({exc}); re-run `pavedem images analyze`") from None
     if csv_path.exists():
-        import csv
-
-        with open(csv_path, newline="", encoding="utf-8") as fh:
-            rows = list(csv.DictReader(fh))
-        for row in rows:
-            for key, value in row.items():
-                if key in ("image", "contour_key", "source", "mineral", "size_class", "abrasion", "image_sha256"):
-                    continue
-                try:
-                    row[key] = float(value) if value not in ("", None) else None
-                except ValueError:
-                    pass
-        return rows
+        return _read_csv_table(csv_path)
     raise DatabaseError(
         f"{folder} holds neither particles.parquet nor particles.csv; give the output folder of "
         "`pavedem images analyze PATH --out DIR`"
     )
+
+
+#: Text columns of ``particles.csv`` (every other column is a number, or empty where undefined).
+TEXT_COLUMNS = (
+    "image", "contour_key", "source", "mineral", "size_class", "abrasion", "image_sha256", "form2d_class", "ga_class",
+)
+
+
+def _read_csv_table(csv_path: Path) -> list[dict[str, Any]]:
+    """Rows of an analysis ``particles.csv`` with its numeric columns parsed.
+
+    A column is numeric when it is not one of :data:`TEXT_COLUMNS` and at least one of its cells is a
+    number; then every non-empty cell must be one (``nan`` and ``inf`` included), else a
+    :class:`DatabaseError` names the file, the row (1-based, the header is line 1) and the column.
+    A column with no number at all is text (kept in the particle's ``extra``).
+    """
+    import csv
+
+    try:
+        with open(csv_path, newline="", encoding="utf-8") as fh:
+            reader = csv.DictReader(fh)
+            rows = list(reader)
+            header = list(reader.fieldnames or [])
+    except UnicodeDecodeError as exc:
+        raise DatabaseError(f"is not UTF-8 text ({exc.reason} at byte {exc.start})", csv_path,
+                            "re-run `pavedem images analyze` or save the table as UTF-8") from None  # fmt: skip
+    except csv.Error as exc:
+        raise DatabaseError(f"is not a valid CSV table ({exc})", csv_path, "re-run `pavedem images analyze`") from None
+    if len(set(header)) != len(header) or any(not (h or "").strip() for h in header):
+        raise DatabaseError("the header has empty or repeated column names", csv_path, "re-run `pavedem images analyze`")
+    for i, row in enumerate(rows, start=1):
+        if None in row or any(v is None for v in row.values()):
+            raise DatabaseError(
+                f"row {i} (line {i + 1}) has {'more' if None in row else 'fewer'} cells than the header has columns",
+                csv_path, "fix the row or re-run `pavedem images analyze`",
+            )  # fmt: skip
+
+    def number(value: str) -> float | None:
+        try:
+            return float(value)
+        except ValueError:
+            return None
+
+    for key in header:
+        if key in TEXT_COLUMNS:
+            continue
+        cells = [row[key].strip() for row in rows]
+        parsed = [None if c == "" else number(c) for c in cells]
+        if not any(p is not None for p in parsed):
+            continue  # a text column (or an empty one)
+        for i, (c, p) in enumerate(zip(cells, parsed), start=1):
+            if c != "" and p is None:
+                raise DatabaseError(
+                    f"row {i} (line {i + 1}), column {key!r}: {c!r} is not a number", csv_path,
+                    "fix the cell (leave it empty where the value is unknown) or re-run `pavedem images analyze`",
+                )  # fmt: skip
+        for row, p in zip(rows, parsed):
+            row[key] = p
+    return rows
 
 
 @dataclass
@@ -533,6 +581,7 @@ def import_analysis(
                 con.execute(f"INSERT INTO templates ({TEMPLATE_COLUMNS}) VALUES ({', '.join('?' * 21)})",
                             _template_row(pid, tpl))
                 fids.append(tpl.fidelity)
+        fill_checksums(con)  # of the rows just written (the others have theirs)
     fidelity = {}
     if fids:
         cov = [f["coverage"] for f in fids]

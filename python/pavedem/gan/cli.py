@@ -11,21 +11,20 @@ from typing import List, Optional
 
 import typer
 
+from pavedem.errors import policy_typer
+
 from pavedem.gan.data import MAX_SIZE_RATIO
 
-gan_app = typer.Typer(help="Conditional GAN (ACWGAN-gp) that expands the aggregate database.", no_args_is_help=True)
-
-
-def _fail(exc: Exception) -> None:
-    typer.secho(f"error: {exc}", fg=typer.colors.RED, err=True)
-    raise typer.Exit(code=1)
+gan_app = policy_typer(help="Conditional GAN (ACWGAN-gp) that expands the aggregate database.", no_args_is_help=True)
 
 
 def _need_torch() -> None:
     import importlib.util
 
+    from pavedem.errors import RuntimeFailure
+
     if importlib.util.find_spec("torch") is None:
-        _fail(RuntimeError("the GAN stage needs PyTorch: pip install 'pavedem[gan]' (or pip install torch)"))
+        raise RuntimeFailure("the GAN stage needs PyTorch", "torch", "pip install 'pavedem[gan]' (or pip install torch)")
 
 
 @gan_app.command("train")
@@ -73,17 +72,14 @@ def train_cmd(
 ) -> None:
     """Train a model on the labelled silhouettes of SOURCE and record it in the database's models table."""
     _need_torch()
-    try:
-        from pavedem.gan.train import run_training
+    from pavedem.gan.train import run_training
 
-        res = run_training(
+    res = run_training(
             source, out, model=model, steps=steps, batch=batch, size=size, dim=dim, upsample=upsample, bilinear_for=bilinear_for, bilinear_weight=bilinear_weight,
             blur=blur, max_size_ratio=max_size_ratio or None, n_critic=n_critic, lr=lr,
             ac_weight_g=ac_weight_g, rough_weight=rough_weight, ema=ema, projection=projection, holdout=holdout, checkpoint_every=checkpoint_every, seed=seed,
             resume=resume, threads=threads, device=device, deterministic=deterministic, db=db, progress=progress,
         )  # fmt: skip
-    except (ValueError, FileNotFoundError, OSError) as exc:
-        _fail(exc)
     typer.echo(json.dumps(res, indent=2, default=str))
 
 
@@ -100,13 +96,10 @@ def sample_cmd(
 ) -> None:
     """Generate N particles of one class, pass them through the imaging pipeline and add them to DB."""
     _need_torch()
-    try:
-        from pavedem.gan.sample import sample_to_database
+    from pavedem.gan.sample import sample_to_database
 
-        labels = {k: v for k, v in {"size_class": size_class, "abrasion": abrasion}.items() if v is not None}
-        res = sample_to_database(model, db, out, n, labels, seed=seed, templates=None if templates == "none" else templates)
-    except Exception as exc:  # noqa: BLE001  every failure becomes a plain message
-        _fail(exc)
+    labels = {k: v for k, v in {"size_class": size_class, "abrasion": abrasion}.items() if v is not None}
+    res = sample_to_database(model, db, out, n, labels, seed=seed, templates=None if templates == "none" else templates)
     typer.echo(json.dumps(res, indent=2, default=str))
 
 
@@ -121,10 +114,7 @@ def validate_cmd(
 ) -> None:
     """Write the validation report (figures + report.json): losses, per-class distributions, model comparison."""
     _need_torch()
-    try:
-        from pavedem.gan.validate import validate
+    from pavedem.gan.validate import validate
 
-        rep = validate([model, *compare], source, out, n_per_class=n_per_class, seed=seed)
-    except (ValueError, FileNotFoundError, OSError) as exc:
-        _fail(exc)
+    rep = validate([model, *compare], source, out, n_per_class=n_per_class, seed=seed)
     typer.echo(json.dumps({"pass": rep["pass"], "winners": rep["winners"], "report": str(out / "report.json")}, indent=2))

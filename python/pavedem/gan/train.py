@@ -24,6 +24,7 @@ from typing import Callable
 
 import numpy as np
 
+from pavedem.errors import BadInputError
 from pavedem.gan.data import MAX_SIZE_RATIO, SilhouetteSet
 from pavedem.manifest import atomic_write_bytes, atomic_write_text
 
@@ -32,7 +33,7 @@ CHECKPOINT_VERSION = 1
 LOG_FIELDS = ("step", "d_loss", "g_loss", "wasserstein", "gp", "ce_real", "acc_real", "ce_fake", "seconds", "rough")
 
 
-class CheckpointError(ValueError):
+class CheckpointError(BadInputError):
     """A checkpoint file that cannot be used (missing, truncated, corrupt or not a pavedem GAN checkpoint)."""
 
 

@@ -423,48 +423,89 @@ def run_analysis(
     overlays: bool = True,
     progress: bool = True,
     command: str = "pavedem images analyze",
+    overwrite: bool = True,
 ) -> tuple[AnalysisResult, dict[str, Path]]:
-    """:func:`analyze_path` plus every output file of ``pavedem images analyze`` and the run manifest."""
+    """:func:`analyze_path` plus every output file of ``pavedem images analyze`` and the run manifest.
+
+    The outputs are written into a staging folder beside ``out_dir`` and renamed into place at the end
+    (:func:`pavedem.staging.staged_output`): an interrupted or failed run leaves ``out_dir`` as it was.
+    ``out_dir`` may be the image folder itself; its outputs then lie beside the images and are never read
+    back as images (:func:`pavedem.imaging.io.list_images`).
+
+    Parameters
+    ----------
+    overwrite : bool
+        Replace the results of an earlier run in ``out_dir`` (the command line's ``--overwrite``; a folder
+        holding files pavedem did not write is never replaced).
+
+    Raises
+    ------
+    BadInputError
+        ``out_dir`` is a file, not writable, or holds other results without ``overwrite``; ``path`` holds
+        no image files (checked before any image is read).
+    NothingProcessedError
+        No particle was found in any image (every image unreadable, or none with a particle); nothing is
+        written.
+    """
     from dataclasses import asdict
 
+    from pavedem.errors import BadInputError, NothingProcessedError
     from pavedem.imaging.figures import write_summary
     from pavedem.manifest import Timings, write_manifest
+    from pavedem.staging import check_output_dir, staged_output
 
-    out_dir = Path(out_dir)
+    path, out_dir = Path(path), Path(out_dir)
+    folder = path if path.is_dir() else path.parent
+    in_place = out_dir.exists() and folder.exists() and out_dir.resolve() == folder.resolve()
+    stage_kw = dict(overwrite=overwrite, in_place=in_place, replaces=io.ANALYSIS_OUTPUTS)
+    check_output_dir(out_dir, **stage_kw)  # before any image is read
+    if not io.list_images(path):
+        raise BadInputError(
+            f"no image files ({', '.join(io.IMAGE_SUFFIXES)})", path, "give an image file or a folder of images"
+        )
     timings = Timings()
     scfg, shcfg = segment_config or SegmentConfig(), shape_config or ShapeConfig()
-    with timings("analyze"):
-        result = analyze_path(
-            path, mm_per_px, use_masks=use_masks, segment_config=scfg, shape_config=shcfg,
-            ga_pixel=ga_pixel, overlay_dir=out_dir / "overlays" if overlays else None, progress=progress,
-        )  # fmt: skip
-    with timings("write"):
-        paths = write_outputs(result, out_dir)
-        if result.rows:
-            write_summary(out_dir / "summary.png", result.rows)
-            paths["summary"] = out_dir / "summary.png"
-    config = {
-        "path": str(path),
-        "mm_per_px": mm_per_px,
-        "use_masks": use_masks,
-        "ga_pixel": ga_pixel,
-        "segment": asdict(scfg),
-        "shape": asdict(shcfg),
-    }
-    ious = [r["true_outline_iou"] for r in result.rows if r.get("true_outline_iou") is not None]
-    extra = {
-        "particles": len(result.rows),
-        "images": result.images,
-        "warnings": result.warnings,
-        "median_true_outline_iou": float(np.median(ious)) if ious else None,
-        "notes": [
-            "GA in degrees on pavedem's default sampling (floor 3240/n_points for convex outlines); "
-            "not on the AIMS 0-10000 scale",
-            "form2d_class uses the UNCONFIRMED AIMS thresholds of domain.md 1.6; ga_class is empty unless "
-            "shape.ga_class_factor is set (UNCONFIRMED thresholds)",
-        ],
-    }
-    paths["manifest"] = write_manifest(out_dir, command, None, config, timings, extra=extra)
+    with staged_output(out_dir, **stage_kw) as stage:
+        with timings("analyze"):
+            result = analyze_path(
+                path, mm_per_px, use_masks=use_masks, segment_config=scfg, shape_config=shcfg,
+                ga_pixel=ga_pixel, overlay_dir=stage / "overlays" if overlays else None, progress=progress,
+            )  # fmt: skip
+        if not result.rows:
+            failed = [r for r in result.images if "error" in r]
+            what = (f"all {len(failed)} image(s) failed to read or analyse (first: {failed[0]['error']})" if
+                    len(failed) == len(result.images) else f"no particle found in {len(result.images)} image(s)")  # fmt: skip
+            raise NothingProcessedError(
+                what, path, "check the images, --polarity, --min-area-px and --method; nothing was written"
+            )
+        with timings("write"):
+            paths = write_outputs(result, stage)
+            write_summary(stage / "summary.png", result.rows)
+            paths["summary"] = stage / "summary.png"
+        config = {
+            "path": str(path),
+            "mm_per_px": mm_per_px,
+            "use_masks": use_masks,
+            "ga_pixel": ga_pixel,
+            "segment": asdict(scfg),
+            "shape": asdict(shcfg),
+        }
+        ious = [r["true_outline_iou"] for r in result.rows if r.get("true_outline_iou") is not None]
+        extra = {
+            "particles": len(result.rows),
+            "images": result.images,
+            "warnings": result.warnings,
+            "median_true_outline_iou": float(np.median(ious)) if ious else None,
+            "outputs": {k: v.name for k, v in paths.items()},
+            "notes": [
+                "GA in degrees on pavedem's default sampling (floor 3240/n_points for convex outlines); "
+                "not on the AIMS 0-10000 scale",
+                "form2d_class uses the UNCONFIRMED AIMS thresholds of domain.md 1.6; ga_class is empty unless "
+                "shape.ga_class_factor is set (UNCONFIRMED thresholds)",
+            ],
+        }
+        paths["manifest"] = write_manifest(stage, command, None, config, timings, extra=extra)
+    paths = {k: out_dir / v.name for k, v in paths.items()}
     return result, paths
 
 

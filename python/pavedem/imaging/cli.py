@@ -7,13 +7,17 @@ from typing import Optional
 
 import typer
 
-images_app = typer.Typer(help="Aggregate images -> particle contours and shape indices.", no_args_is_help=True)
-samples_app = typer.Typer(help="A labelled, generated set of aggregate images.", no_args_is_help=True)
+from pavedem.errors import policy_typer
+
+images_app = policy_typer(help="Aggregate images -> particle contours and shape indices.", no_args_is_help=True)
+samples_app = policy_typer(help="A labelled, generated set of aggregate images.", no_args_is_help=True)
 
 
 def _fail(msg: str) -> None:
-    typer.echo(f"Error: {msg}", err=True)
-    raise typer.Exit(code=2)
+    """Stop with a bad-input error (exit 2, one line; see :mod:`pavedem.errors`)."""
+    from pavedem.errors import BadInputError
+
+    raise BadInputError(msg)
 
 
 @images_app.command("analyze")
@@ -39,19 +43,33 @@ def analyze(
         None, help="Scale GA (degrees) to the AIMS 0-10000 scale for the UNCONFIRMED GA classes; default: no GA class."
     ),
     overlays: bool = typer.Option(True, "--overlays/--no-overlays", help="Write overlay PNGs."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace the results of an earlier run in OUT."),
+    max_pixels: Optional[int] = typer.Option(
+        None, "--max-pixels", min=1,
+        help="Largest image read, width x height (default 100 million, or PAVEDEM_MAX_IMAGE_PIXELS).",
+    ),
 ) -> None:
-    """Segment PATH, write particles.csv/.parquet, contours.npz, overlays/, summary.png and manifest.json."""
+    """Segment PATH, write particles.csv/.parquet, contours.npz, overlays/, summary.png and manifest.json.
+
+    OUT is written atomically (a staging folder renamed at the end); it may be PATH itself. Exit 1 when no
+    particle is found in any image (nothing is written), 2 for bad input (see docs/reliability.md).
+    """
+    import math
     import warnings
 
+    from pavedem.imaging import io
     from pavedem.imaging.analyze import run_analysis
-    from pavedem.imaging.io import ImageReadError
     from pavedem.imaging.segment import SegmentConfig
     from pavedem.shape.indices import ShapeConfig
 
     if not path.exists():
         _fail(f"{path}: no such file or folder")
-    if mm_per_px is not None and not mm_per_px > 0:
-        raise typer.BadParameter(f"must be > 0, got {mm_per_px}", param_hint="--mm-per-px")
+    if mm_per_px is not None and not (mm_per_px > 0 and math.isfinite(mm_per_px)):
+        raise typer.BadParameter(f"must be a finite number > 0, got {mm_per_px}", param_hint="--mm-per-px")
+    if ga_class_factor is not None and not (ga_class_factor > 0 and math.isfinite(ga_class_factor)):
+        raise typer.BadParameter(f"must be a finite number > 0, got {ga_class_factor}", param_hint="--ga-class-factor")
+    if max_pixels is not None:
+        io.set_max_image_pixels(max_pixels)
     try:
         scfg = SegmentConfig(
             method=method, polarity=polarity, min_area_px=min_area_px, split=split, exclude_border=exclude_border
@@ -59,15 +77,15 @@ def analyze(
         shcfg = ShapeConfig(n_points=n_points, ga_class_factor=ga_class_factor)
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None
-    with warnings.catch_warnings(record=True):
-        warnings.simplefilter("always")
-        try:
+    try:
+        with warnings.catch_warnings(record=True):
+            warnings.simplefilter("always")
             result, paths = run_analysis(
                 path, out, mm_per_px, use_masks=use_masks, segment_config=scfg, shape_config=shcfg,
-                ga_pixel=ga_pixel, overlays=overlays, progress=True,
+                ga_pixel=ga_pixel, overlays=overlays, progress=True, overwrite=overwrite,
             )  # fmt: skip
-        except (ImageReadError, ValueError, FileNotFoundError) as exc:
-            _fail(str(exc))
+    finally:
+        io.set_max_image_pixels(None)
     for w in result.warnings:
         typer.echo(f"Warning: {w}", err=True)
     n_img = sum(1 for r in result.images if "error" not in r)
@@ -78,26 +96,33 @@ def analyze(
 def generate(
     out: Path = typer.Option(..., "--out", "-o", help="Output folder for the images, labels.csv, true_outlines.npz."),
     n: int = typer.Option(660, "--n", min=32, help="Particles (even): half before, half after abrasion."),
-    seed: int = typer.Option(20240601, help="Seed of every random choice."),
+    seed: int = typer.Option(20240601, min=0, help="Seed of every random choice (>= 0)."),
     per_image: int = typer.Option(12, "--per-image", min=1, max=48, help="Particles per image."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace the sample set of an earlier run in OUT."),
 ) -> None:
-    """Generate backlit images of crushed basalt and greywacke, 4 size classes, before/after LA abrasion."""
+    """Generate backlit images of crushed basalt and greywacke, 4 size classes, before/after LA abrasion.
+
+    OUT is written atomically (a staging folder renamed at the end).
+    """
     import time
 
     from pavedem.imaging.samples import generate_samples
     from pavedem.manifest import write_manifest
+    from pavedem.staging import check_output_dir, staged_output
 
     if n % 2:
         raise typer.BadParameter(f"must be even, got {n}", param_hint="--n")
+    check_output_dir(out, overwrite=overwrite)
     t0 = time.perf_counter()
-    info = generate_samples(out, n_particles=n, seed=seed, per_image=per_image, progress=True)
-    dt = time.perf_counter() - t0
-    write_manifest(
-        out,
-        "pavedem samples generate",
-        seed,
-        info["config"],
-        {"generate": dt},
-        extra={"images": info["images"], "particles": info["particles"], "median_mass_loss": info["median_mass_loss"]},
-    )
+    with staged_output(out, overwrite=overwrite) as stage:
+        info = generate_samples(stage, n_particles=n, seed=seed, per_image=per_image, progress=True)
+        dt = time.perf_counter() - t0
+        write_manifest(
+            stage,
+            "pavedem samples generate",
+            seed,
+            info["config"],
+            {"generate": dt},
+            extra={"images": info["images"], "particles": info["particles"], "median_mass_loss": info["median_mass_loss"]},
+        )
     typer.echo(f"{info['particles']} particles in {info['images']} images -> {out} ({dt:.1f} s)")

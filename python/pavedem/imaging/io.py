@@ -17,6 +17,20 @@ Side-car CSV files (in the image folder)
 A pixel size can also come from any other ``*.csv`` beside the images with columns ``image`` or ``name``
 (file name with or without extension) and ``mm_per_px`` or ``resolution`` (mm/px), such as ImageGrains'
 ``*_resolutions.csv``.
+
+A folder's own analysis outputs are never inputs: when a folder holds the ``manifest.json`` of a
+``pavedem images analyze`` run, the files it lists (``summary.png``, the tables) are not images nor scale
+tables of that folder (see :data:`ANALYSIS_OUTPUTS`).
+
+Pixel limit
+-----------
+Every reader checks the image's width x height against :func:`max_image_pixels` from the file's header,
+before the pixels are allocated (the compiled PNG reader too), and refuses a larger image with an
+:class:`ImageReadError`. The default, :data:`DEFAULT_MAX_IMAGE_PIXELS` (100 million pixels), is changed
+with :func:`set_max_image_pixels`, the environment variable ``PAVEDEM_MAX_IMAGE_PIXELS`` or
+``pavedem images analyze --max-pixels``. The decoded array is also limited to
+:data:`MAX_BYTES_PER_PIXEL` bytes per allowed pixel, so one image takes at most
+``limit x (8 + 4)`` bytes once read (raw array and its float32 grey version), 1.2 GB at the default.
 """
 
 from __future__ import annotations
@@ -29,15 +43,65 @@ from pathlib import Path
 import numpy as np
 
 from pavedem import _core
+from pavedem.errors import BadInputError
 
-__all__ = ["IMAGE_SUFFIXES", "ImageReadError", "read_image", "list_images", "read_scale_table", "read_labels"]
+__all__ = [
+    "IMAGE_SUFFIXES", "ImageReadError", "read_image", "list_images", "read_scale_table", "read_labels",
+    "max_image_pixels", "set_max_image_pixels", "DEFAULT_MAX_IMAGE_PIXELS", "ANALYSIS_OUTPUTS",
+]  # fmt: skip
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff")
 MASK_SUFFIX = "_mask"
+#: Files and folders ``pavedem images analyze`` writes into its output folder.
+ANALYSIS_OUTPUTS = ("particles.csv", "particles.parquet", "contours.npz", "summary.png", "overlays", "manifest.json")
+#: Default pixel-count limit of every image reader (width x height).
+DEFAULT_MAX_IMAGE_PIXELS = 100_000_000
+#: Largest decoded size allowed per pixel of the limit (16-bit RGBA), bytes.
+MAX_BYTES_PER_PIXEL = 8
+_max_pixels: int | None = None
+#: Formats Pillow may open (by content, whatever the suffix); nothing that runs external programs.
+_PIL_FORMATS = ("PNG", "JPEG", "MPO", "TIFF", "BMP", "GIF", "WEBP")
 
 
-class ImageReadError(ValueError):
-    """An image file that cannot be used (empty, corrupt, wrong dimensionality)."""
+def max_image_pixels() -> int:
+    """The pixel-count limit in force: :func:`set_max_image_pixels`, else ``PAVEDEM_MAX_IMAGE_PIXELS``,
+    else :data:`DEFAULT_MAX_IMAGE_PIXELS`."""
+    import os
+
+    if _max_pixels is not None:
+        return _max_pixels
+    env = os.environ.get("PAVEDEM_MAX_IMAGE_PIXELS")
+    if env:
+        try:
+            value = int(env)
+        except ValueError:
+            raise ImageReadError(f"PAVEDEM_MAX_IMAGE_PIXELS must be a whole number of pixels > 0; got {env!r}") from None
+        if value > 0:
+            return value
+        raise ImageReadError(f"PAVEDEM_MAX_IMAGE_PIXELS must be > 0; got {env!r}")
+    return DEFAULT_MAX_IMAGE_PIXELS
+
+
+def set_max_image_pixels(n: int | None) -> None:
+    """Set the pixel-count limit of every reader (None: back to the environment / default)."""
+    global _max_pixels
+    if n is not None and (isinstance(n, bool) or int(n) != n or n <= 0):
+        raise ImageReadError(f"the pixel limit must be a whole number > 0; got {n!r}")
+    _max_pixels = None if n is None else int(n)
+
+
+def _check_pixels(path: Path, width: int, height: int, bytes_needed: int | None = None) -> None:
+    limit = max_image_pixels()
+    n = int(width) * int(height)
+    if n > limit or (bytes_needed is not None and bytes_needed > MAX_BYTES_PER_PIXEL * limit):
+        raise ImageReadError(
+            f"{path}: image of {width} x {height} = {n} pixels is over the limit of {limit} pixels; if it is "
+            "genuine, raise the limit (--max-pixels N or PAVEDEM_MAX_IMAGE_PIXELS), else the file is damaged"
+        )
+
+
+class ImageReadError(BadInputError):
+    """An image file that cannot be used (empty, corrupt, wrong dimensionality, over the pixel limit)."""
 
 
 def to_grey(arr: np.ndarray, name: str = "image") -> np.ndarray:
@@ -120,13 +184,18 @@ def decode_raw(data: bytes, path: Path) -> np.ndarray:
             with tifffile.TiffFile(_io.BytesIO(data)) as tf:
                 if len(tf.pages) > 1:
                     raise ImageReadError(f"{path}: multi-page TIFF ({len(tf.pages)} pages); pass one slice")
+                page = tf.pages[0]
+                shape = tuple(int(v) for v in page.shape)
+                nbytes = int(np.prod(shape, dtype=np.float64) * np.dtype(page.dtype).itemsize) if page.dtype else None
+                _check_pixels(path, int(page.imagewidth), int(page.imagelength), nbytes)
                 arr = tf.asarray()
         else:
-            arr = _decode_png(data)
+            arr = _decode_png(data, path)
             if arr is None:  # not a PNG the compiled reader takes: Pillow reads it, or says why not
                 from PIL import Image
 
-                with Image.open(_io.BytesIO(data)) as im:
+                with Image.open(_io.BytesIO(data), formats=_PIL_FORMATS) as im:
+                    _check_pixels(path, im.size[0], im.size[1])  # from the header, before the pixels are read
                     if getattr(im, "n_frames", 1) > 1:
                         raise ImageReadError(f"{path}: animated/multi-frame image; pass one frame")
                     if im.mode in ("P", "PA", "LA", "CMYK", "YCbCr"):
@@ -144,15 +213,22 @@ def decode_raw(data: bytes, path: Path) -> np.ndarray:
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
-def _decode_png(data: bytes) -> np.ndarray | None:
+def _decode_png(data: bytes, path: Path | str = "image") -> np.ndarray | None:
     """A PNG decoded by the compiled reader (``pavedem._core.decode_png``, the ``png`` crate; 2.5x faster than
     Pillow on the sample set), for the layouts whose array Pillow gives unchanged (8/16-bit grey, 8-bit RGB
-    and RGBA). None for anything else, corrupt data included, which Pillow then reads or reports."""
+    and RGBA). None for anything else, corrupt data included, which Pillow then reads or reports. A header
+    over the pixel limit raises :class:`ImageReadError` (checked in the compiled reader before allocating)."""
     if not data.startswith(_PNG_SIGNATURE):
         return None
+    limit = max_image_pixels()
     try:
-        return _core.decode_png(data)
-    except ValueError:
+        return _core.decode_png(data, limit)
+    except ValueError as exc:
+        if str(exc).startswith("pixel limit: "):
+            raise ImageReadError(
+                f"{path}: {str(exc)[len('pixel limit: '):]}; if the image is genuine, raise the limit "
+                "(--max-pixels N or PAVEDEM_MAX_IMAGE_PIXELS), else the file is damaged"
+            ) from None
         return None
 
 
@@ -194,16 +270,40 @@ def read_mask(path: Path) -> np.ndarray:
     return m.astype(np.int64)
 
 
+def own_outputs(folder: Path) -> set[str]:
+    """Names of the files in ``folder`` that a ``pavedem images analyze`` run wrote there (from its manifest)."""
+    import json
+
+    m = Path(folder) / "manifest.json"
+    if not m.is_file():
+        return set()
+    try:
+        doc = json.loads(m.read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError):
+        return set()
+    if not isinstance(doc, dict) or "pavedem_version" not in doc:
+        return set()
+    names = set(ANALYSIS_OUTPUTS) if "images analyze" in str(doc.get("command", "")) else {"manifest.json"}
+    outputs = doc.get("outputs")
+    if isinstance(outputs, dict):
+        names |= {Path(str(v)).name for v in outputs.values()}
+    return names
+
+
 def list_images(path: Path) -> list[Path]:
-    """Image files at ``path``: the file itself, or the images of a folder (sorted, not recursive, masks excluded)."""
+    """Image files at ``path``: the file itself, or the images of a folder (sorted, not recursive, masks and
+    the folder's own analysis outputs excluded, see the module notes)."""
     path = Path(path)
     if path.is_file():
         return [path]
     if not path.is_dir():
         raise FileNotFoundError(f"{path}: no such file or folder")
+    own = own_outputs(path)
     return sorted(
-        p for p in path.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES and not is_mask_file(p)
-    )
+        p for p in path.iterdir()
+        if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES and not is_mask_file(p) and p.name not in own
+        and not p.name.startswith(".")
+    )  # fmt: skip
 
 
 def _rows(path: Path) -> list[dict]:
@@ -214,7 +314,10 @@ def _rows(path: Path) -> list[dict]:
 def read_scale_table(folder: Path) -> dict[str, float]:
     """Pixel sizes (mm/px) by image file name and by stem, from the CSV files in ``folder``."""
     scales: dict[str, float] = {}
+    own = own_outputs(folder) | {"particles.csv"}  # an analysis table is an output, never a scale table
     for csv_path in sorted(Path(folder).glob("*.csv")):
+        if csv_path.name in own:
+            continue
         try:
             rows = _rows(csv_path)
         except (OSError, UnicodeDecodeError, csv.Error) as exc:
