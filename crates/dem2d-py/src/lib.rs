@@ -4,7 +4,7 @@
 //! conveniences in the Python package (`pavedem.dem`). Long runs release the GIL.
 
 use dem2d::timefn::{Term, TimeFn};
-use dem2d::{ContactModel, Damping, DemError, Motion, Settings, Stiffness};
+use dem2d::{ContactModel, Damping, DemError, Motion, RecorderKind, Settings, Stiffness};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -357,12 +357,39 @@ impl World {
         }
         table(py, v, 2)
     }
-    /// (R * W, 9): per record and wall t, fx, fy, moment, power, work, dx, dy, angle.
-    fn wall_history<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        table(py, self.inner.wall_history.clone(), 9)
+    /// Add a step-periodic recorder ("walls", "energy", "contacts" or "bodies"); returns its id.
+    #[pyo3(signature = (kind, every, ids=None))]
+    fn add_recorder(&mut self, kind: &str, every: u64, ids: Option<PyReadonlyArray1<i64>>) -> PyResult<usize> {
+        let kind = RecorderKind::parse(kind).map_err(err)?;
+        let ids: Option<Vec<usize>> = match &ids {
+            None => None,
+            Some(a) => Some(
+                a.as_slice()?
+                    .iter()
+                    .map(|&i| usize::try_from(i).map_err(|_| PyValueError::new_err(format!("recorder body id {i}: expected an id >= 0"))))
+                    .collect::<PyResult<_>>()?,
+            ),
+        };
+        self.inner.add_recorder(kind, every, ids.as_deref()).map_err(err)
     }
-    fn clear_wall_history(&mut self) {
-        self.inner.wall_history.clear();
+    /// Column names and the (R, C) table of a recorder.
+    fn recorder_table<'py>(&self, py: Python<'py>, rid: usize) -> PyResult<(Vec<&'static str>, Bound<'py, PyAny>)> {
+        let r = self.inner.recorder(rid).map_err(err)?;
+        Ok((r.columns().to_vec(), table(py, r.data().to_vec(), r.columns().len())?))
+    }
+    /// (id, kind, every) of every recorder.
+    fn recorders(&self) -> Vec<(usize, &'static str, u64)> {
+        self.inner.recorders.iter().map(|(i, r)| (i, r.kind.name(), r.every)).collect()
+    }
+    fn clear_recorder(&mut self, rid: usize) -> PyResult<()> {
+        self.inner.clear_recorder(rid).map_err(err)
+    }
+    fn remove_recorder(&mut self, rid: usize) -> PyResult<()> {
+        self.inner.remove_recorder(rid).map_err(err)
+    }
+    /// Id of the walls recorder behind record_walls_every, if that setting was ever on.
+    fn wall_history_recorder(&self) -> Option<usize> {
+        self.inner.wall_history_recorder()
     }
 
     fn kinetic_energy(&self) -> (f64, f64) {

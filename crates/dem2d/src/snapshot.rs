@@ -8,13 +8,16 @@ use crate::bodies::{BodySet, BodyState, Elem};
 use crate::broadphase::{Contact, NeighborLists, WallContact};
 use crate::error::{DemError, Result};
 use crate::material::{ContactModel, Damping, MaterialTable, Stiffness};
+use crate::recorders::{Recorder, RecorderKind, Recorders, WALL_COLUMNS};
 use crate::timefn::{Term, TimeFn};
 use crate::walls::{build_segments, Motion, Wall};
 use crate::world::{EnergyAccount, Settings, World};
 
 const MAGIC: &[u8; 8] = b"DEM2DSNP";
-/// Version 2 added the spatial body order (`sort_every`, user ids, next sort step); version 1 still loads.
-const VERSION: u32 = 2;
+/// Version 2 added the spatial body order (`sort_every`, user ids, next sort step); version 3 replaced the wall
+/// history by the recorders (configurations and data). Versions 1 and 2 still load: their wall history becomes
+/// the `record_walls_every` recorder.
+const VERSION: u32 = 3;
 
 fn fnv1a(data: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
@@ -326,8 +329,21 @@ impl World {
             w.f64(v);
         }
         w.bool(self.forces_valid);
-        w.f64s(&self.wall_history);
         w.u64(self.next_sort_step);
+        // recorders
+        let rec = &self.recorders;
+        w.u64(rec.slots.len() as u64);
+        for slot in &rec.slots {
+            w.bool(slot.is_some());
+            if let Some(r) = slot {
+                w.u8(r.kind.code());
+                w.u64(r.every);
+                w.bool(r.ids.is_some());
+                w.u32s(r.ids.as_deref().unwrap_or(&[]));
+                w.f64s(&r.data);
+            }
+        }
+        w.u64(rec.legacy_walls.map_or(u64::MAX, |id| id as u64));
         let h = fnv1a(&w.0);
         w.u64(h);
         w.0
@@ -345,7 +361,7 @@ impl World {
         }
         let mut r = R { d: body, p: 8 };
         let version = r.u32()?;
-        if version != VERSION && version != 1 {
+        if !(1..=VERSION).contains(&version) {
             return Err(DemError::CorruptSnapshot(format!(
                 "snapshot format version {version}, this engine reads version {VERSION}"
             )));
@@ -500,8 +516,13 @@ impl World {
         world.skin = r.f64()?;
         world.derive_element_facts();
         world.forces_valid = r.bool()?;
-        world.wall_history = r.f64s()?;
+        let old_history = if version < 3 { Some(r.f64s()?) } else { None };
         world.next_sort_step = if version >= 2 { r.u64()? } else { world.step };
+        world.recorders = match old_history {
+            Some(h) => legacy_recorders(&world, &h),
+            None => read_recorders(&mut r, nbody)?,
+        };
+        world.recorders.refresh_due(world.step);
         if r.p != body.len() {
             return Err(DemError::CorruptSnapshot("trailing bytes after the last record".into()));
         }
@@ -509,4 +530,63 @@ impl World {
         world.segments = build_segments(&mut world.walls);
         Ok(world)
     }
+}
+
+fn read_recorders(r: &mut R, nbody: usize) -> Result<Recorders> {
+    let bad = |why: &str| DemError::CorruptSnapshot(format!("recorders: {why}"));
+    let mut rec = Recorders::new();
+    let n = r.len(1)?;
+    for _ in 0..n {
+        if !r.bool()? {
+            rec.slots.push(None);
+            continue;
+        }
+        let kind = RecorderKind::from_code(r.u8()?).ok_or_else(|| bad("unknown kind"))?;
+        let every = r.u64()?;
+        let has_ids = r.bool()?;
+        let ids = r.u32s()?;
+        if ids.iter().any(|&i| i as usize >= nbody) {
+            return Err(bad("a body id out of range"));
+        }
+        let data = r.f64s()?;
+        if data.len() % kind.columns().len() != 0 {
+            return Err(bad("a table with a partial row"));
+        }
+        rec.slots.push(Some(Recorder { kind, every, ids: has_ids.then_some(ids), data }));
+    }
+    let legacy = r.u64()?;
+    if legacy != u64::MAX {
+        match rec.slots.get(legacy as usize) {
+            Some(Some(x)) if x.kind == RecorderKind::Walls => rec.legacy_walls = Some(legacy as usize),
+            _ => return Err(bad("the wall-history recorder is not a walls recorder")),
+        }
+    }
+    Ok(rec)
+}
+
+/// The wall history of a version 1-2 snapshot (per record and wall t, fx, fy, moment, power, work, dx, dy,
+/// angle; only the walls existing at each record, in id order) as the `record_walls_every` recorder. A record
+/// is a run of rows with the same time; step, reference point and velocities come from the time step, the
+/// wall's start pivot and nothing (NaN) respectively.
+fn legacy_recorders(world: &World, history: &[f64]) -> Recorders {
+    let mut rec = Recorders::new();
+    let every = world.settings.record_walls_every;
+    if every == 0 && history.is_empty() {
+        return rec;
+    }
+    let nw = world.walls.len().max(1);
+    let mut data = Vec::with_capacity(history.len() / 9 * WALL_COLUMNS.len());
+    let (mut prev_t, mut k) = (f64::NAN, 0usize);
+    for row in history.chunks_exact(9) {
+        let [t, fx, fy, moment, power, work, dx, dy, angle] = row.try_into().unwrap();
+        k = if t == prev_t && k + 1 < nw { k + 1 } else { 0 };
+        prev_t = t;
+        let p0 = world.walls.get(k).map_or([f64::NAN; 2], |w| w.pivot0);
+        let step = (t / world.settings.dt).round();
+        let nan = f64::NAN;
+        data.extend_from_slice(&[t, step, k as f64, fx, fy, moment, power, work, p0[0] + dx, p0[1] + dy, dx, dy, angle, nan, nan, nan]);
+    }
+    let id = rec.push(Recorder { kind: RecorderKind::Walls, every, ids: None, data }, world.step);
+    rec.legacy_walls = Some(id);
+    rec
 }

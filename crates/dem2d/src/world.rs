@@ -16,6 +16,7 @@ use crate::contact::{force_law, ContactForce, Dissipation, Kinematics, LAW_LAMMP
 use crate::error::{invalid, DemError, Result};
 use crate::material::{ContactModel, MaterialTable, PairConstants};
 use crate::pair_batch::{lammps_lanes, pfc_lanes, Batch, BatchOut, LANES};
+use crate::recorders::{Recorder, RecorderKind, Recorders};
 use crate::team::{SyncPtr, Team};
 use crate::walls::{build_segments, refresh_segments, seg_param, Motion, Segment, Wall, NONE};
 
@@ -26,6 +27,9 @@ const WALL_CHUNK: usize = 512;
 /// last block of a step leaves the other threads idle only briefly: 1024 ran 2-3 % faster than 2048 on 2 threads
 /// at N = 40 000 and the same on one.
 const BLOCK: usize = 1024;
+/// Largest step count of a world (and recorder period): step numbers and times stay exact in an f64.
+pub const MAX_STEPS: u64 = 1 << 53;
+const MAX_EVERY: u64 = MAX_STEPS;
 
 /// Accumulated energy bookkeeping (only while `track_energy` is on) [J].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -121,8 +125,8 @@ pub struct World {
     pub step: u64,
     pub time: f64,
     pub energy: EnergyAccount,
-    /// Wall time series: per record and wall, [t, fx, fy, moment, power, work, dx, dy, angle].
-    pub wall_history: Vec<f64>,
+    /// Step-periodic recorders (see `crate::recorders`).
+    pub recorders: Recorders,
     pub timers: StageTimers,
     pub(crate) forces_valid: bool,
     /// Step at (or after) which the bodies are next sorted.
@@ -153,7 +157,7 @@ impl World {
             step: 0,
             time: 0.0,
             energy: EnergyAccount::default(),
-            wall_history: vec![],
+            recorders: Recorders::new(),
             timers: StageTimers::default(),
             forces_valid: false,
             next_sort_step: 0,
@@ -194,9 +198,24 @@ impl World {
         if !(s.max_overlap.is_finite() && s.max_overlap > 0.0) {
             return Err(invalid("max_overlap", s.max_overlap, "a fraction > 0 of the smaller radius"));
         }
+        if s.record_walls_every > MAX_EVERY {
+            return Err(invalid("record_walls_every", s.record_walls_every, &format!("0 (off) or a period of 1..={MAX_EVERY} steps")));
+        }
         let rebuild_pool = self.pool.is_none() || self.settings.threads != s.threads;
         let thickness_changed = self.settings.thickness != s.thickness;
+        let every = s.record_walls_every;
         self.settings = s;
+        match self.recorders.legacy_walls {
+            Some(id) => {
+                self.recorders.get_mut(id)?.every = every;
+                self.recorders.refresh_due(self.step);
+            }
+            None if every > 0 => {
+                let rec = Recorder { kind: RecorderKind::Walls, every, ids: None, data: vec![] };
+                self.recorders.legacy_walls = Some(self.recorders.push(rec, self.step));
+            }
+            None => {}
+        }
         if rebuild_pool {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(self.settings.threads)
@@ -594,7 +613,21 @@ impl World {
         let mut pending_finish = false;
         for _ in 0..steps {
             let t0 = Instant::now();
-            let out = if pending_finish { self.finish_and_start(team) } else { self.start_sweep(team) };
+            let out = if !pending_finish {
+                self.start_sweep(team)
+            } else if self.step >= self.recorders.due {
+                // a recording step: finish it on its own (the same operations as the fused sweep), record, start
+                let fin = self.finish_sweep(team, true);
+                if let Some(e) = fin.error {
+                    self.forces_valid = false;
+                    return Err(e);
+                }
+                self.energy.local_damping += fin.local;
+                self.record();
+                self.start_sweep(team)
+            } else {
+                self.finish_and_start(team)
+            };
             self.timers.integrate += t0.elapsed().as_secs_f64();
             if let Some(e) = out.error {
                 self.forces_valid = false;
@@ -650,7 +683,9 @@ impl World {
             return Err(e);
         }
         self.energy.local_damping += out.local;
-        self.record_walls();
+        if self.step >= self.recorders.due {
+            self.record();
+        }
         Ok(())
     }
 
@@ -872,18 +907,6 @@ impl World {
         }
     }
 
-    fn record_walls(&mut self) {
-        let every = self.settings.record_walls_every;
-        if every == 0 || self.walls.is_empty() || self.step % every != 0 {
-            return;
-        }
-        for w in &self.walls {
-            self.wall_history.extend_from_slice(&[
-                self.time, w.force[0], w.force[1], w.moment, w.power, w.work, w.disp[0], w.disp[1], w.angle,
-            ]);
-        }
-    }
-
     /// Reduce the element forces to body forces, add gravity and local damping, and give the second half kick.
     fn finish_sweep(&mut self, team: &Team, kick: bool) -> ChunkOut {
         self.body_sweep(team, true, kick, false)
@@ -894,7 +917,6 @@ impl World {
     }
 
     fn finish_and_start(&mut self, team: &Team) -> ChunkOut {
-        self.record_walls();
         self.body_sweep(team, true, true, true)
     }
 
@@ -926,6 +948,115 @@ impl World {
         };
         let outs = team.map(nb.div_ceil(BODY_CHUNK), |c| chunk(&ctx, c * BODY_CHUNK, ((c + 1) * BODY_CHUNK).min(nb)));
         merge(outs)
+    }
+
+    // ----------------------------------------------------------------------------------------- recorders
+
+    /// Add a recorder of `kind` taking a record at the end of every step n with n % every == 0; `ids` (bodies
+    /// recorder only) are the user ids to record, default every body. Returns its id.
+    pub fn add_recorder(&mut self, kind: RecorderKind, every: u64, ids: Option<&[usize]>) -> Result<usize> {
+        if !(1..=MAX_EVERY).contains(&every) {
+            return Err(invalid("recorder period every", every, &format!("a period of 1..={MAX_EVERY} steps")));
+        }
+        let ids = match ids {
+            None => None,
+            Some(_) if kind != RecorderKind::Bodies => {
+                return Err(invalid("recorder ids", format!("ids for a {} recorder", kind.name()), "ids only for the bodies recorder"))
+            }
+            Some(ids) => {
+                let n = self.bodies.n_bodies();
+                if ids.is_empty() {
+                    return Err(invalid("recorder ids", "[]", "at least one body id (or none for every body)"));
+                }
+                let mut seen = vec![false; n];
+                for &id in ids {
+                    if id >= n {
+                        return Err(invalid("recorder body id", id, &format!("an existing body id (0..{n})")));
+                    }
+                    if std::mem::replace(&mut seen[id], true) {
+                        return Err(invalid("recorder body id", id, "each id once"));
+                    }
+                }
+                Some(ids.iter().map(|&i| i as u32).collect())
+            }
+        };
+        Ok(self.recorders.push(Recorder { kind, every, ids, data: vec![] }, self.step))
+    }
+
+    pub fn recorder(&self, id: usize) -> Result<&Recorder> {
+        self.recorders.get(id)
+    }
+
+    /// Drop the rows a recorder took so far; it goes on recording.
+    pub fn clear_recorder(&mut self, id: usize) -> Result<()> {
+        self.recorders.get_mut(id)?.clear();
+        Ok(())
+    }
+
+    /// Stop and delete a recorder (its id is not reused).
+    pub fn remove_recorder(&mut self, id: usize) -> Result<()> {
+        self.recorders.remove(id, self.step)
+    }
+
+    /// The walls recorder behind `Settings::record_walls_every`, if that setting was ever on.
+    pub fn wall_history_recorder(&self) -> Option<usize> {
+        self.recorders.legacy_walls
+    }
+
+    /// Take the records due at the end of the current step (called only on recording steps).
+    fn record(&mut self) {
+        let step = self.step;
+        let mut slots = std::mem::take(&mut self.recorders.slots);
+        for r in slots.iter_mut().flatten() {
+            if r.every > 0 && step % r.every == 0 {
+                self.record_into(r);
+            }
+        }
+        self.recorders.slots = slots;
+        self.recorders.refresh_due(step);
+    }
+
+    fn record_into(&self, r: &mut Recorder) {
+        let (t, step) = (self.time, self.step as f64);
+        let d = &mut r.data;
+        match r.kind {
+            RecorderKind::Walls => {
+                for (k, w) in self.walls.iter().enumerate() {
+                    let p = w.pivot();
+                    d.extend_from_slice(&[
+                        t, step, k as f64, w.force[0], w.force[1], w.moment, w.power, w.work, p[0], p[1], w.disp[0],
+                        w.disp[1], w.angle, w.vel[0], w.vel[1], w.omega,
+                    ]);
+                }
+            }
+            RecorderKind::Energy => {
+                let (kt, kr) = self.kinetic_energy();
+                let e = self.energy;
+                let diss = if self.settings.track_energy {
+                    [e.dashpot, e.friction, e.rolling, e.local_damping]
+                } else {
+                    [f64::NAN; 4]
+                };
+                d.extend_from_slice(&[t, step, kt, kr, self.potential_energy(), self.elastic_energy()]);
+                d.extend_from_slice(&diss);
+                d.push(self.wall_work());
+            }
+            RecorderKind::Contacts => {
+                let (pp, pw) = self.contact_counts();
+                d.extend_from_slice(&[t, step, pp as f64, pw as f64, self.coordination_number()]);
+            }
+            RecorderKind::Bodies => {
+                let bs = &self.bodies;
+                let mut row = |id: usize| {
+                    let s = &bs.state[bs.stored_index(id)];
+                    d.extend_from_slice(&[t, step, id as f64, s.x, s.y, s.theta, s.vx, s.vy, s.w]);
+                };
+                match &r.ids {
+                    Some(ids) => ids.iter().for_each(|&id| row(id as usize)),
+                    None => (0..bs.n_bodies()).for_each(row),
+                }
+            }
+        }
     }
 
     // ----------------------------------------------------------------------------------------- observers

@@ -20,8 +20,17 @@ from pavedem.manifest import atomic_write_bytes
 SimulationError = _core.SimulationError
 SnapshotError = _core.SnapshotError
 
+#: Largest step count of a world (and recorder period): step numbers and times stay exact in a float64.
+MAX_STEPS = 2**53
+
 #: Columns of :meth:`World.wall_history` per record.
 WALL_HISTORY_COLUMNS = ("t", "fx", "fy", "moment", "power", "work", "dx", "dy", "angle")
+
+#: Recorder kinds of :meth:`World.add_recorder`.
+RECORDER_KINDS = ("walls", "energy", "contacts", "bodies")
+
+#: Recorder columns holding integers (returned as int64 arrays).
+_INTEGER_COLUMNS = ("step", "wall", "body", "particle_contacts", "wall_contacts")
 
 
 class World:
@@ -44,7 +53,8 @@ class World:
     track_energy : bool
         Accumulate the energy dissipated by dashpots, friction, rolling and local damping.
     record_walls_every : int
-        Record the wall time series every this many steps (0 = off).
+        Record the wall time series of :meth:`wall_history` every this many steps (0 = off); a ``"walls"``
+        recorder (:meth:`add_recorder`) kept by the engine.
     threads : int, optional
         Worker threads (default: all cores). Results are bitwise identical for any count.
     sort_every : int
@@ -328,11 +338,101 @@ class World:
         return dict(zip(keys, map(float, s)))
 
     def wall_history(self) -> dict[str, np.ndarray]:
-        """Recorded wall time series: each column of :data:`WALL_HISTORY_COLUMNS` as an (R, W) array."""
-        h = self._w.wall_history()
-        w = max(1, self.n_walls)
-        h = h.reshape(-1, w, len(WALL_HISTORY_COLUMNS))
-        return {name: h[:, :, k] for k, name in enumerate(WALL_HISTORY_COLUMNS)}
+        """The wall time series of ``record_walls_every``: each column of :data:`WALL_HISTORY_COLUMNS` as an
+        (R, W) array, one row per record and one column per wall.
+
+        ``t`` is the time of the record for every wall; the other columns are NaN at records taken before the
+        wall was added, so each wall's history starts at the first record after its addition (its work counts
+        from zero there). Built on the walls recorder of :meth:`add_recorder`; empty (R = 0) if
+        ``record_walls_every`` was never set.
+        """
+        rid = self._w.wall_history_recorder()
+        nw = self.n_walls
+        if rid is None:
+            return {name: np.zeros((0, nw)) for name in WALL_HISTORY_COLUMNS}
+        rec = self.recorder(rid)
+        steps, row = np.unique(rec["step"], return_inverse=True)
+        out = {}
+        for name in WALL_HISTORY_COLUMNS:
+            a = np.full((len(steps), nw), np.nan)
+            a[row, rec["wall"]] = rec[name]
+            out[name] = a
+        t = np.zeros(len(steps))
+        t[row] = rec["t"]
+        out["t"] = np.repeat(t[:, None], nw, axis=1)
+        return out
+
+    def clear_wall_history(self) -> None:
+        """Forget the wall history recorded so far (recording goes on)."""
+        rid = self._w.wall_history_recorder()
+        if rid is not None:
+            self._w.clear_recorder(rid)
+
+    # ------------------------------------------------------------------ recorders
+    def add_recorder(self, kind: str, every: int, ids=None) -> int:
+        """Record a time series inside the engine; returns the recorder id.
+
+        The engine takes a record at the end of every step ``n`` with ``n % every == 0`` (full-step
+        velocities), so the series is the same however :meth:`run` is chunked; recorders and their data are
+        part of snapshots. Read them with :meth:`recorder`.
+
+        Parameters
+        ----------
+        kind : {"walls", "energy", "contacts", "bodies"}
+            ``walls``: one row per wall existing at the record: t, step, wall, fx, fy [N], moment [N m] (of the
+            particles on the wall, about its reference point), power [W] and work [J] done by the wall on the
+            particles, x, y (reference point) [m], dx, dy (its displacement) [m], angle [rad], vx, vy [m/s],
+            omega [rad/s]. ``energy``: t, step, kinetic_translational, kinetic_rotational, potential,
+            elastic, dissipated_dashpot, dissipated_friction, dissipated_rolling, dissipated_local_damping
+            (NaN while ``track_energy`` is off), wall_work [J]. ``contacts``: t, step, particle_contacts,
+            wall_contacts (touching), coordination (2 C / N). ``bodies``: one row per body: t, step, body (id),
+            x, y [m], theta [rad], vx, vy [m/s], omega [rad/s].
+        every : int
+            Period in steps (>= 1).
+        ids : array of int, optional
+            ``bodies`` only: the body ids to record (default: every body existing at the record).
+        """
+        if kind not in RECORDER_KINDS:
+            raise ValueError(f"add_recorder: kind = {kind!r}: expected one of {', '.join(RECORDER_KINDS)}")
+        every = _count("add_recorder: every", every, lo=1)
+        if ids is not None:
+            ids = np.atleast_1d(np.asarray(ids))
+            if ids.size and not np.issubdtype(ids.dtype, np.integer):
+                raise ValueError(f"add_recorder: ids must be integer body ids, got dtype {ids.dtype}")
+            ids = np.ascontiguousarray(ids, dtype=np.int64).ravel()
+        return self._w.add_recorder(kind, every, ids)
+
+    def recorder(self, rid: int) -> dict[str, np.ndarray]:
+        """The columns recorded so far by recorder ``rid`` (see :meth:`add_recorder`), one array per column
+        (``step``, ``wall``, ``body`` and the contact counts as int64)."""
+        names, data = self._w.recorder_table(int(rid))
+        return {n: (data[:, k].astype(np.int64) if n in _INTEGER_COLUMNS else data[:, k].copy())
+                for k, n in enumerate(names)}
+
+    def wall_series(self, rid: int, wall: int) -> dict[str, np.ndarray]:
+        """The rows of one wall in walls recorder ``rid``: from the first record after the wall was added."""
+        kinds = {r: k for r, k, _ in self.recorders()}
+        if kinds.get(int(rid)) != "walls":
+            raise ValueError(f"wall_series: recorder {rid} is {kinds.get(int(rid), 'not an existing recorder')!s}, "
+                             "expected a walls recorder (add_recorder('walls', every))")
+        if not 0 <= int(wall) < self.n_walls:
+            raise ValueError(f"wall_series: wall = {wall}: expected a wall id in 0..{self.n_walls - 1}")
+        rec = self.recorder(rid)
+        keep = rec["wall"] == int(wall)
+        return {n: v[keep] for n, v in rec.items()}
+
+    def recorders(self) -> list[tuple[int, str, int]]:
+        """(id, kind, every) of every recorder (including the one of ``record_walls_every``; every = 0 while
+        that setting is 0)."""
+        return [(int(i), str(k), int(e)) for i, k, e in self._w.recorders()]
+
+    def clear_recorder(self, rid: int) -> None:
+        """Forget the rows recorder ``rid`` took so far; it goes on recording."""
+        self._w.clear_recorder(int(rid))
+
+    def remove_recorder(self, rid: int) -> None:
+        """Stop and delete recorder ``rid`` (ids are not reused)."""
+        self._w.remove_recorder(int(rid))
 
     # ------------------------------------------------------------------ observers (never mutate)
     def kinetic_energy(self) -> tuple[float, float]:
@@ -435,3 +535,15 @@ def place_discs(radii, region, obstacles=None, seed: int = 0, max_attempts: int 
     r = np.ascontiguousarray(radii, dtype=np.float64).ravel()
     obs = None if obstacles is None else np.ascontiguousarray(obstacles, dtype=np.float64).reshape(-1, 3)
     return _core.place_discs(r, tuple(map(float, region)), obs, int(seed), int(max_attempts))
+
+
+def _count(what: str, value, lo: int = 0, hi: int = MAX_STEPS) -> int:
+    """An integer argument in lo..=hi (bools and non-integral values refused) with a one-line error."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer, float, np.floating)):
+        raise ValueError(f"{what} = {value!r}: expected an integer in {lo}..{hi}")
+    if isinstance(value, (float, np.floating)) and not (math.isfinite(value) and float(value).is_integer()):
+        raise ValueError(f"{what} = {value!r}: expected an integer in {lo}..{hi}")
+    v = int(value)
+    if not lo <= v <= hi:
+        raise ValueError(f"{what} = {v}: expected an integer in {lo}..{hi}")
+    return v
