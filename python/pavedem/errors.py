@@ -173,6 +173,11 @@ def classify(exc: BaseException, command: str = "pavedem") -> tuple[int, str]:
         )
     if isinstance(exc, MemoryError):
         return EXIT_RUNTIME, "out of memory; use smaller inputs (or a lower image pixel limit) or more memory"
+    if isinstance(exc, OSError) and exc.filename is None and exc.strerror is None:  # raised with a message
+        msg = _one_line(str(exc)) or name
+        code = EXIT_USAGE if isinstance(exc, (FileNotFoundError, PermissionError, IsADirectoryError,
+                                              NotADirectoryError, FileExistsError)) else EXIT_RUNTIME  # fmt: skip
+        return code, msg if ";" in msg else f"{msg}; check the path"
     if isinstance(exc, OSError):
         target = exc.filename if exc.filename is not None else "file"
         reason = exc.strerror or str(exc)

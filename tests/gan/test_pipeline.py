@@ -164,9 +164,9 @@ def test_cli_train_sample_validate_errors(tmp_path):
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"\x00" * 100)
     r = CliRunner().invoke(gan_app, ["sample", str(bad), "--db", str(tmp_path / "x.sqlite"), "-n", "3"])
-    assert r.exit_code == 1 and "corrupt" in r.output and "Traceback" not in r.output
+    assert r.exit_code == 2 and "corrupt" in r.output and "Traceback" not in r.output
     r = CliRunner().invoke(gan_app, ["train", str(tmp_path / "nothing"), "--steps", "1"])
-    assert r.exit_code == 1 and "neither" in r.output
+    assert r.exit_code == 2 and "neither" in r.output
 
 
 def test_demo_stage_quick(labelled_outlines, tmp_path):

@@ -342,6 +342,29 @@ def _migrate(con: sqlite3.Connection, version: int) -> None:
     con.execute("PRAGMA journal_mode = WAL")
 
 
+def preflight(path: str | Path, *, write: bool) -> None:
+    """Check, before any expensive work, that ``path`` can be used as a database; changes nothing on disk.
+
+    An existing file is opened (read-only unless ``write``) and its header, schema version and -- for
+    ``write`` -- writability checked; a missing file is fine for ``write`` when its folder can be written
+    (it is created later), an error otherwise. Raises :class:`DatabaseError` with the usual messages.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise DatabaseError(f"{path} is a folder; give the database FILE (e.g. {path / 'aggregates.sqlite'})")
+    if not path.exists():
+        if not write:
+            raise DatabaseError(f"{path} does not exist; create it with `pavedem db init {path}`")
+        from pavedem.staging import check_output_file
+
+        check_output_file(path, option="database")
+        return
+    con = connect(path, readonly=True)
+    con.close()
+    if write and not _writable(path):
+        raise _read_only_error(path)
+
+
 def init_db(path: str | Path) -> int:
     """Create a database (or migrate an older one) and return its schema version.
 

@@ -257,11 +257,13 @@ def read_analysis(
         if missing_cols:
             raise DatabaseError(f"{folder}: the particles table lacks column(s) {missing_cols}")
     manifest = None
-    if (folder / "manifest.json").exists():
+    # the analysis's own manifest: analysis_manifest.json when the analysis lies beside its images
+    mpath = next((folder / n for n in ("analysis_manifest.json", "manifest.json") if (folder / n).exists()), None)
+    if mpath is not None:
         try:
-            manifest = json.loads((folder / "manifest.json").read_text(encoding="utf-8"))
-        except ValueError as exc:
-            raise DatabaseError(f"{folder / 'manifest.json'} is not valid JSON ({exc})") from None
+            manifest = json.loads(mpath.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise DatabaseError(f"{mpath} is not valid JSON ({exc})") from None
 
     rows: list[AnalysisRow] = []
     problems: list[str] = []

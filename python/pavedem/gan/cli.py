@@ -59,8 +59,8 @@ def train_cmd(
     projection: Optional[bool] = typer.Option(None, "--projection/--no-projection",
                                               help="Projection critic (Miyato & Koyama 2018) on top of the auxiliary classifier (default: TrainConfig's)."),
     holdout: float = typer.Option(0.25, help="Share of the real particles held out for validation."),
-    checkpoint_every: int = typer.Option(250, help="Checkpoint every N steps."),
-    seed: int = typer.Option(0),
+    checkpoint_every: int = typer.Option(250, min=1, help="Checkpoint every N steps."),
+    seed: int = typer.Option(0, min=0),
     resume: Optional[Path] = typer.Option(
         None, help="Continue this checkpoint (same source; its configuration is kept, --steps sets the new end)."
     ),
@@ -72,6 +72,20 @@ def train_cmd(
 ) -> None:
     """Train a model on the labelled silhouettes of SOURCE and record it in the database's models table."""
     _need_torch()
+    from pavedem.errors import BadInputError
+
+    if out.exists() and not out.is_dir():
+        raise BadInputError("is a file, not a folder", f"--out {out}", "give a folder for the run")
+    for name, value in (("--steps", steps), ("--batch", batch), ("--size", size), ("--dim", dim), ("--threads", threads)):
+        if value is not None and value < 1:
+            raise BadInputError(f"must be >= 1; got {value}", name)
+    if not 0.0 <= holdout < 1.0:
+        raise BadInputError(f"must be in [0, 1); got {holdout}", "--holdout")
+    record = db if db is not None else (source if source.is_file() and source.suffix.lower() != ".json" else None)
+    if record is not None:
+        from pavedem.database.schema import preflight
+
+        preflight(record, write=True)  # before training: a junk, newer or read-only database is refused now
     from pavedem.gan.train import run_training
 
     res = run_training(
@@ -89,12 +103,14 @@ def sample_cmd(
     db: Path = typer.Option(..., "--db", help="Database that receives the particles (source = gan)."),
     size_class: Optional[str] = typer.Option(None, "--size-class", help="Size class, e.g. 8-11.2."),
     abrasion: Optional[str] = typer.Option(None, "--abrasion", help="before | after"),
-    n: int = typer.Option(500, "-n", help="Particles to add (after the quality filter)."),
+    n: int = typer.Option(500, "-n", min=1, help="Particles to add (after the quality filter)."),
     out: Path = typer.Option(Path("results/gan_samples"), "--out", "-o", help="Folder for images and the analysis."),
-    seed: int = typer.Option(0),
+    seed: int = typer.Option(0, min=0),
     templates: str = typer.Option("bubblepack", help="Clump templates to build on import ('none' for none)."),
 ) -> None:
-    """Generate N particles of one class, pass them through the imaging pipeline and add them to DB."""
+    """Generate N particles of one class, pass them through the imaging pipeline and add them to DB.
+
+    Exit 1 when no generated particle passes the quality filter (nothing is written or imported)."""
     _need_torch()
     from pavedem.gan.sample import sample_to_database
 
@@ -109,8 +125,8 @@ def validate_cmd(
     source: Path = typer.Option(..., "--source", help="The database file or analysis folder it was trained on."),
     compare: List[Path] = typer.Option([], "--compare", help="Further checkpoints (baselines) to compare."),
     out: Path = typer.Option(Path("results/gan_validation"), "--out", "-o"),
-    n_per_class: int = typer.Option(500, help="Generated images per class and model."),
-    seed: int = typer.Option(0),
+    n_per_class: int = typer.Option(500, min=1, help="Generated images per class and model."),
+    seed: int = typer.Option(0, min=0),
 ) -> None:
     """Write the validation report (figures + report.json): losses, per-class distributions, model comparison."""
     _need_torch()

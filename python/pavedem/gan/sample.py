@@ -188,11 +188,29 @@ def sample_to_database(
     from pavedem.imaging.analyze import write_outputs
     from pavedem.manifest import Timings, atomic_write_bytes, write_manifest
 
+    from pavedem.database.schema import preflight
+    from pavedem.errors import BadInputError, NothingProcessedError
+
     out_dir = Path(out_dir)
     timings = Timings()
+    if isinstance(n, bool) or int(n) != n or n < 1:
+        raise BadInputError(f"must be a whole number >= 1; got {n!r}", "-n")
+    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
+        raise BadInputError(f"must be a whole number >= 0; got {seed!r}", "--seed")
     model = GanModel.load(model_path)
+    preflight(db_path, write=True)  # before generating: a junk, newer or read-only database is refused now
+    if out_dir.exists() and not out_dir.is_dir():
+        raise BadInputError("is a file, not a folder", f"--out {out_dir}", "give a folder for the images and the analysis")
+    if model.conditional:
+        model.codes({k: v for k, v in (labels or {}).items() if v is not None})
     with timings("generate_and_analyse"):
         result, rejected, pngs, n_generated = sample_particles(model, n, labels, seed=seed)
+    if not result.rows:
+        reasons = ", ".join(f"{k} {v}" for k, v in rejected.items() if v) or "none generated"
+        raise NothingProcessedError(
+            f"none of the {n_generated} generated silhouettes passed the quality filter (rejected: {reasons})",
+            model_path, "the model is undertrained or damaged: train longer or use another checkpoint; nothing was written",
+        )  # fmt: skip
     for name, data in pngs.items():
         atomic_write_bytes(out_dir / "images" / name, data)
     paths = write_outputs(result, out_dir / "analysis") if result.rows else {}

@@ -29,12 +29,59 @@ from pavedem.gan.data import MAX_SIZE_RATIO, SilhouetteSet
 from pavedem.manifest import atomic_write_bytes, atomic_write_text
 
 CHECKPOINT_FORMAT = "pavedem-gan-checkpoint"
-CHECKPOINT_VERSION = 1
+#: Version 2 stores ``weights_sha256`` (:func:`weights_digest`); version 1 files (without it) still load.
+CHECKPOINT_VERSION = 2
+_READABLE_VERSIONS = (1, 2)
+#: The network weights a checkpoint's checksum covers (those present).
+WEIGHT_KEYS = ("generator", "generator_ema", "critic")
 LOG_FIELDS = ("step", "d_loss", "g_loss", "wasserstein", "gp", "ce_real", "acc_real", "ce_fake", "seconds", "rough")
 
 
 class CheckpointError(BadInputError):
     """A checkpoint file that cannot be used (missing, truncated, corrupt or not a pavedem GAN checkpoint)."""
+
+
+def weights_digest(ck: dict) -> str:
+    """SHA-256 of a checkpoint's network weights: every tensor of :data:`WEIGHT_KEYS` (name, dtype, shape and
+    bytes, in name order). Stored as ``weights_sha256`` and checked by :func:`read_checkpoint`."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for key in WEIGHT_KEYS:
+        sd = ck.get(key)
+        if sd is None:
+            continue
+        h.update(f"[{key}]".encode())
+        for name in sorted(sd):
+            t = sd[name].detach().cpu().contiguous()
+            h.update(f"{name}|{t.dtype}|{tuple(t.shape)}|".encode())
+            h.update(t.view(-1).view(__import__("torch").uint8).numpy().tobytes() if t.numel() else b"")
+    return h.hexdigest()
+
+
+def _check_weights(ck: dict, path: Path) -> None:
+    """Every weight is a finite tensor, and the checksum (version 2) matches; else :class:`CheckpointError`."""
+    import torch
+
+    for key in WEIGHT_KEYS:
+        sd = ck.get(key)
+        if sd is None:
+            continue
+        if not isinstance(sd, dict) or not all(isinstance(v, torch.Tensor) for v in sd.values()):
+            raise CheckpointError(f"{path}: {key!r} is not a set of weight tensors; the file is damaged")
+        for name, t in sd.items():
+            if t.is_floating_point() and not bool(torch.isfinite(t).all()):
+                raise CheckpointError(
+                    f"{path}: weight {key}.{name} holds NaN or infinite values; the checkpoint is unusable "
+                    "(a diverged training or a damaged file): use an earlier checkpoint or retrain"
+                )
+    stored = ck.get("weights_sha256")
+    if ck.get("version", 1) >= 2 or stored is not None:
+        if stored != weights_digest(ck):
+            raise CheckpointError(
+                f"{path}: the weights do not match the checksum stored in the checkpoint (altered or damaged "
+                "after it was written); use another copy or retrain"
+            )
 
 
 @dataclass
@@ -410,11 +457,14 @@ class Trainer:
         }
 
     def save(self, path: Path) -> Path:
-        """Write the checkpoint atomically (a crash mid-write never leaves a truncated file under ``path``)."""
+        """Write the checkpoint atomically (a crash mid-write never leaves a truncated file under ``path``),
+        with the checksum of its weights (:func:`weights_digest`)."""
         import torch
 
+        ck = self.state_dict()
+        ck["weights_sha256"] = weights_digest(ck)
         buf = io.BytesIO()
-        torch.save(self.state_dict(), buf)
+        torch.save(ck, buf)
         atomic_write_bytes(Path(path), buf.getvalue())
         return Path(path)
 
@@ -463,7 +513,8 @@ class Trainer:
 
 
 def read_checkpoint(path: Path) -> dict:
-    """Load and check a checkpoint; any problem raises :class:`CheckpointError` with a plain message."""
+    """Load and check a checkpoint: format, version, content, finite weights and (version 2) the weights'
+    checksum; any problem raises :class:`CheckpointError` with a plain message."""
     import torch
 
     path = Path(path)
@@ -478,11 +529,14 @@ def read_checkpoint(path: Path) -> dict:
         ) from None
     if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"{path} is not a pavedem GAN checkpoint")
-    if ck.get("version") != CHECKPOINT_VERSION:
-        raise CheckpointError(f"{path}: checkpoint version {ck.get('version')} is not supported (expected {CHECKPOINT_VERSION})")
+    if ck.get("version") not in _READABLE_VERSIONS:
+        raise CheckpointError(f"{path}: checkpoint version {ck.get('version')} is not supported (expected one of {_READABLE_VERSIONS})")
     missing = {"config", "step", "generator", "critic", "opt_g", "opt_d", "rng", "history", "data"} - set(ck)
     if missing:
         raise CheckpointError(f"{path}: checkpoint lacks {sorted(missing)}")
+    if not isinstance(ck["config"], dict) or not isinstance(ck["data"], dict):
+        raise CheckpointError(f"{path}: the checkpoint's config or data record is damaged")
+    _check_weights(ck, path)
     return ck
 
 

@@ -457,7 +457,15 @@ def run_analysis(
     path, out_dir = Path(path), Path(out_dir)
     folder = path if path.is_dir() else path.parent
     in_place = out_dir.exists() and folder.exists() and out_dir.resolve() == folder.resolve()
-    stage_kw = dict(overwrite=overwrite, in_place=in_place, replaces=io.ANALYSIS_OUTPUTS)
+    manifest_name = "manifest.json"
+    replaces = list(io.ANALYSIS_OUTPUTS)
+    if in_place:  # beside the images: never replace the manifest of another run (e.g. the sample set's)
+        replaces = [n for n in replaces if n != "manifest.json"] + [io.ANALYSIS_MANIFEST_IN_PLACE]
+        if (out_dir / "manifest.json").exists() and not io.is_analysis_manifest(out_dir / "manifest.json"):
+            manifest_name = io.ANALYSIS_MANIFEST_IN_PLACE
+        else:
+            replaces.append("manifest.json")
+    stage_kw = dict(overwrite=overwrite, in_place=in_place, replaces=replaces)
     check_output_dir(out_dir, **stage_kw)  # before any image is read
     if not io.list_images(path):
         raise BadInputError(
@@ -504,7 +512,7 @@ def run_analysis(
                 "shape.ga_class_factor is set (UNCONFIRMED thresholds)",
             ],
         }
-        paths["manifest"] = write_manifest(stage, command, None, config, timings, extra=extra)
+        paths["manifest"] = write_manifest(stage, command, None, config, timings, extra=extra, name=manifest_name)
     paths = {k: out_dir / v.name for k, v in paths.items()}
     return result, paths
 

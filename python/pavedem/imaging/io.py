@@ -54,6 +54,9 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff")
 MASK_SUFFIX = "_mask"
 #: Files and folders ``pavedem images analyze`` writes into its output folder.
 ANALYSIS_OUTPUTS = ("particles.csv", "particles.parquet", "contours.npz", "summary.png", "overlays", "manifest.json")
+#: Name of the analysis manifest when the analysis goes into a folder that holds another run's manifest.json
+#: (``pavedem images analyze DIR --out DIR`` on a generated sample set).
+ANALYSIS_MANIFEST_IN_PLACE = "analysis_manifest.json"
 #: Default pixel-count limit of every image reader (width x height).
 DEFAULT_MAX_IMAGE_PIXELS = 100_000_000
 #: Largest decoded size allowed per pixel of the limit (16-bit RGBA), bytes.
@@ -270,23 +273,38 @@ def read_mask(path: Path) -> np.ndarray:
     return m.astype(np.int64)
 
 
-def own_outputs(folder: Path) -> set[str]:
-    """Names of the files in ``folder`` that a ``pavedem images analyze`` run wrote there (from its manifest)."""
+def _manifest(path: Path) -> dict | None:
     import json
 
-    m = Path(folder) / "manifest.json"
-    if not m.is_file():
-        return set()
+    if not path.is_file():
+        return None
     try:
-        doc = json.loads(m.read_text(encoding="utf-8"))
+        doc = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError, UnicodeDecodeError):
-        return set()
-    if not isinstance(doc, dict) or "pavedem_version" not in doc:
-        return set()
-    names = set(ANALYSIS_OUTPUTS) if "images analyze" in str(doc.get("command", "")) else {"manifest.json"}
-    outputs = doc.get("outputs")
-    if isinstance(outputs, dict):
-        names |= {Path(str(v)).name for v in outputs.values()}
+        return None
+    return doc if isinstance(doc, dict) and "pavedem_version" in doc else None
+
+
+def is_analysis_manifest(path: Path) -> bool:
+    """True for the manifest of a ``pavedem images analyze`` run (or of the demo's image stage)."""
+    doc = _manifest(Path(path))
+    return doc is not None and "images" in str(doc.get("command", "")) and "outputs" in doc
+
+
+def own_outputs(folder: Path) -> set[str]:
+    """Names of the files in ``folder`` that a ``pavedem images analyze`` run wrote there (from its manifest,
+    ``manifest.json`` or, beside another run's manifest, ``analysis_manifest.json``)."""
+    names: set[str] = set()
+    for name in ("manifest.json", ANALYSIS_MANIFEST_IN_PLACE):
+        doc = _manifest(Path(folder) / name)
+        if doc is None:
+            continue
+        names.add(name)
+        if is_analysis_manifest(Path(folder) / name):
+            names |= set(ANALYSIS_OUTPUTS) - {"manifest.json"}
+            outputs = doc.get("outputs")
+            if isinstance(outputs, dict):
+                names |= {Path(str(v)).name for v in outputs.values()}
     return names
 
 
