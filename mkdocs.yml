@@ -5,6 +5,7 @@ site_dir: target/site   # under target/, which git ignores
 strict: true
 exclude_docs: |
   _hooks/
+  *.py
 hooks:
   - docs/_hooks/source_links.py
 
