@@ -37,7 +37,8 @@ def settle_file(datadir: Path, n: int) -> Path:
 
 def bed_engine(path: Path) -> str:
     """``"lammps"`` or ``"pavedem"``: which engine settled the bed in ``path`` (from its first line)."""
-    first = Path(path).open().readline()
+    with Path(path).open() as fh:
+        first = fh.readline()
     return "lammps" if first.startswith("LAMMPS data file") else "pavedem"
 
 
@@ -71,7 +72,7 @@ def _bed_lammps(start: Path, out: Path, n: int) -> None:
         shutil.copy(start, work / "data" / start.name)
         cmd = ["lmp", "-in", "in.settle", "-log", "none", "-var", "N", str(n), "-var", "steps", str(SETTLE_STEPS),
                "-var", "writebed", "1"]  # fmt: skip
-        res = subprocess.run(cmd, cwd=work / "lammps", capture_output=True, text=True,
+        res = subprocess.run(cmd, cwd=work / "lammps", capture_output=True, text=True, check=False,
                              env={"OMP_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"})  # fmt: skip
         if res.returncode != 0:
             raise RuntimeError(f"lmp failed making bed_{n}.data: {res.stderr[-2000:]}{res.stdout[-2000:]}")
@@ -80,7 +81,6 @@ def _bed_lammps(start: Path, out: Path, n: int) -> None:
 
 def _bed_pavedem(start: Path, out: Path, n: int) -> None:
     import settle  # the benchmark's own scenario builder
-
     from lammps_data import read_lammps_data
 
     data = read_lammps_data(start)
