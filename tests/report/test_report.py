@@ -71,6 +71,7 @@ def _record(folder: Path, figures: dict, gradation=None, seed=1, pngs=("final.pn
     return folder
 
 
+N_IMAGES = 15
 GA_BEFORE = [24.0, 26.0, 22.0]
 GA_AFTER = [19.0, 18.0, 20.0]
 REPOSE_ANGLE = 31.3
@@ -82,6 +83,9 @@ PAVING = {
                   "solid_fraction_ahead": 0.63,
                   "solid_fraction_behind": 0.7375},
 }
+
+SMA_SEED2 = {"tamper_work_j_per_m": 787.5, "screed_work_j_per_m": 400.0, "tamper_force_step_area": 2.8e9,
+             "solid_fraction_ahead": 0.6, "solid_fraction_behind": 0.7}
 
 
 @pytest.fixture(scope="module")
@@ -124,6 +128,7 @@ def _results(tmp_path_factory) -> Path:
     for grad, figs in PAVING.items():
         tag = "sma11" if grad.startswith("SMA") else "ac11"
         _record(p / "runs" / f"paving-{tag}-seed1", figs, gradation=grad, pngs=("forces.png", "displacement.png"))
+    _record(p / "runs" / "paving-sma11-seed2", SMA_SEED2, gradation="SMA 11 S", seed=2, pngs=("forces.png",))
     from pavedem.scenarios.compare import compare  # the real comparison table and figure of the records
 
     compare([p / "runs"], p / "compare")
@@ -195,9 +200,9 @@ def test_report_of_a_fake_results_folder(results):
     assert "script" not in page.tags and "<script" not in text.lower()
     assert not re.search(r"""(src|href)=["']https?:""", text)
     sizes = [_decode_png(s).size for s in page.imgs]
-    # summary, 2 overlays, gallery, losses, cdf, settled, repose pile+final, 2 x (forces, displacement), compare
-    assert len(sizes) == 14, sizes
-    assert sizes.count((160, 100)) == 6  # the records' figures
+    # summary, 2 overlays, gallery, losses, cdf, settled, repose pile+final, paving 2 x 2 + 1, compare
+    assert len(sizes) == N_IMAGES, sizes
+    assert sizes.count((160, 100)) == 7  # the records' figures
     assert (600, 300) in sizes  # the 1700 x 850 overlay, scaled to the width it is shown at
     assert len(text) < 3e6
 
@@ -211,7 +216,8 @@ def test_report_of_a_fake_results_folder(results):
     assert ">6</div><div class=\"l\">particles analysed" in head
     assert "clump templates" in head and "not passed" in head
     assert f"{REPOSE_ANGLE:.1f}°" in head
-    ratio = PAVING["SMA 11 S"]["tamper_work_j_per_m"] / PAVING["AC 11 D S"]["tamper_work_j_per_m"]
+    sma = (PAVING["SMA 11 S"]["tamper_work_j_per_m"] + SMA_SEED2["tamper_work_j_per_m"]) / 2
+    ratio = sma / PAVING["AC 11 D S"]["tamper_work_j_per_m"]
     assert f"{ratio:.2f}" in head and "SMA / AC ratio" in head and "tamper work j per m: SMA 11 S / AC 11 D S" in head
 
     # the shape-index table: medians before / after abrasion from particles.csv
@@ -230,7 +236,7 @@ def test_report_of_a_fake_results_folder(results):
             continue
         m = json.loads((rec / "manifest.json").read_text())
         card = text[text.index(f'id="rec-{rec.name}"'):]
-        card = card[:card.index("</div>", card.index("Files:"))]
+        card = card[:card.index("</p>", card.index("Files:"))]
         assert m["scenario_sha256"][:16] in card and f"seed:</span> {m['seed']}" in card
         for k, v in m["figures"].items():
             assert f">{k.replace('_', ' ')}</td><td class=\"n\">{v:.4g}</td>" in card, (rec.name, k)
@@ -246,9 +252,12 @@ def test_report_of_a_fake_results_folder(results):
     table = sec[sec.index("<h3>SMA 11 vs AC 11</h3>"):]
     table = table[:table.index("</table>")]
     assert "<th>AC 11 D S</th><th>SMA 11 S</th><th>SMA 11 S / AC 11 D S</th><th>paper</th>" in table
-    assert f"<td>tamper work (F.v dt)</td><td>J/m</td><td>625</td><td>812.5</td><td>{ratio:.4g}</td>" in table
-    assert ("<td>tamper area |F| x steps (paper&#x27;s measure)</td><td>N steps/m</td><td>2e+09</td><td>3e+09</td>"
-            '<td>1.5</td><td class="n">1.637</td>') in table  # the paper's ratio 8.87e8 / 5.42e8
+    sd = np.std([812.5, 787.5], ddof=1)  # one AC run: no spread of the ratio
+    assert (f"<td>tamper work (F.v dt)</td><td>J/m</td><td>625</td><td>{sma:.4g} ± {sd:.2g}</td>"
+            f"<td>{ratio:.4g}</td>") in table
+    assert '<td>N steps/m</td><td>2e+09</td><td>2.9e+09 ± 1.4e+08</td><td>1.45</td><td class="n">1.637</td>' \
+        in table  # the paper's ratio 8.87e8 / 5.42e8
+    assert sec.count('<details class="card"') == 3  # more than two records: collapsed cards
     assert "Work and pre-compaction per run" in sec and sec.index("SMA 11 vs AC 11") < sec.index("per run")
     sec = text[text.index('id="stage-repose"'):text.index('id="stage-paving"')]
     assert "Angles of repose" in sec and f'<td class="n">{REPOSE_ANGLE}</td>' in sec
@@ -330,7 +339,7 @@ def test_page_in_headless_chromium(results, tmp_path):
     check = check_page(out.resolve().as_uri(), screenshot=shot)
     print(f"report screenshot: {shot}")
     assert check.title.endswith("report")
-    assert len(check.images) == n_img == 14
+    assert len(check.images) == n_img == N_IMAGES
     assert not check.broken_images, check.broken_images
     assert check.errors == [], check.errors
     assert check.text_length > 2000 and check.scroll_height > 2000

@@ -35,6 +35,9 @@ SKIP_DIRS = {"frames", "snapshots", "series", "__pycache__", "checkpoints"}
 #: Folders with more PNGs than this are linked, not embedded (sample image sets).
 MAX_PNGS_PER_DIR = 24
 MAX_TABLE_ROWS = 40
+#: Columns of a stage's table of run records; records beyond this many per stage get collapsed cards.
+MAX_RECORD_COLUMNS = 9
+MAX_OPEN_RECORDS = 2
 
 STAGE_TITLES = {
     "images": ("Images and shape indices",
@@ -233,7 +236,7 @@ def _pngs(folder: Path, exclude: set[Path], reader: Reader) -> tuple[list[Path],
             return
         files = [p for p in entries if p.is_file() and p.suffix.lower() == ".png" and not p.name.startswith(".")
                  and p.resolve() not in excl]
-        if len(files) > MAX_PNGS_PER_DIR:
+        if files and (len(files) > MAX_PNGS_PER_DIR or "samples" in d.relative_to(folder).parts):
             crowded.append((d, len(files)))
         else:
             shown.extend(files)
@@ -258,9 +261,41 @@ class StageInfo:
     records: list[tuple[Path, dict]]
 
 
+def _flat_dict(v: Any) -> bool:
+    return isinstance(v, dict) and bool(v) and all(_scalar(x) for x in v.values())
+
+
 def _results_facts(results: dict[str, Any], skip: tuple[str, ...] = ()) -> list[tuple[str, Any]]:
+    """Scalar figures and small flat dicts (up to 4 entries) of a stage, as label / value pairs."""
     return [(k.replace("_", " "), v) for k, v in results.items()
-            if k not in ("paths",) + skip and (_scalar(v) or isinstance(v, dict) and all(_scalar(x) for x in v.values()))]
+            if k not in ("paths",) + skip and (_scalar(v) or _flat_dict(v) and len(v) <= 4)]
+
+
+def _results_blocks(results: dict[str, Any], skip: tuple[str, ...] = ()) -> list[Any]:
+    """The stage's figures: a facts grid, and one table for the larger flat dicts (e.g. a median per class),
+    dicts with the same keys side by side."""
+    blocks: list[Any] = []
+    facts = _results_facts(results, skip)
+    if facts:
+        blocks.append(Facts(facts, title="Figures of the stage"))
+    big = {k: v for k, v in results.items() if k not in ("paths",) + skip and _flat_dict(v) and len(v) > 4}
+    groups: dict[tuple, list[str]] = {}
+    for k, v in big.items():
+        groups.setdefault(tuple(v), []).append(k)
+    for keys, names in groups.items():
+        title = ", ".join(n.replace("_", " ") for n in names).capitalize()
+        split = [str(k).rsplit(" ", 1) for k in keys]
+        states = sorted({p[1] for p in split if len(p) == 2}, key=lambda x: (x != "before", x))
+        if states == ["before", "after"] and all(len(p) == 2 for p in split):
+            # one row per class, before / after side by side (e.g. the median GA per mineral and size class)
+            classes = sorted({p[0] for p in split}, key=_natural)
+            head = [""] + [f"{n.replace('_', ' ')} {st}" for n in names for st in states]
+            rows = [[c, *[big[n].get(f"{c} {st}") for n in names for st in states]] for c in classes]
+            blocks.append(Table(head, rows, title=f"{title} per class, before / after abrasion"))
+            continue
+        rows = [[key, *[big[n][key] for n in names]] for key in keys]
+        blocks.append(Table(["", *[n.replace("_", " ") for n in names]], rows, title=title))
+    return blocks
 
 
 def _figure(path: Path, stage_dir: Path, title: str = "", max_width: int = 1400) -> Optional[Figure]:
@@ -303,18 +338,25 @@ def _records_blocks(info: StageInfo, reader: Reader, keys: Optional[list[str]] =
             for k, v in (m.get("figures") or {}).items():
                 if k not in allkeys and isinstance(v, (int, float)) and not isinstance(v, bool):
                     allkeys.append(k)
-        cols = [k for k in (keys or []) if k in allkeys] or allkeys[:10]
+        cols = ([k for k in (keys or []) if k in allkeys] or allkeys)[:MAX_RECORD_COLUMNS]
         rows = []
         for p, m in info.records:
             f = m.get("figures") or {}
-            rows.append([(m.get("scenario") or {}).get("name", p.name), _gradation(m), m.get("seed"),
+            rows.append([(m.get("scenario") or {}).get("name", p.name), p.name, _gradation(m), m.get("seed"),
                          *[f.get(k) for k in cols]])
         if cols:
-            blocks.append(Table(["scenario", "gradation", "seed", *[k.replace("_", " ") for k in cols]], rows,
-                                title=table_title, caption=table_caption))
+            blocks.append(Table(["scenario", "record", "gradation", "seed", *[k.replace("_", " ") for k in cols]],
+                                rows, title=table_title, caption=table_caption))
+    collapse = len(info.records) > MAX_OPEN_RECORDS
+    if collapse:
+        blocks.append(Links(f"{len(info.records)} run records (click a record to open its card):", []))
     for p, m in info.records:
+        f = m.get("figures") or {}
+        first = [k for k in _ordered_keys(f, keys or []) if _num_of(f.get(k)) is not None][:2]
         blocks.append(RecordCard(p, m, captions={n: caption_for(p / "figures" / n) for n in CAPTIONS},
-                                 figure_keys=_ordered_keys(m.get("figures") or {}, keys or [])))
+                                 figure_keys=_ordered_keys(f, keys or []), collapsed=collapse,
+                                 summary=", ".join([f"seed {m.get('seed')}"] + [f"{k.replace('_', ' ')} {fmt(f[k])}"
+                                                                                for k in first])))
     return blocks
 
 
@@ -336,7 +378,7 @@ def _more_figures(info: StageInfo, shown: list[Path], reader: Reader, title: str
     pngs, crowded = _pngs(info.path, exclude, reader)
     blocks: list[Any] = []
     if pngs:
-        items = [(p, f"{caption_for(p, info.path)} [{p.relative_to(info.path).as_posix()}]") for p in pngs]
+        items = [(p, caption_for(p, info.path)) for p in pngs]
         blocks.append(Gallery(items, title=title if shown else "Figures", max_width=720))
     for d, n in crowded:
         blocks.append(Links(f"{n} images (not embedded) in", [(d, reader.rel(d) + "/")]))
@@ -344,7 +386,8 @@ def _more_figures(info: StageInfo, shown: list[Path], reader: Reader, title: str
 
 
 def stage_images(info: StageInfo, reader: Reader) -> list[Any]:
-    blocks: list[Any] = [Facts(_results_facts(info.results), title="Figures of the stage")]
+    first = _results_blocks(info.results)
+    blocks: list[Any] = [b for b in first if isinstance(b, Facts)]
     shown: list[Path] = []
     summary = _first(info.path, "summary.png")
     if summary:
@@ -356,6 +399,7 @@ def stage_images(info: StageInfo, reader: Reader) -> list[Any]:
         t = _abrasion_table(csv_path, reader)
         if t is not None:
             blocks.append(t)
+    blocks += [b for b in first if not isinstance(b, Facts)]
     overlays = sorted(p for p in info.path.rglob("*_overlay.png") if not p.name.startswith("."))
     if overlays:
         pairs, single = _pair_overlays(overlays)
@@ -447,7 +491,7 @@ def stage_database(info: StageInfo, reader: Reader) -> list[Any]:
     for k in ("n_particles", "n_images", "n_templates", "n_models"):
         if k in stats:
             res.setdefault(k, stats[k])
-    blocks: list[Any] = [Facts(_results_facts(res), title="Figures of the stage")]
+    blocks: list[Any] = _results_blocks(res)
     shown = []
     gal = info.path / "template_gallery.png"
     if gal.is_file():
@@ -475,7 +519,7 @@ def stage_gan(info: StageInfo, reader: Reader) -> list[Any]:
         return [Note(f"stage skipped: {info.results['skipped']}")]
     if info.results.get("note"):
         blocks.append(Note(str(info.results["note"])))
-    blocks.append(Facts(_results_facts(info.results, skip=("note",)), title="Figures of the stage"))
+    blocks += _results_blocks(info.results, skip=("note",))
     shown: list[Path] = []
     losses = _first(info.path, "losses.png")
     if losses:
@@ -485,10 +529,11 @@ def stage_gan(info: StageInfo, reader: Reader) -> list[Any]:
     rep = reader.json(rep_path) if rep_path else None
     if isinstance(rep, dict):
         blocks += _gan_marks(rep, rep_path)
-    for name, title in (("cdf_ga.png", "GA distributions"), ("samples.png", "Samples"), ("tsne.png", "t-SNE")):
+    for name, title, width in (("cdf_ga.png", "GA distributions", 1300), ("samples.png", "Samples", 640),
+                               ("tsne.png", "t-SNE", 640)):
         p = _first(info.path, name)
         if p and p not in shown:
-            blocks.append(Figure(p, CAPTIONS[name], title, 1300))
+            blocks.append(Figure(p, CAPTIONS[name], title, width))
             shown.append(p)
     blocks += _more_figures(info, shown, reader, title="More validation figures")
     return blocks + _records_blocks(info, reader)
@@ -527,7 +572,7 @@ def _gan_marks(rep: dict, path: Path) -> list[Any]:
                 continue
             ref = ga.get("ks_ref")
             ratio = ga.get("ks") / (2.0 * ref) if isinstance(ga.get("ks"), (int, float)) and ref else None
-            rows.append([cls, v.get("n_gen"), v.get("n_real"), ga.get("ks"), ref, ratio,
+            rows.append([_class_name(cls), v.get("n_gen"), v.get("n_real"), ga.get("ks"), ref, ratio,
                          ratio <= 1.0 if ratio is not None else None, ga.get("median_gen"), ga.get("median_real")])
         if rows:
             out.append(Table(["class", "generated", "held-out real", "GA KS", "KS reference", "KS / (2 x ref)",
@@ -538,8 +583,14 @@ def _gan_marks(rep: dict, path: Path) -> list[Any]:
     return out
 
 
+def _class_name(cls: str) -> str:
+    """``size_class=2-5.6,abrasion=before`` -> ``2-5.6 before``."""
+    parts = [p.split("=", 1)[-1] for p in str(cls).split(",")]
+    return " ".join(parts)
+
+
 def stage_dem(info: StageInfo, reader: Reader) -> list[Any]:
-    blocks: list[Any] = [Facts(_results_facts(info.results), title="Figures of the stage")]
+    blocks: list[Any] = _results_blocks(info.results)
     shown = []
     png = info.path / "settled.png"
     if png.is_file():
@@ -569,9 +620,7 @@ def stage_generic(info: StageInfo, reader: Reader, keys: Optional[list[str]] = N
     blocks: list[Any] = []
     if info.results.get("note"):
         blocks.append(Note(str(info.results["note"])))
-    facts = _results_facts(info.results, skip=("note",))
-    if facts:
-        blocks.append(Facts(facts, title="Figures of the stage"))
+    blocks += _results_blocks(info.results, skip=("note",))
     shown: list[Path] = []
     record_dirs = {p.resolve() for p, _ in info.records}
     for name in main:

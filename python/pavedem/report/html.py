@@ -112,6 +112,8 @@ class RecordCard:
     manifest: dict[str, Any]
     captions: dict[str, str] = field(default_factory=dict)
     figure_keys: Optional[Sequence[str]] = None
+    collapsed: bool = False
+    summary: str = ""
 
 
 @dataclass
@@ -229,6 +231,7 @@ td.n { text-align:right; font-variant-numeric:tabular-nums; }
 .ok { color:var(--ok); font-weight:600; } .bad { color:var(--bad); font-weight:600; }
 .card { border:1px solid var(--line); border-radius:6px; padding:10px 16px; margin:14px 0; background:#fbfcfd; }
 .card h4 { margin-top:4px; font-size:15px; }
+details.card > summary { padding:2px 0; }
 .note { font-size:13px; color:#7a4b00; background:#fff6e0; border-left:3px solid #e0a800; padding:4px 10px;
         margin:6px 0; }
 details { margin:8px 0; } summary { cursor:pointer; color:var(--accent); }
@@ -368,14 +371,23 @@ class _Renderer:
                  ("pavedem", m.get("pavedem_version"))]
         if scen.get("description"):
             facts.insert(1, ("description", scen["description"]))
-        parts = [f'<div class="card" id="{_e(_anchor("rec-" + c.path.name))}">',
-                 f"<h4>Run record: {_e(name)}</h4>", self.facts(Facts([(k, v) for k, v in facts if v is not None]))]
+        rid = _e(_anchor("rec-" + c.path.name))
+        head = f"Run record: {_e(name)}" + (f" <small>({_e(c.summary)})</small>" if c.summary else "")
+        if c.collapsed:
+            parts = [f'<details class="card" id="{rid}"><summary><b>{head}</b></summary>']
+        else:
+            parts = [f'<div class="card" id="{rid}"><h4>{head}</h4>']
+        parts.append(self.facts(Facts([(k, v) for k, v in facts if v is not None])))
         if m.get("scaling"):
             parts.append(f'<div class="note">scaling: {_e(fmt(m["scaling"]))}</div>')
         figs = m.get("figures") if isinstance(m.get("figures"), dict) else {}
         keys = [k for k in (c.figure_keys or figs.keys()) if k in figs]
-        rows = [[_label(k), figs[k]] for k in keys if not isinstance(figs[k], (dict, list))]
-        parts.append(self.table(Table(["figure", "value"], rows, title="")))
+        pairs = [[_label(k), figs[k]] for k in keys if not isinstance(figs[k], (dict, list))]
+        per_row = 3 if len(pairs) > 8 else 1  # long tables in three column pairs
+        n_rows = -(-len(pairs) // per_row)
+        rows = [sum((pairs[i + j * n_rows] if i + j * n_rows < len(pairs) else ["", ""] for j in range(per_row)), [])
+                for i in range(n_rows)]
+        parts.append(self.table(Table(["figure", "value"] * per_row, rows, title="")))
         stages = m.get("stages") if isinstance(m.get("stages"), list) else []
         if stages:
             srows = []
@@ -398,7 +410,7 @@ class _Renderer:
         links += [self.link(s, f"series/{s.name}") for s in series if s.is_file()]
         if (c.path / "frames" / "particles.pvd").is_file():
             links.append(self.link(c.path / "frames" / "particles.pvd", "ParaView frames"))
-        parts.append(f'<p class="intro">Files: {" · ".join(links)}</p></div>')
+        parts.append(f'<p class="intro">Files: {" · ".join(links)}</p>' + ("</details>" if c.collapsed else "</div>"))
         return "".join(parts)
 
     # the page --------------------------------------------------------------------------------------------
