@@ -268,6 +268,9 @@ def check_cmd(file: Path = FILE) -> None:
     if report.ok:
         typer.echo("ok")
         return
+    from pavedem.errors import RuntimeFailure
+
     for p in report.problems:
-        typer.secho(f"problem: {p}", err=True, fg=typer.colors.RED)
-    raise typer.Exit(1)
+        typer.echo(f"problem: {p}", err=True)
+    raise RuntimeFailure(f"{len(report.problems)} problem(s) found, the first: {report.problems[0]}", file,
+                         "restore the file from a copy or a JSON export (`pavedem db import NEWFILE export.json`)")

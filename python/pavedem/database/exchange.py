@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from pavedem.database.checksum import fill_checksums
-from pavedem.database.schema import SCHEMA_VERSION, DatabaseError, connect, transaction
+from pavedem.database.schema import SCHEMA_VERSION, DatabaseError, connect, removed_if_failed, transaction
 from pavedem.database.store import blob, unblob
 from pavedem.manifest import atomic_write_text
 
@@ -72,14 +72,22 @@ def import_json(db_path: str | Path, json_path: str | Path) -> dict[str, int]:
         raise DatabaseError(f"{json_path} cannot be read as JSON ({exc})") from None
     if not isinstance(doc, dict) or doc.get("format") != JSON_FORMAT:
         raise DatabaseError(f"{json_path} is not a pavedem database export (format {JSON_FORMAT!r})")
-    if int(doc.get("schema_version", -1)) > SCHEMA_VERSION:
+    try:
+        version = int(doc.get("schema_version", -1))
+    except (TypeError, ValueError):
+        raise DatabaseError(f"{json_path}: schema_version must be a whole number; got {doc.get('schema_version')!r}") from None
+    if version > SCHEMA_VERSION:
         raise DatabaseError(
             f"{json_path} is from schema version {doc['schema_version']}, newer than this pavedem's "
             f"{SCHEMA_VERSION}; upgrade pavedem"
         )
+    for table in _TABLES:
+        rows = doc.get(table, [])
+        if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+            raise DatabaseError(f"{json_path} is not a well-formed pavedem database export ({table!r} must be a list of rows)")
     counts = {}
     try:
-        with transaction(db_path) as con:
+        with removed_if_failed(db_path), transaction(db_path) as con:
             if con.execute("SELECT count(*) FROM particles").fetchone()[0] or con.execute("SELECT count(*) FROM imports").fetchone()[0]:
                 raise DatabaseError(f"{db_path} is not empty; restore a JSON export into a new database file")
             for table in _TABLES:

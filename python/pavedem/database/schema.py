@@ -19,7 +19,7 @@ from typing import Iterator
 
 from pavedem.errors import PavedemError
 
-__all__ = ["APPLICATION_ID", "SCHEMA_VERSION", "DatabaseError", "connect", "init_db", "transaction"]
+__all__ = ["APPLICATION_ID", "SCHEMA_VERSION", "DatabaseError", "connect", "init_db", "preflight", "transaction"]
 
 #: "PAVD" as a 32-bit integer, written to the SQLite header.
 APPLICATION_ID = 0x50415644
@@ -175,19 +175,44 @@ def _read_only_error(path: Path) -> DatabaseError:
 
 
 def _open_read_only(path: Path) -> sqlite3.Connection:
-    """A read-only connection: ``mode=ro``, or ``immutable=1`` where the WAL index cannot be created (a
-    read-only folder or file system: nobody can write the file there through this path)."""
+    """A connection that never writes the database.
+
+    Where the file and its folder can be written, an ordinary connection with ``PRAGMA query_only``: SQLite
+    then removes the WAL files it makes when the connection closes, so reading leaves no trace, and readers
+    keep working beside a writer. Elsewhere (a read-only folder, file or file system) ``mode=ro``, or
+    ``immutable=1`` when even the WAL index cannot be created there.
+    """
     from urllib.parse import quote
 
+    if _writable(path):
+        con = sqlite3.connect(path, timeout=30.0, isolation_level=None)
+        con.execute("PRAGMA query_only = ON")
+        return con
     uri = "file:" + quote(str(path.resolve()))
+    con = sqlite3.connect(uri + "?mode=ro", uri=True, timeout=30.0, isolation_level=None)
     try:
-        con = sqlite3.connect(uri + "?mode=ro", uri=True, timeout=30.0, isolation_level=None)
         con.execute("SELECT count(*) FROM sqlite_master").fetchone()
         return con
-    except sqlite3.OperationalError:
-        if _writable(path):
+    except sqlite3.OperationalError as exc:
+        con.close()
+        if "unable to open" not in str(exc):
             raise
     return sqlite3.connect(uri + "?mode=ro&immutable=1", uri=True, timeout=30.0, isolation_level=None)
+
+
+@contextmanager
+def removed_if_failed(path: str | Path) -> Iterator[None]:
+    """Delete the database file (and its WAL files) again if it did not exist before and the block fails,
+    so a failed import leaves nothing behind."""
+    path = Path(path)
+    existed = path.exists()
+    try:
+        yield
+    except BaseException:
+        if not existed:
+            for suffix in ("", "-wal", "-shm", "-journal"):
+                Path(str(path) + suffix).unlink(missing_ok=True)
+        raise
 
 
 def connect(path: str | Path, *, create: bool = False, migrate: bool = True, readonly: bool = False) -> sqlite3.Connection:
@@ -224,6 +249,9 @@ def connect(path: str | Path, *, create: bool = False, migrate: bool = True, rea
     if not path.exists():
         if not create:
             raise DatabaseError(f"{path} does not exist; create it with `pavedem db init {path}`")
+        from pavedem.staging import check_output_file
+
+        check_output_file(path, option="database")  # a folder that can be made and written
         path.parent.mkdir(parents=True, exist_ok=True)
     elif path.stat().st_size > 0 and _sqlite_header(path)[:16] != _SQLITE_MAGIC:
         raise DatabaseError(
@@ -236,7 +264,12 @@ def connect(path: str | Path, *, create: bool = False, migrate: bool = True, rea
         raise _read_only_error(path)
     try:
         con = _open_read_only(path) if readonly else sqlite3.connect(path, timeout=30.0, isolation_level=None)
-    except sqlite3.Error as exc:
+    except sqlite3.DatabaseError as exc:
+        if "malformed" in str(exc) or "not a database" in str(exc):
+            raise DatabaseError(
+                f"{path} is corrupt or not a database ({exc}); restore it from a copy or an export "
+                "(`pavedem db import NEWFILE export.json`)"
+            ) from None
         raise DatabaseError(f"cannot open {path}: {exc}") from None
     try:
         con.row_factory = sqlite3.Row

@@ -20,7 +20,7 @@ from typing import Any, Iterable, Literal, Mapping, Sequence
 import numpy as np
 
 from pavedem.database.checksum import fill_checksums
-from pavedem.database.schema import DatabaseError, DuplicateImageError, transaction
+from pavedem.database.schema import DatabaseError, DuplicateImageError, removed_if_failed, transaction
 
 __all__ = ["ImportReport", "import_analysis", "read_analysis", "register_model"]
 
@@ -511,7 +511,7 @@ def import_analysis(
             )
 
     fids: list[dict[str, float]] = []
-    with transaction(db_path) as con:
+    with removed_if_failed(db_path), transaction(db_path) as con:
         if model_id is not None and con.execute("SELECT 1 FROM models WHERE id = ?", (model_id,)).fetchone() is None:
             raise DatabaseError(f"model_id {model_id} is not registered in {db_path}; call register_model() first")
         existing = {

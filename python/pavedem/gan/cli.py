@@ -130,7 +130,12 @@ def validate_cmd(
 ) -> None:
     """Write the validation report (figures + report.json): losses, per-class distributions, model comparison."""
     _need_torch()
+    from pavedem.gan.train import read_checkpoint
     from pavedem.gan.validate import validate
 
+    for ck in (model, *compare):  # every checkpoint is checked before anything is written
+        read_checkpoint(ck)
+    if not source.exists():
+        raise FileNotFoundError(f"{source}: neither a pavedem database file nor an analysis folder")
     rep = validate([model, *compare], source, out, n_per_class=n_per_class, seed=seed)
     typer.echo(json.dumps({"pass": rep["pass"], "winners": rep["winners"], "report": str(out / "report.json")}, indent=2))

@@ -196,8 +196,16 @@ def analyze_array(
     image_label: dict = {}
     for r in labels or []:
         if r.get("x_px") and r.get("y_px"):
-            x = int(round(float(r["x_px"]))) // seg.factor
-            y = int(round(float(r["y_px"]))) // seg.factor
+            try:
+                xf, yf = float(r["x_px"]), float(r["y_px"])
+                if not (np.isfinite(xf) and np.isfinite(yf)):
+                    raise ValueError
+            except ValueError:
+                raise ValueError(
+                    f"labels.csv, image {name}: x_px, y_px must be numbers (pixels); got {r['x_px']!r}, {r['y_px']!r}"
+                ) from None
+            x = int(round(xf)) // seg.factor
+            y = int(round(yf)) // seg.factor
             if 0 <= y < seg.labels.shape[0] and 0 <= x < seg.labels.shape[1] and seg.labels[y, x] > 0:
                 point_label[int(seg.labels[y, x])] = r
         else:
@@ -331,6 +339,11 @@ def analyze_path(
             raw, sha = io.read_raw_sha256(f)
             mpath = io.mask_for(f)
             m = io.read_mask(mpath) if mpath is not None else None
+            if m is not None and m.shape[:2] != raw.shape[:2]:
+                raise io.ImageReadError(
+                    f"{mpath}: mask of {m.shape[1]} x {m.shape[0]} px does not match its image {f.name} "
+                    f"({raw.shape[1]} x {raw.shape[0]} px); give the mask made for this image"
+                )
             r = analyze_array(
                 raw,
                 s,

@@ -1,0 +1,128 @@
+"""Shared inputs of the bad-input suite, made here (small, seconds to build), and the helpers that check
+that a failed command changed nothing on disk."""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import shutil
+import struct
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+
+# --------------------------------------------------------------------------------------------------
+# file helpers
+# --------------------------------------------------------------------------------------------------
+def tree_digest(root: Path) -> str:
+    """SHA-256 over every path (relative), kind and file content below ``root`` (empty for a missing root)."""
+    root = Path(root)
+    h = hashlib.sha256()
+    if not root.exists():
+        return "missing"
+    if root.is_file():
+        return hashlib.sha256(root.read_bytes()).hexdigest()
+    for p in sorted(root.rglob("*")):
+        rel = p.relative_to(root).as_posix()
+        if p.is_dir():
+            h.update(f"D {rel}\n".encode())
+        else:
+            h.update(f"F {rel} ".encode() + hashlib.sha256(p.read_bytes()).digest())
+    return h.hexdigest()
+
+
+def png_chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+
+def png_with_header(width: int, height: int, colour: int = 0, depth: int = 8, idat: bytes = b"\x00" * 16) -> bytes:
+    """A PNG whose IHDR claims ``width x height`` but whose data is a few bytes (a decompression bomb header)."""
+    ihdr = struct.pack(">IIBBBBB", width, height, depth, colour, 0, 0, 0)
+    return (b"\x89PNG\r\n\x1a\n" + png_chunk(b"IHDR", ihdr) + png_chunk(b"IDAT", zlib.compress(idat))
+            + png_chunk(b"IEND", b""))  # fmt: skip
+
+
+def png_bytes(arr: np.ndarray) -> bytes:
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(arr).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def disc_image(size: int = 96, r: float = 20.0) -> np.ndarray:
+    """A dark disc on a light background, 8-bit grey."""
+    yy, xx = np.mgrid[:size, :size]
+    img = np.full((size, size), 230, np.uint8)
+    img[(xx - size / 2) ** 2 + (yy - size / 2) ** 2 < r * r] = 30
+    return img
+
+
+# --------------------------------------------------------------------------------------------------
+# shared inputs (session scope: built once, never modified -- the cases check that)
+# --------------------------------------------------------------------------------------------------
+@dataclass
+class Inputs:
+    root: Path
+    images: Path  # a generated sample set (4 images, labels.csv, true_outlines.npz)
+    analysis: Path  # an analysis folder (particles.parquet/.csv, contours.npz, manifest.json)
+    db: Path  # a database built from it
+    checkpoint: Path | None = None
+    empty_checkpoint: Path | None = None
+
+    def digest(self) -> str:
+        return tree_digest(self.root)
+
+
+@pytest.fixture(scope="session")
+def inputs(tmp_path_factory) -> Inputs:
+    from pavedem.database.store import import_analysis
+    from pavedem.database.testing import labelled_outlines, write_analysis_dir
+    from pavedem.imaging.samples import generate_samples
+
+    root = tmp_path_factory.mktemp("reliability_inputs")
+    images = root / "images"
+    generate_samples(images, n_particles=32, seed=3, per_image=8)
+    outlines, labels = labelled_outlines(8, seed=1)
+    analysis = write_analysis_dir(root / "analysis", outlines, labels, per_image=4, tag="rel")
+    db = root / "db" / "aggregates.sqlite"
+    import_analysis(db, analysis, progress=False)
+    return Inputs(root, images, analysis, db)
+
+
+@pytest.fixture(scope="session")
+def gan_inputs(inputs, tmp_path_factory) -> Inputs:
+    """``inputs`` plus a tiny GAN checkpoint (one step) and one whose generator draws nothing (all background)."""
+    import torch
+
+    from pavedem.gan.data import build_silhouettes
+    from pavedem.gan.train import TrainConfig, Trainer, weights_digest
+    from pavedem.database.testing import labelled_outlines
+
+    root = tmp_path_factory.mktemp("reliability_gan")
+    outlines, labels = labelled_outlines(24, seed=5)
+    lab = {k: [str(r[k]) for r in labels] for k in ("size_class", "abrasion")}
+    data = build_silhouettes(outlines, lab, size=32)
+    torch.manual_seed(0)
+    t = Trainer(TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=1, threads=1), data).run(progress=False)
+    ck = t.save(root / "model.pt")
+    # a generator whose last layer outputs -1 everywhere: every sample is empty, none passes the filter
+    state = torch.load(ck, map_location="cpu", weights_only=True)
+    for key in ("generator", "generator_ema"):
+        if key in state:
+            for name, v in state[key].items():
+                if v.is_floating_point():
+                    state[key][name] = torch.zeros_like(v)
+            last_bias = [n for n in state[key] if n.endswith("bias")][-1]
+            state[key][last_bias] = torch.full_like(state[key][last_bias], -50.0)
+    state["weights_sha256"] = weights_digest(state)
+    torch.save(state, root / "empty.pt")
+    shutil.copy(ck, inputs.root / "model.pt")
+    shutil.copy(root / "empty.pt", inputs.root / "empty.pt")
+    inputs.checkpoint = inputs.root / "model.pt"
+    inputs.empty_checkpoint = inputs.root / "empty.pt"
+    return inputs
