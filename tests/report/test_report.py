@@ -96,6 +96,8 @@ def _results(tmp_path_factory) -> Path:
     _png(a / "summary.png", (300, 200))
     _png(a / "overlays" / "basalt_2-5.6_before_000_overlay.png", (1700, 850), noise=True)
     _png(a / "overlays" / "basalt_2-5.6_after_000_overlay.png", (200, 100))
+    for state in ("before", "after"):  # a second image of the class: linked, not embedded
+        _png(a / "overlays" / f"basalt_2-5.6_{state}_001_overlay.png", (200, 100), (90, 90, 90))
     _png(root / "1_images" / "samples" / "basalt_2-5.6_before_000.png", (200, 100))  # linked, not embedded
     rows = [[f"img{i}.png", i, "basalt", "2-5.6", "before", ga, 1.9] for i, ga in enumerate(GA_BEFORE)]
     rows += [[f"img{i}.png", i, "basalt", "2-5.6", "after", ga, 1.5] for i, ga in enumerate(GA_AFTER)]
@@ -224,6 +226,7 @@ def test_report_of_a_fake_results_folder(results):
     sec = text[text.index('id="stage-images"'):text.index('id="stage-database"')]
     assert ">24</td>" in sec and ">19</td>" in sec  # median GA before / after
     assert f">{100 * (19 - 24) / 24:.4g}</td>" in sec
+    assert "2 more images with their outlines (not embedded) in" in sec
 
     # the GAN pass marks, per class ratio KS / (2 ref)
     sec = text[text.index('id="stage-gan"'):text.index('id="stage-dem"')]

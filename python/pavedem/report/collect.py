@@ -17,7 +17,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 import re
 import statistics
 from dataclasses import dataclass, field
@@ -298,10 +297,6 @@ def _results_blocks(results: dict[str, Any], skip: tuple[str, ...] = ()) -> list
     return blocks
 
 
-def _figure(path: Path, stage_dir: Path, title: str = "", max_width: int = 1400) -> Optional[Figure]:
-    return Figure(path, caption_for(path, stage_dir), title, max_width) if path.is_file() else None
-
-
 def _first(folder: Path, name: str) -> Optional[Path]:
     """The first file called ``name`` under ``folder`` (breadth first), skipping data folders."""
     if (folder / name).is_file():
@@ -402,17 +397,21 @@ def stage_images(info: StageInfo, reader: Reader) -> list[Any]:
     blocks += [b for b in first if not isinstance(b, Facts)]
     overlays = sorted(p for p in info.path.rglob("*_overlay.png") if not p.name.startswith("."))
     if overlays:
-        pairs, single = _pair_overlays(overlays)
+        pairs, single, left_out = _pair_overlays(overlays)
         if pairs:
             blocks.append(Pairs(["before abrasion", "after abrasion"], pairs, title="Images and detected outlines",
-                                caption="Each sample image with the outline found for every particle (green) and its "
-                                        "number; the same mineral and size class before and after abrasion.",
-                                max_width=600))
+                                caption="A sample image of each class with the outline found for every particle "
+                                        "(green) and its number; the same mineral and size class before and after "
+                                        "abrasion.", max_width=600))
         if single:
             blocks.append(Gallery([(p, p.stem.removesuffix("_overlay")) for p in single],
                                   title="Images and detected outlines" if not pairs else "Other images",
                                   caption=CAPTIONS.get("overlay", "Detected outlines over each image.")))
         shown += overlays
+        if left_out:
+            folders = sorted({p.parent for p in overlays})
+            blocks.append(Links(f"{left_out} more images with their outlines (not embedded) in",
+                                [(d, reader.rel(d) + "/") for d in folders]))
     # the raw sample images are the overlays' backgrounds: linked, not embedded again
     shown += [p for p in info.path.rglob("*.png") if "samples" in p.relative_to(info.path).parts]
     blocks += _more_figures(info, shown, reader)
@@ -428,7 +427,7 @@ def _abrasion_table(path: Path, reader: Reader) -> Optional[Table]:
     got = reader.csv(path)
     if got is None:
         return None
-    header, rows, n = got
+    header, rows, _ = got
     if not rows:
         return None
     col = {h: i for i, h in enumerate(header)}
@@ -461,21 +460,25 @@ def _abrasion_table(path: Path, reader: Reader) -> Optional[Table]:
                  caption="Median of each index over the particles analysed.")
 
 
-def _pair_overlays(paths: list[Path]) -> tuple[list[tuple[str, list[Optional[Path]]]], list[Path]]:
-    by_key: dict[str, dict[str, Path]] = {}
+def _pair_overlays(paths: list[Path]) -> tuple[list[tuple[str, list[Optional[Path]]]], list[Path], int]:
+    """One before / after pair of overlays per class (``<class>_<before|after>_<index>_overlay.png``, the
+    lowest index with both states), the overlays not named that way, and how many pairs were left out."""
+    by_key: dict[str, dict[str, dict[str, Path]]] = {}
     single = []
     for p in paths:
         m = re.match(r"^(.*)_(before|after)_(.*)_overlay$", p.stem)
         if not m:
             single.append(p)
             continue
-        by_key.setdefault(m.group(1), {})[m.group(2)] = p
-    pairs = []
+        by_key.setdefault(m.group(1), {}).setdefault(m.group(3), {})[m.group(2)] = p
+    pairs, left_out = [], 0
     for key in sorted(by_key, key=_natural):
-        d = by_key[key]
+        idx = sorted(by_key[key], key=lambda i: (len(by_key[key][i]) < 2, _natural(i)))
+        d = by_key[key][idx[0]]
+        left_out += sum(len(by_key[key][i]) for i in idx[1:])
         pairs.append((key.replace("_", " ") + " mm" if re.search(r"\d$", key) else key.replace("_", " "),
                       [d.get("before"), d.get("after")]))
-    return pairs, single
+    return pairs, single[:MAX_PNGS_PER_DIR], left_out + max(0, len(single) - MAX_PNGS_PER_DIR)
 
 
 def _natural(s: str) -> list[Any]:
@@ -1018,7 +1021,7 @@ def _stage_manifest_results(d: Path, key: str, reader: Reader) -> dict[str, Any]
 
 def _record_keys(m: dict) -> Optional[list[str]]:
     figs = m.get("figures") or {}
-    for kind, keys in RECORD_KEYS.items():
+    for keys in RECORD_KEYS.values():
         if any(k in figs for k in keys[:2]):
             return keys
     return None

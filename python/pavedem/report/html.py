@@ -385,7 +385,7 @@ class _Renderer:
         pairs = [[_label(k), figs[k]] for k in keys if not isinstance(figs[k], (dict, list))]
         per_row = 3 if len(pairs) > 8 else 1  # long tables in three column pairs
         n_rows = -(-len(pairs) // per_row)
-        rows = [sum((pairs[i + j * n_rows] if i + j * n_rows < len(pairs) else ["", ""] for j in range(per_row)), [])
+        rows = [[v for j in range(per_row) for v in (pairs[i + j * n_rows] if i + j * n_rows < len(pairs) else ["", ""])]
                 for i in range(n_rows)]
         parts.append(self.table(Table(["figure", "value"] * per_row, rows, title="")))
         stages = m.get("stages") if isinstance(m.get("stages"), list) else []
