@@ -130,10 +130,10 @@ def test_cli_bad_input_exits_2_with_a_message(tmp_path):
     assert r.exit_code == 2 and "mm-per-px" in r.output
     r = runner.invoke(app, ["images", "analyze", str(tmp_path), "--out", str(tmp_path / "o"), "--polarity", "grey"])
     assert r.exit_code == 2 and "polarity" in r.output
-    # a folder whose only image is unusable: a warning, an empty table, exit 0
+    # a folder whose only image is unusable: nothing was processed, exit 1, nothing written
     r = runner.invoke(app, ["images", "analyze", str(tmp_path), "--out", str(tmp_path / "o2"), "--mm-per-px", "0.1"])
-    assert r.exit_code == 0 and "0 particles" in r.output and "skipped" in r.output
-    assert pq.read_table(tmp_path / "o2" / "particles.parquet").num_rows == 0
+    assert r.exit_code == 1 and "failed to read" in r.output and "Traceback" not in r.output
+    assert not (tmp_path / "o2").exists()
 
 
 @pytest.mark.slow
