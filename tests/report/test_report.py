@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from pavedem.report import REPORT_NAME, build_report, write_report
+from pavedem.report import REPORT_NAME, build_report, headline_figures, write_report
 
 
 # ------------------------------------------------------------------------------------------------ the fake folder
@@ -220,7 +220,7 @@ def test_report_of_a_fake_results_folder(results):
     assert f"{REPOSE_ANGLE:.1f}°" in head
     sma = (PAVING["SMA 11 S"]["tamper_work_j_per_m"] + SMA_SEED2["tamper_work_j_per_m"]) / 2
     ratio = sma / PAVING["AC 11 D S"]["tamper_work_j_per_m"]
-    assert f"{ratio:.2f}" in head and "SMA / AC ratio" in head and "tamper work j per m: SMA 11 S / AC 11 D S" in head
+    assert f"{ratio:.2f}" in head and "SMA / AC ratio" in head and "tamper work (F.v dt): SMA 11 S / AC 11 D S" in head
 
     # the shape-index table: medians before / after abrasion from particles.csv
     sec = text[text.index('id="stage-images"'):text.index('id="stage-database"')]
@@ -271,6 +271,18 @@ def test_report_of_a_fake_results_folder(results):
     about = text[text.index('id="about"'):]
     assert "20240601" in about and "0.1.0" in about and "abc123def" in about and ">7</td>" in about  # total s
     assert not [p for p in results.rglob("*.tmp")]  # written atomically, nothing left behind
+
+
+def test_headline_figures(results):
+    got = headline_figures(results)
+    heads = {label: (value, detail) for label, value, detail in got}
+    assert heads["particles analysed"] == ("6", "median IoU vs true outline 0.987")
+    assert heads["GAN pass marks"][0] == "not passed" and "classifier ratio 0.88" in heads["GAN pass marks"][1]
+    assert heads["repose angle"] == (f"{REPOSE_ANGLE:.1f}°", "repose-discs")
+    ratios = [(v, d) for label, v, d in got if label == "SMA / AC ratio"]
+    assert ratios[0] == (f"{(812.5 + 787.5) / 2 / 625.0:.2f}", "tamper work (F.v dt): SMA 11 S / AC 11 D S")
+    assert ratios[2] == ("1.45", "tamper area |F| x steps (paper's measure): SMA 11 S / AC 11 D S (paper 1.64)")
+    assert heads["total wall time"] == ("7 s", "")
 
 
 def test_missing_stages_are_absent(results, tmp_path):

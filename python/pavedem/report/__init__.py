@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Optional
 
-__all__ = ["build_report", "write_report", "report_command", "REPORT_NAME"]
+__all__ = ["build_report", "write_report", "headline_figures", "report_command", "REPORT_NAME"]
 
 #: File name of the page inside the results folder when no ``out`` is given.
 REPORT_NAME = "report.html"
@@ -40,6 +40,18 @@ def build_report(folder: str | Path, out: Optional[str | Path] = None) -> tuple[
     out = Path(out) if out is not None else folder / REPORT_NAME
     page = collect(folder, out.parent)
     return render(page)
+
+
+def headline_figures(folder: str | Path) -> list[tuple[str, str, str]]:
+    """The figures at the top of the page, without building it: ``(label, value, detail)`` each.
+
+    What a terminal summary shows first: particles analysed, templates, the GAN's pass marks, the DEM pour,
+    the angles of repose, the SMA / AC ratios, the total time -- whichever the folder has.
+    """
+    from pavedem.report.collect import collect
+
+    page = collect(Path(folder), Path(folder))
+    return [(h.label, h.value, h.detail) for h in page.headlines]
 
 
 def write_report(folder: str | Path, out: Optional[str | Path] = None) -> Path:

@@ -734,12 +734,14 @@ def _compare_ratios(data: dict) -> list[tuple[str, float]]:
     if not ratio:
         return []
     out = []
+    labels = _metric_labels()
     for k in WORK_KEYS:
         v = (ratio.get("values") or {}).get(k) or {}
         r = _num_of(v.get("ratio"))
         if r is not None:
             paper = _num_of(v.get("paper"))
-            out.append((f"{k.replace('_', ' ')}: {ratio.get('numerator')} / {ratio.get('denominator')}"
+            name = labels.get(k, (k.replace("_", " "), ""))[0]
+            out.append((f"{name}: {ratio.get('numerator')} / {ratio.get('denominator')}"
                         + (f" (paper {paper:.2f})" if paper is not None else ""), r))
     return out
 
