@@ -225,23 +225,26 @@ def _pngs(folder: Path, exclude: set[Path], reader: Reader) -> tuple[list[Path],
     shown: list[Path] = []
     crowded: list[tuple[Path, int]] = []
     excl = {p.resolve() for p in exclude}
+    seen_dirs: set[Path] = set()
 
-    def walk(d: Path) -> None:
-        if d.resolve() in excl or _is_record(d, reader) is not None and d != folder:
+    def walk(d: Path, depth: int = 0) -> None:
+        if depth > 8 or d.resolve() in excl or d.resolve() in seen_dirs or _is_record(d, reader) is not None and d != folder:
             return
+        seen_dirs.add(d.resolve())
         try:
             entries = sorted(d.iterdir())
         except OSError:
             return
         files = [p for p in entries if p.is_file() and p.suffix.lower() == ".png" and not p.name.startswith(".")
                  and p.resolve() not in excl]
+        excl.update(p.resolve() for p in files)  # a figure reached twice (through a symlink) is shown once
         if files and (len(files) > MAX_PNGS_PER_DIR or "samples" in d.relative_to(folder).parts):
             crowded.append((d, len(files)))
         else:
             shown.extend(files)
         for p in entries:
             if p.is_dir() and not p.name.startswith(".") and p.name not in SKIP_DIRS:
-                walk(p)
+                walk(p, depth + 1)
 
     walk(folder)
     return shown, crowded
