@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 EXTRAS ?= test,gan
 RUST_SOURCES := $(shell find crates -name '*.rs' -o -name Cargo.toml) Cargo.toml pyproject.toml
 
-.PHONY: setup demo test test-rust test-python bench clean
+.PHONY: setup demo test test-rust test-python chromium bench clean
 
 # the marker names the extras, so asking for other extras installs them
 comma := ,
@@ -27,7 +27,14 @@ test: setup test-rust test-python
 test-rust:
 	cargo test --release -p dem2d -p imaging-kernels
 
-test-python: setup
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+# the report's browser test (tests/report) opens the page in headless Chromium: Debian's chromium, installed where missing
+chromium:
+	@test -n "$$PAVEDEM_CHROMIUM" || command -v chromium >/dev/null 2>&1 || command -v chromium-browser >/dev/null 2>&1 || \
+		{ $(SUDO) apt-get update -q && $(SUDO) apt-get install -y -q chromium; }
+
+test-python: setup chromium
 	$(BIN)/python -m pytest -q
 
 clean:
