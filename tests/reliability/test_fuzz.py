@@ -1,0 +1,175 @@
+"""Property-based fuzzing (Hypothesis) of the readers: image bytes, particles.csv rows, snapshot bytes.
+
+Each reader either returns a valid result or raises its documented error type (``ImageReadError``,
+``DatabaseError``, ``SnapshotError``); anything else -- another exception, a crash, a hang -- fails. The
+example counts are small so the suite stays fast; ``derandomize`` keeps runs reproducible.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from conftest import disc_image, png_bytes, png_with_header
+
+FUZZ = settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+
+
+def _tiff_bytes(arr: np.ndarray) -> bytes:
+    import tifffile
+
+    buf = io.BytesIO()
+    tifffile.imwrite(buf, arr)
+    return buf.getvalue()
+
+
+def _jpeg_bytes(arr: np.ndarray) -> bytes:
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(arr).save(buf, format="JPEG")
+    return buf.getvalue()
+
+
+SEEDS = {".png": png_bytes(disc_image(48)), ".tif": _tiff_bytes(disc_image(48)), ".jpg": _jpeg_bytes(disc_image(48)),
+         ".png ": png_with_header(5000, 5000)}  # fmt: skip
+
+
+@st.composite
+def mutated(draw, seeds=SEEDS):
+    """A valid file of some format with a few bytes changed, cut or inserted -- or plain random bytes."""
+    key = draw(st.sampled_from(sorted(seeds)))
+    data = bytearray(seeds[key])
+    kind = draw(st.sampled_from(["flip", "cut", "insert", "random", "header"]))
+    if kind == "random":
+        return key.strip(), draw(st.binary(min_size=0, max_size=300))
+    if kind == "cut":
+        return key.strip(), bytes(data[: draw(st.integers(0, len(data)))])
+    if kind == "insert":
+        at = draw(st.integers(0, len(data)))
+        return key.strip(), bytes(data[:at] + draw(st.binary(min_size=1, max_size=32)) + data[at:])
+    lo, hi = (8, 40) if kind == "header" else (0, len(data) - 1)  # header: the IHDR / IFD sizes
+    for _ in range(draw(st.integers(1, 4))):
+        i = draw(st.integers(lo, min(hi, len(data) - 1)))
+        data[i] = draw(st.integers(0, 255))
+    return key.strip(), bytes(data)
+
+
+@FUZZ
+@given(mutated())
+def test_image_bytes_read_or_refuse(case):
+    from pavedem.imaging.io import ImageReadError, decode_raw, set_max_image_pixels, to_grey
+
+    suffix, data = case
+    set_max_image_pixels(4_000_000)
+    try:
+        arr = decode_raw(data, Path("fuzz" + suffix))
+        grey = to_grey(arr, "fuzz")
+    except ImageReadError:
+        return
+    finally:
+        set_max_image_pixels(None)
+    assert grey.dtype == np.float32 and grey.ndim == 2 and np.all(np.isfinite(grey))
+    assert grey.size <= 4_000_000
+
+
+CELLS = st.one_of(
+    st.text(max_size=8),
+    st.sampled_from(["nan", "inf", "-inf", "1e309", "0x10", "1,5", " 3 ", "", "None", "-0", "1e-320"]),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+)
+
+
+@pytest.fixture(scope="module")
+def csv_base(inputs):
+    rows = list(csv.reader(open(inputs.analysis / "particles.csv", newline="")))
+    return inputs.analysis, rows
+
+
+@FUZZ
+@given(data=st.data())
+def test_csv_rows_import_or_refuse(csv_base, data):
+    from pavedem.database import DatabaseError, import_analysis, query
+
+    src, rows = csv_base
+    rows = [list(r) for r in rows]
+    for _ in range(data.draw(st.integers(1, 3))):
+        r = data.draw(st.integers(1, len(rows) - 1))
+        c = data.draw(st.integers(0, len(rows[0]) - 1))
+        rows[r][c] = data.draw(CELLS)
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp) / "a"
+        shutil.copytree(src, d)
+        (d / "particles.parquet").unlink()
+        with open(d / "particles.csv", "w", newline="", encoding="utf-8") as fh:
+            csv.writer(fh, lineterminator="\n").writerows(rows)
+        db = Path(tmp) / "x.sqlite"
+        try:
+            import_analysis(db, d, templates=None, progress=False)
+        except DatabaseError as exc:
+            assert "\n" not in str(exc).split(":", 1)[0]
+            assert not db.exists()  # a failed import leaves no database behind
+            return
+        stored = query(db)
+        assert len(stored) == len(rows) - 1
+        numeric = [h for h in rows[0] if h not in ("image", "contour_key", "source", "mineral", "size_class",
+                                                    "abrasion", "image_sha256", "particle_id", "mm_per_px")]  # fmt: skip
+        for name in numeric:  # a numeric column is never silently dropped: it is an index of every particle
+            col = [r[rows[0].index(name)].strip() for r in rows[1:]]
+            if any(_is_number(v) for v in col):
+                assert all(name in p["indices"] for p in stored), name
+
+
+def _is_number(v: str) -> bool:
+    try:
+        float(v)
+        return True
+    except ValueError:
+        return False
+
+
+@pytest.fixture(scope="module")
+def snapshot_bytes():
+    from pavedem.dem import ContactModel, World
+
+    w = World(dt=1e-6)
+    w.set_contact("aggregate", "aggregate", ContactModel.paper_table1("aggregate-aggregate"))
+    w.set_contact("aggregate", "wall", ContactModel.paper_table1("aggregate-wall"))
+    w.add_discs(np.array([0.0, 0.01, 0.02]), np.zeros(3), np.full(3, 0.004), density=2650.0)
+    w.add_wall([[-0.1, -0.01], [0.1, -0.01]])
+    w.configure(dt=0.2 * w.critical_dt())
+    w.run(steps=5)
+    return w.snapshot()
+
+
+@FUZZ
+@given(data=st.data())
+def test_snapshot_bytes_load_or_raise_snapshot_error(snapshot_bytes, data):
+    from pavedem.dem import World
+    from pavedem.dem.world import SnapshotError
+
+    b = bytearray(snapshot_bytes)
+    kind = data.draw(st.sampled_from(["flip", "cut", "insert", "random", "header"]))
+    if kind == "random":
+        b = bytearray(data.draw(st.binary(max_size=400)))
+    elif kind == "cut":
+        b = b[: data.draw(st.integers(0, len(b) - 1))]
+    elif kind == "insert":
+        at = data.draw(st.integers(0, len(b)))
+        b = b[:at] + data.draw(st.binary(min_size=1, max_size=16)) + b[at:]
+    else:
+        hi = 32 if kind == "header" else len(b) - 1
+        for _ in range(data.draw(st.integers(1, 3))):
+            b[data.draw(st.integers(0, hi))] ^= data.draw(st.integers(1, 255))
+    if bytes(b) == snapshot_bytes:
+        return
+    with pytest.raises(SnapshotError):
+        World.from_snapshot(bytes(b))
