@@ -150,7 +150,7 @@ def test_an_interrupted_analysis_leaves_the_old_results_untouched(inputs, tmp_pa
     from pavedem.imaging.analyze import run_analysis
 
     out = tmp_path / "analysis"
-    run_analysis(inputs.images, out, progress=False)
+    run_analysis(inputs.images, out, progress=False, overlays=False)
     before = tree_digest(out)
 
     def interrupted(*a, **k):
@@ -161,7 +161,7 @@ def test_an_interrupted_analysis_leaves_the_old_results_untouched(inputs, tmp_pa
 
     monkeypatch.setattr(figures, "write_summary", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        run_analysis(inputs.images, out, progress=False, overwrite=True)
+        run_analysis(inputs.images, out, progress=False, overwrite=True, overlays=False)
     assert tree_digest(out) == before  # the earlier run's folder, whole
     assert [p.name for p in tmp_path.iterdir()] == ["analysis"]  # no staging folder left
 
