@@ -83,10 +83,35 @@ impl Grid {
             y0 = y0.min(e.y);
             y1 = y1.max(e.y);
         }
-        let inv = 1.0 / cell;
-        // Cap the grid size: far-flung elements share border cells (still correct, only slower).
-        let nx = (((x1 - x0) * inv).floor() as usize + 1).min(1 << 14);
-        let ny = (((y1 - y0) * inv).floor() as usize + 1).min(1 << 14);
+        let mut inv = 1.0 / cell;
+        // Cap the grid size: far-flung elements share border cells (still correct, only slower: an element
+        // outside the grid is binned in the nearest border cell, and clamping keeps neighbours in neighbouring
+        // cells). The lists are sorted and filtered by exact distance, so the grid never changes the results.
+        let cells = |lo: f64, hi: f64, inv: f64| ((((hi - lo) * inv).floor().min(1e9) as usize).saturating_add(1)).min(1 << 14);
+        let (mut nx, mut ny) = (cells(x0, x1, inv), cells(y0, y1, inv));
+        let budget = (16 * elems.len()).max(1 << 20);
+        if nx * ny > budget {
+            // a few bodies far from the rest: fit the grid to the bulk (from the 1st to the 99th percentile)
+            let bulk = |v: Vec<f64>| -> (f64, f64) {
+                let mut v: Vec<f64> = v.into_iter().filter(|c| c.is_finite()).collect();
+                if v.is_empty() {
+                    return (0.0, 0.0);
+                }
+                let k = v.len() / 100;
+                let n = v.len();
+                let lo = *v.select_nth_unstable_by(k, f64::total_cmp).1;
+                let hi = *v.select_nth_unstable_by(n - 1 - k, f64::total_cmp).1;
+                (lo, hi)
+            };
+            (x0, x1) = bulk(elems.iter().map(|e| e.x).collect());
+            (y0, y1) = bulk(elems.iter().map(|e| e.y).collect());
+            (nx, ny) = (cells(x0, x1, inv), cells(y0, y1, inv));
+            while nx * ny > budget {
+                // the bulk itself is sparse: larger cells
+                inv *= 0.5;
+                (nx, ny) = (cells(x0, x1, inv), cells(y0, y1, inv));
+            }
+        }
         let mut g = Grid {
             x0,
             y0,

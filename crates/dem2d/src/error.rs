@@ -17,6 +17,11 @@ pub enum DemError {
     RunawayOverlap { step: u64, body_a: usize, body_b: Option<usize>, wall: Option<usize>, overlap_ratio: f64 },
     /// A body left the simulation domain.
     EscapedDomain { step: u64, body: usize, x: f64, y: f64 },
+    /// A body (or a wall) moved farther in one step than the smallest element radius, so contacts could be
+    /// missed: it could pass through a wall or another body unnoticed.
+    Tunnelling { step: u64, body: Option<usize>, wall: Option<usize>, displacement: f64, radius: f64 },
+    /// An unexpected failure inside the engine (a bug): the state of the world may be inconsistent.
+    Internal { step: u64, cause: String },
     /// A snapshot could not be read.
     CorruptSnapshot(String),
     /// Generation could not place all bodies.
@@ -59,6 +64,23 @@ impl fmt::Display for DemError {
             DemError::EscapedDomain { step, body, x, y } => write!(
                 f,
                 "step {step}: body {body} left the domain at ({x:.6e}, {y:.6e}) m; enlarge the domain or close the walls"
+            ),
+            DemError::Tunnelling { step, body, wall, displacement, radius } => {
+                let (who, fix) = match (body, wall) {
+                    (Some(b), _) => (format!("body {b}"), "reduce dt or check the velocities given to the bodies"),
+                    (None, Some(w)) => (format!("wall {w}"), "reduce dt or the wall's speed"),
+                    _ => ("?".to_string(), "reduce dt"),
+                };
+                write!(
+                    f,
+                    "step {step}: {who} moved {displacement:.3e} m in one step, more than the smallest element radius \
+                     {radius:.3e} m, so it could pass through a wall or another body unnoticed (tunnelling): {fix}"
+                )
+            }
+            DemError::Internal { step, cause } => write!(
+                f,
+                "step {step}: internal engine error ({cause}); the world may be inconsistent: reload the last \
+                 snapshot, and please report this with the scene"
             ),
             DemError::CorruptSnapshot(why) => write!(f, "corrupt or incompatible snapshot: {why}"),
             DemError::PlacementFailed { placed, requested, radius, attempts } => write!(

@@ -32,6 +32,8 @@ pub const ENERGY_COLUMNS: &[&str] = &[
 ];
 pub const CONTACT_COLUMNS: &[&str] = &["t", "step", "particle_contacts", "wall_contacts", "coordination"];
 pub const BODY_COLUMNS: &[&str] = &["t", "step", "body", "x", "y", "theta", "vx", "vy", "omega"];
+/// Columns holding integers (steps, ids, counts), stored exactly as floats.
+pub const INTEGER_COLUMNS: &[&str] = &["step", "wall", "body", "particle_contacts", "wall_contacts"];
 
 /// What a recorder samples.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -8,7 +8,7 @@ use crate::bodies::{BodySet, BodyState, Elem};
 use crate::broadphase::{Contact, NeighborLists, WallContact};
 use crate::error::{DemError, Result};
 use crate::material::{ContactModel, Damping, MaterialTable, Stiffness};
-use crate::recorders::{Recorder, RecorderKind, Recorders, WALL_COLUMNS};
+use crate::recorders::{Recorder, RecorderKind, Recorders, INTEGER_COLUMNS, WALL_COLUMNS};
 use crate::timefn::{Term, TimeFn};
 use crate::walls::{build_segments, Motion, Wall};
 use crate::world::{EnergyAccount, Settings, World};
@@ -384,7 +384,13 @@ impl World {
             threads: r.u64()? as usize,
             sort_every: if version >= 2 { r.u64()? } else { Settings::default().sort_every },
         };
-        let mut world = World::new(settings)?;
+        // a thread count beyond this machine's limit (the snapshot came from a larger one): all cores instead;
+        // results do not depend on the thread count
+        let settings = match World::new(settings.clone()) {
+            Err(DemError::InvalidParameter { name, .. }) if name == "threads" => Settings { threads: 0, ..settings },
+            _ => settings,
+        };
+        let mut world = World::new(settings).map_err(|e| DemError::CorruptSnapshot(format!("settings: {e}")))?;
         let nm = r.len(1)?;
         let names = (0..nm).map(|_| r.str()).collect::<Result<Vec<_>>>()?;
         let models = (0..nm * nm).map(|_| get_model(&mut r)).collect::<Result<Vec<_>>>()?;
@@ -462,7 +468,8 @@ impl World {
                     base_vy: r.timefn()?,
                 },
             };
-            let mut wall = Wall::new(vertices, closed, Some(pivot), material, motion)?;
+            let mut wall = Wall::new(vertices, closed, Some(pivot), material, motion)
+                .map_err(|e| DemError::CorruptSnapshot(format!("wall: {e}")))?;
             wall.disp = [r.f64()?, r.f64()?];
             wall.angle = r.f64()?;
             wall.vel = [r.f64()?, r.f64()?];
@@ -528,6 +535,7 @@ impl World {
         }
         world.materials.derive(world.settings.thickness);
         world.segments = build_segments(&mut world.walls);
+        check_consistency(&world).map_err(|why| DemError::CorruptSnapshot(format!("inconsistent state: {why}")))?;
         Ok(world)
     }
 }
@@ -549,8 +557,13 @@ fn read_recorders(r: &mut R, nbody: usize) -> Result<Recorders> {
             return Err(bad("a body id out of range"));
         }
         let data = r.f64s()?;
-        if data.len() % kind.columns().len() != 0 {
+        let nc = kind.columns().len();
+        if data.len() % nc != 0 {
             return Err(bad("a table with a partial row"));
+        }
+        let counts: Vec<usize> = (0..nc).filter(|&c| INTEGER_COLUMNS.contains(&kind.columns()[c])).collect();
+        if data.chunks(nc).any(|row| counts.iter().any(|&c| !(row[c] >= 0.0 && row[c] <= 9.007_199_254_740_992e15 && row[c].fract() == 0.0))) {
+            return Err(bad("a step, id or count that is not a non-negative integer"));
         }
         rec.slots.push(Some(Recorder { kind, every, ids: has_ids.then_some(ids), data }));
     }
@@ -589,4 +602,58 @@ fn legacy_recorders(world: &World, history: &[f64]) -> Recorders {
     let id = rec.push(Recorder { kind: RecorderKind::Walls, every, ids: None, data }, world.step);
     rec.legacy_walls = Some(id);
     rec
+}
+
+/// The indices a snapshot holds all point where the step expects them (the checksum only catches accidents):
+/// element ranges, bodies, materials, list partners and wall segments.
+fn check_consistency(w: &World) -> std::result::Result<(), &'static str> {
+    let b = &w.bodies;
+    let (nb, ne, nm, nseg) = (b.n_bodies(), b.n_elems(), w.materials.n(), w.segments.len());
+    if nb == 0 && ne == 0 {
+        return Ok(());
+    }
+    if b.elem_start.first() != Some(&0) || b.elem_start.last().map(|&e| e as usize) != Some(ne) {
+        return Err("element ranges");
+    }
+    for k in 0..nb {
+        let r = b.elems_of(k);
+        if r.is_empty() || r.end > ne || b.material[k] as usize >= nm {
+            return Err("element ranges or body materials");
+        }
+        let disc = r.len() == 1 && b.local_x[r.start] == 0.0 && b.local_y[r.start] == 0.0;
+        if b.state[k].disc != disc {
+            return Err("disc flags");
+        }
+        if r.clone().any(|e| b.elems[e].body as usize != k || b.elems[e].material as usize >= nm) {
+            return Err("element owners or materials");
+        }
+    }
+    if w.walls.iter().any(|x| x.material as usize >= nm) {
+        return Err("wall materials");
+    }
+    let l = &w.lists;
+    if !l.start.is_empty() && l.start.len() != ne + 1 {
+        return Err("contact list length");
+    }
+    for i in 0..l.start.len().saturating_sub(1) {
+        let mut prev = i as u32;
+        for c in &l.contacts[l.start[i] as usize..l.start[i + 1] as usize] {
+            if c.j <= prev || c.j as usize >= ne {
+                return Err("contact list partners");
+            }
+            prev = c.j;
+        }
+    }
+    if l.wall_contacts.iter().any(|c| c.e as usize >= ne || c.seg as usize >= nseg)
+        || l.wall_contacts.windows(2).any(|p| (p[0].e, p[0].seg) >= (p[1].e, p[1].seg))
+    {
+        return Err("wall contact list");
+    }
+    if l.ref_x.len() != l.ref_y.len() || (l.ref_x.len() != ne && l.builds > 0 && w.forces_valid) {
+        return Err("list reference positions");
+    }
+    if w.forces_valid && (l.start.len() != ne + 1 || l.builds == 0) {
+        return Err("lists of a world marked ready");
+    }
+    Ok(())
 }

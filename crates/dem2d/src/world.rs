@@ -30,6 +30,10 @@ const BLOCK: usize = 1024;
 /// Largest step count of a world (and recorder period): step numbers and times stay exact in an f64.
 pub const MAX_STEPS: u64 = 1 << 53;
 const MAX_EVERY: u64 = MAX_STEPS;
+/// More worker threads than this many per core (and at least `MIN_THREAD_LIMIT`) are refused: they only slow
+/// the run, and a mistyped huge count would try to start that many threads.
+const MAX_THREADS_PER_CORE: usize = 8;
+const MIN_THREAD_LIMIT: usize = 64;
 
 /// Accumulated energy bookkeeping (only while `track_energy` is on) [J].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -200,6 +204,15 @@ impl World {
         }
         if s.record_walls_every > MAX_EVERY {
             return Err(invalid("record_walls_every", s.record_walls_every, &format!("0 (off) or a period of 1..={MAX_EVERY} steps")));
+        }
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let max_threads = MAX_THREADS_PER_CORE * cores;
+        if s.threads > max_threads.max(MIN_THREAD_LIMIT) {
+            return Err(invalid(
+                "threads",
+                s.threads,
+                &format!("0 (all cores) or 1..={} threads (this machine has {cores} cores)", max_threads.max(MIN_THREAD_LIMIT)),
+            ));
         }
         let rebuild_pool = self.pool.is_none() || self.settings.threads != s.threads;
         let thickness_changed = self.settings.thickness != s.thickness;
@@ -499,7 +512,25 @@ impl World {
 
     /// Validate, derive constants, build lists and evaluate the forces of the current state (history untouched).
     pub fn prepare(&mut self) -> Result<()> {
-        self.in_team(|w, team| w.prepare_stored(team)).map_err(|e| self.to_user(e))
+        self.guarded(|w| w.in_team(|w, team| w.prepare_stored(team)))
+    }
+
+    /// Run `f`, naming bodies by their ids in its error, and turning a panic (a bug) into `DemError::Internal`
+    /// so that none crosses the engine's API.
+    fn guarded(&mut self, f: impl FnOnce(&mut Self) -> Result<()>) -> Result<()> {
+        let step = self.step;
+        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(self))) {
+            Ok(r) => r.map_err(|e| self.to_user(e)),
+            Err(p) => {
+                self.forces_valid = false;
+                let cause = p
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| p.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "a panic".to_string());
+                Err(DemError::Internal { step: step.max(self.step), cause })
+            }
+        }
     }
 
     /// Run `f` on this world's thread pool with its threads as one team (see `crate::team`).
@@ -552,10 +583,17 @@ impl World {
         if steps == 0 {
             return Ok(());
         }
+        if steps > MAX_STEPS - self.step.min(MAX_STEPS) {
+            return Err(invalid(
+                "steps",
+                steps,
+                &format!("at most {} more steps (a world counts at most 2^53 steps; it is at step {})", MAX_STEPS - self.step.min(MAX_STEPS), self.step),
+            ));
+        }
         if !self.forces_valid {
             self.prepare()?;
         }
-        self.in_team(|w, team| w.run_inner(team, steps)).map_err(|e| self.to_user(e))
+        self.guarded(|w| w.in_team(|w, team| w.run_inner(team, steps)))
     }
 
     /// An error raised inside the step names stored bodies: name them by their ids.
@@ -567,6 +605,9 @@ impl World {
                 DemError::RunawayOverlap { step, body_a: id(body_a), body_b: body_b.map(id), wall, overlap_ratio }
             }
             DemError::EscapedDomain { step, body, x, y } => DemError::EscapedDomain { step, body: id(body), x, y },
+            DemError::Tunnelling { step, body, wall, displacement, radius } => {
+                DemError::Tunnelling { step, body: body.map(id), wall, displacement, radius }
+            }
             other => other,
         }
     }
@@ -640,9 +681,16 @@ impl World {
             let dt = self.settings.dt;
             let t = self.time;
             if !self.walls.is_empty() {
-                for w in self.walls.iter_mut() {
+                for (k, w) in self.walls.iter_mut().enumerate() {
                     if !w.is_static() {
+                        let before = w.moved_since_build;
                         w.advance(t, dt);
+                        let moved = w.moved_since_build - before;
+                        if moved > self.rmin {
+                            self.forces_valid = false;
+                            let step = self.step + 1;
+                            return Err(DemError::Tunnelling { step, body: None, wall: Some(k), displacement: moved, radius: self.rmin });
+                        }
                     }
                     max_disp_sq = max_disp_sq.max(w.moved_since_build * w.moved_since_build);
                 }
@@ -927,8 +975,11 @@ impl World {
         let ctx = SweepCtx {
             dt: self.settings.dt,
             g: self.settings.gravity,
-            step: self.step,
+            // errors of the start part name the step being started
+            step: self.step + 1,
             domain: self.settings.domain,
+            max_step_sq: self.rmin * self.rmin,
+            rmin: self.rmin,
             track: self.settings.track_energy,
             lists: &self.lists,
             acc: &self.acc,
@@ -1331,6 +1382,10 @@ struct SweepCtx<'a> {
     g: [f64; 2],
     step: u64,
     domain: Option<[f64; 4]>,
+    /// Square of the largest displacement allowed in one step (the smallest element radius): farther, contacts
+    /// could be missed (tunnelling).
+    max_step_sq: f64,
+    rmin: f64,
     track: bool,
     lists: &'a NeighborLists,
     acc: &'a [[f64; 3]],
@@ -1350,6 +1405,11 @@ impl SweepCtx<'_> {
         }
     }
 
+    #[cold]
+    fn tunnelling(&self, b: usize, displacement_sq: f64) -> DemError {
+        DemError::Tunnelling { step: self.step, body: Some(b), wall: None, displacement: displacement_sq.sqrt(), radius: self.rmin }
+    }
+
     /// `chunk::<true, true, true>` for a world of discs without local damping (body b is element b): the same
     /// operations without the per-body branches and look-ups that clumps and damping need.
     #[inline(never)]
@@ -1360,6 +1420,7 @@ impl SweepCtx<'_> {
         let (acc, mass) = (&self.acc[b0..b1], &bs.mass[b0..b1]);
         let (rx, ry) = (&self.lists.ref_x[b0..b1], &self.lists.ref_y[b0..b1]);
         let mut finite = true;
+        let mut fast = false;
         for (k, b) in (b0..b1).enumerate() {
             // SAFETY: each body and its element are touched by exactly one chunk
             let st = unsafe { self.state.at(b) };
@@ -1369,10 +1430,12 @@ impl SweepCtx<'_> {
             st.torque = t;
             kick(st, bs, b);
             kick(st, bs, b);
-            st.x += dt * st.vx;
-            st.y += dt * st.vy;
+            let (ux, uy) = (dt * st.vx, dt * st.vy);
+            st.x += ux;
+            st.y += uy;
             st.theta += dt * st.w;
             finite &= (st.x + st.y + st.vx + st.vy + st.w).is_finite();
+            fast |= ux * ux + uy * uy > self.max_step_sq;
             self.check_domain(&mut out, b, st);
             let el = unsafe { self.elems.at(b) };
             el.follow_disc(st);
@@ -1383,6 +1446,11 @@ impl SweepCtx<'_> {
             let st = unsafe { std::slice::from_raw_parts(self.state.0.add(b0), b1 - b0) };
             let k = st.iter().position(|s| !(s.x + s.y + s.vx + s.vy + s.w).is_finite()).unwrap_or(0);
             out.error = Some(DemError::NonFinite { step: self.step, body: b0 + k, what: "position or velocity" });
+        } else if fast && out.error.is_none() {
+            let st = unsafe { std::slice::from_raw_parts(self.state.0.add(b0), b1 - b0) };
+            let d2 = |s: &BodyState| (dt * s.vx).powi(2) + (dt * s.vy).powi(2);
+            let k = st.iter().position(|s| d2(s) > self.max_step_sq).unwrap_or(0);
+            out.error = Some(self.tunnelling(b0 + k, d2(&st[k])));
         }
         out
     }
@@ -1437,8 +1505,9 @@ impl SweepCtx<'_> {
             }
             if START {
                 kick(st, bs, b);
-                st.x += dt * st.vx;
-                st.y += dt * st.vy;
+                let (ux, uy) = (dt * st.vx, dt * st.vy);
+                st.x += ux;
+                st.y += uy;
                 st.theta += dt * st.w;
                 // one test for all five: a NaN or an infinity anywhere makes the sum non-finite
                 if !(st.x + st.y + st.vx + st.vy + st.w).is_finite() {
@@ -1450,6 +1519,10 @@ impl SweepCtx<'_> {
                 self.check_domain(&mut out, b, st);
                 let lists = self.lists;
                 if st.disc {
+                    let d2 = ux * ux + uy * uy;
+                    if d2 > self.max_step_sq && out.error.is_none() {
+                        out.error = Some(self.tunnelling(b, d2));
+                    }
                     let el = unsafe { self.elems.at(e0) };
                     el.follow_disc(st);
                     if let (Some(rx), Some(ry)) = (lists.ref_x.get(e0), lists.ref_y.get(e0)) {
@@ -1461,8 +1534,13 @@ impl SweepCtx<'_> {
                         let el = unsafe { self.elems.at(e) };
                         let ox = c * bs.local_x[e] - s * bs.local_y[e];
                         let oy = s * bs.local_x[e] + c * bs.local_y[e];
-                        el.x = st.x + ox;
-                        el.y = st.y + oy;
+                        let (x, y) = (st.x + ox, st.y + oy);
+                        let d2 = (x - el.x) * (x - el.x) + (y - el.y) * (y - el.y);
+                        if d2 > self.max_step_sq && out.error.is_none() {
+                            out.error = Some(self.tunnelling(b, d2));
+                        }
+                        el.x = x;
+                        el.y = y;
                         el.vx = st.vx - st.w * oy;
                         el.vy = st.vy + st.w * ox;
                         el.w = st.w;

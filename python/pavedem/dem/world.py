@@ -81,7 +81,8 @@ class World:
             return
         self._w = _core.World(
             float(dt), tuple(map(float, gravity)), float(thickness), skin, domain, float(max_overlap),
-            bool(track_energy), int(record_walls_every), int(threads or 0), int(sort_every),
+            bool(track_energy), _count("record_walls_every", record_walls_every),
+            _count("threads", threads or 0, hi=2**31), _count("sort_every", sort_every),
         )
 
     # ------------------------------------------------------------------ configuration
@@ -89,6 +90,10 @@ class World:
         """Change settings (dt, gravity, skin, domain, max_overlap, track_energy, record_walls_every, threads,
         sort_every)."""
         for key, value in settings.items():
+            if key in ("record_walls_every", "sort_every"):
+                value = _count(key, value)
+            elif key == "threads":
+                value = _count(key, value or 0, hi=2**31)
             self._w.configure(key, value)
 
     def material(self, name: str) -> int:
@@ -214,12 +219,15 @@ class World:
         """
         if (steps is None) == (until is None):
             raise ValueError("give exactly one of steps= or until=")
+        room = MAX_STEPS - self.step
         if until is not None:
+            until = float(until)
+            if not math.isfinite(until) or (until - self.time) / self.dt > room:
+                raise ValueError(f"run: until = {until} s: expected a finite time within {room} steps of "
+                                 f"dt = {self.dt:g} s from now ({self.time:g} s)")
             steps = max(0, math.ceil(round((until - self.time) / self.dt, 9)))
-        steps = int(steps)
-        if steps < 0:
-            raise ValueError(f"steps = {steps}: expected >= 0")
-        chunk = int(chunk or max(1, min(steps, 2000)))
+        steps = _count("run: steps", steps, hi=room)
+        chunk = max(1, min(steps, 2000)) if chunk is None else _count("run: chunk", chunk, lo=1)
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -245,6 +253,9 @@ class World:
 
         Returns the simulation time reached; raises :class:`SimulationError` if ``max_time`` [s] passes first.
         """
+        check_every = _count("settle: check_every", check_every, lo=1)
+        if not (math.isfinite(float(max_time)) and float(max_time) > 0):
+            raise ValueError(f"settle: max_time = {max_time}: expected a finite time > 0 s")
         t_end = self.time + max_time
         while True:
             self.run(steps=check_every, progress=False)
