@@ -839,7 +839,7 @@ def draw_angle_vs_mu_r(rows: Sequence[dict], path, lab: Optional[dict[str, float
 from typing import Literal  # noqa: E402
 
 import typer  # noqa: E402
-from pydantic import Field, model_validator  # noqa: E402
+from pydantic import Field  # noqa: E402
 
 from pavedem.scenarios.registry import AnalysisSpec, GeometrySpec, Problem, StageSpec, register  # noqa: E402
 
@@ -882,47 +882,43 @@ class HollowCylinder(GeometrySpec):
     material: str = Field("wall", description="material of the cylinder walls")
     floor_material: Optional[str] = Field(None, description="material of the floor plate (default: material)")
 
-    @model_validator(mode="after")
-    def _plate_wider(self) -> "HollowCylinder":
-        if not self.plate_width > self.width:
-            raise ValueError(f"plate_width = {self.plate_width} m must exceed width = {self.width} m so the pile "
-                             "can spread")
-        return self
-
     def wall_names(self) -> list[str]:
         return ["left", "right", "floor"]
 
     def check(self, scenario) -> list[Problem]:
         problems = []
+        if not self.plate_width > self.width:
+            problems.append(Problem("plate_width", self.plate_width, f"expected > width = {self.width:g} m: the plate must be "
+                                                                     "wider than the cylinder so the pile can spread"))
         dmax = _largest_size_m(scenario)
         if dmax is not None and not self.width > dmax:
-            problems.append(Problem("width", self.width, f"> the largest particle {dmax * 1e3:g} mm: the walls are "
-                                                         "closer than it; widen the cylinder"))
+            problems.append(Problem("width", self.width, f"expected > the largest particle {dmax * 1e3:g} mm (the walls "
+                                                         "are closer than it); widen the cylinder"))
         xl, xr = self.x_centre - self.width / 2, self.x_centre + self.width / 2
         for k, stage in _fill_stages(scenario):
             x0, x1, y0, y1 = stage.region
             if x0 < xl - 1e-12 or x1 > xr + 1e-12:
-                problems.append(Problem("width", self.width, f"a cylinder holding stages[{k}].region x {x0:g}..{x1:g}"
+                problems.append(Problem("width", self.width, f"expected a cylinder holding stages[{k}].region x {x0:g}..{x1:g}"
                                                              f" m: the fill region lies outside the walls "
                                                              f"({xl:g}..{xr:g} m)"))
             if stage.bed_height is not None and stage.bed_height >= self.wall_height:
                 problems.append(Problem("wall_height", self.wall_height,
-                                        f"> stages[{k}].bed_height = {stage.bed_height:g} m: the fill is higher than "
-                                        "the walls; lower the fill or raise wall_height"))
+                                        f"expected > stages[{k}].bed_height = {stage.bed_height:g} m (the fill is "
+                                        "higher than the walls); lower the fill or raise wall_height"))
             top = y1
             area = stage.target_area()
             if y1 == 0 and area is not None:
                 top = y0 + area / 0.45 / (x1 - x0)   # the fill stage's automatic rain-in height
             if top and top > self.floor_y + self.wall_height:
                 problems.append(Problem("wall_height", self.wall_height,
-                                        f"> the rain-in top of stages[{k}] ({top:.3g} m): the fill is higher than "
-                                        "the walls; raise wall_height or lower the fill"))
+                                        f"expected > the rain-in top of stages[{k}] ({top:.3g} m) (the fill is "
+                                        "higher than the walls); raise wall_height or lower the fill"))
         if self.floor_material is not None and scenario.particles is not None:
             pairs = {frozenset(c.pair) for c in scenario.contacts}
             pm = scenario.particles.material
             if frozenset((pm, self.floor_material)) not in pairs:
                 problems.append(Problem("floor_material", self.floor_material,
-                                        f"a [[contacts]] entry for the pair ({pm}, {self.floor_material})"))
+                                        f"expected a [[contacts]] entry for the pair ({pm}, {self.floor_material})"))
         return problems
 
     def build(self, ctx) -> None:
@@ -972,7 +968,7 @@ class Lift(StageSpec):
 
     def check(self, scenario) -> list[Problem]:
         if not _has_cylinder(scenario):
-            return [Problem("kind", self.kind, "a [[geometry]] item of kind 'hollow_cylinder' (its walls are lifted)")]
+            return [Problem("kind", self.kind, "expected a [[geometry]] item of kind 'hollow_cylinder' (its walls are lifted)")]
         return []
 
     def run(self, ctx) -> dict[str, Any]:
@@ -1028,10 +1024,10 @@ class ReposeAngle(AnalysisSpec):
     def check(self, scenario) -> list[Problem]:
         problems = []
         if not _has_cylinder(scenario):
-            problems.append(Problem("kind", self.kind, "a [[geometry]] item of kind 'hollow_cylinder'"))
+            problems.append(Problem("kind", self.kind, "expected a [[geometry]] item of kind 'hollow_cylinder'"))
         if self.crest_drop + self.toe_drop >= 1:
-            problems.append(Problem("toe_drop", self.toe_drop, f"< 1 - crest_drop = {1 - self.crest_drop:g}: "
-                                                               "something of each flank must be left to fit"))
+            problems.append(Problem("toe_drop", self.toe_drop, f"expected < 1 - crest_drop = {1 - self.crest_drop:g} "
+                                                               "(something of each flank must be left to fit)"))
         return problems
 
     def analyse(self, ctx) -> dict[str, Any]:
@@ -1252,3 +1248,30 @@ def calibrate_command(
     typer.echo(f"{vary} = {res.value:.4f} ± {res.uncertainty:.4f} for {target_angle:g} deg "
                f"(bracket {res.bracket[0]:.4g}..{res.bracket[1]:.4g}, {len(res.points)} values x {seeds} seeds, "
                f"{res.wall_s:.0f} s){note}; {folder / 'calibration.json'}")
+
+
+def demo_stage(out: Path, seed: int = 1, quick: bool = True) -> dict[str, Any]:
+    """The demo's repose stage: discs (mu_r 0.5) and clumps (mu_r 0), 5/8 mm, with their pile figures.
+
+    ``quick`` runs small piles (8 cm fill for discs, 5 cm for clumps, E = 1 MPa) in well under a minute of CPU;
+    otherwise the shipped scenarios as they are. Run records go under ``out``; returns the figures per model.
+    """
+    import time
+
+    from pavedem.scenarios import load_scenario, run, shipped
+
+    out = Path(out)
+    figures: dict[str, Any] = {}
+    for model, mu, height in (("discs", 0.5, 0.08), ("clumps", 0.0, 0.05)):
+        over = model_overrides(model, "5/8", mu, seed)
+        if quick:
+            over += [f"stages[0].bed_height={height}", "contacts[0].emod=1e6", "contacts[1].emod=1e6",
+                     "outputs.frames=false"]
+        t0 = time.perf_counter()
+        rec = run(load_scenario(shipped(f"repose-{model}"), overrides=over), out=out, progress=False)
+        f = rec.figures
+        figures[model] = {"angle_deg": f["angle_deg"], "angle_left_deg": f["angle_left_deg"],
+                          "angle_right_deg": f["angle_right_deg"], "particles": f["particles"],
+                          "record": str(rec.path), "figure": str(rec.path / "figures" / "pile.png"),
+                          "seconds": time.perf_counter() - t0}
+    return figures
