@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import disc_image, png_bytes, png_with_header, tree_digest
+from reliability_helpers import disc_image, png_bytes, png_with_header, tree_digest
 
 
 def _world(n: int = 2):

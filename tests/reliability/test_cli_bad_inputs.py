@@ -13,20 +13,20 @@ import shutil
 import sqlite3
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from conftest import Inputs, disc_image, png_bytes, png_with_header, tree_digest
+from reliability_helpers import disc_image, png_bytes, png_with_header, tree_digest
 from pavedem.cli import app
 
 
 @dataclass
 class Ctx:
     tmp: Path
-    inp: Inputs
+    inp: Any  # the session fixture conftest.Inputs
 
     def file(self, name: str, data: bytes | str = b"") -> Path:
         p = self.tmp / name

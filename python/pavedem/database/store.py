@@ -20,7 +20,7 @@ from typing import Any, Iterable, Literal, Mapping, Sequence
 import numpy as np
 
 from pavedem.database.checksum import fill_checksums
-from pavedem.database.schema import DatabaseError, DuplicateImageError, removed_if_failed, transaction
+from pavedem.database.schema import DatabaseError, DuplicateImageError, preflight, removed_if_failed, transaction
 
 __all__ = ["ImportReport", "import_analysis", "read_analysis", "register_model"]
 
@@ -500,6 +500,7 @@ def import_analysis(
     if on_duplicate not in ("skip", "refuse"):
         raise DatabaseError(f"on_duplicate must be 'skip' or 'refuse'; got {on_duplicate!r}")
     methods = _normalise_methods(templates)
+    preflight(db_path, write=True)  # a junk, newer or read-only database is refused before the folder is read
     rows, invalid, manifest = read_analysis(analysis_dir, source_override, on_invalid)
     if model_id is not None and (isinstance(model_id, bool) or int(model_id) != model_id):
         raise DatabaseError(f"model_id must be an integer from register_model(); got {model_id!r}")
