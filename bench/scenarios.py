@@ -145,7 +145,6 @@ def bench_sweep(args: argparse.Namespace) -> int:
     import tempfile
 
     import numpy as np
-
     from pavedem.scenarios import shipped
     from pavedem.scenarios.sweep import sweep
 

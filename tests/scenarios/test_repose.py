@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
 from pavedem.scenarios.repose import measure_repose_angle, surface_profile
 
 D = 0.0065  # grain size [m]
@@ -166,10 +165,9 @@ def test_surface_profile_takes_the_highest_top_per_bin():
 
 
 # ------------------------------------------------------------------------------------------ the test through the runner
-from pathlib import Path  # noqa: E402
 
-from pavedem.scenarios import ScenarioError, load_scenario, run, shipped  # noqa: E402
-from pavedem.scenarios import repose as rp  # noqa: E402
+from pavedem.scenarios import ScenarioError, load_scenario, run, shipped
+from pavedem.scenarios import repose as rp
 
 #: Small, soft versions of the shipped files: an 8 cm fill (about 260 discs), E = 1 MPa (docs/repose.md: the
 #: angle changes little between 0.5 and 50 MPa), no frames or pictures.

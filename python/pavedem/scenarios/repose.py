@@ -23,12 +23,24 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import Any, Literal, Optional, Sequence
 
 import numpy as np
+import typer
+from pydantic import Field
+
+from pavedem.scenarios.registry import (
+    AnalysisSpec,
+    GeometrySpec,
+    Problem,
+    StageSpec,
+    register,
+)
 
 __all__ = [
-    "FlankFit", "ReposeMeasurement", "measure_repose_angle", "surface_profile", "draw_pile",
+    "Calibration", "FlankFit", "HollowCylinder", "Lift", "ReposeAngle", "ReposeMeasurement", "calibrate",
+    "calibrate_command", "comparison", "draw_angle_vs_mu_r", "draw_pile", "measure_repose_angle", "scaling_study",
+    "simulate_repose", "surface_profile",
 ]
 
 
@@ -663,8 +675,8 @@ def write_scaling_report(runs: list[dict], out: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), dpi=130, sharey=True)
-    lines = ["| varied | value | seeds | angle mean [deg] | std [deg] | left-right mean [deg] | wall s per run |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| varied | value | seeds | angle mean [deg] | s.d. [deg] | per seed [deg] | left - right, mean [deg] | "
+             "CPU s per run | wall s per run |", "|---|---|---|---|---|---|---|---|---|"]
     for ax, param, unit, scale, xlabel in ((axes[0], "emod", "MPa", 1e-6, "modulus E [MPa]"),
                                           (axes[1], "lift_speed", "m/s", 1.0, "lift speed [m/s]")):
         for v, a in _group(runs, param):
@@ -674,8 +686,10 @@ def write_scaling_report(runs: list[dict], out: Path) -> None:
             sel = [r for r in runs if r["param"] == param and r["value"] == v]
             diff = np.mean([r["angle_left_deg"] - r["angle_right_deg"] for r in sel])
             wall = np.mean([r["wall_s"] for r in sel])
+            cpu = np.mean([r.get("cpu_s", math.nan) for r in sel])
             lines.append(f"| {param} | {v * scale:g} {unit} | {len(a)} | {a.mean():.1f} | "
-                         f"{a.std(ddof=1) if len(a) > 1 else float('nan'):.1f} | {diff:+.1f} | {wall:.0f} |")
+                         f"{a.std(ddof=1) if len(a) > 1 else float('nan'):.1f} | "
+                         f"{', '.join(f'{x:.1f}' for x in a)} | {diff:+.1f} | {cpu:.0f} | {wall:.0f} |")
         ax.set_xscale("log")
         ax.set_xlabel(xlabel)
         ax.grid(alpha=0.3)
@@ -836,13 +850,6 @@ def draw_angle_vs_mu_r(rows: Sequence[dict], path, lab: Optional[dict[str, float
 
 
 # ---------------------------------------------------------------------------------------------------- plug-ins
-from typing import Literal  # noqa: E402
-
-import typer  # noqa: E402
-from pydantic import Field  # noqa: E402
-
-from pavedem.scenarios.registry import AnalysisSpec, GeometrySpec, Problem, StageSpec, register  # noqa: E402
-
 #: The state key under which the hollow cylinder stores its dimensions for the lift and the analysis.
 CYLINDER_STATE = "hollow_cylinder"
 
@@ -1148,7 +1155,7 @@ def calibrate(path, target_angle: float, vary: str = "friction", value_range: Op
     t0 = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    ev = lambda v: _evaluate(path, vary, v, seeds, out, workers, overrides, progress)  # noqa: E731
+    ev = lambda v: _evaluate(path, vary, v, seeds, out, workers, overrides, progress)
     a, b = ev(lo), ev(hi)
     points = [a, b]
     rising = b["mean_deg"] >= a["mean_deg"]
