@@ -78,6 +78,14 @@ def _set_cell(column: str, value: str, row: int = 2):
     return edit
 
 
+def _all_rows(column: str, value: str):
+    def edit(rows):
+        for r in rows[1:]:
+            r[rows[0].index(column)] = value
+
+    return edit
+
+
 def _db_sql(c: Ctx, sql: str, name: str = "altered.sqlite") -> Path:
     p = c.copy(c.inp.db, name)
     con = sqlite3.connect(p)
@@ -263,6 +271,9 @@ CASES = [
     Case("db/import-csv-bad-source", lambda c: ["db", "import", str(c.tmp / "n.sqlite"), str(_analysis_csv_only(c, _set_cell("source", "dreamt"))), "--no-progress"], 2, "source"),
     Case("db/import-csv-negative-scale", lambda c: ["db", "import", str(c.tmp / "n.sqlite"), str(_analysis_csv_only(c, _set_cell("mm_per_px", "-0.1"))), "--no-progress"], 2, "mm_per_px"),
     Case("db/import-csv-not-utf8", lambda c: ["db", "import", str(c.tmp / "n.sqlite"), str(_binary_csv(c)), "--no-progress"], 2, "UTF-8"),
+    Case("db/import-empty-table", lambda c: ["db", "import", str(c.tmp / "n.sqlite"), str(_analysis_csv_only(c, lambda rows: rows.__delitem__(slice(1, None)))), "--no-progress"], 1, "table is empty"),
+    Case("db/import-all-rows-invalid-skipped", lambda c: [
+        "db", "import", str(c.tmp / "n.sqlite"), str(_analysis_csv_only(c, _all_rows("abrasion", "sideways"))), "--on-invalid", "skip", "--no-progress"], 1, "invalid"),
     Case("db/import-unknown-contour-key", lambda c: ["db", "import", str(c.tmp / "n.sqlite"), str(_analysis_csv_only(c, _set_cell("contour_key", "nosuch#1"))), "--no-progress"], 2, "no contour with this key"),
     Case("db/import-npz-missing", lambda c: ["db", "import", str(c.tmp / "n.sqlite"), str(_without(c, "contours.npz")), "--no-progress"], 2, "contours.npz is missing"),
     Case("db/import-npz-garbage", lambda c: ["db", "import", str(c.tmp / "n.sqlite"), str(_replace(c, "contours.npz", b"PK\x03\x04garbage")), "--no-progress"], 2, "cannot be read"),

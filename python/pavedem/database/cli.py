@@ -127,6 +127,11 @@ def import_cmd(
             command="pavedem db import",
         )
     )
+    if report.n_imported == 0 and not report.skipped_images:  # nothing new and nothing already there
+        from pavedem.errors import NothingProcessedError
+
+        why = f"all {len(report.invalid_rows)} row(s) are invalid, e.g. {report.invalid_rows[0]}" if report.invalid_rows else "the particles table is empty"
+        raise NothingProcessedError(f"nothing was imported: {why}", source, "check the analysis folder (or re-run `pavedem images analyze`)")
     typer.echo(f"{file}: imported {report.n_imported} particles, {report.n_templates} templates in {report.seconds:.1f} s")
     if report.skipped_images:
         typer.echo(f"skipped {report.n_skipped_duplicates} particles of {len(report.skipped_images)} image(s) already in the database")

@@ -511,6 +511,8 @@ def import_analysis(
                 f"got source {row.source!r} with model_id {model_id!r}"
             )
 
+    if not rows:  # nothing to write: the database is not touched (nor created)
+        return ImportReport(Path(db_path), None, 0, 0, [], 0, invalid, time.perf_counter() - t0)
     fids: list[dict[str, float]] = []
     with removed_if_failed(db_path), transaction(db_path) as con:
         if model_id is not None and con.execute("SELECT 1 FROM models WHERE id = ?", (model_id,)).fetchone() is None:
