@@ -17,9 +17,10 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any, Optional
+from typing import Annotated, Any, Optional
 
 import numpy as np
+import typer
 
 __all__ = ["METRICS", "PAPER_RATIOS", "collect_runs", "compare", "compare_command"]
 
@@ -31,6 +32,7 @@ METRICS: tuple[tuple[str, str, str], ...] = (
     ("screed_force_step_area", "screed area |F| x steps (paper's measure)", "N steps/m"),
     ("tamper_impulse_n_s_per_m", "tamper impulse |F| dt", "N s/m"),
     ("screed_impulse_n_s_per_m", "screed impulse |F| dt", "N s/m"),
+    ("solid_fraction_before_behind", "solid fraction before the pass (behind window)", "-"),
     ("solid_fraction_ahead", "solid fraction ahead", "-"),
     ("solid_fraction_behind", "solid fraction behind", "-"),
     ("compaction_increase_ratio", "solid fraction behind / before", "-"),
@@ -226,8 +228,8 @@ def _figure(summary: dict[str, Any], groups: list[str], path: Path) -> None:
 
 
 def compare_command(
-    records: list[Path],
-    out: Path = Path("compare"),
+    records: Annotated[list[Path], typer.Argument(help="run records, sweep folders or folders of run records")],
+    out: Annotated[Path, typer.Option(help="folder for compare.csv / .md / .json / .png")] = Path("compare"),
 ) -> None:
     """Compare paving runs by gradation (table + figure): run records, sweep folders or folders of records.
 

@@ -566,13 +566,13 @@ class Pave(StageSpec):
         x_te_end = kin.x_start + travel
         # the layer before the pass, in the windows the analysis measures
         L = paver.layer_length
-        behind = self_window = (max(0.0, x_te_end - BEHIND_LENGTH_FRACTION * paver.screed_length), x_te_end - 0.01)
+        behind = (max(0.0, x_te_end - BEHIND_LENGTH_FRACTION * paver.screed_length), x_te_end - 0.01)
         d = _mean_size(ctx)
         before = layer_window(w, *behind, bin_width=d, cell=CELL_FRACTION * d)
         ctx.state[PASS_STATE] = {
             "t_start": w.time, "step_start": int(w.step), "x_trailing_start": kin.x_start,
             "x_trailing_end": x_te_end, "speed": kin.speed, "frequency": kin.frequency, "floating": kin.floating,
-            "screed_weight": kin.screed_weight, "travel": travel, "behind_window": list(self_window),
+            "screed_weight": kin.screed_weight, "travel": travel, "behind_window": list(behind),
             "before_behind": before, "layer_length": L, "speed_scale": self.speed_scale,
             "paver_length": paver.geometry().paver_length, "ahead_length": self.ahead_length,
             "work0": {name: w.wall_state(ctx.wall(name))["work"] for name in ("tamper", "screed")},
@@ -922,3 +922,107 @@ def bench_runs(gradations: list[str], seeds: list[int], out, threads: Optional[i
                    "solid_fraction_behind": float(f["solid_fraction_behind"]),
                    "wall_s": wall, "element_steps_per_s": float(f["element_steps_per_s"]),
                    "record": str(rec.path)}
+
+
+# ============================================================================================== scaling study
+def scaling_scenario(speed_scale: float, emod: float, seed: int, layer_length: float = 0.4) -> dict:
+    """A small paving pass for the scaling study: discs of the 5/8 fraction laid 3 cm loose, a 8 cm screed
+    held at 2.2 cm, a 1 cm tamper (3 mm stroke), the given time scaling and modulus (both contact pairs)."""
+    def contact(pair, mu):
+        return {"pair": pair, "law": "pfc-linear", "emod": emod, "kratio": 2.0, "damping_ratio": 0.2, "friction": mu}
+
+    L = layer_length
+    return {
+        "name": f"pave-scaling-s{speed_scale:g}-E{emod / 1e6:g}MPa", "seed": seed,
+        "engine": {"threads": 1, "track_energy": True},
+        "contacts": [contact(["aggregate", "aggregate"], 0.7), contact(["aggregate", "wall"], 0.5)],
+        "particles": {"kind": "discs", "gradation": "5/8"},
+        "geometry": [{"kind": "paver", "layer_length": L, "layer_thickness": 0.03, "side_height": 0.1,
+                      "screed_height": 0.022, "screed_length": 0.08, "tamper_width": 0.01, "chamfer_width": 0.004,
+                      "chamfer_height": 0.004, "tamper_stroke": 0.003, "start_x": -0.02}],
+        "stages": [{"kind": "fill", "region": [0.0, L, 0.0, 0.0], "bed_height": 0.03, "solid_fraction": 0.8,
+                    "ke_ratio": 1e-4},
+                   {"kind": "pave", "speed_scale": speed_scale, "ahead_length": 0.12}],
+        "recorders": {"walls": {"every": 20}, "energy": {"every": 500}, "contacts": None},
+        "outputs": {"frames": False, "snapshots": False, "picture": False},
+        "analyses": [{"kind": "paving", "steady_bins": 6, "figures": False}],
+    }
+
+
+#: Quantities shown by the scaling figure.
+SCALING_KEYS = ("tamper_work_j_per_m", "screed_work_j_per_m", "tamper_impulse_n_s_per_m", "screed_impulse_n_s_per_m",
+                "solid_fraction_behind", "thickness_behind_m")
+
+
+def scaling_study(out, seeds: list[int], speed_scales=(1.0, 2.0, 4.0, 8.0), moduli=(5.5e6, 17e6, 55e6),
+                  ref_scale: float = 2.0, ref_modulus: float = 17e6):
+    """Vary the time scaling (at ``ref_modulus``) and the modulus (at ``ref_scale``) on small disc passes;
+    yield one dict per run and write ``runs.jsonl`` and ``scaling.png`` (mean and spread over the seeds) in
+    ``out``. Runs already in ``runs.jsonl`` are reused."""
+    import json
+    import tempfile
+    import time
+    from pathlib import Path
+
+    from pavedem.scenarios import run, scenario_from_dict
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    log = out / "runs.jsonl"
+    done = {}
+    if log.is_file():
+        for line in log.read_text().splitlines():
+            r = json.loads(line)
+            done[(r["speed_scale"], r["emod"], r["seed"])] = r
+    points = [(s, ref_modulus) for s in speed_scales] + [(ref_scale, e) for e in moduli if e != ref_modulus]
+    for seed in seeds:
+        for s, e in points:
+            key = (float(s), float(e), int(seed))
+            if key in done:
+                yield done[key]
+                continue
+            with tempfile.TemporaryDirectory(prefix="pavedem-scaling-") as tmp:
+                t0 = time.perf_counter()
+                rec = run(scenario_from_dict(scaling_scenario(s, e, seed), source="scaling"), out=tmp,
+                          progress=False)
+                wall = time.perf_counter() - t0
+            f = rec.figures
+            row = {"speed_scale": float(s), "emod": float(e), "seed": int(seed), "steps": int(f["steps"]),
+                   "dt_s": float(f["dt_s"]), "wall_s": wall,
+                   **{k: float(f[k]) for k in SCALING_KEYS}, "energy_balance_error": float(f["energy_balance_error"])}
+            with open(log, "a") as fh:
+                fh.write(json.dumps(row) + "\n")
+            done[key] = row
+            yield row
+    scaling_figure(list(done.values()), out / "scaling.png", ref_scale, ref_modulus)
+
+
+def scaling_figure(rows: list[dict], path, ref_scale: float, ref_modulus: float) -> None:
+    """Work, impulse, solid fraction and thickness against the time scaling and the modulus (mean +- std)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, len(SCALING_KEYS), figsize=(3.1 * len(SCALING_KEYS), 6))
+    for row_ax, (col, other, ref, label) in zip(axes, (("speed_scale", "emod", ref_modulus, "speed scale"),
+                                                        ("emod", "speed_scale", ref_scale, "modulus E [Pa]"))):
+        sel = [r for r in rows if r[other] == ref]
+        xs = sorted({r[col] for r in sel})
+        for ax, k in zip(row_ax, SCALING_KEYS):
+            vals = [[r[k] for r in sel if r[col] == x] for x in xs]
+            m = [np.mean(v) for v in vals]
+            sd = [np.std(v, ddof=1) if len(v) > 1 else 0.0 for v in vals]
+            for x, v in zip(xs, vals):
+                ax.plot([x] * len(v), v, ".", color="0.6")
+            ax.errorbar(xs, m, yerr=sd, marker="o", capsize=3)
+            ax.set_xscale("log")
+            ax.set_xlabel(label, fontsize=8)
+            ax.set_title(k, fontsize=8)
+            ax.axvline(ref_scale if col == "speed_scale" else ref_modulus, color="k", ls=":", lw=0.8)
+    fig.suptitle("small disc passes: reported figures against the time scaling (top, E = "
+                 f"{ref_modulus / 1e6:g} MPa) and the modulus (bottom, x{ref_scale:g}); dotted: shipped value",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
