@@ -162,6 +162,7 @@ def bench_sweep(args: argparse.Namespace) -> int:
         reference = reference or (t["run"], t["total"])
         print(format_line({"case": "sweep", "points": rec.manifest["points"], "workers": workers,
                            "wall_s": t["total"], "run_s": t["run"], "cluster_start_s": t["cluster_start"],
+                           "point_wall_s": float(np.mean([p["wall_s"] for p in rec.points])),
                            "failed": rec.manifest["counts"]["failed"], "speedup": reference[0] / t["run"],
                            "speedup_wall": reference[1] / t["total"]}), flush=True)
     return 0
