@@ -34,7 +34,6 @@ nav:
       - Scenarios: scenarios.md
       - Gradations: gradations.md
       - Sweeps: sweeps.md
-      - The repose-angle test: repose.md
       - The report: report.md
   - Validation: validation.md
   - Reliability: reliability.md
