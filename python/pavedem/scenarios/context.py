@@ -133,7 +133,7 @@ class RunContext:
             check_every = int(check_every or max(1, round(0.01 / dt)))
             limit = math.ceil(round((max_seconds or 10.0) / dt, 9)) if steps is None else steps
         total = int(steps if until is None else limit)  # type: ignore[arg-type]
-        t0, start = w.time, w.step
+        t0 = w.time
         period = self.scenario.outputs.frames_period
         bar = None
         if self.progress:
@@ -184,8 +184,15 @@ class RunContext:
             self.advance(seconds=min_seconds, label=label)
         check = max(1, round(check_seconds / dt))
         remaining = max(max_seconds - (self.world.time - t0), check * dt)
-        self.advance(until=lambda w: self.kinetic_ratio() < ke_ratio, check_every=check, max_seconds=remaining,
-                     label=label)
+        try:
+            self.advance(until=lambda w: self.kinetic_ratio() < ke_ratio, check_every=check, max_seconds=remaining,
+                         label=label)
+        except SimulationError as exc:
+            if "criterion not met" not in str(exc):
+                raise
+            raise SimulationError(f"{label or self.stage_label}: not settled within {max_seconds} s of simulated time "
+                                  f"(kinetic ratio {self.kinetic_ratio():.2e} > ke_ratio {ke_ratio:g}); raise "
+                                  "max_seconds, add rolling resistance or relax ke_ratio") from None
         return self.world.time - t0
 
     # ------------------------------------------------------------------ outputs
