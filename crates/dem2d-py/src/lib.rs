@@ -140,7 +140,7 @@ impl World {
 
     fn configure(&mut self, key: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
         guard(|| {
-            let mut s = self.inner.settings.clone();
+            let mut s = self.inner.settings().clone();
             match key {
                 "dt" => s.dt = value.extract()?,
                 "gravity" => {
@@ -167,7 +167,7 @@ impl World {
     }
 
     fn material_names(&self) -> Vec<String> {
-        self.inner.materials.names.clone()
+        self.inner.material_names().to_vec()
     }
 
     #[pyo3(signature = (a, b, stiffness, k1, k2, damping, d1, d2, friction, rolling_friction=0.0, no_tension=false, slip_cut=true))]
@@ -326,11 +326,11 @@ impl World {
     }
     #[getter]
     fn dt(&self) -> f64 {
-        self.inner.settings.dt
+        self.inner.settings().dt
     }
     #[getter]
     fn thickness(&self) -> f64 {
-        self.inner.settings.thickness
+        self.inner.settings().thickness
     }
     #[getter]
     fn threads(&self) -> usize {
@@ -338,15 +338,15 @@ impl World {
     }
     #[getter]
     fn n_bodies(&self) -> usize {
-        self.inner.bodies.n_bodies()
+        self.inner.n_bodies()
     }
     #[getter]
     fn n_walls(&self) -> usize {
-        self.inner.walls.len()
+        self.inner.n_walls()
     }
     #[getter]
     fn neighbor_builds(&self) -> u64 {
-        self.inner.lists.builds
+        self.inner.neighbor_builds()
     }
 
     // Per-body arrays are in id order (the engine stores bodies in a spatial order of its own).
@@ -354,47 +354,44 @@ impl World {
     /// (N, 3): x, y, theta [m, m, rad].
     fn poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         guard(|| {
-            let b = &self.inner.bodies;
-            table(py, b.in_user_order().flat_map(|i| [b.state[i].x, b.state[i].y, b.state[i].theta]).collect(), 3)
+            let w = &self.inner;
+            table(py, (0..w.n_bodies()).map(|id| w.body(id)).flat_map(|s| [s.x, s.y, s.theta]).collect(), 3)
         })
     }
     /// (N, 3): vx, vy, omega [m/s, rad/s].
     fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         guard(|| {
-            let b = &self.inner.bodies;
-            table(py, b.in_user_order().flat_map(|i| [b.state[i].vx, b.state[i].vy, b.state[i].w]).collect(), 3)
+            let w = &self.inner;
+            table(py, (0..w.n_bodies()).map(|id| w.body(id)).flat_map(|s| [s.vx, s.vy, s.w]).collect(), 3)
         })
     }
     /// (N, 3): fx, fy, moment of the last evaluation [N, N m].
     fn forces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         guard(|| {
-            let b = &self.inner.bodies;
-            table(py, b.in_user_order().flat_map(|i| [b.state[i].fx, b.state[i].fy, b.state[i].torque]).collect(), 3)
+            let w = &self.inner;
+            table(py, (0..w.n_bodies()).map(|id| w.body(id)).flat_map(|s| [s.fx, s.fy, s.torque]).collect(), 3)
         })
     }
     /// (N, 2): mass [kg], polar inertia [kg m^2].
     fn mass_properties<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         guard(|| {
-            let b = &self.inner.bodies;
-            table(py, b.in_user_order().flat_map(|i| [b.mass[i], b.inertia[i]]).collect(), 2)
+            let w = &self.inner;
+            table(py, (0..w.n_bodies()).flat_map(|id| [w.mass(id), w.inertia(id)]).collect(), 2)
         })
     }
     /// (N,) material index of each body.
     fn body_materials<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i64>>> {
         guard(|| {
-            let b = &self.inner.bodies;
-            Ok(PyArray1::from_vec(py, b.in_user_order().map(|i| b.material[i] as i64).collect()))
+            let w = &self.inner;
+            Ok(PyArray1::from_vec(py, (0..w.n_bodies()).map(|id| w.body_material(id) as i64).collect()))
         })
     }
     /// (E, 4): element x, y, r, body id, grouped by body in id order.
     fn elements<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         guard(|| {
-            let b = &self.inner.bodies;
-            let d: Vec<f64> = b
-                .in_user_order()
-                .flat_map(|i| b.elems_of(i).map(move |e| (e, b.user_id[i])))
-                .flat_map(|(e, id)| [b.elems[e].x, b.elems[e].y, b.elems[e].r, id as f64])
-                .collect();
+            let w = &self.inner;
+            let d: Vec<f64> =
+                (0..w.n_bodies()).flat_map(|id| w.elements(id).flat_map(move |(x, y, r)| [x, y, r, id as f64])).collect();
             table(py, d, 4)
         })
     }
@@ -403,7 +400,7 @@ impl World {
         guard(|| {
             let d: Vec<f64> = self
                 .inner
-                .walls
+                .walls()
                 .iter()
                 .flat_map(|w| [w.force[0], w.force[1], w.moment, w.power, w.work, w.disp[0], w.disp[1], w.angle, w.vel[0], w.vel[1], w.omega])
                 .collect();
@@ -412,7 +409,7 @@ impl World {
     }
     fn wall_vertices<'py>(&self, py: Python<'py>, wall: usize) -> PyResult<Bound<'py, PyAny>> {
         guard(|| {
-            let w = self.inner.walls.get(wall).ok_or_else(|| PyValueError::new_err(format!("no wall {wall}")))?;
+            let w = self.inner.walls().get(wall).ok_or_else(|| PyValueError::new_err(format!("no wall {wall}")))?;
             let mut v: Vec<f64> = (0..w.vertices0.len()).flat_map(|k| w.vertex(k)).collect();
             if w.closed {
                 v.extend_from_slice(&w.vertex(0));
@@ -446,7 +443,7 @@ impl World {
     }
     /// (id, kind, every) of every recorder.
     fn recorders(&self) -> Vec<(usize, &'static str, u64)> {
-        self.inner.recorders.iter().map(|(i, r)| (i, r.kind.name(), r.every)).collect()
+        self.inner.recorders().iter().map(|(i, r)| (i, r.kind.name(), r.every)).collect()
     }
     fn clear_recorder(&mut self, rid: usize) -> PyResult<()> {
         guard(|| {

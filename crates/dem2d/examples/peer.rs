@@ -60,9 +60,9 @@ fn main() {
     w.run(steps).unwrap();
     let dt = t0.elapsed().as_secs_f64();
     let t = w.timers;
-    // FNV-1a of every element's position bits: equal hashes = bitwise-equal end states
+    // FNV-1a of every body's state bits in id order: equal hashes = bitwise-equal end states
     let mut hash: u64 = 0xcbf29ce484222325;
-    for e in &w.bodies.elems {
+    for e in (0..w.n_bodies()).map(|id| w.body(id)) {
         for v in [e.x, e.y, e.vx, e.vy, e.w] {
             hash = (hash ^ v.to_bits()).wrapping_mul(0x100000001b3);
         }
@@ -72,12 +72,12 @@ fn main() {
          integrate={:.3} walls={:.3} neighbor={:.3} contacts={:.3} reduce={:.3} entries={} hash={hash:016x}",
         (n as f64) * steps as f64 / dt,
         w.coordination_number(),
-        w.lists.builds,
+        w.neighbor_builds(),
         t.integrate,
         t.walls,
         t.neighbor,
         t.contacts,
         t.reduce,
-        w.lists.contacts.len()
+        w.particle_list_len()
     );
 }

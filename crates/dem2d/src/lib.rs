@@ -22,7 +22,7 @@ pub mod world;
 pub use bodies::{FIX_ROT, FIX_X, FIX_Y};
 pub use error::{DemError, Result};
 pub use material::{ContactModel, Damping, Stiffness};
-pub use recorders::{Recorder, RecorderKind};
+pub use recorders::{Recorder, RecorderKind, Recorders};
 pub use timefn::{Term, TimeFn};
 pub use walls::Motion;
 pub use world::{EnergyAccount, Settings, StageTimers, World};

@@ -21,7 +21,7 @@ fn restitution_disc_wall_and_disc_disc() {
             let b = w.add_disc(0.0, r + 1e-4, r, RHO, mat).unwrap();
             w.set_velocity(b, 0.0, -v0, 0.0).unwrap();
             w.add_wall(vec![[-1.0, 0.0], [1.0, 0.0]], false, None, mat, Motion::fixed()).unwrap();
-            w.run((3.0 * tc / w.settings.dt) as u64 + 2000).unwrap();
+            w.run((3.0 * tc / w.settings().dt) as u64 + 2000).unwrap();
             let e = w.body(b).vy / v0;
             eprintln!("wall zeta={zeta} no_tension={no_tension}: e={e:.5} expected {expected:.5}");
             assert!((e / expected - 1.0).abs() < 0.01, "wall zeta={zeta} no_tension={no_tension}: e={e} expected {expected}");
@@ -34,7 +34,7 @@ fn restitution_disc_wall_and_disc_disc() {
             let c = w.add_disc(r + 1e-4, 0.0, r, RHO, mat).unwrap();
             w.set_velocity(a, v0, 0.0, 0.0).unwrap();
             w.set_velocity(c, -v0, 0.0, 0.0).unwrap();
-            w.run((3.0 * tc / w.settings.dt) as u64 + 2000).unwrap();
+            w.run((3.0 * tc / w.settings().dt) as u64 + 2000).unwrap();
             let e = (w.body(c).vx - w.body(a).vx) / (2.0 * v0);
             assert!((e / expected - 1.0).abs() < 0.01, "pair zeta={zeta} no_tension={no_tension}: e={e} expected {expected}");
         }
@@ -61,7 +61,7 @@ fn incline_run(theta: f64, mu: f64, mu_r: f64, block: bool, t_end: f64) -> (f64,
         w.add_disc(0.0, r, r, RHO, mat).unwrap()
     };
     // settle the normal contact first (gravity normal only), then release along the slope
-    let mut s = w.settings.clone();
+    let mut s = w.settings().clone();
     s.gravity = [0.0, gravity[1]];
     w.set_settings(s.clone()).unwrap();
     w.run(20_000).unwrap();

@@ -50,7 +50,7 @@ fn energy_conserved_without_dissipation() {
     }
     let (pp, _) = w.contact_counts();
     eprintln!("elastic pile: worst relative energy error {worst:.2e} over {} steps, {pp} contacts at the end", w.step);
-    assert!(w.lists.builds > 1);
+    assert!(w.neighbor_builds() > 1);
     assert!(worst < 1e-3, "energy drift {worst}");
 }
 
@@ -81,7 +81,7 @@ fn energy_balance_closes_with_dissipation() {
 }
 
 fn state_bits(w: &World) -> Vec<u64> {
-    w.bodies.state.iter().flat_map(|s| [s.x, s.y, s.theta, s.vx, s.vy, s.w, s.fx, s.fy, s.torque]).map(f64::to_bits).collect()
+    (0..w.n_bodies()).map(|id| w.body(id)).flat_map(|s| [s.x, s.y, s.theta, s.vx, s.vy, s.w, s.fx, s.fy, s.torque]).map(f64::to_bits).collect()
 }
 
 #[test]
@@ -95,7 +95,7 @@ fn snapshot_round_trip_is_bitwise() {
     b.run(3000).unwrap();
     assert_eq!(state_bits(&a), state_bits(&b));
     assert_eq!(a.energy, b.energy);
-    assert_eq!(a.walls[0].work.to_bits(), b.walls[0].work.to_bits());
+    assert_eq!(a.walls()[0].work.to_bits(), b.walls()[0].work.to_bits());
     // a damaged snapshot gives a clear error
     let mut bad = snap.clone();
     let k = bad.len() / 2;
@@ -192,9 +192,9 @@ fn regression_cross_block_forces_not_reused_within_a_step() {
     }
     w.run(10).unwrap();
     w.prepare().unwrap();
-    let first: Vec<u64> = w.bodies.state.iter().flat_map(|s| [s.fx, s.fy, s.torque]).map(f64::to_bits).collect();
+    let first: Vec<u64> = (0..w.n_bodies()).map(|id| w.body(id)).flat_map(|s| [s.fx, s.fy, s.torque]).map(f64::to_bits).collect();
     w.prepare().unwrap();
-    let second: Vec<u64> = w.bodies.state.iter().flat_map(|s| [s.fx, s.fy, s.torque]).map(f64::to_bits).collect();
+    let second: Vec<u64> = (0..w.n_bodies()).map(|id| w.body(id)).flat_map(|s| [s.fx, s.fy, s.torque]).map(f64::to_bits).collect();
     assert!(w.contact_counts().0 > 9000);
     assert_eq!(first, second);
 }

@@ -53,9 +53,9 @@ fn a_fast_body_is_caught_before_it_tunnels_through_a_wall() {
     for k in 0..40 {
         w.add_disc(0.3 - 0.007 * k as f64, 0.5, 0.001, 2650.0, m).unwrap();
     }
-    w.settings.sort_every = 1;
+    w.set_settings(Settings { sort_every: 1, ..w.settings().clone() }).unwrap();
     w.run(3).unwrap();
-    assert!((0..42).any(|id| w.bodies.stored_index(id) != id));
+    assert!((0..42).any(|id| w.stored_index(id) != id));
     w.set_velocity(20, 0.0, -1e3, 0.0).unwrap();
     assert!(matches!(w.run(10).unwrap_err(), DemError::Tunnelling { body: Some(20), .. }));
     // a clump spinning so fast that its pebbles jump
@@ -82,27 +82,16 @@ fn absurd_arguments_are_refused() {
     let e = World::new(Settings { threads: 1_000_000, ..Default::default() }).err().unwrap();
     assert!(matches!(&e, DemError::InvalidParameter { name, .. } if name == "threads"), "{e}");
     let (mut w, _) = floor_and_disc(None);
-    assert!(w.set_settings(Settings { threads: usize::MAX, ..w.settings.clone() }).is_err());
+    assert!(w.set_settings(Settings { threads: usize::MAX, ..w.settings().clone() }).is_err());
     w.run(5).unwrap();
     let e = w.run(u64::MAX).unwrap_err();
     assert!(matches!(&e, DemError::InvalidParameter { name, .. } if name == "steps"), "{e}");
     assert!(e.to_string().contains("at step 5"), "{e}");
     assert!(w.run(u64::MAX - 4).is_err());
     assert!(w.add_recorder(RecorderKind::Walls, u64::MAX, None).is_err());
-    assert!(w.set_settings(Settings { record_walls_every: u64::MAX, ..w.settings.clone() }).is_err());
+    assert!(w.set_settings(Settings { record_walls_every: u64::MAX, ..w.settings().clone() }).is_err());
     assert_eq!(w.step, 5);
     w.run(5).unwrap();
-}
-
-#[test]
-fn a_panic_inside_the_engine_becomes_an_internal_error() {
-    let (mut w, _) = floor_and_disc(None);
-    w.run(5).unwrap();
-    // break the (public) storage behind the engine's back: the step's indexing panics inside the team
-    w.bodies.elem_start.truncate(1);
-    let e = w.run(5).unwrap_err();
-    assert!(matches!(&e, DemError::Internal { step: 5, .. }), "{e}");
-    assert!(e.to_string().contains("internal engine error"), "{e}");
 }
 
 #[test]

@@ -57,7 +57,7 @@ fn hooke(stiffness: Stiffness, gamma_t: f64, mu_r: f64) -> ContactModel {
 }
 
 fn user_state(w: &World) -> Vec<[f64; 6]> {
-    (0..w.bodies.n_bodies()).map(|b| w.body(b)).map(|s| [s.x, s.y, s.theta, s.vx, s.vy, s.w]).collect()
+    (0..w.n_bodies()).map(|b| w.body(b)).map(|s| [s.x, s.y, s.theta, s.vx, s.vy, s.w]).collect()
 }
 
 #[test]
@@ -67,11 +67,11 @@ fn sorting_keeps_ids_and_physics() {
     let mut sorted = shuffled_box(model, 50, false);
     plain.run(1000).unwrap();
     sorted.run(1000).unwrap();
-    let n = plain.bodies.n_bodies();
+    let n = plain.n_bodies();
     // the sort did reorder storage, and every id still names the same disc (each has its own mass)
-    assert!((0..n).any(|b| sorted.bodies.stored_index(b) != b));
+    assert!((0..n).any(|b| sorted.stored_index(b) != b));
     for b in 0..n {
-        assert_eq!(plain.bodies.mass[b], sorted.bodies.mass[sorted.bodies.stored_index(b)]);
+        assert_eq!(plain.mass(b), sorted.mass(b));
     }
     // only the order of force sums differs: the trajectories agree to rounding growth
     let (a, s) = (user_state(&plain), user_state(&sorted));
@@ -137,11 +137,11 @@ fn vector_batches_match_the_scalar_law_bitwise() {
 fn errors_name_the_ids_users_know() {
     let model = hooke(Stiffness::Direct { kn: 1e6, ks: 5e5 }, 0.0, 0.0);
     let mut w = shuffled_box(model, 10, false);
-    let mut s = w.settings.clone();
+    let mut s = w.settings().clone();
     s.domain = Some([-0.01, 0.2, -0.01, 0.2]);
     w.set_settings(s).unwrap();
     // the highest disc, shot upwards out of the domain
-    let runaway = (0..w.bodies.n_bodies()).max_by(|&a, &b| w.body(a).y.total_cmp(&w.body(b).y)).unwrap();
+    let runaway = (0..w.n_bodies()).max_by(|&a, &b| w.body(a).y.total_cmp(&w.body(b).y)).unwrap();
     w.set_velocity(runaway, 0.0, 50.0, 0.0).unwrap();
     match w.run(5000) {
         Err(DemError::EscapedDomain { body, .. }) => assert_eq!(body, runaway),
@@ -164,8 +164,8 @@ fn wall_contacts_in_chunks_do_not_depend_on_threads() {
         }
         w.add_wall(vec![[-1.0, 0.0], [10.0, 0.0]], false, None, m, Motion::fixed()).unwrap();
         w.run(300).unwrap();
-        assert!(w.lists.wall_contacts.len() > 2000);
-        let f = w.walls[0].force;
+        assert!(w.wall_list_len() > 2000);
+        let f = w.walls()[0].force;
         (user_state(&w).iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>(), f[0].to_bits(), f[1].to_bits())
     };
     let one = run(1);

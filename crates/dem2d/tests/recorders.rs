@@ -48,7 +48,7 @@ fn bits(v: &[f64]) -> Vec<u64> {
 }
 
 fn state_bits(w: &World) -> Vec<u64> {
-    (0..w.bodies.n_bodies()).flat_map(|id| {
+    (0..w.n_bodies()).flat_map(|id| {
         let s = w.body(id);
         [s.x, s.y, s.theta, s.vx, s.vy, s.w, s.fx, s.fy, s.torque]
     }).map(f64::to_bits).collect()
@@ -102,7 +102,7 @@ fn bodies_recorder_names_bodies_by_user_id_through_resorting() {
     let mut w = pour(48, false);
     let rid = w.add_recorder(RecorderKind::Bodies, 100, Some(&[5, 2, 17])).unwrap();
     w.run(1000).unwrap();
-    assert!((0..48).any(|id| w.bodies.stored_index(id) != id), "the test needs a resorted world");
+    assert!((0..48).any(|id| w.stored_index(id) != id), "the test needs a resorted world");
     let r = w.recorder(rid).unwrap();
     let last: Vec<&[f64]> = r.data().chunks(9).skip(r.rows() - 3).collect();
     for (row, id) in last.iter().zip([5usize, 2, 17]) {
@@ -123,11 +123,11 @@ fn bodies_recorder_names_bodies_by_user_id_through_resorting() {
 fn a_wall_added_after_the_pour_has_a_consistent_history() {
     let settings_every = 1;
     let mut w = pour(48, true);
-    w.set_settings(Settings { record_walls_every: 25, ..w.settings.clone() }).unwrap();
+    w.set_settings(Settings { record_walls_every: 25, ..w.settings().clone() }).unwrap();
     let rid = w.add_recorder(RecorderKind::Walls, settings_every, None).unwrap();
     w.run(3000).unwrap();
     let added_at = w.step;
-    let top = w.bodies.elems.iter().map(|e| e.y + e.r).fold(0.0, f64::max);
+    let top = (0..w.n_bodies()).flat_map(|id| w.elements(id)).map(|(_, y, r)| y + r).fold(0.0, f64::max);
     let (y0, speed) = (top + 5e-4, 0.3);
     let tamper = add_tamper(&mut w, y0, speed);
     w.run(6000).unwrap();
@@ -142,7 +142,7 @@ fn a_wall_added_after_the_pour_has_a_consistent_history() {
     // the tamper touched the bed, and its work is the integral of its power (constant speed: trapezoid)
     let (col_p, col_w, col_y, col_vy) = (6, 7, 9, 14);
     assert!(tool.iter().any(|row| row[4] != 0.0), "the tamper never touched");
-    let dt = w.settings.dt;
+    let dt = w.settings().dt;
     let mut integral = 0.0;
     let mut prev_p = 0.0; // no contact and no motion before its first step
     for row in &tool {
@@ -161,7 +161,7 @@ fn a_wall_added_after_the_pour_has_a_consistent_history() {
     }
     // the last rows are the walls' current state
     for (rows, wall) in [(&floor, 0), (&tool, tamper)] {
-        let s = &w.walls[wall];
+        let s = &w.walls()[wall];
         assert_eq!(bits(&rows.last().unwrap()[3..8]), bits(&[s.force[0], s.force[1], s.moment, s.power, s.work]));
     }
     // the record_walls_every recorder shows the same rows every 25 steps
@@ -191,7 +191,7 @@ fn snapshot_round_trip_keeps_recorders_bitwise() {
     a.remove_recorder(ids[0]).unwrap();
     let c = World::from_snapshot(&a.snapshot()).unwrap();
     assert!(c.recorder(ids[0]).is_err());
-    assert_eq!(c.recorders.iter().map(|(i, _)| i).collect::<Vec<_>>(), ids[1..].to_vec());
+    assert_eq!(c.recorders().iter().map(|(i, _)| i).collect::<Vec<_>>(), ids[1..].to_vec());
 }
 
 #[test]
@@ -242,7 +242,7 @@ fn version_2_snapshot_still_loads_and_continues() {
     let npy = std::fs::read(dir.join("snapshot_v2_after800.npy")).unwrap();
     let header = u16::from_le_bytes([npy[8], npy[9]]) as usize;
     let expected: Vec<f64> = npy[10 + header..].chunks(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect();
-    let got: Vec<f64> = (0..w.bodies.n_bodies()).flat_map(|id| {
+    let got: Vec<f64> = (0..w.n_bodies()).flat_map(|id| {
         let s = w.body(id);
         [s.x, s.y, s.theta, s.vx, s.vy, s.w]
     }).collect();

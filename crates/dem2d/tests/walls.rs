@@ -36,11 +36,11 @@ fn rotation_about_a_pivot_and_summed_velocity_functions() {
         .unwrap();
     w.run(12_345).unwrap();
     let t = w.time;
-    let v = w.walls[rot].vertex(1);
+    let v = w.walls()[rot].vertex(1);
     assert!((v[0] - 2.0 * (omega * t).cos()).abs() < 1e-9 && (v[1] - 2.0 * (omega * t).sin()).abs() < 1e-9, "{v:?}");
-    assert!((w.walls[rot].angle - omega * t).abs() < 1e-9);
+    assert!((w.walls()[rot].angle - omega * t).abs() < 1e-9);
     // y(t) = a (1 - cos(2 pi f t)): the integral of the sine velocity
-    let d = w.walls[tamper].disp;
+    let d = w.walls()[tamper].disp;
     assert!((d[0] - v0 * t).abs() < 1e-12);
     assert!((d[1] - a * (1.0 - (std::f64::consts::TAU * f * t).cos())).abs() < 1e-9, "{d:?}");
 }
@@ -71,7 +71,7 @@ fn pushing_wall_work_matches_the_energy_it_puts_in() {
     w.run(150_000).unwrap();
     let e1 = { let (a, b) = w.kinetic_energy(); a + b + w.potential_energy() + w.elastic_energy() };
     let d = w.energy;
-    let work = w.walls[pusher].work;
+    let work = w.walls()[pusher].work;
     assert!(work > 0.0);
     let balance = e1 - e0 + d.dashpot + d.friction + d.rolling;
     assert!((balance / work - 1.0).abs() < 0.01, "work {work} vs energy in {balance}");
