@@ -169,9 +169,10 @@ def test_surface_profile_takes_the_highest_top_per_bin():
 from pavedem.scenarios import ScenarioError, load_scenario, run, shipped
 from pavedem.scenarios import repose as rp
 
-#: Small, soft versions of the shipped files: an 8 cm fill (about 260 discs), E = 1 MPa (docs/repose.md: the
-#: angle changes little between 0.5 and 50 MPa), no frames or pictures.
-SMALL = [*rp.small_overrides(0.08), "contacts[0].emod=1e6", "contacts[1].emod=1e6"]
+#: Small, fast versions of the shipped files: an 8 cm fill (about 260 discs), E = 1 MPa (docs/repose.md: the
+#: angle changes little between 0.5 and 50 MPa), a 0.1 m/s lift (flatter piles than the shipped 0.03 m/s, the
+#: same ordering), no frames or pictures.
+SMALL = [*rp.small_overrides(0.08), "contacts[0].emod=1e6", "contacts[1].emod=1e6", "stages[1].lift_speed=0.1"]
 
 
 def small_run(tmp_path, model, mu_r, seed=1, extra=()):

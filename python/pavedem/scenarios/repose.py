@@ -963,7 +963,7 @@ class Lift(StageSpec):
     """
 
     kind: Literal["lift"] = "lift"
-    lift_speed: float = Field(0.1, gt=0, description="speed of the walls [m/s]")
+    lift_speed: float = Field(0.03, gt=0, description="speed of the walls [m/s]")
     height: Optional[float] = Field(None, gt=0, description="distance the walls rise [m]; default: clear the fill")
     clearance: float = Field(2.0, ge=0, description="default rise: the fill top plus this many largest grains")
     ke_ratio: float = Field(1e-6, gt=0, description="at rest when kinetic energy < ke_ratio x sum(m g d)")
@@ -1260,8 +1260,8 @@ def calibrate_command(
 def demo_stage(out: Path, seed: int = 1, quick: bool = True) -> dict[str, Any]:
     """The demo's repose stage: discs (mu_r 0.5) and clumps (mu_r 0), 5/8 mm, with their pile figures.
 
-    ``quick`` runs small piles (8 cm fill for discs, 5 cm for clumps, E = 1 MPa) in well under a minute of CPU;
-    otherwise the shipped scenarios as they are. Run records go under ``out``; returns the figures per model.
+    ``quick`` runs small piles (8 cm fill for discs, 5 cm for clumps, E = 1 MPa, lift 0.1 m/s: flatter piles than
+    the shipped 0.03 m/s) in well under a minute of CPU; otherwise the shipped scenarios as they are. Run records go under ``out``; returns the figures per model.
     """
     import time
 
@@ -1273,7 +1273,7 @@ def demo_stage(out: Path, seed: int = 1, quick: bool = True) -> dict[str, Any]:
         over = model_overrides(model, "5/8", mu, seed)
         if quick:
             over += [f"stages[0].bed_height={height}", "contacts[0].emod=1e6", "contacts[1].emod=1e6",
-                     "outputs.frames=false"]
+                     "stages[1].lift_speed=0.1", "outputs.frames=false"]
         t0 = time.perf_counter()
         rec = run(load_scenario(shipped(f"repose-{model}"), overrides=over), out=out, progress=False)
         f = rec.figures
