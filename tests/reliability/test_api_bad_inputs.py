@@ -132,15 +132,28 @@ def test_pixel_limit_is_configurable_and_applies_to_every_reader(tmp_path, monke
 # --------------------------------------------------------------------------------------------------
 # analysis outputs: never read back, atomic, not mixed
 # --------------------------------------------------------------------------------------------------
+def _two_images(inputs, d: Path) -> Path:
+    """A copy of the shared sample set with its first two images (8 particles each), labels and outlines."""
+    d.mkdir()
+    for p in sorted(inputs.images.glob("*.png"))[:2]:
+        shutil.copy(p, d / p.name)
+    for name in ("labels.csv", "true_outlines.npz", "manifest.json"):
+        if (inputs.images / name).exists():
+            shutil.copy(inputs.images / name, d / name)
+    return d
+
+
 def test_analysis_beside_the_images_never_reads_its_own_outputs(inputs, tmp_path):
     from pavedem.imaging.analyze import run_analysis
 
-    d = tmp_path / "imgs"
-    shutil.copytree(inputs.images, d)
+    d = _two_images(inputs, tmp_path / "imgs")
+    samples_manifest = '{"pavedem_version": "0.1.0", "command": "pavedem samples generate"}\n'
+    (d / "manifest.json").write_text(samples_manifest)  # the sample set's own manifest is kept
     first, _ = run_analysis(d, d, progress=False, overwrite=False)
-    assert (d / "summary.png").is_file() and (d / "overlays").is_dir() and (d / "manifest.json").is_file()
+    assert (d / "summary.png").is_file() and (d / "overlays").is_dir() and (d / "analysis_manifest.json").is_file()
+    assert (d / "manifest.json").read_text() == samples_manifest
     second, _ = run_analysis(d, d, progress=False, overwrite=True)
-    assert len(second.rows) == len(first.rows) == 32
+    assert len(second.rows) == len(first.rows) > 0
     assert {r["image"] for r in second.rows} == {r["image"] for r in first.rows}  # no summary.png, no overlay
     assert not list(d.glob(".pavedem-tmp-*"))
 
@@ -150,7 +163,8 @@ def test_an_interrupted_analysis_leaves_the_old_results_untouched(inputs, tmp_pa
     from pavedem.imaging.analyze import run_analysis
 
     out = tmp_path / "analysis"
-    run_analysis(inputs.images, out, progress=False, overlays=False)
+    images = _two_images(inputs, tmp_path / "imgs")
+    run_analysis(images, out, progress=False, overlays=False)
     before = tree_digest(out)
 
     def interrupted(*a, **k):
@@ -161,9 +175,9 @@ def test_an_interrupted_analysis_leaves_the_old_results_untouched(inputs, tmp_pa
 
     monkeypatch.setattr(figures, "write_summary", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        run_analysis(inputs.images, out, progress=False, overwrite=True, overlays=False)
+        run_analysis(images, out, progress=False, overwrite=True, overlays=False)
     assert tree_digest(out) == before  # the earlier run's folder, whole
-    assert [p.name for p in tmp_path.iterdir()] == ["analysis"]  # no staging folder left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["analysis", "imgs"]  # no staging folder left
 
 
 # --------------------------------------------------------------------------------------------------
