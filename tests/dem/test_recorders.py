@@ -97,6 +97,11 @@ def test_wall_added_after_a_pour_has_a_correct_history():
     assert len(w.recorders()) == 2 and sorted(k for _, k, _ in w.recorders()) == ["walls", "walls"]
     w.clear_wall_history()
     assert w.wall_history()["t"].shape == (0, 2)
+    # removing the record_walls_every recorder turns that setting off for good
+    legacy = [r for r, _, _ in w.recorders() if r != rid][0]
+    w.remove_recorder(legacy)
+    w.configure(dt=w.dt)
+    assert w.recorders() == [(rid, "walls", 1)] and w.wall_history()["t"].shape == (0, 2)
 
 
 def test_snapshot_round_trip_continues_bitwise_with_recorders(tmp_path):

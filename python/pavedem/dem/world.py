@@ -442,7 +442,8 @@ class World:
         self._w.clear_recorder(int(rid))
 
     def remove_recorder(self, rid: int) -> None:
-        """Stop and delete recorder ``rid`` (ids are not reused)."""
+        """Stop and delete recorder ``rid`` (ids are not reused; removing the one of ``record_walls_every`` sets
+        that setting to 0)."""
         self._w.remove_recorder(int(rid))
 
     # ------------------------------------------------------------------ observers (never mutate)

@@ -52,8 +52,13 @@ impl World {
         Ok(())
     }
 
-    /// Stop and delete a recorder (its id is not reused).
+    /// Stop and delete a recorder (its id is not reused; removing the `record_walls_every` recorder sets that
+    /// setting to 0).
     pub fn remove_recorder(&mut self, id: usize) -> Result<()> {
+        if self.recorders.legacy_walls == Some(id) {
+            // the record_walls_every recorder: that setting is off from now on (or it would come back)
+            self.settings.record_walls_every = 0;
+        }
         self.recorders.remove(id, self.step)
     }
 
