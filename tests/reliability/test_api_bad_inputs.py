@@ -191,15 +191,20 @@ def test_csv_cell_that_is_not_a_number_names_file_row_and_column(inputs, tmp_pat
     d = tmp_path / "a"
     shutil.copytree(inputs.analysis, d)
     (d / "particles.parquet").unlink()
-    rows = list(csv.reader(open(d / "particles.csv", newline="")))
+    def write(rows):
+        with open(d / "particles.csv", "w", newline="") as fh:
+            csv.writer(fh, lineterminator="\n").writerows(rows)
+
+    with open(d / "particles.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
     col = rows[0].index("aspect_ratio")
     rows[5][col] = "n/a"
-    csv.writer(open(d / "particles.csv", "w", newline=""), lineterminator="\n").writerows(rows)
+    write(rows)
     with pytest.raises(DatabaseError, match=r"particles.csv: row 5 \(line 6\), column 'aspect_ratio': 'n/a' is not a number"):
         import_analysis(tmp_path / "x.sqlite", d, progress=False)
     assert not (tmp_path / "x.sqlite").exists()
     rows[5][col] = ""  # an empty cell is an unknown value, not an error, and the index is kept for the others
-    csv.writer(open(d / "particles.csv", "w", newline=""), lineterminator="\n").writerows(rows)
+    write(rows)
     import_analysis(tmp_path / "x.sqlite", d, progress=False)
     from pavedem.database import query
 

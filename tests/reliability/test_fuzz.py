@@ -90,7 +90,8 @@ CELLS = st.one_of(
 
 @pytest.fixture(scope="module")
 def csv_base(inputs):
-    rows = list(csv.reader(open(inputs.analysis / "particles.csv", newline="")))
+    with open(inputs.analysis / "particles.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
     return inputs.analysis, rows
 
 
