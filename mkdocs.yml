@@ -34,6 +34,8 @@ nav:
       - Scenarios: scenarios.md
       - Gradations: gradations.md
       - Sweeps: sweeps.md
+      - The repose-angle test: repose.md
+      - The paving model: paving.md
       - The report: report.md
   - Validation: validation.md
   - Reliability: reliability.md
