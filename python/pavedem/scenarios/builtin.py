@@ -131,8 +131,8 @@ class Fill(StageSpec):
                               dropped_mass_fraction=info["dropped_fraction"])
         x0, x1, y0, y1 = self.region
         if y1 == 0:
-            # random sequential placement jams near 0.5 in 2D: size the region for 0.3, at least two layers
-            loose = float(np.sum(np.pi * pset.radius_m**2)) / 0.3
+            # a loose rain-in (random placement jams near 0.5 in 2D), and at least two layers of the largest grain
+            loose = float(np.sum(np.pi * pset.radius_m**2)) / 0.45
             y1 = y0 + max(loose / (x1 - x0), 4.0 * float(np.max(pset.radius_m)))
         x, y, theta = place_particles(pset, (x0, x1, y0, y1), place_seed)
         ids = add_particles(ctx.world, pset, x, y, theta, p.material)
