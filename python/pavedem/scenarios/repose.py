@@ -1257,11 +1257,13 @@ def calibrate_command(
                f"{res.wall_s:.0f} s){note}; {folder / 'calibration.json'}")
 
 
-def demo_stage(out: Path, seed: int = 1, quick: bool = True) -> dict[str, Any]:
+def demo_stage(out: Path, seed: int = 1, quick: bool = True, database: Optional[str | Path] = None) -> dict[str, Any]:
     """The demo's repose stage: discs (mu_r 0.5) and clumps (mu_r 0), 5/8 mm, with their pile figures.
 
     ``quick`` runs small piles (8 cm fill for discs, 5 cm for clumps, E = 1 MPa, lift 0.1 m/s: flatter piles than
-    the shipped 0.03 m/s) in well under a minute of CPU; otherwise the shipped scenarios as they are. Run records go under ``out``; returns the figures per model.
+    the shipped 0.03 m/s) in well under a minute of CPU; otherwise the shipped scenarios as they are. The clumps
+    come from ``database`` (default the built-in sample database). Run records go under ``out``; returns the
+    figures per model.
     """
     import time
 
@@ -1270,7 +1272,7 @@ def demo_stage(out: Path, seed: int = 1, quick: bool = True) -> dict[str, Any]:
     out = Path(out)
     figures: dict[str, Any] = {}
     for model, mu, height in (("discs", 0.5, 0.08), ("clumps", 0.0, 0.05)):
-        over = model_overrides(model, "5/8", mu, seed)
+        over = model_overrides(model, "5/8", mu, seed, None if database is None else f"'{database}'")
         if quick:
             over += [f"stages[0].bed_height={height}", "contacts[0].emod=1e6", "contacts[1].emod=1e6",
                      "stages[1].lift_speed=0.1", "outputs.frames=false"]
