@@ -47,3 +47,9 @@ def tiny_set(labelled_outlines):
 
     contours, labels = labelled_outlines
     return build_silhouettes(contours, labels, size=32)
+
+
+@pytest.fixture(scope="session")
+def square_outline():
+    """:func:`square`, for tests (a conftest is not importable by name when several folders have one)."""
+    return square

@@ -34,7 +34,7 @@ def test_quality_filter_reasons():
 
 
 @pytest.fixture(scope="session")
-def circles_squares(tmp_path_factory):
+def circles_squares(tmp_path_factory, square_outline):
     """An analysis folder of circles ('after' abrasion, round) and squares ('before', angular), and a model trained on it.
 
     Trained briefly (400 steps at 16 x 16 px, constant learning rate 1e-3; with ``lr_decay`` the mean rate halves,
@@ -44,7 +44,7 @@ def circles_squares(tmp_path_factory):
     from pavedem.database.testing import write_analysis_dir
     from pavedem.gan.train import run_training
 
-    from conftest import square
+    square = square_outline
 
     rng = np.random.default_rng(0)
     t = np.linspace(0, 2 * np.pi, 64, endpoint=False)

@@ -281,7 +281,7 @@ def test_headline_figures(results):
     assert heads["repose angle"] == (f"{REPOSE_ANGLE:.1f}°", "repose-discs")
     ratios = [(v, d) for label, v, d in got if label == "SMA / AC ratio"]
     assert ratios[0] == (f"{(812.5 + 787.5) / 2 / 625.0:.2f}", "tamper work (F.v dt): SMA 11 S / AC 11 D S")
-    assert ratios[2] == ("1.45", "tamper area |F| x steps (paper's measure): SMA 11 S / AC 11 D S (paper 1.64)")
+    assert ratios[2] == ("1.45", "tamper area of force x steps (paper's measure): SMA 11 S / AC 11 D S (paper 1.64)")
     assert heads["total wall time"] == ("7 s", "")
 
 

@@ -101,7 +101,7 @@ def test_sweep_on_two_workers_records_failures_and_reuses_points(tmp_path):
     assert [r["status"] for r in failed] == ["failed"] * 4
     assert len({r["worker"] for r in rows}) == 2  # the points ran in two worker processes
     for r in failed:
-        assert r["error"].startswith("SimulationError") and "criterion not met" in r["error"]
+        assert r["error"].startswith("SimulationError") and "not settled" in r["error"]
         assert r["record"] is None and r["solid_fraction"] is None
         assert "SimulationError" in (out / "errors" / f"{r['name']}.txt").read_text()
     # every completed point is a normal run record of the base scenario with its overrides and seed
