@@ -1,4 +1,4 @@
-//! The peer scenarios of `../shared/bench` straight from their LAMMPS data files, without Python: prints
+//! The peer scenarios of `bench/` (data files made by `bench/peer_data.py`) straight from their LAMMPS data files, without Python: prints
 //! throughput and the stage timers (a profiling aid; `bench/settle.py` is the benchmark of record).
 //!
 //!     cargo run --release -p dem2d --example peer -- DATA_DIR settle|dense N THREADS [STEPS]

@@ -1,4 +1,4 @@
-//! Analytic verification cases (../shared/specs/physics.md section 4, copied into the docs of each test).
+//! Analytic verification cases (closed forms in the docs of each test; docs/validation.md lists them).
 
 mod common;
 use common::*;

@@ -5,7 +5,7 @@
 * CSV: one row per particle, labels, every index as a column and a summary of its template.
 * PFC2D: a data file of ``clump template create`` commands, one per template, pebbles ``r x y``, with the
   polygon mass properties given as ``volume`` (area per unit thickness) and ``inertia`` (polar, unit
-  density), in metres, as PFC templates are unit density (``../shared/specs/physics.md`` section 2.1).
+  density), in metres, as PFC templates are unit density (Itasca PFC manual, "Clumps" and ``clump template create``).
 * gallery: a PNG of the first templates, each outline with its pebbles.
 * Yade: the ``#format x_y_z_r_clumpId`` text read by ``yade.ymport.textClumps`` (z = 0), in metres,
   templates laid side by side along x so that they do not overlap.

@@ -3,7 +3,7 @@
 A *clump template* is a rigid set of overlapping discs ("pebbles", rows ``x, y, r``) that approximates a
 particle outline, stored in the outline's **centroid frame along its principal axes**. The pebbles only
 define the contact surface; mass, centroid and polar inertia always come from the outline polygon
-(``../shared/specs/physics.md`` section 2.2, the 2D equivalent of PFC's ``surfcalculate``), never from the
+(the shoelace moments of a polygon, the 2D equivalent of PFC's ``surfcalculate``), never from the
 overlapping pebbles.
 
 Units: whatever length unit the outline is in (the imaging stage writes millimetres), so areas are in
