@@ -67,6 +67,22 @@ def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def save_figure(fig, path: Path, **savefig: Any) -> Path:
+    """Write a matplotlib figure as PNG atomically (:func:`atomic_write_bytes`) and close it.
+
+    ``savefig`` keywords (``dpi``, ``bbox_inches``, ...) go to :meth:`matplotlib.figure.Figure.savefig`.
+    """
+    import io
+
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", **savefig)
+    plt.close(fig)
+    atomic_write_bytes(Path(path), buf.getvalue())
+    return Path(path)
+
+
 class Timings:
     """Named wall-clock timers for a manifest: ``with timings("segment"): ...``."""
 

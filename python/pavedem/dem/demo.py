@@ -15,7 +15,7 @@ import numpy as np
 from pavedem.dem.contact import ContactModel
 from pavedem.dem.output import FrameWriter, write_csv
 from pavedem.dem.world import World, place_discs
-from pavedem.manifest import Timings, write_manifest
+from pavedem.manifest import Timings, save_figure, write_manifest
 
 
 def pour_discs(out: Path, seed: int, n: int, threads: int | None = None) -> dict:
@@ -121,13 +121,7 @@ def draw_world(w: World, path: Path, title: str = "", chains: bool = True) -> Pa
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(title)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, bbox_inches="tight")
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return save_figure(fig, path, bbox_inches="tight")
 
 
 def demo_stage(out: Path, seed: int, quick: bool) -> dict:

@@ -26,7 +26,7 @@ import numpy as np
 
 from pavedem.errors import BadInputError
 from pavedem.gan.data import MAX_SIZE_RATIO, SilhouetteSet
-from pavedem.manifest import atomic_write_bytes, atomic_write_text
+from pavedem.manifest import atomic_write_bytes, atomic_write_text, save_figure
 
 CHECKPOINT_FORMAT = "pavedem-gan-checkpoint"
 #: Version 2 stores ``weights_sha256`` (:func:`weights_digest`); version 1 files (without it) still load.
@@ -576,11 +576,7 @@ def plot_losses(history: list[dict], path: Path, title: str = "") -> Path:
     axes[1].set_xlabel("generator step")
     fig.suptitle(title)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write_bytes(Path(path), buf.getvalue())
-    return Path(path)
+    return save_figure(fig, path, dpi=110)
 
 
 def run_training(

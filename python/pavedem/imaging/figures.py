@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pavedem.manifest import atomic_write_bytes
+from pavedem.manifest import atomic_write_bytes, save_figure
 
 __all__ = ["write_overlay", "write_summary"]
 
@@ -109,10 +109,7 @@ def write_summary(path: Path, rows: list[dict]) -> None:
             ax.set_title(f"{name} by size class ({' / '.join(abr)})", fontsize=9)
     fig.suptitle(f"{len(rows)} particles", fontsize=10)
     fig.tight_layout()
-    buf = _io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write_bytes(Path(path), buf.getvalue())
+    save_figure(fig, path, dpi=110)
 
 
 def _class_key(c: str) -> float:

@@ -25,6 +25,17 @@ def gradation_of(scenario: "Scenario"):
     return resolve_gradation(value, scenario.base_dir)
 
 
+def largest_size_m(scenario: "Scenario") -> Optional[float]:
+    """The largest particle size [m] of the scenario's gradation (None when there is none or it does not resolve:
+    :func:`particle_problems` reports that)."""
+    if scenario.particles is None:
+        return None
+    try:
+        return max(gradation_of(scenario).sieves_mm) * 1e-3
+    except (ValueError, OSError):
+        return None
+
+
 def database_path(scenario: "Scenario") -> Optional[Path]:
     """The database file of ``[particles]`` (building the built-in sample database on first use)."""
     p = scenario.particles

@@ -352,6 +352,7 @@ from pydantic import Field, model_validator  # noqa: E402
 
 from pavedem.dem.motion import FIXED  # noqa: E402
 from pavedem.scenarios.registry import AnalysisSpec, GeometrySpec, Problem, StageSpec, register  # noqa: E402
+from pavedem.scenarios.particles import largest_size_m  # noqa: E402
 
 #: Key of the paver's settings in ``ctx.state`` (kept across ``--resume``).
 PAVER_STATE = "paver"
@@ -364,17 +365,6 @@ def _paver_of(scenario) -> Optional["Paver"]:
         if getattr(g, "kind", "") == "paver":
             return g  # type: ignore[return-value]
     return None
-
-
-def _largest_size_m(scenario) -> Optional[float]:
-    if scenario.particles is None:
-        return None
-    try:
-        from pavedem.scenarios.particles import gradation_of
-
-        return max(gradation_of(scenario).sieves_mm) * 1e-3
-    except (ValueError, OSError):
-        return None
 
 
 @register
@@ -458,7 +448,7 @@ class Paver(GeometrySpec):
                              f"<= 0: the paver (x {x_rear:.3g}..{self.start_x:.3g} m, bottom {lowest:.3g} m) starts "
                              f"inside the loose layer (x 0..{self.layer_length:g} m, {self.layer_thickness:g} m "
                              "thick); start it to the left of the layer"))
-        dmax = _largest_size_m(scenario)
+        dmax = largest_size_m(scenario)
         if dmax is not None and self.screed_height < dmax:
             p.append(Problem("screed_height", self.screed_height,
                              f">= the largest particle {dmax * 1e3:g} mm: the layer under the screed is thinner "
@@ -763,7 +753,6 @@ class Paving(AnalysisSpec):
         moved = disp > 0.25 * d
         out["moved_fraction"] = float(np.mean(moved)) if len(disp) else 0.0
         if moved.any():
-            pos = w.positions[: len(pos0)]
             out["moved_reach_ahead_m"] = float(np.max(pos0[moved, 0]) - x_front)
             out["moved_depth_m"] = float(np.min(pos0[moved, 1]))
         if self.figures:
@@ -779,7 +768,7 @@ def _figures(ctx, st, paver, series, disp, edges, fbin, hbin, xc, prof, bw, aw, 
     from matplotlib.collections import EllipseCollection, LineCollection
 
     from pavedem.dem.output import _vtu
-    from pavedem.manifest import atomic_write_bytes
+    from pavedem.manifest import atomic_write_bytes, save_figure
 
     w = ctx.world
     name = ctx.scenario.name
@@ -789,11 +778,7 @@ def _figures(ctx, st, paver, series, disp, edges, fbin, hbin, xc, prof, bw, aw, 
         grad = g if isinstance(g, str) else "inline gradation"
 
     def save(fig, fname):
-        path = ctx.figure_path(fname)
-        tmp = path.with_name(f".{path.stem}.tmp.png")
-        fig.savefig(tmp, bbox_inches="tight", dpi=120)
-        plt.close(fig)
-        tmp.replace(path)
+        save_figure(fig, ctx.figure_path(fname), bbox_inches="tight", dpi=120)
 
     # forces against the time step (the paper's Figs. 12 and 13)
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)

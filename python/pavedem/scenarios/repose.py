@@ -29,6 +29,8 @@ import numpy as np
 import typer
 from pydantic import Field
 
+from pavedem.manifest import save_figure
+from pavedem.scenarios.particles import largest_size_m
 from pavedem.scenarios.registry import (
     AnalysisSpec,
     GeometrySpec,
@@ -426,13 +428,7 @@ def draw_pile(elements, measurement: ReposeMeasurement, path, *, walls: Sequence
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.legend(loc="upper right", fontsize=7)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, bbox_inches="tight")
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return save_figure(fig, path, bbox_inches="tight")
 
 
 # ---------------------------------------------------------------------------------------------------- the test on the engine
@@ -854,18 +850,6 @@ def draw_angle_vs_mu_r(rows: Sequence[dict], path, lab: Optional[dict[str, float
 CYLINDER_STATE = "hollow_cylinder"
 
 
-def _largest_size_m(scenario) -> Optional[float]:
-    """The largest particle size [m] of the scenario's gradation (None when it does not resolve)."""
-    if scenario.particles is None:
-        return None
-    try:
-        from pavedem.scenarios.particles import gradation_of
-
-        return max(gradation_of(scenario).sieves_mm) * 1e-3
-    except (ValueError, OSError):
-        return None  # the particle checks report it
-
-
 def _fill_stages(scenario) -> list[tuple[int, Any]]:
     return [(k, s) for k, s in enumerate(scenario.stages) if getattr(s, "kind", "") == "fill"]
 
@@ -897,7 +881,7 @@ class HollowCylinder(GeometrySpec):
         if not self.plate_width > self.width:
             problems.append(Problem("plate_width", self.plate_width, f"expected > width = {self.width:g} m: the plate must be "
                                                                      "wider than the cylinder so the pile can spread"))
-        dmax = _largest_size_m(scenario)
+        dmax = largest_size_m(scenario)
         if dmax is not None and not self.width > dmax:
             problems.append(Problem("width", self.width, f"expected > the largest particle {dmax * 1e3:g} mm (the walls "
                                                          "are closer than it); widen the cylinder"))

@@ -61,6 +61,8 @@ from typing import Any, Mapping, Optional, Sequence, Union
 
 import typer
 
+from pavedem.manifest import save_figure
+
 __all__ = ["ALIASES", "SweepRecord", "sweep", "sweep_command", "expand_grid", "parse_vary"]
 
 #: Built-in alias -> what it overrides (documentation; the expansion is :func:`_alias_paths`).
@@ -505,12 +507,7 @@ def plot_summary(summary: list[dict[str, Any]], keys: list[str], figures: list[s
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return save_figure(fig, path)
 
 
 # ------------------------------------------------------------------------------------------ the sweep

@@ -34,8 +34,6 @@ def plot_templates(
     Path
         The PNG.
     """
-    import io
-
     import matplotlib
 
     matplotlib.use("Agg")
@@ -43,7 +41,7 @@ def plot_templates(
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle
 
-    from pavedem.manifest import atomic_write_bytes
+    from pavedem.manifest import save_figure
 
     if not items:
         raise ValueError("no templates to plot")
@@ -63,8 +61,4 @@ def plot_templates(
         ax.set_ylim(-ext, ext)
         ax.set_title(title, fontsize=7)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    plt.close(fig)
-    atomic_write_bytes(Path(path), buf.getvalue())
-    return Path(path)
+    return save_figure(fig, path, dpi=dpi)
