@@ -249,8 +249,6 @@ def _key_path(loc: Sequence[Any]) -> str:
             skip_tag = False
             if out.split("[")[0] in ("geometry", "stages", "analyses") and out.count("[") == 1 and "." not in out:
                 continue  # the discriminator tag pydantic puts after the index
-        if part in ("function-after[_one(), RecorderConfig]",):
-            continue
         out += f".{part}" if out else str(part)
     return out
 
@@ -268,8 +266,6 @@ def _field_description(model: type[BaseModel] | None, loc: Sequence[Any]) -> str
             return None
         if isinstance(part, int):
             continue
-        if part in registry("stages") and model is None:
-            return None
         fields = getattr(model, "model_fields", {})
         if part not in fields:
             # a union tag: the registered class of that kind
