@@ -14,8 +14,11 @@ def register(case, format_line) -> None:
         p.add_argument("--seeds", default="1,2,3", help="comma-separated seeds")
         p.add_argument("--out", default="results/bench/paving_scaling", help="folder of runs.jsonl and scaling.png")
 
-    @case("paving-scaling", "paving work and density vs time scaling (x1-x8) and modulus (5.5-55 MPa), small disc "
-          "passes", options)
+    @case(
+        "paving-scaling",
+        "paving work and density vs time scaling (x1-x8) and modulus (5.5-55 MPa), small disc passes",
+        options,
+    )
     def bench_paving_scaling(args: argparse.Namespace) -> int:
         from pavedem.scenarios.paving import scaling_study
 

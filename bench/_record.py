@@ -27,7 +27,9 @@ RECORDS = REPO / "bench" / "records"
 def add_record_options(parser: argparse.ArgumentParser) -> None:
     """Add ``--record`` (write a record) and ``--record-dir DIR`` (default ``bench/records``) to ``parser``."""
     parser.add_argument("--record", action="store_true", help="write a JSON record of this run under --record-dir")
-    parser.add_argument("--record-dir", type=Path, default=RECORDS, help="folder of the records (default bench/records)")
+    parser.add_argument(
+        "--record-dir", type=Path, default=RECORDS, help="folder of the records (default bench/records)"
+    )
 
 
 def git_revision() -> tuple[str | None, bool | None]:

@@ -19,9 +19,16 @@ def _settled(kind: str, count: int, seed: int, out: Path, extra=()):
     from pavedem.scenarios import load_scenario, run, shipped
 
     width = max(0.2, (count / 900.0) ** 0.5 * 0.45)
-    over = [f"stages[0].count={count}", f"seed={seed}", f"geometry[0].width={width:.4f}",
-            f"stages[0].region=[0.0, {width:.4f}, 0.01, 0.0]", f"geometry[0].height={2.5 * width:.4f}",
-            "outputs.frames=false", "stages[0].max_seconds=20.0", *extra]
+    over = [
+        f"stages[0].count={count}",
+        f"seed={seed}",
+        f"geometry[0].width={width:.4f}",
+        f"stages[0].region=[0.0, {width:.4f}, 0.01, 0.0]",
+        f"geometry[0].height={2.5 * width:.4f}",
+        "outputs.frames=false",
+        "stages[0].max_seconds=20.0",
+        *extra,
+    ]
     return run(load_scenario(shipped(f"pour-{kind}"), overrides=over), out=out, progress=False)
 
 
@@ -49,10 +56,22 @@ def bench_pile(args: argparse.Namespace, format_line) -> int:
                 w = rec.world()
                 wall = _time_steps(w, args.steps, threads)
                 el = len(w.elements)
-                print(format_line({"case": "pile", "model": model, "threads": threads, "particles": w.n_bodies,
-                                   "elements": el, "steps": args.steps, "wall_s": wall,
-                                   "particle_steps_per_s": w.n_bodies * args.steps / wall,
-                                   "element_steps_per_s": el * args.steps / wall}), flush=True)
+                print(
+                    format_line(
+                        {
+                            "case": "pile",
+                            "model": model,
+                            "threads": threads,
+                            "particles": w.n_bodies,
+                            "elements": el,
+                            "steps": args.steps,
+                            "wall_s": wall,
+                            "particle_steps_per_s": w.n_bodies * args.steps / wall,
+                            "element_steps_per_s": el * args.steps / wall,
+                        }
+                    ),
+                    flush=True,
+                )
     return 0
 
 
@@ -66,8 +85,13 @@ def bench_runner(args: argparse.Namespace, format_line) -> int:
     from pavedem.scenarios import load_scenario, run, shipped
 
     with tempfile.TemporaryDirectory() as tmp:
-        over = [f"stages[0].count={args.count}", "stages[0].settle=false", "geometry[0].width=0.5",
-                "stages[0].region=[0.0, 0.5, 0.01, 0.0]", "outputs.frames_period=0.02"]
+        over = [
+            f"stages[0].count={args.count}",
+            "stages[0].settle=false",
+            "geometry[0].width=0.5",
+            "stages[0].region=[0.0, 0.5, 0.01, 0.0]",
+            "outputs.frames_period=0.02",
+        ]
         s = load_scenario(shipped("pour-discs"), overrides=over)
         data = s.resolved()
         data["stages"].append({"kind": "run", "name": "timed", "steps": args.steps})
@@ -82,14 +106,28 @@ def bench_runner(args: argparse.Namespace, format_line) -> int:
         w.run(steps=args.steps)
         t_api = time.perf_counter() - t0
         frames = len(list((rec.path / "frames").glob("particles_*.vtu")))
-        print(format_line({"case": "runner", "threads": args.threads, "particles": w.n_bodies, "steps": args.steps,
-                           "frames": frames, "run_wall_s": t_run, "api_wall_s": t_api,
-                           "overhead": t_run / t_api - 1.0}), flush=True)
+        print(
+            format_line(
+                {
+                    "case": "runner",
+                    "threads": args.threads,
+                    "particles": w.n_bodies,
+                    "steps": args.steps,
+                    "frames": frames,
+                    "run_wall_s": t_run,
+                    "api_wall_s": t_api,
+                    "overhead": t_run / t_api - 1.0,
+                }
+            ),
+            flush=True,
+        )
     return 0
 
 
 def register(case, format_line) -> None:
-    case("pile", "a settled pile of database clumps vs discs with as many elements, 1 and 2 threads",
-         _pile_options)(lambda a: bench_pile(a, format_line))
-    case("runner", "pavedem run (recorders and frames on) vs the same steps through the World API",
-         _runner_options)(lambda a: bench_runner(a, format_line))
+    case("pile", "a settled pile of database clumps vs discs with as many elements, 1 and 2 threads", _pile_options)(
+        lambda a: bench_pile(a, format_line)
+    )
+    case("runner", "pavedem run (recorders and frames on) vs the same steps through the World API", _runner_options)(
+        lambda a: bench_runner(a, format_line)
+    )

@@ -36,10 +36,13 @@ def make_sample_set(work: Path) -> Path:
         "import sys, typer; from pavedem.imaging.cli import images_app, samples_app; cli = typer.Typer(); "
         "cli.add_typer(samples_app, name='samples'); cli.add_typer(images_app, name='images'); cli(sys.argv[1:])"
     )
-    for args in (["samples", "generate", "--out", str(work / "samples")],
-                 ["images", "analyze", str(work / "samples"), "--out", str(work / "analysis")]):
-        subprocess.run([sys.executable, "-c", code, *args], check=True, env=env,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    for args in (
+        ["samples", "generate", "--out", str(work / "samples")],
+        ["images", "analyze", str(work / "samples"), "--out", str(work / "analysis")],
+    ):
+        subprocess.run(
+            [sys.executable, "-c", code, *args], check=True, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+        )
     return work / "analysis"
 
 
@@ -78,18 +81,32 @@ def main() -> None:
         report = import_analysis(db, analysis, progress=False)
         import_s = time.perf_counter() - t0
 
-    print(f"particles={len(contours)} median_contour_points={int(np.median([len(c) for c in contours]))} sample_set_setup_s={setup_s:.1f}")
-    print(f"pebbles_median={np.median(peb):.0f} coverage_min={cov.min():.4f} coverage_median={np.median(cov):.4f} outside_fraction_max={out.max():.2e}")
+    print(
+        f"particles={len(contours)} median_contour_points={int(np.median([len(c) for c in contours]))} sample_set_setup_s={setup_s:.1f}"
+    )
+    print(
+        f"pebbles_median={np.median(peb):.0f} coverage_min={cov.min():.4f} coverage_median={np.median(cov):.4f} outside_fraction_max={out.max():.2e}"
+    )
     print(f"templates_per_s={len(contours) / dt:.1f}")
     print(f"import_660_s={import_s:.2f} (particles={report.n_imported} templates={report.n_templates})")
     if args.record:
-        write_record("clump", {
-            "particles": len(contours), "median_contour_points": int(np.median([len(c) for c in contours])),
-            "sample_set_setup_s": round(setup_s, 1), "pebbles_median": float(np.median(peb)),
-            "coverage_min": round(float(cov.min()), 4), "coverage_median": round(float(np.median(cov)), 4),
-            "outside_fraction_max": float(f"{out.max():.2e}"), "templates_per_s": round(len(contours) / dt, 1),
-            "import_660_s": round(import_s, 2), "imported": report.n_imported, "templates": report.n_templates,
-        }, args.record_dir)
+        write_record(
+            "clump",
+            {
+                "particles": len(contours),
+                "median_contour_points": int(np.median([len(c) for c in contours])),
+                "sample_set_setup_s": round(setup_s, 1),
+                "pebbles_median": float(np.median(peb)),
+                "coverage_min": round(float(cov.min()), 4),
+                "coverage_median": round(float(np.median(cov)), 4),
+                "outside_fraction_max": float(f"{out.max():.2e}"),
+                "templates_per_s": round(len(contours) / dt, 1),
+                "import_660_s": round(import_s, 2),
+                "imported": report.n_imported,
+                "templates": report.n_templates,
+            },
+            args.record_dir,
+        )
 
 
 if __name__ == "__main__":

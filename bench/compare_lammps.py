@@ -36,7 +36,9 @@ def lammps(workdir: Path, script: str, variables: dict) -> tuple[str, float]:
     for k, v in variables.items():
         cmd += ["-var", k, str(v)]
     t0 = time.perf_counter()
-    out = subprocess.run(cmd, cwd=workdir, capture_output=True, text=True, env={"OMP_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"})
+    out = subprocess.run(
+        cmd, cwd=workdir, capture_output=True, text=True, env={"OMP_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"}
+    )
     if out.returncode != 0:
         raise RuntimeError(f"lmp failed: {out.stderr[-2000:]}{out.stdout[-2000:]}")
     return out.stdout, time.perf_counter() - t0
@@ -45,13 +47,17 @@ def lammps(workdir: Path, script: str, variables: dict) -> tuple[str, float]:
 def lammps_bed_height(dumpfile: Path) -> float:
     rows = np.loadtxt(dumpfile, skiprows=9)
     top = rows[:, 3] + rows[:, 4]
-    return float(np.mean(np.sort(top)[-max(1, len(top) // 20):]))
+    return float(np.mean(np.sort(top)[-max(1, len(top) // 20) :]))
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=peer_data.DATA,
-                    help="folder of settle_N.data and bed_N.data, made there on first use (default bench/data)")
+    ap.add_argument(
+        "--data",
+        type=Path,
+        default=peer_data.DATA,
+        help="folder of settle_N.data and bed_N.data, made there on first use (default bench/data)",
+    )
     ap.add_argument("--n", default="1000,10000,40000")
     ap.add_argument("--scenario", default="settle,dense")
     ap.add_argument("--threads", default="1,2")
@@ -78,8 +84,11 @@ def main(argv=None) -> int:
     if not args.skip_check:
         k, n = args.check_steps, args.check_n
         text = (lmpdir / "in.settle").read_text()
-        text = text.replace("run ${steps}", f"dump d all custom {k} dump.check id x y vx vy omegaz\n"
-                            "dump_modify d format float %.17g sort id\nrun ${steps}")
+        text = text.replace(
+            "run ${steps}",
+            f"dump d all custom {k} dump.check id x y vx vy omegaz\n"
+            "dump_modify d format float %.17g sort id\nrun ${steps}",
+        )
         (lmpdir / "in.check").write_text(text)
         lammps(lmpdir, "in.check", {"N": n, "steps": k})
         block = (lmpdir / "dump.check").read_text().split("ITEM: TIMESTEP")[-1].splitlines()
@@ -88,10 +97,19 @@ def main(argv=None) -> int:
         mine = np.loadtxt(work / "ours.csv", delimiter=",", skiprows=1)
         assert np.array_equal(ref[:, 0], mine[:, 0])
         dpos = np.hypot(ref[:, 1] - mine[:, 1], ref[:, 2] - mine[:, 2])
-        print(f"check scenario=settle N={n} steps={k} max_position_diff_m={dpos.max():.3e} "
-              f"median_position_diff_m={np.median(dpos):.3e} pass={bool(dpos.max() < 1e-8)}", flush=True)
-        figures["check"] = {"scenario": "settle", "N": n, "steps": k, "max_position_diff_m": float(dpos.max()),
-                            "median_position_diff_m": float(np.median(dpos)), "pass": bool(dpos.max() < 1e-8)}
+        print(
+            f"check scenario=settle N={n} steps={k} max_position_diff_m={dpos.max():.3e} "
+            f"median_position_diff_m={np.median(dpos):.3e} pass={bool(dpos.max() < 1e-8)}",
+            flush=True,
+        )
+        figures["check"] = {
+            "scenario": "settle",
+            "N": n,
+            "steps": k,
+            "max_position_diff_m": float(dpos.max()),
+            "median_position_diff_m": float(np.median(dpos)),
+            "pass": bool(dpos.max() < 1e-8),
+        }
 
     for scenario in scenarios:
         for n in sizes:
@@ -107,20 +125,37 @@ def main(argv=None) -> int:
             z = float(re.search(r"Z=([0-9.]+)", out).group(1))
             bed = lammps_bed_height(lmpdir / "final.dump") if scenario == "settle" else float("nan")
             lrate = n * steps / loop
-            print(f"engine=lammps scenario={scenario} N={n} threads=1 steps={steps} particle_steps_per_s={lrate:.4g} "
-                  f"Z={z:.4f} bed_height_m={bed:.5g}", flush=True)
+            print(
+                f"engine=lammps scenario={scenario} N={n} threads=1 steps={steps} particle_steps_per_s={lrate:.4g} "
+                f"Z={z:.4f} bed_height_m={bed:.5g}",
+                flush=True,
+            )
             for threads in map(int, args.threads.split(",")):
                 r = settle.run_case(data, scenario, n, threads, steps)
-                print(f"engine=pavedem scenario={scenario} N={n} threads={threads} steps={steps} "
-                      f"particle_steps_per_s={r['particle_steps_per_s']:.4g} ratio_vs_lammps={r['particle_steps_per_s'] / lrate:.2f} "
-                      f"Z={r['Z']:.4f} dZ={(r['Z'] / z - 1) * 100:+.2f}% bed_height_m={r['bed_height_m']:.5g}"
-                      + (f" dbed={(r['bed_height_m'] / bed - 1) * 100:+.2f}%" if scenario == "settle" else "")
-                      + f" peak_rss_mb={r['peak_rss_mb']:.0f}", flush=True)
-                figures["cases"].append({"scenario": scenario, "N": n, "steps": steps, "threads": threads,
-                                         "lammps_particle_steps_per_s": lrate, "lammps_Z": z, "lammps_bed_height_m": bed,
-                                         "pavedem_particle_steps_per_s": r["particle_steps_per_s"],
-                                         "ratio_vs_lammps": r["particle_steps_per_s"] / lrate, "pavedem_Z": r["Z"],
-                                         "pavedem_bed_height_m": r["bed_height_m"], "peak_rss_mb": r["peak_rss_mb"]})
+                print(
+                    f"engine=pavedem scenario={scenario} N={n} threads={threads} steps={steps} "
+                    f"particle_steps_per_s={r['particle_steps_per_s']:.4g} ratio_vs_lammps={r['particle_steps_per_s'] / lrate:.2f} "
+                    f"Z={r['Z']:.4f} dZ={(r['Z'] / z - 1) * 100:+.2f}% bed_height_m={r['bed_height_m']:.5g}"
+                    + (f" dbed={(r['bed_height_m'] / bed - 1) * 100:+.2f}%" if scenario == "settle" else "")
+                    + f" peak_rss_mb={r['peak_rss_mb']:.0f}",
+                    flush=True,
+                )
+                figures["cases"].append(
+                    {
+                        "scenario": scenario,
+                        "N": n,
+                        "steps": steps,
+                        "threads": threads,
+                        "lammps_particle_steps_per_s": lrate,
+                        "lammps_Z": z,
+                        "lammps_bed_height_m": bed,
+                        "pavedem_particle_steps_per_s": r["particle_steps_per_s"],
+                        "ratio_vs_lammps": r["particle_steps_per_s"] / lrate,
+                        "pavedem_Z": r["Z"],
+                        "pavedem_bed_height_m": r["bed_height_m"],
+                        "peak_rss_mb": r["peak_rss_mb"],
+                    }
+                )
     if args.record:
         write_record("compare_lammps", figures, args.record_dir)
     return 0

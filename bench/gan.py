@@ -188,7 +188,10 @@ def main() -> None:
     flops_per_step = count_flops(probe.train_step)
     matmul = matmul_flops_per_s()
     del probe
-    print(f"# threads={args.threads} matmul_gflops={matmul / 1e9:.1f} gflop_per_step={flops_per_step / 1e9:.2f}", flush=True)
+    print(
+        f"# threads={args.threads} matmul_gflops={matmul / 1e9:.1f} gflop_per_step={flops_per_step / 1e9:.2f}",
+        flush=True,
+    )
 
     trainer = Trainer(cfg, tdata)
     state = {"minutes_to_pass": math.inf}
@@ -229,7 +232,9 @@ def main() -> None:
     images_per_s = steps_per_s * trainer.cfg.n_critic * trainer.cfg.batch
     share = flops_per_step * steps_per_s / matmul
     print(f"# steps={trainer.step} train_s={train_s:.0f} cpu_min={cpu_s / 60:.1f} out={out}")
-    print(f"critic_images_per_s={images_per_s:.1f} flops_share={share:.3f} minutes_to_pass={state['minutes_to_pass']:.2f}")
+    print(
+        f"critic_images_per_s={images_per_s:.1f} flops_share={share:.3f} minutes_to_pass={state['minutes_to_pass']:.2f}"
+    )
     if args.record:
         write_record("gan", {
             "threads": args.threads, "seed": args.seed, "config": json.loads(args.config), "steps": trainer.step,

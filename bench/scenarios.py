@@ -71,8 +71,12 @@ def _repose_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seeds", default="1", help="comma-separated seeds (default 1)")
     p.add_argument("--size", default="5/8", help="sieve fraction(s), comma-separated: 5/8,8/11")
     p.add_argument("--database", default=None, help="clump database path (default: the scenario's, 'sample')")
-    p.add_argument("--sweep", default=None, metavar="DIR",
-                   help="instead: the whole comparison (2 sizes x (4 mu_r + clumps) x seeds) as sweeps into DIR")
+    p.add_argument(
+        "--sweep",
+        default=None,
+        metavar="DIR",
+        help="instead: the whole comparison (2 sizes x (4 mu_r + clumps) x seeds) as sweeps into DIR",
+    )
     p.add_argument("--workers", type=int, default=None, help="sweep workers (default: the cores)")
     p.add_argument("--mu-r", default="0.25,1.0", help="rolling-resistance coefficients of the disc runs")
     p.add_argument("--no-clumps", action="store_true", help="discs only")
@@ -96,14 +100,23 @@ def bench_repose(args: argparse.Namespace) -> int:
         res = comparison(Path(args.sweep), seeds, workers=args.workers, database=args.database)
         for r in res["rows"]:
             print(format_line({"case": "repose", **r}), flush=True)
-        print(format_line({"case": "repose-sweep", "runs": len(res["rows"]), **{f"{k}_wall_s": v for k, v in
-                                                                                  res["sweep_wall_s"].items()},
-                           "wall_s": res["total_wall_s"]}), flush=True)
+        print(
+            format_line(
+                {
+                    "case": "repose-sweep",
+                    "runs": len(res["rows"]),
+                    **{f"{k}_wall_s": v for k, v in res["sweep_wall_s"].items()},
+                    "wall_s": res["total_wall_s"],
+                }
+            ),
+            flush=True,
+        )
         return 0
     total = 0.0
     for size in args.size.split(","):
-        for fields in repose_runs(size, seeds, mus, clumps=not args.no_clumps, threads=args.threads,
-                                  figures=figs, database=args.database):
+        for fields in repose_runs(
+            size, seeds, mus, clumps=not args.no_clumps, threads=args.threads, figures=figs, database=args.database
+        ):
             total += float(fields["wall_s"])
             print(format_line(fields), flush=True)
     print(f"# total wall_s={total:.1f}", flush=True)
@@ -116,8 +129,11 @@ def _scaling_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="one seed, fewer points")
 
 
-@case("repose-scaling", "repose angle vs modulus and lift speed (each varied 10x), discs mu_r 0.5, 5/8 mm",
-      _scaling_options)
+@case(
+    "repose-scaling",
+    "repose angle vs modulus and lift speed (each varied 10x), discs mu_r 0.5, 5/8 mm",
+    _scaling_options,
+)
 def bench_repose_scaling(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -135,12 +151,16 @@ def _sweep_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--points", type=int, default=30, help="points of the grid (mu_r values x seeds)")
     p.add_argument("--seeds", type=int, default=3, help="seeds per mu_r value")
     p.add_argument("--count", type=int, default=30, help="discs per point (a pour of the 5/8 fraction)")
-    p.add_argument("--workers", default="1,2", help="local worker counts to time, comma-separated; the first is the "
-                   "reference of the speedup")
+    p.add_argument(
+        "--workers",
+        default="1,2",
+        help="local worker counts to time, comma-separated; the first is the reference of the speedup",
+    )
 
 
-@case("sweep", "a sweep of small disc pours on a LocalCluster of 1 and 2 workers: wall time and speedup",
-      _sweep_options)
+@case(
+    "sweep", "a sweep of small disc pours on a LocalCluster of 1 and 2 workers: wall time and speedup", _sweep_options
+)
 def bench_sweep(args: argparse.Namespace) -> int:
     import tempfile
 
@@ -151,20 +171,46 @@ def bench_sweep(args: argparse.Namespace) -> int:
     print(load_line(), flush=True)
     n_mu = max(1, args.points // args.seeds)
     vary = {"rolling_friction": [round(float(m), 4) for m in np.linspace(0.2, 1.0, n_mu)]}
-    over = [f"stages[0].count={args.count}", "stages[0].region=[0.0, 0.2, 0.01, 0.07]", "stages[0].max_seconds=5.0",
-            "outputs.frames=false", "outputs.picture=false", "outputs.snapshots=false"]
+    over = [
+        f"stages[0].count={args.count}",
+        "stages[0].region=[0.0, 0.2, 0.01, 0.07]",
+        "stages[0].max_seconds=5.0",
+        "outputs.frames=false",
+        "outputs.picture=false",
+        "outputs.snapshots=false",
+    ]
     reference = None
     for workers in (int(w) for w in args.workers.split(",")):
         with tempfile.TemporaryDirectory(prefix="pavedem-bench-sweep-") as tmp:
-            rec = sweep(shipped("pour-discs"), vary, args.seeds, tmp, workers=workers, threads_per_worker=1,
-                        progress=False, overrides=over)
+            rec = sweep(
+                shipped("pour-discs"),
+                vary,
+                args.seeds,
+                tmp,
+                workers=workers,
+                threads_per_worker=1,
+                progress=False,
+                overrides=over,
+            )
         t = rec.manifest["timings_s"]
         reference = reference or (t["run"], t["total"])
-        print(format_line({"case": "sweep", "points": rec.manifest["points"], "workers": workers,
-                           "wall_s": t["total"], "run_s": t["run"], "cluster_start_s": t["cluster_start"],
-                           "point_wall_s": float(np.mean([p["wall_s"] for p in rec.points])),
-                           "failed": rec.manifest["counts"]["failed"], "speedup": reference[0] / t["run"],
-                           "speedup_wall": reference[1] / t["total"]}), flush=True)
+        print(
+            format_line(
+                {
+                    "case": "sweep",
+                    "points": rec.manifest["points"],
+                    "workers": workers,
+                    "wall_s": t["total"],
+                    "run_s": t["run"],
+                    "cluster_start_s": t["cluster_start"],
+                    "point_wall_s": float(np.mean([p["wall_s"] for p in rec.points])),
+                    "failed": rec.manifest["counts"]["failed"],
+                    "speedup": reference[0] / t["run"],
+                    "speedup_wall": reference[1] / t["total"],
+                }
+            ),
+            flush=True,
+        )
     return 0
 
 
@@ -177,15 +223,15 @@ def _paving_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], help="scenario override KEY=VALUE")
 
 
-@case("paving", "the shipped paving pass (scenarios/paving-*.toml) per gradation, one line per run",
-      _paving_options)
+@case("paving", "the shipped paving pass (scenarios/paving-*.toml) per gradation, one line per run", _paving_options)
 def bench_paving(args: argparse.Namespace) -> int:
     from pavedem.scenarios.paving import bench_runs
 
     print(load_line(), flush=True)
     seeds = [int(s) for s in args.seeds.split(",")]
-    for fields in bench_runs(args.gradations.split(","), seeds, args.out, threads=args.threads,
-                             overrides=tuple(args.overrides)):
+    for fields in bench_runs(
+        args.gradations.split(","), seeds, args.out, threads=args.threads, overrides=tuple(args.overrides)
+    ):
         record = fields.pop("record")
         print(format_line(fields), flush=True)
         print(f"# record {record}", flush=True)

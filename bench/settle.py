@@ -57,7 +57,7 @@ def bed_height(w: World) -> float:
     """Settled bed height: mean top of the discs in the upper 5 % of centres (robust to single high discs)."""
     el = w.elements
     top = el[:, 1] + el[:, 2]
-    return float(np.mean(np.sort(top)[-max(1, len(top) // 20):]))
+    return float(np.mean(np.sort(top)[-max(1, len(top) // 20) :]))
 
 
 def dump(path: Path, ids, w: World) -> None:
@@ -69,8 +69,15 @@ def dump(path: Path, ids, w: World) -> None:
             out.writerow([int(i)] + [repr(float(v)) for v in (pos[k, 0], pos[k, 1], vel[k, 0], vel[k, 1], vel[k, 2])])
 
 
-def run_case(datadir: Path, scenario: str, n: int, threads: int | None, steps: int | None, dump_after=None,
-             bed_engine: str | None = None) -> dict:
+def run_case(
+    datadir: Path,
+    scenario: str,
+    n: int,
+    threads: int | None,
+    steps: int | None,
+    dump_after=None,
+    bed_engine: str | None = None,
+) -> dict:
     if scenario == "settle":
         path = peer_data.settle_file(datadir, n)
     elif scenario == "dense":
@@ -110,16 +117,29 @@ def run_case(datadir: Path, scenario: str, n: int, threads: int | None, steps: i
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=peer_data.DATA,
-                    help="folder of settle_N.data and bed_N.data, made there on first use (default bench/data)")
+    ap.add_argument(
+        "--data",
+        type=Path,
+        default=peer_data.DATA,
+        help="folder of settle_N.data and bed_N.data, made there on first use (default bench/data)",
+    )
     ap.add_argument("--scenario", default="settle,dense")
     ap.add_argument("--n", default="1000,10000,40000")
     ap.add_argument("--threads", default="1,2")
     ap.add_argument("--steps", type=int, default=None, help="override the scenario's step count")
-    ap.add_argument("--dump-after", nargs=2, metavar=("K", "FILE"), default=None,
-                    help="write id, x, y, vx, vy, omega of every disc after K steps as CSV and stop")
-    ap.add_argument("--bed-engine", choices=("lammps", "pavedem"), default=None,
-                    help="engine that settles a missing bed_N.data (default: lammps if lmp is on the PATH, else pavedem)")
+    ap.add_argument(
+        "--dump-after",
+        nargs=2,
+        metavar=("K", "FILE"),
+        default=None,
+        help="write id, x, y, vx, vy, omega of every disc after K steps as CSV and stop",
+    )
+    ap.add_argument(
+        "--bed-engine",
+        choices=("lammps", "pavedem"),
+        default=None,
+        help="engine that settles a missing bed_N.data (default: lammps if lmp is on the PATH, else pavedem)",
+    )
     add_record_options(ap)
     args = ap.parse_args(argv)
     results = []
@@ -132,7 +152,9 @@ def main(argv=None) -> int:
             for threads in map(int, args.threads.split(",")):
                 r = run_case(args.data, scenario, n, threads, args.steps, bed_engine=args.bed_engine)
                 results.append(r)
-                print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in r.items()), flush=True)
+                print(
+                    " ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in r.items()), flush=True
+                )
     if args.record and results:
         write_record("settle", {"cases": results}, args.record_dir)
     return 0

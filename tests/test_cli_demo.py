@@ -40,8 +40,13 @@ def test_quick_demo_runs_every_stage(tmp_path):
     assert 5.0 < rep["discs"]["angle_deg"] < 60.0 and 5.0 < rep["clumps"]["angle_deg"] < 60.0
     # a clump paving pass takes minutes: the quick demo says it leaves it out (tests/scenarios/test_paving.py runs it)
     assert "not in --quick" in stages["paving"]["skipped"]
-    for path in ("4_dem/pour-clumps/figures/final.png", "4_dem/pour-discs/frames/particles.pvd",
-                 "5_repose", "report.html", "summary.txt"):
+    for path in (
+        "4_dem/pour-clumps/figures/final.png",
+        "4_dem/pour-discs/frames/particles.pvd",
+        "5_repose",
+        "report.html",
+        "summary.txt",
+    ):
         assert (out / path).exists() and ((out / path).is_dir() or (out / path).stat().st_size > 0), path
     html = (out / "report.html").read_text()
     assert "Angles of repose" in html and "data:image/png;base64," in html

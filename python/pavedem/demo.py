@@ -45,8 +45,18 @@ def dem_stage(out: Path, seed: int, quick: bool, db: Path) -> dict[str, Any]:
             over.append(f"particles.database='{db}'")
         rec = _scenario(f"pour-{kind}", out, over, f"pour-{kind}")
         f = rec.figures
-        figures[kind] = {k: f.get(k) for k in ("bodies", "elements", "steps", "solid_fraction", "coordination_number",
-                                               "load_over_weight", "element_steps_per_s")}
+        figures[kind] = {
+            k: f.get(k)
+            for k in (
+                "bodies",
+                "elements",
+                "steps",
+                "solid_fraction",
+                "coordination_number",
+                "load_over_weight",
+                "element_steps_per_s",
+            )
+        }
         figures[kind]["record"] = str(rec.path)
     return figures
 
@@ -60,9 +70,11 @@ def paving_stage(out: Path, seed: int, quick: bool, db: Path) -> dict[str, Any]:
     from pavedem.scenarios.compare import compare
 
     if quick:
-        return {"skipped": "not in --quick: a clump paving pass takes several minutes; run pavedem demo, or "
-                           "pavedem run scenarios/paving-sma11.toml and scenarios/paving-ac11.toml",
-                "line": "skipped in --quick (several minutes per clump pass)"}
+        return {
+            "skipped": "not in --quick: a clump paving pass takes several minutes; run pavedem demo, or "
+            "pavedem run scenarios/paving-sma11.toml and scenarios/paving-ac11.toml",
+            "line": "skipped in --quick (several minutes per clump pass)",
+        }
 
     figures: dict[str, Any] = {}
     records = []
@@ -71,18 +83,32 @@ def paving_stage(out: Path, seed: int, quick: bool, db: Path) -> dict[str, Any]:
         rec = _scenario(f"paving-{g}", out, over, f"paving-{g}")
         records.append(rec.path)
         f = rec.figures
-        figures[g] = {k: f.get(k) for k in ("particles", "elements", "steps", "tamper_work_j_per_m",
-                                            "screed_work_j_per_m", "tamper_force_step_area", "screed_force_step_area",
-                                            "solid_fraction_ahead", "solid_fraction_behind", "thickness_behind_m",
-                                            "energy_balance_error")}
+        figures[g] = {
+            k: f.get(k)
+            for k in (
+                "particles",
+                "elements",
+                "steps",
+                "tamper_work_j_per_m",
+                "screed_work_j_per_m",
+                "tamper_force_step_area",
+                "screed_force_step_area",
+                "solid_fraction_ahead",
+                "solid_fraction_behind",
+                "thickness_behind_m",
+                "energy_balance_error",
+            )
+        }
         figures[g]["record"] = str(rec.path)
     summary = compare(records, out / "compare")
     ratios = summary.get("ratio", {}).get("values", {})
     for key in ("tamper_work_j_per_m", "screed_work_j_per_m", "tamper_force_step_area", "screed_force_step_area"):
         if key in ratios:
             figures[f"ratio_{key.replace('_j_per_m', '')}"] = ratios[key]["ratio"]
-    figures["line"] = (f"SMA/AC work ratio: tamper {figures.get('ratio_tamper_work', float('nan')):.2f}, screed "
-                       f"{figures.get('ratio_screed_work', float('nan')):.2f} (the paper: 1.64 and 1.22)")
+    figures["line"] = (
+        f"SMA/AC work ratio: tamper {figures.get('ratio_tamper_work', float('nan')):.2f}, screed "
+        f"{figures.get('ratio_screed_work', float('nan')):.2f} (the paper: 1.64 and 1.22)"
+    )
     return figures
 
 
@@ -127,8 +153,9 @@ def run_demo(out: Path, seed: int = 20240601, quick: bool = False, stages: tuple
         from pavedem.scenarios.repose import demo_stage
 
         figures = demo_stage(out / "5_repose", seed, quick, database=db)
-        figures["line"] = "  ".join(f"{k}: {v['angle_deg']:.1f} deg ({v['particles']} particles)"
-                                    for k, v in figures.items())
+        figures["line"] = "  ".join(
+            f"{k}: {v['angle_deg']:.1f} deg ({v['particles']} particles)" for k, v in figures.items()
+        )
         return figures
 
     def paving() -> dict:
@@ -139,26 +166,47 @@ def run_demo(out: Path, seed: int = 20240601, quick: bool = False, stages: tuple
 
         return {"html": str(write_report(out))}
 
-    stage("images", "generating and analysing the labelled sample set", images,
-          lambda r: f"{r['particles_analysed']} particles analysed, median IoU vs true outline "
-                    f"{r['median_true_outline_iou']:.3f}")
-    stage("database", "importing particles and building clump templates", database,
-          lambda r: f"{r['n_templates']} clump templates")
-    stage("gan", "short ACWGAN-gp training, sampling into the database, validation", gan,
-          lambda r: r.get("skipped") or f"{r['sampled']} GAN particles imported, validation "
-                                         f"{'passed' if r['passed'] else 'not passed'} (GA KS ratio "
-                                         f"{r['ga_ks_max_ratio']:.2f}, short training)")
-    stage("dem", "pouring discs and database clumps into a box (scenario runner)",
-          lambda: dem_stage(out / "4_dem", seed, quick, db),
-          lambda r: "  ".join(f"{k}: {v['bodies']} bodies, solid fraction {v['solid_fraction']:.3f}"
-                              for k, v in r.items()))
-    stage("repose", "repose-angle test, discs with rolling resistance and clumps", repose,
-          lambda r: r.get("line", ""))
+    stage(
+        "images",
+        "generating and analysing the labelled sample set",
+        images,
+        lambda r: (
+            f"{r['particles_analysed']} particles analysed, median IoU vs true outline "
+            f"{r['median_true_outline_iou']:.3f}"
+        ),
+    )
+    stage(
+        "database",
+        "importing particles and building clump templates",
+        database,
+        lambda r: f"{r['n_templates']} clump templates",
+    )
+    stage(
+        "gan",
+        "short ACWGAN-gp training, sampling into the database, validation",
+        gan,
+        lambda r: (
+            r.get("skipped")
+            or f"{r['sampled']} GAN particles imported, validation "
+            f"{'passed' if r['passed'] else 'not passed'} (GA KS ratio "
+            f"{r['ga_ks_max_ratio']:.2f}, short training)"
+        ),
+    )
+    stage(
+        "dem",
+        "pouring discs and database clumps into a box (scenario runner)",
+        lambda: dem_stage(out / "4_dem", seed, quick, db),
+        lambda r: "  ".join(
+            f"{k}: {v['bodies']} bodies, solid fraction {v['solid_fraction']:.3f}" for k, v in r.items()
+        ),
+    )
+    stage("repose", "repose-angle test, discs with rolling resistance and clumps", repose, lambda r: r.get("line", ""))
     stage("paving", "paver pre-compaction of SMA 11 and AC 11", paving, lambda r: r.get("line", ""))
     stage("report", "writing the HTML report", report, lambda r: r["html"])
 
-    write_manifest(out, "pavedem demo", seed, {"quick": quick, "stages": list(wanted)}, timings,
-                   extra={"stages": results})
+    write_manifest(
+        out, "pavedem demo", seed, {"quick": quick, "stages": list(wanted)}, timings, extra={"stages": results}
+    )
     lines = [f"pavedem demo (seed {seed}{', quick' if quick else ''})", ""]
     for name, figures in results.items():
         lines.append(f"[{name}]  {timings.seconds.get(name, 0.0):.1f} s")
@@ -171,6 +219,8 @@ def run_demo(out: Path, seed: int = 20240601, quick: bool = False, stages: tuple
             lines.append(f"  -> {k}: {v}")
         lines.append("")
     atomic_write_text(out / "summary.txt", "\n".join(lines))
-    _say(f"done in {sum(timings.seconds.values()):.0f} s: see {out / 'summary.txt'}"
-         + (f" and {results['report']['html']}" if "report" in results else ""))
+    _say(
+        f"done in {sum(timings.seconds.values()):.0f} s: see {out / 'summary.txt'}"
+        + (f" and {results['report']['html']}" if "report" in results else "")
+    )
     return results

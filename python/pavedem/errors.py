@@ -186,7 +186,10 @@ def classify(exc: BaseException, command: str = "pavedem") -> tuple[int, str]:
         if isinstance(exc, FileNotFoundError):
             return EXIT_USAGE, f"{target}: no such file or folder; check the path"
         if isinstance(exc, PermissionError):
-            return EXIT_USAGE, f"{target}: permission denied; choose a path you may read/write, or change its permissions"
+            return (
+                EXIT_USAGE,
+                f"{target}: permission denied; choose a path you may read/write, or change its permissions",
+            )
         if isinstance(exc, (IsADirectoryError, NotADirectoryError, FileExistsError)):
             return EXIT_USAGE, f"{target}: {reason}; check the path"
         if exc.errno in (errno.ENOSPC, errno.EDQUOT):
@@ -201,7 +204,10 @@ def classify(exc: BaseException, command: str = "pavedem") -> tuple[int, str]:
         msg = _one_line(str(exc)) or name
         return EXIT_USAGE, msg if ";" in msg else f"{msg}; {help_hint}"
     msg = _one_line(str(exc))
-    return EXIT_RUNTIME, f"internal error ({name}{': ' + msg if msg else ''}); rerun with `pavedem --debug ...` and report it"
+    return (
+        EXIT_RUNTIME,
+        f"internal error ({name}{': ' + msg if msg else ''}); rerun with `pavedem --debug ...` and report it",
+    )
 
 
 def format_line(message: str) -> str:

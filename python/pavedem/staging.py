@@ -89,7 +89,9 @@ def check_output_dir(path: Path, *, overwrite: bool = False, option: str = "--ou
     """
     path = Path(path)
     if path.exists() and not path.is_dir():
-        raise BadInputError("is a file, not a folder", f"{option} {path}", "give a folder (new or empty) for the results")
+        raise BadInputError(
+            "is a file, not a folder", f"{option} {path}", "give a folder (new or empty) for the results"
+        )
     _writable_parent(path / "x" if path.is_dir() else path, option)
     if not path.is_dir() or not any(path.iterdir()):
         return

@@ -35,7 +35,9 @@ def test_cli_commands_end_to_end(tmp_path, analysis_dir, other_analysis_dir):
     run("import", path, other_analysis_dir, "--no-progress", "--method", "edt", "--max-pebbles", "12", "--div", "40")
     listing = run("list", path, "--limit", "5", "--index", "circularity")
     assert len(listing.strip().splitlines()) == 6 and "circularity" in listing
-    rows = json.loads(run("query", path, "--where", "mineral=basalt", "--range", "circularity=0.7:", "--format", "json"))
+    rows = json.loads(
+        run("query", path, "--where", "mineral=basalt", "--range", "circularity=0.7:", "--format", "json")
+    )
     assert rows and all(r["mineral"] == "basalt" and r["indices"]["circularity"] >= 0.7 for r in rows)
     csv_out = run("query", path, "--where", "size_class=5.6-8,8-11.2", "--format", "csv")
     assert len(csv_out.strip().splitlines()) == 49
@@ -54,7 +56,13 @@ def test_cli_commands_end_to_end(tmp_path, analysis_dir, other_analysis_dir):
     con.close()
     assert [json.loads(p)["div"] for p in edt] == [40]
     assert "bubblepack" in run("stats", path)
-    for fmt, name in (("json", "x.json"), ("csv", "x.csv"), ("pfc2d", "x.p2dat"), ("yade", "x.txt"), ("gallery", "x.png")):
+    for fmt, name in (
+        ("json", "x.json"),
+        ("csv", "x.csv"),
+        ("pfc2d", "x.p2dat"),
+        ("yade", "x.txt"),
+        ("gallery", "x.png"),
+    ):
         run("export", path, tmp_path / name, "--format", fmt)
         assert (tmp_path / name).stat().st_size > 100
     assert "restored 48 particles" in run("import", tmp_path / "restored.sqlite", tmp_path / "x.json")
@@ -74,7 +82,9 @@ def test_cli_bad_files_give_one_clear_line(tmp_path, built_db):
     con.close()
     assert "newer pavedem" in run("check", newer, code=2)
     assert "is not a folder" in run("import", built_db, tmp_path / "nothing", code=2)
-    assert "must be 'skip' or 'refuse'" in run("import", tmp_path / "y.sqlite", tmp_path, "--on-duplicate", "maybe", code=2)
+    assert "must be 'skip' or 'refuse'" in run(
+        "import", tmp_path / "y.sqlite", tmp_path, "--on-duplicate", "maybe", code=2
+    )
 
 
 @pytest.mark.parametrize("bad", [b"", b"SQLite format 3\x00" + b"\x00" * 84])

@@ -61,7 +61,10 @@ def test_dem_exports_carry_the_stored_pebbles_in_metres(built_db, tmp_path):
         np.testing.assert_allclose(np.diff(mine[:, 0]), np.diff(t["pebbles"][:, 0]) * 1e-3, rtol=1e-6, atol=1e-12)
     # PFC2D: clump template create ... pebbles n (r x y)... volume A inertia J
     text = db.export(built_db, tmp_path / "t.p2dat", "pfc2d").read_text()
-    blocks = re.findall(r"clump template create name '(pd_\w+)' \.\.\.\n\s+pebbles (\d+) \.\.\.\n((?:\s+\S+ \S+ \S+ \.\.\.\n)+)\s+volume (\S+) \.\.\.\n\s+inertia (\S+)", text)
+    blocks = re.findall(
+        r"clump template create name '(pd_\w+)' \.\.\.\n\s+pebbles (\d+) \.\.\.\n((?:\s+\S+ \S+ \S+ \.\.\.\n)+)\s+volume (\S+) \.\.\.\n\s+inertia (\S+)",
+        text,
+    )
     assert len(blocks) == len(stored)
     for (name, n, body, vol, inertia), t in zip(blocks, stored):
         peb = np.array([list(map(float, ln.split()[:3])) for ln in body.strip().splitlines()])
@@ -125,8 +128,21 @@ def test_foreign_corrupt_and_missing_files_give_clear_errors(tmp_path, built_db)
 def _start_import(db_path: Path, folder: Path) -> tuple[subprocess.Popen, list[str]]:
     env = {**os.environ, "PYTHONPATH": PYTHONPATH}
     proc = subprocess.Popen(
-        [sys.executable, "-c", "from pavedem.database.cli import db_app; db_app()", "import", str(db_path), str(folder), "--method", "bubblepack", "--method", "edt"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+        [
+            sys.executable,
+            "-c",
+            "from pavedem.database.cli import db_app; db_app()",
+            "import",
+            str(db_path),
+            str(folder),
+            "--method",
+            "bubblepack",
+            "--method",
+            "edt",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=env,
     )
     chunks: list[str] = []
 

@@ -22,8 +22,10 @@ def sample_analysis(tmp_path_factory):
     cli = typer.Typer()  # the two groups mounted as `pavedem` mounts them
     cli.add_typer(samples_app, name="samples")
     cli.add_typer(images_app, name="images")
-    for args in (["samples", "generate", "--out", str(root / "images")],
-                 ["images", "analyze", str(root / "images"), "--out", str(root / "analysis")]):
+    for args in (
+        ["samples", "generate", "--out", str(root / "images")],
+        ["images", "analyze", str(root / "images"), "--out", str(root / "analysis")],
+    ):
         result = CliRunner().invoke(cli, args)
         assert result.exit_code == 0, result.output
     return root / "analysis"

@@ -15,7 +15,10 @@ from pavedem.database.testing import write_analysis_dir
 def counts(path) -> dict[str, int]:
     con = sqlite3.connect(path)
     try:
-        return {t: con.execute(f"SELECT count(*) FROM {t}").fetchone()[0] for t in ("particles", "templates", "images", "indices", "imports")}
+        return {
+            t: con.execute(f"SELECT count(*) FROM {t}").fetchone()[0]
+            for t in ("particles", "templates", "images", "indices", "imports")
+        }
     finally:
         con.close()
 
@@ -43,7 +46,11 @@ def test_import_stores_particles_indices_templates_and_provenance(built_db, anal
     by_key = {r["contour_key"]: r for r in rows}
     for rec in table:
         got = by_key[rec["contour_key"]]
-        assert got["mineral"] == rec["mineral"] and got["size_class"] == rec["size_class"] and got["abrasion"] == rec["abrasion"]
+        assert (
+            got["mineral"] == rec["mineral"]
+            and got["size_class"] == rec["size_class"]
+            and got["abrasion"] == rec["abrasion"]
+        )
         assert got["image_sha256"] == rec["image_sha256"] and got["source"] == "generated"
         assert got["indices"]["circularity"] == rec["circularity"]  # exact
         np.testing.assert_array_equal(got["contour"], npz[rec["contour_key"]])
@@ -78,7 +85,9 @@ def test_queries_by_labels_and_index_ranges_match_a_manual_filter(built_db):
     rows = db.query(built_db)
     lo = float(np.median([r["indices"]["circularity"] for r in rows]))
     got = db.query(built_db, where={"mineral": "basalt", "abrasion": ["after"]}, ranges={"circularity": (lo, None)})
-    want = [r for r in rows if r["mineral"] == "basalt" and r["abrasion"] == "after" and r["indices"]["circularity"] >= lo]
+    want = [
+        r for r in rows if r["mineral"] == "basalt" and r["abrasion"] == "after" and r["indices"]["circularity"] >= lo
+    ]
     assert [r["uuid"] for r in got] == [r["uuid"] for r in want] and len(want) > 0
     both = db.query(built_db, ranges={"circularity": (lo, None), "aspect_ratio": (None, 1.5)})
     assert all(r["indices"]["aspect_ratio"] <= 1.5 and r["indices"]["circularity"] >= lo for r in both)
@@ -199,8 +208,10 @@ def test_numeric_columns_become_indices_and_the_rest_extra_fields(tmp_path):
     from pavedem.database.testing import synthetic_outlines
 
     outlines = synthetic_outlines(4, seed=8)
-    labels = [{"ga_class": [None, "angular", "", "rounded"][i], "operator": None, "depth_mm": [1.0, None, 2.5, 3.0][i]}
-              for i in range(4)]
+    labels = [
+        {"ga_class": [None, "angular", "", "rounded"][i], "operator": None, "depth_mm": [1.0, None, 2.5, 3.0][i]}
+        for i in range(4)
+    ]
     folder = write_analysis_dir(tmp_path / "mixed", outlines, labels, per_image=4)
     for table in ("particles.parquet", None):
         if table is None:

@@ -33,8 +33,13 @@ def add_tamper(w: World, y: float, speed: float) -> int:
 
 
 def add_all(w: World, every: int) -> list[int]:
-    return [w.add_recorder("walls", every), w.add_recorder("energy", every), w.add_recorder("contacts", every),
-            w.add_recorder("bodies", every), w.add_recorder("bodies", 3 * every, ids=[5, 2, 17])]
+    return [
+        w.add_recorder("walls", every),
+        w.add_recorder("energy", every),
+        w.add_recorder("contacts", every),
+        w.add_recorder("bodies", every),
+        w.add_recorder("bodies", 3 * every, ids=[5, 2, 17]),
+    ]
 
 
 def test_series_are_the_same_for_any_chunking():
@@ -54,8 +59,24 @@ def test_series_are_the_same_for_any_chunking():
     walls, energy, contacts, bodies, some = ref
     assert list(energy["step"]) == list(range(50, 1401, 50))
     assert energy["step"].dtype == np.int64 and bodies["body"].dtype == np.int64
-    assert set(walls) == {"t", "step", "wall", "fx", "fy", "moment", "power", "work", "x", "y", "dx", "dy", "angle",
-                          "vx", "vy", "omega"}
+    assert set(walls) == {
+        "t",
+        "step",
+        "wall",
+        "fx",
+        "fy",
+        "moment",
+        "power",
+        "work",
+        "x",
+        "y",
+        "dx",
+        "dy",
+        "angle",
+        "vx",
+        "vy",
+        "omega",
+    }
     assert len(bodies["step"]) == 28 * 48 and list(some["body"][-3:]) == [5, 2, 17]
     assert contacts["particle_contacts"].dtype == np.int64 and np.all(contacts["coordination"] >= 0)
     # the rows of the last record are the current state, by body id

@@ -8,8 +8,17 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from pavedem.dem import (ContactModel, FrameWriter, Servo, SimulationError, SnapshotError, Sine, Velocity, World,
-                         place_discs)
+from pavedem.dem import (
+    ContactModel,
+    FrameWriter,
+    Servo,
+    SimulationError,
+    SnapshotError,
+    Sine,
+    Velocity,
+    World,
+    place_discs,
+)
 from pavedem.dem.output import particles_vtu
 
 RHO = 2650.0
@@ -111,8 +120,9 @@ def test_servo_wall_holds_the_target_force():
     w.add_discs(x, np.full(20, 0.002), np.full(20, 0.002), RHO)
     w.add_wall([[-0.01, 0], [0.1, 0]])
     target = 50.0  # N, pushing down on the row of discs
-    plate = w.add_wall([[0.1, 0.0045], [-0.01, 0.0045]],
-                       motion=Servo(axis=(0.0, -1.0), target=target, gain=2e-4, max_speed=0.05))
+    plate = w.add_wall(
+        [[0.1, 0.0045], [-0.01, 0.0045]], motion=Servo(axis=(0.0, -1.0), target=target, gain=2e-4, max_speed=0.05)
+    )
     w.run(steps=30000)
     # the particles push the plate up with the target force (plus nothing else)
     assert w.wall_state(plate)["fy"] == pytest.approx(target, rel=0.02)
@@ -140,8 +150,8 @@ def test_vtu_and_pvd_are_well_formed(tmp_path):
     arrays = {a.get("Name") or "points": int(a.get("offset")) for a in root.iter("DataArray")}
     # the radius block holds one float64 per element, behind its 8-byte length header
     off = arrays["radius"]
-    n = int(np.frombuffer(data[off:off + 8], dtype=np.uint64)[0])
-    radius = np.frombuffer(data[off + 8:off + 8 + n], dtype=np.float64)
+    n = int(np.frombuffer(data[off : off + 8], dtype=np.uint64)[0])
+    radius = np.frombuffer(data[off + 8 : off + 8 + n], dtype=np.float64)
     assert np.array_equal(radius, w.elements[:, 2])
 
 
@@ -217,8 +227,13 @@ def test_clumps_from_arrays_fall_as_rigid_bodies():
     w.set_contact("aggregate", "wall", elastic(damping_n=0.3, damping_s=0.2))
     peb = np.array([[-0.002, 0.0, 0.0015], [0.002, 0.0, 0.0015], [0.0, 0.002, 0.001]])
     m, j = 0.01, 4e-8
-    ids = w.add_clumps(x=[0.01, 0.02, 0.03], y=[0.01, 0.012, 0.014], theta=[0.0, 0.5, 1.0],
-                       templates=[(peb, m, j)], template_index=[0, 0, 0])
+    ids = w.add_clumps(
+        x=[0.01, 0.02, 0.03],
+        y=[0.01, 0.012, 0.014],
+        theta=[0.0, 0.5, 1.0],
+        templates=[(peb, m, j)],
+        template_index=[0, 0, 0],
+    )
     w.add_wall([[-1, 0], [1, 0]])
     assert list(ids) == [0, 1, 2] and len(w.elements) == 9
     w.run(steps=40000)

@@ -21,7 +21,9 @@ def blob(rng, radius, n_lobes, roughness, aspect=1.0, k=96):
 def square(rng, half):
     t = np.linspace(-1, 1, 24, endpoint=False)
     one = np.ones_like(t)
-    pts = np.concatenate([np.stack([one, t], 1), np.stack([-t, one], 1), np.stack([-one, -t], 1), np.stack([t, -one], 1)])
+    pts = np.concatenate(
+        [np.stack([one, t], 1), np.stack([-t, one], 1), np.stack([-one, -t], 1), np.stack([t, -one], 1)]
+    )
     phi = rng.uniform(0, np.pi / 2)
     c, s = np.cos(phi), np.sin(phi)
     return half * pts @ np.array([[c, s], [-s, c]])

@@ -7,7 +7,16 @@ import pytest
 import torch
 
 from pavedem.gan.data import build_silhouettes, render_silhouette, split_holdout
-from pavedem.gan.models import MODELS, Critic, Enlarge, Generator, critic_loss, generator_loss, gradient_penalty, LossWeights
+from pavedem.gan.models import (
+    MODELS,
+    Critic,
+    Enlarge,
+    Generator,
+    critic_loss,
+    generator_loss,
+    gradient_penalty,
+    LossWeights,
+)
 from pavedem.gan.train import CheckpointError, Trainer, TrainConfig, read_checkpoint, smooth_label
 
 torch.set_num_threads(1)
@@ -77,7 +86,9 @@ def test_output_blur_is_a_fixed_normalised_gaussian_and_keeps_the_weights_layout
     img[0, 0, 7, 7] = 1.0
     out = b(img)
     assert float(out.sum()) == pytest.approx(1.0, abs=1e-6)  # mass kept (edges replicated, far from the border)
-    assert torch.allclose(out[0, 0], out[0, 0].T, atol=1e-7) and float(out.max()) == pytest.approx(1 / (2 * np.pi), rel=0.02)
+    assert torch.allclose(out[0, 0], out[0, 0].T, atol=1e-7) and float(out.max()) == pytest.approx(
+        1 / (2 * np.pi), rel=0.02
+    )
     assert not list(b.parameters())  # fixed, not trained
     g0 = Generator([4, 2], size=32, dim=8, z_dim=16, upsample="nearest")
     g1 = Generator([4, 2], size=32, dim=8, z_dim=16, upsample="nearest", out_blur=0.7)
@@ -105,7 +116,9 @@ def test_bilinear_for_one_label_value_enlarges_those_samples_bilinearly():
     x, mask = torch.randn(3, 2, 4, 4), torch.tensor([True, False, True])
     near_x, bil_x = (torch.nn.functional.interpolate(x, scale_factor=2, mode=m) for m in ("nearest", "bilinear"))
     half = Enlarge("nearest", 0.5)(x, mask)  # the default blend of TrainConfig
-    assert torch.allclose(half[mask], 0.5 * (near_x + bil_x)[mask], atol=1e-6) and torch.equal(half[~mask], near_x[~mask])
+    assert torch.allclose(half[mask], 0.5 * (near_x + bil_x)[mask], atol=1e-6) and torch.equal(
+        half[~mask], near_x[~mask]
+    )
     with pytest.raises(ValueError, match="bilinear_weight"):
         Generator([4, 2], size=32, upsample="nearest", smooth_label=(1, 1), bilinear_weight=1.5)
     with pytest.raises(ValueError, match="smooth_label"):
@@ -218,7 +231,12 @@ def test_corrupt_checkpoint_gives_clear_error(tiny_set, tmp_path):
     (tmp_path / "garbage.pt").write_bytes(b"not a checkpoint at all" * 10)
     torch.save({"weights": torch.zeros(2)}, tmp_path / "other.pt")
     assert read_checkpoint(good)["step"] == 1
-    for name, msg in [("trunc.pt", "corrupt"), ("garbage.pt", "corrupt"), ("other.pt", "not a pavedem GAN"), ("missing.pt", "does not exist")]:
+    for name, msg in [
+        ("trunc.pt", "corrupt"),
+        ("garbage.pt", "corrupt"),
+        ("other.pt", "not a pavedem GAN"),
+        ("missing.pt", "does not exist"),
+    ]:
         with pytest.raises(CheckpointError, match=msg):
             read_checkpoint(tmp_path / name)
 
@@ -231,7 +249,9 @@ def test_render_centres_and_keeps_size_within_a_class():
     assert abs(cover.sum() * 0.01 - np.pi * 4) / (np.pi * 4) < 0.01  # area in mm^2 within 1 %
     rows, cols = np.indices(cover.shape) + 0.5
     assert abs((cover * rows).sum() / cover.sum() - 32) < 0.05 and abs((cover * cols).sum() / cover.sum() - 32) < 0.05
-    s = build_silhouettes([circle(1.0), circle(2.0), circle(6.0)], {"size_class": ["a", "a", "b"]}, size=32, max_size_ratio=None)
+    s = build_silhouettes(
+        [circle(1.0), circle(2.0), circle(6.0)], {"size_class": ["a", "a", "b"]}, size=32, max_size_ratio=None
+    )
     assert s.scale["a"] == pytest.approx(2 * 2.0 * 1.08 / 32, rel=1e-3)
     area = ((s.images + 1) / 2).sum(axis=(1, 2))
     assert area[1] / area[0] == pytest.approx(4.0, rel=0.05)  # size within class a survives
@@ -244,7 +264,9 @@ def test_size_range_cap_draws_small_grains_larger_and_reads_them_back():
     t = np.linspace(0, 2 * np.pi, 400, endpoint=False)
     circle = lambda r: np.stack([r * np.cos(t), r * np.sin(t)], 1)  # noqa: E731
     radii = [1.0, 2.0, 4.0, 5.0, 6.0]
-    s = build_silhouettes([circle(r) for r in radii], {"size_class": ["a", "a", "a", "b", "b"]}, size=64, max_size_ratio=2.0)
+    s = build_silhouettes(
+        [circle(r) for r in radii], {"size_class": ["a", "a", "a", "b", "b"]}, size=64, max_size_ratio=2.0
+    )
     assert s.size_law["a"]["gamma"] == pytest.approx(0.5, rel=1e-3) and "b" not in s.size_law  # b spans 1.2x only
     area = ((s.images + 1) / 2).sum(axis=(1, 2))
     assert area[0] < area[1] < area[2] and area[2] / area[0] == pytest.approx(4.0, rel=0.03)  # radius range 4 -> 2
@@ -318,11 +340,15 @@ def test_projection_critic_shapes_and_label_dependence():
     fake = torch.randn_like(x)
     xh = (alpha * x + (1 - alpha) * fake).requires_grad_(True)
     (g,) = torch.autograd.grad(critic(xh, y)[0].sum(), xh)
-    assert torch.allclose(gradient_penalty(critic, x, fake, alpha, y), ((g.flatten(1).norm(dim=1) - 1) ** 2).mean(), rtol=1e-5)
+    assert torch.allclose(
+        gradient_penalty(critic, x, fake, alpha, y), ((g.flatten(1).norm(dim=1) - 1) ** 2).mean(), rtol=1e-5
+    )
 
 
 def test_projection_training_steps_and_old_configs(tiny_set):
-    t = Trainer(TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=2, seed=1, projection=True), tiny_set).run(progress=False)
+    t = Trainer(TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=2, seed=1, projection=True), tiny_set).run(
+        progress=False
+    )
     assert t.D.projection and all(np.isfinite(r["d_loss"]) for r in t.history)
     # unconditional models get no projection (nothing to project)
     u = Trainer(TrainConfig(model="wgan-gp", size=32, dim=8, z_dim=16, batch=8, steps=1, projection=True), tiny_set)
@@ -357,7 +383,11 @@ def test_ema_is_the_running_average_and_resumes_bitwise(tiny_set, tmp_path):
     assert torch.equal(m_ema.generator.state_dict()["fc.weight"], a["fc.weight"])
     assert torch.equal(m_raw.generator.state_dict()["fc.weight"], full.G.state_dict()["fc.weight"])
     # a checkpoint without an average cannot resume a run with one
-    plain = Trainer(TrainConfig(**{**cfg.__dict__, "ema": 0.0}), tiny_set).run(until=1, progress=False).save(tmp_path / "p.pt")
+    plain = (
+        Trainer(TrainConfig(**{**cfg.__dict__, "ema": 0.0}), tiny_set)
+        .run(until=1, progress=False)
+        .save(tmp_path / "p.pt")
+    )
     with pytest.raises(CheckpointError, match="ema"):
         Trainer.resume(plain, tiny_set, ema=0.9)
 
@@ -400,7 +430,9 @@ def test_roughness_matching_is_zero_on_target_and_bounded_away_from_it():
 
 
 def test_roughness_matching_trains_and_resumes_bitwise(tiny_set, tmp_path):
-    cfg = TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=4, checkpoint_every=2, seed=3, threads=1, rough_weight=1.0)
+    cfg = TrainConfig(
+        size=32, dim=8, z_dim=16, batch=8, steps=4, checkpoint_every=2, seed=3, threads=1, rough_weight=1.0
+    )
     full = Trainer(cfg, tiny_set).run(progress=False)
     assert full.rough_mean.shape == (4,) and bool((full.rough_sd > 0).all())
     # the fixture's "before" outlines carry a rough edge, the "after" ones none: the targets tell them apart

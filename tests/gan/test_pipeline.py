@@ -113,7 +113,9 @@ def test_sampled_particles_become_database_rows(circles_squares, tmp_path):
                                seed=2, templates=None)  # fmt: skip
     assert again["model_id"] == fig["model_id"] and again["imported"] == 0
     with pytest.raises(ValueError, match="not a class"):
-        sample_to_database(root / "run" / "model.pt", db, tmp_path / "s3", 5, {"size_class": "2-5.6", "abrasion": "before"})
+        sample_to_database(
+            root / "run" / "model.pt", db, tmp_path / "s3", 5, {"size_class": "2-5.6", "abrasion": "before"}
+        )
 
 
 def test_validation_report(circles_squares, tmp_path):

@@ -30,12 +30,19 @@ def _smooth_field(rng, shape, sigma=3.0):
 
 def test_correlate1d_matches_scipy():
     a = np.random.default_rng(3).random((41, 57)).astype(np.float32)
-    for sigma, mode, truncate in ((1.0, "constant", 4.0), (0.5, "reflect", 4.0), (1.0, "reflect", 3.0), (2.5, "reflect", 4.0)):
+    for sigma, mode, truncate in (
+        (1.0, "constant", 4.0),
+        (0.5, "reflect", 4.0),
+        (1.0, "reflect", 3.0),
+        (2.5, "reflect", 4.0),
+    ):
         w = _gauss_weights(sigma, truncate)
         got = _core.correlate1d(_core.correlate1d(a, w, 0, mode), w, 1, mode)
         assert np.array_equal(got, ndi.gaussian_filter(a, sigma, mode=mode, truncate=truncate))
     for axis in (0, 1):
-        got = _core.correlate1d(_core.correlate1d(a, np.array([-1.0, 0, 1]), axis, "reflect"), np.array([1.0, 2, 1]), 1 - axis, "reflect")
+        got = _core.correlate1d(
+            _core.correlate1d(a, np.array([-1.0, 0, 1]), axis, "reflect"), np.array([1.0, 2, 1]), 1 - axis, "reflect"
+        )
         assert np.array_equal(got, ndi.sobel(a, axis=axis))
     w = np.array([0.1, 0.5, 0.3, 0.1])  # neither symmetric nor odd: scipy's general path
     for mode in ("reflect", "constant"):
@@ -273,7 +280,9 @@ def test_outline_kernels_match_the_numpy_formulas():
     k = int(np.argmin(width))
     pe = h[:, 0] * ed[k, 0] + h[:, 1] * ed[k, 1]
     f = indices.feret(h)
-    np.testing.assert_allclose([f["feret_max"], f["feret_min"], f["length"]], [d.max(), width[k], np.ptp(pe)], rtol=1e-13)
+    np.testing.assert_allclose(
+        [f["feret_max"], f["feret_min"], f["length"]], [d.max(), width[k], np.ptp(pe)], rtol=1e-13
+    )
 
     def sides(phi):
         cs, sn = np.cos(phi), np.sin(phi)
@@ -339,11 +348,15 @@ def test_shape_kernels_match_numpy_scipy_and_shapely():
         s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(closed, axis=0).T))])
         t = np.arange(180) * (s[-1] / 180)
         c = resample(raw, n=180)
-        np.testing.assert_allclose(c, np.column_stack([np.interp(t, s, closed[:, i]) for i in (0, 1)]), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(
+            c, np.column_stack([np.interp(t, s, closed[:, i]) for i in (0, 1)]), rtol=0, atol=1e-14
+        )
         for sigma in (0.0, 2.0, 7.5):
             assert gradient_angularity(raw, sigma=sigma) == pytest.approx(_ga_reference(c, sigma), rel=1e-12)
         for r_ins, frac in [(0.3, 0.1), (0.3, 0.5), (2.0, 0.9)]:  # the last smooths over more than the outline
-            assert wadell_roundness(raw, r_ins, sigma_frac=frac) == pytest.approx(_roundness_reference(c, r_ins, frac), rel=1e-9)
+            assert wadell_roundness(raw, r_ins, sigma_frac=frac) == pytest.approx(
+                _roundness_reference(c, r_ins, frac), rel=1e-9
+            )
         # Fourier: the coefficients by their defining sums, the amplitudes from the normalised descriptors
         d = np.diff(np.vstack([c, c[:1]]), axis=0)
         dt = np.hypot(*d.T)

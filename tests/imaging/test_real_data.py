@@ -83,7 +83,9 @@ def test_classical_segmentation_against_the_masks(method, min_found, min_iou):
             segmented += a["segmented"]
             ious += a["ious"]
     assert in_mask == 786
-    print(f"\n{method}: found {found} of {in_mask} mask grains, {segmented} segmented, median IoU {np.median(ious):.3f}")
+    print(
+        f"\n{method}: found {found} of {in_mask} mask grains, {segmented} segmented, median IoU {np.median(ious):.3f}"
+    )
     assert found >= min_found and np.median(ious) >= min_iou
 
 

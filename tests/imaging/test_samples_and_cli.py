@@ -77,7 +77,9 @@ def test_analysis_without_references_leaves_the_iou_empty_and_the_rest_unchanged
     assert len(full.rows) == len(bare.rows) > 0
     assert all(r["true_outline_iou"] is None for r in bare.rows)
     for a, b in zip(full.rows, bare.rows):
-        assert {k: v for k, v in a.items() if k != "true_outline_iou"} == {k: v for k, v in b.items() if k != "true_outline_iou"}
+        assert {k: v for k, v in a.items() if k != "true_outline_iou"} == {
+            k: v for k, v in b.items() if k != "true_outline_iou"
+        }
 
 
 def test_cli_analyze_writes_the_output_contract(small_set, tmp_path):
@@ -122,11 +124,15 @@ def test_cli_analyze_writes_the_output_contract(small_set, tmp_path):
 
 def test_cli_bad_input_exits_2_with_a_message(tmp_path):
     (tmp_path / "empty.png").write_bytes(b"")
-    r = runner.invoke(app, ["images", "analyze", str(tmp_path / "empty.png"), "--out", str(tmp_path / "o"), "--mm-per-px", "0.1"])
+    r = runner.invoke(
+        app, ["images", "analyze", str(tmp_path / "empty.png"), "--out", str(tmp_path / "o"), "--mm-per-px", "0.1"]
+    )
     assert r.exit_code == 2 and "empty" in r.output and "Traceback" not in r.output
     r = runner.invoke(app, ["images", "analyze", str(tmp_path / "none"), "--out", str(tmp_path / "o")])
     assert r.exit_code == 2 and "no such file" in r.output
-    r = runner.invoke(app, ["images", "analyze", str(tmp_path / "empty.png"), "--out", str(tmp_path / "o"), "--mm-per-px", "0"])
+    r = runner.invoke(
+        app, ["images", "analyze", str(tmp_path / "empty.png"), "--out", str(tmp_path / "o"), "--mm-per-px", "0"]
+    )
     assert r.exit_code == 2 and "mm-per-px" in r.output
     r = runner.invoke(app, ["images", "analyze", str(tmp_path), "--out", str(tmp_path / "o"), "--polarity", "grey"])
     assert r.exit_code == 2 and "polarity" in r.output
@@ -149,7 +155,10 @@ def test_full_generated_set_segments_accurately_and_abrasion_lowers_ga(tmp_path)
     ious = np.array([r["true_outline_iou"] for r in rows])
     assert np.median(ious) > 0.97 and ious.min() > 0.9
     for sc in sorted({r["size_class"] for r in rows}):
-        ga = {a: np.median([r["ga"] for r in rows if r["size_class"] == sc and r["abrasion"] == a]) for a in ("before", "after")}
+        ga = {
+            a: np.median([r["ga"] for r in rows if r["size_class"] == sc and r["abrasion"] == a])
+            for a in ("before", "after")
+        }
         assert ga["after"] < ga["before"], (sc, ga)
     # the minerals differ in shape statistics (greywacke generated more elongated)
     ar = {m: np.median([r["aspect_ratio"] for r in rows if r["mineral"] == m]) for m in ("basalt", "greywacke")}

@@ -34,7 +34,12 @@ WORLD_CASES = [
     ("thickness-zero", lambda W: W(dt=1e-6, thickness=0.0), ValueError, "thickness"),
     ("radius-negative", lambda W: _world().add_discs([0.5], [0.5], [-1e-3], density=2650.0), ValueError, "radius"),
     ("radius-nan", lambda W: _world().add_discs([0.5], [0.5], [float("nan")], density=2650.0), ValueError, "radius"),
-    ("position-nan", lambda W: _world().add_discs([float("nan")], [0.0], [1e-3], density=2650.0), ValueError, "position"),
+    (
+        "position-nan",
+        lambda W: _world().add_discs([float("nan")], [0.0], [1e-3], density=2650.0),
+        ValueError,
+        "position",
+    ),
     ("lengths-differ", lambda W: _world().add_discs([0.0, 1.0], [0.0], [1e-3], density=2650.0), ValueError, "lengths"),
     ("density-negative", lambda W: _world().add_discs([0.5], [0.5], [1e-3], density=-5.0), ValueError, "density"),
     ("wall-one-vertex", lambda W: _world().add_wall([[0.0, 0.0]]), ValueError, "vertices"),
@@ -191,6 +196,7 @@ def test_csv_cell_that_is_not_a_number_names_file_row_and_column(inputs, tmp_pat
     d = tmp_path / "a"
     shutil.copytree(inputs.analysis, d)
     (d / "particles.parquet").unlink()
+
     def write(rows):
         with open(d / "particles.csv", "w", newline="") as fh:
             csv.writer(fh, lineterminator="\n").writerows(rows)
@@ -200,7 +206,9 @@ def test_csv_cell_that_is_not_a_number_names_file_row_and_column(inputs, tmp_pat
     col = rows[0].index("aspect_ratio")
     rows[5][col] = "n/a"
     write(rows)
-    with pytest.raises(DatabaseError, match=r"particles.csv: row 5 \(line 6\), column 'aspect_ratio': 'n/a' is not a number"):
+    with pytest.raises(
+        DatabaseError, match=r"particles.csv: row 5 \(line 6\), column 'aspect_ratio': 'n/a' is not a number"
+    ):
         import_analysis(tmp_path / "x.sqlite", d, progress=False)
     assert not (tmp_path / "x.sqlite").exists()
     rows[5][col] = ""  # an empty cell is an unknown value, not an error, and the index is kept for the others

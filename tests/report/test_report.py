@@ -56,14 +56,30 @@ def _csv(path: Path, header, rows) -> Path:
 
 def _record(folder: Path, figures: dict, gradation=None, seed=1, pngs=("final.png",)) -> Path:
     name = folder.name.split("-2026")[0]
-    scen = {"name": name, "seed": seed, "particles": {"kind": "clumps", **({"gradation": gradation} if gradation else {})}}
+    scen = {
+        "name": name,
+        "seed": seed,
+        "particles": {"kind": "clumps", **({"gradation": gradation} if gradation else {})},
+    }
     sha = hashlib.sha256(json.dumps(scen, sort_keys=True).encode()).hexdigest()
-    _json(folder / "manifest.json", {
-        "pavedem_version": "0.1.0", "git_revision": "abc123def", "command": "pavedem run", "created_utc": "2026-12-16T10:00:00Z",
-        "scenario": scen, "scenario_sha256": sha, "seed": seed, "threads": 1, "scaling": None, "wall_s": 12.5,
-        "timings_s": {"stage:fill": 10.0}, "figures": figures,
-        "stages": [{"stage": "fill", "kind": "fill", "steps": 2000, "t_end_s": 0.2, "placed": 50}],
-    })
+    _json(
+        folder / "manifest.json",
+        {
+            "pavedem_version": "0.1.0",
+            "git_revision": "abc123def",
+            "command": "pavedem run",
+            "created_utc": "2026-12-16T10:00:00Z",
+            "scenario": scen,
+            "scenario_sha256": sha,
+            "seed": seed,
+            "threads": 1,
+            "scaling": None,
+            "wall_s": 12.5,
+            "timings_s": {"stage:fill": 10.0},
+            "figures": figures,
+            "stages": [{"stage": "fill", "kind": "fill", "steps": 2000, "t_end_s": 0.2, "placed": 50}],
+        },
+    )
     _json(folder / "summary.json", {"figures": figures})
     for p in pngs:
         _png(folder / "figures" / p, (160, 100), (200, 120, 40))
@@ -76,16 +92,29 @@ GA_BEFORE = [24.0, 26.0, 22.0]
 GA_AFTER = [19.0, 18.0, 20.0]
 REPOSE_ANGLE = 31.3
 PAVING = {
-    "SMA 11 S": {"tamper_work_j_per_m": 812.5, "screed_work_j_per_m": 410.25, "tamper_force_step_area": 3.0e9,
-                 "solid_fraction_ahead": 0.61,
-                 "solid_fraction_behind": 0.7125},
-    "AC 11 D S": {"tamper_work_j_per_m": 625.0, "screed_work_j_per_m": 350.5, "tamper_force_step_area": 2.0e9,
-                  "solid_fraction_ahead": 0.63,
-                  "solid_fraction_behind": 0.7375},
+    "SMA 11 S": {
+        "tamper_work_j_per_m": 812.5,
+        "screed_work_j_per_m": 410.25,
+        "tamper_force_step_area": 3.0e9,
+        "solid_fraction_ahead": 0.61,
+        "solid_fraction_behind": 0.7125,
+    },
+    "AC 11 D S": {
+        "tamper_work_j_per_m": 625.0,
+        "screed_work_j_per_m": 350.5,
+        "tamper_force_step_area": 2.0e9,
+        "solid_fraction_ahead": 0.63,
+        "solid_fraction_behind": 0.7375,
+    },
 }
 
-SMA_SEED2 = {"tamper_work_j_per_m": 787.5, "screed_work_j_per_m": 400.0, "tamper_force_step_area": 2.8e9,
-             "solid_fraction_ahead": 0.6, "solid_fraction_behind": 0.7}
+SMA_SEED2 = {
+    "tamper_work_j_per_m": 787.5,
+    "screed_work_j_per_m": 400.0,
+    "tamper_force_step_area": 2.8e9,
+    "solid_fraction_ahead": 0.6,
+    "solid_fraction_behind": 0.7,
+}
 
 
 @pytest.fixture(scope="module")
@@ -104,27 +133,64 @@ def _results(tmp_path_factory) -> Path:
     _csv(a / "particles.csv", ["image", "particle_id", "mineral", "size_class", "abrasion", "ga", "form2d"], rows)
     d = root / "2_database"
     _png(d / "template_gallery.png", (400, 150))
-    _csv(d / "database_stats.csv", ["mineral", "abrasion", "n_particles", "ga"],
-         [["basalt", "before", 3, 24.0], ["basalt", "after", 3, 19.0]])
-    _json(d / "database_stats.json", {"n_particles": 6, "n_templates": 6, "by_label": {"abrasion": {"before": 3, "after": 3}}})
+    _csv(
+        d / "database_stats.csv",
+        ["mineral", "abrasion", "n_particles", "ga"],
+        [["basalt", "before", 3, 24.0], ["basalt", "after", 3, 19.0]],
+    )
+    _json(
+        d / "database_stats.json",
+        {"n_particles": 6, "n_templates": 6, "by_label": {"abrasion": {"before": 3, "after": 3}}},
+    )
     g = root / "3_gan"
     _png(g / "train" / "losses.png", (300, 160))
     _png(g / "validation" / "cdf_ga.png", (300, 160))
-    _json(g / "validation" / "report.json", {
-        "pass": {"ga_ks_within_2x_reference": {"2-5.6 before": True, "2-5.6 after": False}, "all_ga_ks": False,
-                 "classifier_ratio": 0.8765, "classifier_ratio_ok": True, "abrasion_effect_ok": True,
-                 "abrasion_effect_real": True, "passed": False},
-        "models": {"acwgan": {"per_class": {
-            "2-5.6 before": {"n_gen": 16, "n_real": 5, "ga": {"ks": 0.25, "ks_ref": 0.2, "median_gen": 23.5, "median_real": 24.0}},
-            "2-5.6 after": {"n_gen": 16, "n_real": 5, "ga": {"ks": 0.5, "ks_ref": 0.2, "median_gen": 21.5, "median_real": 19.0}}}}},
-    })
+    _json(
+        g / "validation" / "report.json",
+        {
+            "pass": {
+                "ga_ks_within_2x_reference": {"2-5.6 before": True, "2-5.6 after": False},
+                "all_ga_ks": False,
+                "classifier_ratio": 0.8765,
+                "classifier_ratio_ok": True,
+                "abrasion_effect_ok": True,
+                "abrasion_effect_real": True,
+                "passed": False,
+            },
+            "models": {
+                "acwgan": {
+                    "per_class": {
+                        "2-5.6 before": {
+                            "n_gen": 16,
+                            "n_real": 5,
+                            "ga": {"ks": 0.25, "ks_ref": 0.2, "median_gen": 23.5, "median_real": 24.0},
+                        },
+                        "2-5.6 after": {
+                            "n_gen": 16,
+                            "n_real": 5,
+                            "ga": {"ks": 0.5, "ks_ref": 0.2, "median_gen": 21.5, "median_real": 19.0},
+                        },
+                    }
+                }
+            },
+        },
+    )
     m = root / "4_dem"
     _png(m / "settled.png", (250, 250))
     (m / "broken.png").write_bytes(b"\x89PNG\r\n\x1a\n" + b"not really a png")
     _csv(m / "timeseries.csv", ["t", "kinetic"], [[i * 0.01, 1.0 / (i + 1)] for i in range(30)])
-    _record(root / "5_repose" / "repose-discs-20261216T100000Z-aaaa1111",
-            {"angle_deg": REPOSE_ANGLE, "angle_left_deg": 30.9, "angle_right_deg": 31.7, "r2_left": 0.97,
-             "r2_right": 0.96, "bodies": 240}, pngs=("pile.png", "final.png"))
+    _record(
+        root / "5_repose" / "repose-discs-20261216T100000Z-aaaa1111",
+        {
+            "angle_deg": REPOSE_ANGLE,
+            "angle_left_deg": 30.9,
+            "angle_right_deg": 31.7,
+            "r2_left": 0.97,
+            "r2_right": 0.96,
+            "bodies": 240,
+        },
+        pngs=("pile.png", "final.png"),
+    )
     _json(root / "5_repose" / ".repose-discs-x.partial" / "manifest.json", {"scenario_sha256": "0" * 64, "figures": {}})
     p = root / "6_paving"
     for grad, figs in PAVING.items():
@@ -134,18 +200,30 @@ def _results(tmp_path_factory) -> Path:
     from pavedem.scenarios.compare import compare  # the real comparison table and figure of the records
 
     compare([p / "runs"], p / "compare")
-    _json(root / "manifest.json", {
-        "pavedem_version": "0.1.0", "command": "pavedem demo", "seed": 20240601, "config": {"quick": True},
-        "config_sha256": "f" * 64, "timings_s": {"images": 1.5, "database": 2.0, "gan": 3.0, "dem": 0.5},
-        "created_utc": "2026-12-16T10:00:00Z",
-        "stages": {
-            "images": {"particles_analysed": 6, "median_true_outline_iou": 0.987, "paths": {"x": "/nowhere"}},
-            "database": {"n_templates": 6, "coverage_median": 0.975},
-            "gan": {"passed": False, "classifier_ratio": 0.8765, "ga_ks_max_ratio": 1.25, "sampled": 16,
-                    "note": "short demo training"},
-            "dem": {"discs": 300, "steps": 5000, "coordination_number": 3.1},
+    _json(
+        root / "manifest.json",
+        {
+            "pavedem_version": "0.1.0",
+            "command": "pavedem demo",
+            "seed": 20240601,
+            "config": {"quick": True},
+            "config_sha256": "f" * 64,
+            "timings_s": {"images": 1.5, "database": 2.0, "gan": 3.0, "dem": 0.5},
+            "created_utc": "2026-12-16T10:00:00Z",
+            "stages": {
+                "images": {"particles_analysed": 6, "median_true_outline_iou": 0.987, "paths": {"x": "/nowhere"}},
+                "database": {"n_templates": 6, "coverage_median": 0.975},
+                "gan": {
+                    "passed": False,
+                    "classifier_ratio": 0.8765,
+                    "ga_ks_max_ratio": 1.25,
+                    "sampled": 16,
+                    "note": "short demo training",
+                },
+                "dem": {"discs": 300, "steps": 5000, "coordination_number": 3.1},
+            },
         },
-    })
+    )
     (root / "summary.txt").write_text("pavedem demo (seed 20240601, quick)\n")
     return root
 
@@ -209,13 +287,22 @@ def test_report_of_a_fake_results_folder(results):
     assert len(text) < 3e6
 
     # a section per stage, the headline block and the page's own parts
-    for sid in ("headlines", "stage-images", "stage-database", "stage-gan", "stage-dem", "stage-repose",
-                "stage-paving", "about", "notes"):
+    for sid in (
+        "headlines",
+        "stage-images",
+        "stage-database",
+        "stage-gan",
+        "stage-dem",
+        "stage-repose",
+        "stage-paving",
+        "about",
+        "notes",
+    ):
         assert sid in page.ids, sid
 
     # headline figures from the demo manifest and the run records
-    head = text[text.index('id="headlines"'):text.index("<nav>")]
-    assert ">6</div><div class=\"l\">particles analysed" in head
+    head = text[text.index('id="headlines"') : text.index("<nav>")]
+    assert '>6</div><div class="l">particles analysed' in head
     assert "clump templates" in head and "not passed" in head
     assert f"{REPOSE_ANGLE:.1f}°" in head
     sma = (PAVING["SMA 11 S"]["tamper_work_j_per_m"] + SMA_SEED2["tamper_work_j_per_m"]) / 2
@@ -223,13 +310,13 @@ def test_report_of_a_fake_results_folder(results):
     assert f"{ratio:.2f}" in head and "SMA / AC ratio" in head and "tamper work (F.v dt): SMA 11 S / AC 11 D S" in head
 
     # the shape-index table: medians before / after abrasion from particles.csv
-    sec = text[text.index('id="stage-images"'):text.index('id="stage-database"')]
+    sec = text[text.index('id="stage-images"') : text.index('id="stage-database"')]
     assert ">24</td>" in sec and ">19</td>" in sec  # median GA before / after
     assert f">{100 * (19 - 24) / 24:.4g}</td>" in sec
     assert "2 more images with their outlines (not embedded) in" in sec
 
     # the GAN pass marks, per class ratio KS / (2 ref)
-    sec = text[text.index('id="stage-gan"'):text.index('id="stage-dem"')]
+    sec = text[text.index('id="stage-gan"') : text.index('id="stage-dem"')]
     assert "Validation pass marks" in sec and "1 of 2 classes" in sec and ">0.8765</td>" in sec
     assert ">0.625</td>" in sec and ">1.25</td>" in sec
 
@@ -238,11 +325,11 @@ def test_report_of_a_fake_results_folder(results):
         if rec.name.startswith("."):
             continue
         m = json.loads((rec / "manifest.json").read_text())
-        card = text[text.index(f'id="rec-{rec.name}"'):]
-        card = card[:card.index("</p>", card.index("Files:"))]
+        card = text[text.index(f'id="rec-{rec.name}"') :]
+        card = card[: card.index("</p>", card.index("Files:"))]
         assert m["scenario_sha256"][:16] in card and f"seed:</span> {m['seed']}" in card
         for k, v in m["figures"].items():
-            assert f">{k.replace('_', ' ')}</td><td class=\"n\">{v:.4g}</td>" in card, (rec.name, k)
+            assert f'>{k.replace("_", " ")}</td><td class="n">{v:.4g}</td>' in card, (rec.name, k)
         rel = urllib.parse.quote((rec / "manifest.json").relative_to(results).as_posix())
         assert f'href="{rel}"' in card
     for href in page.hrefs:
@@ -251,24 +338,26 @@ def test_report_of_a_fake_results_folder(results):
     assert ".partial" not in text  # an interrupted record is not a record
 
     # the paving comparison (pavedem compare's table: mean per gradation, the ratio), the per-run tables
-    sec = text[text.index('id="stage-paving"'):text.index('id="about"')]
-    table = sec[sec.index("<h3>SMA 11 vs AC 11</h3>"):]
-    table = table[:table.index("</table>")]
+    sec = text[text.index('id="stage-paving"') : text.index('id="about"')]
+    table = sec[sec.index("<h3>SMA 11 vs AC 11</h3>") :]
+    table = table[: table.index("</table>")]
     assert "<th>AC 11 D S</th><th>SMA 11 S</th><th>SMA 11 S / AC 11 D S</th><th>paper</th>" in table
     sd = np.std([812.5, 787.5], ddof=1)  # one AC run: no spread of the ratio
-    assert (f"<td>tamper work (F.v dt)</td><td>J/m</td><td>625</td><td>{sma:.4g} ± {sd:.2g}</td>"
-            f"<td>{ratio:.4g}</td>") in table
-    assert '<td>N steps/m</td><td>2e+09</td><td>2.9e+09 ± 1.4e+08</td><td>1.45</td><td class="n">1.637</td>' \
-        in table  # the paper's ratio 8.87e8 / 5.42e8
+    assert (
+        f"<td>tamper work (F.v dt)</td><td>J/m</td><td>625</td><td>{sma:.4g} ± {sd:.2g}</td><td>{ratio:.4g}</td>"
+    ) in table
+    assert (
+        '<td>N steps/m</td><td>2e+09</td><td>2.9e+09 ± 1.4e+08</td><td>1.45</td><td class="n">1.637</td>' in table
+    )  # the paper's ratio 8.87e8 / 5.42e8
     assert sec.count('<details class="card"') == 3  # more than two records: collapsed cards
     assert "Work and pre-compaction per run" in sec and sec.index("SMA 11 vs AC 11") < sec.index("per run")
-    sec = text[text.index('id="stage-repose"'):text.index('id="stage-paving"')]
+    sec = text[text.index('id="stage-repose"') : text.index('id="stage-paving"')]
     assert "Angles of repose" in sec and f'<td class="n">{REPOSE_ANGLE}</td>' in sec
 
     # the corrupt PNG is named, not shown; version, seed, timings are there
-    notes = text[text.index('id="notes"'):]
+    notes = text[text.index('id="notes"') :]
     assert "4_dem/broken.png" in notes and "not shown" in notes
-    about = text[text.index('id="about"'):]
+    about = text[text.index('id="about"') :]
     assert "20240601" in about and "0.1.0" in about and "abc123def" in about and ">7</td>" in about  # total s
     assert not [p for p in results.rglob("*.tmp")]  # written atomically, nothing left behind
 
@@ -306,7 +395,7 @@ def test_a_single_run_record(results):
     text = write_report(rec).read_text()
     page = _parse(text)
     assert "record" in page.ids and len(page.imgs) == 2
-    assert "812.5" in text[text.index('id="headlines"'):text.index("</section>")]
+    assert "812.5" in text[text.index('id="headlines"') : text.index("</section>")]
 
 
 def test_bad_folders_fail_with_one_line(tmp_path):
@@ -372,8 +461,10 @@ def test_browser_check_sees_broken_images_and_errors(tmp_path):
     if find_chromium() is None:
         pytest.fail("Chromium missing: apt-get update && apt-get install -y chromium")
     page = tmp_path / "bad.html"
-    page.write_text('<!DOCTYPE html><html><head><title>bad</title><link rel="icon" href="data:,"></head><body>'
-                    '<img src="missing.png"><script>console.error("boom")</script></body></html>')
+    page.write_text(
+        '<!DOCTYPE html><html><head><title>bad</title><link rel="icon" href="data:,"></head><body>'
+        '<img src="missing.png"><script>console.error("boom")</script></body></html>'
+    )
     check = check_page(page.as_uri())
     assert [im["src"] for im in check.broken_images] == ["missing.png"]
     assert any("boom" in e for e in check.errors) and any("missing.png" in e for e in check.errors)

@@ -37,7 +37,9 @@ def gen_db_unlabelled(tmp_path_factory) -> Path:
     from pavedem.database.store import import_analysis
 
     path = tmp_path_factory.mktemp("gen_db") / "unlabelled.sqlite"
-    import_analysis(path, _analysis(tmp_path_factory, 8, 6, "gen_b", labelled=False), templates="bubblepack", progress=False)
+    import_analysis(
+        path, _analysis(tmp_path_factory, 8, 6, "gen_b", labelled=False), templates="bubblepack", progress=False
+    )
     return path
 
 

@@ -187,21 +187,30 @@ def test_template_choice_is_seeded_and_filtered(gen_db):
         assert (m, j) == (n, i)
     basalt = make_particles("clumps", sizes, seed=3, density=2650.0, database=gen_db, where={"mineral": "basalt"})
     assert {lab["mineral"] for lab in basalt.labels} == {"basalt"}
-    after = make_particles("clumps", sizes, seed=3, density=2650.0, database=gen_db, where={"abrasion": "after", "source": "generated"})
+    after = make_particles(
+        "clumps", sizes, seed=3, density=2650.0, database=gen_db, where={"abrasion": "after", "source": "generated"}
+    )
     assert {lab["abrasion"] for lab in after.labels} == {"after"}
 
 
 def test_unserved_sizes_and_bad_databases(gen_db, gen_db_unlabelled, tmp_path):
-    with pytest.raises(GenerationError, match=r"size 3 mm: no bubblepack template of a size class containing it .*"
-                                              r"size classes present: \['5.6-8', '8-11.2'\]") as exc:
+    with pytest.raises(
+        GenerationError,
+        match=r"size 3 mm: no bubblepack template of a size class containing it .*"
+        r"size classes present: \['5.6-8', '8-11.2'\]",
+    ) as exc:
         make_particles("clumps", [9.0, 3.0], seed=0, density=2650.0, database=gen_db)
     assert "\n" not in str(exc.value) and "class_match = false" in str(exc.value)
     ps = make_particles("clumps", [9.0, 3.0], seed=0, density=2650.0, database=gen_db, class_match=False)
     assert ps.labels[0]["size_class"] == "8-11.2" and len(ps) == 2
     with pytest.raises(GenerationError, match=r"size classes present: none"):
         make_particles("clumps", [9.0], seed=0, density=2650.0, database=gen_db_unlabelled)
-    assert len(make_particles("clumps", [9.0], seed=0, density=2650.0, database=gen_db_unlabelled, class_match=False)) == 1
-    with pytest.raises(GenerationError, match=r"where = \{'source': 'gan'\}: matches no particle .*present: source \['generated'\]"):
+    assert (
+        len(make_particles("clumps", [9.0], seed=0, density=2650.0, database=gen_db_unlabelled, class_match=False)) == 1
+    )
+    with pytest.raises(
+        GenerationError, match=r"where = \{'source': 'gan'\}: matches no particle .*present: source \['generated'\]"
+    ):
         make_particles("clumps", [9.0], seed=0, density=2650.0, database=gen_db, where={"source": "gan"})
     with pytest.raises(GenerationError, match="no such file"):
         make_particles("clumps", [9.0], seed=0, density=2650.0, database=tmp_path / "nope.sqlite")
@@ -213,7 +222,9 @@ def test_unserved_sizes_and_bad_databases(gen_db, gen_db_unlabelled, tmp_path):
         make_particles("discs", [9.0], seed=0, density=-1)
 
 
-def test_check_database_lists_problems_without_raising(gen_db, gen_db_unlabelled, gen_db_no_templates, gen_db_empty, tmp_path):
+def test_check_database_lists_problems_without_raising(
+    gen_db, gen_db_unlabelled, gen_db_no_templates, gen_db_empty, tmp_path
+):
     assert check_database(gen_db, [6.0, 10.0]) == []
     assert check_database(gen_db, gradation=SERVED) == []
     assert check_database(gen_db, gradation="8/11", where={"mineral": "greywacke"}) == []
@@ -326,6 +337,8 @@ def test_sample_database_is_built_once_and_cached(tmp_path):
     assert check_database(path, gradation=SMA, cutoff_mm=2.0) == []
     sizes = draw_sizes(SMA, 0, count=100, cutoff_mm=2.0)
     ps = make_particles("clumps", sizes, seed=0, density=2650.0, database=path)
-    reach = np.array([np.max(np.hypot(*(p[:, :2] + o).T) + p[:, 2]) for (p, _, _), o in zip(ps.templates, ps.centre_offset)])
+    reach = np.array(
+        [np.max(np.hypot(*(p[:, :2] + o).T) + p[:, 2]) for (p, _, _), o in zip(ps.templates, ps.centre_offset)]
+    )
     ratio = 2 * reach / ps.sizes_m
     assert ratio.max() <= 1.001 and ratio.min() >= 0.9 and np.median(ratio) >= 0.99

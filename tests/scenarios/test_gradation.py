@@ -63,11 +63,20 @@ def test_fractions_above_cutoff_and_dropped_share():
 @pytest.mark.parametrize(
     "table, message",
     [
-        ({"sieves_mm": [2, 1, 4], "passing_pct": [0, 50, 100]}, r"sieves_mm = \[2, 1, 4\]: expected strictly increasing sizes, but 1 follows 2"),
+        (
+            {"sieves_mm": [2, 1, 4], "passing_pct": [0, 50, 100]},
+            r"sieves_mm = \[2, 1, 4\]: expected strictly increasing sizes, but 1 follows 2",
+        ),
         ({"sieves_mm": [2, 2, 4], "passing_pct": [0, 50, 100]}, r"strictly increasing sizes, but 2 follows 2"),
-        ({"sieves_mm": [0, 2, 4], "passing_pct": [0, 50, 100]}, r"sieves_mm = \[0, 2, 4\]: 0 is not a finite size > 0 mm"),
+        (
+            {"sieves_mm": [0, 2, 4], "passing_pct": [0, 50, 100]},
+            r"sieves_mm = \[0, 2, 4\]: 0 is not a finite size > 0 mm",
+        ),
         ({"sieves_mm": [4], "passing_pct": [100]}, r"sieves_mm = \[4\]: expected at least two sieves"),
-        ({"sieves_mm": [1, 2, 4], "passing_pct": [0, 120, 100]}, r"passing_pct = \[0, 120, 100\]: 120 is outside 0-100 %"),
+        (
+            {"sieves_mm": [1, 2, 4], "passing_pct": [0, 120, 100]},
+            r"passing_pct = \[0, 120, 100\]: 120 is outside 0-100 %",
+        ),
         ({"sieves_mm": [1, 2, 4], "passing_pct": [0, 60, 50]}, r"expected non-decreasing values, but 50 follows 60"),
         ({"sieves_mm": [1, 2, 4], "passing_pct": [0, 60, 90]}, r"the largest sieve must pass 100 %, got 90"),
         ({"sieves_mm": [1, 2, 4], "passing_pct": [0, 100]}, r"sieves_mm has 3 values but passing_pct has 2"),

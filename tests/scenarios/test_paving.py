@@ -12,8 +12,14 @@ import pytest
 
 from pavedem.dem import ContactModel, Velocity, World, place_discs
 from pavedem.scenarios import ScenarioError, run, scenario_from_dict
-from pavedem.scenarios.paving import (PaverKinematics, ToolGeometry, drift, impacts_per_position, layer_window,
-                                      work_measures)
+from pavedem.scenarios.paving import (
+    PaverKinematics,
+    ToolGeometry,
+    drift,
+    impacts_per_position,
+    layer_window,
+    work_measures,
+)
 
 E = 5.5e6
 
@@ -25,18 +31,48 @@ def _contact(pair, mu):
 def small_scenario(screed="held", weight=600.0, seed=1, **pave):
     """About 110 discs of 5.6-8 mm laid 2.5 cm loose over 0.2 m; a 5 cm screed at 1.8 cm."""
     return {
-        "name": "pave-test", "seed": seed,
+        "name": "pave-test",
+        "seed": seed,
         "engine": {"threads": 1, "track_energy": True},
         "contacts": [_contact(["aggregate", "aggregate"], 0.7), _contact(["aggregate", "wall"], 0.5)],
         "particles": {"kind": "discs", "gradation": "5/8"},
-        "geometry": [{"kind": "paver", "layer_length": 0.2, "layer_thickness": 0.025, "side_height": 0.08,
-                      "screed_height": 0.018, "screed_length": 0.05, "screed_thickness": 0.015,
-                      "attack_rise": 0.001, "nose_radius": 0.004, "tamper_width": 0.01, "tamper_height": 0.05,
-                      "chamfer_width": 0.004, "chamfer_height": 0.004, "tamper_stroke": 0.003, "start_x": -0.01}],
-        "stages": [{"kind": "fill", "region": [0.0, 0.2, 0.0, 0.0], "bed_height": 0.025, "solid_fraction": 0.8,
-                    "ke_ratio": 1e-3, "max_seconds": 1.0},
-                   {"kind": "pave", "speed_scale": 4.0, "screed": screed, "screed_weight": weight,
-                    "ahead_length": 0.075, **pave}],
+        "geometry": [
+            {
+                "kind": "paver",
+                "layer_length": 0.2,
+                "layer_thickness": 0.025,
+                "side_height": 0.08,
+                "screed_height": 0.018,
+                "screed_length": 0.05,
+                "screed_thickness": 0.015,
+                "attack_rise": 0.001,
+                "nose_radius": 0.004,
+                "tamper_width": 0.01,
+                "tamper_height": 0.05,
+                "chamfer_width": 0.004,
+                "chamfer_height": 0.004,
+                "tamper_stroke": 0.003,
+                "start_x": -0.01,
+            }
+        ],
+        "stages": [
+            {
+                "kind": "fill",
+                "region": [0.0, 0.2, 0.0, 0.0],
+                "bed_height": 0.025,
+                "solid_fraction": 0.8,
+                "ke_ratio": 1e-3,
+                "max_seconds": 1.0,
+            },
+            {
+                "kind": "pave",
+                "speed_scale": 4.0,
+                "screed": screed,
+                "screed_weight": weight,
+                "ahead_length": 0.075,
+                **pave,
+            },
+        ],
         "recorders": {"walls": {"every": 10}, "energy": {"every": 500}, "contacts": None},
         "outputs": {"frames": False, "snapshots": False, "picture": False},
         "analyses": [{"kind": "paving", "steady_bins": 6, "ahead_gap": 0.01, "edge_margin": 0.01}],
@@ -51,8 +87,17 @@ def held(tmp_path_factory):
 
 # --------------------------------------------------------------------------------------------- geometry
 def test_tool_shapes_chamfer_and_angle_of_attack():
-    g = ToolGeometry(screed_length=0.33, screed_thickness=0.03, attack_rise=0.004, nose_radius=0.01,
-                     tamper_width=0.02, tamper_height=0.1, chamfer_width=0.01, chamfer_height=0.01, gap=0.005)
+    g = ToolGeometry(
+        screed_length=0.33,
+        screed_thickness=0.03,
+        attack_rise=0.004,
+        nose_radius=0.01,
+        tamper_width=0.02,
+        tamper_height=0.1,
+        chamfer_width=0.01,
+        chamfer_height=0.01,
+        gap=0.005,
+    )
     t = g.tamper_polygon(0.0, 0.05)
     # the chamfer cuts the leading (+x) bottom corner: no vertex at (x_front, bottom)
     assert not np.any(np.all(np.isclose(t, [0.02, 0.05]), axis=1))
@@ -98,8 +143,9 @@ def test_tool_forces_only_while_touching():
     rng = np.random.default_rng(3)
     r = np.sort(rng.uniform(0.0028, 0.004, 150))[::-1]
     w = World(dt=1.0, threads=1, track_energy=True)
-    w.set_contact("aggregate", "aggregate", ContactModel(emod=E, kratio=2.0, damping_n=0.2, damping_s=0.2,
-                                                         friction=0.7))
+    w.set_contact(
+        "aggregate", "aggregate", ContactModel(emod=E, kratio=2.0, damping_n=0.2, damping_s=0.2, friction=0.7)
+    )
     w.set_contact("aggregate", "wall", ContactModel(emod=E, kratio=2.0, damping_n=0.2, damping_s=0.2, friction=0.5))
     c = place_discs(r, (0.0, 0.2, 0.0, 0.09), seed=3)
     w.add_discs(c[:, 0], c[:, 1], r, density=2650.0)
@@ -109,10 +155,18 @@ def test_tool_forces_only_while_touching():
     w.configure(dt=0.2 * w.critical_dt())
     w.settle(ke_per_body=1e-6, max_time=1.0, check_every=500)
     w.set_wall_motion(start, Velocity(vx=-0.3))
-    g = ToolGeometry(screed_length=0.05, screed_thickness=0.015, attack_rise=0.001, nose_radius=0.004,
-                     tamper_width=0.01, tamper_height=0.05, chamfer_width=0.004, chamfer_height=0.004, gap=0.003)
-    kin = PaverKinematics(g, speed=0.3, frequency=60.0, stroke=0.003, screed_height=0.012,
-                          tamper_below_screed=-0.003)
+    g = ToolGeometry(
+        screed_length=0.05,
+        screed_thickness=0.015,
+        attack_rise=0.001,
+        nose_radius=0.004,
+        tamper_width=0.01,
+        tamper_height=0.05,
+        chamfer_width=0.004,
+        chamfer_height=0.004,
+        gap=0.003,
+    )
+    kin = PaverKinematics(g, speed=0.3, frequency=60.0, stroke=0.003, screed_height=0.012, tamper_below_screed=-0.003)
     kin.add(w, x_trailing=-0.07)
     kin.start(w)
     touched = {"tamper": 0, "screed": 0}
@@ -121,8 +175,13 @@ def test_tool_forces_only_while_touching():
         w.run(steps=80)
         el = w.elements
         for name, wid in (("tamper", kin.tamper), ("screed", kin.screed)):
-            gap = _polygon_gap(el[:, :2], el[:, 2], w.wall_vertices(wid)[:-1] if np.allclose(
-                w.wall_vertices(wid)[0], w.wall_vertices(wid)[-1]) else w.wall_vertices(wid)).min()
+            gap = _polygon_gap(
+                el[:, :2],
+                el[:, 2],
+                w.wall_vertices(wid)[:-1]
+                if np.allclose(w.wall_vertices(wid)[0], w.wall_vertices(wid)[-1])
+                else w.wall_vertices(wid),
+            ).min()
             s = w.wall_state(wid)
             f = math.hypot(s["fx"], s["fy"])
             if gap < -1e-9:
@@ -171,13 +230,20 @@ def test_floating_screed_steadies_and_heavier_sinks_deeper(tmp_path):
 
 
 # --------------------------------------------------------------------------------------------- bad values
-@pytest.mark.parametrize("change, key", [
-    (lambda d: d["geometry"][0].update(tamper_stroke=0.03), "tamper_stroke"),
-    (lambda d: d["stages"][1].update(paving_speed=0.0), "paving_speed"),
-    (lambda d: d["geometry"][0].update(start_x=0.1), "start_x"),
-    (lambda d: d["particles"].update(kind="clumps", gradation={"sieves_mm": [22.4, 31.5],
-                                                               "passing_pct": [0, 100]}), "database"),
-])
+@pytest.mark.parametrize(
+    "change, key",
+    [
+        (lambda d: d["geometry"][0].update(tamper_stroke=0.03), "tamper_stroke"),
+        (lambda d: d["stages"][1].update(paving_speed=0.0), "paving_speed"),
+        (lambda d: d["geometry"][0].update(start_x=0.1), "start_x"),
+        (
+            lambda d: d["particles"].update(
+                kind="clumps", gradation={"sieves_mm": [22.4, 31.5], "passing_pct": [0, 100]}
+            ),
+            "database",
+        ),
+    ],
+)
 def test_bad_values_fail_before_running(change, key):
     d = small_scenario()
     change(d)
@@ -190,12 +256,22 @@ def test_bad_values_fail_before_running(change, key):
 # --------------------------------------------------------------------------------------------- compare
 def _fake_record(folder: Path, gradation: str, seed: int, tamper: float, screed: float) -> Path:
     folder.mkdir(parents=True)
-    figures = {"tamper_work_j_per_m": tamper, "screed_work_j_per_m": screed, "tamper_force_step_area": 10 * tamper,
-               "screed_force_step_area": 10 * screed, "solid_fraction_ahead": 0.7, "solid_fraction_behind": 0.8,
-               "thickness_behind_m": 0.04, "elements": 10}
+    figures = {
+        "tamper_work_j_per_m": tamper,
+        "screed_work_j_per_m": screed,
+        "tamper_force_step_area": 10 * tamper,
+        "screed_force_step_area": 10 * screed,
+        "solid_fraction_ahead": 0.7,
+        "solid_fraction_behind": 0.8,
+        "thickness_behind_m": 0.04,
+        "elements": 10,
+    }
     stages = [{"kind": "fill", "particles": 5, "dropped_mass_fraction": 0.25, "cutoff_mm": 2.0}, {"kind": "pave"}]
-    (folder / "manifest.json").write_text(json.dumps({"scenario": {"particles": {"gradation": gradation}},
-                                                      "seed": seed, "figures": figures, "stages": stages}))
+    (folder / "manifest.json").write_text(
+        json.dumps(
+            {"scenario": {"particles": {"gradation": gradation}}, "seed": seed, "figures": figures, "stages": stages}
+        )
+    )
     return folder
 
 

@@ -11,8 +11,15 @@ from pavedem.scenarios.repose import measure_repose_angle, surface_profile
 D = 0.0065  # grain size [m]
 
 
-def triangle(angle_deg: float, half_base: float, x0: float = 0.0, n: int = 161, noise: float = 0.0, seed: int = 0,
-             span: float = 0.4):
+def triangle(
+    angle_deg: float,
+    half_base: float,
+    x0: float = 0.0,
+    n: int = 161,
+    noise: float = 0.0,
+    seed: int = 0,
+    span: float = 0.4,
+):
     """A (K, 2) surface of a triangular pile on a floor at 0, with Gaussian noise of sd ``noise`` [m]."""
     x = np.linspace(x0 - span, x0 + span, n)
     top = np.maximum(0.0, half_base - np.abs(x - x0)) * math.tan(math.radians(angle_deg))
@@ -59,8 +66,9 @@ def test_exact_triangle_and_asymmetric_flanks():
     assert m.angle_deg == pytest.approx(30.0, abs=1e-6)
     # different slopes on the two sides of the crest
     x = np.linspace(-0.4, 0.4, 321)
-    top = np.where(x < 0, np.maximum(0, 0.1 + x * math.tan(math.radians(40))),
-                   np.maximum(0, 0.1 - x * math.tan(math.radians(25))))
+    top = np.where(
+        x < 0, np.maximum(0, 0.1 + x * math.tan(math.radians(40))), np.maximum(0, 0.1 - x * math.tan(math.radians(25)))
+    )
     m = measure_repose_angle(np.column_stack([x, top]), 0.0, particle_size=D)
     assert m.left.angle_deg == pytest.approx(40.0, abs=0.5)
     assert m.right.angle_deg == pytest.approx(25.0, abs=0.5)
@@ -72,8 +80,8 @@ def test_crest_and_toe_shapes_do_not_bias_the_angle():
     x = np.linspace(-0.35, 0.35, 281)
     t = math.tan(math.radians(33.0))
     h = np.maximum(0.0, 0.2 - np.abs(x)) * t
-    h = np.where(np.abs(x) < 0.03, 0.2 * t - 0.015 - (x**2) / 0.12, h)               # rounded crest
-    foot = 0.04 * t * np.exp(-(np.abs(x) - 0.16) / 0.02)                             # a concave foot
+    h = np.where(np.abs(x) < 0.03, 0.2 * t - 0.015 - (x**2) / 0.12, h)  # rounded crest
+    foot = 0.04 * t * np.exp(-(np.abs(x) - 0.16) / 0.02)  # a concave foot
     h = np.where(np.abs(x) > 0.16, foot, h)
     m = measure_repose_angle(np.column_stack([x, h]), 0.0, particle_size=D)
     assert m.angle_deg == pytest.approx(33.0, abs=1.5)
@@ -160,7 +168,7 @@ def test_surface_profile_takes_the_highest_top_per_bin():
     x = np.array([0.001, 0.004, 0.006, 0.011, 0.025])
     top = np.array([0.01, 0.03, 0.02, 0.05, 0.04])
     c, s = surface_profile(x, top, 0.0, 0.02, 0.005)
-    assert np.allclose(c, [0.004, 0.006, 0.011, 0.0175])   # x of the highest element; the centre when empty
+    assert np.allclose(c, [0.004, 0.006, 0.011, 0.0175])  # x of the highest element; the centre when empty
     assert np.allclose(s, [0.03, 0.02, 0.05, 0.0])
 
 
@@ -230,14 +238,17 @@ def test_clumps_hold_a_steeper_pile_than_discs_without_rolling_resistance(tmp_pa
     assert f["angle_deg"] > discs0 + 3.0, (f["angle_deg"], discs0)
 
 
-@pytest.mark.parametrize("override, key", [
-    ("stages[1].lift_speed=0", "stages[1].lift_speed"),
-    ("geometry[0].width=0.006", "geometry[0].width"),
-    ("stages[0].bed_height=0.6", "geometry[0].wall_height"),
-    ("geometry[0].wall_height=0.2", "geometry[0].wall_height"),
-    ("geometry[0].plate_width=0.1", "geometry[0].plate_width"),
-    ("analyses[0].toe_drop=0.9", "analyses[0].toe_drop"),
-])
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("stages[1].lift_speed=0", "stages[1].lift_speed"),
+        ("geometry[0].width=0.006", "geometry[0].width"),
+        ("stages[0].bed_height=0.6", "geometry[0].wall_height"),
+        ("geometry[0].wall_height=0.2", "geometry[0].wall_height"),
+        ("geometry[0].plate_width=0.1", "geometry[0].plate_width"),
+        ("analyses[0].toe_drop=0.9", "analyses[0].toe_drop"),
+    ],
+)
 def test_bad_values_fail_before_running(override, key):
     with pytest.raises(ScenarioError) as err:
         load_scenario(shipped("repose-discs"), overrides=[override])
@@ -265,8 +276,13 @@ def test_calibration_bisects_to_the_target(monkeypatch, tmp_path):
         calls.append(value)
         rng = np.random.default_rng(int(value * 1e6))
         a = 20.0 + 20.0 * value + rng.normal(0.0, 1.0, 3)
-        return {"value": value, "angles_deg": a.tolist(), "mean_deg": float(a.mean()), "std_deg": float(a.std(ddof=1)),
-                "seeds": 3}
+        return {
+            "value": value,
+            "angles_deg": a.tolist(),
+            "mean_deg": float(a.mean()),
+            "std_deg": float(a.std(ddof=1)),
+            "seeds": 3,
+        }
 
     monkeypatch.setattr(rp, "_evaluate", fake)
     res = rp.calibrate("x.toml", 30.0, "rolling_friction", (0.0, 1.0), seeds=3, iterations=4, out=tmp_path)
@@ -282,8 +298,12 @@ def test_calibration_bisects_to_the_target(monkeypatch, tmp_path):
 
 
 def test_angle_vs_mu_r_figure(tmp_path):
-    rows = [{"model": "discs", "size": s, "mu_r": m, "angle_deg": 20 + 10 * m + k} for s in ("5/8", "8/11")
-            for m in (0.25, 0.5) for k in (0, 1)]
+    rows = [
+        {"model": "discs", "size": s, "mu_r": m, "angle_deg": 20 + 10 * m + k}
+        for s in ("5/8", "8/11")
+        for m in (0.25, 0.5)
+        for k in (0, 1)
+    ]
     rows += [{"model": "clumps", "size": "5/8", "mu_r": 0.0, "angle_deg": 27.0}]
     p = rp.draw_angle_vs_mu_r(rows, tmp_path / "f.png", lab={"5/8": 38.0})
     assert p.stat().st_size > 0

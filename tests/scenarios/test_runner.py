@@ -33,8 +33,17 @@ def test_every_shipped_scenario_validates():
 
 
 def test_pour_discs_record_holds_what_the_manifest_says(tmp_path):
-    r = CliRunner().invoke(app, ["run", str(SCENARIOS / "pour-discs.toml"), "--out", str(tmp_path), "-q",
-                                 *sum((["--set", o] for o in SMALL_POUR), [])])
+    r = CliRunner().invoke(
+        app,
+        [
+            "run",
+            str(SCENARIOS / "pour-discs.toml"),
+            "--out",
+            str(tmp_path),
+            "-q",
+            *sum((["--set", o] for o in SMALL_POUR), []),
+        ],
+    )
     assert r.exit_code == 0, r.output
     (folder,) = [p for p in tmp_path.iterdir() if not p.name.startswith(".")]
     rec = RunRecord.load(folder)
@@ -53,8 +62,13 @@ def test_pour_discs_record_holds_what_the_manifest_says(tmp_path):
     assert np.all(np.diff(walls["t"]) > 0)
     energy = rec.series("energy")
     assert energy["kinetic_translational"][-1] < energy["kinetic_translational"].max()
-    for f in ("frames/particles.pvd", "figures/final.png", "series/walls.parquet", "series/energy.csv",
-              "snapshots/00_fill.snapshot"):
+    for f in (
+        "frames/particles.pvd",
+        "figures/final.png",
+        "series/walls.parquet",
+        "series/energy.csv",
+        "snapshots/00_fill.snapshot",
+    ):
         assert (folder / f).stat().st_size > 0, f
     assert len(list((folder / "frames").glob("particles_*.vtu"))) >= 3
     w = rec.world()
@@ -100,8 +114,7 @@ BASE = (SCENARIOS / "pour-discs.toml").read_text()
         (["particles.kind='clumps'", "particles.database='missing.sqlite'"], "particles.database = 'missing.sqlite'"),
         (["particles.kind='clumps'", "particles.where={mineral='granite'}"], "granite"),
         (["particles.kind='clumps'", "particles.gradation='16/22'"], "particles.gradation = '16/22'"),
-        (["particles.kind='clumps'", "particles.gradation={sieves_mm=[16.0, 22.4], passing_pct=[0.0, 100.0]}"],
-         "16"),
+        (["particles.kind='clumps'", "particles.gradation={sieves_mm=[16.0, 22.4], passing_pct=[0.0, 100.0]}"], "16"),
         (["stages[0].region=[0.2, 0.0, 0.0, 0.0]"], "expected xmin < xmax"),
         (["geometry[0].width=0"], "geometry[0].width = 0: expected > 0.0 m"),
     ],
@@ -111,8 +124,9 @@ def test_bad_scenarios_fail_before_running_with_the_key_path(tmp_path, overrides
     with pytest.raises(ScenarioError) as exc:
         load_scenario(path, overrides=overrides)
     assert expected in str(exc.value), str(exc.value)
-    r = CliRunner().invoke(app, ["run", str(path), "--out", str(tmp_path / "runs"),
-                                 *sum((["--set", o] for o in overrides), [])])
+    r = CliRunner().invoke(
+        app, ["run", str(path), "--out", str(tmp_path / "runs"), *sum((["--set", o] for o in overrides), [])]
+    )
     assert r.exit_code == 2, r.output
     assert "Traceback" not in r.output and expected in r.output
     assert not (tmp_path / "runs").exists()

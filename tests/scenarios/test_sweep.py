@@ -16,26 +16,44 @@ from pavedem.scenarios import ScenarioError, shipped
 from pavedem.scenarios.sweep import SweepRecord, expand_grid, parse_vary, sweep, sweep_command
 
 #: A 30-disc pour that settles in about a second of simulated time, without frames or pictures.
-TINY = ["stages[0].count=30", "stages[0].region=[0.0, 0.2, 0.01, 0.07]", "outputs.frames=false",
-        "outputs.picture=false", "outputs.snapshots=false"]
+TINY = [
+    "stages[0].count=30",
+    "stages[0].region=[0.0, 0.2, 0.01, 0.07]",
+    "outputs.frames=false",
+    "outputs.picture=false",
+    "outputs.snapshots=false",
+]
 
 
 def test_parse_vary_values():
-    v = parse_vary(["rolling_friction=0.25,0.5", "size=5/8,8/11", "engine.gravity=[0.0, -9.81],[0.0, -1.0]",
-                    "particles.kind=discs"])
-    assert v == {"rolling_friction": [0.25, 0.5], "size": ["5/8", "8/11"],
-                 "engine.gravity": [[0.0, -9.81], [0.0, -1.0]], "particles.kind": ["discs"]}
+    v = parse_vary(
+        [
+            "rolling_friction=0.25,0.5",
+            "size=5/8,8/11",
+            "engine.gravity=[0.0, -9.81],[0.0, -1.0]",
+            "particles.kind=discs",
+        ]
+    )
+    assert v == {
+        "rolling_friction": [0.25, 0.5],
+        "size": ["5/8", "8/11"],
+        "engine.gravity": [[0.0, -9.81], [0.0, -1.0]],
+        "particles.kind": ["discs"],
+    }
     for bad in (["rolling_friction"], ["rolling_friction="], ["=1,2"], ["size=5/8,"], ["a=1", "a=2"]):
         with pytest.raises(ScenarioError, match="--vary"):
             parse_vary(bad)
 
 
 def test_grid_expands_aliases_and_seeds():
-    base, points, paths = expand_grid(shipped("pour-discs"), {"rolling_friction": [0.25, 0.5], "size": ["5/8", "8/11"]},
-                                      3, TINY)
+    base, points, paths = expand_grid(
+        shipped("pour-discs"), {"rolling_friction": [0.25, 0.5], "size": ["5/8", "8/11"]}, 3, TINY
+    )
     # every contact of the particle material (aggregate-aggregate and aggregate-wall)
-    assert paths == {"rolling_friction": ["contacts[0].rolling_friction", "contacts[1].rolling_friction"],
-                     "size": ["particles.gradation"]}
+    assert paths == {
+        "rolling_friction": ["contacts[0].rolling_friction", "contacts[1].rolling_friction"],
+        "size": ["particles.gradation"],
+    }
     assert len(points) == 2 * 2 * 3 and len({p.scenario_hash for p in points}) == 12
     assert [p.seed for p in points[:3]] == [base.seed, base.seed + 1, base.seed + 2]
     p = points[-1]
@@ -59,8 +77,10 @@ def test_bad_grid_fails_before_anything_runs(tmp_path):
     with pytest.raises(ScenarioError) as err:
         sweep(shipped("pour-discs"), {"rolling_friction": [0.5, -1.0]}, 2, out, progress=False, overrides=TINY)
     text = str(err.value)
-    assert text.splitlines() == ["pour-discs.toml [rolling_friction=-1.0]: contacts[0].rolling_friction = -1.0: expected >= 0.0",
-                                 "pour-discs.toml [rolling_friction=-1.0]: contacts[1].rolling_friction = -1.0: expected >= 0.0"]
+    assert text.splitlines() == [
+        "pour-discs.toml [rolling_friction=-1.0]: contacts[0].rolling_friction = -1.0: expected >= 0.0",
+        "pour-discs.toml [rolling_friction=-1.0]: contacts[1].rolling_friction = -1.0: expected >= 0.0",
+    ]
     assert not out.exists()  # nothing ran, nothing written
     with pytest.raises(ScenarioError, match="unknown key"):
         expand_grid(shipped("pour-discs"), {"contacts[0].rolling_frction": [0.5]}, 1, TINY)
@@ -76,13 +96,24 @@ def test_cli_checks_the_grid():
     app = typer.Typer()
     app.command()(sweep_command)
     app.command("other")(lambda: None)  # two commands, so the sweep is invoked by name as under `pavedem`
-    r = CliRunner().invoke(app, ["sweep-command", str(shipped("pour-discs")), "--vary", "rolling_friction=0.25,0.5",
-                                 "--vary", "size=5/8,8/11", "--seeds", "3", "--check",
-                                 *sum((["--set", o] for o in TINY), [])])
+    r = CliRunner().invoke(
+        app,
+        [
+            "sweep-command",
+            str(shipped("pour-discs")),
+            "--vary",
+            "rolling_friction=0.25,0.5",
+            "--vary",
+            "size=5/8,8/11",
+            "--seeds",
+            "3",
+            "--check",
+            *sum((["--set", o] for o in TINY), []),
+        ],
+    )
     assert r.exit_code == 0, r.output
     assert "12 valid points (12 distinct runs)" in r.output and "size -> particles.gradation" in r.output
-    r = CliRunner().invoke(app, ["sweep-command", str(shipped("pour-discs")), "--vary", "size=5/8,no-such",
-                                 "--check"])
+    r = CliRunner().invoke(app, ["sweep-command", str(shipped("pour-discs")), "--vary", "size=5/8,no-such", "--check"])
     assert r.exit_code == 2 and "gradation" in r.output and "no-such" in r.output
 
 
@@ -113,16 +144,23 @@ def test_sweep_on_two_workers_records_failures_and_reuses_points(tmp_path):
         assert r["solid_fraction"] == m["figures"]["solid_fraction"] and 0.5 < r["solid_fraction"] < 0.95
         assert r["fill.particles"] == 30 and r["bodies"] == 30
     table = pq.read_table(out / "points.parquet")
-    assert table.num_rows == 8 and {"rolling_friction", "seed", "status", "error", "solid_fraction"} <= set(table.column_names)
+    assert table.num_rows == 8 and {"rolling_friction", "seed", "status", "error", "solid_fraction"} <= set(
+        table.column_names
+    )
     assert (out / "points.csv").read_text().count("\n") == 9
-    summary = {(r["rolling_friction"], r["stages[0].max_seconds"]): r
-               for r in pq.read_table(out / "summary.parquet").to_pylist()}
+    summary = {
+        (r["rolling_friction"], r["stages[0].max_seconds"]): r
+        for r in pq.read_table(out / "summary.parquet").to_pylist()
+    }
     assert summary[(0.5, 3.0)]["completed"] == 2 and summary[(0.5, 0.06)]["completed"] == 0
     sf = [r["solid_fraction"] for r in done if r["rolling_friction"] == 0.5]
     assert summary[(0.5, 3.0)]["solid_fraction.mean"] == pytest.approx(sum(sf) / 2)
     manifest = json.loads((out / "sweep.json").read_text())
     assert manifest["counts"] == {"done": 4, "reused": 0, "failed": 4}
-    assert manifest["vary_paths"]["rolling_friction"] == ["contacts[0].rolling_friction", "contacts[1].rolling_friction"]
+    assert manifest["vary_paths"]["rolling_friction"] == [
+        "contacts[0].rolling_friction",
+        "contacts[1].rolling_friction",
+    ]
 
     assert manifest["figure"] == "figures/sweep.png" and (out / "figures" / "sweep.png").stat().st_size > 10_000
 
@@ -132,8 +170,9 @@ def test_sweep_on_two_workers_records_failures_and_reuses_points(tmp_path):
 
     stamps = {r["name"]: (Path(r["record"]) / "manifest.json").stat().st_mtime_ns for r in done}
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        again = sweep(shipped("pour-discs"), vary, 2, out, scheduler=cluster.scheduler_address, progress=False,
-                      overrides=TINY)
+        again = sweep(
+            shipped("pour-discs"), vary, 2, out, scheduler=cluster.scheduler_address, progress=False, overrides=TINY
+        )
     assert again.manifest["counts"] == {"done": 0, "reused": 4, "failed": 4}
     assert again.manifest["cluster"]["scheduler"] == cluster.scheduler_address
     assert again.manifest["cluster"]["local"] is False and again.manifest["cluster"]["workers"] == 1
@@ -141,7 +180,8 @@ def test_sweep_on_two_workers_records_failures_and_reuses_points(tmp_path):
         if r["name"] in stamps:
             assert r["status"] == "reused" and r["worker"] is None
             assert (Path(r["record"]) / "manifest.json").stat().st_mtime_ns == stamps[r["name"]]
-    assert {r["name"]: r["solid_fraction"] for r in again.points if r["status"] == "reused"} == \
-        {r["name"]: r["solid_fraction"] for r in done}
+    assert {r["name"]: r["solid_fraction"] for r in again.points if r["status"] == "reused"} == {
+        r["name"]: r["solid_fraction"] for r in done
+    }
     assert len([p for p in (out / "points").iterdir() if not p.name.startswith(".")]) == 4
     assert SweepRecord.load(out).table.num_rows == 8

@@ -23,12 +23,14 @@ from pavedem.shape.clump import (
 def rectangle(a: float, b: float, n_per_side: int = 40, centre=(0.0, 0.0), angle: float = 0.0) -> np.ndarray:
     t = np.linspace(0.0, 1.0, n_per_side, endpoint=False)
     z = np.zeros_like(t)
-    pts = np.vstack([
-        np.column_stack([-a / 2 + a * t, -b / 2 + z]),
-        np.column_stack([a / 2 + z, -b / 2 + b * t]),
-        np.column_stack([a / 2 - a * t, b / 2 + z]),
-        np.column_stack([-a / 2 + z, b / 2 - b * t]),
-    ])
+    pts = np.vstack(
+        [
+            np.column_stack([-a / 2 + a * t, -b / 2 + z]),
+            np.column_stack([a / 2 + z, -b / 2 + b * t]),
+            np.column_stack([a / 2 - a * t, b / 2 + z]),
+            np.column_stack([-a / 2 + z, b / 2 - b * t]),
+        ]
+    )
     c, s = np.cos(angle), np.sin(angle)
     return pts @ np.array([[c, s], [-s, c]]) + np.asarray(centre)
 
@@ -155,8 +157,13 @@ def test_bubble_pack_respects_radfactor_ratio_budget_and_target():
 
 @pytest.mark.parametrize(
     "kwargs, match",
-    [({"ratio": 1.2}, "ratio"), ({"distance": 180}, "distance"), ({"radfactor": 1.0}, "radfactor"),
-     ({"max_pebbles": 0}, "max_pebbles"), ({"target_coverage": 1.5}, "target_coverage")],
+    [
+        ({"ratio": 1.2}, "ratio"),
+        ({"distance": 180}, "distance"),
+        ({"radfactor": 1.0}, "radfactor"),
+        ({"max_pebbles": 0}, "max_pebbles"),
+        ({"target_coverage": 1.5}, "target_coverage"),
+    ],
 )
 def test_bubble_pack_parameters_are_validated(kwargs, match):
     with pytest.raises(ValueError, match=match):

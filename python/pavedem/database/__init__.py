@@ -21,8 +21,14 @@ Examples
 Generated particles of a GAN (analyse its images with ``pavedem images analyze`` first)::
 
     from pavedem.database import import_analysis, register_model
-    mid = register_model("aggregates.sqlite", "acwgan-gp-64", "aggregates.sqlite, source=generated",
-                         {"latent_dim": 128, "epochs": 200}, checkpoint_sha256)
+
+    mid = register_model(
+        "aggregates.sqlite",
+        "acwgan-gp-64",
+        "aggregates.sqlite, source=generated",
+        {"latent_dim": 128, "epochs": 200},
+        checkpoint_sha256,
+    )
     report = import_analysis("aggregates.sqlite", "gan_analysis/", source_override="gan", model_id=mid)
 
 Training silhouettes, by label (outlines in mm)::
@@ -41,13 +47,31 @@ import importlib
 from typing import Any
 
 _API = {
-    "APPLICATION_ID": "schema", "SCHEMA_VERSION": "schema", "DatabaseError": "schema",
-    "DuplicateImageError": "schema", "connect": "schema", "init_db": "schema",
-    "ImportReport": "store", "import_analysis": "store", "read_analysis": "store", "register_model": "store",
-    "CheckReport": "read", "DrawnClump": "read", "check_db": "read", "draw_templates": "read",
-    "get_particle": "read", "query": "read", "stats": "read",
-    "EXPORT_FORMATS": "exchange", "export": "exchange", "export_csv": "exchange", "export_json": "exchange", "export_gallery": "exchange",
-    "export_pfc2d": "exchange", "export_yade": "exchange", "import_json": "exchange",
+    "APPLICATION_ID": "schema",
+    "SCHEMA_VERSION": "schema",
+    "DatabaseError": "schema",
+    "DuplicateImageError": "schema",
+    "connect": "schema",
+    "init_db": "schema",
+    "ImportReport": "store",
+    "import_analysis": "store",
+    "read_analysis": "store",
+    "register_model": "store",
+    "CheckReport": "read",
+    "DrawnClump": "read",
+    "check_db": "read",
+    "draw_templates": "read",
+    "get_particle": "read",
+    "query": "read",
+    "stats": "read",
+    "EXPORT_FORMATS": "exchange",
+    "export": "exchange",
+    "export_csv": "exchange",
+    "export_json": "exchange",
+    "export_gallery": "exchange",
+    "export_pfc2d": "exchange",
+    "export_yade": "exchange",
+    "import_json": "exchange",
 }
 
 __all__ = sorted(_API)

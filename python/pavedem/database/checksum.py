@@ -29,16 +29,22 @@ def _digest(parts: Any) -> str:
 
 
 def _blob_hash(value: Any) -> str | None:
-    return hashlib.sha256(bytes(value)).hexdigest() if isinstance(value, (bytes, bytearray, memoryview)) else repr(value)
+    return (
+        hashlib.sha256(bytes(value)).hexdigest() if isinstance(value, (bytes, bytearray, memoryview)) else repr(value)
+    )
 
 
 def particle_checksum(con: sqlite3.Connection, particle_rowid: int) -> str | None:
     """Checksum of particle ``particle_rowid`` (the ``particles.id``) as stored; None if it does not exist."""
-    row = con.execute(f"SELECT {', '.join(PARTICLE_FIELDS)}, contour FROM particles WHERE id = ?", (particle_rowid,)).fetchone()
+    row = con.execute(
+        f"SELECT {', '.join(PARTICLE_FIELDS)}, contour FROM particles WHERE id = ?", (particle_rowid,)
+    ).fetchone()
     if row is None:
         return None
     values = [row[i] for i in range(len(PARTICLE_FIELDS))]
-    indices = con.execute("SELECT name, value FROM indices WHERE particle = ? ORDER BY name", (particle_rowid,)).fetchall()
+    indices = con.execute(
+        "SELECT name, value FROM indices WHERE particle = ? ORDER BY name", (particle_rowid,)
+    ).fetchall()
     return _digest(["particle", values, _blob_hash(row[len(PARTICLE_FIELDS)]), [[n, v] for n, v in indices]])
 
 
@@ -79,12 +85,16 @@ def verify_checksums(con: sqlite3.Connection, limit: int = 20) -> tuple[list[str
             bad += 1
             if len(problems) < limit:
                 what = "has no checksum" if stored is None else "does not match its checksum"
-                problems.append(f"particle {uuid}: stored content (labels, contour or indices) {what}; it was altered after import")
+                problems.append(
+                    f"particle {uuid}: stored content (labels, contour or indices) {what}; it was altered after import"
+                )
     cols = _template_columns(con)
     for tid, stored in con.execute("SELECT id, checksum FROM templates ORDER BY id").fetchall():
         if stored is None or template_checksum(con, tid, cols) != stored:
             bad += 1
             if len(problems) < limit:
                 what = "has no checksum" if stored is None else "does not match its checksum"
-                problems.append(f"template {tid}: stored content (pebbles or mass properties) {what}; it was altered after import")
+                problems.append(
+                    f"template {tid}: stored content (pebbles or mass properties) {what}; it was altered after import"
+                )
     return problems, bad

@@ -90,8 +90,12 @@ def init_cmd(file: Path = FILE) -> None:
 def import_cmd(
     file: Path = FILE,
     source: Path = typer.Argument(..., help="An `pavedem images analyze` output folder, or a JSON export."),
-    source_override: Optional[str] = typer.Option(None, "--source", help="Override every row's source: real | generated | gan."),
-    model_id: Optional[int] = typer.Option(None, help="Generating model id (see register_model); required for source gan."),
+    source_override: Optional[str] = typer.Option(
+        None, "--source", help="Override every row's source: real | generated | gan."
+    ),
+    model_id: Optional[int] = typer.Option(
+        None, help="Generating model id (see register_model); required for source gan."
+    ),
     on_duplicate: str = typer.Option("skip", help="An image already in the database: skip | refuse."),
     on_invalid: str = typer.Option("refuse", help="A row with a bad label or outline: refuse | skip."),
     method: List[str] = typer.Option(["bubblepack"], help="Template method(s): bubblepack | edt (repeatable)."),
@@ -110,31 +114,52 @@ def import_cmd(
         from pavedem.database.exchange import import_json
 
         counts = _run(lambda: import_json(file, source))
-        typer.echo(f"{file}: restored {counts.get('particles', 0)} particles and {counts.get('templates', 0)} templates from {source}")
+        typer.echo(
+            f"{file}: restored {counts.get('particles', 0)} particles and {counts.get('templates', 0)} templates from {source}"
+        )
         return
     from pavedem.database.store import import_analysis
 
     common = {"max_pebbles": max_pebbles, "target_coverage": target_coverage}
-    own = {"bubblepack": {"ratio": ratio, "distance": distance, "radfactor": radfactor}, "edt": {"div": div, "overlap": overlap}}
+    own = {
+        "bubblepack": {"ratio": ratio, "distance": distance, "radfactor": radfactor},
+        "edt": {"div": div, "overlap": overlap},
+    }
     specs = []
     for m in method:
         params = {k: v for k, v in {**common, **own.get(m, {})}.items() if v is not None}
         specs.append((m, params))
     report = _run(
         lambda: import_analysis(
-            file, source, source_override=source_override, model_id=model_id, on_duplicate=on_duplicate,  # type: ignore[arg-type]
-            templates=None if no_templates else specs, on_invalid=on_invalid, progress=progress,  # type: ignore[arg-type]
+            file,
+            source,
+            source_override=source_override,
+            model_id=model_id,
+            on_duplicate=on_duplicate,  # type: ignore[arg-type]
+            templates=None if no_templates else specs,
+            on_invalid=on_invalid,
+            progress=progress,  # type: ignore[arg-type]
             command="pavedem db import",
         )
     )
     if report.n_imported == 0 and not report.skipped_images:  # nothing new and nothing already there
         from pavedem.errors import NothingProcessedError
 
-        why = f"all {len(report.invalid_rows)} row(s) are invalid, e.g. {report.invalid_rows[0]}" if report.invalid_rows else "the particles table is empty"
-        raise NothingProcessedError(f"nothing was imported: {why}", source, "check the analysis folder (or re-run `pavedem images analyze`)")
-    typer.echo(f"{file}: imported {report.n_imported} particles, {report.n_templates} templates in {report.seconds:.1f} s")
+        why = (
+            f"all {len(report.invalid_rows)} row(s) are invalid, e.g. {report.invalid_rows[0]}"
+            if report.invalid_rows
+            else "the particles table is empty"
+        )
+        raise NothingProcessedError(
+            f"nothing was imported: {why}", source, "check the analysis folder (or re-run `pavedem images analyze`)"
+        )
+    typer.echo(
+        f"{file}: imported {report.n_imported} particles, {report.n_templates} templates in {report.seconds:.1f} s"
+    )
     if report.skipped_images:
-        typer.echo(f"skipped {report.n_skipped_duplicates} particles of {len(report.skipped_images)} image(s) already in the database")
+        typer.echo(
+            f"skipped {report.n_skipped_duplicates} particles of {len(report.skipped_images)} image(s) already in the database"
+        )
     if report.invalid_rows:
         typer.echo(f"skipped {len(report.invalid_rows)} invalid row(s):\n  " + "\n  ".join(report.invalid_rows[:10]))
     if report.fidelity:
@@ -199,9 +224,11 @@ def show_cmd(
     typer.echo(f"contour: {len(contour)} points (mm)")
     for t in templates:
         peb = t["pebbles"]
-        typer.echo(f"template {t['id']} ({t['method']}): {len(peb)} pebbles, coverage {t['coverage']:.4f}, "
-                   f"outside {t['outside_fraction']:.4f}, Hausdorff {t['hausdorff_mm']:.4g} mm, "
-                   f"area {t['area_mm2']:.6g} mm2, polar inertia {t['polar_inertia_mm4']:.6g} mm4")
+        typer.echo(
+            f"template {t['id']} ({t['method']}): {len(peb)} pebbles, coverage {t['coverage']:.4f}, "
+            f"outside {t['outside_fraction']:.4f}, Hausdorff {t['hausdorff_mm']:.4g} mm, "
+            f"area {t['area_mm2']:.6g} mm2, polar inertia {t['polar_inertia_mm4']:.6g} mm4"
+        )
         typer.echo(_table([{"x_mm": p[0], "y_mm": p[1], "r_mm": p[2]} for p in peb], ["x_mm", "y_mm", "r_mm"]))
     if plot is not None:
         from pavedem.shape.clump import principal_frame
@@ -216,7 +243,10 @@ def show_cmd(
 @db_app.command("query")
 def query_cmd(
     file: Path = FILE,
-    where: List[str] = typer.Option([], help="LABEL=VALUE[,VALUE] (repeatable); labels: source, mineral, size_class, abrasion, model_id, import_id, image."),
+    where: List[str] = typer.Option(
+        [],
+        help="LABEL=VALUE[,VALUE] (repeatable); labels: source, mineral, size_class, abrasion, model_id, import_id, image.",
+    ),
     range_: List[str] = typer.Option([], "--range", help="INDEX=LOW:HIGH inclusive, a side may be empty (repeatable)."),
     limit: int = typer.Option(0, help="At most this many rows (0: all)."),
     fmt: str = typer.Option("table", "--format", help="table | csv | json."),
@@ -243,10 +273,28 @@ def stats_cmd(file: Path = FILE, as_json: bool = typer.Option(False, "--json", h
     for label, counts in s["by_label"].items():
         typer.echo(f"{label}: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
     if s["indices"]:
-        typer.echo(_table([{"index": k, **v} for k, v in s["indices"].items()], ["index", "n", "mean", "std", "min", "median", "max"]))
+        typer.echo(
+            _table(
+                [{"index": k, **v} for k, v in s["indices"].items()],
+                ["index", "n", "mean", "std", "min", "median", "max"],
+            )
+        )
     if s["templates"]:
-        typer.echo(_table([{"method": k, **v} for k, v in s["templates"].items()],
-                          ["method", "n", "pebbles_mean", "pebbles_max", "coverage_min", "coverage_median", "outside_fraction_max", "hausdorff_rel_median"]))
+        typer.echo(
+            _table(
+                [{"method": k, **v} for k, v in s["templates"].items()],
+                [
+                    "method",
+                    "n",
+                    "pebbles_mean",
+                    "pebbles_max",
+                    "coverage_min",
+                    "coverage_median",
+                    "outside_fraction_max",
+                    "hausdorff_rel_median",
+                ],
+            )
+        )
 
 
 @db_app.command("export")
@@ -269,7 +317,9 @@ def check_cmd(file: Path = FILE) -> None:
     from pavedem.database.read import check_db
 
     report = _run(lambda: check_db(file))
-    typer.echo(f"{file}: schema version {report.schema_version}; " + ", ".join(f"{k} {v}" for k, v in report.counts.items()))
+    typer.echo(
+        f"{file}: schema version {report.schema_version}; " + ", ".join(f"{k} {v}" for k, v in report.counts.items())
+    )
     if report.ok:
         typer.echo("ok")
         return
@@ -277,5 +327,8 @@ def check_cmd(file: Path = FILE) -> None:
 
     for p in report.problems:
         typer.echo(f"problem: {p}", err=True)
-    raise RuntimeFailure(f"{len(report.problems)} problem(s) found, the first: {report.problems[0]}", file,
-                         "restore the file from a copy or a JSON export (`pavedem db import NEWFILE export.json`)")
+    raise RuntimeFailure(
+        f"{len(report.problems)} problem(s) found, the first: {report.problems[0]}",
+        file,
+        "restore the file from a copy or a JSON export (`pavedem db import NEWFILE export.json`)",
+    )

@@ -67,7 +67,13 @@ def demo_stage(out: Path, analysis_dir: Path, seed: int, quick: bool) -> dict[st
             for t in rec["templates"]:
                 if t["method"] == "bubblepack" or k < 6:
                     label = " ".join(str(v) for v in (rec["mineral"], rec["size_class"], rec["abrasion"]) if v)
-                    items.append((local, t["pebbles"], f"{label}\n{t['method']}: {t['n_pebbles']} pebbles, cov {t['coverage']:.3f}"))
+                    items.append(
+                        (
+                            local,
+                            t["pebbles"],
+                            f"{label}\n{t['method']}: {t['n_pebbles']} pebbles, cov {t['coverage']:.3f}",
+                        )
+                    )
         gallery = plot_templates(items, out / "template_gallery.png", ncols=6)
 
     with timings("stats"):
@@ -92,9 +98,12 @@ def demo_stage(out: Path, analysis_dir: Path, seed: int, quick: bool) -> dict[st
     }
     figures = {k: v for k, v in result.items() if k != "paths"}
     write_manifest(
-        out, "pavedem demo (database stage)", seed,
+        out,
+        "pavedem demo (database stage)",
+        seed,
         {"analysis_dir": str(analysis_dir), "quick": quick, "methods": methods},
-        timings, extra={"results": figures, "paths": {k: str(v) for k, v in result["paths"].items()}},
+        timings,
+        extra={"results": figures, "paths": {k: str(v) for k, v in result["paths"].items()}},
     )
     return result
 
@@ -115,10 +124,12 @@ def _stats_table(db: Path, path: Path) -> Path:
     con = connect(db, migrate=False)
     try:
         names = [r[0] for r in con.execute("SELECT DISTINCT name FROM indices ORDER BY name")]
-        wanted = [n for n in ("ga", "form2d", "aspect_ratio", "circularity", "sieve_size_mm") if n in names] or names[:4]
+        wanted = [n for n in ("ga", "form2d", "aspect_ratio", "circularity", "sieve_size_mm") if n in names] or names[
+            :4
+        ]
         means = ", ".join(
             f"(SELECT avg(x.value) FROM indices x JOIN particles q ON q.id = x.particle WHERE x.name = '{n}' "
-            f"AND q.mineral IS p.mineral AND q.size_class IS p.size_class AND q.abrasion IS p.abrasion) AS \"{n}\""
+            f'AND q.mineral IS p.mineral AND q.size_class IS p.size_class AND q.abrasion IS p.abrasion) AS "{n}"'
             for n in wanted
         )
         rows = con.execute(
@@ -128,12 +139,24 @@ def _stats_table(db: Path, path: Path) -> Path:
             "FROM particles p LEFT JOIN templates t ON t.particle = p.id AND t.method = 'bubblepack' "
             "GROUP BY p.mineral, p.size_class, p.abrasion"
         ).fetchall()
-        rows.sort(key=lambda r: (str(r["mineral"]), _size_key(r["size_class"]), r["abrasion"] != "before", str(r["abrasion"])))
+        rows.sort(
+            key=lambda r: (str(r["mineral"]), _size_key(r["size_class"]), r["abrasion"] != "before", str(r["abrasion"]))
+        )
     finally:
         con.close()
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    cols = ["mineral", "size_class", "abrasion", "n_particles", *wanted, "pebbles_mean", "coverage_min", "coverage_mean", "outside_fraction_max"]
+    cols = [
+        "mineral",
+        "size_class",
+        "abrasion",
+        "n_particles",
+        *wanted,
+        "pebbles_mean",
+        "coverage_min",
+        "coverage_mean",
+        "outside_fraction_max",
+    ]
     w.writerow(cols)
     for r in rows:
         w.writerow(["" if r[c] is None else (f"{r[c]:.6g}" if isinstance(r[c], float) else r[c]) for c in cols])

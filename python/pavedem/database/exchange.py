@@ -26,7 +26,14 @@ from pavedem.database.store import blob, unblob
 from pavedem.manifest import atomic_write_text
 
 __all__ = [
-    "EXPORT_FORMATS", "export", "export_csv", "export_gallery", "export_json", "export_pfc2d", "export_yade", "import_json",
+    "EXPORT_FORMATS",
+    "export",
+    "export_csv",
+    "export_gallery",
+    "export_json",
+    "export_pfc2d",
+    "export_yade",
+    "import_json",
 ]
 
 JSON_FORMAT = "pavedem-aggregate-database"
@@ -75,7 +82,9 @@ def import_json(db_path: str | Path, json_path: str | Path) -> dict[str, int]:
     try:
         version = int(doc.get("schema_version", -1))
     except (TypeError, ValueError):
-        raise DatabaseError(f"{json_path}: schema_version must be a whole number; got {doc.get('schema_version')!r}") from None
+        raise DatabaseError(
+            f"{json_path}: schema_version must be a whole number; got {doc.get('schema_version')!r}"
+        ) from None
     if version > SCHEMA_VERSION:
         raise DatabaseError(
             f"{json_path} is from schema version {doc['schema_version']}, newer than this pavedem's "
@@ -84,11 +93,16 @@ def import_json(db_path: str | Path, json_path: str | Path) -> dict[str, int]:
     for table in _TABLES:
         rows = doc.get(table, [])
         if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
-            raise DatabaseError(f"{json_path} is not a well-formed pavedem database export ({table!r} must be a list of rows)")
+            raise DatabaseError(
+                f"{json_path} is not a well-formed pavedem database export ({table!r} must be a list of rows)"
+            )
     counts = {}
     try:
         with removed_if_failed(db_path), transaction(db_path) as con:
-            if con.execute("SELECT count(*) FROM particles").fetchone()[0] or con.execute("SELECT count(*) FROM imports").fetchone()[0]:
+            if (
+                con.execute("SELECT count(*) FROM particles").fetchone()[0]
+                or con.execute("SELECT count(*) FROM imports").fetchone()[0]
+            ):
                 raise DatabaseError(f"{db_path} is not empty; restore a JSON export into a new database file")
             for table in _TABLES:
                 rows = doc.get(table, [])
@@ -105,7 +119,9 @@ def import_json(db_path: str | Path, json_path: str | Path) -> dict[str, int]:
                         if tab == table:
                             vals[cols.index(col)] = blob(d[col])
                     values.append(vals)
-                con.executemany(f"INSERT INTO {table} ({', '.join(cols)}) VALUES ({', '.join('?' * len(cols))})", values)
+                con.executemany(
+                    f"INSERT INTO {table} ({', '.join(cols)}) VALUES ({', '.join('?' * len(cols))})", values
+                )
             fill_checksums(con)  # rows of an export from schema version 1 have none
     except sqlite3.Error as exc:
         raise DatabaseError(f"{json_path} does not fit the database schema ({exc}); nothing was imported") from None
@@ -130,8 +146,28 @@ def export_csv(db_path: str | Path, out: str | Path, method: str = "bubblepack")
     con = connect(db_path, readonly=True)
     try:
         names = [r[0] for r in con.execute("SELECT DISTINCT name FROM indices ORDER BY name")]
-        tcols = ["n_pebbles", "coverage", "outside_fraction", "hausdorff_rel", "d_circumscribed_mm", "area_mm2", "polar_inertia_mm4"]
-        head = ["uuid", "image", "image_sha256", "particle_id", "source", "model_id", "mineral", "size_class", "abrasion", "sieve_mm", "mm_per_px"]
+        tcols = [
+            "n_pebbles",
+            "coverage",
+            "outside_fraction",
+            "hausdorff_rel",
+            "d_circumscribed_mm",
+            "area_mm2",
+            "polar_inertia_mm4",
+        ]
+        head = [
+            "uuid",
+            "image",
+            "image_sha256",
+            "particle_id",
+            "source",
+            "model_id",
+            "mineral",
+            "size_class",
+            "abrasion",
+            "sieve_mm",
+            "mm_per_px",
+        ]
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(head + names + [f"template_{c}" for c in tcols])
@@ -173,7 +209,9 @@ def export_pfc2d(db_path: str | Path, out: str | Path, method: str = "bubblepack
         for r in _templates(con, method):
             peb = unblob(r["pebbles"], 3) * 1e-3
             name = "pd_" + r["uuid"].replace("-", "")[:12]
-            lines.append(f"; particle {r['uuid']}  coverage {r['coverage']:.4f}  circumscribed diameter {r['d_circumscribed_mm']:.6g} mm")
+            lines.append(
+                f"; particle {r['uuid']}  coverage {r['coverage']:.4f}  circumscribed diameter {r['d_circumscribed_mm']:.6g} mm"
+            )
             lines.append(f"clump template create name '{name}' ...")
             lines.append(f"    pebbles {len(peb)} ...")
             lines.extend(f"        {p[2]:.17g} {p[0]:.17g} {p[1]:.17g} ..." for p in peb)

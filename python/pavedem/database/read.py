@@ -71,7 +71,9 @@ def _filters(
         if not cond:
             continue
         if sub:
-            clauses.append(f"EXISTS (SELECT 1 FROM indices x WHERE x.particle = p.id AND x.name = ? AND {' AND '.join(cond)})")
+            clauses.append(
+                f"EXISTS (SELECT 1 FROM indices x WHERE x.particle = p.id AND x.name = ? AND {' AND '.join(cond)})"
+            )
             args.append(name)
         else:
             clauses.append(" AND ".join(cond))
@@ -81,12 +83,24 @@ def _filters(
 
 def _particle_dict(con: sqlite3.Connection, row: sqlite3.Row, contour: bool) -> dict[str, Any]:
     rec = {
-        "uuid": row["uuid"], "image": row["image_name"], "image_sha256": row["image_sha256"],
-        "particle_id": row["particle_id"], "contour_key": row["contour_key"], "source": row["source"],
-        "model_id": row["model_id"], "mineral": row["mineral"], "size_class": row["size_class"],
-        "abrasion": row["abrasion"], "sieve_mm": row["sieve_mm"], "mm_per_px": row["mm_per_px"],
-        "import_id": row["import_id"], "extra": json.loads(row["extra"]),
-        "indices": {r[0]: r[1] for r in con.execute("SELECT name, value FROM indices WHERE particle = ? ORDER BY name", (row["id"],))},
+        "uuid": row["uuid"],
+        "image": row["image_name"],
+        "image_sha256": row["image_sha256"],
+        "particle_id": row["particle_id"],
+        "contour_key": row["contour_key"],
+        "source": row["source"],
+        "model_id": row["model_id"],
+        "mineral": row["mineral"],
+        "size_class": row["size_class"],
+        "abrasion": row["abrasion"],
+        "sieve_mm": row["sieve_mm"],
+        "mm_per_px": row["mm_per_px"],
+        "import_id": row["import_id"],
+        "extra": json.loads(row["extra"]),
+        "indices": {
+            r[0]: r[1]
+            for r in con.execute("SELECT name, value FROM indices WHERE particle = ? ORDER BY name", (row["id"],))
+        },
     }
     if contour:
         rec["contour"] = unblob(row["contour"], 2)
@@ -185,7 +199,10 @@ def stats(db_path: str | Path) -> dict[str, Any]:
             for t in ("particles", "images", "models", "imports", "templates")
         }
         out["by_label"] = {
-            lab: {str(r[0]): int(r[1]) for r in con.execute(f"SELECT {lab}, count(*) FROM particles GROUP BY {lab} ORDER BY {lab}")}
+            lab: {
+                str(r[0]): int(r[1])
+                for r in con.execute(f"SELECT {lab}, count(*) FROM particles GROUP BY {lab} ORDER BY {lab}")
+            }
             for lab in ("source", "mineral", "size_class", "abrasion")
         }
         values: dict[str, list[float]] = {}
@@ -193,8 +210,12 @@ def stats(db_path: str | Path) -> dict[str, Any]:
             values.setdefault(name, []).append(value)
         out["indices"] = {
             name: {
-                "n": len(v), "mean": float(np.mean(v)), "std": float(np.std(v)), "min": float(np.min(v)),
-                "median": float(np.median(v)), "max": float(np.max(v)),
+                "n": len(v),
+                "mean": float(np.mean(v)),
+                "std": float(np.std(v)),
+                "min": float(np.min(v)),
+                "median": float(np.median(v)),
+                "max": float(np.max(v)),
             }
             for name, v in sorted(values.items())
         }
@@ -208,9 +229,13 @@ def stats(db_path: str | Path) -> dict[str, Any]:
                 dtype=float,
             )
             out["templates"][method] = {
-                "n": len(t), "pebbles_mean": float(t[:, 0].mean()), "pebbles_max": int(t[:, 0].max()),
-                "coverage_min": float(t[:, 1].min()), "coverage_median": float(np.median(t[:, 1])),
-                "outside_fraction_max": float(t[:, 2].max()), "hausdorff_rel_median": float(np.median(t[:, 3])),
+                "n": len(t),
+                "pebbles_mean": float(t[:, 0].mean()),
+                "pebbles_max": int(t[:, 0].max()),
+                "coverage_min": float(t[:, 1].min()),
+                "coverage_median": float(np.median(t[:, 1])),
+                "outside_fraction_max": float(t[:, 2].max()),
+                "hausdorff_rel_median": float(np.median(t[:, 3])),
             }
         return out
     finally:
@@ -254,10 +279,18 @@ def check_db(db_path: str | Path) -> CheckReport:
             problems.extend(f"foreign key: row {r[1]} of {r[0]} points to a missing {r[2]} row" for r in fk[:20])
             for table in ("particles", "templates", "images", "models", "imports", "indices"):
                 counts[table] = int(con.execute(f"SELECT count(*) FROM {table}").fetchone()[0])
-            for r in con.execute("SELECT uuid, n_points, length(contour) AS n FROM particles WHERE length(contour) != n_points * 16 OR n_points < 3"):
-                problems.append(f"particle {r['uuid']}: contour blob of {r['n']} bytes does not hold {r['n_points']} points")
-            for r in con.execute("SELECT id, n_pebbles, length(pebbles) AS n FROM templates WHERE length(pebbles) != n_pebbles * 24 OR n_pebbles < 1"):
-                problems.append(f"template {r['id']}: pebble blob of {r['n']} bytes does not hold {r['n_pebbles']} pebbles")
+            for r in con.execute(
+                "SELECT uuid, n_points, length(contour) AS n FROM particles WHERE length(contour) != n_points * 16 OR n_points < 3"
+            ):
+                problems.append(
+                    f"particle {r['uuid']}: contour blob of {r['n']} bytes does not hold {r['n_points']} points"
+                )
+            for r in con.execute(
+                "SELECT id, n_pebbles, length(pebbles) AS n FROM templates WHERE length(pebbles) != n_pebbles * 24 OR n_pebbles < 1"
+            ):
+                problems.append(
+                    f"template {r['id']}: pebble blob of {r['n']} bytes does not hold {r['n_pebbles']} pebbles"
+                )
             for r in con.execute("SELECT id, pebbles FROM templates WHERE length(pebbles) % 24 = 0"):
                 peb = unblob(r["pebbles"], 3)
                 if not (np.all(np.isfinite(peb)) and np.all(peb[:, 2] > 0)):
@@ -267,7 +300,9 @@ def check_db(db_path: str | Path) -> CheckReport:
                 problems.extend(sums)
                 if n_bad > len(sums):
                     problems.append(f"... {n_bad - len(sums)} more rows do not match their checksums")
-            bad = con.execute("SELECT count(*) FROM particles p LEFT JOIN templates t ON t.particle = p.id WHERE t.id IS NULL").fetchone()[0]
+            bad = con.execute(
+                "SELECT count(*) FROM particles p LEFT JOIN templates t ON t.particle = p.id WHERE t.id IS NULL"
+            ).fetchone()[0]
             if bad:
                 counts["particles_without_template"] = int(bad)
         except sqlite3.DatabaseError as exc:
@@ -398,8 +433,12 @@ def draw_templates(
             pebbles[:, :2] = pebbles[:, :2] @ np.array([[c, sn], [-sn, c]])
         out.append(
             DrawnClump(
-                uuid=r["uuid"], size_m=float(size) * 1e-3, scale=s, pebbles=pebbles,
-                area=r["area_mm2"] * m * m, polar_inertia=r["polar_inertia_mm4"] * m**4,
+                uuid=r["uuid"],
+                size_m=float(size) * 1e-3,
+                scale=s,
+                pebbles=pebbles,
+                area=r["area_mm2"] * m * m,
+                polar_inertia=r["polar_inertia_mm4"] * m**4,
                 labels={k2: r[k2] for k2 in ("source", "mineral", "size_class", "abrasion")},
             )
         )

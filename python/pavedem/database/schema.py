@@ -215,7 +215,9 @@ def removed_if_failed(path: str | Path) -> Iterator[None]:
         raise
 
 
-def connect(path: str | Path, *, create: bool = False, migrate: bool = True, readonly: bool = False) -> sqlite3.Connection:
+def connect(
+    path: str | Path, *, create: bool = False, migrate: bool = True, readonly: bool = False
+) -> sqlite3.Connection:
     """Open a pavedem database safely.
 
     Parameters

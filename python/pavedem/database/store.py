@@ -28,8 +28,16 @@ SOURCES = ("real", "generated", "gan")
 ABRASION = ("before", "after")
 #: Columns of an analysis row that are labels or bookkeeping, not shape indices.
 LABEL_COLUMNS = (
-    "image", "particle_id", "contour_key", "source", "mineral", "size_class", "abrasion",
-    "mm_per_px", "image_sha256", "model_id",
+    "image",
+    "particle_id",
+    "contour_key",
+    "source",
+    "mineral",
+    "size_class",
+    "abrasion",
+    "mm_per_px",
+    "image_sha256",
+    "model_id",
 )
 #: Index column giving the particle's 2D sieve size (mm), written by :mod:`pavedem.shape`.
 SIEVE_COLUMN = "sieve_size_mm"
@@ -140,7 +148,15 @@ def _read_table(folder: Path) -> list[dict[str, Any]]:
 
 #: Text columns of ``particles.csv`` (every other column is a number, or empty where undefined).
 TEXT_COLUMNS = (
-    "image", "contour_key", "source", "mineral", "size_class", "abrasion", "image_sha256", "form2d_class", "ga_class",
+    "image",
+    "contour_key",
+    "source",
+    "mineral",
+    "size_class",
+    "abrasion",
+    "image_sha256",
+    "form2d_class",
+    "ga_class",
 )
 
 
@@ -165,7 +181,9 @@ def _read_csv_table(csv_path: Path) -> list[dict[str, Any]]:
     except csv.Error as exc:
         raise DatabaseError(f"is not a valid CSV table ({exc})", csv_path, "re-run `pavedem images analyze`") from None
     if len(set(header)) != len(header) or any(not (h or "").strip() for h in header):
-        raise DatabaseError("the header has empty or repeated column names", csv_path, "re-run `pavedem images analyze`")
+        raise DatabaseError(
+            "the header has empty or repeated column names", csv_path, "re-run `pavedem images analyze`"
+        )
     for i, row in enumerate(rows, start=1):
         if None in row or any(v is None for v in row.values()):
             raise DatabaseError(
@@ -299,7 +317,8 @@ def _numeric_columns(table: list[dict[str, Any]]) -> set[str]:
     """Columns holding numbers in every row where they are not missing (and in at least one): the indices."""
     names = {k for rec in table for k in rec} - set(LABEL_COLUMNS)
     return {
-        n for n in names
+        n
+        for n in names
         if any(_is_number(rec.get(n)) for rec in table)
         and all(_missing(rec.get(n)) or _is_number(rec.get(n)) for rec in table)
     }
@@ -320,7 +339,9 @@ def _validate_row(rec, npz, keys, seen, source_override, numeric, validate_outli
         raise ValueError(f"particle_id must be an integer; got {pid!r}")
     source = source_override or rec.get("source")
     if source not in SOURCES:
-        raise ValueError(f"source must be one of {SOURCES}; got {source!r} (fill the column or pass source_override / --source)")
+        raise ValueError(
+            f"source must be one of {SOURCES}; got {source!r} (fill the column or pass source_override / --source)"
+        )
     abrasion = None if _missing(rec.get("abrasion")) else str(rec.get("abrasion"))
     if abrasion is not None and abrasion not in ABRASION:
         raise ValueError(f"abrasion must be 'before', 'after' or empty; got {abrasion!r}")
@@ -406,11 +427,27 @@ def particle_uuid(image_sha256: str, contour_key: str) -> str:
 def _template_row(particle: int, tpl: Any) -> tuple:
     f = tpl.fidelity
     return (
-        particle, tpl.method, json.dumps(tpl.params, sort_keys=True), len(tpl.pebbles), blob(tpl.pebbles),
-        tpl.area, tpl.polar_inertia, float(tpl.centroid[0]), float(tpl.centroid[1]), tpl.angle,
-        tpl.sizes["circumscribed"], tpl.sizes["equivalent"], tpl.sizes["feret_min"], tpl.sizes["feret_max"],
-        f["coverage"], f["outside_fraction"], f["outside_area"], f["hausdorff"], f["hausdorff_rel"],
-        f["area_ratio"], f["inertia_ratio"],
+        particle,
+        tpl.method,
+        json.dumps(tpl.params, sort_keys=True),
+        len(tpl.pebbles),
+        blob(tpl.pebbles),
+        tpl.area,
+        tpl.polar_inertia,
+        float(tpl.centroid[0]),
+        float(tpl.centroid[1]),
+        tpl.angle,
+        tpl.sizes["circumscribed"],
+        tpl.sizes["equivalent"],
+        tpl.sizes["feret_min"],
+        tpl.sizes["feret_max"],
+        f["coverage"],
+        f["outside_fraction"],
+        f["outside_area"],
+        f["hausdorff"],
+        f["hausdorff_rel"],
+        f["area_ratio"],
+        f["inertia_ratio"],
     )
 
 
@@ -534,7 +571,9 @@ def import_analysis(
             )
         rows = [r for r in rows if r.image_sha256 not in existing]
         if not rows:
-            return ImportReport(Path(db_path), None, 0, 0, skipped_images, len(dup_rows), invalid, time.perf_counter() - t0)
+            return ImportReport(
+                Path(db_path), None, 0, 0, skipped_images, len(dup_rows), invalid, time.perf_counter() - t0
+            )
         config = {
             "analysis_dir": str(Path(analysis_dir).resolve()),
             "source_override": source_override,
@@ -548,9 +587,14 @@ def import_analysis(
                 "INSERT INTO imports (command, pavedem_version, created_utc, source_path, source_manifest, config, "
                 "n_particles, n_skipped) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
                 (
-                    command, __version__, utc_now(), str(Path(analysis_dir).resolve()),
+                    command,
+                    __version__,
+                    utc_now(),
+                    str(Path(analysis_dir).resolve()),
                     None if manifest is None else json.dumps(manifest, sort_keys=True),
-                    json.dumps(config, sort_keys=True), len(rows), len(dup_rows) + len(invalid),
+                    json.dumps(config, sort_keys=True),
+                    len(rows),
+                    len(dup_rows) + len(invalid),
                 ),
             ).lastrowid
         )
@@ -570,9 +614,20 @@ def import_analysis(
                     "mineral, size_class, abrasion, sieve_mm, mm_per_px, n_points, contour, extra) "
                     "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                     (
-                        particle_uuid(row.image_sha256, row.contour_key), image_ids[row.image_sha256], import_id,
-                        row.particle_id, row.contour_key, row.source, model_id, row.mineral, row.size_class,
-                        row.abrasion, sieve, row.mm_per_px, len(row.contour), blob(row.contour),
+                        particle_uuid(row.image_sha256, row.contour_key),
+                        image_ids[row.image_sha256],
+                        import_id,
+                        row.particle_id,
+                        row.contour_key,
+                        row.source,
+                        model_id,
+                        row.mineral,
+                        row.size_class,
+                        row.abrasion,
+                        sieve,
+                        row.mm_per_px,
+                        len(row.contour),
+                        blob(row.contour),
                         json.dumps(row.extra, sort_keys=True),
                     ),
                 ).lastrowid
@@ -583,8 +638,10 @@ def import_analysis(
             )
             for method, params in methods:
                 tpl = make_template(row.contour, method, **params)
-                con.execute(f"INSERT INTO templates ({TEMPLATE_COLUMNS}) VALUES ({', '.join('?' * 21)})",
-                            _template_row(pid, tpl))
+                con.execute(
+                    f"INSERT INTO templates ({TEMPLATE_COLUMNS}) VALUES ({', '.join('?' * 21)})",
+                    _template_row(pid, tpl),
+                )
                 fids.append(tpl.fidelity)
         fill_checksums(con)  # of the rows just written (the others have theirs)
     fidelity = {}

@@ -23,7 +23,9 @@ MINERALS = ("basalt", "greywacke")
 SIZE_CLASSES = ("5.6-8", "8-11.2")
 
 
-def synthetic_outlines(n: int, seed: int, size_mm: tuple[float, float] = (4.0, 16.0), n_points: int = 240) -> list[np.ndarray]:
+def synthetic_outlines(
+    n: int, seed: int, size_mm: tuple[float, float] = (4.0, 16.0), n_points: int = 240
+) -> list[np.ndarray]:
     """Angular aggregate-like outlines (mm, CCW, first point not repeated).
 
     Parameters
@@ -54,8 +56,14 @@ def synthetic_outlines(n: int, seed: int, size_mm: tuple[float, float] = (4.0, 1
             proj = np.asarray(poly.exterior.coords) @ normal
             d = proj.min() + rng.uniform(0.75, 0.95) * (proj.max() - proj.min())
             tangent = np.array([-normal[1], normal[0]])
-            half = np.array([d * normal + 10 * tangent, d * normal - 10 * tangent,
-                             (d - 20) * normal - 10 * tangent, (d - 20) * normal + 10 * tangent])
+            half = np.array(
+                [
+                    d * normal + 10 * tangent,
+                    d * normal - 10 * tangent,
+                    (d - 20) * normal - 10 * tangent,
+                    (d - 20) * normal + 10 * tangent,
+                ]
+            )
             cut = poly.intersection(shapely.Polygon(half))
             if cut.geom_type == "Polygon" and cut.area > 0.5 * poly.area:
                 poly = cut
@@ -71,7 +79,11 @@ def labelled_outlines(n: int, seed: int) -> tuple[list[np.ndarray], list[dict[st
     """:func:`synthetic_outlines` with labels cycling through two minerals, two size classes and both
     abrasion states (for :func:`write_analysis_dir`)."""
     labels = [
-        {"mineral": MINERALS[i % 2], "size_class": SIZE_CLASSES[(i // 2) % 2], "abrasion": ("before", "after")[(i // 4) % 2]}
+        {
+            "mineral": MINERALS[i % 2],
+            "size_class": SIZE_CLASSES[(i // 2) % 2],
+            "abrasion": ("before", "after")[(i // 4) % 2],
+        }
         for i in range(n)
     ]
     return synthetic_outlines(n, seed=seed), labels
@@ -85,8 +97,11 @@ def _indices(c: np.ndarray) -> dict[str, float]:
     except ValueError:  # a deliberately broken outline (tests of bad input): no indices
         return {k: float("nan") for k in ("area_mm2", "perimeter_mm", "circularity", "aspect_ratio")}
     per = float(np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1).sum())
-    ev = np.linalg.eigvalsh(np.array([[props.second_moments[0], props.second_moments[2]],
-                                      [props.second_moments[2], props.second_moments[1]]]))
+    ev = np.linalg.eigvalsh(
+        np.array(
+            [[props.second_moments[0], props.second_moments[2]], [props.second_moments[2], props.second_moments[1]]]
+        )
+    )
     return {
         "area_mm2": props.area,
         "perimeter_mm": per,
@@ -141,11 +156,21 @@ def write_analysis_dir(
             key = f"{Path(image).stem}:{pid}"
             contours[key] = np.asarray(outlines[i], dtype=np.float64)
             lab = {"source": "generated", "mineral": None, "size_class": None, "abrasion": None, **labels[i]}
-            rows.append({
-                "image": image, "particle_id": pid, "contour_key": key, "source": lab.pop("source"),
-                "mineral": lab.pop("mineral"), "size_class": lab.pop("size_class"), "abrasion": lab.pop("abrasion"),
-                "mm_per_px": mm_per_px, "image_sha256": h.hexdigest(), **_indices(contours[key]), **lab,
-            })
+            rows.append(
+                {
+                    "image": image,
+                    "particle_id": pid,
+                    "contour_key": key,
+                    "source": lab.pop("source"),
+                    "mineral": lab.pop("mineral"),
+                    "size_class": lab.pop("size_class"),
+                    "abrasion": lab.pop("abrasion"),
+                    "mm_per_px": mm_per_px,
+                    "image_sha256": h.hexdigest(),
+                    **_indices(contours[key]),
+                    **lab,
+                }
+            )
     table = pa.Table.from_pylist(rows)
     pq.write_table(table, out / "particles.parquet")
     import csv
@@ -156,6 +181,11 @@ def write_analysis_dir(
         for r in rows:
             w.writerow({k: ("" if v is None else repr(v) if isinstance(v, float) else v) for k, v in r.items()})
     np.savez(out / "contours.npz", **contours)
-    write_manifest(out, "pavedem.database.testing.write_analysis_dir", None, {"n": len(rows), "tag": tag},
-                   extra={"note": json.dumps("synthetic analysis folder for tests")})
+    write_manifest(
+        out,
+        "pavedem.database.testing.write_analysis_dir",
+        None,
+        {"n": len(rows), "tag": tag},
+        extra={"note": json.dumps("synthetic analysis folder for tests")},
+    )
     return out

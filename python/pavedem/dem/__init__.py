@@ -11,7 +11,19 @@ from pavedem.dem.output import FrameWriter, write_csv, write_hdf5
 from pavedem.dem.world import SimulationError, SnapshotError, World, place_discs
 
 __all__ = [
-    "World", "ContactModel", "SimulationError", "SnapshotError", "place_discs",
-    "Velocity", "Position", "Servo", "TimeFn", "Constant", "Sine", "PiecewiseLinear",
-    "FrameWriter", "write_csv", "write_hdf5",
+    "World",
+    "ContactModel",
+    "SimulationError",
+    "SnapshotError",
+    "place_discs",
+    "Velocity",
+    "Position",
+    "Servo",
+    "TimeFn",
+    "Constant",
+    "Sine",
+    "PiecewiseLinear",
+    "FrameWriter",
+    "write_csv",
+    "write_hdf5",
 ]

@@ -61,8 +61,9 @@ class ContactModel(BaseModel):
     def paper_table1(cls, pair: str = "aggregate-aggregate", rolling_friction: float = 0.0) -> "ContactModel":
         """The paper's Table 1: E = 55 GPa, kratio 2.0, damping ratio 0.2, friction 0.7 (0.5 at boundaries)."""
         friction = {"aggregate-aggregate": 0.7, "aggregate-wall": 0.5}[pair]
-        return cls(emod=55e9, kratio=2.0, damping_n=0.2, damping_s=0.2, friction=friction,
-                   rolling_friction=rolling_friction)
+        return cls(
+            emod=55e9, kratio=2.0, damping_n=0.2, damping_s=0.2, friction=friction, rolling_friction=rolling_friction
+        )
 
     def core_args(self) -> tuple:
         if self.kn is not None:
@@ -73,5 +74,11 @@ class ContactModel(BaseModel):
             damp = ("mass", float(self.gamma_n), float(self.gamma_t))
         else:
             damp = ("critical", float(self.damping_n), float(self.damping_s))
-        return (*stiff, *damp, float(self.friction), float(self.rolling_friction), bool(self.no_tension),
-                bool(self.slip_cut))
+        return (
+            *stiff,
+            *damp,
+            float(self.friction),
+            float(self.rolling_friction),
+            bool(self.no_tension),
+            bool(self.slip_cut),
+        )

@@ -80,11 +80,20 @@ def pour_discs(out: Path, seed: int, n: int, threads: int | None = None) -> dict
         "particle_steps_per_s": n * w.step / timings.seconds["run"],
         "threads": w.threads,
     }
-    write_manifest(out, "pavedem demo (dem pour)", seed,
-                   {"n": n, "width_m": width, "t_end_s": t_end, "contact": agg.model_dump(), "wall": wall.model_dump()},
-                   timings, extra={"figures": figures})
-    figures["paths"] = {"png": str(png), "timeseries_csv": str(out / "timeseries.csv"),
-                        "pvd": str(out / "frames" / "particles.pvd"), "snapshot": str(out / "final.snapshot")}
+    write_manifest(
+        out,
+        "pavedem demo (dem pour)",
+        seed,
+        {"n": n, "width_m": width, "t_end_s": t_end, "contact": agg.model_dump(), "wall": wall.model_dump()},
+        timings,
+        extra={"figures": figures},
+    )
+    figures["paths"] = {
+        "png": str(png),
+        "timeseries_csv": str(out / "timeseries.csv"),
+        "pvd": str(out / "frames" / "particles.pvd"),
+        "snapshot": str(out / "final.snapshot"),
+    }
     return figures
 
 
@@ -99,8 +108,17 @@ def draw_world(w: World, path: Path, title: str = "", chains: bool = True) -> Pa
     el = w.elements
     fig, ax = plt.subplots(figsize=(10, 6), dpi=120)
     d = 2 * el[:, 2]
-    coll = EllipseCollection(d, d, np.zeros(len(el)), units="xy", offsets=el[:, :2], offset_transform=ax.transData,
-                             cmap="YlOrBr", edgecolors="0.3", linewidths=0.2)
+    coll = EllipseCollection(
+        d,
+        d,
+        np.zeros(len(el)),
+        units="xy",
+        offsets=el[:, :2],
+        offset_transform=ax.transData,
+        cmap="YlOrBr",
+        edgecolors="0.3",
+        linewidths=0.2,
+    )
     coll.set_array(el[:, 2] * 1e3)
     ax.add_collection(coll)
     fig.colorbar(coll, ax=ax, label="radius [mm]", shrink=0.7)

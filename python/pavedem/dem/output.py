@@ -37,18 +37,22 @@ def _vtu(points: np.ndarray, point_data: Mapping[str, np.ndarray], cells: list[n
     types = np.full(len(cells), cell_type, dtype=np.uint8)
 
     head = io.StringIO()
-    head.write('<?xml version="1.0"?>\n<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" '
-               'header_type="UInt64">\n<UnstructuredGrid>\n')
+    head.write(
+        '<?xml version="1.0"?>\n<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" '
+        'header_type="UInt64">\n<UnstructuredGrid>\n'
+    )
     head.write(f'<Piece NumberOfPoints="{n}" NumberOfCells="{len(cells)}">\n<PointData>\n')
     for name, arr in point_data.items():
         arr = np.asarray(arr)
         vtype = {np.dtype("float64"): "Float64", np.dtype("int64"): "Int64"}[arr.dtype]
         comps = 1 if arr.ndim == 1 else arr.shape[1]
-        head.write(f'<DataArray type="{vtype}" Name="{name}" NumberOfComponents="{comps}" format="appended" '
-                   f'offset="{add(arr)}"/>\n')
-    head.write('</PointData>\n<Points>\n')
+        head.write(
+            f'<DataArray type="{vtype}" Name="{name}" NumberOfComponents="{comps}" format="appended" '
+            f'offset="{add(arr)}"/>\n'
+        )
+    head.write("</PointData>\n<Points>\n")
     head.write(f'<DataArray type="Float64" NumberOfComponents="3" format="appended" offset="{add(pts3)}"/>\n')
-    head.write('</Points>\n<Cells>\n')
+    head.write("</Points>\n<Cells>\n")
     head.write(f'<DataArray type="Int64" Name="connectivity" format="appended" offset="{add(conn)}"/>\n')
     head.write(f'<DataArray type="Int64" Name="offsets" format="appended" offset="{add(offs)}"/>\n')
     head.write(f'<DataArray type="UInt8" Name="types" format="appended" offset="{add(types)}"/>\n')
@@ -64,8 +68,9 @@ def particles_vtu(world) -> bytes:
     poses = world._w.poses()
     # element velocity = body velocity + omega x offset
     off = el[:, :2] - poses[body, :2]
-    v = np.column_stack([vel[body, 0] - vel[body, 2] * off[:, 1], vel[body, 1] + vel[body, 2] * off[:, 0],
-                         np.zeros(len(el))])
+    v = np.column_stack(
+        [vel[body, 0] - vel[body, 2] * off[:, 1], vel[body, 1] + vel[body, 2] * off[:, 0], np.zeros(len(el))]
+    )
     n = len(el)
     data = {"radius": el[:, 2].copy(), "velocity": v, "omega": vel[body, 2].copy(), "body_id": body}
     # one VTK_POLY_VERTEX cell holding every point keeps the file small and ParaView happy
@@ -90,7 +95,7 @@ def walls_vtu(world) -> bytes:
 class FrameWriter:
     """Write numbered VTU frames of a world and keep the ``.pvd`` index up to date.
 
-    >>> writer = FrameWriter(out / "frames")            # doctest: +SKIP
+    >>> writer = FrameWriter(out / "frames")  # doctest: +SKIP
     >>> world.run(steps=10_000, chunk=500, callback=writer)  # doctest: +SKIP
     """
 
@@ -113,8 +118,10 @@ class FrameWriter:
         for t, pfile, wfile in self.entries:
             rows.append(f'  <DataSet timestep="{t:.9g}" group="" part="0" file="{pfile}"/>')
             rows.append(f'  <DataSet timestep="{t:.9g}" group="" part="1" file="{wfile}"/>')
-        text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
-                '<Collection>\n' + "\n".join(rows) + "\n</Collection>\n</VTKFile>\n")
+        text = (
+            '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
+            "<Collection>\n" + "\n".join(rows) + "\n</Collection>\n</VTKFile>\n"
+        )
         atomic_write_text(self.folder / f"{self.name}.pvd", text)
 
 

@@ -80,9 +80,16 @@ class World:
             self._w = _core_world
             return
         self._w = _core.World(
-            float(dt), tuple(map(float, gravity)), float(thickness), skin, domain, float(max_overlap),
-            bool(track_energy), _count("record_walls_every", record_walls_every),
-            _count("threads", threads or 0, hi=2**31), _count("sort_every", sort_every),
+            float(dt),
+            tuple(map(float, gravity)),
+            float(thickness),
+            skin,
+            domain,
+            float(max_overlap),
+            bool(track_energy),
+            _count("record_walls_every", record_walls_every),
+            _count("threads", threads or 0, hi=2**31),
+            _count("sort_every", sort_every),
         )
 
     # ------------------------------------------------------------------ configuration
@@ -112,8 +119,18 @@ class World:
         first = self._w.add_discs(x, y, r, float(density), mat)
         return np.arange(first, first + len(x))
 
-    def add_clump(self, x: float, y: float, theta: float, pebbles, *, mass: Optional[float] = None,
-                  inertia: Optional[float] = None, density: Optional[float] = None, material: str = "aggregate") -> int:
+    def add_clump(
+        self,
+        x: float,
+        y: float,
+        theta: float,
+        pebbles,
+        *,
+        mass: Optional[float] = None,
+        inertia: Optional[float] = None,
+        density: Optional[float] = None,
+        material: str = "aggregate",
+    ) -> int:
         """Add a rigid clump.
 
         Parameters
@@ -131,9 +148,13 @@ class World:
             m, cx, cy, j = pebble_mass_properties(p, density * self.thickness)
             p = p - [cx, cy, 0.0]
             mass, inertia = m, j
-        return self._w.add_clump(float(x), float(y), float(theta), p, float(mass), float(inertia), self.material(material))
+        return self._w.add_clump(
+            float(x), float(y), float(theta), p, float(mass), float(inertia), self.material(material)
+        )
 
-    def add_clumps(self, x, y, theta, templates: Sequence[tuple], template_index, material: str = "aggregate") -> np.ndarray:
+    def add_clumps(
+        self, x, y, theta, templates: Sequence[tuple], template_index, material: str = "aggregate"
+    ) -> np.ndarray:
         """Add many clumps at once from arrays of poses [m, rad].
 
         Parameters
@@ -147,16 +168,29 @@ class World:
         x, y, theta = (np.asarray(a, dtype=np.float64).ravel() for a in (x, y, theta))
         idx = np.asarray(template_index, dtype=np.int64).ravel()
         if not (len(x) == len(y) == len(theta) == len(idx)):
-            raise ValueError(f"x, y, theta, template_index differ in length: {len(x)}, {len(y)}, {len(theta)}, {len(idx)}")
+            raise ValueError(
+                f"x, y, theta, template_index differ in length: {len(x)}, {len(y)}, {len(theta)}, {len(idx)}"
+            )
         if len(idx) and (idx.min() < 0 or idx.max() >= len(templates)):
             raise ValueError(f"template_index must be in 0..{len(templates) - 1}")
         mat = self.material(material)
-        prepared = [(np.ascontiguousarray(p, dtype=np.float64).reshape(-1, 3), float(m), float(j)) for p, m, j in templates]
-        ids = [self._w.add_clump(float(x[k]), float(y[k]), float(theta[k]), *prepared[idx[k]], mat) for k in range(len(x))]
+        prepared = [
+            (np.ascontiguousarray(p, dtype=np.float64).reshape(-1, 3), float(m), float(j)) for p, m, j in templates
+        ]
+        ids = [
+            self._w.add_clump(float(x[k]), float(y[k]), float(theta[k]), *prepared[idx[k]], mat) for k in range(len(x))
+        ]
         return np.asarray(ids, dtype=np.int64)
 
-    def add_wall(self, vertices, material: str = "wall", *, closed: bool = False, motion: Motion = FIXED,
-                 pivot: Optional[tuple[float, float]] = None) -> int:
+    def add_wall(
+        self,
+        vertices,
+        material: str = "wall",
+        *,
+        closed: bool = False,
+        motion: Motion = FIXED,
+        pivot: Optional[tuple[float, float]] = None,
+    ) -> int:
         """Add a polyline wall [m] with its kinematics (default fixed); ``pivot`` is its rotation centre."""
         v = np.ascontiguousarray(vertices, dtype=np.float64).reshape(-1, 2)
         kind, fns, params = motion.spec()
@@ -166,8 +200,14 @@ class World:
         kind, fns, params = motion.spec()
         self._w.set_wall_motion(int(wall), kind, fns, params)
 
-    def fix(self, ids, x: bool = True, y: bool = True, rotation: bool = True,
-            velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+    def fix(
+        self,
+        ids,
+        x: bool = True,
+        y: bool = True,
+        rotation: bool = True,
+        velocity: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    ) -> None:
         """Fix degrees of freedom of bodies at a prescribed velocity (vx, vy [m/s], omega [rad/s])."""
         flags = (_core.FIX_X if x else 0) | (_core.FIX_Y if y else 0) | (_core.FIX_ROT if rotation else 0)
         ids, *v = self._per_body("fix", ids, *velocity)
@@ -206,8 +246,14 @@ class World:
         """Validate, build the lists and evaluate the initial forces (done automatically by :meth:`run`)."""
         self._w.prepare()
 
-    def run(self, steps: Optional[int] = None, until: Optional[float] = None, progress: bool = False,
-            chunk: Optional[int] = None, callback=None) -> None:
+    def run(
+        self,
+        steps: Optional[int] = None,
+        until: Optional[float] = None,
+        progress: bool = False,
+        chunk: Optional[int] = None,
+        callback=None,
+    ) -> None:
         """Advance ``steps`` steps, or until simulation time ``until`` [s].
 
         Parameters
@@ -223,8 +269,10 @@ class World:
         if until is not None:
             until = float(until)
             if not math.isfinite(until) or (until - self.time) / self.dt > room:
-                raise ValueError(f"run: until = {until} s: expected a finite time within {room} steps of "
-                                 f"dt = {self.dt:g} s from now ({self.time:g} s)")
+                raise ValueError(
+                    f"run: until = {until} s: expected a finite time within {room} steps of "
+                    f"dt = {self.dt:g} s from now ({self.time:g} s)"
+                )
             steps = max(0, math.ceil(round((until - self.time) / self.dt, 9)))
         steps = _count("run: steps", steps, hi=room)
         chunk = max(1, min(steps, 2000)) if chunk is None else _count("run: chunk", chunk, lo=1)
@@ -247,8 +295,9 @@ class World:
             if bar is not None:
                 bar.close()
 
-    def settle(self, ke_per_body: float = 1e-8, max_time: float = 10.0, check_every: int = 1000,
-               progress: bool = False) -> float:
+    def settle(
+        self, ke_per_body: float = 1e-8, max_time: float = 10.0, check_every: int = 1000, progress: bool = False
+    ) -> float:
         """Deposit under gravity until the mean kinetic energy per body falls below ``ke_per_body`` [J].
 
         Returns the simulation time reached; raises :class:`SimulationError` if ``max_time`` [s] passes first.
@@ -265,7 +314,8 @@ class World:
             if self.time >= t_end:
                 raise SimulationError(
                     f"not settled after {max_time} s: kinetic energy per body {ke:.3e} J > {ke_per_body:.3e} J; "
-                    "raise max_time, add damping or lower the threshold")
+                    "raise max_time, add damping or lower the threshold"
+                )
 
     # ------------------------------------------------------------------ state (copies)
     @property
@@ -417,15 +467,19 @@ class World:
         """The columns recorded so far by recorder ``rid`` (see :meth:`add_recorder`), one array per column
         (``step``, ``wall``, ``body`` and the contact counts as int64)."""
         names, data = self._w.recorder_table(int(rid))
-        return {n: (data[:, k].astype(np.int64) if n in _INTEGER_COLUMNS else data[:, k].copy())
-                for k, n in enumerate(names)}
+        return {
+            n: (data[:, k].astype(np.int64) if n in _INTEGER_COLUMNS else data[:, k].copy())
+            for k, n in enumerate(names)
+        }
 
     def wall_series(self, rid: int, wall: int) -> dict[str, np.ndarray]:
         """The rows of one wall in walls recorder ``rid``: from the first record after the wall was added."""
         kinds = {r: k for r, k, _ in self.recorders()}
         if kinds.get(int(rid)) != "walls":
-            raise ValueError(f"wall_series: recorder {rid} is {kinds.get(int(rid), 'not an existing recorder')!s}, "
-                             "expected a walls recorder (add_recorder('walls', every))")
+            raise ValueError(
+                f"wall_series: recorder {rid} is {kinds.get(int(rid), 'not an existing recorder')!s}, "
+                "expected a walls recorder (add_recorder('walls', every))"
+            )
         if not 0 <= int(wall) < self.n_walls:
             raise ValueError(f"wall_series: wall = {wall}: expected a wall id in 0..{self.n_walls - 1}")
         rec = self.recorder(rid)

@@ -63,7 +63,11 @@ class SilhouetteClassifier:
 
         x = torch.from_numpy(np.asarray(images, np.float32)[:, None])
         with torch.no_grad():
-            return np.concatenate([fn(x[s : s + 256]).numpy() for s in range(0, len(x), 256)]) if len(x) else np.zeros((0,))
+            return (
+                np.concatenate([fn(x[s : s + 256]).numpy() for s in range(0, len(x), 256)])
+                if len(x)
+                else np.zeros((0,))
+            )
 
     def features(self, images: np.ndarray) -> np.ndarray:
         return self._run(images, self.body)

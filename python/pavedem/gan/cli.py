@@ -24,28 +24,37 @@ def _need_torch() -> None:
     from pavedem.errors import RuntimeFailure
 
     if importlib.util.find_spec("torch") is None:
-        raise RuntimeFailure("the GAN stage needs PyTorch", "torch", "pip install 'pavedem[gan]' (or pip install torch)")
+        raise RuntimeFailure(
+            "the GAN stage needs PyTorch", "torch", "pip install 'pavedem[gan]' (or pip install torch)"
+        )
 
 
 @gan_app.command("train")
 def train_cmd(
-    source: Path = typer.Argument(..., help="Database file or `pavedem images analyze` folder with labelled particles."),
+    source: Path = typer.Argument(
+        ..., help="Database file or `pavedem images analyze` folder with labelled particles."
+    ),
     out: Path = typer.Option(Path("results/gan"), "--out", "-o", help="Run folder (checkpoints, losses, model.pt)."),
     model: str = typer.Option("acwgan-gp", help="acwgan-gp | wgan-gp | dcgan | acgan"),
-    steps: Optional[int] = typer.Option(None, help="Generator steps, each after n-critic critic steps (default: TrainConfig's, 750)."),
+    steps: Optional[int] = typer.Option(
+        None, help="Generator steps, each after n-critic critic steps (default: TrainConfig's, 750)."
+    ),
     batch: int = typer.Option(32),
     size: int = typer.Option(64, help="Image side in pixels (power of two)."),
     dim: Optional[int] = typer.Option(None, help="Base channel count of both networks (default: TrainConfig's, 24)."),
     upsample: str = typer.Option("nearest", help="Generator enlargement: nearest | bilinear (resize + conv) | deconv."),
     bilinear_for: Optional[str] = typer.Option(
-        None, help="'label=value' whose samples the generator enlarges bilinearly ('' for none; default: TrainConfig's, abrasion=after)."
+        None,
+        help="'label=value' whose samples the generator enlarges bilinearly ('' for none; default: TrainConfig's, abrasion=after).",
     ),
     bilinear_weight: Optional[float] = typer.Option(
-        None, help="Share of the bilinear enlargement for those samples, the rest nearest (default: TrainConfig's, 0.5)."
+        None,
+        help="Share of the bilinear enlargement for those samples, the rest nearest (default: TrainConfig's, 0.5).",
     ),
     blur: float = typer.Option(0.0, help="Gaussian blur of the rendered training silhouettes, pixels."),
     max_size_ratio: float = typer.Option(
-        MAX_SIZE_RATIO, help="Cap of the drawn size range within a size class (largest / smallest equivalent radius); 0: none."
+        MAX_SIZE_RATIO,
+        help="Cap of the drawn size range within a size class (largest / smallest equivalent radius); 0: none.",
     ),
     n_critic: Optional[int] = typer.Option(None, help="Critic steps per generator step (default 5 / 1)."),
     lr: Optional[float] = typer.Option(None, help="Adam learning rate (default 4e-4 Wasserstein / 2e-4)."),
@@ -53,11 +62,17 @@ def train_cmd(
         None, help="Weight of the auxiliary CE on fakes in the generator loss (default: TrainConfig's, 1)."
     ),
     rough_weight: Optional[float] = typer.Option(
-        None, help="Weight of the per-class edge-roughness matching term in the generator loss (0: none; default: TrainConfig's)."
+        None,
+        help="Weight of the per-class edge-roughness matching term in the generator loss (0: none; default: TrainConfig's).",
     ),
-    ema: Optional[float] = typer.Option(None, help="Decay of the generator weight average used for sampling (0: none; default: TrainConfig's)."),
-    projection: Optional[bool] = typer.Option(None, "--projection/--no-projection",
-                                              help="Projection critic (Miyato & Koyama 2018) on top of the auxiliary classifier (default: TrainConfig's)."),
+    ema: Optional[float] = typer.Option(
+        None, help="Decay of the generator weight average used for sampling (0: none; default: TrainConfig's)."
+    ),
+    projection: Optional[bool] = typer.Option(
+        None,
+        "--projection/--no-projection",
+        help="Projection critic (Miyato & Koyama 2018) on top of the auxiliary classifier (default: TrainConfig's).",
+    ),
     holdout: float = typer.Option(0.25, help="Share of the real particles held out for validation."),
     checkpoint_every: int = typer.Option(250, min=1, help="Checkpoint every N steps."),
     seed: int = typer.Option(0, min=0),
@@ -76,7 +91,13 @@ def train_cmd(
 
     if out.exists() and not out.is_dir():
         raise BadInputError("is a file, not a folder", f"--out {out}", "give a folder for the run")
-    for name, value in (("--steps", steps), ("--batch", batch), ("--size", size), ("--dim", dim), ("--threads", threads)):
+    for name, value in (
+        ("--steps", steps),
+        ("--batch", batch),
+        ("--size", size),
+        ("--dim", dim),
+        ("--threads", threads),
+    ):
         if value is not None and value < 1:
             raise BadInputError(f"must be >= 1; got {value}", name)
     if not 0.0 <= holdout < 1.0:
@@ -138,4 +159,6 @@ def validate_cmd(
     if not source.exists():
         raise FileNotFoundError(f"{source}: neither a pavedem database file nor an analysis folder")
     rep = validate([model, *compare], source, out, n_per_class=n_per_class, seed=seed)
-    typer.echo(json.dumps({"pass": rep["pass"], "winners": rep["winners"], "report": str(out / "report.json")}, indent=2))
+    typer.echo(
+        json.dumps({"pass": rep["pass"], "winners": rep["winners"], "report": str(out / "report.json")}, indent=2)
+    )

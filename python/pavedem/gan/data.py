@@ -289,7 +289,9 @@ def build_silhouettes(
             # the pixel size of the class's largest particle that lets every one of them fit the canvas
             scale[g] = float(np.max(2.0 * r_max[m] * margin / size / pixel_size_at(r_eq[m], 1.0, law)))
     scale = {str(k): float(v) for k, v in scale.items()}
-    size_law = {str(k): {"gamma": float(v["gamma"]), "r_ref_mm": float(v["r_ref_mm"])} for k, v in (size_law or {}).items()}
+    size_law = {
+        str(k): {"gamma": float(v["gamma"]), "r_ref_mm": float(v["r_ref_mm"])} for k, v in (size_law or {}).items()
+    }
     missing = sorted(set(group) - set(scale))
     if missing:
         raise ValueError(f"no pixel size for classes {missing}")
@@ -426,7 +428,9 @@ def training_set(
     return data, train, hold
 
 
-def model_set(source: Path, meta: dict, vocab: Mapping[str, Sequence[str]] | None) -> tuple[SilhouetteSet, np.ndarray, np.ndarray]:
+def model_set(
+    source: Path, meta: dict, vocab: Mapping[str, Sequence[str]] | None
+) -> tuple[SilhouetteSet, np.ndarray, np.ndarray]:
     """The real silhouettes of ``source`` drawn as a trained model saw them (its pixel sizes, vocabulary, split)."""
     names = list(vocab) if vocab else list(DEFAULT_LABELS)
     contours, labels, keys = load_outlines(source, names)

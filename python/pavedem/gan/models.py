@@ -210,6 +210,7 @@ class Generator(nn.Module):
         self.fc = nn.Linear(z_dim + emb_dim * len(n_classes), ch * 16)
         self.bn0 = nn.BatchNorm2d(ch)
         layers: list[nn.Module] = []
+
         def up(cin, cout):
             if upsample == "deconv":
                 return [nn.ConvTranspose2d(cin, cout, 4, 2, 1)]
@@ -263,7 +264,9 @@ class Critic(nn.Module):
     def features(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x).flatten(1)
 
-    def forward(self, x: torch.Tensor, labels: list[torch.Tensor] | None = None) -> tuple[torch.Tensor, list[torch.Tensor]]:
+    def forward(
+        self, x: torch.Tensor, labels: list[torch.Tensor] | None = None
+    ) -> tuple[torch.Tensor, list[torch.Tensor]]:
         h = self.features(x)
         score = self.score(h).squeeze(1)
         if self.projection:
@@ -350,7 +353,9 @@ def critic_loss(
         else:  # Odena's AC-GAN trains the classifier on both
             loss = loss + ce_real + _ce(lg_fake, y_fake)
         logs["ce_real"] = float(ce_real.detach())
-        logs["acc_real"] = float(torch.stack([(lg.argmax(1) == y).float().mean() for lg, y in zip(lg_real, y_real)]).mean())
+        logs["acc_real"] = float(
+            torch.stack([(lg.argmax(1) == y).float().mean() for lg, y in zip(lg_real, y_real)]).mean()
+        )
     logs["d_loss"] = float(loss.detach())
     return loss, logs
 

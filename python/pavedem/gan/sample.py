@@ -55,7 +55,9 @@ class GanModel:
         except RuntimeError as exc:
             raise CheckpointError(f"{path}: generator weights do not fit its configuration ({exc})") from None
         g.eval()
-        return cls(Path(path), cfg, g, vocab, names, ck["data"]["scale"], ck["data"]["scale_by"], ck["data"], int(ck["step"]))
+        return cls(
+            Path(path), cfg, g, vocab, names, ck["data"]["scale"], ck["data"]["scale_by"], ck["data"], int(ck["step"])
+        )
 
     @property
     def conditional(self) -> bool:
@@ -200,7 +202,9 @@ def sample_to_database(
     model = GanModel.load(model_path)
     preflight(db_path, write=True)  # before generating: a junk, newer or read-only database is refused now
     if out_dir.exists() and not out_dir.is_dir():
-        raise BadInputError("is a file, not a folder", f"--out {out_dir}", "give a folder for the images and the analysis")
+        raise BadInputError(
+            "is a file, not a folder", f"--out {out_dir}", "give a folder for the images and the analysis"
+        )
     if model.conditional:
         model.codes({k: v for k, v in (labels or {}).items() if v is not None})
     with timings("generate_and_analyse"):

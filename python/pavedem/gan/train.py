@@ -193,7 +193,15 @@ class TrainConfig:
     def from_dict(cls, d: dict) -> "TrainConfig":
         names = {f.name for f in fields(cls)}
         # checkpoints written before these options had transposed convolutions and a constant learning rate
-        d = {"upsample": "deconv", "lr_decay": False, "ema": 0.0, "projection": False, "bilinear_for": "", "rough_weight": 0.0, **d}
+        d = {
+            "upsample": "deconv",
+            "lr_decay": False,
+            "ema": 0.0,
+            "projection": False,
+            "bilinear_for": "",
+            "rough_weight": 0.0,
+            **d,
+        }
         return cls(**{k: v for k, v in d.items() if k in names})
 
 
@@ -303,7 +311,7 @@ class Trainer:
         self.joint_class = torch.from_numpy(codes)
         self.roughness = EdgeRoughness().to(self.device)
         with torch.no_grad():
-            r = torch.cat([self.roughness(self.x[i:i + 256].to(self.device)) for i in range(0, len(self.x), 256)])
+            r = torch.cat([self.roughness(self.x[i : i + 256].to(self.device)) for i in range(0, len(self.x), 256)])
         code = self.joint_class.to(self.device)
         mean, n = class_means(r, code, self.data.n_joint() if self.conditional else 1)
         var, _ = class_means((r - mean[code]) ** 2, code, len(n))
@@ -487,7 +495,8 @@ class Trainer:
         self.rng.set_state(ck["rng"])
         self.step = int(ck["step"])
         self.history = [
-            {k: v for k, v in zip(LOG_FIELDS, row) if not (isinstance(v, float) and np.isnan(v))} for row in ck["history"]
+            {k: v for k, v in zip(LOG_FIELDS, row) if not (isinstance(v, float) and np.isnan(v))}
+            for row in ck["history"]
         ]
         for r in self.history:
             r["step"] = int(r["step"])
@@ -530,7 +539,9 @@ def read_checkpoint(path: Path) -> dict:
     if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"{path} is not a pavedem GAN checkpoint")
     if ck.get("version") not in _READABLE_VERSIONS:
-        raise CheckpointError(f"{path}: checkpoint version {ck.get('version')} is not supported (expected one of {_READABLE_VERSIONS})")
+        raise CheckpointError(
+            f"{path}: checkpoint version {ck.get('version')} is not supported (expected one of {_READABLE_VERSIONS})"
+        )
     missing = {"config", "step", "generator", "critic", "opt_g", "opt_d", "rng", "history", "data"} - set(ck)
     if missing:
         raise CheckpointError(f"{path}: checkpoint lacks {sorted(missing)}")
@@ -572,7 +583,14 @@ def plot_losses(history: list[dict], path: Path, title: str = "") -> Path:
         ax2.set_ylim(0, 1)
         ax2.legend(loc="lower right")
     if not (has_w or has_acc):  # dcgan
-        axes[1].text(0.5, 0.5, "no Wasserstein estimate\nor class accuracy", ha="center", va="center", transform=axes[1].transAxes)
+        axes[1].text(
+            0.5,
+            0.5,
+            "no Wasserstein estimate\nor class accuracy",
+            ha="center",
+            va="center",
+            transform=axes[1].transAxes,
+        )
     axes[1].set_xlabel("generator step")
     fig.suptitle(title)
     fig.tight_layout()
@@ -615,8 +633,12 @@ def run_training(
         blur, size = float(ck["data"].get("blur", 0.0)), int(ck["config"].get("size", size))
         max_size_ratio = ck["data"].get("max_size_ratio")  # absent: trained before the cap existed
     with timings("data"):
-        full, train, hold = data if data is not None else training_set(
-            source, size=size, holdout=holdout, seed=split_seed, blur=blur, max_size_ratio=max_size_ratio
+        full, train, hold = (
+            data
+            if data is not None
+            else training_set(
+                source, size=size, holdout=holdout, seed=split_seed, blur=blur, max_size_ratio=max_size_ratio
+            )
         )
         tdata = full.subset(train)
     with timings("train"):

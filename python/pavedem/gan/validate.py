@@ -51,7 +51,16 @@ import numpy as np
 
 INDICES = ("ga", "form2d", "sphericity_diameter", "aspect_ratio")
 #: dimensionless descriptors for precision/recall/coverage and the t-SNE-independent comparisons
-DESCRIPTORS = ("ga", "form2d", "sphericity_diameter", "aspect_ratio", "circularity", "solidity", "convexity", "roundness")
+DESCRIPTORS = (
+    "ga",
+    "form2d",
+    "sphericity_diameter",
+    "aspect_ratio",
+    "circularity",
+    "solidity",
+    "convexity",
+    "roundness",
+)
 KS_FACTOR = 2.0
 _REAL_CACHE: dict = {}  # per process: the real silhouettes' analysis and the classifier of the last source
 ACC_RATIO = 0.8
@@ -169,7 +178,9 @@ def _plot_tsne(feats: dict[str, np.ndarray], real: np.ndarray, path: Path, seed:
     rng = np.random.default_rng(seed)
     feats = {n: f[np.sort(rng.permutation(len(f))[:800])] for n, f in feats.items()}
     allx = np.concatenate([real] + list(feats.values()))
-    emb = TSNE(n_components=2, perplexity=min(30.0, (len(allx) - 1) / 3), init="pca", random_state=seed).fit_transform(allx)
+    emb = TSNE(n_components=2, perplexity=min(30.0, (len(allx) - 1) / 3), init="pca", random_state=seed).fit_transform(
+        allx
+    )
     nr = len(real)
     fig, axes = plt.subplots(1, len(feats), figsize=(3.6 * len(feats), 3.6), squeeze=False)
     start = nr
@@ -274,7 +285,9 @@ def validate(
     with timings("classifier"):
         ckey = ("classifier", data.fingerprint(), tuple(train), seed, classifier_steps)
         if ckey not in _REAL_CACHE:
-            _REAL_CACHE[ckey] = SilhouetteClassifier(n_joint, seed=seed).fit(data.images[train], codes[train], steps=classifier_steps)
+            _REAL_CACHE[ckey] = SilhouetteClassifier(n_joint, seed=seed).fit(
+                data.images[train], codes[train], steps=classifier_steps
+            )
         clf = _REAL_CACHE[ckey]
         pred_hold = clf.predict(data.images[hold])
         acc_real = float((pred_hold == codes[hold]).mean())
@@ -283,8 +296,11 @@ def validate(
     report["classifier"] = {
         "accuracy_real_holdout": acc_real,
         "per_label_real": _label_acc(pred_hold, codes[hold], data),
-        "per_class_real": {data.joint_names()[c]: float((pred_hold[codes[hold] == c] == c).mean()) for c in range(n_joint)
-                           if (codes[hold] == c).any()},  # fmt: skip
+        "per_class_real": {
+            data.joint_names()[c]: float((pred_hold[codes[hold] == c] == c).mean())
+            for c in range(n_joint)
+            if (codes[hold] == c).any()
+        },  # fmt: skip
         "chance": 1.0 / n_joint,
         "steps": classifier_steps,
     }
@@ -316,7 +332,9 @@ def validate(
         with timings(f"generate_{nm}"):
             gcodes = np.repeat(np.arange(n_joint), n_per_class)
             if m.conditional:
-                imgs = np.concatenate([m.generate(n_per_class, data.decode_joint(c), seed=seed + 17 * c) for c in range(n_joint)])
+                imgs = np.concatenate(
+                    [m.generate(n_per_class, data.decode_joint(c), seed=seed + 17 * c) for c in range(n_joint)]
+                )
             else:
                 imgs = m.generate(n_joint * n_per_class, None, seed=seed)
             if m.conditional:
@@ -333,7 +351,9 @@ def validate(
         # pooled (all classes) distribution figures: the only ones an unconditional model can be judged on
         mr["pooled"] = {k: dict(zip(("ks", "w1"), ks_w1(an.of(k), real_hold.of(k)))) for k in INDICES}
         gd = an.descriptors()
-        mr["prdc_descriptors"] = prdc(ok_rows((real_desc - mu) / sd), ok_rows((gd - mu) / sd)) if len(ok_rows(gd)) > 5 else None
+        mr["prdc_descriptors"] = (
+            prdc(ok_rows((real_desc - mu) / sd), ok_rows((gd - mu) / sd)) if len(ok_rows(gd)) > 5 else None
+        )
         feats[nm] = clf.features(imgs)
         mr["frechet_classifier_features"] = frechet_distance(feats[nm], feat_real)
         dist = nearest_train_distance(imgs, data.images[train])
@@ -375,7 +395,9 @@ def validate(
             "classifier_ratio_ok": acc_ok,
             "abrasion_effect_ok": mr["abrasion_effect"]["generated_all_classes"],
             "abrasion_effect_real": mr["abrasion_effect"]["real_all_classes"],
-            "passed": bool(all(ks_ok.values()) and acc_ok and mr["abrasion_effect"]["generated_all_classes"] is not False),
+            "passed": bool(
+                all(ks_ok.values()) and acc_ok and mr["abrasion_effect"]["generated_all_classes"] is not False
+            ),
         }
     else:
         report["pass"] = {"passed": None, "note": "pass marks need a conditional model (per-class samples)"}
@@ -448,8 +470,14 @@ def _winners(report: dict) -> dict:
         "coverage (higher)": (lambda m: (m["prdc_descriptors"] or {}).get("coverage", np.nan), max),
         "frechet_classifier_features (lower)": (lambda m: m["frechet_classifier_features"], min),
         "acceptance (higher)": (lambda m: m["acceptance"], max),
-        "classifier_accuracy (higher, conditional only)": (lambda m: m.get("classifier", {}).get("accuracy_generated", np.nan), max),
-        "memorisation distance ratio (closest to 1)": (lambda m: -abs(np.log(m["memorisation"]["ratio_to_holdout"])), max),
+        "classifier_accuracy (higher, conditional only)": (
+            lambda m: m.get("classifier", {}).get("accuracy_generated", np.nan),
+            max,
+        ),
+        "memorisation distance ratio (closest to 1)": (
+            lambda m: -abs(np.log(m["memorisation"]["ratio_to_holdout"])),
+            max,
+        ),
     }
     out = {}
     for name, (f, best) in crit.items():
@@ -478,7 +506,9 @@ def _gallery(gens: dict, data, path: Path, per: int = 4) -> None:
         ax.set_title(name, fontsize=9)
         ax.set_xticks([])
         ax.set_yticks([(c + 0.5) * size for c in range(n_joint)])
-        ax.set_yticklabels([n.replace("size_class=", "").replace(",abrasion=", " ") for n in data.joint_names()], fontsize=7)
+        ax.set_yticklabels(
+            [n.replace("size_class=", "").replace(",abrasion=", " ") for n in data.joint_names()], fontsize=7
+        )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

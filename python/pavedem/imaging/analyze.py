@@ -413,7 +413,11 @@ def write_outputs(result: AnalysisResult, out_dir: Path) -> dict[str, Path]:
     w.writeheader()
     for r in result.rows:
         w.writerow({k: ("" if v is None else v) for k, v in r.items()})
-    paths = {"csv": out_dir / "particles.csv", "parquet": out_dir / "particles.parquet", "npz": out_dir / "contours.npz"}
+    paths = {
+        "csv": out_dir / "particles.csv",
+        "parquet": out_dir / "particles.parquet",
+        "npz": out_dir / "contours.npz",
+    }
     atomic_write_text(paths["csv"], buf.getvalue())
     pbuf = _io.BytesIO()
     pq.write_table(to_arrow(result.rows), pbuf)
@@ -530,7 +534,9 @@ def run_analysis(
     return result, paths
 
 
-def mask_agreement(labels: np.ndarray, reference: np.ndarray, exclude_border: bool = True, min_iou: float = 0.5) -> dict:
+def mask_agreement(
+    labels: np.ndarray, reference: np.ndarray, exclude_border: bool = True, min_iou: float = 0.5
+) -> dict:
     """Compare a segmentation with a reference instance mask (e.g. hand-made grain masks).
 
     A reference grain is *found* when some segmented particle overlaps it with pixel IoU >= ``min_iou``

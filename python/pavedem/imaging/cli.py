@@ -34,7 +34,9 @@ def analyze(
         "threshold", help="'threshold' (Otsu; backlit/high-contrast images) or 'texture' (packed-bed photographs)."
     ),
     split: bool = typer.Option(True, "--split/--no-split", help="Split touching particles (watershed)."),
-    exclude_border: bool = typer.Option(True, "--exclude-border/--keep-border", help="Drop particles cut by the border."),
+    exclude_border: bool = typer.Option(
+        True, "--exclude-border/--keep-border", help="Drop particles cut by the border."
+    ),
     min_area_px: int = typer.Option(64, "--min-area-px", min=1, help="Smallest particle kept, px^2."),
     polarity: str = typer.Option("auto", help="Particles 'dark' or 'light' on the background, or 'auto'."),
     n_points: int = typer.Option(180, "--n-points", min=24, help="Boundary points of the index sampling."),
@@ -45,7 +47,9 @@ def analyze(
     overlays: bool = typer.Option(True, "--overlays/--no-overlays", help="Write overlay PNGs."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace the results of an earlier run in OUT."),
     max_pixels: Optional[int] = typer.Option(
-        None, "--max-pixels", min=1,
+        None,
+        "--max-pixels",
+        min=1,
         help="Largest image read, width x height (default 100 million, or PAVEDEM_MAX_IMAGE_PIXELS).",
     ),
 ) -> None:
@@ -123,6 +127,10 @@ def generate(
             seed,
             info["config"],
             {"generate": dt},
-            extra={"images": info["images"], "particles": info["particles"], "median_mass_loss": info["median_mass_loss"]},
+            extra={
+                "images": info["images"],
+                "particles": info["particles"],
+                "median_mass_loss": info["median_mass_loss"],
+            },
         )
     typer.echo(f"{info['particles']} particles in {info['images']} images -> {out} ({dt:.1f} s)")

@@ -78,7 +78,9 @@ def max_image_pixels() -> int:
         try:
             value = int(env)
         except ValueError:
-            raise ImageReadError(f"PAVEDEM_MAX_IMAGE_PIXELS must be a whole number of pixels > 0; got {env!r}") from None
+            raise ImageReadError(
+                f"PAVEDEM_MAX_IMAGE_PIXELS must be a whole number of pixels > 0; got {env!r}"
+            ) from None
         if value > 0:
             return value
         raise ImageReadError(f"PAVEDEM_MAX_IMAGE_PIXELS must be > 0; got {env!r}")
@@ -229,7 +231,7 @@ def _decode_png(data: bytes, path: Path | str = "image") -> np.ndarray | None:
     except ValueError as exc:
         if str(exc).startswith("pixel limit: "):
             raise ImageReadError(
-                f"{path}: {str(exc)[len('pixel limit: '):]}; if the image is genuine, raise the limit "
+                f"{path}: {str(exc)[len('pixel limit: ') :]}; if the image is genuine, raise the limit "
                 "(--max-pixels N or PAVEDEM_MAX_IMAGE_PIXELS), else the file is damaged"
             ) from None
         return None

@@ -92,7 +92,9 @@ class SegmentConfig:
             raise ValueError(f"min_area_px must be >= 1, got {self.min_area_px}")
         if not 0 < self.split_h < 1:
             raise ValueError(f"split_h must be in (0, 1), got {self.split_h}")
-        if self.detect_binning is not None and (int(self.detect_binning) != self.detect_binning or self.detect_binning < 1):
+        if self.detect_binning is not None and (
+            int(self.detect_binning) != self.detect_binning or self.detect_binning < 1
+        ):
             raise ValueError(f"detect_binning must be None or an integer >= 1, got {self.detect_binning}")
         if not 0 < self.split_neck <= 1:
             raise ValueError(f"split_neck must be in (0, 1], got {self.split_neck}")
@@ -336,7 +338,9 @@ def _otsu(img: np.ndarray, lo: float | None = None, hi: float | None = None) -> 
     lo = float(img.min()) if lo is None else lo
     hi = float(img.max()) if hi is None else hi
     # compiled, one pass: the counts of int((v - lo) * k) in float32, as numpy's (img - lo) * k and bincount
-    counts = _core.histogram(np.ascontiguousarray(img, np.float32), np.float32(lo), np.float32(1023.0 / (hi - lo)), 1024)
+    counts = _core.histogram(
+        np.ascontiguousarray(img, np.float32), np.float32(lo), np.float32(1023.0 / (hi - lo)), 1024
+    )
     centres = lo + (np.arange(1024) + 0.5) * ((hi - lo) / 1024.0)
     return float(threshold_otsu(hist=(counts, centres)))
 
@@ -396,6 +400,7 @@ def _skimage_loop(f: np.ndarray, level: float) -> np.ndarray | None:
     from skimage.measure import find_contours
 
     return _largest_closed(find_contours(np.asarray(f, np.float64), level))
+
 
 @lru_cache(maxsize=16)
 def _gauss_weights(sigma: float, truncate: float) -> np.ndarray:

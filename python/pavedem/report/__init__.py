@@ -87,8 +87,11 @@ def write_report(folder: str | Path, out: Optional[str | Path] = None) -> Path:
 
     page = collect(folder, out.parent)
     if not page.sections:
-        raise NothingProcessedError("no demo stage, run record or figure found", input=folder,
-                                    fix="give the folder `pavedem demo --out` or `pavedem run --out` wrote")
+        raise NothingProcessedError(
+            "no demo stage, run record or figure found",
+            input=folder,
+            fix="give the folder `pavedem demo --out` or `pavedem run --out` wrote",
+        )
     text, _ = render(page)
     atomic_write_text(out, text)
     return out

@@ -27,8 +27,10 @@ from typing import Any, Optional
 
 __all__ = ["BrowserError", "PageCheck", "find_chromium", "check_page", "INSTALL_HINT"]
 
-INSTALL_HINT = ("install Chromium: `apt-get update && apt-get install -y chromium` (Debian/Ubuntu), "
-                "or set PAVEDEM_CHROMIUM to a Chromium/Chrome executable")
+INSTALL_HINT = (
+    "install Chromium: `apt-get update && apt-get install -y chromium` (Debian/Ubuntu), "
+    "or set PAVEDEM_CHROMIUM to a Chromium/Chrome executable"
+)
 
 _CANDIDATES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
 
@@ -91,8 +93,9 @@ class _Pipe:
         self.next_id = 0
         self.events: list[dict[str, Any]] = []
 
-    def send(self, method: str, params: Optional[dict] = None, session: Optional[str] = None,
-             timeout: float = 30.0) -> dict[str, Any]:
+    def send(
+        self, method: str, params: Optional[dict] = None, session: Optional[str] = None, timeout: float = 30.0
+    ) -> dict[str, Any]:
         self.next_id += 1
         msg: dict[str, Any] = {"id": self.next_id, "method": method, "params": params or {}}
         if session:
@@ -163,8 +166,13 @@ def _event_errors(events: list[dict[str, Any]]) -> list[str]:
     return out
 
 
-def check_page(url: str, screenshot: Optional[Path] = None, width: int = 1280, timeout: float = 60.0,
-               chromium: Optional[str] = None) -> PageCheck:
+def check_page(
+    url: str,
+    screenshot: Optional[Path] = None,
+    width: int = 1280,
+    timeout: float = 60.0,
+    chromium: Optional[str] = None,
+) -> PageCheck:
     """Load ``url`` in headless Chromium and return what it saw (see :class:`PageCheck`).
 
     Parameters
@@ -189,12 +197,26 @@ def check_page(url: str, screenshot: Optional[Path] = None, width: int = 1280, t
     if exe is None:
         raise BrowserError(f"no Chromium found on PATH; {INSTALL_HINT}")
     profile = tempfile.mkdtemp(prefix="pavedem-chromium-")
-    to_r, to_w = os.pipe()      # we write commands -> chromium reads fd 3
+    to_r, to_w = os.pipe()  # we write commands -> chromium reads fd 3
     from_r, from_w = os.pipe()  # chromium writes fd 4 -> we read
-    args = [exe, "--headless", "--remote-debugging-pipe", "--no-sandbox", "--disable-gpu",
-            "--disable-dev-shm-usage", "--no-first-run", "--no-default-browser-check", "--disable-extensions",
-            "--disable-background-networking", "--disable-sync", "--mute-audio", "--hide-scrollbars",
-            f"--user-data-dir={profile}", f"--window-size={width},900", "about:blank"]
+    args = [
+        exe,
+        "--headless",
+        "--remote-debugging-pipe",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--no-first-run",
+        "--no-default-browser-check",
+        "--disable-extensions",
+        "--disable-background-networking",
+        "--disable-sync",
+        "--mute-audio",
+        "--hide-scrollbars",
+        f"--user-data-dir={profile}",
+        f"--window-size={width},900",
+        "about:blank",
+    ]
 
     def _child_fds() -> None:
         # move both ends above 4 first, so that neither dup2 overwrites the other
@@ -204,8 +226,14 @@ def check_page(url: str, screenshot: Optional[Path] = None, width: int = 1280, t
         os.dup2(b, 4)
 
     try:
-        proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL, close_fds=False, preexec_fn=_child_fds)
+        proc = subprocess.Popen(
+            args,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            close_fds=False,
+            preexec_fn=_child_fds,
+        )
     except OSError as exc:
         shutil.rmtree(profile, ignore_errors=True)
         raise BrowserError(f"{exe}: could not start ({exc}); {INSTALL_HINT}") from None
@@ -214,26 +242,37 @@ def check_page(url: str, screenshot: Optional[Path] = None, width: int = 1280, t
     pipe = _Pipe(proc, to_w, from_r)
     try:
         target = pipe.send("Target.createTarget", {"url": "about:blank"}, timeout=timeout)["targetId"]
-        session = pipe.send("Target.attachToTarget", {"targetId": target, "flatten": True},
-                            timeout=timeout)["sessionId"]
+        session = pipe.send("Target.attachToTarget", {"targetId": target, "flatten": True}, timeout=timeout)[
+            "sessionId"
+        ]
         for domain in ("Page", "Runtime", "Log", "Network"):
             pipe.send(f"{domain}.enable", session=session, timeout=timeout)
-        pipe.send("Emulation.setDeviceMetricsOverride",
-                  {"width": width, "height": 900, "deviceScaleFactor": 1, "mobile": False}, session=session)
+        pipe.send(
+            "Emulation.setDeviceMetricsOverride",
+            {"width": width, "height": 900, "deviceScaleFactor": 1, "mobile": False},
+            session=session,
+        )
         pipe.events.clear()
         pipe.send("Page.navigate", {"url": url}, session=session, timeout=timeout)
         pipe.wait_event("Page.loadEventFired", timeout=timeout)
-        res = pipe.send("Runtime.evaluate", {"expression": _IMAGES_JS, "returnByValue": True}, session=session,
-                        timeout=timeout)
+        res = pipe.send(
+            "Runtime.evaluate", {"expression": _IMAGES_JS, "returnByValue": True}, session=session, timeout=timeout
+        )
         info = json.loads(res["result"]["value"])
-        check = PageCheck(images=info["images"], title=info["title"], text_length=info["text"],
-                          scroll_height=info["height"])
+        check = PageCheck(
+            images=info["images"], title=info["title"], text_length=info["text"], scroll_height=info["height"]
+        )
         if screenshot is not None:
-            shot = pipe.send("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": True,
-                                                        "clip": {"x": 0, "y": 0, "width": width,
-                                                                 "height": max(1, check.scroll_height),
-                                                                 "scale": 1}},
-                             session=session, timeout=timeout)
+            shot = pipe.send(
+                "Page.captureScreenshot",
+                {
+                    "format": "png",
+                    "captureBeyondViewport": True,
+                    "clip": {"x": 0, "y": 0, "width": width, "height": max(1, check.scroll_height), "scale": 1},
+                },
+                session=session,
+                timeout=timeout,
+            )
             screenshot = Path(screenshot)
             screenshot.parent.mkdir(parents=True, exist_ok=True)
             screenshot.write_bytes(base64.b64decode(shot["data"]))

@@ -13,10 +13,15 @@ __all__ = ["report_command"]
 
 
 def report_command(
-    folder: Path = typer.Argument(..., help="Results folder: what `pavedem demo --out` (or `pavedem run --out`) "
-                                            "wrote.", show_default=False, metavar="DIR"),
-    out: Optional[Path] = typer.Option(None, "--out", "-o", help=f"HTML file to write (default: DIR/{REPORT_NAME}).",
-                                       show_default=False),
+    folder: Path = typer.Argument(
+        ...,
+        help="Results folder: what `pavedem demo --out` (or `pavedem run --out`) wrote.",
+        show_default=False,
+        metavar="DIR",
+    ),
+    out: Optional[Path] = typer.Option(
+        None, "--out", "-o", help=f"HTML file to write (default: DIR/{REPORT_NAME}).", show_default=False
+    ),
 ) -> None:
     """Write one self-contained HTML page for the results in DIR: every stage's figures and tables, embedded (no network, no server), with links to the run records."""
     path = write_report(folder, out)

@@ -23,8 +23,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Optional
 
-from pavedem.report.html import (Facts, Figure, Gallery, Headline, Links, Note, Page, Pairs, RecordCard, Section, Table,
-                                 Text, fmt)
+from pavedem.report.html import (
+    Facts,
+    Figure,
+    Gallery,
+    Headline,
+    Links,
+    Note,
+    Page,
+    Pairs,
+    RecordCard,
+    Section,
+    Table,
+    Text,
+    fmt,
+)
 
 __all__ = ["collect", "find_records", "StageInfo", "STAGE_TITLES"]
 
@@ -39,38 +52,47 @@ MAX_RECORD_COLUMNS = 9
 MAX_OPEN_RECORDS = 2
 
 STAGE_TITLES = {
-    "images": ("Images and shape indices",
-               "A labelled set of generated aggregate images (basalt and greywacke, four size classes, before and "
-               "after a simulated Los Angeles abrasion) is segmented; every particle's sub-pixel outline in mm gets "
-               "the shape indices (gradient angularity GA, Form 2D, sphericities, roundness, ...)."),
-    "database": ("Aggregate database and clump templates",
-                 "Every analysed particle goes into one SQLite database with its provenance and a clump template "
-                 "(bubble pack of overlapping discs with mass properties from the outline)."),
-    "gan": ("GAN expansion (ACWGAN-gp)",
-            "An auxiliary-classifier Wasserstein GAN with gradient penalty is trained on the database's "
-            "silhouettes, its samples go through the same imaging pipeline back into the database "
-            "(source = gan), and it is validated against held-out real particles."),
-    "dem": ("2D DEM engine",
-            "The Rust engine pours discs into a box under gravity until they come to rest."),
-    "repose": ("Repose-angle test",
-               "The paper's section 3.3 test in 2D: a hollow cylinder is filled, lifted slowly, and the angle of the "
-               "pile that runs out is measured on both flanks."),
-    "paving": ("Paver pre-compaction: SMA 11 vs AC 11",
-               "A tamper bar and a screed plate pass over a loose layer of aggregate clumps (the paper's section 5): "
-               "forces on the tools, the work each does, the solid fraction ahead of and behind the paver and the "
-               "particle displacement field, for the two gradations."),
+    "images": (
+        "Images and shape indices",
+        "A labelled set of generated aggregate images (basalt and greywacke, four size classes, before and "
+        "after a simulated Los Angeles abrasion) is segmented; every particle's sub-pixel outline in mm gets "
+        "the shape indices (gradient angularity GA, Form 2D, sphericities, roundness, ...).",
+    ),
+    "database": (
+        "Aggregate database and clump templates",
+        "Every analysed particle goes into one SQLite database with its provenance and a clump template "
+        "(bubble pack of overlapping discs with mass properties from the outline).",
+    ),
+    "gan": (
+        "GAN expansion (ACWGAN-gp)",
+        "An auxiliary-classifier Wasserstein GAN with gradient penalty is trained on the database's "
+        "silhouettes, its samples go through the same imaging pipeline back into the database "
+        "(source = gan), and it is validated against held-out real particles.",
+    ),
+    "dem": ("2D DEM engine", "The Rust engine pours discs into a box under gravity until they come to rest."),
+    "repose": (
+        "Repose-angle test",
+        "The paper's section 3.3 test in 2D: a hollow cylinder is filled, lifted slowly, and the angle of the "
+        "pile that runs out is measured on both flanks.",
+    ),
+    "paving": (
+        "Paver pre-compaction: SMA 11 vs AC 11",
+        "A tamper bar and a screed plate pass over a loose layer of aggregate clumps (the paper's section 5): "
+        "forces on the tools, the work each does, the solid fraction ahead of and behind the paver and the "
+        "particle displacement field, for the two gradations.",
+    ),
 }
 
 #: What a figure shows, by file name (matched against the path relative to its stage folder, then the name).
 CAPTIONS = {
     "summary.png": "Shape-index distributions before and after the simulated abrasion: histograms of GA and Form 2D "
-                   "over all particles (top) and per size class (bottom).",
+    "over all particles (top) and per size class (bottom).",
     "template_gallery.png": "Clump templates: particle outlines (top) with the discs of their bubble-pack clump "
-                            "templates.",
+    "templates.",
     "losses.png": "Training losses: critic and generator losses, the Wasserstein estimate and the auxiliary "
-                  "classifier's accuracy against the training step.",
+    "classifier's accuracy against the training step.",
     "cdf_ga.png": "Cumulative distributions of gradient angularity GA, generated vs held-out real particles per class "
-                  "(the paper's Fig. 9).",
+    "(the paper's Fig. 9).",
     "cdf_form2d.png": "Cumulative distributions of Form 2D, generated vs held-out real particles per class.",
     "cdf_sphericity_diameter.png": "Cumulative distributions of the diameter sphericity, generated vs held-out real.",
     "cdf_aspect_ratio.png": "Cumulative distributions of the aspect ratio, generated vs held-out real.",
@@ -83,9 +105,9 @@ CAPTIONS = {
     "displacement.png": "Particles coloured by their displacement during the pass (the paper's Fig. 11).",
     "force_chains.png": "Contact force chains in the layer after the pass (the paper's Fig. 10).",
     "steady_state.png": "Screed force and layer height behind the screed along the pass: flat at the end when the "
-                        "screed has reached a steady state.",
+    "screed has reached a steady state.",
     "solid_fraction.png": "Solid fraction and thickness of the layer along the paving direction, before and after "
-                          "the pass (the pre-compaction degree).",
+    "the pass (the pre-compaction degree).",
     "sweep.png": "Every point of the sweep: its figures against the swept values.",
     "scaling.png": "The measured figure against the scaled parameter: it should not depend on the scaling.",
     "compare.png": "SMA 11 vs AC 11: work of tamper and screed, pre-compaction and thickness, with the seed spread.",
@@ -102,11 +124,34 @@ _CAPTION_PATTERNS = [
 
 #: Figures of a record shown first in its table, per kind of run (others follow in the manifest's order).
 RECORD_KEYS = {
-    "repose": ["angle_deg", "angle_left_deg", "angle_right_deg", "flank_difference_deg", "r2_left", "r2_right",
-               "bodies", "elements", "steps", "t_end_s"],
-    "paving": ["tamper_work_j_per_m", "screed_work_j_per_m", "tamper_force_step_area", "screed_force_step_area",
-               "solid_fraction_ahead", "solid_fraction_behind", "compaction_increase_ratio", "thickness_behind_m",
-               "moved_reach_ahead_m", "moved_depth_m", "energy_balance_error", "bodies", "elements", "steps"],
+    "repose": [
+        "angle_deg",
+        "angle_left_deg",
+        "angle_right_deg",
+        "flank_difference_deg",
+        "r2_left",
+        "r2_right",
+        "bodies",
+        "elements",
+        "steps",
+        "t_end_s",
+    ],
+    "paving": [
+        "tamper_work_j_per_m",
+        "screed_work_j_per_m",
+        "tamper_force_step_area",
+        "screed_force_step_area",
+        "solid_fraction_ahead",
+        "solid_fraction_behind",
+        "compaction_increase_ratio",
+        "thickness_behind_m",
+        "moved_reach_ahead_m",
+        "moved_depth_m",
+        "energy_balance_error",
+        "bodies",
+        "elements",
+        "steps",
+    ],
 }
 
 
@@ -209,8 +254,9 @@ def find_records(folder: Path, reader: Optional[Reader] = None, max_depth: int =
         if depth >= max_depth:
             return
         try:
-            subs = sorted(p for p in d.iterdir() if p.is_dir() and not p.name.startswith(".")
-                          and p.name not in SKIP_DIRS)
+            subs = sorted(
+                p for p in d.iterdir() if p.is_dir() and not p.name.startswith(".") and p.name not in SKIP_DIRS
+            )
         except OSError:
             return
         for s in subs:
@@ -228,15 +274,24 @@ def _pngs(folder: Path, exclude: set[Path], reader: Reader) -> tuple[list[Path],
     seen_dirs: set[Path] = set()
 
     def walk(d: Path, depth: int = 0) -> None:
-        if depth > 8 or d.resolve() in excl or d.resolve() in seen_dirs or _is_record(d, reader) is not None and d != folder:
+        if (
+            depth > 8
+            or d.resolve() in excl
+            or d.resolve() in seen_dirs
+            or _is_record(d, reader) is not None
+            and d != folder
+        ):
             return
         seen_dirs.add(d.resolve())
         try:
             entries = sorted(d.iterdir())
         except OSError:
             return
-        files = [p for p in entries if p.is_file() and p.suffix.lower() == ".png" and not p.name.startswith(".")
-                 and p.resolve() not in excl]
+        files = [
+            p
+            for p in entries
+            if p.is_file() and p.suffix.lower() == ".png" and not p.name.startswith(".") and p.resolve() not in excl
+        ]
         excl.update(p.resolve() for p in files)  # a figure reached twice (through a symlink) is shown once
         if files and (len(files) > MAX_PNGS_PER_DIR or "samples" in d.relative_to(folder).parts):
             crowded.append((d, len(files)))
@@ -269,8 +324,11 @@ def _flat_dict(v: Any) -> bool:
 
 def _results_facts(results: dict[str, Any], skip: tuple[str, ...] = ()) -> list[tuple[str, Any]]:
     """Scalar figures and small flat dicts (up to 4 entries) of a stage, as label / value pairs."""
-    return [(k.replace("_", " "), v) for k, v in results.items()
-            if k not in ("paths",) + skip and (_scalar(v) or _flat_dict(v) and len(v) <= 4)]
+    return [
+        (k.replace("_", " "), v)
+        for k, v in results.items()
+        if k not in ("paths",) + skip and (_scalar(v) or _flat_dict(v) and len(v) <= 4)
+    ]
 
 
 def _results_blocks(results: dict[str, Any], skip: tuple[str, ...] = ()) -> list[Any]:
@@ -304,14 +362,20 @@ def _first(folder: Path, name: str) -> Optional[Path]:
     """The first file called ``name`` under ``folder`` (breadth first), skipping data folders."""
     if (folder / name).is_file():
         return folder / name
-    hits = sorted((p for p in folder.rglob(name) if not any(part in SKIP_DIRS or part.startswith(".")
-                                                            for part in p.relative_to(folder).parts[:-1])),
-                  key=lambda p: (len(p.parts), str(p)))
+    hits = sorted(
+        (
+            p
+            for p in folder.rglob(name)
+            if not any(part in SKIP_DIRS or part.startswith(".") for part in p.relative_to(folder).parts[:-1])
+        ),
+        key=lambda p: (len(p.parts), str(p)),
+    )
     return hits[0] if hits else None
 
 
-def _csv_table(path: Path, reader: Reader, title: str, caption: str = "", max_rows: int = MAX_TABLE_ROWS,
-               max_cols: int = 16) -> Optional[Table]:
+def _csv_table(
+    path: Path, reader: Reader, title: str, caption: str = "", max_rows: int = MAX_TABLE_ROWS, max_cols: int = 16
+) -> Optional[Table]:
     got = reader.csv(path, max_rows=max_rows)
     if got is None:
         return None
@@ -322,9 +386,13 @@ def _csv_table(path: Path, reader: Reader, title: str, caption: str = "", max_ro
     return Table(header, rows, title=title, caption=caption, link=path, total_rows=n)
 
 
-def _records_blocks(info: StageInfo, reader: Reader, keys: Optional[list[str]] = None,
-                    table_title: str = "Run records",
-                    table_caption: str = "Headline figures of every run record of this stage.") -> list[Any]:
+def _records_blocks(
+    info: StageInfo,
+    reader: Reader,
+    keys: Optional[list[str]] = None,
+    table_title: str = "Run records",
+    table_caption: str = "Headline figures of every run record of this stage.",
+) -> list[Any]:
     """A table of the records' headline figures (always for a known kind of run, else when there are several)
     and a card per record."""
     blocks: list[Any] = []
@@ -340,21 +408,40 @@ def _records_blocks(info: StageInfo, reader: Reader, keys: Optional[list[str]] =
         rows = []
         for p, m in info.records:
             f = m.get("figures") or {}
-            rows.append([(m.get("scenario") or {}).get("name", p.name), p.name, _gradation(m), m.get("seed"),
-                         *[f.get(k) for k in cols]])
+            rows.append(
+                [
+                    (m.get("scenario") or {}).get("name", p.name),
+                    p.name,
+                    _gradation(m),
+                    m.get("seed"),
+                    *[f.get(k) for k in cols],
+                ]
+            )
         if cols:
-            blocks.append(Table(["scenario", "record", "gradation", "seed", *[k.replace("_", " ") for k in cols]],
-                                rows, title=table_title, caption=table_caption))
+            blocks.append(
+                Table(
+                    ["scenario", "record", "gradation", "seed", *[k.replace("_", " ") for k in cols]],
+                    rows,
+                    title=table_title,
+                    caption=table_caption,
+                )
+            )
     collapse = len(info.records) > MAX_OPEN_RECORDS
     if collapse:
         blocks.append(Links(f"{len(info.records)} run records (click a record to open its card):", []))
     for p, m in info.records:
         f = m.get("figures") or {}
         first = [k for k in _ordered_keys(f, keys or []) if _num_of(f.get(k)) is not None][:2]
-        blocks.append(RecordCard(p, m, captions={n: caption_for(p / "figures" / n) for n in CAPTIONS},
-                                 figure_keys=_ordered_keys(f, keys or []), collapsed=collapse,
-                                 summary=", ".join([f"seed {m.get('seed')}"] + [f"{k.replace('_', ' ')} {fmt(f[k])}"
-                                                                                for k in first])))
+        blocks.append(
+            RecordCard(
+                p,
+                m,
+                captions={n: caption_for(p / "figures" / n) for n in CAPTIONS},
+                figure_keys=_ordered_keys(f, keys or []),
+                collapsed=collapse,
+                summary=", ".join([f"seed {m.get('seed')}"] + [f"{k.replace('_', ' ')} {fmt(f[k])}" for k in first]),
+            )
+        )
     return blocks
 
 
@@ -389,8 +476,9 @@ def stage_images(info: StageInfo, reader: Reader) -> list[Any]:
     shown: list[Path] = []
     summary = _first(info.path, "summary.png")
     if summary:
-        blocks.append(Figure(summary, CAPTIONS["summary.png"], "Shape-index distributions before and after abrasion",
-                             1000))
+        blocks.append(
+            Figure(summary, CAPTIONS["summary.png"], "Shape-index distributions before and after abrasion", 1000)
+        )
         shown.append(summary)
     csv_path = _first(info.path, "particles.csv")
     if csv_path:
@@ -402,28 +490,51 @@ def stage_images(info: StageInfo, reader: Reader) -> list[Any]:
     if overlays:
         pairs, single, left_out = _pair_overlays(overlays)
         if pairs:
-            blocks.append(Pairs(["before abrasion", "after abrasion"], pairs, title="Images and detected outlines",
-                                caption="A sample image of each class with the outline found for every particle "
-                                        "(green) and its number; the same mineral and size class before and after "
-                                        "abrasion.", max_width=600))
+            blocks.append(
+                Pairs(
+                    ["before abrasion", "after abrasion"],
+                    pairs,
+                    title="Images and detected outlines",
+                    caption="A sample image of each class with the outline found for every particle "
+                    "(green) and its number; the same mineral and size class before and after "
+                    "abrasion.",
+                    max_width=600,
+                )
+            )
         if single:
-            blocks.append(Gallery([(p, p.stem.removesuffix("_overlay")) for p in single],
-                                  title="Images and detected outlines" if not pairs else "Other images",
-                                  caption=CAPTIONS.get("overlay", "Detected outlines over each image.")))
+            blocks.append(
+                Gallery(
+                    [(p, p.stem.removesuffix("_overlay")) for p in single],
+                    title="Images and detected outlines" if not pairs else "Other images",
+                    caption=CAPTIONS.get("overlay", "Detected outlines over each image."),
+                )
+            )
         shown += overlays
         if left_out:
             folders = sorted({p.parent for p in overlays})
-            blocks.append(Links(f"{left_out} more images with their outlines (not embedded) in",
-                                [(d, reader.rel(d) + "/") for d in folders]))
+            blocks.append(
+                Links(
+                    f"{left_out} more images with their outlines (not embedded) in",
+                    [(d, reader.rel(d) + "/") for d in folders],
+                )
+            )
     # the raw sample images are the overlays' backgrounds: linked, not embedded again
     shown += [p for p in info.path.rglob("*.png") if "samples" in p.relative_to(info.path).parts]
     blocks += _more_figures(info, shown, reader)
     return blocks + _records_blocks(info, reader)
 
 
-SHAPE_INDICES = [("ga", "GA [deg]"), ("form2d", "Form 2D"), ("radius_angularity", "radius angularity"),
-                 ("roundness", "roundness"), ("circularity", "circularity"), ("sphericity_area", "sphericity (area)"),
-                 ("aspect_ratio", "aspect ratio"), ("solidity", "solidity"), ("d_eq_mm", "equivalent diameter [mm]")]
+SHAPE_INDICES = [
+    ("ga", "GA [deg]"),
+    ("form2d", "Form 2D"),
+    ("radius_angularity", "radius angularity"),
+    ("roundness", "roundness"),
+    ("circularity", "circularity"),
+    ("sphericity_area", "sphericity (area)"),
+    ("aspect_ratio", "aspect ratio"),
+    ("solidity", "solidity"),
+    ("d_eq_mm", "equivalent diameter [mm]"),
+]
 
 
 def _abrasion_table(path: Path, reader: Reader) -> Optional[Table]:
@@ -440,8 +551,13 @@ def _abrasion_table(path: Path, reader: Reader) -> Optional[Table]:
         return None
 
     def median(key: str, state: Optional[str]) -> tuple[Optional[float], int]:
-        vals = [r[col[key]] for r in rows if (state is None or r[col["abrasion"]] == state)
-                and isinstance(r[col[key]], (int, float)) and not math.isnan(r[col[key]])]
+        vals = [
+            r[col[key]]
+            for r in rows
+            if (state is None or r[col["abrasion"]] == state)
+            and isinstance(r[col[key]], (int, float))
+            and not math.isnan(r[col[key]])
+        ]
         return (statistics.median(vals) if vals else None), len(vals)
 
     out = []
@@ -451,16 +567,24 @@ def _abrasion_table(path: Path, reader: Reader) -> Optional[Table]:
             change = 100.0 * (a - b) / b if a is not None and b not in (None, 0) else None
             out.append([lab, b, a, change])
         nb, na = median(present[0][0], "before")[1], median(present[0][0], "after")[1]
-        return Table(["index", f"median before (n={nb})", f"median after (n={na})", "change [%]"], out,
-                     title="Shape indices before and after abrasion",
-                     caption="Median of each index over the particles analysed, before and after the simulated "
-                             "abrasion: abrasion rounds the particles, so angularity and Form 2D fall.",
-                     link=path)
+        return Table(
+            ["index", f"median before (n={nb})", f"median after (n={na})", "change [%]"],
+            out,
+            title="Shape indices before and after abrasion",
+            caption="Median of each index over the particles analysed, before and after the simulated "
+            "abrasion: abrasion rounds the particles, so angularity and Form 2D fall.",
+            link=path,
+        )
     for k, lab in present:
         m, cnt = median(k, None)
         out.append([lab, m, cnt])
-    return Table(["index", "median", "particles"], out, title="Shape indices", link=path,
-                 caption="Median of each index over the particles analysed.")
+    return Table(
+        ["index", "median", "particles"],
+        out,
+        title="Shape indices",
+        link=path,
+        caption="Median of each index over the particles analysed.",
+    )
 
 
 def _pair_overlays(paths: list[Path]) -> tuple[list[tuple[str, list[Optional[Path]]]], list[Path], int]:
@@ -479,8 +603,12 @@ def _pair_overlays(paths: list[Path]) -> tuple[list[tuple[str, list[Optional[Pat
         idx = sorted(by_key[key], key=lambda i: (len(by_key[key][i]) < 2, _natural(i)))
         d = by_key[key][idx[0]]
         left_out += sum(len(by_key[key][i]) for i in idx[1:])
-        pairs.append((key.replace("_", " ") + " mm" if re.search(r"\d$", key) else key.replace("_", " "),
-                      [d.get("before"), d.get("after")]))
+        pairs.append(
+            (
+                key.replace("_", " ") + " mm" if re.search(r"\d$", key) else key.replace("_", " "),
+                [d.get("before"), d.get("after")],
+            )
+        )
     return pairs, single[:MAX_PNGS_PER_DIR], left_out + max(0, len(single) - MAX_PNGS_PER_DIR)
 
 
@@ -505,14 +633,28 @@ def stage_database(info: StageInfo, reader: Reader) -> list[Any]:
         shown.append(gal)
     by = stats.get("by_label") if isinstance(stats.get("by_label"), dict) else {}
     if by:
-        rows = [[lab, ", ".join(f"{k}: {v}" for k, v in counts.items())] for lab, counts in by.items()
-                if isinstance(counts, dict)]
-        blocks.append(Table(["label", "particles"], rows, title="Particles by label",
-                            caption="Counts of particles per label when the database was built (before the GAN "
-                                    "stage adds its samples).", link=info.path / "database_stats.json"))
-    t = _csv_table(info.path / "database_stats.csv", reader, "Statistics per class",
-                   "Particles per mineral, size class and abrasion state with the mean of each index and the "
-                   "templates' fidelity (coverage of the outline by the discs, area outside it).")
+        rows = [
+            [lab, ", ".join(f"{k}: {v}" for k, v in counts.items())]
+            for lab, counts in by.items()
+            if isinstance(counts, dict)
+        ]
+        blocks.append(
+            Table(
+                ["label", "particles"],
+                rows,
+                title="Particles by label",
+                caption="Counts of particles per label when the database was built (before the GAN "
+                "stage adds its samples).",
+                link=info.path / "database_stats.json",
+            )
+        )
+    t = _csv_table(
+        info.path / "database_stats.csv",
+        reader,
+        "Statistics per class",
+        "Particles per mineral, size class and abrasion state with the mean of each index and the "
+        "templates' fidelity (coverage of the outline by the discs, area outside it).",
+    )
     if t:
         blocks.append(t)
     blocks += _more_figures(info, shown, reader)
@@ -535,8 +677,11 @@ def stage_gan(info: StageInfo, reader: Reader) -> list[Any]:
     rep = reader.json(rep_path) if rep_path else None
     if isinstance(rep, dict):
         blocks += _gan_marks(rep, rep_path)
-    for name, title, width in (("cdf_ga.png", "GA distributions", 1300), ("samples.png", "Samples", 640),
-                               ("tsne.png", "t-SNE", 640)):
+    for name, title, width in (
+        ("cdf_ga.png", "GA distributions", 1300),
+        ("samples.png", "Samples", 640),
+        ("tsne.png", "t-SNE", 640),
+    ):
         p = _first(info.path, name)
         if p and p not in shown:
             blocks.append(Figure(p, CAPTIONS[name], title, width))
@@ -553,20 +698,42 @@ def _gan_marks(rep: dict, path: Path) -> list[Any]:
         rows = []
         ks = marks.get("ga_ks_within_2x_reference")
         if isinstance(ks, dict):
-            rows.append(["GA KS <= 2 x real-vs-real reference, every class",
-                         f"{sum(bool(v) for v in ks.values())} of {len(ks)} classes", marks.get("all_ga_ks")])
+            rows.append(
+                [
+                    "GA KS <= 2 x real-vs-real reference, every class",
+                    f"{sum(bool(v) for v in ks.values())} of {len(ks)} classes",
+                    marks.get("all_ga_ks"),
+                ]
+            )
         if "classifier_ratio" in marks:
-            rows.append(["classifier accuracy on generated / on held-out real >= 0.8",
-                         marks.get("classifier_ratio"), marks.get("classifier_ratio_ok")])
+            rows.append(
+                [
+                    "classifier accuracy on generated / on held-out real >= 0.8",
+                    marks.get("classifier_ratio"),
+                    marks.get("classifier_ratio_ok"),
+                ]
+            )
         if "abrasion_effect_ok" in marks:
-            rows.append(["abrasion effect: generated GA after < before in every size class",
-                         f"real: {fmt(marks.get('abrasion_effect_real'))}", marks.get("abrasion_effect_ok")])
+            rows.append(
+                [
+                    "abrasion effect: generated GA after < before in every size class",
+                    f"real: {fmt(marks.get('abrasion_effect_real'))}",
+                    marks.get("abrasion_effect_ok"),
+                ]
+            )
         rows.append(["all pass marks", "", marks.get("passed")])
         if marks.get("note"):
             rows.append([marks["note"], "", None])
-        out.append(Table(["pass mark", "value", "passed"], rows, title="Validation pass marks", link=path,
-                         caption="The marks of the model under test, each against a real-vs-real reference "
-                                 "computed the same way (see pavedem.gan.validate)."))
+        out.append(
+            Table(
+                ["pass mark", "value", "passed"],
+                rows,
+                title="Validation pass marks",
+                link=path,
+                caption="The marks of the model under test, each against a real-vs-real reference "
+                "computed the same way (see pavedem.gan.validate).",
+            )
+        )
     for name, m in models.items():
         per = m.get("per_class") if isinstance(m, dict) else None
         if not isinstance(per, dict) or not per:
@@ -578,14 +745,39 @@ def _gan_marks(rep: dict, path: Path) -> list[Any]:
                 continue
             ref = ga.get("ks_ref")
             ratio = ga.get("ks") / (2.0 * ref) if isinstance(ga.get("ks"), (int, float)) and ref else None
-            rows.append([_class_name(cls), v.get("n_gen"), v.get("n_real"), ga.get("ks"), ref, ratio,
-                         ratio <= 1.0 if ratio is not None else None, ga.get("median_gen"), ga.get("median_real")])
+            rows.append(
+                [
+                    _class_name(cls),
+                    v.get("n_gen"),
+                    v.get("n_real"),
+                    ga.get("ks"),
+                    ref,
+                    ratio,
+                    ratio <= 1.0 if ratio is not None else None,
+                    ga.get("median_gen"),
+                    ga.get("median_real"),
+                ]
+            )
         if rows:
-            out.append(Table(["class", "generated", "held-out real", "GA KS", "KS reference", "KS / (2 x ref)",
-                              "passed", "median GA generated", "median GA real"], rows,
-                             title=f"GA per class: {name}",
-                             caption="Two-sample KS statistic of GA between generated and held-out real particles of "
-                                     "each class, against the median KS between random halves of the real ones."))
+            out.append(
+                Table(
+                    [
+                        "class",
+                        "generated",
+                        "held-out real",
+                        "GA KS",
+                        "KS reference",
+                        "KS / (2 x ref)",
+                        "passed",
+                        "median GA generated",
+                        "median GA real",
+                    ],
+                    rows,
+                    title=f"GA per class: {name}",
+                    caption="Two-sample KS statistic of GA between generated and held-out real particles of "
+                    "each class, against the median KS between random halves of the real ones.",
+                )
+            )
     return out
 
 
@@ -607,8 +799,15 @@ def stage_dem(info: StageInfo, reader: Reader) -> list[Any]:
     if got is not None and got[1]:
         header, rows, n = got
         pick = _spaced(rows, 12)
-        blocks.append(Table(header, pick, title="Time series", link=ts,
-                            caption=f"{len(pick)} of the pour's {n} records, evenly spaced in time."))
+        blocks.append(
+            Table(
+                header,
+                pick,
+                title="Time series",
+                link=ts,
+                caption=f"{len(pick)} of the pour's {n} records, evenly spaced in time.",
+            )
+        )
     blocks += _more_figures(info, shown, reader)
     return blocks + _records_blocks(info, reader)
 
@@ -620,8 +819,14 @@ def _spaced(rows: list, k: int) -> list:
     return [rows[i] for i in idx]
 
 
-def stage_generic(info: StageInfo, reader: Reader, keys: Optional[list[str]] = None,
-                  main: tuple[str, ...] = (), skip: frozenset[Path] = frozenset(), **table: str) -> list[Any]:
+def stage_generic(
+    info: StageInfo,
+    reader: Reader,
+    keys: Optional[list[str]] = None,
+    main: tuple[str, ...] = (),
+    skip: frozenset[Path] = frozenset(),
+    **table: str,
+) -> list[Any]:
     """Facts, the stage's main figures (by name, in order), its other PNGs, its CSV tables, its run records."""
     blocks: list[Any] = []
     if info.results.get("note"):
@@ -668,9 +873,15 @@ def _json_table(data: Any, path: Path) -> Optional[Table]:
 
 
 def stage_repose(info: StageInfo, reader: Reader) -> list[Any]:
-    return stage_generic(info, reader, RECORD_KEYS["repose"], main=("pile.png",), table_title="Angles of repose",
-                         table_caption="The angle of each run (mean of both flanks, degrees), each flank's angle and "
-                                       "the R² of its straight-line fit.")
+    return stage_generic(
+        info,
+        reader,
+        RECORD_KEYS["repose"],
+        main=("pile.png",),
+        table_title="Angles of repose",
+        table_caption="The angle of each run (mean of both flanks, degrees), each flank's angle and "
+        "the R² of its straight-line fit.",
+    )
 
 
 #: Work figures whose SMA / AC ratio is a headline (the paper compares the tamper's and the screed's).
@@ -704,7 +915,8 @@ def _compare_table(path: Path, data: dict) -> Optional[Table]:
         return None
     labels = _metric_labels()
     keys = [k for k in labels if any(isinstance(data["groups"][g].get(k), dict) for g in groups)] or sorted(
-        {k for g in groups for k, v in data["groups"][g].items() if isinstance(v, dict) and "mean" in v})
+        {k for g in groups for k, v in data["groups"][g].items() if isinstance(v, dict) and "mean" in v}
+    )
     ratio = data.get("ratio") if isinstance(data.get("ratio"), dict) else None
     head = ["quantity", "unit", *groups]
     if ratio:
@@ -717,9 +929,14 @@ def _compare_table(path: Path, data: dict) -> Optional[Table]:
         sd = _num_of(d.get("std"))
         return fmt(float(m)) + (f" ± {sd:.2g}" if sd is not None else "")
 
-    rows: list[list[Any]] = [["runs (seeds)", "", *[f"{data['groups'][g].get('runs')} "
-                                                     f"({fmt(data['groups'][g].get('seeds'))})" for g in groups]]
-                             + (["", ""] if ratio else [])]
+    rows: list[list[Any]] = [
+        [
+            "runs (seeds)",
+            "",
+            *[f"{data['groups'][g].get('runs')} ({fmt(data['groups'][g].get('seeds'))})" for g in groups],
+        ]
+        + (["", ""] if ratio else [])
+    ]
     for k in keys:
         label, unit = labels.get(k, (k.replace("_", " "), ""))
         row: list[Any] = [label, unit, *[ms(data["groups"][g].get(k)) for g in groups]]
@@ -727,9 +944,14 @@ def _compare_table(path: Path, data: dict) -> Optional[Table]:
             v = (ratio.get("values") or {}).get(k) or {}
             row += [ms(v), v.get("paper")]
         rows.append(row)
-    return Table(head, rows, title="SMA 11 vs AC 11", link=path,
-                 caption="Mean ± sample standard deviation over the seeds of each gradation and the ratio of the "
-                         "means (the paper's ratios: Wang et al., section 5).")
+    return Table(
+        head,
+        rows,
+        title="SMA 11 vs AC 11",
+        link=path,
+        caption="Mean ± sample standard deviation over the seeds of each gradation and the ratio of the "
+        "means (the paper's ratios: Wang et al., section 5).",
+    )
 
 
 def _compare_ratios(data: dict) -> list[tuple[str, float]]:
@@ -744,8 +966,13 @@ def _compare_ratios(data: dict) -> list[tuple[str, float]]:
         if r is not None:
             paper = _num_of(v.get("paper"))
             name = labels.get(k, (k.replace("_", " "), ""))[0]
-            out.append((f"{name}: {ratio.get('numerator')} / {ratio.get('denominator')}"
-                        + (f" (paper {paper:.2f})" if paper is not None else ""), r))
+            out.append(
+                (
+                    f"{name}: {ratio.get('numerator')} / {ratio.get('denominator')}"
+                    + (f" (paper {paper:.2f})" if paper is not None else ""),
+                    r,
+                )
+            )
     return out
 
 
@@ -757,22 +984,36 @@ def stage_paving(info: StageInfo, reader: Reader) -> list[Any]:
         table = _compare_table(*found)
         if table is not None:
             skip = frozenset({found[0].with_suffix(".csv")})  # the same table, one column per mean and std
-    blocks = stage_generic(info, reader, RECORD_KEYS["paving"], skip=skip,
-                           main=("compare.png", "comparison.png"),
-                           table_title="Work and pre-compaction per run",
-                           table_caption="Work of tamper and screed per metre of width (J/m), solid fraction of the "
-                                         "layer ahead of and behind the paver, layer thickness behind the screed.")
+    blocks = stage_generic(
+        info,
+        reader,
+        RECORD_KEYS["paving"],
+        skip=skip,
+        main=("compare.png", "comparison.png"),
+        table_title="Work and pre-compaction per run",
+        table_caption="Work of tamper and screed per metre of width (J/m), solid fraction of the "
+        "layer ahead of and behind the paver, layer thickness behind the screed.",
+    )
     if table is not None:  # the comparison table right after its figure (or first)
-        at = next((i + 1 for i, b in enumerate(blocks) if isinstance(b, Figure)
-                   and b.path.name in ("compare.png", "comparison.png")),
-                  next((i + 1 for i, b in enumerate(blocks) if isinstance(b, (Facts, Note))), 0))
+        at = next(
+            (
+                i + 1
+                for i, b in enumerate(blocks)
+                if isinstance(b, Figure) and b.path.name in ("compare.png", "comparison.png")
+            ),
+            next((i + 1 for i, b in enumerate(blocks) if isinstance(b, (Facts, Note))), 0),
+        )
         blocks.insert(at, table)
     return blocks
 
 
 STAGES: dict[str, Callable[[StageInfo, Reader], list[Any]]] = {
-    "images": stage_images, "database": stage_database, "gan": stage_gan, "dem": stage_dem,
-    "repose": stage_repose, "paving": stage_paving,
+    "images": stage_images,
+    "database": stage_database,
+    "gan": stage_gan,
+    "dem": stage_dem,
+    "repose": stage_repose,
+    "paving": stage_paving,
 }
 
 
@@ -789,8 +1030,11 @@ def headlines(stages: list[StageInfo], records: list[tuple[Path, dict]], total_s
         r = by["images"].results
         if "particles_analysed" in r:
             iou = _num_of(r.get("median_true_outline_iou"))
-            detail = f"median IoU vs true outline {iou:.3f}" if iou is not None else \
-                (f"from {r['images']} images" if isinstance(r.get("images"), int) else "")
+            detail = (
+                f"median IoU vs true outline {iou:.3f}"
+                if iou is not None
+                else (f"from {r['images']} images" if isinstance(r.get("images"), int) else "")
+            )
             out.append(Headline("particles analysed", fmt(r["particles_analysed"]), detail))
     if "database" in by:
         r = dict(by["database"].results)
@@ -802,8 +1046,13 @@ def headlines(stages: list[StageInfo], records: list[tuple[Path, dict]], total_s
                 pass
         if "n_templates" in r or "templates" in r:
             cov = _num_of(r.get("coverage_median"))
-            out.append(Headline("clump templates", fmt(r.get("n_templates", r.get("templates"))),
-                                f"median outline coverage {cov:.3f}" if cov is not None else ""))
+            out.append(
+                Headline(
+                    "clump templates",
+                    fmt(r.get("n_templates", r.get("templates"))),
+                    f"median outline coverage {cov:.3f}" if cov is not None else "",
+                )
+            )
     if "gan" in by and not by["gan"].results.get("skipped"):
         r = by["gan"].results
         if "passed" in r:
@@ -814,11 +1063,21 @@ def headlines(stages: list[StageInfo], records: list[tuple[Path, dict]], total_s
                 bits.append(f"GA KS ratio max {r['ga_ks_max_ratio']:.2f} (<= 1)")
             if "abrasion_effect" in r:
                 bits.append(f"abrasion effect {fmt(r['abrasion_effect'])}")
-            out.append(Headline("GAN pass marks", "passed" if r["passed"] else
-                                ("not passed" if r["passed"] is False else "n/a"), "; ".join(bits)))
+            out.append(
+                Headline(
+                    "GAN pass marks",
+                    "passed" if r["passed"] else ("not passed" if r["passed"] is False else "n/a"),
+                    "; ".join(bits),
+                )
+            )
         if "sampled" in r:
-            out.append(Headline("GAN particles added", fmt(r["sampled"]),
-                                f"acceptance {fmt(r.get('acceptance'))}" if "acceptance" in r else ""))
+            out.append(
+                Headline(
+                    "GAN particles added",
+                    fmt(r["sampled"]),
+                    f"acceptance {fmt(r.get('acceptance'))}" if "acceptance" in r else "",
+                )
+            )
     if "dem" in by:
         r = by["dem"].results
         if "discs" in r:
@@ -832,7 +1091,7 @@ def headlines(stages: list[StageInfo], records: list[tuple[Path, dict]], total_s
             if "angle" in k and _num_of(v) is not None and k.endswith("deg"):
                 angles.append((k.replace("_", " "), float(v)))
     if not angles:
-        for p, m in (rep.records if rep is not None else records):
+        for p, m in rep.records if rep is not None else records:
             a = _num_of((m.get("figures") or {}).get("angle_deg"))
             if a is not None:
                 angles.append(((m.get("scenario") or {}).get("name", p.name), a))
@@ -845,9 +1104,11 @@ def headlines(stages: list[StageInfo], records: list[tuple[Path, dict]], total_s
         found = _compare_json(pav.path, pav.records, Reader(pav.path))
         ratios = _compare_ratios(found[1]) if found else []
         if not ratios:
-            ratios = [(k.replace("_", " "), float(v)) for k, v in pav.results.items()
-                      if "ratio" in k and ("sma" in k.lower() or "ac" in k.lower().split("_"))
-                      and _num_of(v) is not None]
+            ratios = [
+                (k.replace("_", " "), float(v))
+                for k, v in pav.results.items()
+                if "ratio" in k and ("sma" in k.lower() or "ac" in k.lower().split("_")) and _num_of(v) is not None
+            ]
         if not ratios:
             ratios = _work_ratios(pav.records)
     for label, v in ratios[:4]:
@@ -872,8 +1133,12 @@ def _work_ratios(records: list[tuple[Path, dict]]) -> list[tuple[str, float]]:
     out = []
     for k, d in groups.items():
         if d.get("sma") and d.get("ac") and statistics.mean(d["ac"]) != 0:
-            out.append((f"{k.replace('_', ' ')}: mean of {len(d['sma'])} SMA and {len(d['ac'])} AC runs",
-                        statistics.mean(d["sma"]) / statistics.mean(d["ac"])))
+            out.append(
+                (
+                    f"{k.replace('_', ' ')}: mean of {len(d['sma'])} SMA and {len(d['ac'])} AC runs",
+                    statistics.mean(d["sma"]) / statistics.mean(d["ac"]),
+                )
+            )
     return out
 
 
@@ -910,8 +1175,9 @@ def collect(root: Path, out_dir: Path) -> Page:
     stages: list[StageInfo] = []
     others: list[Path] = []
     if not root_record:
-        for d in sorted((p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")),
-                        key=lambda p: _natural(p.name)):
+        for d in sorted(
+            (p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")), key=lambda p: _natural(p.name)
+        ):
             m = STAGE_RE.match(d.name)
             if m:
                 key = m.group(2).lower()
@@ -925,8 +1191,11 @@ def collect(root: Path, out_dir: Path) -> Page:
 
     title = "pavedem report"
     if manifest.get("command"):
-        title = f"{manifest['command']}: report" if not root_record else \
-            f"pavedem run {(manifest.get('scenario') or {}).get('name', root.name)}: report"
+        title = (
+            f"{manifest['command']}: report"
+            if not root_record
+            else f"pavedem run {(manifest.get('scenario') or {}).get('name', root.name)}: report"
+        )
     page = Page(title=title, root=root, out_dir=out_dir)
     page.notes = reader.notes
 
@@ -934,8 +1203,16 @@ def collect(root: Path, out_dir: Path) -> Page:
         layout = STAGES.get(s.key)
         base_title, intro = STAGE_TITLES.get(s.key, (s.key.replace("_", " ").capitalize(), ""))
         blocks = layout(s, reader) if layout else stage_generic(s, reader)
-        page.sections.append(Section(id=f"stage-{s.key}", title=f"{s.number}. {base_title}", intro=intro,
-                                     path=s.path, blocks=blocks, seconds=s.seconds))
+        page.sections.append(
+            Section(
+                id=f"stage-{s.key}",
+                title=f"{s.number}. {base_title}",
+                intro=intro,
+                path=s.path,
+                blocks=blocks,
+                seconds=s.seconds,
+            )
+        )
     # folders that are not stages but hold run records or figures (e.g. a sweep next to the stages)
     in_stages = {p for s in stages for p, _ in s.records}
     loose = [(p, m) for p, m in all_records if p not in in_stages]
@@ -944,29 +1221,49 @@ def collect(root: Path, out_dir: Path) -> Page:
         info = StageInfo(d.name, 0, d, {}, None, recs)
         blocks = stage_generic(info, reader)
         if any(not isinstance(b, Facts) for b in blocks):
-            page.sections.append(Section(id=f"dir-{d.name}", title=d.name, path=d, blocks=blocks,
-                                         intro="A folder of the results (not a demo stage)."))
+            page.sections.append(
+                Section(
+                    id=f"dir-{d.name}",
+                    title=d.name,
+                    path=d,
+                    blocks=blocks,
+                    intro="A folder of the results (not a demo stage).",
+                )
+            )
     if root_record:
         info = StageInfo("record", 0, root, {}, None, [(root, manifest)])
-        page.sections.append(Section(id="record", title="Run record", path=root,
-                                     blocks=_records_blocks(info, reader, _record_keys(manifest))))
+        page.sections.append(
+            Section(
+                id="record", title="Run record", path=root, blocks=_records_blocks(info, reader, _record_keys(manifest))
+            )
+        )
     else:
         top = [(p, m) for p, m in loose if p.parent == root]
         if top:
             info = StageInfo("records", 0, root, {}, None, top)
-            page.sections.append(Section(id="records", title="Run records", path=root,
-                                         blocks=_records_blocks(info, reader)))
+            page.sections.append(
+                Section(id="records", title="Run records", path=root, blocks=_records_blocks(info, reader))
+            )
         if not stages and not page.sections:
             pngs, _ = _pngs(root, set(), reader)
             if pngs:
-                page.sections.append(Section(id="figures", title="Figures", path=root,
-                                             blocks=[Gallery([(p, caption_for(p)) for p in pngs], max_width=720)]))
+                page.sections.append(
+                    Section(
+                        id="figures",
+                        title="Figures",
+                        path=root,
+                        blocks=[Gallery([(p, caption_for(p)) for p in pngs], max_width=720)],
+                    )
+                )
 
     total = sum(v for v in timings.values() if _num_of(v) is not None) if timings else None
     page.headlines = headlines(stages, all_records, total)
     if root_record:
-        page.headlines += [Headline(k.replace("_", " "), fmt(v)) for k, v in (manifest.get("figures") or {}).items()
-                           if _num_of(v) is not None][:8]
+        page.headlines += [
+            Headline(k.replace("_", " "), fmt(v))
+            for k, v in (manifest.get("figures") or {}).items()
+            if _num_of(v) is not None
+        ][:8]
 
     rev = manifest.get("git_revision")
     rev_src = "of the run"
@@ -977,26 +1274,31 @@ def collect(root: Path, out_dir: Path) -> Page:
         else:
             rev, rev_src = _git_revision(), "of the code writing this report"
     cfg = manifest.get("config") if isinstance(manifest.get("config"), dict) else {}
-    page.facts = [(k, v) for k, v in [
-        ("command", manifest.get("command")),
-        ("pavedem version", manifest.get("pavedem_version")),
-        ("seed", manifest.get("seed")),
-        ("quick", cfg.get("quick")),
-        ("configuration sha256", manifest.get("config_sha256")),
-        (f"git revision ({rev_src})", rev),
-        ("created", manifest.get("created_utc")),
-        ("python", manifest.get("python") or (manifest.get("machine") or {}).get("python")),
-        ("platform", manifest.get("platform") or (manifest.get("machine") or {}).get("platform")),
-        ("run records", len(all_records) if all_records else None),
-    ] if v is not None]
+    page.facts = [
+        (k, v)
+        for k, v in [
+            ("command", manifest.get("command")),
+            ("pavedem version", manifest.get("pavedem_version")),
+            ("seed", manifest.get("seed")),
+            ("quick", cfg.get("quick")),
+            ("configuration sha256", manifest.get("config_sha256")),
+            (f"git revision ({rev_src})", rev),
+            ("created", manifest.get("created_utc")),
+            ("python", manifest.get("python") or (manifest.get("machine") or {}).get("python")),
+            ("platform", manifest.get("platform") or (manifest.get("machine") or {}).get("platform")),
+            ("run records", len(all_records) if all_records else None),
+        ]
+        if v is not None
+    ]
     page.timings = [(k, float(v)) for k, v in timings.items() if _num_of(v) is not None]
     if page.timings and len(page.timings) > 1:
         page.timings.append(("total", float(sum(v for _, v in page.timings))))
     summary = root / "summary.txt"
     if summary.is_file():
         try:
-            page.appendix.append(Text("summary.txt (the demo's terminal summary)",
-                                      summary.read_text(encoding="utf-8", errors="replace")))
+            page.appendix.append(
+                Text("summary.txt (the demo's terminal summary)", summary.read_text(encoding="utf-8", errors="replace"))
+            )
         except OSError as exc:
             reader.notes.append(f"summary.txt: unreadable ({exc.strerror}); not shown")
     if (root / "manifest.json").is_file():

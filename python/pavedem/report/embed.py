@@ -87,7 +87,8 @@ def embed_png(path: Path, max_width: int = 1600) -> tuple[Optional[EmbeddedImage
             if buf.tell() > KEEP_BYTES and out.mode not in ("P", "L", "1"):
                 buf = io.BytesIO()
                 _rgb(out).quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(
-                    buf, format="PNG", optimize=True)
+                    buf, format="PNG", optimize=True
+                )
             small = buf.getvalue()
             if len(small) >= len(data) and w0 <= max_width:
                 small = data

@@ -24,8 +24,21 @@ from typing import Any, Iterable, Optional, Sequence
 
 from pavedem.report.embed import embed_png
 
-__all__ = ["Figure", "Gallery", "Pairs", "Table", "Facts", "Note", "Links", "Text", "RecordCard", "Section", "Page",
-           "render", "fmt"]
+__all__ = [
+    "Figure",
+    "Gallery",
+    "Pairs",
+    "Table",
+    "Facts",
+    "Note",
+    "Links",
+    "Text",
+    "RecordCard",
+    "Section",
+    "Page",
+    "render",
+    "fmt",
+]
 
 
 # ------------------------------------------------------------------------------------------------ the page model
@@ -270,8 +283,10 @@ class _Renderer:
             return None
         self.images += 1
         self.image_bytes += im.nbytes
-        return (f'<img src="{im.uri}" width="{im.width}" height="{im.height}" alt="{_e(alt)}" '
-                f'title="{_e(self.display(path))} ({im.original_width}x{im.original_height} px)">')
+        return (
+            f'<img src="{im.uri}" width="{im.width}" height="{im.height}" alt="{_e(alt)}" '
+            f'title="{_e(self.display(path))} ({im.original_width}x{im.original_height} px)">'
+        )
 
     # blocks ----------------------------------------------------------------------------------------------
     def block(self, b: Any) -> str:
@@ -322,8 +337,11 @@ class _Renderer:
             imgs = []
             for path, col in zip(paths, p.columns):
                 tag = self.img(path, f"{label}, {col}", p.max_width) if path is not None else None
-                imgs.append(f"<figure>{tag}<figcaption>{_e(col)} ({self.link(path, 'full size')})</figcaption>"
-                            "</figure>" if tag else "<figure></figure>")
+                imgs.append(
+                    f"<figure>{tag}<figcaption>{_e(col)} ({self.link(path, 'full size')})</figcaption></figure>"
+                    if tag
+                    else "<figure></figure>"
+                )
             cells.append(f'<div class="pair"><h4>{_e(label)}</h4><div class="pairrow">{"".join(imgs)}</div></div>')
         if not cells:
             return ""
@@ -351,7 +369,7 @@ class _Renderer:
         if t.link is not None:
             cap += f" ({self.link(t.link, self.display(t.link))})"
         cap_html = f'<p class="intro">{cap}</p>' if cap.strip() else ""
-        return (f'{title}{cap_html}<div class="tablewrap"><table><tr>{head}</tr>{"".join(body)}</table></div>')
+        return f'{title}{cap_html}<div class="tablewrap"><table><tr>{head}</tr>{"".join(body)}</table></div>'
 
     def facts(self, f: Facts) -> str:
         if not f.items:
@@ -365,10 +383,16 @@ class _Renderer:
         scen = m.get("scenario") if isinstance(m.get("scenario"), dict) else {}
         name = scen.get("name") or c.path.name
         sha = str(m.get("scenario_sha256", ""))
-        facts = [("record", c.path.name), ("scenario sha256", sha[:16] + ("…" if len(sha) > 16 else "")),
-                 ("seed", m.get("seed")), ("created", m.get("created_utc")), ("wall time [s]", m.get("wall_s")),
-                 ("threads", m.get("threads")), ("git revision", m.get("git_revision")),
-                 ("pavedem", m.get("pavedem_version"))]
+        facts = [
+            ("record", c.path.name),
+            ("scenario sha256", sha[:16] + ("…" if len(sha) > 16 else "")),
+            ("seed", m.get("seed")),
+            ("created", m.get("created_utc")),
+            ("wall time [s]", m.get("wall_s")),
+            ("threads", m.get("threads")),
+            ("git revision", m.get("git_revision")),
+            ("pavedem", m.get("pavedem_version")),
+        ]
         if scen.get("description"):
             facts.insert(1, ("description", scen["description"]))
         rid = _e(_anchor("rec-" + c.path.name))
@@ -385,8 +409,10 @@ class _Renderer:
         pairs = [[_label(k), figs[k]] for k in keys if not isinstance(figs[k], (dict, list))]
         per_row = 3 if len(pairs) > 8 else 1  # long tables in three column pairs
         n_rows = -(-len(pairs) // per_row)
-        rows = [[v for j in range(per_row) for v in (pairs[i + j * n_rows] if i + j * n_rows < len(pairs) else ["", ""])]
-                for i in range(n_rows)]
+        rows = [
+            [v for j in range(per_row) for v in (pairs[i + j * n_rows] if i + j * n_rows < len(pairs) else ["", ""])]
+            for i in range(n_rows)
+        ]
         parts.append(self.table(Table(["figure", "value"] * per_row, rows, title="")))
         stages = m.get("stages") if isinstance(m.get("stages"), list) else []
         if stages:
@@ -394,15 +420,21 @@ class _Renderer:
             for s in stages:
                 if not isinstance(s, dict):
                     continue
-                extra = {k: v for k, v in s.items() if k not in ("stage", "kind", "steps", "t_end_s")
-                         and not isinstance(v, (dict, list))}
+                extra = {
+                    k: v
+                    for k, v in s.items()
+                    if k not in ("stage", "kind", "steps", "t_end_s") and not isinstance(v, (dict, list))
+                }
                 srows.append([s.get("stage"), s.get("kind"), s.get("steps"), s.get("t_end_s"), fmt(extra)])
             parts.append(self.table(Table(["stage", "kind", "steps", "t end [s]", "figures"], srows)))
         pngs = sorted((c.path / "figures").glob("*.png")) if (c.path / "figures").is_dir() else []
         if pngs:
-            parts.append(self.gallery(Gallery([(p, c.captions.get(p.name, _caption_from_name(p))) for p in pngs],
-                                              max_width=720)))
-        links = [self.link(c.path, "record folder"), ]
+            parts.append(
+                self.gallery(Gallery([(p, c.captions.get(p.name, _caption_from_name(p))) for p in pngs], max_width=720))
+            )
+        links = [
+            self.link(c.path, "record folder"),
+        ]
         for fname in ("manifest.json", "summary.json", "scenario.json"):
             if (c.path / fname).is_file():
                 links.append(self.link(c.path / fname))
@@ -418,16 +450,21 @@ class _Renderer:
         p = self.page
         body: list[str] = []
         if p.headlines:
-            cells = "".join(f'<div class="headline"><div class="v">{_e(h.value)}</div><div class="l">{_e(h.label)}'
-                            f'</div>{f"<div class=d>{_e(h.detail)}</div>" if h.detail else ""}</div>'
-                            for h in p.headlines)
+            cells = "".join(
+                f'<div class="headline"><div class="v">{_e(h.value)}</div><div class="l">{_e(h.label)}'
+                f"</div>{f'<div class=d>{_e(h.detail)}</div>' if h.detail else ''}</div>"
+                for h in p.headlines
+            )
             body.append(f'<section id="headlines"><div class="headlines">{cells}</div></section>')
         if p.sections:
-            body.append("<nav>" + "".join(f'<a href="#{_e(s.id)}">{_e(s.title)}</a>' for s in p.sections)
-                        + '<a href="#about">About this run</a></nav>')
+            body.append(
+                "<nav>"
+                + "".join(f'<a href="#{_e(s.id)}">{_e(s.title)}</a>' for s in p.sections)
+                + '<a href="#about">About this run</a></nav>'
+            )
         for s in p.sections:
             secs = f" <small>({s.seconds:.1f} s)</small>" if s.seconds is not None else ""
-            where = f' <small>{self.link(s.path, self.display(s.path) + "/")}</small>' if s.path else ""
+            where = f" <small>{self.link(s.path, self.display(s.path) + '/')}</small>" if s.path else ""
             parts = [f'<section id="{_e(s.id)}"><h2>{_e(s.title)}{secs}{where}</h2>']
             if s.intro:
                 parts.append(f'<p class="intro">{_e(s.intro)}</p>')
@@ -436,25 +473,29 @@ class _Renderer:
             body.append("".join(parts))
         about = ['<section id="about"><h2>About this run</h2>', self.facts(Facts(p.facts))]
         if p.timings:
-            about.append(self.table(Table(["stage", "wall time [s]"], [[k, v] for k, v in p.timings],
-                                          title="Timings")))
+            about.append(self.table(Table(["stage", "wall time [s]"], [[k, v] for k, v in p.timings], title="Timings")))
         about += [self.block(b) for b in p.appendix]
         about.append("</section>")
         body.append("".join(about))
         if p.notes:
-            body.append("<section id=\"notes\"><h2>Notes</h2>" +
-                        "".join(f'<div class="note">{_e(n)}</div>' for n in p.notes) + "</section>")
+            body.append(
+                '<section id="notes"><h2>Notes</h2>'
+                + "".join(f'<div class="note">{_e(n)}</div>' for n in p.notes)
+                + "</section>"
+            )
         made = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
         sub = f"{p.root.resolve()} · report written {made}"
-        return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-                "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
-                "<link rel=\"icon\" href=\"data:,\">"
-                f"<title>{_e(p.title)}</title><style>{_CSS}</style></head><body>"
-                f"<header><h1>{_e(p.title)}</h1><div class=\"sub\">{_e(sub)}</div></header>"
-                f"<main>{''.join(body)}"
-                f"<footer>Self-contained page written by <code>pavedem report</code>: {self.images} embedded "
-                f"figures ({self.image_bytes / 1e6:.1f} MB); links point to files next to it.</footer>"
-                "</main></body></html>\n")
+        return (
+            '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+            '<meta name="viewport" content="width=device-width, initial-scale=1">'
+            '<link rel="icon" href="data:,">'
+            f"<title>{_e(p.title)}</title><style>{_CSS}</style></head><body>"
+            f'<header><h1>{_e(p.title)}</h1><div class="sub">{_e(sub)}</div></header>'
+            f"<main>{''.join(body)}"
+            f"<footer>Self-contained page written by <code>pavedem report</code>: {self.images} embedded "
+            f"figures ({self.image_bytes / 1e6:.1f} MB); links point to files next to it.</footer>"
+            "</main></body></html>\n"
+        )
 
 
 def _anchor(text: str) -> str:

@@ -5,7 +5,7 @@ aggregate database for a gradation), the geometry, a list of stages, the recorde
 :func:`load_scenario` validates all of it before anything runs; :func:`run` executes it and writes a run
 record (manifest, series, ParaView frames, snapshots, figures); :func:`sweep` runs a grid of them on Dask.
 
->>> from pavedem.scenarios import load_scenario, run            # doctest: +SKIP
+>>> from pavedem.scenarios import load_scenario, run  # doctest: +SKIP
 >>> scenario = load_scenario("scenarios/pour-discs.toml", overrides=["stages[0].count=200"])
 >>> record = run(scenario, out="runs")
 >>> record.figures["solid_fraction"], record.path
@@ -24,10 +24,17 @@ from typing import Any
 PLUGINS = ("pavedem.scenarios.builtin", "pavedem.scenarios.repose", "pavedem.scenarios.paving")
 
 _API = {
-    "Scenario": "schema", "ScenarioError": "schema", "load_scenario": "schema", "scenario_from_dict": "schema",
-    "RunRecord": "runner", "run_scenario": "runner", "resume_scenario": "runner",
-    "RunContext": "context", "register": "registry",
-    "sweep": "sweep", "SweepRecord": "sweep",
+    "Scenario": "schema",
+    "ScenarioError": "schema",
+    "load_scenario": "schema",
+    "scenario_from_dict": "schema",
+    "RunRecord": "runner",
+    "run_scenario": "runner",
+    "resume_scenario": "runner",
+    "RunContext": "context",
+    "register": "registry",
+    "sweep": "sweep",
+    "SweepRecord": "sweep",
     "Gradation": "gradation",
 }
 
@@ -44,6 +51,7 @@ def shipped(name: str) -> Path:
         known = ", ".join(sorted(p.stem for p in LIBRARY.glob("*.toml")))
         raise FileNotFoundError(f"no shipped scenario {name!r}; shipped: {known}")
     return path
+
 
 _loaded = False
 

@@ -28,11 +28,15 @@ def wall_names(scenario) -> set[str]:
 
 def _missing_walls(scenario, walls: list[str], key: str) -> list[Problem]:
     known = wall_names(scenario)
-    return [Problem(key, w, f"a wall named in [[geometry]] ({', '.join(sorted(known)) or 'none'})")
-            for w in walls if w not in known]
+    return [
+        Problem(key, w, f"a wall named in [[geometry]] ({', '.join(sorted(known)) or 'none'})")
+        for w in walls
+        if w not in known
+    ]
 
 
 # ------------------------------------------------------------------------------------------ geometry
+
 
 @register
 class Box(GeometrySpec):
@@ -50,8 +54,11 @@ class Box(GeometrySpec):
 
     def build(self, ctx) -> None:
         x0, y0 = self.origin
-        ctx.add_wall(self.name, [[x0, y0 + self.height], [x0, y0], [x0 + self.width, y0],
-                                 [x0 + self.width, y0 + self.height]], material=self.material)
+        ctx.add_wall(
+            self.name,
+            [[x0, y0 + self.height], [x0, y0], [x0 + self.width, y0], [x0 + self.width, y0 + self.height]],
+            material=self.material,
+        )
 
 
 @register
@@ -71,11 +78,13 @@ class Wall(GeometrySpec):
 
     def build(self, ctx) -> None:
         motion = self.motion.motion() if self.motion is not None else FIXED
-        ctx.add_wall(self.name, self.vertices, material=self.material, motion=motion, closed=self.closed,
-                     pivot=self.pivot)
+        ctx.add_wall(
+            self.name, self.vertices, material=self.material, motion=motion, closed=self.closed, pivot=self.pivot
+        )
 
 
 # ------------------------------------------------------------------------------------------ stages
+
 
 @register
 class Fill(StageSpec):
@@ -87,8 +96,9 @@ class Fill(StageSpec):
     """
 
     kind: Literal["fill"] = "fill"
-    region: tuple[float, float, float, float] = Field(description="xmin, xmax, ymin, ymax of the rain-in [m]; "
-                                                      "ymax = 0 sizes it to the particles")
+    region: tuple[float, float, float, float] = Field(
+        description="xmin, xmax, ymin, ymax of the rain-in [m]; ymax = 0 sizes it to the particles"
+    )
     count: Optional[int] = Field(None, gt=0, description="number of particles")
     solid_area_m2: Optional[float] = Field(None, gt=0, description="solid area per unit thickness [m^2]")
     bed_height: Optional[float] = Field(None, gt=0, description="settled bed height aimed at [m]")
@@ -123,12 +133,28 @@ class Fill(StageSpec):
         gradation = gradation_of(sc)
         rng = ctx.rng()
         size_seed, template_seed, place_seed = (int(s) for s in rng.integers(0, 2**31 - 1, size=3))
-        sizes, info = draw_sizes(gradation, size_seed, count=self.count, solid_area_m2=self.target_area(),
-                                 cutoff_mm=p.cutoff_mm, area_factor=p.area_factor, return_info=True)
-        pset = make_particles(p.kind, sizes, seed=template_seed, density=sc.density(p.material),
-                              thickness=sc.engine.thickness, database=database_path(sc), where=p.where or None,
-                              method=p.method, class_match=p.class_match, cutoff_mm=p.cutoff_mm,
-                              dropped_mass_fraction=info["dropped_fraction"])
+        sizes, info = draw_sizes(
+            gradation,
+            size_seed,
+            count=self.count,
+            solid_area_m2=self.target_area(),
+            cutoff_mm=p.cutoff_mm,
+            area_factor=p.area_factor,
+            return_info=True,
+        )
+        pset = make_particles(
+            p.kind,
+            sizes,
+            seed=template_seed,
+            density=sc.density(p.material),
+            thickness=sc.engine.thickness,
+            database=database_path(sc),
+            where=p.where or None,
+            method=p.method,
+            class_match=p.class_match,
+            cutoff_mm=p.cutoff_mm,
+            dropped_mass_fraction=info["dropped_fraction"],
+        )
         x0, x1, y0, y1 = self.region
         if y1 == 0:
             # a loose rain-in (random placement jams near 0.5 in 2D), and at least two layers of the largest grain
@@ -142,10 +168,14 @@ class Fill(StageSpec):
         ctx.ensure_dt()
         ctx.frame()
         figures: dict[str, Any] = {
-            "particles": int(len(sizes)), "elements": int(len(ctx.world.elements)),
-            "solid_mass_kg": float(np.sum(pset.mass_kg)), "cutoff_mm": float(p.cutoff_mm),
-            "dropped_mass_fraction": float(pset.dropped_mass_fraction), "rain_in_top_m": float(y1),
-            "d_max_mm": float(np.max(sizes)), "d_min_mm": float(np.min(sizes)),
+            "particles": int(len(sizes)),
+            "elements": int(len(ctx.world.elements)),
+            "solid_mass_kg": float(np.sum(pset.mass_kg)),
+            "cutoff_mm": float(p.cutoff_mm),
+            "dropped_mass_fraction": float(pset.dropped_mass_fraction),
+            "rain_in_top_m": float(y1),
+            "d_max_mm": float(np.max(sizes)),
+            "d_min_mm": float(np.min(sizes)),
         }
         if self.settle:
             figures["settle_s"] = ctx.settle(self.ke_ratio, self.max_seconds, min_seconds=0.05)
@@ -219,6 +249,7 @@ class Move(StageSpec):
 
 
 # ------------------------------------------------------------------------------------------ analyses
+
 
 @register
 class Bed(AnalysisSpec):

@@ -21,7 +21,9 @@ def run_command(
     set_: list[str] = typer.Option([], "--set", help="Override a key: --set stages[1].lift_speed=0.05 (repeatable)."),
     out: Path = typer.Option(Path("runs"), "--out", "-o", help="Folder that receives the run record."),
     threads: Optional[int] = typer.Option(None, "--threads", min=1, help="Worker threads (default: all cores)."),
-    resume: Optional[Path] = typer.Option(None, "--resume", help="Continue an interrupted run from its .partial folder."),
+    resume: Optional[Path] = typer.Option(
+        None, "--resume", help="Continue an interrupted run from its .partial folder."
+    ),
     check: bool = typer.Option(False, "--check", help="Only validate the file (and its database), run nothing."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ) -> None:

@@ -57,8 +57,10 @@ def _records_in(path: Path) -> list[Path]:
     found = sorted(p.parent for p in path.glob("*/manifest.json"))
     if found:
         return found
-    raise CompareError(f"{path}: not a run record (manifest.json), a sweep folder (sweep.json) or a folder of "
-                       "run records; give the folders `pavedem run` or `pavedem sweep` wrote")
+    raise CompareError(
+        f"{path}: not a run record (manifest.json), a sweep folder (sweep.json) or a folder of "
+        "run records; give the folders `pavedem run` or `pavedem sweep` wrote"
+    )
 
 
 def _gradation_name(manifest: dict[str, Any]) -> str:
@@ -84,14 +86,25 @@ def collect_runs(paths: list[Path]) -> list[dict[str, Any]]:
             stages = m.get("stages", [])
             fill = next((s for s in stages if s.get("kind") == "fill"), {})
             pave = next((s for s in stages if s.get("kind") == "pave"), {})
-            rows.append({"record": str(rec), "gradation": _gradation_name(m), "seed": m.get("seed"),
-                         "particles": fill.get("particles"), "elements": f.get("elements"),
-                         "dropped_mass_fraction": fill.get("dropped_mass_fraction"),
-                         "cutoff_mm": fill.get("cutoff_mm"), "speed_scale": pave.get("speed_scale"),
-                         "wall_s": m.get("wall_s"), **{k: f.get(k) for k, _, _ in METRICS}})
+            rows.append(
+                {
+                    "record": str(rec),
+                    "gradation": _gradation_name(m),
+                    "seed": m.get("seed"),
+                    "particles": fill.get("particles"),
+                    "elements": f.get("elements"),
+                    "dropped_mass_fraction": fill.get("dropped_mass_fraction"),
+                    "cutoff_mm": fill.get("cutoff_mm"),
+                    "speed_scale": pave.get("speed_scale"),
+                    "wall_s": m.get("wall_s"),
+                    **{k: f.get(k) for k, _, _ in METRICS},
+                }
+            )
     if not rows:
-        raise CompareError(f"no paving run records among {', '.join(map(str, paths))}; run scenarios with a "
-                           "'paving' analysis (scenarios/paving-*.toml) first")
+        raise CompareError(
+            f"no paving run records among {', '.join(map(str, paths))}; run scenarios with a "
+            "'paving' analysis (scenarios/paving-*.toml) first"
+        )
     return rows
 
 
@@ -119,9 +132,12 @@ def compare(paths: list[Path], out: Path) -> dict[str, Any]:
     summary: dict[str, Any] = {"groups": {}, "runs": rows}
     for g in groups:
         rs = [r for r in rows if r["gradation"] == g]
-        entry = {"runs": len(rs), "seeds": sorted(r["seed"] for r in rs),
-                 "dropped_mass_fraction": _stats([r["dropped_mass_fraction"] for r in rs])[0],
-                 "particles": _stats([r["particles"] for r in rs])[0]}
+        entry = {
+            "runs": len(rs),
+            "seeds": sorted(r["seed"] for r in rs),
+            "dropped_mass_fraction": _stats([r["dropped_mass_fraction"] for r in rs])[0],
+            "particles": _stats([r["particles"] for r in rs])[0],
+        }
         for k, _, _ in METRICS:
             mean, std, n = _stats([r[k] for r in rs])
             entry[k] = {"mean": mean, "std": std, "n": n}
@@ -135,8 +151,11 @@ def compare(paths: list[Path], out: Path) -> dict[str, Any]:
             sa, sb = summary["groups"][a][k]["std"], summary["groups"][b][k]["std"]
             r = ma / mb if mb else math.nan
             # spread of the ratio from the seed spreads (first-order propagation)
-            rs = abs(r) * math.sqrt((sa / ma) ** 2 + (sb / mb) ** 2) if ma and mb and math.isfinite(sa) and \
-                math.isfinite(sb) else math.nan
+            rs = (
+                abs(r) * math.sqrt((sa / ma) ** 2 + (sb / mb) ** 2)
+                if ma and mb and math.isfinite(sa) and math.isfinite(sb)
+                else math.nan
+            )
             ratios[k] = {"ratio": r, "std": rs, "paper": PAPER_RATIOS.get(k)}
         summary["ratio"] = {"numerator": a, "denominator": b, "values": ratios}
     out = Path(out)
@@ -158,22 +177,32 @@ def _write_tables(summary: dict[str, Any], groups: list[str], out: Path) -> None
 
     with open(out / "compare.csv", "w", newline="") as fh:
         wr = csv.writer(fh)
-        wr.writerow(["gradation", "runs", "dropped_mass_fraction"] +
-                    [f"{k}.{s}" for k, _, _ in METRICS for s in ("mean", "std")])
+        wr.writerow(
+            ["gradation", "runs", "dropped_mass_fraction"]
+            + [f"{k}.{s}" for k, _, _ in METRICS for s in ("mean", "std")]
+        )
         for g in groups:
             e = summary["groups"][g]
-            wr.writerow([g, e["runs"], e["dropped_mass_fraction"]] +
-                        [e[k][s] for k, _, _ in METRICS for s in ("mean", "std")])
+            wr.writerow(
+                [g, e["runs"], e["dropped_mass_fraction"]] + [e[k][s] for k, _, _ in METRICS for s in ("mean", "std")]
+            )
     head = ["quantity", "unit", *groups]
     ratio = summary.get("ratio")
     if ratio:
         head += [f"{ratio['numerator']} / {ratio['denominator']}", "paper"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    lines.append("| runs (seeds) | | " + " | ".join(
-        f"{summary['groups'][g]['runs']} ({', '.join(map(str, summary['groups'][g]['seeds']))})" for g in groups)
-        + (" | | |" if ratio else " |"))
-    lines.append("| fines left out (mass fraction) | - | " + " | ".join(
-        f"{summary['groups'][g]['dropped_mass_fraction']:.3g}" for g in groups) + (" | | |" if ratio else " |"))
+    lines.append(
+        "| runs (seeds) | | "
+        + " | ".join(
+            f"{summary['groups'][g]['runs']} ({', '.join(map(str, summary['groups'][g]['seeds']))})" for g in groups
+        )
+        + (" | | |" if ratio else " |")
+    )
+    lines.append(
+        "| fines left out (mass fraction) | - | "
+        + " | ".join(f"{summary['groups'][g]['dropped_mass_fraction']:.3g}" for g in groups)
+        + (" | | |" if ratio else " |")
+    )
     for k, label, unit in METRICS:
         cells = [_fmt(summary["groups"][g][k]["mean"], summary["groups"][g][k]["std"]) for g in groups]
         row = [label, unit, *cells]
@@ -190,10 +219,12 @@ def _figure(summary: dict[str, Any], groups: list[str], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    panels = [("tamper_work_j_per_m", "screed_work_j_per_m", "work F.v dt [J/m]"),
-              ("tamper_force_step_area", "screed_force_step_area", "area |F| x steps [N steps/m]"),
-              ("solid_fraction_ahead", "solid_fraction_behind", "solid fraction"),
-              ("thickness_behind_m", None, "layer thickness behind [m]")]
+    panels = [
+        ("tamper_work_j_per_m", "screed_work_j_per_m", "work F.v dt [J/m]"),
+        ("tamper_force_step_area", "screed_force_step_area", "area |F| x steps [N steps/m]"),
+        ("solid_fraction_ahead", "solid_fraction_behind", "solid fraction"),
+        ("thickness_behind_m", None, "layer thickness behind [m]"),
+    ]
     fig, axes = plt.subplots(1, len(panels) + (1 if summary.get("ratio") else 0), figsize=(16, 3.8))
     x = np.arange(len(groups))
     for ax, (ka, kb, title) in zip(axes, panels):
@@ -203,8 +234,14 @@ def _figure(summary: dict[str, Any], groups: list[str], path: Path) -> None:
             m = [summary["groups"][g][k]["mean"] for g in groups]
             s = [summary["groups"][g][k]["std"] for g in groups]
             s = [v if math.isfinite(v) else 0.0 for v in s]
-            ax.bar(x + (j - (len(keys) - 1) / 2) * width, m, width, yerr=s, capsize=3,
-                   label=k.replace("_j_per_m", "").replace("_force_step_area", "").replace("solid_fraction_", ""))
+            ax.bar(
+                x + (j - (len(keys) - 1) / 2) * width,
+                m,
+                width,
+                yerr=s,
+                capsize=3,
+                label=k.replace("_j_per_m", "").replace("_force_step_area", "").replace("solid_fraction_", ""),
+            )
         ax.set_xticks(x, groups, fontsize=8)
         ax.set_title(title, fontsize=9)
         if len(keys) > 1:

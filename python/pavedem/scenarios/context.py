@@ -46,8 +46,15 @@ class RunContext:
         self.dt_ready = False
 
     # ------------------------------------------------------------------ geometry
-    def add_wall(self, name: str, vertices, material: str = "wall", motion: Motion = FIXED, closed: bool = False,
-                 pivot: Optional[tuple[float, float]] = None) -> int:
+    def add_wall(
+        self,
+        name: str,
+        vertices,
+        material: str = "wall",
+        motion: Motion = FIXED,
+        closed: bool = False,
+        pivot: Optional[tuple[float, float]] = None,
+    ) -> int:
         """Add a named wall [m]; names are unique within a run."""
         if name in self.walls:
             raise ValueError(f"a wall named {name!r} exists already; give each wall its own name")
@@ -84,8 +91,10 @@ class RunContext:
         critical = self.world.critical_dt()
         dt = eng.dt if eng.dt is not None else eng.dt_factor * critical
         if dt > critical:
-            raise SimulationError(f"engine.dt = {dt:.4g} s exceeds the critical estimate {critical:.4g} s; "
-                                  f"lower engine.dt or use engine.dt_factor")
+            raise SimulationError(
+                f"engine.dt = {dt:.4g} s exceeds the critical estimate {critical:.4g} s; "
+                f"lower engine.dt or use engine.dt_factor"
+            )
         self.world.configure(dt=dt)
         self.state["dt_s"] = dt
         self.state["critical_dt_s"] = critical
@@ -114,9 +123,15 @@ class RunContext:
         if self.frames is not None:
             self.frames(self.world)
 
-    def advance(self, steps: Optional[int] = None, seconds: Optional[float] = None,
-                until: Optional[Callable[[World], bool]] = None, check_every: Optional[int] = None,
-                max_seconds: Optional[float] = None, label: str = "") -> float:
+    def advance(
+        self,
+        steps: Optional[int] = None,
+        seconds: Optional[float] = None,
+        until: Optional[Callable[[World], bool]] = None,
+        check_every: Optional[int] = None,
+        max_seconds: Optional[float] = None,
+        label: str = "",
+    ) -> float:
         """Run the engine; returns the simulation time advanced [s].
 
         Give ``steps`` or ``seconds`` (a fixed length), or ``until`` (a criterion on the world checked every
@@ -158,8 +173,10 @@ class RunContext:
                 if until is not None and done % check_every == 0 and until(w):
                     return w.time - t0
             if until is not None:
-                raise SimulationError(f"{label or self.stage_label}: criterion not met within {max_seconds} s of "
-                                      "simulated time; raise max_seconds or relax the criterion")
+                raise SimulationError(
+                    f"{label or self.stage_label}: criterion not met within {max_seconds} s of "
+                    "simulated time; raise max_seconds or relax the criterion"
+                )
         finally:
             if bar is not None:
                 bar.close()
@@ -175,8 +192,14 @@ class RunContext:
         scale = float(np.sum(w.masses)) * g * d
         return (kt + kr) / scale if scale > 0 else 0.0
 
-    def settle(self, ke_ratio: float = 1e-6, max_seconds: float = 10.0, min_seconds: float = 0.0,
-               check_seconds: float = 0.01, label: str = "") -> float:
+    def settle(
+        self,
+        ke_ratio: float = 1e-6,
+        max_seconds: float = 10.0,
+        min_seconds: float = 0.0,
+        check_seconds: float = 0.01,
+        label: str = "",
+    ) -> float:
         """Run until the kinetic energy falls below ``ke_ratio`` x sum(m g d); returns the time taken [s]."""
         dt = self.ensure_dt()
         t0 = self.world.time
@@ -185,14 +208,17 @@ class RunContext:
         check = max(1, round(check_seconds / dt))
         remaining = max(max_seconds - (self.world.time - t0), check * dt)
         try:
-            self.advance(until=lambda w: self.kinetic_ratio() < ke_ratio, check_every=check, max_seconds=remaining,
-                         label=label)
+            self.advance(
+                until=lambda w: self.kinetic_ratio() < ke_ratio, check_every=check, max_seconds=remaining, label=label
+            )
         except SimulationError as exc:
             if "criterion not met" not in str(exc):
                 raise
-            raise SimulationError(f"{label or self.stage_label}: not settled within {max_seconds} s of simulated time "
-                                  f"(kinetic ratio {self.kinetic_ratio():.2e} > ke_ratio {ke_ratio:g}); raise "
-                                  "max_seconds, add rolling resistance or relax ke_ratio") from None
+            raise SimulationError(
+                f"{label or self.stage_label}: not settled within {max_seconds} s of simulated time "
+                f"(kinetic ratio {self.kinetic_ratio():.2e} > ke_ratio {ke_ratio:g}); raise "
+                "max_seconds, add rolling resistance or relax ke_ratio"
+            ) from None
         return self.world.time - t0
 
     # ------------------------------------------------------------------ outputs

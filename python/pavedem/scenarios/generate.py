@@ -46,8 +46,17 @@ import numpy as np
 from pavedem.scenarios.gradation import Gradation, GradationError, resolve_gradation
 
 __all__ = [
-    "GenerationError", "ParticleSet", "SAMPLE_PARTICLES", "SAMPLE_SEED", "add_particles", "check_database",
-    "draw_sizes", "make_particles", "parse_size_class", "place_particles", "sample_database",
+    "GenerationError",
+    "ParticleSet",
+    "SAMPLE_PARTICLES",
+    "SAMPLE_SEED",
+    "add_particles",
+    "check_database",
+    "draw_sizes",
+    "make_particles",
+    "parse_size_class",
+    "place_particles",
+    "sample_database",
 ]
 
 #: Seed and particle count of the built-in sample database (:func:`sample_database`).
@@ -279,10 +288,17 @@ class ParticleSet:
         """JSON-ready figures for a manifest."""
         d = self.sizes_m * 1e3
         return {
-            "kind": self.kind, "n": len(self), "size_min_mm": float(d.min()), "size_max_mm": float(d.max()),
-            "mass_kg": float(self.mass_kg.sum()), "solid_area_m2": self.solid_area_m2,
-            "cutoff_mm": self.cutoff_mm, "dropped_mass_fraction": self.dropped_mass_fraction,
-            "database": self.database, "method": self.method, "where": dict(self.where),
+            "kind": self.kind,
+            "n": len(self),
+            "size_min_mm": float(d.min()),
+            "size_max_mm": float(d.max()),
+            "mass_kg": float(self.mass_kg.sum()),
+            "solid_area_m2": self.solid_area_m2,
+            "cutoff_mm": self.cutoff_mm,
+            "dropped_mass_fraction": self.dropped_mass_fraction,
+            "database": self.database,
+            "method": self.method,
+            "where": dict(self.where),
             "templates_distinct": len({u for u in self.uuids if u is not None}),
         }
 
@@ -309,7 +325,9 @@ def _resolve_database(database: Any) -> Path:
             return sample_database()
         except Exception as exc:  # noqa: BLE001  any failure of the build is reported as one line
             text = " ".join(str(exc).split()) or type(exc).__name__
-            raise GenerationError(f"database = 'sample': the built-in sample database could not be built ({text})") from exc
+            raise GenerationError(
+                f"database = 'sample': the built-in sample database could not be built ({text})"
+            ) from exc
     return Path(database)
 
 
@@ -331,7 +349,10 @@ class _Candidates:
         self.hi = np.array([c[1] if c else -np.inf for c in self.classes])
 
     def class_names(self) -> list[str]:
-        names = sorted({r["size_class"] for r in self.rows if r["size_class"]}, key=lambda s: (parse_size_class(s) or (math.inf,))[0])
+        names = sorted(
+            {r["size_class"] for r in self.rows if r["size_class"]},
+            key=lambda s: (parse_size_class(s) or (math.inf,))[0],
+        )
         return names
 
 
@@ -361,15 +382,22 @@ def _load_candidates(database: Any, where: Mapping[str, Any] | None, method: str
                 (method,),
             ).fetchall()
             present = {
-                lab: [str(r[0]) for r in con.execute(f"SELECT DISTINCT {lab} FROM particles WHERE {lab} IS NOT NULL ORDER BY 1")]
+                lab: [
+                    str(r[0])
+                    for r in con.execute(f"SELECT DISTINCT {lab} FROM particles WHERE {lab} IS NOT NULL ORDER BY 1")
+                ]
                 for lab in ("source", "mineral", "size_class", "abrasion")
             }
         except Exception as exc:  # sqlite3.Error: a damaged or foreign file
-            raise GenerationError(f"database = {str(path)!r}: cannot be read ({exc}); run `pavedem db check {path}`") from None
+            raise GenerationError(
+                f"database = {str(path)!r}: cannot be read ({exc}); run `pavedem db check {path}`"
+            ) from None
     finally:
         con.close()
     if n == 0:
-        raise GenerationError(f"database = {str(path)!r}: holds no particles; import an analysis with `pavedem db import`")
+        raise GenerationError(
+            f"database = {str(path)!r}: holds no particles; import an analysis with `pavedem db import`"
+        )
     if not rows:
         raise GenerationError(
             f"database = {str(path)!r}: its {n} particles have no {method} templates; re-import them with "
@@ -475,16 +503,29 @@ def make_particles(
     n = len(sizes)
     size_m = sizes * 1e-3
     common = dict(
-        dropped_mass_fraction=float(dropped_mass_fraction), cutoff_mm=float(cutoff_mm), density=float(density),
-        thickness=float(thickness), method=method, where=dict(where or {}),
+        dropped_mass_fraction=float(dropped_mass_fraction),
+        cutoff_mm=float(cutoff_mm),
+        density=float(density),
+        thickness=float(thickness),
+        method=method,
+        where=dict(where or {}),
     )
     if kind == "discs":
         r = size_m / 2.0
         mass = density * thickness * np.pi * r**2
         return ParticleSet(
-            kind="discs", sizes_m=size_m, radius_m=r, mass_kg=mass, inertia_kg_m2=0.5 * mass * r**2, templates=[],
-            template_index=np.zeros(0, dtype=np.int64), centre_offset=np.zeros((n, 2)), uuids=[None] * n,
-            labels=[{} for _ in range(n)], database=None, **common,
+            kind="discs",
+            sizes_m=size_m,
+            radius_m=r,
+            mass_kg=mass,
+            inertia_kg_m2=0.5 * mass * r**2,
+            templates=[],
+            template_index=np.zeros(0, dtype=np.int64),
+            centre_offset=np.zeros((n, 2)),
+            uuids=[None] * n,
+            labels=[{} for _ in range(n)],
+            database=None,
+            **common,
         )
 
     from pavedem.database.schema import connect
@@ -518,7 +559,9 @@ def make_particles(
     centre_mm, pebbles_mm = {}, {}
     for i in chosen:
         row = cands.rows[i]
-        centre_mm[i] = _circumscribed_centre(blobs[row["uuid"]], row["centroid_x_mm"], row["centroid_y_mm"], row["angle_rad"])
+        centre_mm[i] = _circumscribed_centre(
+            blobs[row["uuid"]], row["centroid_x_mm"], row["centroid_y_mm"], row["angle_rad"]
+        )
         pebbles_mm[i] = unblob(row["pebbles"], 3)
 
     templates, radius, mass, inertia, offset = [], np.empty(n), np.empty(n), np.empty(n), np.empty((n, 2))
@@ -537,9 +580,18 @@ def make_particles(
         uuids.append(str(row["uuid"]))
         labels.append({lab: row[lab] for lab in ("source", "mineral", "size_class", "abrasion")})
     return ParticleSet(
-        kind="clumps", sizes_m=size_m, radius_m=radius, mass_kg=mass, inertia_kg_m2=inertia, templates=templates,
-        template_index=np.arange(n, dtype=np.int64), centre_offset=offset, uuids=uuids, labels=labels,
-        database=str(cands.path), **common,
+        kind="clumps",
+        sizes_m=size_m,
+        radius_m=radius,
+        mass_kg=mass,
+        inertia_kg_m2=inertia,
+        templates=templates,
+        template_index=np.arange(n, dtype=np.int64),
+        centre_offset=offset,
+        uuids=uuids,
+        labels=labels,
+        database=str(cands.path),
+        **common,
     )
 
 
@@ -656,7 +708,9 @@ def place_particles(
         )
     order = np.argsort(-r, kind="stable")
     try:
-        centres = np.asarray(place_discs(r[order], (xmin, xmax, ymin, ymax), obstacles, seed=int(seed), max_attempts=int(max_attempts)))
+        centres = np.asarray(
+            place_discs(r[order], (xmin, xmax, ymin, ymax), obstacles, seed=int(seed), max_attempts=int(max_attempts))
+        )
     except ValueError as exc:
         fill = float(np.sum(np.pi * r**2) / (width * height))
         raise GenerationError(
@@ -750,12 +804,22 @@ def sample_database(
             generate_samples(work / "samples", n_particles=int(n_particles), seed=int(seed), progress=progress)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                run_analysis(work / "samples", work / "analysis", overlays=False, progress=progress,
-                             command="pavedem.scenarios.sample_database")
+                run_analysis(
+                    work / "samples",
+                    work / "analysis",
+                    overlays=False,
+                    progress=progress,
+                    command="pavedem.scenarios.sample_database",
+                )
             db = work / "sample.sqlite"
-            import_analysis(db, work / "analysis", templates="bubblepack", progress=progress,
-                            command=f"pavedem.scenarios.sample_database (seed {seed}, {n_particles} particles, "
-                                    f"{time.perf_counter() - t0:.1f} s to analyse)")
+            import_analysis(
+                db,
+                work / "analysis",
+                templates="bubblepack",
+                progress=progress,
+                command=f"pavedem.scenarios.sample_database (seed {seed}, {n_particles} particles, "
+                f"{time.perf_counter() - t0:.1f} s to analyse)",
+            )
             import sqlite3
 
             con = sqlite3.connect(db)  # fold the write-ahead log into the file before it moves

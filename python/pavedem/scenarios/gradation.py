@@ -169,8 +169,11 @@ class Gradation(BaseModel):
         rows.sort(key=lambda r: r[0])
         try:
             return cls(
-                name=name or path.stem, sieves_mm=[r[0] for r in rows], passing_pct=[r[1] for r in rows],
-                source=str(path), status="user",
+                name=name or path.stem,
+                sieves_mm=[r[0] for r in rows],
+                passing_pct=[r[1] for r in rows],
+                source=str(path),
+                status="user",
             )
         except ValidationError as exc:
             raise GradationError(f"gradation file {path}: {_validation_text(exc)}") from None

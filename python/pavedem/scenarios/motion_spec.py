@@ -33,7 +33,9 @@ class PiecewiseTerm(_Strict):
     @model_validator(mode="after")
     def _same_length(self) -> "PiecewiseTerm":
         if len(self.times) != len(self.values):
-            raise ValueError(f"times has {len(self.times)} entries and values {len(self.values)}: give one value per time")
+            raise ValueError(
+                f"times has {len(self.times)} entries and values {len(self.values)}: give one value per time"
+            )
         if any(b <= a for a, b in zip(self.times, self.times[1:])):
             raise ValueError("times must increase strictly")
         return self
@@ -112,7 +114,9 @@ class ServoSpec(_Strict):
     base_vy: FnSpec = 0.0
 
     def motion(self) -> Servo:
-        return Servo(self.axis, self.target, self.gain, self.max_speed, to_timefn(self.base_vx), to_timefn(self.base_vy))
+        return Servo(
+            self.axis, self.target, self.gain, self.max_speed, to_timefn(self.base_vx), to_timefn(self.base_vy)
+        )
 
 
 MotionSpec = Annotated[Union[VelocitySpec, PositionSpec, ServoSpec], Field(discriminator="kind")]

@@ -65,11 +65,22 @@ def particle_problems(scenario: "Scenario") -> list[Problem]:
         if p.database != "sample":
             db = scenario.resolve_path(p.database)
             if not db.is_file():
-                return [Problem("database", p.database, f"no such file {db}; give an aggregate database "
-                                "(pavedem db import) or 'sample'")]
+                return [
+                    Problem(
+                        "database",
+                        p.database,
+                        f"no such file {db}; give an aggregate database (pavedem db import) or 'sample'",
+                    )
+                ]
         else:
             db = database_path(scenario)
-        for msg in check_database(db, gradation=gradation, cutoff_mm=p.cutoff_mm, where=p.where or None,
-                                  method=p.method, class_match=p.class_match):
+        for msg in check_database(
+            db,
+            gradation=gradation,
+            cutoff_mm=p.cutoff_mm,
+            where=p.where or None,
+            method=p.method,
+            class_match=p.class_match,
+        ):
             problems.append(Problem("database", p.database, msg))
     return problems

@@ -99,8 +99,10 @@ class ToolGeometry:
         the chamfer on the leading (+x) bottom corner."""
         x0, x1 = x_rear, x_rear + self.tamper_width
         y0, y1 = y_bottom, y_bottom + self.tamper_height
-        return np.asarray([(x0, y0), (x1 - self.chamfer_width, y0), (x1, y0 + self.chamfer_height), (x1, y1),
-                           (x0, y1)], dtype=np.float64)
+        return np.asarray(
+            [(x0, y0), (x1 - self.chamfer_width, y0), (x1, y0 + self.chamfer_height), (x1, y1), (x0, y1)],
+            dtype=np.float64,
+        )
 
 
 def impacts_per_position(frequency: float, tamper_width: float, speed: float) -> float:
@@ -156,8 +158,7 @@ class PaverKinematics:
         height minus ``tamper_below_screed``."""
         return self.screed_height + self.geometry.attack_rise - self.tamper_below_screed
 
-    def add(self, world: World, x_trailing: float, material: str = "wall",
-            add_wall=None) -> tuple[int, int]:
+    def add(self, world: World, x_trailing: float, material: str = "wall", add_wall=None) -> tuple[int, int]:
         """Add the screed (trailing edge at ``x_trailing``) and the tamper bar (top dead centre), fixed for now.
 
         ``add_wall(name, vertices, material, closed)`` may replace ``world.add_wall`` (the runner's context).
@@ -190,9 +191,14 @@ class PaverKinematics:
             w = 2.0 * math.pi * self.screed_vibration_frequency
             vib = Sine(self.screed_vibration_amplitude * w, self.screed_vibration_frequency, -w * self.t_start)
         if self.floating:
-            return Servo(axis=(0.0, -1.0), target=self.screed_weight, gain=self.servo_gain,
-                         max_speed=self.servo_max_speed, base_vx=Constant(self.speed),
-                         base_vy=vib if vib is not None else 0.0)
+            return Servo(
+                axis=(0.0, -1.0),
+                target=self.screed_weight,
+                gain=self.servo_gain,
+                max_speed=self.servo_max_speed,
+                base_vx=Constant(self.speed),
+                base_vy=vib if vib is not None else 0.0,
+            )
         return Velocity(vx=Constant(self.speed), vy=vib if vib is not None else 0.0)
 
     def start(self, world: World, set_motion=None) -> None:
@@ -220,7 +226,8 @@ class PaverKinematics:
         vib_dy = 0.0
         if self.screed_vibration_amplitude > 0 and self.screed_vibration_frequency > 0:
             vib_dy = self.screed_vibration_amplitude * math.sin(
-                2.0 * math.pi * self.screed_vibration_frequency * (t - self.t_start))
+                2.0 * math.pi * self.screed_vibration_frequency * (t - self.t_start)
+            )
         err = (screed_dy - vib_dy) - mean_now
         self._tamper_vy_offset = err / horizon
         set_motion(self.tamper, self._tamper_motion(self._tamper_vy_offset))
@@ -237,8 +244,12 @@ def raster_solid(world: World, x0: float, x1: float, y0: float, y1: float, cell:
     ny = max(1, int(math.ceil((y1 - y0) / cell)))
     img = np.zeros((ny, nx), dtype=bool)
     el = world.elements
-    sel = (el[:, 0] + el[:, 2] > x0) & (el[:, 0] - el[:, 2] < x1) & (el[:, 1] + el[:, 2] > y0) & \
-          (el[:, 1] - el[:, 2] < y1)
+    sel = (
+        (el[:, 0] + el[:, 2] > x0)
+        & (el[:, 0] - el[:, 2] < x1)
+        & (el[:, 1] + el[:, 2] > y0)
+        & (el[:, 1] - el[:, 2] < y1)
+    )
     xs = x0 + (np.arange(nx) + 0.5) * cell
     ys = y0 + (np.arange(ny) + 0.5) * cell
     for x, y, r in el[sel, :3]:
@@ -254,8 +265,9 @@ def raster_solid(world: World, x0: float, x1: float, y0: float, y1: float, cell:
     return img
 
 
-def surface_profile(world: World, x0: float, x1: float, bin_width: float, base_y: float = 0.0,
-                    y_max: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:
+def surface_profile(
+    world: World, x0: float, x1: float, bin_width: float, base_y: float = 0.0, y_max: Optional[float] = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Top of the highest element per bin (bin centres, heights above ``base_y``) between x0 and x1.
 
     Elements above ``y_max`` (e.g. under the raised tools) are ignored; empty bins are NaN.
@@ -275,8 +287,7 @@ def surface_profile(world: World, x0: float, x1: float, bin_width: float, base_y
     return 0.5 * (edges[:-1] + edges[1:]), h - base_y
 
 
-def layer_window(world: World, x0: float, x1: float, bin_width: float, cell: float,
-                 base_y: float = 0.0) -> dict:
+def layer_window(world: World, x0: float, x1: float, bin_width: float, cell: float, base_y: float = 0.0) -> dict:
     """Solid fraction and thickness of the layer between x0 and x1.
 
     The thickness is the mean surface height (top of the highest element per bin of ``bin_width``); the solid
@@ -300,8 +311,9 @@ def layer_window(world: World, x0: float, x1: float, bin_width: float, cell: flo
     }
 
 
-def work_measures(t: np.ndarray, step: np.ndarray, fx: np.ndarray, fy: np.ndarray, work: np.ndarray,
-                  work0: Optional[float] = None) -> dict:
+def work_measures(
+    t: np.ndarray, step: np.ndarray, fx: np.ndarray, fy: np.ndarray, work: np.ndarray, work0: Optional[float] = None
+) -> dict:
     """Work a tool did over a record: engine work (integral of F . v dt, J per metre of width) and the paper's
     measure, the area under the contact-force magnitude against the time step (N x steps per metre), plus the
     impulse of that magnitude (integral |F| dt, N s per metre), which does not depend on the time step.
@@ -340,7 +352,7 @@ def drift(values: np.ndarray) -> float:
     if len(v) < 3:
         return float("nan")
     n = len(v) // 3
-    mid, last = v[n:2 * n], v[2 * n:]
+    mid, last = v[n : 2 * n], v[2 * n :]
     ref = abs(float(np.mean(last)))
     return float(abs(np.mean(last) - np.mean(mid)) / ref) if ref > 0 else float("nan")
 
@@ -393,26 +405,36 @@ class Paver(GeometrySpec):
     chamfer_height: float = Field(0.01, ge=0, description="chamfer of the bar's leading edge, vertical [m]")
     tamper_gap: float = Field(0.005, ge=0, description="gap between tamper bar and screed plate [m]")
     tamper_stroke: float = Field(0.004, gt=0, description="tamper stroke, peak to peak [m]")
-    tamper_below_screed: float = Field(0.0, description="bar bottom at bottom dead centre below the screed's "
-                                       "leading edge [m]")
+    tamper_below_screed: float = Field(
+        0.0, description="bar bottom at bottom dead centre below the screed's leading edge [m]"
+    )
     start_x: float = Field(-0.05, description="x of the tamper's leading face at the start [m]")
     material: str = Field("wall", description="material of every paver wall")
 
     @model_validator(mode="after")
     def _shapes(self) -> "Paver":
         if self.chamfer_width >= self.tamper_width:
-            raise ValueError(f"chamfer_width = {self.chamfer_width} m must be below tamper_width = "
-                             f"{self.tamper_width} m")
+            raise ValueError(
+                f"chamfer_width = {self.chamfer_width} m must be below tamper_width = {self.tamper_width} m"
+            )
         if self.chamfer_height >= self.tamper_height:
-            raise ValueError(f"chamfer_height = {self.chamfer_height} m must be below tamper_height = "
-                             f"{self.tamper_height} m")
+            raise ValueError(
+                f"chamfer_height = {self.chamfer_height} m must be below tamper_height = {self.tamper_height} m"
+            )
         return self
 
     def geometry(self) -> ToolGeometry:
-        return ToolGeometry(screed_length=self.screed_length, screed_thickness=self.screed_thickness,
-                            attack_rise=self.attack_rise, nose_radius=self.nose_radius,
-                            tamper_width=self.tamper_width, tamper_height=self.tamper_height,
-                            chamfer_width=self.chamfer_width, chamfer_height=self.chamfer_height, gap=self.tamper_gap)
+        return ToolGeometry(
+            screed_length=self.screed_length,
+            screed_thickness=self.screed_thickness,
+            attack_rise=self.attack_rise,
+            nose_radius=self.nose_radius,
+            tamper_width=self.tamper_width,
+            tamper_height=self.tamper_height,
+            chamfer_width=self.chamfer_width,
+            chamfer_height=self.chamfer_height,
+            gap=self.tamper_gap,
+        )
 
     def x_trailing0(self) -> float:
         """x of the screed's trailing edge at the start [m]."""
@@ -427,44 +449,82 @@ class Paver(GeometrySpec):
     def check(self, scenario) -> list[Problem]:
         p: list[Problem] = []
         if self.tamper_stroke >= self.screed_height:
-            p.append(Problem("tamper_stroke", self.tamper_stroke,
-                             f"< screed_height = {self.screed_height:g} m: the stroke is larger than the layer "
-                             "under the screed; lower the stroke or raise screed_height"))
+            p.append(
+                Problem(
+                    "tamper_stroke",
+                    self.tamper_stroke,
+                    f"< screed_height = {self.screed_height:g} m: the stroke is larger than the layer "
+                    "under the screed; lower the stroke or raise screed_height",
+                )
+            )
         if self.tamper_bdc() <= 0:
-            p.append(Problem("tamper_below_screed", self.tamper_below_screed,
-                             f"< {self.screed_height + self.attack_rise:g} m: the tamper would strike the base plate"))
+            p.append(
+                Problem(
+                    "tamper_below_screed",
+                    self.tamper_below_screed,
+                    f"< {self.screed_height + self.attack_rise:g} m: the tamper would strike the base plate",
+                )
+            )
         if self.screed_height >= self.layer_thickness:
-            p.append(Problem("screed_height", self.screed_height,
-                             f"< layer_thickness = {self.layer_thickness:g} m: the screed would not touch the loose "
-                             "layer; lower it or lay a thicker layer"))
+            p.append(
+                Problem(
+                    "screed_height",
+                    self.screed_height,
+                    f"< layer_thickness = {self.layer_thickness:g} m: the screed would not touch the loose "
+                    "layer; lower it or lay a thicker layer",
+                )
+            )
         if self.layer_thickness + 0.01 > self.side_height:
-            p.append(Problem("side_height", self.side_height,
-                             f"> layer_thickness + 1 cm = {self.layer_thickness + 0.01:g} m to hold the fill"))
+            p.append(
+                Problem(
+                    "side_height",
+                    self.side_height,
+                    f"> layer_thickness + 1 cm = {self.layer_thickness + 0.01:g} m to hold the fill",
+                )
+            )
         # the tools must start clear of the loose layer (to its left, or above it)
         x_rear = self.x_trailing0()
         lowest = min(self.screed_height, self.tamper_bdc() + self.tamper_stroke)
         if self.start_x > 0 and x_rear < self.layer_length and lowest < self.layer_thickness:
-            p.append(Problem("start_x", self.start_x,
-                             f"<= 0: the paver (x {x_rear:.3g}..{self.start_x:.3g} m, bottom {lowest:.3g} m) starts "
-                             f"inside the loose layer (x 0..{self.layer_length:g} m, {self.layer_thickness:g} m "
-                             "thick); start it to the left of the layer"))
+            p.append(
+                Problem(
+                    "start_x",
+                    self.start_x,
+                    f"<= 0: the paver (x {x_rear:.3g}..{self.start_x:.3g} m, bottom {lowest:.3g} m) starts "
+                    f"inside the loose layer (x 0..{self.layer_length:g} m, {self.layer_thickness:g} m "
+                    "thick); start it to the left of the layer",
+                )
+            )
         dmax = largest_size_m(scenario)
         if dmax is not None and self.screed_height < dmax:
-            p.append(Problem("screed_height", self.screed_height,
-                             f">= the largest particle {dmax * 1e3:g} mm: the layer under the screed is thinner "
-                             "than one grain"))
+            p.append(
+                Problem(
+                    "screed_height",
+                    self.screed_height,
+                    f">= the largest particle {dmax * 1e3:g} mm: the layer under the screed is thinner than one grain",
+                )
+            )
         for k, stage in enumerate(scenario.stages):
             if getattr(stage, "kind", "") != "fill":
                 continue
             x0, x1 = stage.region[0], stage.region[1]
             if x0 < -1e-9 or x1 > self.layer_length + 1e-9:
-                p.append(Problem("layer_length", self.layer_length,
-                                 f"a layer holding stages[{k}].region x {x0:g}..{x1:g} m: lay the fill between "
-                                 f"x = 0 and layer_length"))
+                p.append(
+                    Problem(
+                        "layer_length",
+                        self.layer_length,
+                        f"a layer holding stages[{k}].region x {x0:g}..{x1:g} m: lay the fill between "
+                        f"x = 0 and layer_length",
+                    )
+                )
             if stage.bed_height is not None and abs(stage.bed_height - self.layer_thickness) > 1e-9:
-                p.append(Problem("layer_thickness", self.layer_thickness,
-                                 f"= stages[{k}].bed_height = {stage.bed_height:g} m (the loose thickness the "
-                                 "fill lays)"))
+                p.append(
+                    Problem(
+                        "layer_thickness",
+                        self.layer_thickness,
+                        f"= stages[{k}].bed_height = {stage.bed_height:g} m (the loose thickness the fill lays)",
+                    )
+                )
         return p
 
     def build(self, ctx) -> None:
@@ -474,22 +534,39 @@ class Paver(GeometrySpec):
         ctx.add_wall("base", [[x_rear - 0.05, 0.0], [L + self.base_margin, 0.0]], material=self.material)
         ctx.add_wall("start_wall", [[0.0, H], [0.0, -0.01]], material=self.material)
         ctx.add_wall("end_wall", [[L, -0.01], [L, H]], material=self.material)
-        kin = PaverKinematics(g, speed=1.0, frequency=1.0, stroke=self.tamper_stroke,
-                              screed_height=self.screed_height, tamper_below_screed=self.tamper_below_screed)
-        kin.add(ctx.world, x_rear, self.material,
-                add_wall=lambda name, v, m, closed: ctx.add_wall(name, v, material=m, closed=closed))
+        kin = PaverKinematics(
+            g,
+            speed=1.0,
+            frequency=1.0,
+            stroke=self.tamper_stroke,
+            screed_height=self.screed_height,
+            tamper_below_screed=self.tamper_below_screed,
+        )
+        kin.add(
+            ctx.world,
+            x_rear,
+            self.material,
+            add_wall=lambda name, v, m, closed: ctx.add_wall(name, v, material=m, closed=closed),
+        )
         ctx.state[PAVER_STATE] = self.model_dump(mode="json")
 
 
 def _kinematics(ctx, paver: "Paver", stage: "Pave") -> PaverKinematics:
     s = stage.speed_scale
     kin = PaverKinematics(
-        paver.geometry(), speed=stage.paving_speed * s, frequency=stage.tamper_frequency * s,
-        stroke=paver.tamper_stroke, screed_height=paver.screed_height,
-        tamper_below_screed=paver.tamper_below_screed, floating=stage.screed == "floating",
-        screed_weight=stage.screed_weight, servo_gain=stage.servo_gain, servo_max_speed=stage.servo_max_speed * s,
+        paver.geometry(),
+        speed=stage.paving_speed * s,
+        frequency=stage.tamper_frequency * s,
+        stroke=paver.tamper_stroke,
+        screed_height=paver.screed_height,
+        tamper_below_screed=paver.tamper_below_screed,
+        floating=stage.screed == "floating",
+        screed_weight=stage.screed_weight,
+        servo_gain=stage.servo_gain,
+        servo_max_speed=stage.servo_max_speed * s,
         screed_vibration_amplitude=stage.vibration_amplitude,
-        screed_vibration_frequency=stage.vibration_frequency * s)
+        screed_vibration_frequency=stage.vibration_frequency * s,
+    )
     kin.tamper, kin.screed = ctx.wall("tamper"), ctx.wall("screed")
     kin.x_start = paver.x_trailing0()
     return kin
@@ -513,12 +590,14 @@ class Pave(StageSpec):
     screed: Literal["held", "floating"] = Field("held", description="screed held at its height or floating")
     screed_weight: float = Field(9810.0, gt=0, description="floating screed weight per metre of width [N/m]")
     servo_gain: float = Field(2e-6, gt=0, description="floating screed: speed per unbalanced force [m/(s N)]")
-    servo_max_speed: float = Field(0.05, gt=0, description="floating screed: largest vertical speed before "
-                                   "scaling [m/s]")
+    servo_max_speed: float = Field(
+        0.05, gt=0, description="floating screed: largest vertical speed before scaling [m/s]"
+    )
     vibration_amplitude: float = Field(0.0, ge=0, description="screed vibration amplitude [m] (0 = off)")
     vibration_frequency: float = Field(0.0, ge=0, description="screed vibration frequency before scaling [Hz]")
-    travel: Optional[float] = Field(None, gt=0, description="distance the paver travels [m]; default: until "
-                                    "ahead_length of loose layer is left")
+    travel: Optional[float] = Field(
+        None, gt=0, description="distance the paver travels [m]; default: until ahead_length of loose layer is left"
+    )
     ahead_length: float = Field(0.15, gt=0, description="loose layer left ahead of the tamper at the end [m]")
     follow_per_period: int = Field(4, ge=1, description="floating screed: tamper height updates per tamper period")
 
@@ -537,12 +616,21 @@ class Pave(StageSpec):
         p = []
         travel = self.travel_of(paver)
         if travel <= 0:
-            p.append(Problem("ahead_length", self.ahead_length,
-                             f"< layer_length - start_x = {paver.layer_length - paver.start_x:g} m: the paver "
-                             "would not move"))
+            p.append(
+                Problem(
+                    "ahead_length",
+                    self.ahead_length,
+                    f"< layer_length - start_x = {paver.layer_length - paver.start_x:g} m: the paver would not move",
+                )
+            )
         elif paver.start_x + travel > paver.layer_length:
-            p.append(Problem("travel", travel, f"<= {paver.layer_length - paver.start_x:g} m: the tamper would "
-                                               "run past the layer end"))
+            p.append(
+                Problem(
+                    "travel",
+                    travel,
+                    f"<= {paver.layer_length - paver.start_x:g} m: the tamper would run past the layer end",
+                )
+            )
         if self.vibration_amplitude > 0 and self.vibration_frequency <= 0:
             p.append(Problem("vibration_frequency", self.vibration_frequency, "> 0 Hz with a vibration amplitude"))
         return p
@@ -560,11 +648,21 @@ class Pave(StageSpec):
         d = _mean_size(ctx)
         before = layer_window(w, *behind, bin_width=d, cell=CELL_FRACTION * d)
         ctx.state[PASS_STATE] = {
-            "t_start": w.time, "step_start": int(w.step), "x_trailing_start": kin.x_start,
-            "x_trailing_end": x_te_end, "speed": kin.speed, "frequency": kin.frequency, "floating": kin.floating,
-            "screed_weight": kin.screed_weight, "travel": travel, "behind_window": list(behind),
-            "before_behind": before, "layer_length": L, "speed_scale": self.speed_scale,
-            "paver_length": paver.geometry().paver_length, "ahead_length": self.ahead_length,
+            "t_start": w.time,
+            "step_start": int(w.step),
+            "x_trailing_start": kin.x_start,
+            "x_trailing_end": x_te_end,
+            "speed": kin.speed,
+            "frequency": kin.frequency,
+            "floating": kin.floating,
+            "screed_weight": kin.screed_weight,
+            "travel": travel,
+            "behind_window": list(behind),
+            "before_behind": before,
+            "layer_length": L,
+            "speed_scale": self.speed_scale,
+            "paver_length": paver.geometry().paver_length,
+            "ahead_length": self.ahead_length,
             "work0": {name: w.wall_state(ctx.wall(name))["work"] for name in ("tamper", "screed")},
         }
         ctx.state["paving_profile_before"] = solid_fraction_profile(w, L, PROFILE_BIN, d)
@@ -604,10 +702,17 @@ class Pave(StageSpec):
         st["t_end"] = w.time
         st["step_end"] = int(w.step)
         st["screed_dy"] = w.wall_state(kin.screed)["dy"]
-        return {"travel_m": travel, "paving_speed_m_s": kin.speed, "tamper_frequency_hz": kin.frequency,
-                "speed_scale": self.speed_scale, "impacts_per_position": self.impacts_per_position(paver),
-                "screed_mode": self.screed, "pass_steps": steps, "pass_s": seconds,
-                "screed_final_dy_m": st["screed_dy"]}
+        return {
+            "travel_m": travel,
+            "paving_speed_m_s": kin.speed,
+            "tamper_frequency_hz": kin.frequency,
+            "speed_scale": self.speed_scale,
+            "impacts_per_position": self.impacts_per_position(paver),
+            "screed_mode": self.screed,
+            "pass_steps": steps,
+            "pass_s": seconds,
+            "screed_final_dy_m": st["screed_dy"],
+        }
 
 
 #: Smallest speed at which the start wall leaves at the beginning of the pass [m/s].
@@ -652,9 +757,12 @@ def _energy_balance(ctx, t_start: float, e0: dict) -> dict[str, float]:
     work = e1["wall_work"] - e0["wall_work"]
     dmech = e1["mechanical"] - e0["mechanical"]
     diss = e1["dissipated"] - e0["dissipated"]
-    return {"energy_wall_work_j_per_m": work, "energy_mechanical_change_j_per_m": dmech,
-            "energy_dissipated_j_per_m": diss,
-            "energy_balance_error": (work - dmech - diss) / abs(work) if work else float("nan")}
+    return {
+        "energy_wall_work_j_per_m": work,
+        "energy_mechanical_change_j_per_m": dmech,
+        "energy_dissipated_j_per_m": diss,
+        "energy_balance_error": (work - dmech - diss) / abs(work) if work else float("nan"),
+    }
 
 
 @register
@@ -706,26 +814,37 @@ class Paving(AnalysisSpec):
             out.update({f"{name}_{k}": v for k, v in m.items()})
             f = np.hypot(s["fx"], s["fy"])
             out[f"{name}_contact_fraction"] = float(np.mean(f > 0)) if len(f) else 0.0
-        out["work_ratio_tamper_over_screed"] = (out["tamper_work_j_per_m"] / out["screed_work_j_per_m"]
-                                                if out["screed_work_j_per_m"] else float("nan"))
+        out["work_ratio_tamper_over_screed"] = (
+            out["tamper_work_j_per_m"] / out["screed_work_j_per_m"] if out["screed_work_j_per_m"] else float("nan")
+        )
         # windows: behind the final screed position, ahead of the final tamper position
         x_te = st["x_trailing_end"]
         x_front = x_te + st["paver_length"]
         bw = tuple(st["behind_window"])
         behind = layer_window(w, *bw, bin_width=self.bin_sizes * d, cell=CELL_FRACTION * d)
         aw = (x_front + self.ahead_gap, st["layer_length"] - self.edge_margin)
-        ahead = layer_window(w, *aw, bin_width=self.bin_sizes * d, cell=CELL_FRACTION * d) if aw[1] > aw[0] else \
-            {"solid_fraction": float("nan"), "thickness_m": float("nan"), "thickness_std_m": float("nan")}
+        ahead = (
+            layer_window(w, *aw, bin_width=self.bin_sizes * d, cell=CELL_FRACTION * d)
+            if aw[1] > aw[0]
+            else {"solid_fraction": float("nan"), "thickness_m": float("nan"), "thickness_std_m": float("nan")}
+        )
         before = st["before_behind"]
-        out.update({
-            "solid_fraction_ahead": ahead["solid_fraction"], "solid_fraction_behind": behind["solid_fraction"],
-            "solid_fraction_before_behind": before["solid_fraction"],
-            "compaction_increase_ratio": behind["solid_fraction"] / before["solid_fraction"]
-            if before["solid_fraction"] else float("nan"),
-            "thickness_ahead_m": ahead["thickness_m"], "thickness_behind_m": behind["thickness_m"],
-            "thickness_before_m": before["thickness_m"], "thickness_behind_std_m": behind["thickness_std_m"],
-            "behind_window_m": list(bw), "ahead_window_m": list(aw),
-        })
+        out.update(
+            {
+                "solid_fraction_ahead": ahead["solid_fraction"],
+                "solid_fraction_behind": behind["solid_fraction"],
+                "solid_fraction_before_behind": before["solid_fraction"],
+                "compaction_increase_ratio": behind["solid_fraction"] / before["solid_fraction"]
+                if before["solid_fraction"]
+                else float("nan"),
+                "thickness_ahead_m": ahead["thickness_m"],
+                "thickness_behind_m": behind["thickness_m"],
+                "thickness_before_m": before["thickness_m"],
+                "thickness_behind_std_m": behind["thickness_std_m"],
+                "behind_window_m": list(bw),
+                "ahead_window_m": list(aw),
+            }
+        )
         # steady state: screed force and surface height behind the screed against the trailing-edge position
         s = series["screed"]
         xs = st["x_trailing_start"] + s["dx"]
@@ -742,7 +861,7 @@ class Paving(AnalysisSpec):
             out["screed_height_drift"] = drift(smooth_bins(xs, paver.screed_height + dy, edges))
             third = len(dy) // 3
             if third:
-                out["screed_load_over_weight"] = float(np.mean(s["fy"][2 * third:]) / st["screed_weight"])
+                out["screed_load_over_weight"] = float(np.mean(s["fy"][2 * third :]) / st["screed_weight"])
                 out["screed_dy_last_third_m"] = float(dy[-1] - dy[2 * third])
                 out["screed_dy_first_two_thirds_m"] = float(dy[2 * third] - dy[0])
         out.update(_energy_balance(ctx, t0, ctx.state["paving_energy0"]))
@@ -784,11 +903,18 @@ def _figures(ctx, st, paver, series, disp, edges, fbin, hbin, xc, prof, bw, aw, 
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     for ax, tool in zip(axes, ("tamper", "screed")):
         s = series[tool]
-        ax.plot(s["step"] - st["step_start"], np.hypot(s["fx"], s["fy"]) / 1e3, lw=0.5, color="tab:red"
-                if tool == "tamper" else "tab:blue")
+        ax.plot(
+            s["step"] - st["step_start"],
+            np.hypot(s["fx"], s["fy"]) / 1e3,
+            lw=0.5,
+            color="tab:red" if tool == "tamper" else "tab:blue",
+        )
         ax.set_ylabel(f"{tool} |F| [kN/m]")
-        ax.set_title(f"{tool}: work {out[f'{tool}_work_j_per_m']:.3g} J/m (F.v dt), area "
-                     f"{out[f'{tool}_force_step_area']:.3g} N x steps", fontsize=9)
+        ax.set_title(
+            f"{tool}: work {out[f'{tool}_work_j_per_m']:.3g} J/m (F.v dt), area "
+            f"{out[f'{tool}_force_step_area']:.3g} N x steps",
+            fontsize=9,
+        )
     axes[1].set_xlabel(f"time step (dt = {dt:.3g} s)")
     fig.suptitle(f"{name} ({grad}): contact force between tool and material")
     save(fig, "forces.png")
@@ -802,9 +928,16 @@ def _figures(ctx, st, paver, series, disp, edges, fbin, hbin, xc, prof, bw, aw, 
     for fname, chains in (("displacement.png", False), ("force_chains.png", True)):
         fig, ax = plt.subplots(figsize=(12, 3.6))
         dd = 2 * el[:, 2]
-        coll = EllipseCollection(dd, dd, np.zeros(len(el)), units="xy", offsets=el[:, :2],
-                                 offset_transform=ax.transData, cmap="viridis" if not chains else "Greys",
-                                 edgecolors="none")
+        coll = EllipseCollection(
+            dd,
+            dd,
+            np.zeros(len(el)),
+            units="xy",
+            offsets=el[:, :2],
+            offset_transform=ax.transData,
+            cmap="viridis" if not chains else "Greys",
+            edgecolors="none",
+        )
         coll.set_array(ed if not chains else np.full(len(el), 0.3))
         if chains:
             coll.set_clim(0, 1)
@@ -835,20 +968,27 @@ def _figures(ctx, st, paver, series, disp, edges, fbin, hbin, xc, prof, bw, aw, 
         ax.set_aspect("equal")
         ax.set_xlabel("x [m] (paving direction ->)")
         ax.set_ylabel("y [m]")
-        ax.set_title(f"{name} ({grad}): " + ("force chains after the pass" if chains else
-                                              "particle displacement during the pass"), fontsize=9)
+        ax.set_title(
+            f"{name} ({grad}): "
+            + ("force chains after the pass" if chains else "particle displacement during the pass"),
+            fontsize=9,
+        )
         save(fig, fname)
     data = {"radius": el[:, 2].copy(), "displacement": ed * 1e-3, "body_id": body.astype(np.int64)}
-    atomic_write_bytes(ctx.figure_path("displacement.vtu"), _vtu(el[:, :2], data, [np.arange(len(el))] if len(el)
-                                                                  else [], 2))
+    atomic_write_bytes(
+        ctx.figure_path("displacement.vtu"), _vtu(el[:, :2], data, [np.arange(len(el))] if len(el) else [], 2)
+    )
 
     # steady state: screed force and layer height behind the screed against the trailing-edge position
     fig, ax = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     xm = 0.5 * (edges[:-1] + edges[1:])
     ax[0].plot(xm, fbin / 1e3, "o-")
     ax[0].set_ylabel("screed |F| [kN/m]")
-    ax[0].set_title(f"steady state: drift over the last third {out['screed_force_drift']:.1%} (force), "
-                    f"{out['thickness_drift']:.1%} (thickness)", fontsize=9)
+    ax[0].set_title(
+        f"steady state: drift over the last third {out['screed_force_drift']:.1%} (force), "
+        f"{out['thickness_drift']:.1%} (thickness)",
+        fontsize=9,
+    )
     ax[1].plot(xc, prof * 1e3, lw=0.6, color="0.5", label="surface (top grain per bin)")
     ax[1].plot(xm, hbin * 1e3, "o-", label="bin mean")
     ax[1].axhline(paver.screed_height * 1e3, color="k", ls=":", label="screed trailing edge (start)")
@@ -880,8 +1020,9 @@ def _figures(ctx, st, paver, series, disp, edges, fbin, hbin, xc, prof, bw, aw, 
 SHIPPED = {"sma11": "paving-sma11", "ac11": "paving-ac11"}
 
 
-def bench_runs(gradations: list[str], seeds: list[int], out, threads: Optional[int] = None,
-               overrides: tuple[str, ...] = ()):
+def bench_runs(
+    gradations: list[str], seeds: list[int], out, threads: Optional[int] = None, overrides: tuple[str, ...] = ()
+):
     """Run the shipped paving pass of each gradation key (``sma11``, ``ac11``) and seed; yield one dict of
     figures per run (the fields of ``bench/scenarios.py --case paving``), keeping the run records in ``out``."""
     import time
@@ -899,35 +1040,57 @@ def bench_runs(gradations: list[str], seeds: list[int], out, threads: Optional[i
             wall = time.perf_counter() - t0
             f = rec.figures
             fill = next(s for s in rec.manifest["stages"] if s["kind"] == "fill")
-            yield {"case": "paving", "gradation": key, "seed": seed, "particles": int(fill["particles"]),
-                   "elements": int(f["elements"]), "steps": int(f["steps"]),
-                   "tamper_work_j_per_m": float(f["tamper_work_j_per_m"]),
-                   "screed_work_j_per_m": float(f["screed_work_j_per_m"]),
-                   "solid_fraction_ahead": float(f["solid_fraction_ahead"]),
-                   "solid_fraction_behind": float(f["solid_fraction_behind"]),
-                   "wall_s": wall, "element_steps_per_s": float(f["element_steps_per_s"]),
-                   "record": str(rec.path)}
+            yield {
+                "case": "paving",
+                "gradation": key,
+                "seed": seed,
+                "particles": int(fill["particles"]),
+                "elements": int(f["elements"]),
+                "steps": int(f["steps"]),
+                "tamper_work_j_per_m": float(f["tamper_work_j_per_m"]),
+                "screed_work_j_per_m": float(f["screed_work_j_per_m"]),
+                "solid_fraction_ahead": float(f["solid_fraction_ahead"]),
+                "solid_fraction_behind": float(f["solid_fraction_behind"]),
+                "wall_s": wall,
+                "element_steps_per_s": float(f["element_steps_per_s"]),
+                "record": str(rec.path),
+            }
 
 
 # ============================================================================================== scaling study
 def scaling_scenario(speed_scale: float, emod: float, seed: int, layer_length: float = 0.4) -> dict:
     """A small paving pass for the scaling study: discs of the 5/8 fraction laid 3 cm loose, a 8 cm screed
     held at 2.2 cm, a 1 cm tamper (3 mm stroke), the given time scaling and modulus (both contact pairs)."""
+
     def contact(pair, mu):
         return {"pair": pair, "law": "pfc-linear", "emod": emod, "kratio": 2.0, "damping_ratio": 0.2, "friction": mu}
 
     L = layer_length
     return {
-        "name": f"pave-scaling-s{speed_scale:g}-E{emod / 1e6:g}MPa", "seed": seed,
+        "name": f"pave-scaling-s{speed_scale:g}-E{emod / 1e6:g}MPa",
+        "seed": seed,
         "engine": {"threads": 1, "track_energy": True},
         "contacts": [contact(["aggregate", "aggregate"], 0.7), contact(["aggregate", "wall"], 0.5)],
         "particles": {"kind": "discs", "gradation": "5/8"},
-        "geometry": [{"kind": "paver", "layer_length": L, "layer_thickness": 0.03, "side_height": 0.1,
-                      "screed_height": 0.022, "screed_length": 0.08, "tamper_width": 0.01, "chamfer_width": 0.004,
-                      "chamfer_height": 0.004, "tamper_stroke": 0.003, "start_x": -0.02}],
-        "stages": [{"kind": "fill", "region": [0.0, L, 0.0, 0.0], "bed_height": 0.03, "solid_fraction": 0.8,
-                    "ke_ratio": 1e-4},
-                   {"kind": "pave", "speed_scale": speed_scale, "ahead_length": 0.12}],
+        "geometry": [
+            {
+                "kind": "paver",
+                "layer_length": L,
+                "layer_thickness": 0.03,
+                "side_height": 0.1,
+                "screed_height": 0.022,
+                "screed_length": 0.08,
+                "tamper_width": 0.01,
+                "chamfer_width": 0.004,
+                "chamfer_height": 0.004,
+                "tamper_stroke": 0.003,
+                "start_x": -0.02,
+            }
+        ],
+        "stages": [
+            {"kind": "fill", "region": [0.0, L, 0.0, 0.0], "bed_height": 0.03, "solid_fraction": 0.8, "ke_ratio": 1e-4},
+            {"kind": "pave", "speed_scale": speed_scale, "ahead_length": 0.12},
+        ],
         "recorders": {"walls": {"every": 20}, "energy": {"every": 500}, "contacts": None},
         "outputs": {"frames": False, "snapshots": False, "picture": False},
         "analyses": [{"kind": "paving", "steady_bins": 6, "figures": False}],
@@ -935,12 +1098,24 @@ def scaling_scenario(speed_scale: float, emod: float, seed: int, layer_length: f
 
 
 #: Quantities shown by the scaling figure.
-SCALING_KEYS = ("tamper_work_j_per_m", "screed_work_j_per_m", "tamper_impulse_n_s_per_m", "screed_impulse_n_s_per_m",
-                "solid_fraction_behind", "thickness_behind_m")
+SCALING_KEYS = (
+    "tamper_work_j_per_m",
+    "screed_work_j_per_m",
+    "tamper_impulse_n_s_per_m",
+    "screed_impulse_n_s_per_m",
+    "solid_fraction_behind",
+    "thickness_behind_m",
+)
 
 
-def scaling_study(out, seeds: list[int], speed_scales=(1.0, 2.0, 4.0, 8.0), moduli=(5.5e6, 17e6, 55e6),
-                  ref_scale: float = 2.0, ref_modulus: float = 17e6):
+def scaling_study(
+    out,
+    seeds: list[int],
+    speed_scales=(1.0, 2.0, 4.0, 8.0),
+    moduli=(5.5e6, 17e6, 55e6),
+    ref_scale: float = 2.0,
+    ref_modulus: float = 17e6,
+):
     """Vary the time scaling (at ``ref_modulus``) and the modulus (at ``ref_scale``) on small disc passes;
     yield one dict per run and write ``runs.jsonl`` and ``scaling.png`` (mean and spread over the seeds) in
     ``out``. Runs already in ``runs.jsonl`` are reused."""
@@ -968,13 +1143,19 @@ def scaling_study(out, seeds: list[int], speed_scales=(1.0, 2.0, 4.0, 8.0), modu
                 continue
             with tempfile.TemporaryDirectory(prefix="pavedem-scaling-") as tmp:
                 t0 = time.perf_counter()
-                rec = run(scenario_from_dict(scaling_scenario(s, e, seed), source="scaling"), out=tmp,
-                          progress=False)
+                rec = run(scenario_from_dict(scaling_scenario(s, e, seed), source="scaling"), out=tmp, progress=False)
                 wall = time.perf_counter() - t0
             f = rec.figures
-            row = {"speed_scale": float(s), "emod": float(e), "seed": int(seed), "steps": int(f["steps"]),
-                   "dt_s": float(f["dt_s"]), "wall_s": wall,
-                   **{k: float(f[k]) for k in SCALING_KEYS}, "energy_balance_error": float(f["energy_balance_error"])}
+            row = {
+                "speed_scale": float(s),
+                "emod": float(e),
+                "seed": int(seed),
+                "steps": int(f["steps"]),
+                "dt_s": float(f["dt_s"]),
+                "wall_s": wall,
+                **{k: float(f[k]) for k in SCALING_KEYS},
+                "energy_balance_error": float(f["energy_balance_error"]),
+            }
             with open(log, "a") as fh:
                 fh.write(json.dumps(row) + "\n")
             done[key] = row
@@ -990,8 +1171,10 @@ def scaling_figure(rows: list[dict], path, ref_scale: float, ref_modulus: float)
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(2, len(SCALING_KEYS), figsize=(3.1 * len(SCALING_KEYS), 6))
-    for row_ax, (col, other, ref, label) in zip(axes, (("speed_scale", "emod", ref_modulus, "speed scale"),
-                                                        ("emod", "speed_scale", ref_scale, "modulus E [Pa]"))):
+    for row_ax, (col, other, ref, label) in zip(
+        axes,
+        (("speed_scale", "emod", ref_modulus, "speed scale"), ("emod", "speed_scale", ref_scale, "modulus E [Pa]")),
+    ):
         sel = [r for r in rows if r[other] == ref]
         xs = sorted({r[col] for r in sel})
         for ax, k in zip(row_ax, SCALING_KEYS):
@@ -1007,9 +1190,11 @@ def scaling_figure(rows: list[dict], path, ref_scale: float, ref_modulus: float)
             ax.set_xlabel(label if col == "speed_scale" else "modulus E [MPa]", fontsize=8)
             ax.set_title(k, fontsize=8)
             ax.axvline(ref_scale if col == "speed_scale" else ref_modulus, color="k", ls=":", lw=0.8)
-    fig.suptitle("small disc passes: reported figures against the time scaling (top, E = "
-                 f"{ref_modulus / 1e6:g} MPa) and the modulus (bottom, x{ref_scale:g}); dotted: shipped value",
-                 fontsize=9)
+    fig.suptitle(
+        "small disc passes: reported figures against the time scaling (top, E = "
+        f"{ref_modulus / 1e6:g} MPa) and the modulus (bottom, x{ref_scale:g}); dotted: shipped value",
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

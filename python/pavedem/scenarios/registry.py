@@ -16,8 +16,7 @@ simulation starts. New kinds are added with the :func:`register` decorator::
         kind: Literal["lift"] = "lift"
         lift_speed: float = Field(0.05, gt=0, description="wall speed [m/s]")
 
-        def run(self, ctx) -> dict:
-            ...
+        def run(self, ctx) -> dict: ...
 """
 
 from __future__ import annotations

@@ -40,9 +40,21 @@ from pavedem.scenarios.registry import (
 )
 
 __all__ = [
-    "Calibration", "FlankFit", "HollowCylinder", "Lift", "ReposeAngle", "ReposeMeasurement", "calibrate",
-    "calibrate_command", "comparison", "draw_angle_vs_mu_r", "draw_pile", "measure_repose_angle", "scaling_study",
-    "simulate_repose", "surface_profile",
+    "Calibration",
+    "FlankFit",
+    "HollowCylinder",
+    "Lift",
+    "ReposeAngle",
+    "ReposeMeasurement",
+    "calibrate",
+    "calibrate_command",
+    "comparison",
+    "draw_angle_vs_mu_r",
+    "draw_pile",
+    "measure_repose_angle",
+    "scaling_study",
+    "simulate_repose",
+    "surface_profile",
 ]
 
 
@@ -158,14 +170,18 @@ def _as_points(data, particle_size: Optional[float]) -> tuple[np.ndarray, np.nda
     """(x, top) of the surface candidates and the particle size from elements (x, y, r[, body]) or (x, top)."""
     a = np.asarray(data, dtype=np.float64)
     if a.ndim != 2 or a.shape[1] not in (2, 3, 4):
-        raise ValueError(f"measure_repose_angle: data has shape {a.shape}; give elements (E, 3|4: x, y, r[, body]) "
-                         "or a surface (K, 2: x, top)")
+        raise ValueError(
+            f"measure_repose_angle: data has shape {a.shape}; give elements (E, 3|4: x, y, r[, body]) "
+            "or a surface (K, 2: x, top)"
+        )
     if not np.isfinite(a).all():
         raise ValueError("measure_repose_angle: data contains NaN or infinite values; pass finite coordinates")
     if a.shape[1] == 2:
         if particle_size is None:
-            raise ValueError("measure_repose_angle: a surface (K, 2) needs particle_size= (the grain size [m]) for "
-                             "the bins and the toe height")
+            raise ValueError(
+                "measure_repose_angle: a surface (K, 2) needs particle_size= (the grain size [m]) for "
+                "the bins and the toe height"
+            )
         return a[:, 0], a[:, 1], float(particle_size)
     x, y, r = a[:, 0], a[:, 1], a[:, 2]
     if particle_size is None and len(a):
@@ -182,8 +198,9 @@ def _as_points(data, particle_size: Optional[float]) -> tuple[np.ndarray, np.nda
     return x, y + r, float(particle_size or 0.0)
 
 
-def surface_profile(x, top, x_lo: float, x_hi: float, bin_width: float, floor: float = 0.0
-                    ) -> tuple[np.ndarray, np.ndarray]:
+def surface_profile(
+    x, top, x_lo: float, x_hi: float, bin_width: float, floor: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """The surface as the highest top per bin of x.
 
     Parameters
@@ -213,7 +230,7 @@ def surface_profile(x, top, x_lo: float, x_hi: float, bin_width: float, floor: f
     xs = 0.5 * (edges[:-1] + edges[1:])
     surface = np.full(n, float(floor))
     if len(xi):
-        order = np.lexsort((ti, k))          # by bin, then by top: the last of each bin is its highest
+        order = np.lexsort((ti, k))  # by bin, then by top: the last of each bin is its highest
         last = np.r_[k[order][1:] != k[order][:-1], True]
         best = order[last]
         xs[k[best]] = xi[best]
@@ -221,8 +238,9 @@ def surface_profile(x, top, x_lo: float, x_hi: float, bin_width: float, floor: f
     return xs, surface
 
 
-def _fit_flank(side: str, xs, hs, h_floor, toe_height, x_centre, edge, particle_size, crest_drop, toe_drop,
-               min_points) -> FlankFit:
+def _fit_flank(
+    side: str, xs, hs, h_floor, toe_height, x_centre, edge, particle_size, crest_drop, toe_drop, min_points
+) -> FlankFit:
     """Walk out from the centre to the toe, drop the crest and toe parts, fit a line (see measure_repose_angle)."""
     order = np.argsort(np.abs(xs - x_centre))
     sel = (xs <= x_centre) if side == "left" else (xs >= x_centre)
@@ -241,8 +259,11 @@ def _fit_flank(side: str, xs, hs, h_floor, toe_height, x_centre, edge, particle_
     n = int(use.sum())
     base = dict(side=side, points=n, x_range=(lo, hi), toe=toe, at_boundary=at_boundary)
     if n < min_points:
-        return FlankFit(**base, reason=f"{side} flank: {n} surface points between the crest and the toe "
-                                        f"(need {min_points}); the flank is too short or missing")
+        return FlankFit(
+            **base,
+            reason=f"{side} flank: {n} surface points between the crest and the toe "
+            f"(need {min_points}); the flank is too short or missing",
+        )
     slope, intercept = np.polyfit(xs[use], hs[use], 1)
     pred = slope * xs[use] + intercept
     ss_res = float(np.sum((hs[use] - pred) ** 2))
@@ -252,19 +273,32 @@ def _fit_flank(side: str, xs, hs, h_floor, toe_height, x_centre, edge, particle_
     base.update(angle_deg=angle, slope=float(slope), intercept=float(intercept), r2=r2)
     rise = slope * (hi - lo) * (1 if side == "left" else -1)
     if rise < 0:
-        return FlankFit(**{**base, "angle_deg": math.nan},
-                        reason=f"{side} flank: the surface falls towards the centre (slope {slope:+.3f})")
+        return FlankFit(
+            **{**base, "angle_deg": math.nan},
+            reason=f"{side} flank: the surface falls towards the centre (slope {slope:+.3f})",
+        )
     if rise < particle_size:
-        return FlankFit(**{**base, "angle_deg": math.nan},
-                        reason=f"{side} flank: flat (rises {rise * 1e3:.1f} mm over {(hi - lo) * 1e3:.0f} mm, less "
-                               f"than one particle size {particle_size * 1e3:.1f} mm)")
+        return FlankFit(
+            **{**base, "angle_deg": math.nan},
+            reason=f"{side} flank: flat (rises {rise * 1e3:.1f} mm over {(hi - lo) * 1e3:.0f} mm, less "
+            f"than one particle size {particle_size * 1e3:.1f} mm)",
+        )
     return FlankFit(**base)
 
 
-def measure_repose_angle(data, x_centre: float, width: Optional[float] = None, *, floor: float = 0.0,
-                         particle_size: Optional[float] = None, bin_width: Optional[float] = None,
-                         toe_height: Optional[float] = None, crest_drop: float = 0.2, toe_drop: float = 0.2,
-                         min_points: int = 4) -> ReposeMeasurement:
+def measure_repose_angle(
+    data,
+    x_centre: float,
+    width: Optional[float] = None,
+    *,
+    floor: float = 0.0,
+    particle_size: Optional[float] = None,
+    bin_width: Optional[float] = None,
+    toe_height: Optional[float] = None,
+    crest_drop: float = 0.2,
+    toe_drop: float = 0.2,
+    min_points: int = 4,
+) -> ReposeMeasurement:
     """Angle of repose of both flanks of a pile from its particles or its surface profile.
 
     The published 2D-DEM method (``src/analyze_repose_angle.py`` of DEM-valid, S. Takahashi): split at the
@@ -316,19 +350,31 @@ def measure_repose_angle(data, x_centre: float, width: Optional[float] = None, *
     30.0
     """
     if not 0 <= crest_drop < 1 or not 0 <= toe_drop < 1 or crest_drop + toe_drop >= 1:
-        raise ValueError(f"measure_repose_angle: crest_drop = {crest_drop}, toe_drop = {toe_drop}; expected "
-                         "fractions in [0, 1) that leave part of the flank (sum < 1)")
+        raise ValueError(
+            f"measure_repose_angle: crest_drop = {crest_drop}, toe_drop = {toe_drop}; expected "
+            "fractions in [0, 1) that leave part of the flank (sum < 1)"
+        )
     if width is not None and not width > 0:
         raise ValueError(f"measure_repose_angle: width = {width}; expected > 0 [m] or None for all the data")
     x, top, size = _as_points(data, particle_size)
     if particle_size is not None and not particle_size > 0:
         raise ValueError(f"measure_repose_angle: particle_size = {particle_size}; expected > 0 [m]")
-    empty = dict(angle_deg=math.nan, crest_height=0.0, particle_size=size, x_centre=float(x_centre),
-                 floor=float(floor), profile_x=np.empty(0), profile_top=np.empty(0))
+    empty = dict(
+        angle_deg=math.nan,
+        crest_height=0.0,
+        particle_size=size,
+        x_centre=float(x_centre),
+        floor=float(floor),
+        profile_x=np.empty(0),
+        profile_top=np.empty(0),
+    )
     if len(x) == 0:
-        return ReposeMeasurement(FlankFit("left", reason="left flank: no particles"),
-                                 FlankFit("right", reason="right flank: no particles"),
-                                 reason="no pile: no particles", **empty)
+        return ReposeMeasurement(
+            FlankFit("left", reason="left flank: no particles"),
+            FlankFit("right", reason="right flank: no particles"),
+            reason="no pile: no particles",
+            **empty,
+        )
     bw = float(bin_width) if bin_width is not None else size
     th = float(toe_height) if toe_height is not None else 1.5 * size
     if not bw > 0 or not th > 0:
@@ -338,35 +384,66 @@ def measure_repose_angle(data, x_centre: float, width: Optional[float] = None, *
     else:
         x_lo, x_hi = float(x.min()) - bw / 2, float(x.max()) + bw / 2
     if not x_lo < x_centre < x_hi:
-        raise ValueError(f"measure_repose_angle: x_centre = {x_centre} lies outside the data ({x_lo:.4g} .. "
-                         f"{x_hi:.4g}); give the heap's centre")
+        raise ValueError(
+            f"measure_repose_angle: x_centre = {x_centre} lies outside the data ({x_lo:.4g} .. "
+            f"{x_hi:.4g}); give the heap's centre"
+        )
     # the split falls on a bin edge: bins of each side laid separately
     xs_l, hs_l = surface_profile(x, top, x_lo, x_centre, bw, floor)
     xs_r, hs_r = surface_profile(x, top, x_centre, x_hi, bw, floor)
     xs = np.concatenate([xs_l, xs_r])
     hs = np.concatenate([hs_l, hs_r])
     crest = float(hs.max() - floor)
-    common = dict(h_floor=floor, toe_height=th, x_centre=x_centre, particle_size=size, crest_drop=crest_drop,
-                  toe_drop=toe_drop, min_points=min_points)
+    common = dict(
+        h_floor=floor,
+        toe_height=th,
+        x_centre=x_centre,
+        particle_size=size,
+        crest_drop=crest_drop,
+        toe_drop=toe_drop,
+        min_points=min_points,
+    )
     if crest < th:
-        reason = (f"no pile: nothing stands higher than the toe height {th * 1e3:.1f} mm above the floor "
-                  f"(crest {crest * 1e3:.1f} mm)")
-        return ReposeMeasurement(FlankFit("left", reason=reason), FlankFit("right", reason=reason),
-                                 reason=reason, **{**empty, "crest_height": crest, "profile_x": xs,
-                                                   "profile_top": hs})
+        reason = (
+            f"no pile: nothing stands higher than the toe height {th * 1e3:.1f} mm above the floor "
+            f"(crest {crest * 1e3:.1f} mm)"
+        )
+        return ReposeMeasurement(
+            FlankFit("left", reason=reason),
+            FlankFit("right", reason=reason),
+            reason=reason,
+            **{**empty, "crest_height": crest, "profile_x": xs, "profile_top": hs},
+        )
     left = _fit_flank("left", xs, hs, edge=float(xs.min()), **common)
     right = _fit_flank("right", xs, hs, edge=float(xs.max()), **common)
     angles = [f.angle_deg for f in (left, right) if f.ok]
     reason = None
     if not angles:
         reason = f"no pile: {left.reason}; {right.reason}"
-    return ReposeMeasurement(left, right, float(np.mean(angles)) if angles else math.nan, crest, size,
-                             float(x_centre), float(floor), xs, hs, reason)
+    return ReposeMeasurement(
+        left,
+        right,
+        float(np.mean(angles)) if angles else math.nan,
+        crest,
+        size,
+        float(x_centre),
+        float(floor),
+        xs,
+        hs,
+        reason,
+    )
 
 
 # ---------------------------------------------------------------------------------------------------- figures
-def draw_pile(elements, measurement: ReposeMeasurement, path, *, walls: Sequence[np.ndarray] = (),
-              title: str = "", lab_angle_deg: Optional[float] = None) -> Path:
+def draw_pile(
+    elements,
+    measurement: ReposeMeasurement,
+    path,
+    *,
+    walls: Sequence[np.ndarray] = (),
+    title: str = "",
+    lab_angle_deg: Optional[float] = None,
+) -> Path:
     """The pile like the paper's Fig. 4: elements, walls, the surface profile and the two fitted lines.
 
     Parameters
@@ -390,8 +467,16 @@ def draw_pile(elements, measurement: ReposeMeasurement, path, *, walls: Sequence
     fig, ax = plt.subplots(figsize=(10, 4.2), dpi=130)
     if len(el):
         d = 2 * el[:, 2]
-        coll = EllipseCollection(d, d, np.zeros(len(el)), units="xy", offsets=el[:, :2],
-                                 offset_transform=ax.transData, edgecolors="0.35", linewidths=0.15)
+        coll = EllipseCollection(
+            d,
+            d,
+            np.zeros(len(el)),
+            units="xy",
+            offsets=el[:, :2],
+            offset_transform=ax.transData,
+            edgecolors="0.35",
+            linewidths=0.15,
+        )
         if el.shape[1] > 3:
             rng = np.random.default_rng(0)
             shade = rng.uniform(0.35, 0.85, int(el[:, 3].max()) + 1)[el[:, 3].astype(int)]
@@ -409,13 +494,25 @@ def draw_pile(elements, measurement: ReposeMeasurement, path, *, walls: Sequence
     for f in (m.left, m.right):
         if f.ok:
             xx = np.array(f.x_range)
-            ax.plot(xx, f.slope * xx + f.intercept, "-", color=colours[f.side], lw=2.2,
-                    label=f"{f.side}: {f.angle_deg:.1f}° (R² {f.r2:.3f}, {f.points} pts)")
+            ax.plot(
+                xx,
+                f.slope * xx + f.intercept,
+                "-",
+                color=colours[f.side],
+                lw=2.2,
+                label=f"{f.side}: {f.angle_deg:.1f}° (R² {f.r2:.3f}, {f.points} pts)",
+            )
     if lab_angle_deg is not None and m.is_pile:
         top = m.floor + m.crest_height
         run = m.crest_height / math.tan(math.radians(lab_angle_deg))
-        ax.plot([m.x_centre - run, m.x_centre, m.x_centre + run], [m.floor, top, m.floor], ":", color="k",
-                lw=1.2, label=f"laboratory {lab_angle_deg:.1f}°")
+        ax.plot(
+            [m.x_centre - run, m.x_centre, m.x_centre + run],
+            [m.floor, top, m.floor],
+            ":",
+            color="k",
+            lw=1.2,
+            label=f"laboratory {lab_angle_deg:.1f}°",
+        )
     head = f"mean {m.angle_deg:.1f}°" if m.is_pile else m.reason
     ax.set_title(f"{title}  —  {head}" if title else head, fontsize=10)
     ax.set_aspect("equal")
@@ -449,8 +546,9 @@ class Cylinder:
     floor_y: float = 0.0
 
 
-def cylinder_walls(width: float, wall_height: float, plate_width: float, rim_height: float,
-                   x_centre: float = 0.0, floor_y: float = 0.0) -> dict[str, np.ndarray]:
+def cylinder_walls(
+    width: float, wall_height: float, plate_width: float, rim_height: float, x_centre: float = 0.0, floor_y: float = 0.0
+) -> dict[str, np.ndarray]:
     """Polylines [m] of the 2D hollow cylinder: two vertical walls ``width`` apart and a floor plate.
 
     The floor is ``plate_width`` wide, centred under the cylinder, with rims ``rim_height`` high at its ends
@@ -469,15 +567,24 @@ def cylinder_walls(width: float, wall_height: float, plate_width: float, rim_hei
     }
 
 
-def build_cylinder(world, width: float, wall_height: float, plate_width: float, rim_height: float = 0.0,
-                   cylinder_material: str = "cylinder", floor_material: str = "floor") -> Cylinder:
+def build_cylinder(
+    world,
+    width: float,
+    wall_height: float,
+    plate_width: float,
+    rim_height: float = 0.0,
+    cylinder_material: str = "cylinder",
+    floor_material: str = "floor",
+) -> Cylinder:
     """Add the hollow cylinder's walls (:func:`cylinder_walls`) to a :class:`pavedem.dem.World`."""
     v = cylinder_walls(width, wall_height, plate_width, rim_height)
     return Cylinder(
         left=world.add_wall(v["left"], material=cylinder_material),
         right=world.add_wall(v["right"], material=cylinder_material),
         floor=world.add_wall(v["floor"], material=floor_material),
-        width=width, wall_height=wall_height, plate_width=plate_width,
+        width=width,
+        wall_height=wall_height,
+        plate_width=plate_width,
     )
 
 
@@ -486,8 +593,9 @@ def mean_kinetic_energy(world) -> float:
     return sum(world.kinetic_energy()) / max(1, world.n_bodies)
 
 
-def settle_until_still(world, ke_per_body: float, max_time: float, check_every: int, min_time: float = 0.0,
-                       advance=None) -> float:
+def settle_until_still(
+    world, ke_per_body: float, max_time: float, check_every: int, min_time: float = 0.0, advance=None
+) -> float:
     """Run until the kinetic energy per body is below ``ke_per_body`` [J]; return the time it took [s].
 
     ``advance(steps)`` runs the world (default ``world.run``). Raises :class:`pavedem.dem.SimulationError`
@@ -505,7 +613,8 @@ def settle_until_still(world, ke_per_body: float, max_time: float, check_every: 
         if world.time - t0 >= max_time:
             raise SimulationError(
                 f"the pile did not come to rest within {max_time:g} s: kinetic energy per body {ke:.3g} J > "
-                f"{ke_per_body:.3g} J; raise the settle time or the threshold")
+                f"{ke_per_body:.3g} J; raise the settle time or the threshold"
+            )
 
 
 def lift_walls(world, cyl: Cylinder, speed: float, height: float, advance=None) -> float:
@@ -532,17 +641,35 @@ def bodies_on_plate(world, cyl: Cylinder) -> int:
 def _contact(emod: float, kratio: float, damping: float, friction: float, rolling: float):
     from pavedem.dem import ContactModel
 
-    return ContactModel(emod=emod, kratio=kratio, damping_n=damping, damping_s=damping, friction=friction,
-                        rolling_friction=rolling)
+    return ContactModel(
+        emod=emod, kratio=kratio, damping_n=damping, damping_s=damping, friction=friction, rolling_friction=rolling
+    )
 
 
-def simulate_repose(*, model: str = "discs", size_mm: tuple[float, float] = (5.0, 8.0), seed: int = 1,
-                    width: float = 0.14, fill_height: float = 0.14, plate_width: float = 0.8,
-                    rim_height: float = 0.02, density: float = 2650.0, emod: float = 5e6, kratio: float = 2.0,
-                    damping: float = 0.2, friction: float = 0.7, wall_friction: float = 0.5,
-                    rolling_friction: float = 0.0, lift_speed: float = 0.05, ke_ratio: float = 1e-5,
-                    solid_fraction: float = 0.8, dt_factor: float = 0.2, database=None, threads: int = 1,
-                    figure: Optional[Path] = None) -> dict[str, Any]:
+def simulate_repose(
+    *,
+    model: str = "discs",
+    size_mm: tuple[float, float] = (5.0, 8.0),
+    seed: int = 1,
+    width: float = 0.14,
+    fill_height: float = 0.14,
+    plate_width: float = 0.8,
+    rim_height: float = 0.02,
+    density: float = 2650.0,
+    emod: float = 5e6,
+    kratio: float = 2.0,
+    damping: float = 0.2,
+    friction: float = 0.7,
+    wall_friction: float = 0.5,
+    rolling_friction: float = 0.0,
+    lift_speed: float = 0.05,
+    ke_ratio: float = 1e-5,
+    solid_fraction: float = 0.8,
+    dt_factor: float = 0.2,
+    database=None,
+    threads: int = 1,
+    figure: Optional[Path] = None,
+) -> dict[str, Any]:
     """The whole test on the engine's Python API (fill, settle, lift, settle, measure); returns its figures.
 
     Sizes are uniform in diameter over ``size_mm`` (discs), or circumscribed diameters of clumps drawn from
@@ -582,8 +709,7 @@ def simulate_repose(*, model: str = "discs", size_mm: tuple[float, float] = (5.0
         raise ValueError(f"simulate_repose: model = {model!r}; expected 'discs' or 'clumps'")
     loose = float(np.sum(math.pi * place_r**2)) / (width * 0.4)
     gap = 0.05 * d_mean
-    centres = place_discs(place_r, (-width / 2 + gap, width / 2 - gap, gap, gap + loose), seed=seed,
-                          max_attempts=20000)
+    centres = place_discs(place_r, (-width / 2 + gap, width / 2 - gap, gap, gap + loose), seed=seed, max_attempts=20000)
     if templates is None:
         ids = w.add_discs(centres[:, 0], centres[:, 1], place_r, density)
     else:
@@ -602,23 +728,42 @@ def simulate_repose(*, model: str = "discs", size_mm: tuple[float, float] = (5.0
     n_after = bodies_on_plate(w, cyl)
     el = w.elements
     m = measure_repose_angle(el, cyl.x_centre, floor=cyl.floor_y)
-    out = {"model": model, "size_mm": f"{size_mm[0]:g}/{size_mm[1]:g}", "mu_r": rolling_friction, "seed": seed,
-           "emod_pa": emod, "lift_speed_m_s": lift_speed, "particles": int(len(ids)), "elements": int(len(el)),
-           "dt_s": w.dt, "steps": w.step, "fill_height_m": top, "t_fill_s": t_fill, "t_lift_s": t_lift,
-           "t_rest_s": t_rest, "bodies_before": n_before, "bodies_after": n_after,
-           "wall_s": time.perf_counter() - t_wall,
-           "cpu_s": time.process_time() - t_cpu, **m.figures()}
+    out = {
+        "model": model,
+        "size_mm": f"{size_mm[0]:g}/{size_mm[1]:g}",
+        "mu_r": rolling_friction,
+        "seed": seed,
+        "emod_pa": emod,
+        "lift_speed_m_s": lift_speed,
+        "particles": int(len(ids)),
+        "elements": int(len(el)),
+        "dt_s": w.dt,
+        "steps": w.step,
+        "fill_height_m": top,
+        "t_fill_s": t_fill,
+        "t_lift_s": t_lift,
+        "t_rest_s": t_rest,
+        "bodies_before": n_before,
+        "bodies_after": n_after,
+        "wall_s": time.perf_counter() - t_wall,
+        "cpu_s": time.process_time() - t_cpu,
+        **m.figures(),
+    }
     if figure is not None:
-        draw_pile(el, m, figure, walls=[w.wall_vertices(k) for k in (cyl.left, cyl.right, cyl.floor)],
-                  title=f"{model} {out['size_mm']} mm, mu_r = {rolling_friction:g}, seed {seed}")
+        draw_pile(
+            el,
+            m,
+            figure,
+            walls=[w.wall_vertices(k) for k in (cyl.left, cyl.right, cyl.floor)],
+            title=f"{model} {out['size_mm']} mm, mu_r = {rolling_friction:g}, seed {seed}",
+        )
     return out
 
 
 # ---------------------------------------------------------------------------------------------------- studies
 #: The scaling study's points: (parameter, value) with everything else at the scaling base.
 SCALING_BASE = dict(model="discs", size_mm=(5.0, 8.0), rolling_friction=0.5, emod=5e6, lift_speed=0.1)
-SCALING_POINTS = ([("emod", e) for e in (0.5e6, 5e6, 50e6)]
-                  + [("lift_speed", v) for v in (0.01, 0.03, 0.1, 0.3, 1.0)])
+SCALING_POINTS = [("emod", e) for e in (0.5e6, 5e6, 50e6)] + [("lift_speed", v) for v in (0.01, 0.03, 0.1, 0.3, 1.0)]
 
 
 def scaling_study(out: Path, seeds: Sequence[int], quick: bool = False):
@@ -649,8 +794,21 @@ def scaling_study(out: Path, seeds: Sequence[int], quick: bool = False):
                 with log.open("a") as f:
                     f.write(json.dumps(r, default=float) + "\n")
                 done[key] = r
-            yield {k: done[key][k] for k in ("param", "value", "seed", "particles", "steps", "angle_left_deg",
-                                             "angle_right_deg", "angle_deg", "wall_s", "cpu_s")}
+            yield {
+                k: done[key][k]
+                for k in (
+                    "param",
+                    "value",
+                    "seed",
+                    "particles",
+                    "steps",
+                    "angle_left_deg",
+                    "angle_right_deg",
+                    "angle_deg",
+                    "wall_s",
+                    "cpu_s",
+                )
+            }
     write_scaling_report(list(done.values()), out)
 
 
@@ -671,29 +829,37 @@ def write_scaling_report(runs: list[dict], out: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), dpi=130, sharey=True)
-    lines = ["| varied | value | seeds | angle mean [deg] | s.d. [deg] | per seed [deg] | left - right, mean [deg] | "
-             "CPU s per run | wall s per run |", "|---|---|---|---|---|---|---|---|---|"]
-    for ax, param, unit, scale, xlabel in ((axes[0], "emod", "MPa", 1e-6, "modulus E [MPa]"),
-                                          (axes[1], "lift_speed", "m/s", 1.0, "lift speed [m/s]")):
+    lines = [
+        "| varied | value | seeds | angle mean [deg] | s.d. [deg] | per seed [deg] | left - right, mean [deg] | "
+        "CPU s per run | wall s per run |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for ax, param, unit, scale, xlabel in (
+        (axes[0], "emod", "MPa", 1e-6, "modulus E [MPa]"),
+        (axes[1], "lift_speed", "m/s", 1.0, "lift speed [m/s]"),
+    ):
         for v, a in _group(runs, param):
             ax.plot(np.full(len(a), v * scale), a, "o", color="0.6", ms=4)
-            ax.errorbar(v * scale, a.mean(), yerr=a.std(ddof=1) if len(a) > 1 else 0, fmt="s", color="k",
-                        capsize=4)
+            ax.errorbar(v * scale, a.mean(), yerr=a.std(ddof=1) if len(a) > 1 else 0, fmt="s", color="k", capsize=4)
             sel = [r for r in runs if r["param"] == param and r["value"] == v]
             diff = np.mean([r["angle_left_deg"] - r["angle_right_deg"] for r in sel])
             wall = np.mean([r["wall_s"] for r in sel])
             cpu = np.mean([r.get("cpu_s", math.nan) for r in sel])
-            lines.append(f"| {param} | {v * scale:g} {unit} | {len(a)} | {a.mean():.1f} | "
-                         f"{a.std(ddof=1) if len(a) > 1 else float('nan'):.1f} | "
-                         f"{', '.join(f'{x:.1f}' for x in a)} | {diff:+.1f} | {cpu:.0f} | {wall:.0f} |")
+            lines.append(
+                f"| {param} | {v * scale:g} {unit} | {len(a)} | {a.mean():.1f} | "
+                f"{a.std(ddof=1) if len(a) > 1 else float('nan'):.1f} | "
+                f"{', '.join(f'{x:.1f}' for x in a)} | {diff:+.1f} | {cpu:.0f} | {wall:.0f} |"
+            )
         ax.set_xscale("log")
         ax.set_xlabel(xlabel)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("repose angle [deg]")
     b = SCALING_BASE
-    fig.suptitle(f"discs {b['size_mm'][0]:g}/{b['size_mm'][1]:g} mm, mu_r = {b['rolling_friction']}; base E = "
-                 f"{b['emod'] * 1e-6:g} MPa, lift {b['lift_speed']} m/s (grey: seeds, black: mean ± s.d.)",
-                 fontsize=9)
+    fig.suptitle(
+        f"discs {b['size_mm'][0]:g}/{b['size_mm'][1]:g} mm, mu_r = {b['rolling_friction']}; base E = "
+        f"{b['emod'] * 1e-6:g} MPa, lift {b['lift_speed']} m/s (grey: seeds, black: mean ± s.d.)",
+        fontsize=9,
+    )
     fig.savefig(Path(out) / "scaling.png", bbox_inches="tight")
     plt.close(fig)
     (Path(out) / "scaling.md").write_text("\n".join(lines) + "\n")
@@ -701,22 +867,38 @@ def write_scaling_report(runs: list[dict], out: Path) -> None:
 
 def small_overrides(height: float = 0.06) -> list[str]:
     """``--set`` overrides of a shipped repose scenario for a small, fast run (tests, demo)."""
-    return [f"stages[0].bed_height={height}", "outputs.frames=false", "outputs.picture=false",
-            "stages[1].min_rest_seconds=0.1"]
+    return [
+        f"stages[0].bed_height={height}",
+        "outputs.frames=false",
+        "outputs.picture=false",
+        "stages[1].min_rest_seconds=0.1",
+    ]
 
 
 def model_overrides(model: str, size: str, mu_r: float, seed: int, database: Optional[str] = None) -> list[str]:
     """``--set`` overrides of a shipped repose scenario for one model, size, mu_r (both contacts) and seed."""
-    over = [f"particles.gradation={size}", f"contacts[0].rolling_friction={mu_r}",
-            f"contacts[1].rolling_friction={mu_r}", f"seed={seed}"]
+    over = [
+        f"particles.gradation={size}",
+        f"contacts[0].rolling_friction={mu_r}",
+        f"contacts[1].rolling_friction={mu_r}",
+        f"seed={seed}",
+    ]
     if database is not None and model == "clumps":
         over.append(f"particles.database={database}")
     return over
 
 
-def repose_runs(size: str, seeds: Sequence[int], mus: Sequence[float], clumps: bool = True, threads: int = 1,
-                figures: Optional[Path] = None, database: Optional[str] = None, out: Optional[Path] = None,
-                extra: Sequence[str] = ()):
+def repose_runs(
+    size: str,
+    seeds: Sequence[int],
+    mus: Sequence[float],
+    clumps: bool = True,
+    threads: int = 1,
+    figures: Optional[Path] = None,
+    database: Optional[str] = None,
+    out: Optional[Path] = None,
+    extra: Sequence[str] = (),
+):
     """The benchmark's runs of the shipped scenarios (discs at each ``mu_r``, then clumps at mu_r = 0).
 
     Each run goes through :func:`pavedem.scenarios.run` (a run record under ``out``, default a temporary
@@ -733,20 +915,36 @@ def repose_runs(size: str, seeds: Sequence[int], mus: Sequence[float], clumps: b
         where = Path(out) if out is not None else Path(tmp)
         for model, mu in cases:
             for seed in seeds:
-                over = [*model_overrides(model, size, mu, seed, database), "outputs.frames=false",
-                        f"engine.threads={threads}", *extra]
+                over = [
+                    *model_overrides(model, size, mu, seed, database),
+                    "outputs.frames=false",
+                    f"engine.threads={threads}",
+                    *extra,
+                ]
                 t0 = time.perf_counter()
                 rec = run(load_scenario(shipped(f"repose-{model}"), overrides=over), out=where, progress=False)
                 wall = time.perf_counter() - t0
                 f = rec.figures
                 if figures is not None and (rec.path / "figures" / "pile.png").exists():
                     Path(figures).mkdir(parents=True, exist_ok=True)
-                    shutil.copy(rec.path / "figures" / "pile.png",
-                                Path(figures) / f"{model}_{size.replace('/', '-')}_mu{mu:g}_s{seed}.png")
-                yield {"case": "repose", "model": model, "size": size, "mu_r": mu, "seed": seed,
-                       "particles": f["particles"], "elements": f["elements"], "steps": f["steps"],
-                       "angle_left_deg": f["angle_left_deg"], "angle_right_deg": f["angle_right_deg"],
-                       "angle_deg": f["angle_deg"], "wall_s": wall}
+                    shutil.copy(
+                        rec.path / "figures" / "pile.png",
+                        Path(figures) / f"{model}_{size.replace('/', '-')}_mu{mu:g}_s{seed}.png",
+                    )
+                yield {
+                    "case": "repose",
+                    "model": model,
+                    "size": size,
+                    "mu_r": mu,
+                    "seed": seed,
+                    "particles": f["particles"],
+                    "elements": f["elements"],
+                    "steps": f["steps"],
+                    "angle_left_deg": f["angle_left_deg"],
+                    "angle_right_deg": f["angle_right_deg"],
+                    "angle_deg": f["angle_deg"],
+                    "wall_s": wall,
+                }
 
 
 #: The paper's comparison (section 3.3, Figs. 5-6): discs at these mu_r, clumps at mu_r = 0, both sizes.
@@ -754,10 +952,16 @@ PAPER_MU_R = (0.25, 0.5, 0.75, 1.0)
 PAPER_SIZES = ("5/8", "8/11")
 
 
-def comparison(out: Path, seeds: int | Sequence[int] = 3, workers: Optional[int] = None,
-               database: Optional[str] = None, mus: Sequence[float] = PAPER_MU_R,
-               sizes: Sequence[str] = PAPER_SIZES, overrides: Sequence[str] = (), progress: bool = False
-               ) -> dict[str, Any]:
+def comparison(
+    out: Path,
+    seeds: int | Sequence[int] = 3,
+    workers: Optional[int] = None,
+    database: Optional[str] = None,
+    mus: Sequence[float] = PAPER_MU_R,
+    sizes: Sequence[str] = PAPER_SIZES,
+    overrides: Sequence[str] = (),
+    progress: bool = False,
+) -> dict[str, Any]:
     """The paper's comparison as two sweeps of the shipped scenarios (discs: size x mu_r; clumps: size).
 
     Writes ``out/discs`` and ``out/clumps`` (sweep records), ``out/angle_vs_mu_r.png``
@@ -773,22 +977,34 @@ def comparison(out: Path, seeds: int | Sequence[int] = 3, workers: Optional[int]
     out.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
     walls: dict[str, float] = {}
-    for model, vary in (("discs", {"size": list(sizes), "rolling_friction": list(mus)}),
-                        ("clumps", {"size": list(sizes)})):
+    for model, vary in (
+        ("discs", {"size": list(sizes), "rolling_friction": list(mus)}),
+        ("clumps", {"size": list(sizes)}),
+    ):
         over = ["outputs.frames=false", *overrides]
         if model == "clumps" and database is not None:
             over.append(f"particles.database={database}")
         t0 = time.perf_counter()
-        rec = sweep(shipped(f"repose-{model}"), vary, seeds, out / model, workers=workers, progress=progress,
-                    overrides=over)
+        rec = sweep(
+            shipped(f"repose-{model}"), vary, seeds, out / model, workers=workers, progress=progress, overrides=over
+        )
         walls[model] = time.perf_counter() - t0
         for p in rec.points:
-            rows.append({"model": model, "size": p.get("size"),
-                         "mu_r": float(p.get("rolling_friction", 0.0) or 0.0), "seed": p.get("seed"),
-                         "status": p.get("status"), "angle_deg": p.get("angle_deg"),
-                         "angle_left_deg": p.get("angle_left_deg"), "angle_right_deg": p.get("angle_right_deg"),
-                         "particles": p.get("particles"), "bodies_lost": p.get("bodies_lost"),
-                         "wall_s": p.get("wall_s")})
+            rows.append(
+                {
+                    "model": model,
+                    "size": p.get("size"),
+                    "mu_r": float(p.get("rolling_friction", 0.0) or 0.0),
+                    "seed": p.get("seed"),
+                    "status": p.get("status"),
+                    "angle_deg": p.get("angle_deg"),
+                    "angle_left_deg": p.get("angle_left_deg"),
+                    "angle_right_deg": p.get("angle_right_deg"),
+                    "particles": p.get("particles"),
+                    "bodies_lost": p.get("bodies_lost"),
+                    "wall_s": p.get("wall_s"),
+                }
+            )
     result = {"rows": rows, "sweep_wall_s": walls, "total_wall_s": sum(walls.values())}
     (out / "comparison.json").write_text(json.dumps(result, indent=1, default=float))
     draw_angle_vs_mu_r(rows, out / "angle_vs_mu_r.png")
@@ -814,18 +1030,30 @@ def draw_angle_vs_mu_r(rows: Sequence[dict], path, lab: Optional[dict[str, float
         disc = [r for r in ok if r["model"] == "discs" and r["size"] == size]
         mus = sorted({r["mu_r"] for r in disc})
         means = [np.mean([r["angle_deg"] for r in disc if r["mu_r"] == m]) for m in mus]
-        sds = [np.std([r["angle_deg"] for r in disc if r["mu_r"] == m], ddof=1)
-               if sum(r["mu_r"] == m for r in disc) > 1 else 0.0 for m in mus]
+        sds = [
+            np.std([r["angle_deg"] for r in disc if r["mu_r"] == m], ddof=1)
+            if sum(r["mu_r"] == m for r in disc) > 1
+            else 0.0
+            for m in mus
+        ]
         off = (k - (len(sizes) - 1) / 2) * 0.02
         ax.plot([r["mu_r"] + off for r in disc], [r["angle_deg"] for r in disc], ".", color=colours[size], alpha=0.5)
         if mus:
-            ax.errorbar(np.array(mus) + off, means, yerr=sds, fmt="o-", color=colours[size], capsize=3,
-                        label=f"discs {size} mm")
+            ax.errorbar(
+                np.array(mus) + off, means, yerr=sds, fmt="o-", color=colours[size], capsize=3, label=f"discs {size} mm"
+            )
         cl = [r["angle_deg"] for r in ok if r["model"] == "clumps" and r["size"] == size]
         if cl:
             bx.plot(np.full(len(cl), k), cl, ".", color=colours[size], alpha=0.5)
-            bx.errorbar(k, np.mean(cl), yerr=np.std(cl, ddof=1) if len(cl) > 1 else 0, fmt="s",
-                        color=colours[size], capsize=4, label=f"clumps {size} mm")
+            bx.errorbar(
+                k,
+                np.mean(cl),
+                yerr=np.std(cl, ddof=1) if len(cl) > 1 else 0,
+                fmt="s",
+                color=colours[size],
+                capsize=4,
+                label=f"clumps {size} mm",
+            )
         if lab and size in lab:
             for a in (ax, bx):
                 a.axhline(lab[size], ls="--", color=colours[size], lw=1)
@@ -879,57 +1107,100 @@ class HollowCylinder(GeometrySpec):
     def check(self, scenario) -> list[Problem]:
         problems = []
         if not self.plate_width > self.width:
-            problems.append(Problem("plate_width", self.plate_width, f"expected > width = {self.width:g} m: the plate must be "
-                                                                     "wider than the cylinder so the pile can spread"))
+            problems.append(
+                Problem(
+                    "plate_width",
+                    self.plate_width,
+                    f"expected > width = {self.width:g} m: the plate must be "
+                    "wider than the cylinder so the pile can spread",
+                )
+            )
         dmax = largest_size_m(scenario)
         if dmax is not None and not self.width > dmax:
-            problems.append(Problem("width", self.width, f"expected > the largest particle {dmax * 1e3:g} mm (the walls "
-                                                         "are closer than it); widen the cylinder"))
+            problems.append(
+                Problem(
+                    "width",
+                    self.width,
+                    f"expected > the largest particle {dmax * 1e3:g} mm (the walls "
+                    "are closer than it); widen the cylinder",
+                )
+            )
         xl, xr = self.x_centre - self.width / 2, self.x_centre + self.width / 2
         for k, stage in _fill_stages(scenario):
             x0, x1, y0, y1 = stage.region
             if x0 < xl - 1e-12 or x1 > xr + 1e-12:
-                problems.append(Problem("width", self.width, f"expected a cylinder holding stages[{k}].region x {x0:g}..{x1:g}"
-                                                             f" m: the fill region lies outside the walls "
-                                                             f"({xl:g}..{xr:g} m)"))
+                problems.append(
+                    Problem(
+                        "width",
+                        self.width,
+                        f"expected a cylinder holding stages[{k}].region x {x0:g}..{x1:g}"
+                        f" m: the fill region lies outside the walls "
+                        f"({xl:g}..{xr:g} m)",
+                    )
+                )
             if stage.bed_height is not None and stage.bed_height >= self.wall_height:
-                problems.append(Problem("wall_height", self.wall_height,
-                                        f"expected > stages[{k}].bed_height = {stage.bed_height:g} m (the fill is "
-                                        "higher than the walls); lower the fill or raise wall_height"))
+                problems.append(
+                    Problem(
+                        "wall_height",
+                        self.wall_height,
+                        f"expected > stages[{k}].bed_height = {stage.bed_height:g} m (the fill is "
+                        "higher than the walls); lower the fill or raise wall_height",
+                    )
+                )
             top = y1
             area = stage.target_area()
             if y1 == 0 and area is not None:
-                top = y0 + area / 0.45 / (x1 - x0)   # the fill stage's automatic rain-in height
+                top = y0 + area / 0.45 / (x1 - x0)  # the fill stage's automatic rain-in height
             if top and top > self.floor_y + self.wall_height:
-                problems.append(Problem("wall_height", self.wall_height,
-                                        f"expected > the rain-in top of stages[{k}] ({top:.3g} m) (the fill is "
-                                        "higher than the walls); raise wall_height or lower the fill"))
+                problems.append(
+                    Problem(
+                        "wall_height",
+                        self.wall_height,
+                        f"expected > the rain-in top of stages[{k}] ({top:.3g} m) (the fill is "
+                        "higher than the walls); raise wall_height or lower the fill",
+                    )
+                )
         if self.floor_material is not None and scenario.particles is not None:
             pairs = {frozenset(c.pair) for c in scenario.contacts}
             pm = scenario.particles.material
             if frozenset((pm, self.floor_material)) not in pairs:
-                problems.append(Problem("floor_material", self.floor_material,
-                                        f"expected a [[contacts]] entry for the pair ({pm}, {self.floor_material})"))
+                problems.append(
+                    Problem(
+                        "floor_material",
+                        self.floor_material,
+                        f"expected a [[contacts]] entry for the pair ({pm}, {self.floor_material})",
+                    )
+                )
         return problems
 
     def build(self, ctx) -> None:
-        v = cylinder_walls(self.width, self.wall_height, self.plate_width, self.rim_height, self.x_centre,
-                           self.floor_y)
+        v = cylinder_walls(self.width, self.wall_height, self.plate_width, self.rim_height, self.x_centre, self.floor_y)
         ctx.add_wall("left", v["left"], material=self.material)
         ctx.add_wall("right", v["right"], material=self.material)
         ctx.add_wall("floor", v["floor"], material=self.floor_material or self.material)
-        ctx.state[CYLINDER_STATE] = {"width": self.width, "plate_width": self.plate_width,
-                                     "x_centre": self.x_centre, "floor_y": self.floor_y,
-                                     "wall_height": self.wall_height}
+        ctx.state[CYLINDER_STATE] = {
+            "width": self.width,
+            "plate_width": self.plate_width,
+            "x_centre": self.x_centre,
+            "floor_y": self.floor_y,
+            "wall_height": self.wall_height,
+        }
 
 
 def _cylinder_of(ctx) -> Cylinder:
     c = ctx.state.get(CYLINDER_STATE)
     if c is None:
         raise ValueError("the lift stage and the repose_angle analysis need a hollow_cylinder geometry")
-    return Cylinder(left=ctx.wall("left"), right=ctx.wall("right"), floor=ctx.wall("floor"), width=c["width"],
-                    wall_height=c["wall_height"], plate_width=c["plate_width"], x_centre=c["x_centre"],
-                    floor_y=c["floor_y"])
+    return Cylinder(
+        left=ctx.wall("left"),
+        right=ctx.wall("right"),
+        floor=ctx.wall("floor"),
+        width=c["width"],
+        wall_height=c["wall_height"],
+        plate_width=c["plate_width"],
+        x_centre=c["x_centre"],
+        floor_y=c["floor_y"],
+    )
 
 
 def _has_cylinder(scenario) -> bool:
@@ -954,12 +1225,18 @@ class Lift(StageSpec):
     min_rest_seconds: float = Field(0.2, ge=0, description="run at least this long after the lift [s]")
     max_rest_seconds: float = Field(10.0, gt=0, description="simulated time allowed for the pile to rest [s]")
     rest_timeout: Literal["fail", "measure"] = Field(
-        "fail", description="when the pile is not at rest by max_rest_seconds: fail the run, or go on to the "
-                            "analysis and record it (discs without rolling resistance roll on over the plate)")
+        "fail",
+        description="when the pile is not at rest by max_rest_seconds: fail the run, or go on to the "
+        "analysis and record it (discs without rolling resistance roll on over the plate)",
+    )
 
     def check(self, scenario) -> list[Problem]:
         if not _has_cylinder(scenario):
-            return [Problem("kind", self.kind, "expected a [[geometry]] item of kind 'hollow_cylinder' (its walls are lifted)")]
+            return [
+                Problem(
+                    "kind", self.kind, "expected a [[geometry]] item of kind 'hollow_cylinder' (its walls are lifted)"
+                )
+            ]
         return []
 
     def run(self, ctx) -> dict[str, Any]:
@@ -973,8 +1250,9 @@ class Lift(StageSpec):
         ctx.state["bodies_before_lift"] = before
         ctx.state["bodies_total"] = int(w.n_bodies)
         ctx.ensure_dt()
-        lift_s = lift_walls(w, cyl, self.lift_speed, height,
-                            advance=lambda steps: ctx.advance(steps=steps, label="lift"))
+        lift_s = lift_walls(
+            w, cyl, self.lift_speed, height, advance=lambda steps: ctx.advance(steps=steps, label="lift")
+        )
         from pavedem.dem import SimulationError
 
         t0 = w.time
@@ -987,10 +1265,18 @@ class Lift(StageSpec):
             rest_s, at_rest = w.time - t0, False
         after = bodies_on_plate(w, cyl)
         ctx.state["bodies_after_lift"] = after
-        return {"lift_speed_m_s": self.lift_speed, "lift_height_m": height, "fill_top_m": top - cyl.floor_y,
-                "lift_s": lift_s, "rest_s": rest_s, "at_rest": at_rest, "kinetic_ratio_end": ctx.kinetic_ratio(),
-                "bodies_before": before, "bodies_after": after,
-                "lift_froude": self.lift_speed / math.sqrt(G * max(dmax, 1e-9))}
+        return {
+            "lift_speed_m_s": self.lift_speed,
+            "lift_height_m": height,
+            "fill_top_m": top - cyl.floor_y,
+            "lift_s": lift_s,
+            "rest_s": rest_s,
+            "at_rest": at_rest,
+            "kinetic_ratio_end": ctx.kinetic_ratio(),
+            "bodies_before": before,
+            "bodies_after": after,
+            "lift_froude": self.lift_speed / math.sqrt(G * max(dmax, 1e-9)),
+        }
 
 
 @register
@@ -1017,8 +1303,14 @@ class ReposeAngle(AnalysisSpec):
         if not _has_cylinder(scenario):
             problems.append(Problem("kind", self.kind, "expected a [[geometry]] item of kind 'hollow_cylinder'"))
         if self.crest_drop + self.toe_drop >= 1:
-            problems.append(Problem("toe_drop", self.toe_drop, f"expected < 1 - crest_drop = {1 - self.crest_drop:g} "
-                                                               "(something of each flank must be left to fit)"))
+            problems.append(
+                Problem(
+                    "toe_drop",
+                    self.toe_drop,
+                    f"expected < 1 - crest_drop = {1 - self.crest_drop:g} "
+                    "(something of each flank must be left to fit)",
+                )
+            )
         return problems
 
     def analyse(self, ctx) -> dict[str, Any]:
@@ -1027,17 +1319,30 @@ class ReposeAngle(AnalysisSpec):
         el = w.elements
         sizes = np.asarray(ctx.state.get("fill_sizes_mm", []), dtype=np.float64) * 1e-3
         d = float(np.mean(sizes)) if sizes.size else None
-        m = measure_repose_angle(el, cyl.x_centre, floor=cyl.floor_y, particle_size=None,
-                                 bin_width=None if d is None else self.bin_sizes * d,
-                                 toe_height=None if d is None else self.toe_sizes * d,
-                                 crest_drop=self.crest_drop, toe_drop=self.toe_drop, min_points=self.min_points)
+        m = measure_repose_angle(
+            el,
+            cyl.x_centre,
+            floor=cyl.floor_y,
+            particle_size=None,
+            bin_width=None if d is None else self.bin_sizes * d,
+            toe_height=None if d is None else self.toe_sizes * d,
+            crest_drop=self.crest_drop,
+            toe_drop=self.toe_drop,
+            min_points=self.min_points,
+        )
         figures = m.figures()
         if d is not None:
             figures["particle_size_m"] = d
         total = ctx.state.get("bodies_total", int(w.n_bodies))
         on_plate = bodies_on_plate(w, cyl)
-        figures.update({"particles": int(w.n_bodies), "elements": int(len(el)),
-                        "bodies_on_plate": on_plate, "bodies_lost": int(total - on_plate)})
+        figures.update(
+            {
+                "particles": int(w.n_bodies),
+                "elements": int(len(el)),
+                "bodies_on_plate": on_plate,
+                "bodies_lost": int(total - on_plate),
+            }
+        )
         if self.lab_angle_deg is not None:
             figures["lab_angle_deg"] = self.lab_angle_deg
             figures["angle_minus_lab_deg"] = m.angle_deg - self.lab_angle_deg
@@ -1046,10 +1351,14 @@ class ReposeAngle(AnalysisSpec):
             mu_r = max((c.rolling_friction for c in sc.contacts), default=0.0)
             kind = sc.particles.kind if sc.particles else "particles"
             grad = sc.particles.gradation if sc.particles and isinstance(sc.particles.gradation, str) else ""
-            draw_pile(el, m, ctx.figure_path("pile.png"),
-                      walls=[w.wall_vertices(ctx.wall(n)) for n in ("left", "right", "floor")],
-                      title=f"{sc.name}: {kind} {grad} mm, mu_r = {mu_r:g}, seed {sc.seed}",
-                      lab_angle_deg=self.lab_angle_deg)
+            draw_pile(
+                el,
+                m,
+                ctx.figure_path("pile.png"),
+                walls=[w.wall_vertices(ctx.wall(n)) for n in ("left", "right", "floor")],
+                title=f"{sc.name}: {kind} {grad} mm, mu_r = {mu_r:g}, seed {sc.seed}",
+                lab_angle_deg=self.lab_angle_deg,
+            )
         return figures
 
 
@@ -1098,23 +1407,45 @@ def _evaluate(path, vary: str, value: float, seeds, out: Path, workers, override
     """One small sweep: the scenario at ``vary = value`` over the seeds; the angles and their statistics."""
     from pavedem.scenarios.sweep import sweep
 
-    rec = sweep(path, {vary: [value]}, seeds, out / f"{vary}={value:.6g}", workers=workers, progress=progress,
-                overrides=overrides)
+    rec = sweep(
+        path,
+        {vary: [value]},
+        seeds,
+        out / f"{vary}={value:.6g}",
+        workers=workers,
+        progress=progress,
+        overrides=overrides,
+    )
     bad = [p for p in rec.points if p["status"] == "failed"]
     if bad:
-        raise RuntimeError(f"calibration run at {vary} = {value:g} failed: {bad[0]['error']} "
-                           f"(record {out / f'{vary}={value:.6g}'})")
+        raise RuntimeError(
+            f"calibration run at {vary} = {value:g} failed: {bad[0]['error']} (record {out / f'{vary}={value:.6g}'})"
+        )
     angles = np.array([p.get("angle_deg") for p in rec.points], dtype=np.float64)
     ok = angles[np.isfinite(angles)]
     if ok.size == 0:
         raise RuntimeError(f"calibration run at {vary} = {value:g}: no seed formed a pile; see {out}")
-    return {"value": float(value), "angles_deg": angles.tolist(), "mean_deg": float(ok.mean()),
-            "std_deg": float(ok.std(ddof=1)) if ok.size > 1 else 0.0, "seeds": int(ok.size)}
+    return {
+        "value": float(value),
+        "angles_deg": angles.tolist(),
+        "mean_deg": float(ok.mean()),
+        "std_deg": float(ok.std(ddof=1)) if ok.size > 1 else 0.0,
+        "seeds": int(ok.size),
+    }
 
 
-def calibrate(path, target_angle: float, vary: str = "friction", value_range: Optional[tuple[float, float]] = None,
-              seeds: int | Sequence[int] = 3, iterations: int = 4, out: Path = Path("calibrations"),
-              workers: Optional[int] = None, overrides: Sequence[str] = (), progress: bool = False) -> Calibration:
+def calibrate(
+    path,
+    target_angle: float,
+    vary: str = "friction",
+    value_range: Optional[tuple[float, float]] = None,
+    seeds: int | Sequence[int] = 3,
+    iterations: int = 4,
+    out: Path = Path("calibrations"),
+    workers: Optional[int] = None,
+    overrides: Sequence[str] = (),
+    progress: bool = False,
+) -> Calibration:
     """Find the ``vary`` value whose repose angle (seed mean) is ``target_angle`` by bisection over small sweeps.
 
     The ends of ``value_range`` are run first (each a sweep over the seeds) and must bracket the target;
@@ -1145,9 +1476,11 @@ def calibrate(path, target_angle: float, vary: str = "friction", value_range: Op
     rising = b["mean_deg"] >= a["mean_deg"]
     if not (min(a["mean_deg"], b["mean_deg"]) <= target_angle <= max(a["mean_deg"], b["mean_deg"])):
         _write_calibration(out, vary, target_angle, points, None)
-        raise RuntimeError(f"target angle {target_angle:g} deg is outside the angles at {vary} = {lo:g} "
-                           f"({a['mean_deg']:.1f} deg) and {hi:g} ({b['mean_deg']:.1f} deg); widen --range or "
-                           f"vary the other parameter")
+        raise RuntimeError(
+            f"target angle {target_angle:g} deg is outside the angles at {vary} = {lo:g} "
+            f"({a['mean_deg']:.1f} deg) and {hi:g} ({b['mean_deg']:.1f} deg); widen --range or "
+            f"vary the other parameter"
+        )
     for _ in range(iterations):
         m = ev(0.5 * (a["value"] + b["value"]))
         points.append(m)
@@ -1165,10 +1498,17 @@ def calibrate(path, target_angle: float, vary: str = "friction", value_range: Op
     else:
         value = 0.5 * (a["value"] + b["value"])
         seed_part = 0.5 * (b["value"] - a["value"])
-    resolution = (b["value"] - a["value"]) / math.sqrt(12)    # uniform over the bracket
-    result = Calibration(vary, float(target_angle), float(value), float(math.hypot(seed_part, resolution)),
-                         (float(a["value"]), float(b["value"])), points, bool(resolved),
-                         time.perf_counter() - t0)
+    resolution = (b["value"] - a["value"]) / math.sqrt(12)  # uniform over the bracket
+    result = Calibration(
+        vary,
+        float(target_angle),
+        float(value),
+        float(math.hypot(seed_part, resolution)),
+        (float(a["value"]), float(b["value"])),
+        points,
+        bool(resolved),
+        time.perf_counter() - t0,
+    )
     _write_calibration(out, vary, target_angle, points, result)
     (out / "calibration.json").write_text(json.dumps(result.as_dict(), indent=1))
     return result
@@ -1186,8 +1526,15 @@ def _write_calibration(out: Path, vary: str, target: float, points, result: Opti
         ax.errorbar(p["value"], p["mean_deg"], yerr=p["std_deg"], fmt="o", color="k", capsize=3)
     ax.axhline(target, ls="--", color="tab:red", label=f"target {target:g}°")
     if result is not None:
-        ax.errorbar(result.value, target, xerr=result.uncertainty, fmt="D", color="tab:red", capsize=4,
-                    label=f"{vary} = {result.value:.3f} ± {result.uncertainty:.3f}")
+        ax.errorbar(
+            result.value,
+            target,
+            xerr=result.uncertainty,
+            fmt="D",
+            color="tab:red",
+            capsize=4,
+            label=f"{vary} = {result.value:.3f} ± {result.uncertainty:.3f}",
+        )
     ax.set_xlabel(vary)
     ax.set_ylabel("angle of repose [deg]")
     ax.grid(alpha=0.3)
@@ -1197,19 +1544,25 @@ def _write_calibration(out: Path, vary: str, target: float, points, result: Opti
 
 
 def calibrate_command(
-    file: Path = typer.Argument(..., help="Repose scenario file (TOML), e.g. scenarios/repose-discs.toml.",
-                                show_default=False),
+    file: Path = typer.Argument(
+        ..., help="Repose scenario file (TOML), e.g. scenarios/repose-discs.toml.", show_default=False
+    ),
     target_angle: float = typer.Option(..., "--target-angle", help="Laboratory angle of repose to match, in degrees."),
-    vary: str = typer.Option("friction", "--vary", help="friction (aggregate-aggregate) or rolling_friction "
-                             "(every contact of the particle material)."),
-    range_: Optional[str] = typer.Option(None, "--range", help="Search range LOW,HIGH (default friction 0.1,1.2; "
-                                         "rolling_friction 0,1)."),
+    vary: str = typer.Option(
+        "friction",
+        "--vary",
+        help="friction (aggregate-aggregate) or rolling_friction (every contact of the particle material).",
+    ),
+    range_: Optional[str] = typer.Option(
+        None, "--range", help="Search range LOW,HIGH (default friction 0.1,1.2; rolling_friction 0,1)."
+    ),
     seeds: int = typer.Option(3, "--seeds", min=1, help="Seeds per evaluated value."),
     iterations: int = typer.Option(4, "--iterations", min=0, help="Bisection steps after the two ends."),
     set_: list[str] = typer.Option([], "--set", help="Override a key of the scenario: --set particles.gradation=8/11."),
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Worker processes (default: the cores)."),
-    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder of the sweeps and the result "
-                                       "(default calibrations/<scenario>-<vary>)."),
+    out: Optional[Path] = typer.Option(
+        None, "--out", "-o", help="Folder of the sweeps and the result (default calibrations/<scenario>-<vary>)."
+    ),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ) -> None:
     """Calibrate FILE's friction or rolling resistance to a laboratory angle of repose (bisection over sweeps).
@@ -1236,9 +1589,11 @@ def calibrate_command(
     except RuntimeError as exc:
         raise RuntimeFailure(str(exc)) from None
     note = "" if res.resolved else " (not resolved: the angle changes less than its seed error across the bracket)"
-    typer.echo(f"{vary} = {res.value:.4f} ± {res.uncertainty:.4f} for {target_angle:g} deg "
-               f"(bracket {res.bracket[0]:.4g}..{res.bracket[1]:.4g}, {len(res.points)} values x {seeds} seeds, "
-               f"{res.wall_s:.0f} s){note}; {folder / 'calibration.json'}")
+    typer.echo(
+        f"{vary} = {res.value:.4f} ± {res.uncertainty:.4f} for {target_angle:g} deg "
+        f"(bracket {res.bracket[0]:.4g}..{res.bracket[1]:.4g}, {len(res.points)} values x {seeds} seeds, "
+        f"{res.wall_s:.0f} s){note}; {folder / 'calibration.json'}"
+    )
 
 
 def demo_stage(out: Path, seed: int = 1, quick: bool = True, database: Optional[str | Path] = None) -> dict[str, Any]:
@@ -1258,13 +1613,23 @@ def demo_stage(out: Path, seed: int = 1, quick: bool = True, database: Optional[
     for model, mu, height in (("discs", 0.5, 0.08), ("clumps", 0.0, 0.05)):
         over = model_overrides(model, "5/8", mu, seed, None if database is None else f"'{database}'")
         if quick:
-            over += [f"stages[0].bed_height={height}", "contacts[0].emod=1e6", "contacts[1].emod=1e6",
-                     "stages[1].lift_speed=0.1", "outputs.frames=false"]
+            over += [
+                f"stages[0].bed_height={height}",
+                "contacts[0].emod=1e6",
+                "contacts[1].emod=1e6",
+                "stages[1].lift_speed=0.1",
+                "outputs.frames=false",
+            ]
         t0 = time.perf_counter()
         rec = run(load_scenario(shipped(f"repose-{model}"), overrides=over), out=out, progress=False)
         f = rec.figures
-        figures[model] = {"angle_deg": f["angle_deg"], "angle_left_deg": f["angle_left_deg"],
-                          "angle_right_deg": f["angle_right_deg"], "particles": f["particles"],
-                          "record": str(rec.path), "figure": str(rec.path / "figures" / "pile.png"),
-                          "seconds": time.perf_counter() - t0}
+        figures[model] = {
+            "angle_deg": f["angle_deg"],
+            "angle_left_deg": f["angle_left_deg"],
+            "angle_right_deg": f["angle_right_deg"],
+            "particles": f["particles"],
+            "record": str(rec.path),
+            "figure": str(rec.path / "figures" / "pile.png"),
+            "seconds": time.perf_counter() - t0,
+        }
     return figures

@@ -62,8 +62,10 @@ class RunRecord:
 
         f = self.path / "series" / f"{name}.parquet"
         if not f.is_file():
-            raise FileNotFoundError(f"{self.path}: no {name} series (recorded: "
-                                    f"{sorted(p.stem for p in (self.path / 'series').glob('*.parquet'))})")
+            raise FileNotFoundError(
+                f"{self.path}: no {name} series (recorded: "
+                f"{sorted(p.stem for p in (self.path / 'series').glob('*.parquet'))})"
+            )
         table = pq.read_table(f)
         return {c: table.column(c).to_numpy() for c in table.column_names}
 
@@ -93,8 +95,13 @@ def git_revision() -> Optional[str]:
         rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
         if rev.returncode != 0:
             return None
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
-                               capture_output=True, text=True, timeout=5).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        ).stdout.strip()
         return rev.stdout.strip() + ("+dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         return None
@@ -110,8 +117,13 @@ def machine_info() -> dict[str, Any]:
                 break
     except OSError:
         pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
-            "host": platform.node()}
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "host": platform.node(),
+    }
 
 
 def _jsonable(v: Any) -> Any:
@@ -146,9 +158,16 @@ def _load_state(folder: Path) -> dict[str, Any]:
 
 def _new_world(scenario: Scenario, threads: Optional[int]) -> World:
     eng = scenario.engine
-    w = World(dt=1.0, gravity=eng.gravity, thickness=eng.thickness, domain=eng.domain, max_overlap=eng.max_overlap,
-              track_energy=eng.track_energy, threads=threads if threads is not None else (eng.threads or None),
-              sort_every=eng.sort_every)
+    w = World(
+        dt=1.0,
+        gravity=eng.gravity,
+        thickness=eng.thickness,
+        domain=eng.domain,
+        max_overlap=eng.max_overlap,
+        track_energy=eng.track_energy,
+        threads=threads if threads is not None else (eng.threads or None),
+        sort_every=eng.sort_every,
+    )
     for c in scenario.contacts:
         w.set_contact(c.pair[0], c.pair[1], c.model())
     return w
@@ -159,9 +178,16 @@ def _record_name(scenario: Scenario) -> str:
     return f"{scenario.name}-{stamp}-{scenario.hash()[:8]}"
 
 
-def run_scenario(scenario: Scenario, out: str | Path = "runs", *, threads: Optional[int] = None, progress: bool = True,
-                 resume: Optional[str | Path] = None, stop_after: Optional[int] = None,
-                 record_name: Optional[str] = None) -> RunRecord:
+def run_scenario(
+    scenario: Scenario,
+    out: str | Path = "runs",
+    *,
+    threads: Optional[int] = None,
+    progress: bool = True,
+    resume: Optional[str | Path] = None,
+    stop_after: Optional[int] = None,
+    record_name: Optional[str] = None,
+) -> RunRecord:
     """Run ``scenario`` and write its run record under ``out``.
 
     Parameters
@@ -200,11 +226,14 @@ def run_scenario(scenario: Scenario, out: str | Path = "runs", *, threads: Optio
             raise FileExistsError(f"{final}: a run record of that name exists; remove it or choose another name")
         partial = out / f".{name}.partial"
         if partial.exists():
-            raise FileExistsError(f"{partial}: an interrupted run of that name exists; resume it with --resume {partial}")
+            raise FileExistsError(
+                f"{partial}: an interrupted run of that name exists; resume it with --resume {partial}"
+            )
         partial.mkdir(parents=True)
         done = {"completed": [], "stages": [], "timings_s": {}, "frames": []}
-        atomic_write_text(partial / "scenario.json", json.dumps({**scenario.resolved(),
-                                                                 "base_dir": str(scenario.base_dir)}, indent=1))
+        atomic_write_text(
+            partial / "scenario.json", json.dumps({**scenario.resolved(), "base_dir": str(scenario.base_dir)}, indent=1)
+        )
 
     t_wall: dict[str, float] = dict(done["timings_s"])
     if resume is None:
@@ -238,8 +267,13 @@ def run_scenario(scenario: Scenario, out: str | Path = "runs", *, threads: Optio
         t0 = time.perf_counter()
         step0 = world.step
         figures = stage.run(ctx) or {}
-        figures = {"stage": label, "kind": stage.kind, "steps": world.step - step0, "t_end_s": world.time,
-                   **_jsonable(figures)}
+        figures = {
+            "stage": label,
+            "kind": stage.kind,
+            "steps": world.step - step0,
+            "t_end_s": world.time,
+            **_jsonable(figures),
+        }
         t_wall[f"stage:{label}"] = time.perf_counter() - t0
         if ctx.frames is not None and (not ctx.frames.entries or ctx.frames.entries[-1][0] != world.time):
             ctx.frame()
@@ -251,8 +285,12 @@ def run_scenario(scenario: Scenario, out: str | Path = "runs", *, threads: Optio
         done["stages"].append(figures)
         done["timings_s"] = t_wall
         done["frames"] = [list(e) for e in (ctx.frames.entries if ctx.frames else [])]
-        done["context"] = {"walls": ctx.walls, "recorder_ids": ctx.recorder_ids, "dt_ready": ctx.dt_ready,
-                           "next_frame_t": ctx._next_frame_t}
+        done["context"] = {
+            "walls": ctx.walls,
+            "recorder_ids": ctx.recorder_ids,
+            "dt_ready": ctx.dt_ready,
+            "next_frame_t": ctx._next_frame_t,
+        }
         atomic_write_text(partial / PROGRESS, json.dumps(done, indent=1))
         if stop_after is not None and k >= stop_after:
             return RunRecord(partial, {"figures": {}, "scenario_sha256": scenario.hash(), "partial": True})
@@ -275,8 +313,12 @@ def run_scenario(scenario: Scenario, out: str | Path = "runs", *, threads: Optio
     elements = int(len(world.elements))
     engine_s = sum(v for k, v in t_wall.items() if k.startswith("stage:"))
     figures = {
-        "bodies": world.n_bodies, "elements": elements, "steps": world.step, "t_end_s": world.time,
-        "dt_s": ctx.state.get("dt_s"), "critical_dt_s": ctx.state.get("critical_dt_s"),
+        "bodies": world.n_bodies,
+        "elements": elements,
+        "steps": world.step,
+        "t_end_s": world.time,
+        "dt_s": ctx.state.get("dt_s"),
+        "critical_dt_s": ctx.state.get("critical_dt_s"),
         "element_steps_per_s": elements * world.step / engine_s if engine_s > 0 else None,
         **analysis_figures,
     }
@@ -299,8 +341,10 @@ def run_scenario(scenario: Scenario, out: str | Path = "runs", *, threads: Optio
         "series_rows": series_rows,
         "resumed": resume is not None,
     }
-    atomic_write_text(partial / "summary.json", json.dumps({"figures": figures, "stages": done["stages"]}, indent=1,
-                                                           default=str) + "\n")
+    atomic_write_text(
+        partial / "summary.json",
+        json.dumps({"figures": figures, "stages": done["stages"]}, indent=1, default=str) + "\n",
+    )
     atomic_write_text(partial / "manifest.json", json.dumps(manifest, indent=1, default=str) + "\n")
     (partial / PROGRESS).unlink(missing_ok=True)
     os.replace(partial, final)

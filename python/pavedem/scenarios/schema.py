@@ -112,8 +112,13 @@ class ContactConfig(_Strict):
             damping: dict[str, Any] = dict(damping_n=dn, damping_s=ds, slip_cut=True)
         else:
             damping = dict(gamma_n=self.gamma_n or 0.0, gamma_t=self.gamma_t or 0.0)
-        return ContactModel(**stiffness, **damping, friction=self.friction, rolling_friction=self.rolling_friction,
-                            no_tension=self.no_tension)
+        return ContactModel(
+            **stiffness,
+            **damping,
+            friction=self.friction,
+            rolling_friction=self.rolling_friction,
+            no_tension=self.no_tension,
+        )
 
 
 class GradationTable(_Strict):
@@ -129,8 +134,13 @@ class ParticlesConfig(_Strict):
     material: str = "aggregate"
     gradation: Union[str, GradationTable] = Field("5/8", description="built-in name, CSV path or inline table")
     cutoff_mm: float = Field(0.0, ge=0, description="sizes below this are left out (fines, mortar) [mm]")
-    area_factor: float = Field(1.0, gt=0, le=1, description="nominal solid area over the circumscribed circle's, "
-                               "for a solid-area target; keep it equal for disc and clump runs (same sizes)")
+    area_factor: float = Field(
+        1.0,
+        gt=0,
+        le=1,
+        description="nominal solid area over the circumscribed circle's, "
+        "for a solid-area target; keep it equal for disc and clump runs (same sizes)",
+    )
     database: str = Field("sample", description="'sample' (the built-in generated database) or a path")
     where: dict[str, Union[str, list[str]]] = Field(default_factory=dict, description="label filters, e.g. source")
     method: Literal["bubblepack", "edt"] = "bubblepack"
@@ -161,8 +171,9 @@ class RecordersConfig(_Strict):
 
 
 class OutputsConfig(_Strict):
-    frames_period: Optional[float] = Field(None, gt=0, description="ParaView frame every this much time [s]; "
-                                           "default: one per stage end")
+    frames_period: Optional[float] = Field(
+        None, gt=0, description="ParaView frame every this much time [s]; default: one per stage end"
+    )
     frames: bool = Field(True, description="write ParaView frames (VTU + .pvd)")
     snapshots: bool = Field(True, description="engine snapshot at every stage end (needed by --resume)")
     picture: bool = Field(True, description="PNG of the final state (particles, walls, force chains)")
@@ -184,8 +195,9 @@ class Scenario(_Strict):
     recorders: RecordersConfig = Field(default_factory=RecordersConfig)
     outputs: OutputsConfig = Field(default_factory=OutputsConfig)
     analyses: list[AnalysisSpec] = Field(default_factory=list)
-    scaling: dict[str, Union[str, float, int]] = Field(default_factory=dict,
-                                                      description="what is scaled against the physical values, and why")
+    scaling: dict[str, Union[str, float, int]] = Field(
+        default_factory=dict, description="what is scaled against the physical values, and why"
+    )
     #: Folder the file was read from: relative paths (database, gradation CSV) are resolved against it.
     base_dir: Path = Field(default=Path("."), exclude=True)
 
@@ -235,6 +247,7 @@ def _scenario_model() -> type[Scenario]:
 
 
 # ------------------------------------------------------------------------------------------ errors
+
 
 def _key_path(loc: Sequence[Any]) -> str:
     """``('stages', 1, 'lift', 'lift_speed')`` -> ``stages[1].lift_speed`` (the union tag is dropped)."""
@@ -313,7 +326,13 @@ def _expected(err: Mapping[str, Any], unit: str) -> str:
     msg = str(err["msg"])
     msg = re.sub(r"^Value error, ", "", msg)
     msg = msg[0].lower() + msg[1:] if msg else msg
-    return msg if msg.startswith("expected") else f"expected: {msg}" if kind.endswith("_type") or kind.endswith("_parsing") else msg
+    return (
+        msg
+        if msg.startswith("expected")
+        else f"expected: {msg}"
+        if kind.endswith("_type") or kind.endswith("_parsing")
+        else msg
+    )
 
 
 def _format_value(value: Any) -> str:
@@ -355,7 +374,9 @@ def parse_overrides(items: Sequence[str]) -> list[tuple[list[Any], Any]]:
         for seg in key.strip().split("."):
             m = _SEGMENT.fullmatch(seg)
             if not m:
-                raise ScenarioError([f"--set {item!r}: {seg!r} is not a key; expected names and [index], e.g. stages[1].time"])
+                raise ScenarioError(
+                    [f"--set {item!r}: {seg!r} is not a key; expected names and [index], e.g. stages[1].time"]
+                )
             path.append(m.group(1))
             path.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
         try:
@@ -374,8 +395,12 @@ def _apply_overrides(data: dict, overrides: Sequence[tuple[list[Any], Any]], sou
             nxt = path[k + 1]
             if isinstance(part, int):
                 if not isinstance(node, list) or part >= len(node):
-                    raise ScenarioError([f"{source}: --set {_key_path(path)}: no item [{part}] (the list has "
-                                         f"{len(node) if isinstance(node, list) else 0})"])
+                    raise ScenarioError(
+                        [
+                            f"{source}: --set {_key_path(path)}: no item [{part}] (the list has "
+                            f"{len(node) if isinstance(node, list) else 0})"
+                        ]
+                    )
                 node = node[part]
             else:
                 if not isinstance(node, dict):
@@ -393,8 +418,14 @@ def _apply_overrides(data: dict, overrides: Sequence[tuple[list[Any], Any]], sou
 
 # ------------------------------------------------------------------------------------------ loading
 
-def scenario_from_dict(data: Mapping[str, Any], source: str = "<scenario>", base_dir: Path | None = None,
-                       overrides: Sequence[str] = (), check: bool = True) -> Scenario:
+
+def scenario_from_dict(
+    data: Mapping[str, Any],
+    source: str = "<scenario>",
+    base_dir: Path | None = None,
+    overrides: Sequence[str] = (),
+    check: bool = True,
+) -> Scenario:
     """Validate a scenario given as data (as read from TOML); raises :class:`ScenarioError` listing every problem."""
     data = _apply_overrides(dict(data), parse_overrides(overrides), source)
     model = _scenario_model()

@@ -80,6 +80,7 @@ POINTS = "points"
 
 # ------------------------------------------------------------------------------------------ records
 
+
 @dataclass
 class SweepRecord:
     """A finished sweep.
@@ -122,6 +123,7 @@ class SweepRecord:
 
 # ------------------------------------------------------------------------------------------ the grid
 
+
 def _split_values(text: str) -> list[str]:
     """Split ``a,b,[c,d],{e=1,f=2}`` at the commas outside brackets and braces."""
     items, depth, cur = [], 0, ""
@@ -161,7 +163,9 @@ def parse_vary(items: Sequence[str]) -> dict[str, list[Any]]:
         key = key.strip()
         values = [v for v in _split_values(raw)] if sep else []
         if not sep or not key or not raw.strip() or any(v == "" for v in values):
-            raise ScenarioError([f"--vary {item!r}: expected key=value1,value2,..., e.g. --vary rolling_friction=0.25,0.5"])
+            raise ScenarioError(
+                [f"--vary {item!r}: expected key=value1,value2,..., e.g. --vary rolling_friction=0.25,0.5"]
+            )
         if key in vary:
             raise ScenarioError([f"--vary {key}: given twice; list all its values in one --vary {key}=a,b,c"])
         vary[key] = [_parse_value(v) for v in values]
@@ -184,11 +188,14 @@ def _alias_paths(key: str, data: Mapping[str, Any], source: str) -> list[str]:
         paths = [f"contacts[{k}].rolling_friction" for k, c in enumerate(contacts) if material in c.get("pair", ())]
         what = f"a [[contacts]] entry whose pair includes {material!r}"
     else:  # friction
-        paths = [f"contacts[{k}].friction" for k, c in enumerate(contacts) if list(c.get("pair", ())) == [material, material]]
+        paths = [
+            f"contacts[{k}].friction" for k, c in enumerate(contacts) if list(c.get("pair", ())) == [material, material]
+        ]
         what = f"a [[contacts]] entry for the pair ({material}, {material})"
     if not paths:
-        raise ScenarioError([f"{source}: --vary {key}: the scenario has no {what}; vary a key path such as "
-                             f"contacts[0].{key} instead"])
+        raise ScenarioError(
+            [f"{source}: --vary {key}: the scenario has no {what}; vary a key path such as contacts[0].{key} instead"]
+        )
     return paths
 
 
@@ -210,7 +217,7 @@ class _Point:
     index: int
     params: dict[str, Any]
     seed: int
-    data: dict[str, Any]          # the point's resolved scenario (JSON data)
+    data: dict[str, Any]  # the point's resolved scenario (JSON data)
     scenario_hash: str
     name: str
 
@@ -242,8 +249,12 @@ def _base(scenario_or_path: Any, overrides: Sequence[str]) -> tuple[dict[str, An
     return data, base_dir, source
 
 
-def expand_grid(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds: Union[int, Sequence[int]],
-                overrides: Sequence[str] = ()) -> tuple[Any, list[_Point], dict[str, list[str]]]:
+def expand_grid(
+    scenario_or_path: Any,
+    vary: Mapping[str, Sequence[Any]],
+    seeds: Union[int, Sequence[int]],
+    overrides: Sequence[str] = (),
+) -> tuple[Any, list[_Point], dict[str, list[str]]]:
     """Every point of a sweep, each validated (all problems of all points in one :class:`ScenarioError`).
 
     Parameters
@@ -308,12 +319,20 @@ def expand_grid(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds:
                 scenario = scenario_from_dict(point_data, source, base_dir)
             except ScenarioError as exc:
                 for line in exc.problems:
-                    text = line[len(source) + 2:] if line.startswith(f"{source}: ") else line
+                    text = line[len(source) + 2 :] if line.startswith(f"{source}: ") else line
                     by_problem.setdefault(text, {}).setdefault(label, None)
                 continue
             h = scenario.hash()
-            points.append(_Point(len(points), params, seed, {**scenario.resolved(), "base_dir": str(base_dir)}, h,
-                                 _point_name(params, seed, h[:8])))
+            points.append(
+                _Point(
+                    len(points),
+                    params,
+                    seed,
+                    {**scenario.resolved(), "base_dir": str(base_dir)},
+                    h,
+                    _point_name(params, seed, h[:8]),
+                )
+            )
     for text, labels in by_problem.items():
         first, more = next(iter(labels)), len(labels) - 1
         problems.append(f"{source} [{first}{f' and {more} more' if more else ''}]: {text}")
@@ -326,6 +345,7 @@ def expand_grid(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds:
 
 
 # ------------------------------------------------------------------------------------------ one point
+
 
 def run_point(data: dict[str, Any], out: str, record_name: str, threads: int) -> dict[str, Any]:
     """Run one sweep point (on a worker): its run record under ``out``; never raises.
@@ -351,15 +371,28 @@ def run_point(data: dict[str, Any], out: str, record_name: str, threads: int) ->
         if partial.exists():  # an interrupted or failed earlier attempt
             shutil.rmtree(partial)
         rec = run(scenario, out=out, record_name=record_name, progress=False, threads=threads)
-        return {"status": "done", "error": None, "traceback": None, "record": str(rec.path),
-                "wall_s": time.perf_counter() - t0, "manifest": rec.manifest, "worker": where}
+        return {
+            "status": "done",
+            "error": None,
+            "traceback": None,
+            "record": str(rec.path),
+            "wall_s": time.perf_counter() - t0,
+            "manifest": rec.manifest,
+            "worker": where,
+        }
     except BaseException as exc:  # noqa: BLE001  a point's failure must not stop the sweep
         if isinstance(exc, KeyboardInterrupt):
             raise
         first = " ".join(str(exc).split())
-        return {"status": "failed", "error": f"{type(exc).__name__}: {first}"[:2000],
-                "traceback": traceback.format_exc(), "record": None, "wall_s": time.perf_counter() - t0,
-                "manifest": None, "worker": where}
+        return {
+            "status": "failed",
+            "error": f"{type(exc).__name__}: {first}"[:2000],
+            "traceback": traceback.format_exc(),
+            "record": None,
+            "wall_s": time.perf_counter() - t0,
+            "manifest": None,
+            "worker": where,
+        }
 
 
 def _warm_worker() -> None:
@@ -389,6 +422,7 @@ def complete_records(points_dir: Path) -> dict[str, Path]:
 
 # ------------------------------------------------------------------------------------------ the table
 
+
 def _figures_of(manifest: Optional[Mapping[str, Any]]) -> dict[str, Any]:
     """A run's figures, flat: the run's by name, each stage's as ``<stage>.<figure>``."""
     if not manifest:
@@ -409,8 +443,10 @@ def _column(values: list[Any]):
     try:
         return pa.array(values)
     except (pa.ArrowInvalid, pa.ArrowTypeError):
-        return pa.array([None if v is None else (v if isinstance(v, str) else json.dumps(v, default=str))
-                         for v in values], type=pa.string())
+        return pa.array(
+            [None if v is None else (v if isinstance(v, str) else json.dumps(v, default=str)) for v in values],
+            type=pa.string(),
+        )
 
 
 def _table(rows: list[dict[str, Any]]):
@@ -448,8 +484,9 @@ def _summary(rows: list[dict[str, Any]], keys: list[str], figure_names: list[str
         row["completed"] = len(ok)
         for name in figure_names:
             vals = [m.get(name) for m in ok]
-            if not vals or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and v is not None
-                                   for v in vals):
+            if not vals or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and v is not None for v in vals
+            ):
                 continue
             arr = np.asarray(vals, dtype=float)
             row[f"{name}.mean"] = float(np.mean(arr))
@@ -462,8 +499,9 @@ def _summary(rows: list[dict[str, Any]], keys: list[str], figure_names: list[str
 _BOOKKEEPING = {"bodies", "elements", "steps", "t_end_s", "dt_s", "critical_dt_s", "element_steps_per_s"}
 
 
-def plot_summary(summary: list[dict[str, Any]], keys: list[str], figures: list[str], path: Path,
-                 title: str = "") -> Optional[Path]:
+def plot_summary(
+    summary: list[dict[str, Any]], keys: list[str], figures: list[str], path: Path, title: str = ""
+) -> Optional[Path]:
     """The sweep's figure: each run figure's mean +- standard deviation over the seeds against the first
     varied key (numeric values on a numeric axis), one line per combination of the other keys.
 
@@ -488,8 +526,15 @@ def plot_summary(summary: list[dict[str, Any]], keys: list[str], figures: list[s
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), dpi=110, squeeze=False)
     for ax, name in zip(axes.flat, panels):
         for label, members in groups.items():
-            pts = [(m[xkey] if numeric else xs.index(json.dumps(m[xkey], default=str)), m.get(f"{name}.mean"),
-                    m.get(f"{name}.std")) for m in members if m.get(f"{name}.mean") is not None]
+            pts = [
+                (
+                    m[xkey] if numeric else xs.index(json.dumps(m[xkey], default=str)),
+                    m.get(f"{name}.mean"),
+                    m.get(f"{name}.std"),
+                )
+                for m in members
+                if m.get(f"{name}.mean") is not None
+            ]
             if not pts:
                 continue
             pts.sort(key=lambda t: t[0])
@@ -502,7 +547,7 @@ def plot_summary(summary: list[dict[str, Any]], keys: list[str], figures: list[s
             ax.set_xticks(range(len(xs)), [json.loads(v) if v.startswith('"') else v for v in xs])
         if others and ax is axes.flat[0]:
             ax.legend(fontsize=7)
-    for ax in list(axes.flat)[len(panels):]:
+    for ax in list(axes.flat)[len(panels) :]:
         ax.set_visible(False)
     if title:
         fig.suptitle(title, fontsize=10)
@@ -511,6 +556,7 @@ def plot_summary(summary: list[dict[str, Any]], keys: list[str], figures: list[s
 
 
 # ------------------------------------------------------------------------------------------ the sweep
+
 
 def _client(scheduler: Optional[str], workers: Optional[int]):
     """A Dask client and the cluster it owns (``None`` for an external scheduler)."""
@@ -521,14 +567,21 @@ def _client(scheduler: Optional[str], workers: Optional[int]):
     if scheduler:
         return Client(scheduler, timeout="30s"), None
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=40)
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40)
     return Client(cluster), cluster
 
 
-def sweep(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds: Union[int, Sequence[int]],
-          out: str | Path, scheduler: Optional[str] = None, workers: Optional[int] = None,
-          threads_per_worker: int = 1, progress: bool = True, overrides: Sequence[str] = ()) -> SweepRecord:
+def sweep(
+    scenario_or_path: Any,
+    vary: Mapping[str, Sequence[Any]],
+    seeds: Union[int, Sequence[int]],
+    out: str | Path,
+    scheduler: Optional[str] = None,
+    workers: Optional[int] = None,
+    threads_per_worker: int = 1,
+    progress: bool = True,
+    overrides: Sequence[str] = (),
+) -> SweepRecord:
     """Run a grid of a scenario on Dask and write the sweep record (see the module notes).
 
     Parameters
@@ -583,8 +636,15 @@ def sweep(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds: Union
         if p.scenario_hash in existing:
             folder = existing[p.scenario_hash]
             manifest = json.loads((folder / "manifest.json").read_text())
-            results[p.scenario_hash] = {"status": "reused", "error": None, "traceback": None, "record": str(folder),
-                                        "wall_s": manifest.get("wall_s"), "manifest": manifest, "worker": None}
+            results[p.scenario_hash] = {
+                "status": "reused",
+                "error": None,
+                "traceback": None,
+                "record": str(folder),
+                "wall_s": manifest.get("wall_s"),
+                "manifest": manifest,
+                "worker": None,
+            }
         else:
             todo.setdefault(p.scenario_hash, p)  # identical points run once
 
@@ -596,16 +656,27 @@ def sweep(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds: Union
         try:
             client.run(_warm_worker)
             info = client.scheduler_info()
-            cluster_info.update(scheduler=scheduler or client.scheduler.address, workers=len(info.get("workers", {})),
-                                local=cluster is not None)
+            cluster_info.update(
+                scheduler=scheduler or client.scheduler.address,
+                workers=len(info.get("workers", {})),
+                local=cluster is not None,
+            )
             t_cluster = time.perf_counter() - t0
             t0 = time.perf_counter()
             from distributed import as_completed
 
             futures = {}
             for h, p in todo.items():
-                fut = client.submit(run_point, p.data, str(points_dir), p.name, threads_per_worker,
-                                    key=f"pavedem-point-{p.name}-{uuid.uuid4().hex[:8]}", pure=False, retries=0)
+                fut = client.submit(
+                    run_point,
+                    p.data,
+                    str(points_dir),
+                    p.name,
+                    threads_per_worker,
+                    key=f"pavedem-point-{p.name}-{uuid.uuid4().hex[:8]}",
+                    pure=False,
+                    retries=0,
+                )
                 futures[fut] = h
             bar = None
             if progress:
@@ -618,9 +689,15 @@ def sweep(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds: Union
                 try:
                     res = fut.result()
                 except Exception as exc:  # noqa: BLE001  e.g. the worker process died (KilledWorker)
-                    res = {"status": "failed", "error": f"{type(exc).__name__}: {' '.join(str(exc).split())}",
-                           "traceback": traceback.format_exc(), "record": None, "wall_s": None, "manifest": None,
-                           "worker": None}
+                    res = {
+                        "status": "failed",
+                        "error": f"{type(exc).__name__}: {' '.join(str(exc).split())}",
+                        "traceback": traceback.format_exc(),
+                        "record": None,
+                        "wall_s": None,
+                        "manifest": None,
+                        "worker": None,
+                    }
                 results[h] = res
                 failed += res["status"] == "failed"
                 if bar is not None:
@@ -649,10 +726,21 @@ def sweep(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds: Union
         if res["status"] == "failed" and res.get("traceback"):
             errors_dir.mkdir(exist_ok=True)
             (errors_dir / f"{p.name}.txt").write_text(res["traceback"])
-        rows.append({"point": p.index, "name": p.name, **p.params, "seed": p.seed, "status": res["status"],
-                     "error": res["error"], "record": res["record"], "scenario_sha256": p.scenario_hash,
-                     "wall_s": res["wall_s"], "worker": res["worker"],
-                     **{k: v for k, v in figs.items() if k not in p.params}})
+        rows.append(
+            {
+                "point": p.index,
+                "name": p.name,
+                **p.params,
+                "seed": p.seed,
+                "status": res["status"],
+                "error": res["error"],
+                "record": res["record"],
+                "scenario_sha256": p.scenario_hash,
+                "wall_s": res["wall_s"],
+                "worker": res["worker"],
+                **{k: v for k, v in figs.items() if k not in p.params},
+            }
+        )
     table = _table(rows)
     _write_table(table, out, "points")
     keys = list(paths)
@@ -660,19 +748,39 @@ def sweep(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds: Union
     plot = None
     if summary:
         _write_table(_table(summary), out, "summary")
-        plot = plot_summary(summary, keys, [f for f in run_figures if f not in keys], out / "figures" / "sweep.png",
-                            title=f"{base.name}: mean and standard deviation over {len(set(p.seed for p in points))} seeds")
+        plot = plot_summary(
+            summary,
+            keys,
+            [f for f in run_figures if f not in keys],
+            out / "figures" / "sweep.png",
+            title=f"{base.name}: mean and standard deviation over {len(set(p.seed for p in points))} seeds",
+        )
     counts = {s: sum(r["status"] == s for r in rows) for s in ("done", "reused", "failed")}
     manifest = {
-        "pavedem_version": __version__, "git_revision": git_revision(), "machine": machine_info(),
-        "command": "pavedem sweep", "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "base_scenario": base.name, "base_scenario_sha256": base.hash(),
+        "pavedem_version": __version__,
+        "git_revision": git_revision(),
+        "machine": machine_info(),
+        "command": "pavedem sweep",
+        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "base_scenario": base.name,
+        "base_scenario_sha256": base.hash(),
         "source": str(scenario_or_path) if not hasattr(scenario_or_path, "resolved") else None,
-        "overrides": list(overrides), "vary": {k: list(v) for k, v in vary.items()}, "vary_paths": paths,
-        "seeds": sorted({p.seed for p in points}), "points": len(points), "distinct_runs": len({p.scenario_hash for p in points}),
-        "counts": counts, "cluster": cluster_info, "figure": str(plot.relative_to(out)) if plot else None,
-        "timings_s": {"validate": t_valid, "cluster_start": t_cluster, "run": t_run, "cluster_close": t_close,
-                      "total": time.perf_counter() - t_start},
+        "overrides": list(overrides),
+        "vary": {k: list(v) for k, v in vary.items()},
+        "vary_paths": paths,
+        "seeds": sorted({p.seed for p in points}),
+        "points": len(points),
+        "distinct_runs": len({p.scenario_hash for p in points}),
+        "counts": counts,
+        "cluster": cluster_info,
+        "figure": str(plot.relative_to(out)) if plot else None,
+        "timings_s": {
+            "validate": t_valid,
+            "cluster_start": t_cluster,
+            "run": t_run,
+            "cluster_close": t_close,
+            "total": time.perf_counter() - t_start,
+        },
     }
     from pavedem.manifest import atomic_write_text
 
@@ -682,19 +790,32 @@ def sweep(scenario_or_path: Any, vary: Mapping[str, Sequence[Any]], seeds: Union
 
 # ------------------------------------------------------------------------------------------ CLI
 
+
 def sweep_command(
     file: Path = typer.Argument(..., help="Scenario file (TOML): the base of every point.", show_default=False),
-    vary: list[str] = typer.Option([], "--vary", help="A key and its values: --vary rolling_friction=0.25,0.5 "
-                                   "(repeatable; a key path or an alias: rolling_friction, friction, size, kind)."),
-    seeds: str = typer.Option("1", "--seeds", help="Number of seeds from the scenario's seed on (3), or the seeds (1,2,5)."),
+    vary: list[str] = typer.Option(
+        [],
+        "--vary",
+        help="A key and its values: --vary rolling_friction=0.25,0.5 "
+        "(repeatable; a key path or an alias: rolling_friction, friction, size, kind).",
+    ),
+    seeds: str = typer.Option(
+        "1", "--seeds", help="Number of seeds from the scenario's seed on (3), or the seeds (1,2,5)."
+    ),
     set_: list[str] = typer.Option([], "--set", help="Override a key of the base scenario: --set stages[0].count=300."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Address of a running Dask scheduler "
-                                            "(tcp://host:8786); default: a local cluster."),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Worker processes of the local cluster "
-                                          "(default: the number of cores)."),
+    scheduler: Optional[str] = typer.Option(
+        None, "--scheduler", help="Address of a running Dask scheduler (tcp://host:8786); default: a local cluster."
+    ),
+    workers: Optional[int] = typer.Option(
+        None, "--workers", min=1, help="Worker processes of the local cluster (default: the number of cores)."
+    ),
     threads: int = typer.Option(1, "--threads", min=1, help="Engine threads of each run."),
-    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Sweep folder (default sweeps/<scenario name>); "
-                                       "a rerun into it reuses the complete points."),
+    out: Optional[Path] = typer.Option(
+        None,
+        "--out",
+        "-o",
+        help="Sweep folder (default sweeps/<scenario name>); a rerun into it reuses the complete points.",
+    ),
     check: bool = typer.Option(False, "--check", help="Only expand and validate the grid, run nothing."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
@@ -719,23 +840,38 @@ def sweep_command(
         grid = parse_vary(vary)
         if check:
             base, points, paths = expand_grid(file, grid, seed_arg, set_)
-            typer.echo(f"{file}: {len(points)} valid points ({len({p.scenario_hash for p in points})} distinct runs); "
-                       + "; ".join(f"{k} -> {', '.join(v)}" for k, v in paths.items()))
+            typer.echo(
+                f"{file}: {len(points)} valid points ({len({p.scenario_hash for p in points})} distinct runs); "
+                + "; ".join(f"{k} -> {', '.join(v)}" for k, v in paths.items())
+            )
             return
         if out is None:
             from pavedem.scenarios.schema import load_scenario
 
             out = Path("sweeps") / load_scenario(file, overrides=set_, check=False).name
-        record = sweep(file, grid, seed_arg, out, scheduler=scheduler, workers=workers, threads_per_worker=threads,
-                       progress=not quiet, overrides=set_)
+        record = sweep(
+            file,
+            grid,
+            seed_arg,
+            out,
+            scheduler=scheduler,
+            workers=workers,
+            threads_per_worker=threads,
+            progress=not quiet,
+            overrides=set_,
+        )
     except ScenarioError as exc:
         fail(exc.problems)
     c = record.manifest["counts"]
-    typer.echo(f"sweep record: {record.path}  ({c['done']} run, {c['reused']} reused, {c['failed']} failed; "
-               f"{record.manifest['timings_s']['total']:.1f} s)")
+    typer.echo(
+        f"sweep record: {record.path}  ({c['done']} run, {c['reused']} reused, {c['failed']} failed; "
+        f"{record.manifest['timings_s']['total']:.1f} s)"
+    )
     for p in record.failed:
         typer.echo(f"  failed: {p['name']}: {p['error']}", err=True)
     if record.failed:
-        raise RuntimeFailure(f"{len(record.failed)} of {len(record.points)} points failed (errors in "
-                             f"{record.path / 'points.csv'} and {record.path / 'errors'}); the others are recorded",
-                             input=file)
+        raise RuntimeFailure(
+            f"{len(record.failed)} of {len(record.points)} points failed (errors in "
+            f"{record.path / 'points.csv'} and {record.path / 'errors'}); the others are recorded",
+            input=file,
+        )

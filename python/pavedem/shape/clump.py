@@ -397,6 +397,7 @@ def bubble_pack(
         Pebbles ``x, y, r`` (L), largest first. ``P >= 1``.
     """
     import shapely
+
     pts = validate_outline(outline)
     if not 0.0 < ratio < 1.0:
         raise ValueError(f"ratio must satisfy 0 < ratio < 1; got {ratio!r}")
@@ -700,9 +701,7 @@ class ClumpTemplate:
 METHODS = {"bubblepack": (bubble_pack, BUBBLE_PACK_DEFAULTS), "edt": (edt_pack, EDT_PACK_DEFAULTS)}
 
 
-def make_template(
-    outline: Any, method: Literal["bubblepack", "edt"] = "bubblepack", **params: Any
-) -> ClumpTemplate:
+def make_template(outline: Any, method: Literal["bubblepack", "edt"] = "bubblepack", **params: Any) -> ClumpTemplate:
     """Build a clump template: principal frame, packing, mass properties, sizes and fidelity.
 
     Parameters

@@ -347,7 +347,9 @@ def compute_indices(contour_mm, config: ShapeConfig | None = None) -> dict[str, 
             raise ValueError("contour self-intersects; a simple closed outline is needed")
         # a repairable ring (say a zero-width spike): every index from the repaired outline
         c = resample(as_contour(np.asarray(poly.exterior.coords)), n=cfg.n_points)
-    m = _core.shape_measures(c, cfg.ga_sigma, cfg.form_step_deg, cfg.efd_order, cfg.roundness_sigma, INSCRIBED_TOLERANCE, 360)
+    m = _core.shape_measures(
+        c, cfg.ga_sigma, cfg.form_step_deg, cfg.efd_order, cfg.roundness_sigma, INSCRIBED_TOLERANCE, 360
+    )
     area, per, r_c, r_ins = m["area"], m["perimeter"], m["r_circumscribed"], m["r_inscribed"]
     out = {
         "area_mm2": area,
@@ -381,7 +383,5 @@ def compute_indices(contour_mm, config: ShapeConfig | None = None) -> dict[str, 
     if bad:
         raise ValueError(f"non-finite shape indices {bad}: degenerate outline")
     out["form2d_class"] = classify(out["form2d"], cfg.form2d_thresholds)
-    out["ga_class"] = (
-        classify(out["ga"] * cfg.ga_class_factor, cfg.ga_thresholds) if cfg.ga_class_factor else None
-    )
+    out["ga_class"] = classify(out["ga"] * cfg.ga_class_factor, cfg.ga_thresholds) if cfg.ga_class_factor else None
     return out
