@@ -105,7 +105,7 @@ def write_record(benchmark: str, figures: dict, directory: Path = RECORDS, notes
     notes : str, optional
         Conditions a reader needs (other jobs running, pinned cores, ...).
     """
-    now = _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0)
+    now = _dt.datetime.now(_dt.UTC).replace(microsecond=0)
     rev, dirty = git_revision()
     rec = {"benchmark": benchmark, "command": command(), "git_revision": rev, "git_dirty": dirty,
            "machine": machine(), "date": now.isoformat().replace("+00:00", "Z"), "figures": _clean(figures)}  # fmt: skip

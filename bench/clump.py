@@ -54,7 +54,6 @@ def main() -> None:
     args = parser.parse_args()
 
     import numpy as np
-
     from pavedem.database import import_analysis
     from pavedem.shape.clump import make_template
 

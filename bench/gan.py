@@ -78,7 +78,7 @@ def _train_for(trainer, minutes: float, chunk, on_chunk=None) -> tuple[float, fl
 
 def baselines(args, cfg_over: dict, source: Path, tdata, out: Path) -> None:
     from pavedem.gan.models import MODELS
-    from pavedem.gan.train import Trainer, TrainConfig
+    from pavedem.gan.train import TrainConfig, Trainer
     from pavedem.gan.validate import validate
 
     paths = []
@@ -156,10 +156,9 @@ def main() -> None:
     args = ap.parse_args()
 
     import torch
-
     from pavedem.gan.data import training_set
     from pavedem.gan.perf import count_flops, matmul_flops_per_s
-    from pavedem.gan.train import Trainer, TrainConfig
+    from pavedem.gan.train import TrainConfig, Trainer
     from pavedem.gan.validate import validate
 
     torch.set_num_threads(args.threads)

@@ -25,7 +25,6 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 import numpy as np  # noqa: E402
-
 from pavedem.imaging.analyze import analyze_path  # noqa: E402
 from pavedem.imaging.samples import generate_samples  # noqa: E402
 from pavedem.imaging.segment import SegmentConfig  # noqa: E402

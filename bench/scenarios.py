@@ -15,9 +15,9 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Optional
 
 
 @dataclass(frozen=True)
@@ -25,13 +25,13 @@ class Case:
     name: str
     help: str
     run: Callable[[argparse.Namespace], int]
-    options: Optional[Callable[[argparse.ArgumentParser], None]] = None
+    options: Callable[[argparse.ArgumentParser], None] | None = None
 
 
 CASES: dict[str, Case] = {}
 
 
-def case(name: str, help: str, options: Optional[Callable[[argparse.ArgumentParser], None]] = None):
+def case(name: str, help: str, options: Callable[[argparse.ArgumentParser], None] | None = None):
     """Register a benchmark case under ``name`` (decorator of ``run(args) -> exit code``)."""
 
     def deco(fn: Callable[[argparse.Namespace], int]):
@@ -250,7 +250,7 @@ def load_case_modules() -> None:
         importlib.import_module(path.stem).register(case, format_line)
 
 
-def main(argv: Optional[list[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     load_case_modules()
     first = argparse.ArgumentParser(add_help=False)

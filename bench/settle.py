@@ -30,7 +30,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import peer_data  # noqa: E402
 from _record import add_record_options, write_record  # noqa: E402
 from lammps_data import read_lammps_data  # noqa: E402
-
 from pavedem.dem import ContactModel, Velocity, World  # noqa: E402
 
 STEPS = {"settle": 20_000, "dense": 10_000}

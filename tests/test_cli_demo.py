@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import json
 
-from typer.testing import CliRunner
-
 from pavedem import __version__
 from pavedem.cli import app
+from typer.testing import CliRunner
 
 runner = CliRunner()
 

@@ -15,11 +15,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import EllipseCollection  # noqa: E402
-from PIL import Image  # noqa: E402
-
 from pavedem.dem import ContactModel, World  # noqa: E402
 from pavedem.imaging import analyze_path  # noqa: E402
 from pavedem.shape.clump import make_template  # noqa: E402
+from PIL import Image  # noqa: E402
 
 PHOTO = Path("tests/data/imagegrains-fh/FH/test/4_P1060348_3.jpg")
 OUT = Path(__file__).resolve().parent / "pipeline.png"

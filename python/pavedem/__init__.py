@@ -3,7 +3,8 @@
 Heavy optional imports (torch) load lazily so ``import pavedem`` stays fast.
 """
 
-from importlib.metadata import PackageNotFoundError, version as _version
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
 
 try:
     __version__ = _version("pavedem")

@@ -16,8 +16,9 @@ stage's headline figures, OUT/summary.txt the same for people.
 from __future__ import annotations
 
 import importlib.util
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from pavedem.manifest import Timings, atomic_write_text, write_manifest
 

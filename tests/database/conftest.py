@@ -6,7 +6,6 @@ import shutil
 from pathlib import Path
 
 import pytest
-
 from pavedem.database.store import import_analysis
 from pavedem.database.testing import labelled_outlines as labelled
 from pavedem.database.testing import write_analysis_dir

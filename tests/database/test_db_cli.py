@@ -11,9 +11,8 @@ import os
 import sqlite3
 
 import pytest
-from typer.testing import CliRunner
-
 from pavedem.database.cli import db_app
+from typer.testing import CliRunner
 
 runner = CliRunner()
 

@@ -13,10 +13,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
-
 import pavedem
 import pavedem.database as db
+import pytest
 from pavedem.database.testing import labelled_outlines as labelled
 from pavedem.database.testing import write_analysis_dir
 

@@ -7,13 +7,12 @@ import json
 import sqlite3
 
 import numpy as np
+import pavedem.database as db
 import pytest
 import typer
-from typer.testing import CliRunner
-
-import pavedem.database as db
-from pavedem.imaging.cli import images_app, samples_app
 from pavedem.database.demo import demo_stage
+from pavedem.imaging.cli import images_app, samples_app
+from typer.testing import CliRunner
 
 
 @pytest.fixture(scope="module")

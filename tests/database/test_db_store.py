@@ -6,9 +6,8 @@ import json
 import sqlite3
 
 import numpy as np
-import pytest
-
 import pavedem.database as db
+import pytest
 from pavedem.database.testing import write_analysis_dir
 
 

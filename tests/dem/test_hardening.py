@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from pavedem.dem import ContactModel, SimulationError, SnapshotError, Velocity, World
 
 RHO = 2650.0

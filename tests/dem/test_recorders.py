@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from pavedem.dem import ContactModel, Sine, Velocity, World
 
 RHO = 2650.0

@@ -7,14 +7,13 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-
 from pavedem.dem import (
     ContactModel,
     FrameWriter,
     Servo,
     SimulationError,
-    SnapshotError,
     Sine,
+    SnapshotError,
     Velocity,
     World,
     place_discs,

@@ -5,19 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-
 from pavedem.gan.data import build_silhouettes, render_silhouette, split_holdout
 from pavedem.gan.models import (
     MODELS,
     Critic,
     Enlarge,
     Generator,
+    LossWeights,
     critic_loss,
     generator_loss,
     gradient_penalty,
-    LossWeights,
 )
-from pavedem.gan.train import CheckpointError, Trainer, TrainConfig, read_checkpoint, smooth_label
+from pavedem.gan.train import CheckpointError, TrainConfig, Trainer, read_checkpoint, smooth_label
 
 torch.set_num_threads(1)
 

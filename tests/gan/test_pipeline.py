@@ -7,7 +7,6 @@ import json
 import numpy as np
 import pytest
 import torch
-
 from pavedem.gan.pipeline import quality_reason
 
 torch.set_num_threads(1)
@@ -159,9 +158,8 @@ def test_run_training_resume_keeps_the_checkpoints_end_unless_steps_given(circle
 
 
 def test_cli_train_sample_validate_errors(tmp_path):
-    from typer.testing import CliRunner
-
     from pavedem.gan.cli import gan_app
+    from typer.testing import CliRunner
 
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"\x00" * 100)

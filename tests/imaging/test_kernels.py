@@ -5,10 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy import ndimage as ndi
-from skimage.feature import canny
-from skimage.measure import find_contours
-
 from pavedem import _core
 from pavedem.imaging.segment import (
     SegmentConfig,
@@ -19,6 +15,9 @@ from pavedem.imaging.segment import (
     particle_contours,
     segment,
 )
+from scipy import ndimage as ndi
+from skimage.feature import canny
+from skimage.measure import find_contours
 
 
 def _smooth_field(rng, shape, sigma=3.0):
@@ -184,9 +183,8 @@ def test_binning_histogram_and_gaussian_of_the_detection_step_match_numpy_and_sc
 def test_png_reader_gives_pillows_array_and_leaves_other_layouts_to_pillow(tmp_path):
     import io as _io
 
-    from PIL import Image
-
     from pavedem.imaging.io import _decode_png, read_raw
+    from PIL import Image
 
     rng = np.random.default_rng(0)
     a8 = rng.integers(0, 256, (37, 53, 4), dtype=np.uint8)
@@ -253,7 +251,6 @@ def _wobbly(seed: int, n: int = 200, lobes: int = 3) -> np.ndarray:
 
 def test_outline_kernels_match_the_numpy_formulas():
     import shapely
-
     from pavedem.shape import indices
     from pavedem.shape.geometry import as_contour, centroid, resample, roll_next
 
@@ -337,7 +334,6 @@ def _roundness_reference(c: np.ndarray, r_ins: float, sigma_frac: float) -> floa
 
 def test_shape_kernels_match_numpy_scipy_and_shapely():
     import shapely
-
     from pavedem.shape import compute_indices, elliptic_fourier, gradient_angularity, wadell_roundness
     from pavedem.shape.geometry import as_contour, resample
 

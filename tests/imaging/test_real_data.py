@@ -5,7 +5,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from pavedem.imaging import analyze_path, mask_agreement
 from pavedem.imaging.io import list_images, mask_for, read_image, read_mask
 from pavedem.imaging.segment import SegmentConfig, segment

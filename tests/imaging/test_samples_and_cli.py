@@ -6,12 +6,11 @@ import warnings
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from typer.testing import CliRunner
-
 from pavedem.cli import app
 from pavedem.imaging import analyze_path, generate_samples
 from pavedem.imaging.samples import abrade, make_outline
 from pavedem.shape import compute_indices
+from typer.testing import CliRunner
 
 runner = CliRunner()
 

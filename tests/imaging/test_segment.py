@@ -5,15 +5,14 @@ import warnings
 import numpy as np
 import pytest
 import tifffile
-from PIL import Image
-from scipy.ndimage import gaussian_filter
-from skimage.draw import disk
-
 from pavedem.imaging import analyze_array, analyze_path
 from pavedem.imaging.io import ImageReadError, read_image, to_grey
 from pavedem.imaging.samples import _render, make_outline
 from pavedem.imaging.segment import SegmentConfig, segment
 from pavedem.shape import compute_indices, ga_floor
+from PIL import Image
+from scipy.ndimage import gaussian_filter
+from skimage.draw import disk
 
 
 def discs(shape=(200, 300), centres=((100, 80), (100, 220)), r=40, dark=True, blur=1.0):

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-
 from reliability_helpers import tree_digest
 
 
@@ -48,10 +47,9 @@ def inputs(tmp_path_factory) -> Inputs:
 def gan_inputs(inputs, tmp_path_factory) -> Inputs:
     """``inputs`` plus a tiny GAN checkpoint (one step) and one whose generator draws nothing (all background)."""
     import torch
-
+    from pavedem.database.testing import labelled_outlines
     from pavedem.gan.data import build_silhouettes
     from pavedem.gan.train import TrainConfig, Trainer, weights_digest
-    from pavedem.database.testing import labelled_outlines
 
     root = tmp_path_factory.mktemp("reliability_gan")
     outlines, labels = labelled_outlines(24, seed=5)

@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from reliability_helpers import disc_image, png_bytes, png_with_header, tree_digest
 
 
@@ -101,9 +100,8 @@ def test_reader_refuses(case, tmp_path):
 
 def test_pixel_limit_is_configurable_and_applies_to_every_reader(tmp_path, monkeypatch):
     import tifffile
-    from PIL import Image
-
     from pavedem.imaging import io
+    from PIL import Image
 
     img = disc_image(64)
     files = {"a.png": png_bytes(img)}
@@ -281,7 +279,6 @@ def test_a_version_1_database_gets_checksums_when_migrated(inputs, tmp_path):
 # --------------------------------------------------------------------------------------------------
 def test_checkpoint_checksum_and_finite_weights(gan_inputs, tmp_path):
     import torch
-
     from pavedem.gan.sample import GanModel
     from pavedem.gan.train import CheckpointError, read_checkpoint, weights_digest
 
@@ -321,9 +318,8 @@ def test_errors_are_classified_with_their_exit_codes():
 
 
 def test_debug_shows_the_traceback(tmp_path):
-    from typer.testing import CliRunner
-
     from pavedem.cli import app
+    from typer.testing import CliRunner
 
     r = CliRunner().invoke(app, ["--debug", "db", "check", str(tmp_path / "none.sqlite")])
     assert r.exit_code != 0 and r.exception is not None and not isinstance(r.exception, SystemExit)

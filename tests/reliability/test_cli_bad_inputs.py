@@ -11,16 +11,16 @@ from __future__ import annotations
 import json
 import shutil
 import sqlite3
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
-
-from reliability_helpers import disc_image, png_bytes, png_with_header, tree_digest
 from pavedem.cli import app
+from reliability_helpers import disc_image, png_bytes, png_with_header, tree_digest
+from typer.testing import CliRunner
 
 
 @dataclass
@@ -132,7 +132,6 @@ def _tiff(c: Ctx, name: str, arr: np.ndarray, pages: int = 1) -> Path:
 
 def _checkpoint_edit(c: Ctx, edit, rehash: bool) -> Path:
     import torch
-
     from pavedem.gan.train import weights_digest
 
     ck = torch.load(c.inp.checkpoint, map_location="cpu", weights_only=True)

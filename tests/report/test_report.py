@@ -22,9 +22,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from PIL import Image
-
 from pavedem.report import REPORT_NAME, build_report, headline_figures, write_report
+from PIL import Image
 
 
 # ------------------------------------------------------------------------------------------------ the fake folder
@@ -414,10 +413,9 @@ def test_bad_folders_fail_with_one_line(tmp_path):
 
 def test_command(results, tmp_path):
     import typer
-    from typer.testing import CliRunner
-
     from pavedem.errors import policy_typer
     from pavedem.report.cli import report_command
+    from typer.testing import CliRunner
 
     app = policy_typer()
     app.command("report")(report_command)

@@ -7,7 +7,6 @@ import time
 
 import numpy as np
 import pytest
-
 from pavedem.scenarios.generate import (
     GenerationError,
     add_particles,
@@ -56,7 +55,7 @@ def test_count_target_matches_the_gradation_by_mass(seed):
     got = _mass_shares(sizes, edges)
     var_m = counts * (second - mean**2)  # variance of each interval's mass
     total = (counts * mean).sum()
-    sd = np.sqrt(((1 - expected) ** 2 * var_m + expected**2 * (var_m.sum() - var_m))) / total
+    sd = np.sqrt((1 - expected) ** 2 * var_m + expected**2 * (var_m.sum() - var_m)) / total
     assert np.all(np.abs(got - expected) <= 4 * sd), (got, expected, sd)
     # inside each interval the mass is uniform in log d: half of it below the geometric middle
     for (a, b), k in zip(edges, counts):

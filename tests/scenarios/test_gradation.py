@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
 from pavedem.scenarios.gradation import BUILTIN_GRADATIONS, Gradation, GradationError, resolve_gradation
 
 

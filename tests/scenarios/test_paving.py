@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from pavedem.dem import ContactModel, Velocity, World, place_discs
 from pavedem.scenarios import ScenarioError, run, scenario_from_dict
 from pavedem.scenarios.paving import (
@@ -17,7 +16,6 @@ from pavedem.scenarios.paving import (
     ToolGeometry,
     drift,
     impacts_per_position,
-    layer_window,
     work_measures,
 )
 

@@ -7,12 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
-
 from pavedem.cli import app
 from pavedem.dem.world import World
 from pavedem.scenarios import ScenarioError, load_scenario, run
 from pavedem.scenarios.runner import RunRecord, resume_scenario
+from typer.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "scenarios"

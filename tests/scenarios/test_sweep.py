@@ -10,10 +10,9 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 import typer
-from typer.testing import CliRunner
-
 from pavedem.scenarios import ScenarioError, shipped
 from pavedem.scenarios.sweep import SweepRecord, expand_grid, parse_vary, sweep, sweep_command
+from typer.testing import CliRunner
 
 #: A 30-disc pour that settles in about a second of simulated time, without frames or pictures.
 TINY = [

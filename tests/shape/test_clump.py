@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import shapely
-
 from pavedem.database.testing import synthetic_outlines
 from pavedem.shape.clump import (
     bubble_pack,

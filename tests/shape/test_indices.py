@@ -3,9 +3,6 @@
 import numpy as np
 import pytest
 import shapely
-
-from pavedem.shape import indices as I
-
 from pavedem.shape import (
     ShapeConfig,
     classify,
@@ -17,6 +14,7 @@ from pavedem.shape import (
     gradient_angularity_pixel,
     sieve_size,
 )
+from pavedem.shape import indices as I
 
 
 def ellipse(a, b, n=4000):

@@ -8,8 +8,9 @@ held by another writer.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable, List, Optional
+from typing import Any
 
 import typer
 
@@ -38,7 +39,7 @@ def _run(fn: Callable[[], Any]) -> Any:
         raise DatabaseError(f"the database is damaged or unreadable ({exc}); run `pavedem db check FILE`") from None
 
 
-def _parse_where(items: List[str]) -> dict[str, Any]:
+def _parse_where(items: list[str]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for item in items:
         key, sep, value = item.partition("=")
@@ -51,7 +52,7 @@ def _parse_where(items: List[str]) -> dict[str, Any]:
     return out
 
 
-def _parse_ranges(items: List[str]) -> dict[str, tuple[Optional[float], Optional[float]]]:
+def _parse_ranges(items: list[str]) -> dict[str, tuple[float | None, float | None]]:
     out = {}
     for item in items:
         key, sep, rest = item.partition("=")
@@ -90,22 +91,22 @@ def init_cmd(file: Path = FILE) -> None:
 def import_cmd(
     file: Path = FILE,
     source: Path = typer.Argument(..., help="An `pavedem images analyze` output folder, or a JSON export."),
-    source_override: Optional[str] = typer.Option(
+    source_override: str | None = typer.Option(
         None, "--source", help="Override every row's source: real | generated | gan."
     ),
-    model_id: Optional[int] = typer.Option(
+    model_id: int | None = typer.Option(
         None, help="Generating model id (see register_model); required for source gan."
     ),
     on_duplicate: str = typer.Option("skip", help="An image already in the database: skip | refuse."),
     on_invalid: str = typer.Option("refuse", help="A row with a bad label or outline: refuse | skip."),
-    method: List[str] = typer.Option(["bubblepack"], help="Template method(s): bubblepack | edt (repeatable)."),
-    ratio: Optional[float] = typer.Option(None, help="Bubble pack: smallest pebble radius / largest (default 0.2)."),
-    distance: Optional[float] = typer.Option(None, help="Bubble pack: overlap angle limit, degrees (default 150)."),
-    radfactor: Optional[float] = typer.Option(None, help="Bubble pack: protrusion factor > 1 (default 1.05)."),
-    div: Optional[int] = typer.Option(None, help="EDT: pixels along the shorter side (default 60)."),
-    overlap: Optional[float] = typer.Option(None, help="EDT: pebble overlap fraction in [0, 1) (default 0.5)."),
-    max_pebbles: Optional[int] = typer.Option(None, help="Pebble budget per template (EDT default 40)."),
-    target_coverage: Optional[float] = typer.Option(None, help="Stop a template at this covered area share (0-1]."),
+    method: list[str] = typer.Option(["bubblepack"], help="Template method(s): bubblepack | edt (repeatable)."),
+    ratio: float | None = typer.Option(None, help="Bubble pack: smallest pebble radius / largest (default 0.2)."),
+    distance: float | None = typer.Option(None, help="Bubble pack: overlap angle limit, degrees (default 150)."),
+    radfactor: float | None = typer.Option(None, help="Bubble pack: protrusion factor > 1 (default 1.05)."),
+    div: int | None = typer.Option(None, help="EDT: pixels along the shorter side (default 60)."),
+    overlap: float | None = typer.Option(None, help="EDT: pebble overlap fraction in [0, 1) (default 0.5)."),
+    max_pebbles: int | None = typer.Option(None, help="Pebble budget per template (EDT default 40)."),
+    target_coverage: float | None = typer.Option(None, help="Stop a template at this covered area share (0-1]."),
     no_templates: bool = typer.Option(False, help="Store the particles without building templates."),
     progress: bool = typer.Option(True, help="Show a progress bar."),
 ) -> None:
@@ -173,7 +174,7 @@ def import_cmd(
 _LIST_COLUMNS = ["uuid", "source", "mineral", "size_class", "abrasion", "sieve_mm", "image"]
 
 
-def _print_particles(rows: list[dict[str, Any]], fmt: str, index_names: Optional[list[str]] = None) -> None:
+def _print_particles(rows: list[dict[str, Any]], fmt: str, index_names: list[str] | None = None) -> None:
     names = index_names if index_names is not None else sorted({k for r in rows for k in r["indices"]})
     flat = [{**{k: v for k, v in r.items() if k not in ("indices", "extra", "contour")}, **r["indices"]} for r in rows]
     if fmt == "json":
@@ -198,8 +199,8 @@ def _print_particles(rows: list[dict[str, Any]], fmt: str, index_names: Optional
 def list_cmd(
     file: Path = FILE,
     limit: int = typer.Option(20, help="Rows to show (0 for all)."),
-    where: List[str] = typer.Option([], help="LABEL=VALUE[,VALUE] filter (repeatable)."),
-    index: List[str] = typer.Option(["ga", "form2d"], help="Index columns to show (repeatable)."),
+    where: list[str] = typer.Option([], help="LABEL=VALUE[,VALUE] filter (repeatable)."),
+    index: list[str] = typer.Option(["ga", "form2d"], help="Index columns to show (repeatable)."),
 ) -> None:
     """List particles (first LIMIT rows)."""
     from pavedem.database.read import query
@@ -212,7 +213,7 @@ def list_cmd(
 def show_cmd(
     file: Path = FILE,
     uuid: str = typer.Argument(..., help="Particle UUID (or a unique prefix of 6+ characters)."),
-    plot: Optional[Path] = typer.Option(None, help="Also draw the outline and its pebbles to this PNG."),
+    plot: Path | None = typer.Option(None, help="Also draw the outline and its pebbles to this PNG."),
 ) -> None:
     """Show one particle: labels, indices and templates (pebbles in mm, template frame)."""
     from pavedem.database.read import get_particle
@@ -243,11 +244,11 @@ def show_cmd(
 @db_app.command("query")
 def query_cmd(
     file: Path = FILE,
-    where: List[str] = typer.Option(
+    where: list[str] = typer.Option(
         [],
         help="LABEL=VALUE[,VALUE] (repeatable); labels: source, mineral, size_class, abrasion, model_id, import_id, image.",
     ),
-    range_: List[str] = typer.Option([], "--range", help="INDEX=LOW:HIGH inclusive, a side may be empty (repeatable)."),
+    range_: list[str] = typer.Option([], "--range", help="INDEX=LOW:HIGH inclusive, a side may be empty (repeatable)."),
     limit: int = typer.Option(0, help="At most this many rows (0: all)."),
     fmt: str = typer.Option("table", "--format", help="table | csv | json."),
 ) -> None:

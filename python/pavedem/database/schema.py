@@ -13,9 +13,9 @@ converts to SI (metres) for scenarios.
 from __future__ import annotations
 
 import sqlite3
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
 from pavedem.errors import PavedemError
 

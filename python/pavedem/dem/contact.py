@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 
@@ -30,13 +28,13 @@ class ContactModel(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    kn: Optional[float] = Field(None, gt=0, description="normal stiffness [N/m]")
-    ks: Optional[float] = Field(None, ge=0, description="shear stiffness [N/m]")
-    emod: Optional[float] = Field(None, gt=0, description="effective modulus [Pa]")
-    kratio: Optional[float] = Field(None, gt=0, description="kn / ks")
+    kn: float | None = Field(None, gt=0, description="normal stiffness [N/m]")
+    ks: float | None = Field(None, ge=0, description="shear stiffness [N/m]")
+    emod: float | None = Field(None, gt=0, description="effective modulus [Pa]")
+    kratio: float | None = Field(None, gt=0, description="kn / ks")
     damping_n: float = Field(0.0, ge=0, lt=1, description="normal critical damping ratio")
     damping_s: float = Field(0.0, ge=0, lt=1, description="shear critical damping ratio")
-    gamma_n: Optional[float] = Field(None, ge=0, description="mass-proportional normal damping [1/s]")
+    gamma_n: float | None = Field(None, ge=0, description="mass-proportional normal damping [1/s]")
     gamma_t: float = Field(0.0, ge=0, description="mass-proportional shear damping [1/s]")
     friction: float = Field(0.0, ge=0)
     rolling_friction: float = Field(0.0, ge=0)
@@ -44,7 +42,7 @@ class ContactModel(BaseModel):
     slip_cut: bool = True
 
     @model_validator(mode="after")
-    def _one_stiffness(self) -> "ContactModel":
+    def _one_stiffness(self) -> ContactModel:
         direct = self.kn is not None
         deform = self.emod is not None
         if direct == deform:
@@ -58,7 +56,7 @@ class ContactModel(BaseModel):
         return self
 
     @classmethod
-    def paper_table1(cls, pair: str = "aggregate-aggregate", rolling_friction: float = 0.0) -> "ContactModel":
+    def paper_table1(cls, pair: str = "aggregate-aggregate", rolling_friction: float = 0.0) -> ContactModel:
         """The paper's Table 1: E = 55 GPa, kratio 2.0, damping ratio 0.2, friction 0.7 (0.5 at boundaries)."""
         friction = {"aggregate-aggregate": 0.7, "aggregate-wall": 0.5}[pair]
         return cls(

@@ -10,8 +10,9 @@ advances at 0.08 m/s while oscillating vertically at 20 Hz (4 mm amplitude).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence, Union
+from typing import Union
 
 Number = Union[int, float]
 
@@ -22,7 +23,7 @@ class TimeFn:
 
     terms: tuple = ()
 
-    def __add__(self, other: "TimeFn | Number") -> "TimeFn":
+    def __add__(self, other: TimeFn | Number) -> TimeFn:
         return TimeFn(self.terms + as_timefn(other).terms)
 
     __radd__ = __add__
@@ -46,7 +47,7 @@ def PiecewiseLinear(times: Sequence[float], values: Sequence[float]) -> TimeFn:
     return TimeFn((("piecewise", [float(t) for t in times], [float(v) for v in values]),))
 
 
-def as_timefn(value: "TimeFn | Number | None") -> TimeFn:
+def as_timefn(value: TimeFn | Number | None) -> TimeFn:
     if value is None:
         return TimeFn()
     if isinstance(value, TimeFn):

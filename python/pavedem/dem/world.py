@@ -7,8 +7,8 @@ PFC2D): a disc of radius r weighs ``density * pi * r**2 * thickness`` and has in
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Optional, Sequence
 
 import numpy as np
 
@@ -67,14 +67,14 @@ class World:
         dt: float,
         gravity: tuple[float, float] = (0.0, -9.81),
         thickness: float = 1.0,
-        skin: Optional[float] = None,
-        domain: Optional[tuple[float, float, float, float]] = None,
+        skin: float | None = None,
+        domain: tuple[float, float, float, float] | None = None,
         max_overlap: float = 0.5,
         track_energy: bool = False,
         record_walls_every: int = 0,
-        threads: Optional[int] = None,
+        threads: int | None = None,
         sort_every: int = 1000,
-        _core_world: Optional[object] = None,
+        _core_world: object | None = None,
     ) -> None:
         if _core_world is not None:
             self._w = _core_world
@@ -126,9 +126,9 @@ class World:
         theta: float,
         pebbles,
         *,
-        mass: Optional[float] = None,
-        inertia: Optional[float] = None,
-        density: Optional[float] = None,
+        mass: float | None = None,
+        inertia: float | None = None,
+        density: float | None = None,
         material: str = "aggregate",
     ) -> int:
         """Add a rigid clump.
@@ -189,7 +189,7 @@ class World:
         *,
         closed: bool = False,
         motion: Motion = FIXED,
-        pivot: Optional[tuple[float, float]] = None,
+        pivot: tuple[float, float] | None = None,
     ) -> int:
         """Add a polyline wall [m] with its kinematics (default fixed); ``pivot`` is its rotation centre."""
         v = np.ascontiguousarray(vertices, dtype=np.float64).reshape(-1, 2)
@@ -248,10 +248,10 @@ class World:
 
     def run(
         self,
-        steps: Optional[int] = None,
-        until: Optional[float] = None,
+        steps: int | None = None,
+        until: float | None = None,
         progress: bool = False,
-        chunk: Optional[int] = None,
+        chunk: int | None = None,
         callback=None,
     ) -> None:
         """Advance ``steps`` steps, or until simulation time ``until`` [s].
@@ -547,7 +547,7 @@ class World:
         return bytes(self._w.snapshot())
 
     @classmethod
-    def from_snapshot(cls, data: bytes) -> "World":
+    def from_snapshot(cls, data: bytes) -> World:
         return cls(0.0, _core_world=_core.World.from_snapshot(bytes(data)))
 
     def save(self, path) -> Path:
@@ -557,7 +557,7 @@ class World:
         return path
 
     @classmethod
-    def load(cls, path) -> "World":
+    def load(cls, path) -> World:
         """Read a snapshot file (clear :class:`SnapshotError` if it is damaged)."""
         path = Path(path)
         try:

@@ -36,7 +36,7 @@ class SilhouetteClassifier:
         self.body, self.head = _net(n_classes)
         self.seed = seed
 
-    def fit(self, images: np.ndarray, codes: np.ndarray, steps: int = 600, batch: int = 64) -> "SilhouetteClassifier":
+    def fit(self, images: np.ndarray, codes: np.ndarray, steps: int = 600, batch: int = 64) -> SilhouetteClassifier:
         import torch
         import torch.nn.functional as F
 

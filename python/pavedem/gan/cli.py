@@ -7,12 +7,10 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
 from pavedem.errors import policy_typer
-
 from pavedem.gan.data import MAX_SIZE_RATIO
 
 gan_app = policy_typer(help="Conditional GAN (ACWGAN-gp) that expands the aggregate database.", no_args_is_help=True)
@@ -36,18 +34,18 @@ def train_cmd(
     ),
     out: Path = typer.Option(Path("results/gan"), "--out", "-o", help="Run folder (checkpoints, losses, model.pt)."),
     model: str = typer.Option("acwgan-gp", help="acwgan-gp | wgan-gp | dcgan | acgan"),
-    steps: Optional[int] = typer.Option(
+    steps: int | None = typer.Option(
         None, help="Generator steps, each after n-critic critic steps (default: TrainConfig's, 750)."
     ),
     batch: int = typer.Option(32),
     size: int = typer.Option(64, help="Image side in pixels (power of two)."),
-    dim: Optional[int] = typer.Option(None, help="Base channel count of both networks (default: TrainConfig's, 24)."),
+    dim: int | None = typer.Option(None, help="Base channel count of both networks (default: TrainConfig's, 24)."),
     upsample: str = typer.Option("nearest", help="Generator enlargement: nearest | bilinear (resize + conv) | deconv."),
-    bilinear_for: Optional[str] = typer.Option(
+    bilinear_for: str | None = typer.Option(
         None,
         help="'label=value' whose samples the generator enlarges bilinearly ('' for none; default: TrainConfig's, abrasion=after).",
     ),
-    bilinear_weight: Optional[float] = typer.Option(
+    bilinear_weight: float | None = typer.Option(
         None,
         help="Share of the bilinear enlargement for those samples, the rest nearest (default: TrainConfig's, 0.5).",
     ),
@@ -56,19 +54,19 @@ def train_cmd(
         MAX_SIZE_RATIO,
         help="Cap of the drawn size range within a size class (largest / smallest equivalent radius); 0: none.",
     ),
-    n_critic: Optional[int] = typer.Option(None, help="Critic steps per generator step (default 5 / 1)."),
-    lr: Optional[float] = typer.Option(None, help="Adam learning rate (default 4e-4 Wasserstein / 2e-4)."),
-    ac_weight_g: Optional[float] = typer.Option(
+    n_critic: int | None = typer.Option(None, help="Critic steps per generator step (default 5 / 1)."),
+    lr: float | None = typer.Option(None, help="Adam learning rate (default 4e-4 Wasserstein / 2e-4)."),
+    ac_weight_g: float | None = typer.Option(
         None, help="Weight of the auxiliary CE on fakes in the generator loss (default: TrainConfig's, 1)."
     ),
-    rough_weight: Optional[float] = typer.Option(
+    rough_weight: float | None = typer.Option(
         None,
         help="Weight of the per-class edge-roughness matching term in the generator loss (0: none; default: TrainConfig's).",
     ),
-    ema: Optional[float] = typer.Option(
+    ema: float | None = typer.Option(
         None, help="Decay of the generator weight average used for sampling (0: none; default: TrainConfig's)."
     ),
-    projection: Optional[bool] = typer.Option(
+    projection: bool | None = typer.Option(
         None,
         "--projection/--no-projection",
         help="Projection critic (Miyato & Koyama 2018) on top of the auxiliary classifier (default: TrainConfig's).",
@@ -76,13 +74,13 @@ def train_cmd(
     holdout: float = typer.Option(0.25, help="Share of the real particles held out for validation."),
     checkpoint_every: int = typer.Option(250, min=1, help="Checkpoint every N steps."),
     seed: int = typer.Option(0, min=0),
-    resume: Optional[Path] = typer.Option(
+    resume: Path | None = typer.Option(
         None, help="Continue this checkpoint (same source; its configuration is kept, --steps sets the new end)."
     ),
-    threads: Optional[int] = typer.Option(None, help="torch CPU threads (default: torch's choice)."),
+    threads: int | None = typer.Option(None, help="torch CPU threads (default: torch's choice)."),
     device: str = typer.Option("cpu", help="cpu | cuda | auto"),
     deterministic: bool = typer.Option(False, help="Force torch's deterministic algorithms (slower)."),
-    db: Optional[Path] = typer.Option(None, help="Database to record the model in (default: SOURCE if a database)."),
+    db: Path | None = typer.Option(None, help="Database to record the model in (default: SOURCE if a database)."),
     progress: bool = typer.Option(True, help="Progress bar."),
 ) -> None:
     """Train a model on the labelled silhouettes of SOURCE and record it in the database's models table."""
@@ -122,8 +120,8 @@ def train_cmd(
 def sample_cmd(
     model: Path = typer.Argument(..., help="Checkpoint (model.pt of a training run)."),
     db: Path = typer.Option(..., "--db", help="Database that receives the particles (source = gan)."),
-    size_class: Optional[str] = typer.Option(None, "--size-class", help="Size class, e.g. 8-11.2."),
-    abrasion: Optional[str] = typer.Option(None, "--abrasion", help="before | after"),
+    size_class: str | None = typer.Option(None, "--size-class", help="Size class, e.g. 8-11.2."),
+    abrasion: str | None = typer.Option(None, "--abrasion", help="before | after"),
     n: int = typer.Option(500, "-n", min=1, help="Particles to add (after the quality filter)."),
     out: Path = typer.Option(Path("results/gan_samples"), "--out", "-o", help="Folder for images and the analysis."),
     seed: int = typer.Option(0, min=0),
@@ -144,7 +142,7 @@ def sample_cmd(
 def validate_cmd(
     model: Path = typer.Argument(..., help="Checkpoint of the model under test."),
     source: Path = typer.Option(..., "--source", help="The database file or analysis folder it was trained on."),
-    compare: List[Path] = typer.Option([], "--compare", help="Further checkpoints (baselines) to compare."),
+    compare: list[Path] = typer.Option([], "--compare", help="Further checkpoints (baselines) to compare."),
     out: Path = typer.Option(Path("results/gan_validation"), "--out", "-o"),
     n_per_class: int = typer.Option(500, min=1, help="Generated images per class and model."),
     seed: int = typer.Option(0, min=0),

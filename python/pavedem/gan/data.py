@@ -34,9 +34,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -178,7 +178,7 @@ class SilhouetteSet:
     def size(self) -> int:
         return int(self.images.shape[-1])
 
-    def subset(self, idx: np.ndarray) -> "SilhouetteSet":
+    def subset(self, idx: np.ndarray) -> SilhouetteSet:
         idx = np.asarray(idx)
         return SilhouetteSet(
             images=self.images[idx],

@@ -8,7 +8,7 @@ gradient penalty, so :func:`count_flops` is a plain dispatch mode using the same
 from __future__ import annotations
 
 import time
-from typing import Callable
+from collections.abc import Callable
 
 
 def count_flops(fn: Callable[[], object]) -> int:

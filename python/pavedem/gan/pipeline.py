@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import warnings
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
@@ -35,7 +35,7 @@ class GanModel:
     step: int
 
     @classmethod
-    def load(cls, path: Path, ema: bool = True) -> "GanModel":
+    def load(cls, path: Path, ema: bool = True) -> GanModel:
         """Load a checkpoint (a :class:`CheckpointError` with a plain message if it is unusable).
 
         With ``ema`` (default) a checkpoint trained with ``ema > 0`` samples from its generator weight average
@@ -187,11 +187,10 @@ def sample_to_database(
     ``.parquet``, ``contours.npz``) and ``out_dir/manifest.json``; returns the figures of the run.
     """
     from pavedem.database import import_analysis
-    from pavedem.imaging.analyze import write_outputs
-    from pavedem.manifest import Timings, atomic_write_bytes, write_manifest
-
     from pavedem.database.schema import preflight
     from pavedem.errors import BadInputError, NothingProcessedError
+    from pavedem.imaging.analyze import write_outputs
+    from pavedem.manifest import Timings, atomic_write_bytes, write_manifest
 
     out_dir = Path(out_dir)
     timings = Timings()

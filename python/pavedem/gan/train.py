@@ -18,9 +18,9 @@ from __future__ import annotations
 import csv
 import io
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -168,7 +168,7 @@ class TrainConfig:
     device: str = "cpu"
     deterministic: bool = False
 
-    def resolved(self) -> "TrainConfig":
+    def resolved(self) -> TrainConfig:
         """Fill the model-dependent defaults ``(n_critic, lr, beta1, beta2)``.
 
         Wasserstein models: ``(5, 4e-4, 0, 0.9)``, the WGAN-gp paper's settings with a 4x larger learning rate
@@ -190,7 +190,7 @@ class TrainConfig:
         return out
 
     @classmethod
-    def from_dict(cls, d: dict) -> "TrainConfig":
+    def from_dict(cls, d: dict) -> TrainConfig:
         names = {f.name for f in fields(cls)}
         # checkpoints written before these options had transposed convolutions and a constant learning rate
         d = {
@@ -408,8 +408,8 @@ class Trainer:
         until: int | None = None,
         out_dir: Path | None = None,
         progress: bool = True,
-        callback: Callable[["Trainer"], None] | None = None,
-    ) -> "Trainer":
+        callback: Callable[[Trainer], None] | None = None,
+    ) -> Trainer:
         """Train up to step ``until`` (default ``cfg.steps``), checkpointing into ``out_dir`` every N steps."""
         from tqdm import tqdm
 
@@ -476,7 +476,7 @@ class Trainer:
         atomic_write_bytes(Path(path), buf.getvalue())
         return Path(path)
 
-    def load_state(self, ck: dict) -> "Trainer":
+    def load_state(self, ck: dict) -> Trainer:
         """Restore weights, optimisers, random state and history from a checkpoint dict (from :func:`read_checkpoint`)."""
         fp = self.data.fingerprint()
         if ck["data"]["fingerprint"] != fp:
@@ -503,7 +503,7 @@ class Trainer:
         return self
 
     @classmethod
-    def resume(cls, checkpoint: Path | dict, data: SilhouetteSet, **overrides) -> "Trainer":
+    def resume(cls, checkpoint: Path | dict, data: SilhouetteSet, **overrides) -> Trainer:
         """A trainer continuing ``checkpoint`` (a path, or a dict from :func:`read_checkpoint`); ``overrides``
         may change e.g. ``steps``, ``threads``."""
         ck = checkpoint if isinstance(checkpoint, dict) else read_checkpoint(checkpoint)

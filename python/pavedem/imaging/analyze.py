@@ -30,9 +30,9 @@ segmented, the mask instance it overlaps most (pixel IoU). Unknown values are em
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -59,7 +59,7 @@ class AnalysisResult:
     images: list[dict] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
 
-    def extend(self, other: "AnalysisResult") -> None:
+    def extend(self, other: AnalysisResult) -> None:
         self.rows += other.rows
         self.contours.update(other.contours)
         self.images += other.images

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -24,7 +23,7 @@ def _fail(msg: str) -> None:
 def analyze(
     path: Path = typer.Argument(..., help="An image file (PNG, JPEG, TIFF) or a folder of images."),
     out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
-    mm_per_px: Optional[float] = typer.Option(
+    mm_per_px: float | None = typer.Option(
         None, "--mm-per-px", help="Pixel size in mm; default: read from a CSV beside the images."
     ),
     use_masks: bool = typer.Option(
@@ -41,12 +40,12 @@ def analyze(
     polarity: str = typer.Option("auto", help="Particles 'dark' or 'light' on the background, or 'auto'."),
     n_points: int = typer.Option(180, "--n-points", min=24, help="Boundary points of the index sampling."),
     ga_pixel: bool = typer.Option(False, "--ga-pixel", help="Also compute the AIMS-style pixel GA (ga_pixel)."),
-    ga_class_factor: Optional[float] = typer.Option(
+    ga_class_factor: float | None = typer.Option(
         None, help="Scale GA (degrees) to the AIMS 0-10000 scale for the UNCONFIRMED GA classes; default: no GA class."
     ),
     overlays: bool = typer.Option(True, "--overlays/--no-overlays", help="Write overlay PNGs."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace the results of an earlier run in OUT."),
-    max_pixels: Optional[int] = typer.Option(
+    max_pixels: int | None = typer.Option(
         None,
         "--max-pixels",
         min=1,

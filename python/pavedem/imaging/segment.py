@@ -237,8 +237,8 @@ def segment_texture(grey: np.ndarray, config: SegmentConfig | None = None) -> Se
     the watershed runs on the Sobel gradient of the smoothed image. A classical baseline: see
     ``docs/imaging.md`` for what it achieves on the ImageGrains photographs.
     """
-    from skimage.filters import threshold_otsu
     from skimage.filters import sobel as sobel2
+    from skimage.filters import threshold_otsu
     from skimage.morphology import disk, h_maxima
     from skimage.segmentation import watershed
 

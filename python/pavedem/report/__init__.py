@@ -18,7 +18,7 @@ __all__ = ["build_report", "write_report", "headline_figures", "report_command",
 REPORT_NAME = "report.html"
 
 
-def build_report(folder: str | Path, out: Optional[str | Path] = None) -> tuple[str, int]:
+def build_report(folder: str | Path, out: str | Path | None = None) -> tuple[str, int]:
     """The report page of ``folder`` as HTML text, with links relative to ``out``'s folder.
 
     Parameters
@@ -54,7 +54,7 @@ def headline_figures(folder: str | Path) -> list[tuple[str, str, str]]:
     return [(h.label, h.value, h.detail) for h in page.headlines]
 
 
-def write_report(folder: str | Path, out: Optional[str | Path] = None) -> Path:
+def write_report(folder: str | Path, out: str | Path | None = None) -> Path:
     """Write the report page of ``folder`` (atomically: a temporary file, then a rename); return its path.
 
     Parameters

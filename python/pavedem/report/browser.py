@@ -23,7 +23,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 __all__ = ["BrowserError", "PageCheck", "find_chromium", "check_page", "INSTALL_HINT"]
 
@@ -64,7 +64,7 @@ class PageCheck:
     title: str = ""
     text_length: int = 0
     scroll_height: int = 0
-    screenshot: Optional[Path] = None
+    screenshot: Path | None = None
 
     @property
     def broken_images(self) -> list[dict[str, Any]]:
@@ -72,7 +72,7 @@ class PageCheck:
         return [im for im in self.images if not im["complete"] or im["naturalWidth"] <= 0]
 
 
-def find_chromium() -> Optional[str]:
+def find_chromium() -> str | None:
     """Path of a Chromium executable, or None."""
     env = os.environ.get("PAVEDEM_CHROMIUM")
     if env:
@@ -94,7 +94,7 @@ class _Pipe:
         self.events: list[dict[str, Any]] = []
 
     def send(
-        self, method: str, params: Optional[dict] = None, session: Optional[str] = None, timeout: float = 30.0
+        self, method: str, params: dict | None = None, session: str | None = None, timeout: float = 30.0
     ) -> dict[str, Any]:
         self.next_id += 1
         msg: dict[str, Any] = {"id": self.next_id, "method": method, "params": params or {}}
@@ -168,10 +168,10 @@ def _event_errors(events: list[dict[str, Any]]) -> list[str]:
 
 def check_page(
     url: str,
-    screenshot: Optional[Path] = None,
+    screenshot: Path | None = None,
     width: int = 1280,
     timeout: float = 60.0,
-    chromium: Optional[str] = None,
+    chromium: str | None = None,
 ) -> PageCheck:
     """Load ``url`` in headless Chromium and return what it saw (see :class:`PageCheck`).
 

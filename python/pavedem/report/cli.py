@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -19,7 +18,7 @@ def report_command(
         show_default=False,
         metavar="DIR",
     ),
-    out: Optional[Path] = typer.Option(
+    out: Path | None = typer.Option(
         None, "--out", "-o", help=f"HTML file to write (default: DIR/{REPORT_NAME}).", show_default=False
     ),
 ) -> None:

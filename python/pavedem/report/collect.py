@@ -19,9 +19,10 @@ import json
 import math
 import re
 import statistics
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Any
 
 from pavedem.report.html import (
     Facts,
@@ -155,7 +156,7 @@ RECORD_KEYS = {
 }
 
 
-def caption_for(path: Path, stage_dir: Optional[Path] = None) -> str:
+def caption_for(path: Path, stage_dir: Path | None = None) -> str:
     """What a figure shows, from its name (a generic line when the name is not known)."""
     if stage_dir is not None:
         try:
@@ -187,7 +188,7 @@ class Reader:
         except ValueError:
             return str(path)
 
-    def json(self, path: Path) -> Optional[Any]:
+    def json(self, path: Path) -> Any | None:
         if not path.is_file():
             return None
         try:
@@ -196,7 +197,7 @@ class Reader:
             self.notes.append(f"{self.rel(path)}: unreadable JSON ({exc}); not used")
             return None
 
-    def csv(self, path: Path, max_rows: Optional[int] = None) -> Optional[tuple[list[str], list[list[Any]], int]]:
+    def csv(self, path: Path, max_rows: int | None = None) -> tuple[list[str], list[list[Any]], int] | None:
         """Header, rows (numbers parsed) and the total row count; None when missing or unreadable."""
         if not path.is_file():
             return None
@@ -232,12 +233,12 @@ def _scalar(v: Any) -> bool:
     return v is None or isinstance(v, (bool, int, float, str))
 
 
-def _is_record(path: Path, reader: Reader) -> Optional[dict]:
+def _is_record(path: Path, reader: Reader) -> dict | None:
     m = reader.json(path / "manifest.json") if (path / "manifest.json").is_file() else None
     return m if isinstance(m, dict) and "scenario_sha256" in m else None
 
 
-def find_records(folder: Path, reader: Optional[Reader] = None, max_depth: int = 4) -> list[tuple[Path, dict]]:
+def find_records(folder: Path, reader: Reader | None = None, max_depth: int = 4) -> list[tuple[Path, dict]]:
     """Run records under ``folder`` (itself included): folders whose manifest.json has a ``scenario_sha256``.
 
     Hidden folders (interrupted runs are ``.<name>.partial``) and data folders are not searched; a record's own
@@ -314,7 +315,7 @@ class StageInfo:
     number: int
     path: Path
     results: dict[str, Any]
-    seconds: Optional[float]
+    seconds: float | None
     records: list[tuple[Path, dict]]
 
 
@@ -358,7 +359,7 @@ def _results_blocks(results: dict[str, Any], skip: tuple[str, ...] = ()) -> list
     return blocks
 
 
-def _first(folder: Path, name: str) -> Optional[Path]:
+def _first(folder: Path, name: str) -> Path | None:
     """The first file called ``name`` under ``folder`` (breadth first), skipping data folders."""
     if (folder / name).is_file():
         return folder / name
@@ -375,7 +376,7 @@ def _first(folder: Path, name: str) -> Optional[Path]:
 
 def _csv_table(
     path: Path, reader: Reader, title: str, caption: str = "", max_rows: int = MAX_TABLE_ROWS, max_cols: int = 16
-) -> Optional[Table]:
+) -> Table | None:
     got = reader.csv(path, max_rows=max_rows)
     if got is None:
         return None
@@ -389,7 +390,7 @@ def _csv_table(
 def _records_blocks(
     info: StageInfo,
     reader: Reader,
-    keys: Optional[list[str]] = None,
+    keys: list[str] | None = None,
     table_title: str = "Run records",
     table_caption: str = "Headline figures of every run record of this stage.",
 ) -> list[Any]:
@@ -449,7 +450,7 @@ def _ordered_keys(figs: dict, first: list[str]) -> list[str]:
     return [k for k in first if k in figs] + [k for k in figs if k not in first]
 
 
-def _gradation(m: dict) -> Optional[str]:
+def _gradation(m: dict) -> str | None:
     scen = m.get("scenario") if isinstance(m.get("scenario"), dict) else {}
     parts = scen.get("particles") if isinstance(scen.get("particles"), dict) else {}
     g = parts.get("gradation")
@@ -537,7 +538,7 @@ SHAPE_INDICES = [
 ]
 
 
-def _abrasion_table(path: Path, reader: Reader) -> Optional[Table]:
+def _abrasion_table(path: Path, reader: Reader) -> Table | None:
     got = reader.csv(path)
     if got is None:
         return None
@@ -550,7 +551,7 @@ def _abrasion_table(path: Path, reader: Reader) -> Optional[Table]:
     if not present:
         return None
 
-    def median(key: str, state: Optional[str]) -> tuple[Optional[float], int]:
+    def median(key: str, state: str | None) -> tuple[float | None, int]:
         vals = [
             r[col[key]]
             for r in rows
@@ -587,7 +588,7 @@ def _abrasion_table(path: Path, reader: Reader) -> Optional[Table]:
     )
 
 
-def _pair_overlays(paths: list[Path]) -> tuple[list[tuple[str, list[Optional[Path]]]], list[Path], int]:
+def _pair_overlays(paths: list[Path]) -> tuple[list[tuple[str, list[Path | None]]], list[Path], int]:
     """One before / after pair of overlays per class (``<class>_<before|after>_<index>_overlay.png``, the
     lowest index with both states), the overlays not named that way, and how many pairs were left out."""
     by_key: dict[str, dict[str, dict[str, Path]]] = {}
@@ -822,7 +823,7 @@ def _spaced(rows: list, k: int) -> list:
 def stage_generic(
     info: StageInfo,
     reader: Reader,
-    keys: Optional[list[str]] = None,
+    keys: list[str] | None = None,
     main: tuple[str, ...] = (),
     skip: frozenset[Path] = frozenset(),
     **table: str,
@@ -856,7 +857,7 @@ def stage_generic(
     return blocks + _records_blocks(info, reader, keys, **table)
 
 
-def _json_table(data: Any, path: Path) -> Optional[Table]:
+def _json_table(data: Any, path: Path) -> Table | None:
     """A list of flat objects (a comparison table) as a table."""
     if isinstance(data, dict):
         for key in ("rows", "table", "comparison", "groups"):
@@ -888,7 +889,7 @@ def stage_repose(info: StageInfo, reader: Reader) -> list[Any]:
 WORK_KEYS = ("tamper_work_j_per_m", "screed_work_j_per_m", "tamper_force_step_area", "screed_force_step_area")
 
 
-def _compare_json(folder: Path, records: list[tuple[Path, dict]], reader: Reader) -> Optional[tuple[Path, dict]]:
+def _compare_json(folder: Path, records: list[tuple[Path, dict]], reader: Reader) -> tuple[Path, dict] | None:
     """``compare.json`` of ``pavedem compare`` under the folder (not inside a run record)."""
     rec = {p.resolve() for p, _ in records}
     for p in sorted(folder.rglob("compare.json"), key=lambda p: len(p.parts)):
@@ -908,7 +909,7 @@ def _metric_labels() -> dict[str, tuple[str, str]]:
     return {k: (label, unit) for k, label, unit in METRICS}
 
 
-def _compare_table(path: Path, data: dict) -> Optional[Table]:
+def _compare_table(path: Path, data: dict) -> Table | None:
     """The comparison of ``pavedem compare``: one row per quantity, mean ± std per gradation, the ratio."""
     groups = [g for g, v in data["groups"].items() if isinstance(v, dict)]
     if not groups:
@@ -977,7 +978,7 @@ def _compare_ratios(data: dict) -> list[tuple[str, float]]:
 
 
 def stage_paving(info: StageInfo, reader: Reader) -> list[Any]:
-    table: Optional[Table] = None
+    table: Table | None = None
     skip: frozenset[Path] = frozenset()
     found = _compare_json(info.path, info.records, reader)
     if found is not None:
@@ -1018,11 +1019,11 @@ STAGES: dict[str, Callable[[StageInfo, Reader], list[Any]]] = {
 
 
 # ------------------------------------------------------------------------------------------------ headlines
-def _num_of(v: Any) -> Optional[float]:
+def _num_of(v: Any) -> float | None:
     return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) else None
 
 
-def headlines(stages: list[StageInfo], records: list[tuple[Path, dict]], total_s: Optional[float]) -> list[Headline]:
+def headlines(stages: list[StageInfo], records: list[tuple[Path, dict]], total_s: float | None) -> list[Headline]:
     """The figures a reader wants first, from whatever stages and records are there."""
     out: list[Headline] = []
     by = {s.key: s for s in stages}
@@ -1143,7 +1144,7 @@ def _work_ratios(records: list[tuple[Path, dict]]) -> list[tuple[str, float]]:
 
 
 # ------------------------------------------------------------------------------------------------ the page
-def _git_revision() -> Optional[str]:
+def _git_revision() -> str | None:
     try:
         from pavedem.scenarios.runner import git_revision
     except ImportError:
@@ -1326,7 +1327,7 @@ def _stage_manifest_results(d: Path, key: str, reader: Reader) -> dict[str, Any]
     return {}
 
 
-def _record_keys(m: dict) -> Optional[list[str]]:
+def _record_keys(m: dict) -> list[str] | None:
     figs = m.get("figures") or {}
     for keys in RECORD_KEYS.values():
         if any(k in figs for k in keys[:2]):

@@ -12,7 +12,6 @@ import base64
 import io
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
 
 __all__ = ["EmbeddedImage", "embed_png", "PNG_SIGNATURE"]
 
@@ -46,7 +45,7 @@ class EmbeddedImage:
     nbytes: int
 
 
-def embed_png(path: Path, max_width: int = 1600) -> tuple[Optional[EmbeddedImage], Optional[str]]:
+def embed_png(path: Path, max_width: int = 1600) -> tuple[EmbeddedImage | None, str | None]:
     """Read ``path`` as a PNG for embedding; returns ``(image, None)`` or ``(None, why not)``.
 
     Parameters

@@ -18,9 +18,10 @@ import math
 import os
 import time
 import urllib.parse
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Optional, Sequence
+from typing import Any
 
 from pavedem.report.embed import embed_png
 
@@ -67,7 +68,7 @@ class Pairs:
     """Rows of figures shown side by side (e.g. before / after abrasion)."""
 
     columns: list[str]
-    rows: list[tuple[str, list[Optional[Path]]]]
+    rows: list[tuple[str, list[Path | None]]]
     title: str = ""
     caption: str = ""
     max_width: int = 640
@@ -81,8 +82,8 @@ class Table:
     rows: list[list[Any]]
     title: str = ""
     caption: str = ""
-    link: Optional[Path] = None
-    total_rows: Optional[int] = None
+    link: Path | None = None
+    total_rows: int | None = None
 
 
 @dataclass
@@ -124,7 +125,7 @@ class RecordCard:
     path: Path
     manifest: dict[str, Any]
     captions: dict[str, str] = field(default_factory=dict)
-    figure_keys: Optional[Sequence[str]] = None
+    figure_keys: Sequence[str] | None = None
     collapsed: bool = False
     summary: str = ""
 
@@ -136,9 +137,9 @@ class Section:
     id: str
     title: str
     intro: str = ""
-    path: Optional[Path] = None
+    path: Path | None = None
     blocks: list[Any] = field(default_factory=list)
-    seconds: Optional[float] = None
+    seconds: float | None = None
 
 
 @dataclass
@@ -266,7 +267,7 @@ class _Renderer:
         rel = os.path.relpath(Path(path).resolve(), self.page.out_dir.resolve())
         return urllib.parse.quote(Path(rel).as_posix() + ("/" if Path(path).is_dir() else ""))
 
-    def link(self, path: Path, text: Optional[str] = None) -> str:
+    def link(self, path: Path, text: str | None = None) -> str:
         return f'<a href="{self.href(path)}">{_e(text if text is not None else Path(path).name)}</a>'
 
     def display(self, path: Path) -> str:
@@ -276,7 +277,7 @@ class _Renderer:
             return str(path)
 
     # images ----------------------------------------------------------------------------------------------
-    def img(self, path: Path, alt: str, max_width: int) -> Optional[str]:
+    def img(self, path: Path, alt: str, max_width: int) -> str | None:
         im, why = embed_png(path, max_width=max_width)
         if im is None:
             self.page.notes.append(f"{self.display(path)}: {why}; not shown")

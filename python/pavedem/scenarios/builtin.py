@@ -8,7 +8,7 @@ Analyses: ``bed`` (bed height, solid fraction, coordination, the load a wall car
 from __future__ import annotations
 
 import math
-from typing import Any, Literal, Optional
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -70,8 +70,8 @@ class Wall(GeometrySpec):
     vertices: list[tuple[float, float]] = Field(min_length=2, description="polyline vertices [m]")
     material: str = "wall"
     closed: bool = False
-    pivot: Optional[tuple[float, float]] = Field(None, description="rotation centre [m]")
-    motion: Optional[MotionSpec] = None
+    pivot: tuple[float, float] | None = Field(None, description="rotation centre [m]")
+    motion: MotionSpec | None = None
 
     def wall_names(self) -> list[str]:
         return [self.name]
@@ -99,16 +99,16 @@ class Fill(StageSpec):
     region: tuple[float, float, float, float] = Field(
         description="xmin, xmax, ymin, ymax of the rain-in [m]; ymax = 0 sizes it to the particles"
     )
-    count: Optional[int] = Field(None, gt=0, description="number of particles")
-    solid_area_m2: Optional[float] = Field(None, gt=0, description="solid area per unit thickness [m^2]")
-    bed_height: Optional[float] = Field(None, gt=0, description="settled bed height aimed at [m]")
+    count: int | None = Field(None, gt=0, description="number of particles")
+    solid_area_m2: float | None = Field(None, gt=0, description="solid area per unit thickness [m^2]")
+    bed_height: float | None = Field(None, gt=0, description="settled bed height aimed at [m]")
     solid_fraction: float = Field(0.8, gt=0, lt=1, description="assumed solid fraction of the settled bed")
     settle: bool = Field(True, description="settle after the rain-in")
     ke_ratio: float = Field(1e-6, gt=0, description="settled when kinetic energy < ke_ratio x sum(m g d)")
     max_seconds: float = Field(10.0, gt=0, description="simulated time allowed for settling [s]")
 
     @model_validator(mode="after")
-    def _one_target(self) -> "Fill":
+    def _one_target(self) -> Fill:
         given = [k for k in ("count", "solid_area_m2", "bed_height") if getattr(self, k) is not None]
         if len(given) != 1:
             raise ValueError(f"give exactly one target of count, solid_area_m2, bed_height (got {given or 'none'})")
@@ -117,7 +117,7 @@ class Fill(StageSpec):
             raise ValueError(f"region {list(self.region)}: expected xmin < xmax and ymin < ymax (or ymax = 0)")
         return self
 
-    def target_area(self) -> Optional[float]:
+    def target_area(self) -> float | None:
         if self.solid_area_m2 is not None:
             return self.solid_area_m2
         if self.bed_height is not None:
@@ -200,11 +200,11 @@ class Run(StageSpec):
     """Run for a fixed simulated time or number of steps."""
 
     kind: Literal["run"] = "run"
-    seconds: Optional[float] = Field(None, gt=0, description="simulated time [s]")
-    steps: Optional[int] = Field(None, gt=0, description="time steps")
+    seconds: float | None = Field(None, gt=0, description="simulated time [s]")
+    steps: int | None = Field(None, gt=0, description="time steps")
 
     @model_validator(mode="after")
-    def _one(self) -> "Run":
+    def _one(self) -> Run:
         if (self.seconds is None) == (self.steps is None):
             raise ValueError("give seconds or steps, exactly one")
         return self
@@ -221,12 +221,12 @@ class Move(StageSpec):
     walls: list[str] = Field(min_length=1)
     velocity: tuple[float, float] = Field((0.0, 0.0), description="wall velocity [m/s]")
     omega: float = Field(0.0, description="angular velocity [rad/s]")
-    distance: Optional[float] = Field(None, gt=0, description="distance travelled [m]")
-    seconds: Optional[float] = Field(None, gt=0, description="duration [s]")
+    distance: float | None = Field(None, gt=0, description="distance travelled [m]")
+    seconds: float | None = Field(None, gt=0, description="duration [s]")
     stop: bool = True
 
     @model_validator(mode="after")
-    def _one(self) -> "Move":
+    def _one(self) -> Move:
         if (self.distance is None) == (self.seconds is None):
             raise ValueError("give distance or seconds, exactly one")
         if self.distance is not None and math.hypot(*self.velocity) == 0:
@@ -256,8 +256,8 @@ class Bed(AnalysisSpec):
     """A settled bed: its height, solid fraction and coordination, and the load a wall carries."""
 
     kind: Literal["bed"] = "bed"
-    wall: Optional[str] = Field(None, description="wall whose vertical load is compared with the weight")
-    window: Optional[tuple[float, float]] = Field(None, description="x range measured [m]; default all")
+    wall: str | None = Field(None, description="wall whose vertical load is compared with the weight")
+    window: tuple[float, float] | None = Field(None, description="x range measured [m]; default all")
     bins: int = Field(20, ge=2, description="columns of the surface profile")
 
     def check(self, scenario) -> list[Problem]:

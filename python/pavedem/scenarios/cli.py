@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -17,11 +16,11 @@ def _fail(lines: list[str], code: int = 2) -> None:
 
 
 def run_command(
-    file: Optional[Path] = typer.Argument(None, help="Scenario file (TOML).", show_default=False),
+    file: Path | None = typer.Argument(None, help="Scenario file (TOML).", show_default=False),
     set_: list[str] = typer.Option([], "--set", help="Override a key: --set stages[1].lift_speed=0.05 (repeatable)."),
     out: Path = typer.Option(Path("runs"), "--out", "-o", help="Folder that receives the run record."),
-    threads: Optional[int] = typer.Option(None, "--threads", min=1, help="Worker threads (default: all cores)."),
-    resume: Optional[Path] = typer.Option(
+    threads: int | None = typer.Option(None, "--threads", min=1, help="Worker threads (default: all cores)."),
+    resume: Path | None = typer.Option(
         None, "--resume", help="Continue an interrupted run from its .partial folder."
     ),
     check: bool = typer.Option(False, "--check", help="Only validate the file (and its database), run nothing."),

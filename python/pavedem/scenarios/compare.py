@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Annotated, Any
 
 import numpy as np
 import typer
@@ -115,7 +115,7 @@ def _stats(values: list[Any]) -> tuple[float, float, int]:
     return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else math.nan, int(v.size)
 
 
-def _ratio_pair(groups: list[str]) -> Optional[tuple[str, str]]:
+def _ratio_pair(groups: list[str]) -> tuple[str, str] | None:
     sma = [g for g in groups if g.upper().startswith("SMA")]
     ac = [g for g in groups if g.upper().startswith("AC")]
     if len(sma) == 1 and len(ac) == 1:

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Any
 
 import numpy as np
 
@@ -41,8 +42,8 @@ class RunContext:
         self.recorder_ids: dict[str, int] = {}
         self.stage_index = -1
         self.stage_label = ""
-        self.frames: Optional[FrameWriter] = FrameWriter(self.out / "frames") if scenario.outputs.frames else None
-        self._next_frame_t: Optional[float] = None
+        self.frames: FrameWriter | None = FrameWriter(self.out / "frames") if scenario.outputs.frames else None
+        self._next_frame_t: float | None = None
         self.dt_ready = False
 
     # ------------------------------------------------------------------ geometry
@@ -53,7 +54,7 @@ class RunContext:
         material: str = "wall",
         motion: Motion = FIXED,
         closed: bool = False,
-        pivot: Optional[tuple[float, float]] = None,
+        pivot: tuple[float, float] | None = None,
     ) -> int:
         """Add a named wall [m]; names are unique within a run."""
         if name in self.walls:
@@ -71,12 +72,12 @@ class RunContext:
         self.world.set_wall_motion(self.wall(name), motion)
 
     # ------------------------------------------------------------------ randomness
-    def rng(self, stage: Optional[int] = None) -> np.random.Generator:
+    def rng(self, stage: int | None = None) -> np.random.Generator:
         """A generator seeded by the scenario's seed and the stage index (the same on resume)."""
         index = self.stage_index if stage is None else stage
         return np.random.default_rng([self.scenario.seed, index + 1])
 
-    def seed_for(self, stage: Optional[int] = None) -> int:
+    def seed_for(self, stage: int | None = None) -> int:
         """An integer seed derived like :meth:`rng`, for APIs that take an int."""
         return int(self.rng(stage).integers(0, 2**31 - 1))
 
@@ -125,11 +126,11 @@ class RunContext:
 
     def advance(
         self,
-        steps: Optional[int] = None,
-        seconds: Optional[float] = None,
-        until: Optional[Callable[[World], bool]] = None,
-        check_every: Optional[int] = None,
-        max_seconds: Optional[float] = None,
+        steps: int | None = None,
+        seconds: float | None = None,
+        until: Callable[[World], bool] | None = None,
+        check_every: int | None = None,
+        max_seconds: float | None = None,
         label: str = "",
     ) -> float:
         """Run the engine; returns the simulation time advanced [s].

@@ -37,9 +37,10 @@ import math
 import os
 import tempfile
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -838,7 +839,7 @@ class _lock:
         self.path = path
         self.fh = None
 
-    def __enter__(self) -> "_lock":
+    def __enter__(self) -> _lock:
         self.fh = open(self.path, "a+")
         try:
             import fcntl

@@ -32,8 +32,9 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -105,7 +106,7 @@ class Gradation(BaseModel):
         return v
 
     @model_validator(mode="after")
-    def _check_lengths(self) -> "Gradation":
+    def _check_lengths(self) -> Gradation:
         if len(self.sieves_mm) != len(self.passing_pct):
             raise ValueError(
                 f"sieves_mm has {len(self.sieves_mm)} values but passing_pct has {len(self.passing_pct)}: "
@@ -115,7 +116,7 @@ class Gradation(BaseModel):
 
     # ------------------------------------------------------------------ constructors
     @classmethod
-    def builtin(cls, name: str) -> "Gradation":
+    def builtin(cls, name: str) -> Gradation:
         """A built-in gradation by name (see :data:`BUILTIN_GRADATIONS`)."""
         try:
             return BUILTIN_GRADATIONS[name]
@@ -126,7 +127,7 @@ class Gradation(BaseModel):
             ) from None
 
     @classmethod
-    def from_table(cls, table: Mapping[str, Any], name: str = "inline") -> "Gradation":
+    def from_table(cls, table: Mapping[str, Any], name: str = "inline") -> Gradation:
         """A gradation from a mapping of its fields (an inline table in a scenario file).
 
         ``{"sieves_mm": [...], "passing_pct": [...]}`` plus optional ``name``, ``source``, ``status``,
@@ -141,7 +142,7 @@ class Gradation(BaseModel):
             raise GradationError(f"gradation {data.get('name')!r}: {_validation_text(exc)}") from None
 
     @classmethod
-    def from_csv(cls, path: str | Path, name: str | None = None) -> "Gradation":
+    def from_csv(cls, path: str | Path, name: str | None = None) -> Gradation:
         """Read a CSV with columns ``sieve_mm`` and ``passing_pct`` (one row per sieve, any order of rows).
 
         Rows are sorted by sieve size; blank lines and lines starting with ``#`` are ignored. Raises

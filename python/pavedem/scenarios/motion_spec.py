@@ -31,7 +31,7 @@ class PiecewiseTerm(_Strict):
     values: list[float] = Field(min_length=1)
 
     @model_validator(mode="after")
-    def _same_length(self) -> "PiecewiseTerm":
+    def _same_length(self) -> PiecewiseTerm:
         if len(self.times) != len(self.values):
             raise ValueError(
                 f"times has {len(self.times)} entries and values {len(self.values)}: give one value per time"
@@ -49,7 +49,7 @@ class Term(_Strict):
     piecewise: PiecewiseTerm | None = None
 
     @model_validator(mode="after")
-    def _exactly_one(self) -> "Term":
+    def _exactly_one(self) -> Term:
         given = [k for k in ("constant", "sine", "piecewise") if getattr(self, k) is not None]
         if len(given) != 1:
             raise ValueError("give exactly one of constant, sine, piecewise")
@@ -119,4 +119,4 @@ class ServoSpec(_Strict):
         )
 
 
-MotionSpec = Annotated[Union[VelocitySpec, PositionSpec, ServoSpec], Field(discriminator="kind")]
+MotionSpec = Annotated[VelocitySpec | PositionSpec | ServoSpec, Field(discriminator="kind")]

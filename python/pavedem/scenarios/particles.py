@@ -7,7 +7,7 @@ This module only joins the scenario data to :mod:`pavedem.scenarios.gradation` a
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Optional
+from typing import TYPE_CHECKING, Any
 
 from pavedem.scenarios.registry import Problem
 
@@ -15,7 +15,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from pavedem.scenarios.schema import ParticlesConfig, Scenario
 
 
-def gradation_of(scenario: "Scenario"):
+def gradation_of(scenario: Scenario):
     """The resolved :class:`~pavedem.scenarios.gradation.Gradation` of ``[particles]``."""
     from pavedem.scenarios.gradation import resolve_gradation
 
@@ -25,7 +25,7 @@ def gradation_of(scenario: "Scenario"):
     return resolve_gradation(value, scenario.base_dir)
 
 
-def largest_size_m(scenario: "Scenario") -> Optional[float]:
+def largest_size_m(scenario: Scenario) -> float | None:
     """The largest particle size [m] of the scenario's gradation (None when there is none or it does not resolve:
     :func:`particle_problems` reports that)."""
     if scenario.particles is None:
@@ -36,7 +36,7 @@ def largest_size_m(scenario: "Scenario") -> Optional[float]:
         return None
 
 
-def database_path(scenario: "Scenario") -> Optional[Path]:
+def database_path(scenario: Scenario) -> Path | None:
     """The database file of ``[particles]`` (building the built-in sample database on first use)."""
     p = scenario.particles
     if p is None or p.kind != "clumps":
@@ -48,7 +48,7 @@ def database_path(scenario: "Scenario") -> Optional[Path]:
     return scenario.resolve_path(p.database)
 
 
-def particle_problems(scenario: "Scenario") -> list[Problem]:
+def particle_problems(scenario: Scenario) -> list[Problem]:
     """Problems of ``[particles]``: a gradation that does not resolve, a database that cannot serve it."""
     p: ParticlesConfig = scenario.particles  # type: ignore[assignment]
     try:

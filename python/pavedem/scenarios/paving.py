@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Optional
 
 import numpy as np
 
@@ -266,7 +265,7 @@ def raster_solid(world: World, x0: float, x1: float, y0: float, y1: float, cell:
 
 
 def surface_profile(
-    world: World, x0: float, x1: float, bin_width: float, base_y: float = 0.0, y_max: Optional[float] = None
+    world: World, x0: float, x1: float, bin_width: float, base_y: float = 0.0, y_max: float | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Top of the highest element per bin (bin centres, heights above ``base_y``) between x0 and x1.
 
@@ -312,7 +311,7 @@ def layer_window(world: World, x0: float, x1: float, bin_width: float, cell: flo
 
 
 def work_measures(
-    t: np.ndarray, step: np.ndarray, fx: np.ndarray, fy: np.ndarray, work: np.ndarray, work0: Optional[float] = None
+    t: np.ndarray, step: np.ndarray, fx: np.ndarray, fy: np.ndarray, work: np.ndarray, work0: float | None = None
 ) -> dict:
     """Work a tool did over a record: engine work (integral of F . v dt, J per metre of width) and the paper's
     measure, the area under the contact-force magnitude against the time step (N x steps per metre), plus the
@@ -363,8 +362,8 @@ from typing import Any, Literal  # noqa: E402
 from pydantic import Field, model_validator  # noqa: E402
 
 from pavedem.dem.motion import FIXED  # noqa: E402
-from pavedem.scenarios.registry import AnalysisSpec, GeometrySpec, Problem, StageSpec, register  # noqa: E402
 from pavedem.scenarios.particles import largest_size_m  # noqa: E402
+from pavedem.scenarios.registry import AnalysisSpec, GeometrySpec, Problem, StageSpec, register  # noqa: E402
 
 #: Key of the paver's settings in ``ctx.state`` (kept across ``--resume``).
 PAVER_STATE = "paver"
@@ -372,7 +371,7 @@ PAVER_STATE = "paver"
 PASS_STATE = "paving_pass"
 
 
-def _paver_of(scenario) -> Optional["Paver"]:
+def _paver_of(scenario) -> Paver | None:
     for g in scenario.geometry:
         if getattr(g, "kind", "") == "paver":
             return g  # type: ignore[return-value]
@@ -412,7 +411,7 @@ class Paver(GeometrySpec):
     material: str = Field("wall", description="material of every paver wall")
 
     @model_validator(mode="after")
-    def _shapes(self) -> "Paver":
+    def _shapes(self) -> Paver:
         if self.chamfer_width >= self.tamper_width:
             raise ValueError(
                 f"chamfer_width = {self.chamfer_width} m must be below tamper_width = {self.tamper_width} m"
@@ -551,7 +550,7 @@ class Paver(GeometrySpec):
         ctx.state[PAVER_STATE] = self.model_dump(mode="json")
 
 
-def _kinematics(ctx, paver: "Paver", stage: "Pave") -> PaverKinematics:
+def _kinematics(ctx, paver: Paver, stage: Pave) -> PaverKinematics:
     s = stage.speed_scale
     kin = PaverKinematics(
         paver.geometry(),
@@ -595,16 +594,16 @@ class Pave(StageSpec):
     )
     vibration_amplitude: float = Field(0.0, ge=0, description="screed vibration amplitude [m] (0 = off)")
     vibration_frequency: float = Field(0.0, ge=0, description="screed vibration frequency before scaling [Hz]")
-    travel: Optional[float] = Field(
+    travel: float | None = Field(
         None, gt=0, description="distance the paver travels [m]; default: until ahead_length of loose layer is left"
     )
     ahead_length: float = Field(0.15, gt=0, description="loose layer left ahead of the tamper at the end [m]")
     follow_per_period: int = Field(4, ge=1, description="floating screed: tamper height updates per tamper period")
 
-    def impacts_per_position(self, paver: "Paver") -> float:
+    def impacts_per_position(self, paver: Paver) -> float:
         return impacts_per_position(self.tamper_frequency, paver.tamper_width, self.paving_speed)
 
-    def travel_of(self, paver: "Paver") -> float:
+    def travel_of(self, paver: Paver) -> float:
         if self.travel is not None:
             return self.travel
         return paver.layer_length - self.ahead_length - paver.start_x
@@ -1021,7 +1020,7 @@ SHIPPED = {"sma11": "paving-sma11", "ac11": "paving-ac11"}
 
 
 def bench_runs(
-    gradations: list[str], seeds: list[int], out, threads: Optional[int] = None, overrides: tuple[str, ...] = ()
+    gradations: list[str], seeds: list[int], out, threads: int | None = None, overrides: tuple[str, ...] = ()
 ):
     """Run the shipped paving pass of each gradation key (``sma11``, ``ac11``) and seed; yield one dict of
     figures per run (the fields of ``bench/scenarios.py --case paving``), keeping the run records in ``out``."""

@@ -49,7 +49,7 @@ class Spec(BaseModel):
     family: ClassVar[str] = ""
     kind: str
 
-    def check(self, scenario: "Scenario") -> list[Problem]:
+    def check(self, scenario: Scenario) -> list[Problem]:
         """Problems visible only in the context of the whole scenario (none by default)."""
         return []
 
@@ -59,7 +59,7 @@ class GeometrySpec(Spec):
 
     family: ClassVar[str] = "geometry"
 
-    def build(self, ctx: "RunContext") -> None:  # pragma: no cover - abstract
+    def build(self, ctx: RunContext) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 
 
@@ -72,7 +72,7 @@ class StageSpec(Spec):
     def label(self, index: int) -> str:
         return self.name or f"{index}-{self.kind}"
 
-    def run(self, ctx: "RunContext") -> dict[str, Any]:  # pragma: no cover - abstract
+    def run(self, ctx: RunContext) -> dict[str, Any]:  # pragma: no cover - abstract
         raise NotImplementedError
 
 
@@ -81,7 +81,7 @@ class AnalysisSpec(Spec):
 
     family: ClassVar[str] = "analyses"
 
-    def analyse(self, ctx: "RunContext") -> dict[str, Any]:  # pragma: no cover - abstract
+    def analyse(self, ctx: RunContext) -> dict[str, Any]:  # pragma: no cover - abstract
         raise NotImplementedError
 
 

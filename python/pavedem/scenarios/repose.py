@@ -21,9 +21,10 @@ plug-ins (``hollow_cylinder`` geometry, ``lift`` stage, ``repose_angle`` analysi
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Optional, Sequence
+from typing import Any, Literal
 
 import numpy as np
 import typer
@@ -94,7 +95,7 @@ class FlankFit:
     x_range: tuple[float, float] = (math.nan, math.nan)
     toe: float = math.nan
     at_boundary: bool = False
-    reason: Optional[str] = None
+    reason: str | None = None
 
     @property
     def ok(self) -> bool:
@@ -130,7 +131,7 @@ class ReposeMeasurement:
     floor: float
     profile_x: np.ndarray = field(repr=False)
     profile_top: np.ndarray = field(repr=False)
-    reason: Optional[str] = None
+    reason: str | None = None
 
     @property
     def is_pile(self) -> bool:
@@ -166,7 +167,7 @@ class ReposeMeasurement:
         return out
 
 
-def _as_points(data, particle_size: Optional[float]) -> tuple[np.ndarray, np.ndarray, float]:
+def _as_points(data, particle_size: float | None) -> tuple[np.ndarray, np.ndarray, float]:
     """(x, top) of the surface candidates and the particle size from elements (x, y, r[, body]) or (x, top)."""
     a = np.asarray(data, dtype=np.float64)
     if a.ndim != 2 or a.shape[1] not in (2, 3, 4):
@@ -289,12 +290,12 @@ def _fit_flank(
 def measure_repose_angle(
     data,
     x_centre: float,
-    width: Optional[float] = None,
+    width: float | None = None,
     *,
     floor: float = 0.0,
-    particle_size: Optional[float] = None,
-    bin_width: Optional[float] = None,
-    toe_height: Optional[float] = None,
+    particle_size: float | None = None,
+    bin_width: float | None = None,
+    toe_height: float | None = None,
     crest_drop: float = 0.2,
     toe_drop: float = 0.2,
     min_points: int = 4,
@@ -442,7 +443,7 @@ def draw_pile(
     *,
     walls: Sequence[np.ndarray] = (),
     title: str = "",
-    lab_angle_deg: Optional[float] = None,
+    lab_angle_deg: float | None = None,
 ) -> Path:
     """The pile like the paper's Fig. 4: elements, walls, the surface profile and the two fitted lines.
 
@@ -668,7 +669,7 @@ def simulate_repose(
     dt_factor: float = 0.2,
     database=None,
     threads: int = 1,
-    figure: Optional[Path] = None,
+    figure: Path | None = None,
 ) -> dict[str, Any]:
     """The whole test on the engine's Python API (fill, settle, lift, settle, measure); returns its figures.
 
@@ -875,7 +876,7 @@ def small_overrides(height: float = 0.06) -> list[str]:
     ]
 
 
-def model_overrides(model: str, size: str, mu_r: float, seed: int, database: Optional[str] = None) -> list[str]:
+def model_overrides(model: str, size: str, mu_r: float, seed: int, database: str | None = None) -> list[str]:
     """``--set`` overrides of a shipped repose scenario for one model, size, mu_r (both contacts) and seed."""
     over = [
         f"particles.gradation={size}",
@@ -894,9 +895,9 @@ def repose_runs(
     mus: Sequence[float],
     clumps: bool = True,
     threads: int = 1,
-    figures: Optional[Path] = None,
-    database: Optional[str] = None,
-    out: Optional[Path] = None,
+    figures: Path | None = None,
+    database: str | None = None,
+    out: Path | None = None,
     extra: Sequence[str] = (),
 ):
     """The benchmark's runs of the shipped scenarios (discs at each ``mu_r``, then clumps at mu_r = 0).
@@ -955,8 +956,8 @@ PAPER_SIZES = ("5/8", "8/11")
 def comparison(
     out: Path,
     seeds: int | Sequence[int] = 3,
-    workers: Optional[int] = None,
-    database: Optional[str] = None,
+    workers: int | None = None,
+    database: str | None = None,
     mus: Sequence[float] = PAPER_MU_R,
     sizes: Sequence[str] = PAPER_SIZES,
     overrides: Sequence[str] = (),
@@ -1011,7 +1012,7 @@ def comparison(
     return result
 
 
-def draw_angle_vs_mu_r(rows: Sequence[dict], path, lab: Optional[dict[str, float]] = None) -> Path:
+def draw_angle_vs_mu_r(rows: Sequence[dict], path, lab: dict[str, float] | None = None) -> Path:
     """Figs. 5-6 of the paper: angle vs mu_r for discs per size, beside clumps (mu_r = 0) per size.
 
     ``rows`` hold ``model``, ``size``, ``mu_r``, ``angle_deg`` (one per run); seeds are drawn as dots and
@@ -1099,7 +1100,7 @@ class HollowCylinder(GeometrySpec):
     x_centre: float = Field(0.0, description="axis of the cylinder [m]")
     floor_y: float = Field(0.0, description="height of the floor plate [m]")
     material: str = Field("wall", description="material of the cylinder walls")
-    floor_material: Optional[str] = Field(None, description="material of the floor plate (default: material)")
+    floor_material: str | None = Field(None, description="material of the floor plate (default: material)")
 
     def wall_names(self) -> list[str]:
         return ["left", "right", "floor"]
@@ -1219,7 +1220,7 @@ class Lift(StageSpec):
 
     kind: Literal["lift"] = "lift"
     lift_speed: float = Field(0.03, gt=0, description="speed of the walls [m/s]")
-    height: Optional[float] = Field(None, gt=0, description="distance the walls rise [m]; default: clear the fill")
+    height: float | None = Field(None, gt=0, description="distance the walls rise [m]; default: clear the fill")
     clearance: float = Field(2.0, ge=0, description="default rise: the fill top plus this many largest grains")
     ke_ratio: float = Field(1e-6, gt=0, description="at rest when kinetic energy < ke_ratio x sum(m g d)")
     min_rest_seconds: float = Field(0.2, ge=0, description="run at least this long after the lift [s]")
@@ -1295,7 +1296,7 @@ class ReposeAngle(AnalysisSpec):
     bin_sizes: float = Field(1.0, gt=0, description="bin width in mean grain sizes")
     toe_sizes: float = Field(1.5, gt=0, description="toe height in mean grain sizes")
     min_points: int = Field(4, ge=2, description="fewest surface points per flank")
-    lab_angle_deg: Optional[float] = Field(None, gt=0, lt=90, description="laboratory angle of repose [deg]")
+    lab_angle_deg: float | None = Field(None, gt=0, lt=90, description="laboratory angle of repose [deg]")
     figure: bool = Field(True, description="write figures/pile.png")
 
     def check(self, scenario) -> list[Problem]:
@@ -1438,11 +1439,11 @@ def calibrate(
     path,
     target_angle: float,
     vary: str = "friction",
-    value_range: Optional[tuple[float, float]] = None,
+    value_range: tuple[float, float] | None = None,
     seeds: int | Sequence[int] = 3,
     iterations: int = 4,
     out: Path = Path("calibrations"),
-    workers: Optional[int] = None,
+    workers: int | None = None,
     overrides: Sequence[str] = (),
     progress: bool = False,
 ) -> Calibration:
@@ -1514,7 +1515,7 @@ def calibrate(
     return result
 
 
-def _write_calibration(out: Path, vary: str, target: float, points, result: Optional[Calibration]) -> None:
+def _write_calibration(out: Path, vary: str, target: float, points, result: Calibration | None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -1553,14 +1554,14 @@ def calibrate_command(
         "--vary",
         help="friction (aggregate-aggregate) or rolling_friction (every contact of the particle material).",
     ),
-    range_: Optional[str] = typer.Option(
+    range_: str | None = typer.Option(
         None, "--range", help="Search range LOW,HIGH (default friction 0.1,1.2; rolling_friction 0,1)."
     ),
     seeds: int = typer.Option(3, "--seeds", min=1, help="Seeds per evaluated value."),
     iterations: int = typer.Option(4, "--iterations", min=0, help="Bisection steps after the two ends."),
     set_: list[str] = typer.Option([], "--set", help="Override a key of the scenario: --set particles.gradation=8/11."),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Worker processes (default: the cores)."),
-    out: Optional[Path] = typer.Option(
+    workers: int | None = typer.Option(None, "--workers", min=1, help="Worker processes (default: the cores)."),
+    out: Path | None = typer.Option(
         None, "--out", "-o", help="Folder of the sweeps and the result (default calibrations/<scenario>-<vary>)."
     ),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
@@ -1596,7 +1597,7 @@ def calibrate_command(
     )
 
 
-def demo_stage(out: Path, seed: int = 1, quick: bool = True, database: Optional[str | Path] = None) -> dict[str, Any]:
+def demo_stage(out: Path, seed: int = 1, quick: bool = True, database: str | Path | None = None) -> dict[str, Any]:
     """The demo's repose stage: discs (mu_r 0.5) and clumps (mu_r 0), 5/8 mm, with their pile figures.
 
     ``quick`` runs small piles (8 cm fill for discs, 5 cm for clumps, E = 1 MPa, lift 0.1 m/s: flatter piles than

@@ -25,7 +25,7 @@ import subprocess
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
@@ -69,7 +69,7 @@ class RunRecord:
         table = pq.read_table(f)
         return {c: table.column(c).to_numpy() for c in table.column_names}
 
-    def world(self, stage: Optional[str] = None) -> World:
+    def world(self, stage: str | None = None) -> World:
         """The engine state at the end of a stage (default: the last)."""
         snaps = sorted((self.path / "snapshots").glob("*.snapshot"))
         if stage is not None:
@@ -79,7 +79,7 @@ class RunRecord:
         return World.load(snaps[-1])
 
     @classmethod
-    def load(cls, path: str | Path) -> "RunRecord":
+    def load(cls, path: str | Path) -> RunRecord:
         path = Path(path)
         try:
             manifest = json.loads((path / "manifest.json").read_text())
@@ -88,7 +88,7 @@ class RunRecord:
         return cls(path, manifest)
 
 
-def git_revision() -> Optional[str]:
+def git_revision() -> str | None:
     """The git revision of the package source, when it is a checkout (``+dirty`` with local changes)."""
     here = Path(__file__).resolve().parent
     try:
@@ -156,7 +156,7 @@ def _load_state(folder: Path) -> dict[str, Any]:
     return state
 
 
-def _new_world(scenario: Scenario, threads: Optional[int]) -> World:
+def _new_world(scenario: Scenario, threads: int | None) -> World:
     eng = scenario.engine
     w = World(
         dt=1.0,
@@ -182,11 +182,11 @@ def run_scenario(
     scenario: Scenario,
     out: str | Path = "runs",
     *,
-    threads: Optional[int] = None,
+    threads: int | None = None,
     progress: bool = True,
-    resume: Optional[str | Path] = None,
-    stop_after: Optional[int] = None,
-    record_name: Optional[str] = None,
+    resume: str | Path | None = None,
+    stop_after: int | None = None,
+    record_name: str | None = None,
 ) -> RunRecord:
     """Run ``scenario`` and write its run record under ``out``.
 
@@ -374,7 +374,7 @@ def _write_series(ctx: RunContext, folder: Path) -> dict[str, int]:
     return rows
 
 
-def resume_scenario(partial: str | Path, threads: Optional[int] = None, progress: bool = True) -> RunRecord:
+def resume_scenario(partial: str | Path, threads: int | None = None, progress: bool = True) -> RunRecord:
     """Continue an interrupted run from its ``.partial`` folder."""
     partial = Path(partial)
     if not (partial / PROGRESS).is_file():

@@ -25,8 +25,9 @@ from __future__ import annotations
 import copy
 import re
 import tomllib
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Annotated, Any, Literal, Mapping, Optional, Sequence, Union
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, model_validator
 
@@ -52,19 +53,19 @@ class _Strict(BaseModel):
 class EngineConfig(_Strict):
     """Engine settings; the time step is ``dt``, or ``dt_factor`` x the engine's critical estimate."""
 
-    dt: Optional[float] = Field(None, gt=0, description="time step [s]; default dt_factor x critical")
+    dt: float | None = Field(None, gt=0, description="time step [s]; default dt_factor x critical")
     dt_factor: float = Field(0.2, gt=0, le=1, description="time step as a fraction of the critical estimate")
     gravity: tuple[float, float] = Field((0.0, -9.81), description="gravity [m/s^2]")
     thickness: float = Field(1.0, gt=0, description="out-of-plane thickness of every body [m]")
     threads: int = Field(0, ge=0, le=1024, description="worker threads, 0 = all cores (results do not depend on it)")
-    domain: Optional[tuple[float, float, float, float]] = Field(None, description="xmin, xmax, ymin, ymax [m]")
+    domain: tuple[float, float, float, float] | None = Field(None, description="xmin, xmax, ymin, ymax [m]")
     max_overlap: float = Field(0.5, gt=0, lt=1, description="runaway overlap, fraction of the smaller radius")
     track_energy: bool = Field(True, description="account for dissipated energy (energy balance)")
     sort_every: int = Field(1000, ge=0, description="steps between spatial sorts of the bodies")
 
 
 class MaterialConfig(_Strict):
-    density: Optional[float] = Field(None, gt=0, description="grain density [kg/m^3] (particles only)")
+    density: float | None = Field(None, gt=0, description="grain density [kg/m^3] (particles only)")
 
 
 class ContactConfig(_Strict):
@@ -77,21 +78,21 @@ class ContactConfig(_Strict):
 
     pair: tuple[str, str]
     law: Literal["pfc-linear", "lammps-hooke"]
-    emod: Optional[float] = Field(None, gt=0, description="effective modulus [Pa]")
-    kratio: Optional[float] = Field(None, gt=0, description="kn / ks")
-    kn: Optional[float] = Field(None, gt=0, description="normal stiffness [N/m]")
-    ks: Optional[float] = Field(None, ge=0, description="shear stiffness [N/m]")
-    damping_ratio: Optional[float] = Field(None, ge=0, lt=1, description="normal and shear critical damping ratio")
-    damping_n: Optional[float] = Field(None, ge=0, lt=1, description="normal critical damping ratio")
-    damping_s: Optional[float] = Field(None, ge=0, lt=1, description="shear critical damping ratio")
-    gamma_n: Optional[float] = Field(None, ge=0, description="normal damping rate [1/s]")
-    gamma_t: Optional[float] = Field(None, ge=0, description="shear damping rate [1/s]")
+    emod: float | None = Field(None, gt=0, description="effective modulus [Pa]")
+    kratio: float | None = Field(None, gt=0, description="kn / ks")
+    kn: float | None = Field(None, gt=0, description="normal stiffness [N/m]")
+    ks: float | None = Field(None, ge=0, description="shear stiffness [N/m]")
+    damping_ratio: float | None = Field(None, ge=0, lt=1, description="normal and shear critical damping ratio")
+    damping_n: float | None = Field(None, ge=0, lt=1, description="normal critical damping ratio")
+    damping_s: float | None = Field(None, ge=0, lt=1, description="shear critical damping ratio")
+    gamma_n: float | None = Field(None, ge=0, description="normal damping rate [1/s]")
+    gamma_t: float | None = Field(None, ge=0, description="shear damping rate [1/s]")
     friction: float = Field(0.0, ge=0, description="Coulomb friction coefficient")
     rolling_friction: float = Field(0.0, ge=0, description="rolling resistance coefficient mu_r")
     no_tension: bool = False
 
     @model_validator(mode="after")
-    def _law_keys(self) -> "ContactConfig":
+    def _law_keys(self) -> ContactConfig:
         ratios = [k for k in ("damping_ratio", "damping_n", "damping_s") if getattr(self, k) is not None]
         rates = [k for k in ("gamma_n", "gamma_t") if getattr(self, k) is not None]
         if self.law == "pfc-linear" and rates:
@@ -132,7 +133,7 @@ class ParticlesConfig(_Strict):
 
     kind: Literal["discs", "clumps"] = "discs"
     material: str = "aggregate"
-    gradation: Union[str, GradationTable] = Field("5/8", description="built-in name, CSV path or inline table")
+    gradation: str | GradationTable = Field("5/8", description="built-in name, CSV path or inline table")
     cutoff_mm: float = Field(0.0, ge=0, description="sizes below this are left out (fines, mortar) [mm]")
     area_factor: float = Field(
         1.0,
@@ -142,17 +143,17 @@ class ParticlesConfig(_Strict):
         "for a solid-area target; keep it equal for disc and clump runs (same sizes)",
     )
     database: str = Field("sample", description="'sample' (the built-in generated database) or a path")
-    where: dict[str, Union[str, list[str]]] = Field(default_factory=dict, description="label filters, e.g. source")
+    where: dict[str, str | list[str]] = Field(default_factory=dict, description="label filters, e.g. source")
     method: Literal["bubblepack", "edt"] = "bubblepack"
     class_match: bool = Field(True, description="draw each size's template from the size class containing it")
 
 
 class RecorderConfig(_Strict):
-    every: Optional[int] = Field(None, gt=0, description="record every this many steps")
-    period: Optional[float] = Field(None, gt=0, description="record every this much simulation time [s]")
+    every: int | None = Field(None, gt=0, description="record every this many steps")
+    period: float | None = Field(None, gt=0, description="record every this much simulation time [s]")
 
     @model_validator(mode="after")
-    def _one(self) -> "RecorderConfig":
+    def _one(self) -> RecorderConfig:
         if self.every is not None and self.period is not None:
             raise ValueError("give every (steps) or period (seconds), not both")
         return self
@@ -164,14 +165,14 @@ class RecorderConfig(_Strict):
 
 
 class RecordersConfig(_Strict):
-    walls: Optional[RecorderConfig] = Field(default_factory=lambda: RecorderConfig(period=1e-3))
-    energy: Optional[RecorderConfig] = Field(default_factory=lambda: RecorderConfig(period=1e-3))
-    contacts: Optional[RecorderConfig] = Field(default_factory=lambda: RecorderConfig(period=1e-2))
-    bodies: Optional[RecorderConfig] = None
+    walls: RecorderConfig | None = Field(default_factory=lambda: RecorderConfig(period=1e-3))
+    energy: RecorderConfig | None = Field(default_factory=lambda: RecorderConfig(period=1e-3))
+    contacts: RecorderConfig | None = Field(default_factory=lambda: RecorderConfig(period=1e-2))
+    bodies: RecorderConfig | None = None
 
 
 class OutputsConfig(_Strict):
-    frames_period: Optional[float] = Field(
+    frames_period: float | None = Field(
         None, gt=0, description="ParaView frame every this much time [s]; default: one per stage end"
     )
     frames: bool = Field(True, description="write ParaView frames (VTU + .pvd)")
@@ -189,13 +190,13 @@ class Scenario(_Strict):
     engine: EngineConfig = Field(default_factory=EngineConfig)
     materials: dict[str, MaterialConfig] = Field(default_factory=lambda: {"aggregate": MaterialConfig(density=2650.0)})
     contacts: list[ContactConfig] = Field(default_factory=list)
-    particles: Optional[ParticlesConfig] = None
+    particles: ParticlesConfig | None = None
     geometry: list[GeometrySpec] = Field(default_factory=list)
     stages: list[StageSpec] = Field(min_length=1)
     recorders: RecordersConfig = Field(default_factory=RecordersConfig)
     outputs: OutputsConfig = Field(default_factory=OutputsConfig)
     analyses: list[AnalysisSpec] = Field(default_factory=list)
-    scaling: dict[str, Union[str, float, int]] = Field(
+    scaling: dict[str, str | float | int] = Field(
         default_factory=dict, description="what is scaled against the physical values, and why"
     )
     #: Folder the file was read from: relative paths (database, gradation CSV) are resolved against it.
@@ -239,7 +240,7 @@ def _scenario_model() -> type[Scenario]:
         fields: dict[str, Any] = {}
         for family, kinds in families.items():
             classes = tuple(kinds.values())
-            item = classes[0] if len(classes) == 1 else Annotated[Union[classes], Field(discriminator="kind")]
+            item = classes[0] if len(classes) == 1 else Annotated[classes, Field(discriminator="kind")]
             default = Field(min_length=1) if family == "stages" else Field(default_factory=list)
             fields[family] = (list[item], default)
         _MODEL_CACHE[key] = create_model("Scenario", __base__=Scenario, **fields)
@@ -482,7 +483,7 @@ def preflight(scenario: Scenario, source: str = "<scenario>") -> list[str]:
     for k, c in enumerate(scenario.contacts):
         for m in c.pair:
             if m not in scenario.materials and not any(getattr(g, "material", None) == m for g in scenario.geometry):
-                add(f"contacts[{k}].pair", [Problem("", m, f"a material named in [materials] or by a wall")])
+                add(f"contacts[{k}].pair", [Problem("", m, "a material named in [materials] or by a wall")])
     particles = scenario.particles
     needs_particles = any(getattr(s, "kind", "") == "fill" for s in scenario.stages)
     if needs_particles and particles is None:

@@ -55,9 +55,10 @@ import shutil
 import time
 import traceback
 import uuid
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Optional, Sequence, Union
+from typing import Any
 
 import typer
 
@@ -108,7 +109,7 @@ class SweepRecord:
         return [p for p in self.points if p["status"] == "failed"]
 
     @classmethod
-    def load(cls, path: str | Path) -> "SweepRecord":
+    def load(cls, path: str | Path) -> SweepRecord:
         """Read a sweep folder written by :func:`sweep`."""
         import pyarrow.parquet as pq
 
@@ -252,7 +253,7 @@ def _base(scenario_or_path: Any, overrides: Sequence[str]) -> tuple[dict[str, An
 def expand_grid(
     scenario_or_path: Any,
     vary: Mapping[str, Sequence[Any]],
-    seeds: Union[int, Sequence[int]],
+    seeds: int | Sequence[int],
     overrides: Sequence[str] = (),
 ) -> tuple[Any, list[_Point], dict[str, list[str]]]:
     """Every point of a sweep, each validated (all problems of all points in one :class:`ScenarioError`).
@@ -397,8 +398,10 @@ def run_point(data: dict[str, Any], out: str, record_name: str, threads: int) ->
 
 def _warm_worker() -> None:
     """Import the runner and the scenario plug-ins in a worker before its first point."""
-    from pavedem.scenarios import load_plugins
-    from pavedem.scenarios import runner  # noqa: F401
+    from pavedem.scenarios import (
+        load_plugins,
+        runner,  # noqa: F401
+    )
 
     load_plugins()
 
@@ -423,7 +426,7 @@ def complete_records(points_dir: Path) -> dict[str, Path]:
 # ------------------------------------------------------------------------------------------ the table
 
 
-def _figures_of(manifest: Optional[Mapping[str, Any]]) -> dict[str, Any]:
+def _figures_of(manifest: Mapping[str, Any] | None) -> dict[str, Any]:
     """A run's figures, flat: the run's by name, each stage's as ``<stage>.<figure>``."""
     if not manifest:
         return {}
@@ -501,7 +504,7 @@ _BOOKKEEPING = {"bodies", "elements", "steps", "t_end_s", "dt_s", "critical_dt_s
 
 def plot_summary(
     summary: list[dict[str, Any]], keys: list[str], figures: list[str], path: Path, title: str = ""
-) -> Optional[Path]:
+) -> Path | None:
     """The sweep's figure: each run figure's mean +- standard deviation over the seeds against the first
     varied key (numeric values on a numeric axis), one line per combination of the other keys.
 
@@ -558,7 +561,7 @@ def plot_summary(
 # ------------------------------------------------------------------------------------------ the sweep
 
 
-def _client(scheduler: Optional[str], workers: Optional[int]):
+def _client(scheduler: str | None, workers: int | None):
     """A Dask client and the cluster it owns (``None`` for an external scheduler)."""
     try:
         from distributed import Client, LocalCluster
@@ -574,10 +577,10 @@ def _client(scheduler: Optional[str], workers: Optional[int]):
 def sweep(
     scenario_or_path: Any,
     vary: Mapping[str, Sequence[Any]],
-    seeds: Union[int, Sequence[int]],
+    seeds: int | Sequence[int],
     out: str | Path,
-    scheduler: Optional[str] = None,
-    workers: Optional[int] = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
     threads_per_worker: int = 1,
     progress: bool = True,
     overrides: Sequence[str] = (),
@@ -803,14 +806,14 @@ def sweep_command(
         "1", "--seeds", help="Number of seeds from the scenario's seed on (3), or the seeds (1,2,5)."
     ),
     set_: list[str] = typer.Option([], "--set", help="Override a key of the base scenario: --set stages[0].count=300."),
-    scheduler: Optional[str] = typer.Option(
+    scheduler: str | None = typer.Option(
         None, "--scheduler", help="Address of a running Dask scheduler (tcp://host:8786); default: a local cluster."
     ),
-    workers: Optional[int] = typer.Option(
+    workers: int | None = typer.Option(
         None, "--workers", min=1, help="Worker processes of the local cluster (default: the number of cores)."
     ),
     threads: int = typer.Option(1, "--threads", min=1, help="Engine threads of each run."),
-    out: Optional[Path] = typer.Option(
+    out: Path | None = typer.Option(
         None,
         "--out",
         "-o",
@@ -833,7 +836,7 @@ def sweep_command(
 
     text = seeds.strip()
     try:
-        seed_arg: Union[int, list[int]] = [int(s) for s in text.split(",")] if "," in text else int(text)
+        seed_arg: int | list[int] = [int(s) for s in text.split(",")] if "," in text else int(text)
     except ValueError:
         raise BadInputError(f"--seeds {seeds!r}: expected a number of seeds (3) or a list of seeds (1,2,5)") from None
     try:
