@@ -13,8 +13,18 @@ use pyo3::types::PyBytes;
 
 mod imaging;
 
-create_exception!(_core, SimulationError, PyRuntimeError, "A run stopped: instability, runaway overlap or escape.");
-create_exception!(_core, SnapshotError, PyValueError, "A snapshot could not be read.");
+create_exception!(
+    _core,
+    SimulationError,
+    PyRuntimeError,
+    "A run stopped: instability, runaway overlap or escape."
+);
+create_exception!(
+    _core,
+    SnapshotError,
+    PyValueError,
+    "A snapshot could not be read."
+);
 
 fn err(e: DemError) -> PyErr {
     match e {
@@ -50,15 +60,17 @@ fn timefn(spec: Vec<TermSpec>) -> PyResult<TimeFn> {
     for (kind, a, b) in spec {
         terms.push(match (kind.as_str(), a.len()) {
             ("constant", 1) => Term::Constant(a[0]),
-            ("sine", 3) => Term::Sine { amplitude: a[0], freq_hz: a[1], phase: a[2] },
+            ("sine", 3) => Term::Sine {
+                amplitude: a[0],
+                freq_hz: a[1],
+                phase: a[2],
+            },
             ("piecewise", _) => Term::PiecewiseLinear { t: a, v: b },
-            _ => {
-                return Err(PyValueError::new_err(format!(
-                    "unknown time-function term {kind:?} with {} parameters: use ('constant', [c]), \
+            _ => return Err(PyValueError::new_err(format!(
+                "unknown time-function term {kind:?} with {} parameters: use ('constant', [c]), \
                      ('sine', [amplitude, freq_hz, phase]) or ('piecewise', times, values)",
-                    a.len()
-                )))
-            }
+                a.len()
+            ))),
         });
     }
     Ok(TimeFn { terms })
@@ -68,11 +80,21 @@ fn motion(kind: &str, fns: Vec<Vec<TermSpec>>, params: Vec<f64>) -> PyResult<Mot
     let mut it = fns.into_iter();
     let mut next = || -> PyResult<TimeFn> { timefn(it.next().unwrap_or_default()) };
     Ok(match kind {
-        "velocity" => Motion::Velocity { vx: next()?, vy: next()?, omega: next()? },
-        "position" => Motion::Position { x: next()?, y: next()?, angle: next()? },
+        "velocity" => Motion::Velocity {
+            vx: next()?,
+            vy: next()?,
+            omega: next()?,
+        },
+        "position" => Motion::Position {
+            x: next()?,
+            y: next()?,
+            angle: next()?,
+        },
         "servo" => {
             if params.len() != 5 {
-                return Err(PyValueError::new_err("servo needs [axis_x, axis_y, target_N, gain, max_speed]"));
+                return Err(PyValueError::new_err(
+                    "servo needs [axis_x, axis_y, target_N, gain, max_speed]",
+                ));
             }
             Motion::Servo {
                 axis: [params[0], params[1]],
@@ -83,20 +105,28 @@ fn motion(kind: &str, fns: Vec<Vec<TermSpec>>, params: Vec<f64>) -> PyResult<Mot
                 base_vy: next()?,
             }
         }
-        _ => return Err(PyValueError::new_err(format!("unknown wall motion {kind:?}: velocity, position or servo"))),
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "unknown wall motion {kind:?}: velocity, position or servo"
+            )))
+        }
     })
 }
 
 fn same_len(name: &str, n: usize, arrays: &[usize]) -> PyResult<()> {
     if arrays.iter().any(|&l| l != n) {
-        return Err(PyValueError::new_err(format!("{name}: arrays of different lengths {arrays:?}")));
+        return Err(PyValueError::new_err(format!(
+            "{name}: arrays of different lengths {arrays:?}"
+        )));
     }
     Ok(())
 }
 
 fn table<'py>(py: Python<'py>, data: Vec<f64>, cols: usize) -> PyResult<Bound<'py, PyAny>> {
     let rows = if cols == 0 { 0 } else { data.len() / cols };
-    Ok(PyArray1::from_vec(py, data).reshape([rows, cols])?.into_any())
+    Ok(PyArray1::from_vec(py, data)
+        .reshape([rows, cols])?
+        .into_any())
 }
 
 #[pyclass(module = "pavedem._core")]
@@ -134,7 +164,9 @@ impl World {
                 threads,
                 sort_every,
             };
-            Ok(World { inner: dem2d::World::new(settings).map_err(err)? })
+            Ok(World {
+                inner: dem2d::World::new(settings).map_err(err)?,
+            })
         })
     }
 
@@ -148,7 +180,11 @@ impl World {
                     s.gravity = [g.0, g.1];
                 }
                 "skin" => s.skin = value.extract()?,
-                "domain" => s.domain = value.extract::<Option<(f64, f64, f64, f64)>>()?.map(|d| [d.0, d.1, d.2, d.3]),
+                "domain" => {
+                    s.domain = value
+                        .extract::<Option<(f64, f64, f64, f64)>>()?
+                        .map(|d| [d.0, d.1, d.2, d.3])
+                }
                 "max_overlap" => s.max_overlap = value.extract()?,
                 "track_energy" => s.track_energy = value.extract()?,
                 "record_walls_every" => s.record_walls_every = value.extract()?,
@@ -161,9 +197,7 @@ impl World {
     }
 
     fn material(&mut self, name: &str) -> PyResult<usize> {
-        guard(|| {
-            Ok(self.inner.material(name))
-        })
+        guard(|| Ok(self.inner.material(name)))
     }
 
     fn material_names(&self) -> Vec<String> {
@@ -190,22 +224,57 @@ impl World {
         guard(|| {
             let stiffness = match stiffness {
                 "direct" => Stiffness::Direct { kn: k1, ks: k2 },
-                "deformability" => Stiffness::Deformability { emod: k1, kratio: k2 },
-                _ => return Err(PyValueError::new_err(format!("stiffness {stiffness:?}: use 'direct' or 'deformability'"))),
+                "deformability" => Stiffness::Deformability {
+                    emod: k1,
+                    kratio: k2,
+                },
+                _ => {
+                    return Err(PyValueError::new_err(format!(
+                        "stiffness {stiffness:?}: use 'direct' or 'deformability'"
+                    )))
+                }
             };
             let damping = match damping {
-                "critical" => Damping::Critical { beta_n: d1, beta_s: d2 },
-                "mass" => Damping::MassProportional { gamma_n: d1, gamma_t: d2 },
-                _ => return Err(PyValueError::new_err(format!("damping {damping:?}: use 'critical' or 'mass'"))),
+                "critical" => Damping::Critical {
+                    beta_n: d1,
+                    beta_s: d2,
+                },
+                "mass" => Damping::MassProportional {
+                    gamma_n: d1,
+                    gamma_t: d2,
+                },
+                _ => {
+                    return Err(PyValueError::new_err(format!(
+                        "damping {damping:?}: use 'critical' or 'mass'"
+                    )))
+                }
             };
             self.inner
-                .set_contact(a, b, ContactModel { stiffness, damping, friction, rolling_friction, no_tension, slip_cut })
+                .set_contact(
+                    a,
+                    b,
+                    ContactModel {
+                        stiffness,
+                        damping,
+                        friction,
+                        rolling_friction,
+                        no_tension,
+                        slip_cut,
+                    },
+                )
                 .map_err(err)
         })
     }
 
     /// Returns the id of the first disc added.
-    fn add_discs(&mut self, x: PyReadonlyArray1<f64>, y: PyReadonlyArray1<f64>, r: PyReadonlyArray1<f64>, density: f64, material: usize) -> PyResult<usize> {
+    fn add_discs(
+        &mut self,
+        x: PyReadonlyArray1<f64>,
+        y: PyReadonlyArray1<f64>,
+        r: PyReadonlyArray1<f64>,
+        density: f64,
+        material: usize,
+    ) -> PyResult<usize> {
         guard(|| {
             let (x, y, r) = (x.as_slice()?, y.as_slice()?, r.as_slice()?);
             same_len("add_discs", x.len(), &[y.len(), r.len()])?;
@@ -215,14 +284,28 @@ impl World {
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn add_clump(&mut self, x: f64, y: f64, theta: f64, pebbles: PyReadonlyArray2<f64>, mass: f64, inertia: f64, material: usize) -> PyResult<usize> {
+    fn add_clump(
+        &mut self,
+        x: f64,
+        y: f64,
+        theta: f64,
+        pebbles: PyReadonlyArray2<f64>,
+        mass: f64,
+        inertia: f64,
+        material: usize,
+    ) -> PyResult<usize> {
         guard(|| {
             let p = pebbles.as_array();
             if p.ncols() != 3 {
-                return Err(PyValueError::new_err("pebbles must be an (P, 3) array of x, y, r in the body frame [m]"));
+                return Err(PyValueError::new_err(
+                    "pebbles must be an (P, 3) array of x, y, r in the body frame [m]",
+                ));
             }
-            let peb: Vec<(f64, f64, f64)> = p.rows().into_iter().map(|r| (r[0], r[1], r[2])).collect();
-            self.inner.add_clump(x, y, theta, &peb, mass, inertia, material).map_err(err)
+            let peb: Vec<(f64, f64, f64)> =
+                p.rows().into_iter().map(|r| (r[0], r[1], r[2])).collect();
+            self.inner
+                .add_clump(x, y, theta, &peb, mass, inertia, material)
+                .map_err(err)
         })
     }
 
@@ -241,48 +324,93 @@ impl World {
         guard(|| {
             let v = vertices.as_array();
             if v.ncols() != 2 {
-                return Err(PyValueError::new_err("wall vertices must be a (K, 2) array [m]"));
+                return Err(PyValueError::new_err(
+                    "wall vertices must be a (K, 2) array [m]",
+                ));
             }
             let verts: Vec<[f64; 2]> = v.rows().into_iter().map(|r| [r[0], r[1]]).collect();
             let m = motion(kind, fns, params)?;
-            self.inner.add_wall(verts, closed, pivot.map(|p| [p.0, p.1]), material, m).map_err(err)
+            self.inner
+                .add_wall(verts, closed, pivot.map(|p| [p.0, p.1]), material, m)
+                .map_err(err)
         })
     }
 
     #[pyo3(signature = (wall, kind, fns, params=vec![]))]
-    fn set_wall_motion(&mut self, wall: usize, kind: &str, fns: Vec<Vec<TermSpec>>, params: Vec<f64>) -> PyResult<()> {
+    fn set_wall_motion(
+        &mut self,
+        wall: usize,
+        kind: &str,
+        fns: Vec<Vec<TermSpec>>,
+        params: Vec<f64>,
+    ) -> PyResult<()> {
         guard(|| {
             let m = motion(kind, fns, params)?;
             self.inner.set_wall_motion(wall, m).map_err(err)
         })
     }
 
-    fn set_fixity(&mut self, ids: PyReadonlyArray1<i64>, flags: u8, vx: f64, vy: f64, w: f64) -> PyResult<()> {
+    fn set_fixity(
+        &mut self,
+        ids: PyReadonlyArray1<i64>,
+        flags: u8,
+        vx: f64,
+        vy: f64,
+        w: f64,
+    ) -> PyResult<()> {
         guard(|| {
             for &b in ids.as_slice()? {
-                self.inner.set_fixity(b as usize, flags, vx, vy, w).map_err(err)?;
+                self.inner
+                    .set_fixity(b as usize, flags, vx, vy, w)
+                    .map_err(err)?;
             }
             Ok(())
         })
     }
 
-    fn set_velocities(&mut self, ids: PyReadonlyArray1<i64>, vx: PyReadonlyArray1<f64>, vy: PyReadonlyArray1<f64>, w: PyReadonlyArray1<f64>) -> PyResult<()> {
+    fn set_velocities(
+        &mut self,
+        ids: PyReadonlyArray1<i64>,
+        vx: PyReadonlyArray1<f64>,
+        vy: PyReadonlyArray1<f64>,
+        w: PyReadonlyArray1<f64>,
+    ) -> PyResult<()> {
         guard(|| {
-            let (ids, vx, vy, w) = (ids.as_slice()?, vx.as_slice()?, vy.as_slice()?, w.as_slice()?);
+            let (ids, vx, vy, w) = (
+                ids.as_slice()?,
+                vx.as_slice()?,
+                vy.as_slice()?,
+                w.as_slice()?,
+            );
             same_len("set_velocities", ids.len(), &[vx.len(), vy.len(), w.len()])?;
             for i in 0..ids.len() {
-                self.inner.set_velocity(ids[i] as usize, vx[i], vy[i], w[i]).map_err(err)?;
+                self.inner
+                    .set_velocity(ids[i] as usize, vx[i], vy[i], w[i])
+                    .map_err(err)?;
             }
             Ok(())
         })
     }
 
-    fn set_poses(&mut self, ids: PyReadonlyArray1<i64>, x: PyReadonlyArray1<f64>, y: PyReadonlyArray1<f64>, theta: PyReadonlyArray1<f64>) -> PyResult<()> {
+    fn set_poses(
+        &mut self,
+        ids: PyReadonlyArray1<i64>,
+        x: PyReadonlyArray1<f64>,
+        y: PyReadonlyArray1<f64>,
+        theta: PyReadonlyArray1<f64>,
+    ) -> PyResult<()> {
         guard(|| {
-            let (ids, x, y, t) = (ids.as_slice()?, x.as_slice()?, y.as_slice()?, theta.as_slice()?);
+            let (ids, x, y, t) = (
+                ids.as_slice()?,
+                x.as_slice()?,
+                y.as_slice()?,
+                theta.as_slice()?,
+            );
             same_len("set_poses", ids.len(), &[x.len(), y.len(), t.len()])?;
             for i in 0..ids.len() {
-                self.inner.set_pose(ids[i] as usize, x[i], y[i], t[i]).map_err(err)?;
+                self.inner
+                    .set_pose(ids[i] as usize, x[i], y[i], t[i])
+                    .map_err(err)?;
             }
             Ok(())
         })
@@ -291,16 +419,16 @@ impl World {
     fn set_local_damping(&mut self, ids: PyReadonlyArray1<i64>, alpha: f64) -> PyResult<()> {
         guard(|| {
             for &b in ids.as_slice()? {
-                self.inner.set_local_damping(b as usize, alpha).map_err(err)?;
+                self.inner
+                    .set_local_damping(b as usize, alpha)
+                    .map_err(err)?;
             }
             Ok(())
         })
     }
 
     fn prepare(&mut self) -> PyResult<()> {
-        guard(|| {
-            self.inner.prepare().map_err(err)
-        })
+        guard(|| self.inner.prepare().map_err(err))
     }
 
     fn run(&mut self, py: Python<'_>, steps: u64) -> PyResult<()> {
@@ -311,9 +439,7 @@ impl World {
     }
 
     fn critical_dt(&mut self) -> PyResult<(f64, usize)> {
-        guard(|| {
-            self.inner.critical_dt().map_err(err)
-        })
+        guard(|| self.inner.critical_dt().map_err(err))
     }
 
     #[getter]
@@ -355,43 +481,79 @@ impl World {
     fn poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         guard(|| {
             let w = &self.inner;
-            table(py, (0..w.n_bodies()).map(|id| w.body(id)).flat_map(|s| [s.x, s.y, s.theta]).collect(), 3)
+            table(
+                py,
+                (0..w.n_bodies())
+                    .map(|id| w.body(id))
+                    .flat_map(|s| [s.x, s.y, s.theta])
+                    .collect(),
+                3,
+            )
         })
     }
     /// (N, 3): vx, vy, omega [m/s, rad/s].
     fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         guard(|| {
             let w = &self.inner;
-            table(py, (0..w.n_bodies()).map(|id| w.body(id)).flat_map(|s| [s.vx, s.vy, s.w]).collect(), 3)
+            table(
+                py,
+                (0..w.n_bodies())
+                    .map(|id| w.body(id))
+                    .flat_map(|s| [s.vx, s.vy, s.w])
+                    .collect(),
+                3,
+            )
         })
     }
     /// (N, 3): fx, fy, moment of the last evaluation [N, N m].
     fn forces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         guard(|| {
             let w = &self.inner;
-            table(py, (0..w.n_bodies()).map(|id| w.body(id)).flat_map(|s| [s.fx, s.fy, s.torque]).collect(), 3)
+            table(
+                py,
+                (0..w.n_bodies())
+                    .map(|id| w.body(id))
+                    .flat_map(|s| [s.fx, s.fy, s.torque])
+                    .collect(),
+                3,
+            )
         })
     }
     /// (N, 2): mass [kg], polar inertia [kg m^2].
     fn mass_properties<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         guard(|| {
             let w = &self.inner;
-            table(py, (0..w.n_bodies()).flat_map(|id| [w.mass(id), w.inertia(id)]).collect(), 2)
+            table(
+                py,
+                (0..w.n_bodies())
+                    .flat_map(|id| [w.mass(id), w.inertia(id)])
+                    .collect(),
+                2,
+            )
         })
     }
     /// (N,) material index of each body.
     fn body_materials<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i64>>> {
         guard(|| {
             let w = &self.inner;
-            Ok(PyArray1::from_vec(py, (0..w.n_bodies()).map(|id| w.body_material(id) as i64).collect()))
+            Ok(PyArray1::from_vec(
+                py,
+                (0..w.n_bodies())
+                    .map(|id| w.body_material(id) as i64)
+                    .collect(),
+            ))
         })
     }
     /// (E, 4): element x, y, r, body id, grouped by body in id order.
     fn elements<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         guard(|| {
             let w = &self.inner;
-            let d: Vec<f64> =
-                (0..w.n_bodies()).flat_map(|id| w.elements(id).flat_map(move |(x, y, r)| [x, y, r, id as f64])).collect();
+            let d: Vec<f64> = (0..w.n_bodies())
+                .flat_map(|id| {
+                    w.elements(id)
+                        .flat_map(move |(x, y, r)| [x, y, r, id as f64])
+                })
+                .collect();
             table(py, d, 4)
         })
     }
@@ -402,14 +564,23 @@ impl World {
                 .inner
                 .walls()
                 .iter()
-                .flat_map(|w| [w.force[0], w.force[1], w.moment, w.power, w.work, w.disp[0], w.disp[1], w.angle, w.vel[0], w.vel[1], w.omega])
+                .flat_map(|w| {
+                    [
+                        w.force[0], w.force[1], w.moment, w.power, w.work, w.disp[0], w.disp[1],
+                        w.angle, w.vel[0], w.vel[1], w.omega,
+                    ]
+                })
                 .collect();
             table(py, d, 11)
         })
     }
     fn wall_vertices<'py>(&self, py: Python<'py>, wall: usize) -> PyResult<Bound<'py, PyAny>> {
         guard(|| {
-            let w = self.inner.walls().get(wall).ok_or_else(|| PyValueError::new_err(format!("no wall {wall}")))?;
+            let w = self
+                .inner
+                .walls()
+                .get(wall)
+                .ok_or_else(|| PyValueError::new_err(format!("no wall {wall}")))?;
             let mut v: Vec<f64> = (0..w.vertices0.len()).flat_map(|k| w.vertex(k)).collect();
             if w.closed {
                 v.extend_from_slice(&w.vertex(0));
@@ -419,7 +590,12 @@ impl World {
     }
     /// Add a step-periodic recorder ("walls", "energy", "contacts" or "bodies"); returns its id.
     #[pyo3(signature = (kind, every, ids=None))]
-    fn add_recorder(&mut self, kind: &str, every: u64, ids: Option<PyReadonlyArray1<i64>>) -> PyResult<usize> {
+    fn add_recorder(
+        &mut self,
+        kind: &str,
+        every: u64,
+        ids: Option<PyReadonlyArray1<i64>>,
+    ) -> PyResult<usize> {
         guard(|| {
             let kind = RecorderKind::parse(kind).map_err(err)?;
             let ids: Option<Vec<usize>> = match &ids {
@@ -427,33 +603,48 @@ impl World {
                 Some(a) => Some(
                     a.as_slice()?
                         .iter()
-                        .map(|&i| usize::try_from(i).map_err(|_| PyValueError::new_err(format!("recorder body id {i}: expected an id >= 0"))))
+                        .map(|&i| {
+                            usize::try_from(i).map_err(|_| {
+                                PyValueError::new_err(format!(
+                                    "recorder body id {i}: expected an id >= 0"
+                                ))
+                            })
+                        })
                         .collect::<PyResult<_>>()?,
                 ),
             };
-            self.inner.add_recorder(kind, every, ids.as_deref()).map_err(err)
+            self.inner
+                .add_recorder(kind, every, ids.as_deref())
+                .map_err(err)
         })
     }
     /// Column names and the (R, C) table of a recorder.
-    fn recorder_table<'py>(&self, py: Python<'py>, rid: usize) -> PyResult<(Vec<&'static str>, Bound<'py, PyAny>)> {
+    fn recorder_table<'py>(
+        &self,
+        py: Python<'py>,
+        rid: usize,
+    ) -> PyResult<(Vec<&'static str>, Bound<'py, PyAny>)> {
         guard(|| {
             let r = self.inner.recorder(rid).map_err(err)?;
-            Ok((r.columns().to_vec(), table(py, r.data().to_vec(), r.columns().len())?))
+            Ok((
+                r.columns().to_vec(),
+                table(py, r.data().to_vec(), r.columns().len())?,
+            ))
         })
     }
     /// (id, kind, every) of every recorder.
     fn recorders(&self) -> Vec<(usize, &'static str, u64)> {
-        self.inner.recorders().iter().map(|(i, r)| (i, r.kind.name(), r.every)).collect()
+        self.inner
+            .recorders()
+            .iter()
+            .map(|(i, r)| (i, r.kind.name(), r.every))
+            .collect()
     }
     fn clear_recorder(&mut self, rid: usize) -> PyResult<()> {
-        guard(|| {
-            self.inner.clear_recorder(rid).map_err(err)
-        })
+        guard(|| self.inner.clear_recorder(rid).map_err(err))
     }
     fn remove_recorder(&mut self, rid: usize) -> PyResult<()> {
-        guard(|| {
-            self.inner.remove_recorder(rid).map_err(err)
-        })
+        guard(|| self.inner.remove_recorder(rid).map_err(err))
     }
     /// Id of the walls recorder behind record_walls_every, if that setting was ever on.
     fn wall_history_recorder(&self) -> Option<usize> {
@@ -461,24 +652,16 @@ impl World {
     }
 
     fn kinetic_energy(&self) -> PyResult<(f64, f64)> {
-        guard(|| {
-            Ok(self.inner.kinetic_energy())
-        })
+        guard(|| Ok(self.inner.kinetic_energy()))
     }
     fn potential_energy(&self) -> PyResult<f64> {
-        guard(|| {
-            Ok(self.inner.potential_energy())
-        })
+        guard(|| Ok(self.inner.potential_energy()))
     }
     fn elastic_energy(&self) -> PyResult<f64> {
-        guard(|| {
-            Ok(self.inner.elastic_energy())
-        })
+        guard(|| Ok(self.inner.elastic_energy()))
     }
     fn wall_work(&self) -> PyResult<f64> {
-        guard(|| {
-            Ok(self.inner.wall_work())
-        })
+        guard(|| Ok(self.inner.wall_work()))
     }
     /// (dashpot, friction, rolling, local damping) dissipated so far [J].
     fn dissipated(&self) -> (f64, f64, f64, f64) {
@@ -486,20 +669,20 @@ impl World {
         (e.dashpot, e.friction, e.rolling, e.local_damping)
     }
     fn coordination_number(&self) -> PyResult<f64> {
-        guard(|| {
-            Ok(self.inner.coordination_number())
-        })
+        guard(|| Ok(self.inner.coordination_number()))
     }
     fn contact_counts(&self) -> PyResult<(usize, usize)> {
-        guard(|| {
-            Ok(self.inner.contact_counts())
-        })
+        guard(|| Ok(self.inner.contact_counts()))
     }
     /// (C, 6): body i, body j, contact x, y, force on i fx, fy.
     fn contact_list<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         guard(|| {
-            let d: Vec<f64> =
-                self.inner.contact_list().into_iter().flat_map(|c| [c.0 as f64, c.1 as f64, c.2, c.3, c.4, c.5]).collect();
+            let d: Vec<f64> = self
+                .inner
+                .contact_list()
+                .into_iter()
+                .flat_map(|c| [c.0 as f64, c.1 as f64, c.2, c.3, c.4, c.5])
+                .collect();
             table(py, d, 6)
         })
     }
@@ -516,15 +699,15 @@ impl World {
     }
 
     fn snapshot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
-        guard(|| {
-            Ok(PyBytes::new(py, &self.inner.snapshot()))
-        })
+        guard(|| Ok(PyBytes::new(py, &self.inner.snapshot())))
     }
 
     #[staticmethod]
     fn from_snapshot(data: &[u8]) -> PyResult<Self> {
         guard(|| {
-            Ok(World { inner: dem2d::World::from_snapshot(data).map_err(err)? })
+            Ok(World {
+                inner: dem2d::World::from_snapshot(data).map_err(err)?,
+            })
         })
     }
 }
@@ -542,12 +725,25 @@ fn place_discs<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     guard(|| {
         let obs: Vec<(f64, f64, f64)> = match &obstacles {
-            Some(o) => o.as_array().rows().into_iter().map(|r| (r[0], r[1], r[2])).collect(),
+            Some(o) => o
+                .as_array()
+                .rows()
+                .into_iter()
+                .map(|r| (r[0], r[1], r[2]))
+                .collect(),
             None => vec![],
         };
         let r = radii.as_slice()?.to_vec();
         let out = py
-            .allow_threads(|| dem2d::generate::place_discs(&r, [region.0, region.1, region.2, region.3], &obs, seed, max_attempts))
+            .allow_threads(|| {
+                dem2d::generate::place_discs(
+                    &r,
+                    [region.0, region.1, region.2, region.3],
+                    &obs,
+                    seed,
+                    max_attempts,
+                )
+            })
             .map_err(err)?;
         table(py, out.into_iter().flat_map(|p| [p.0, p.1]).collect(), 2)
     })

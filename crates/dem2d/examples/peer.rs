@@ -12,9 +12,24 @@ fn main() {
         eprintln!("usage: peer DATA_DIR settle|dense N THREADS [STEPS]");
         std::process::exit(2);
     }
-    let (dir, scenario, n, threads) = (&a[1], a[2].as_str(), a[3].parse::<usize>().unwrap(), a[4].parse::<usize>().unwrap());
-    let steps: u64 = a.get(5).map(|s| s.parse().unwrap()).unwrap_or(if scenario == "settle" { 20_000 } else { 10_000 });
-    let file = format!("{dir}/{}_{n}.data", if scenario == "settle" { "settle" } else { "bed" });
+    let (dir, scenario, n, threads) = (
+        &a[1],
+        a[2].as_str(),
+        a[3].parse::<usize>().unwrap(),
+        a[4].parse::<usize>().unwrap(),
+    );
+    let steps: u64 = a
+        .get(5)
+        .map(|s| s.parse().unwrap())
+        .unwrap_or(if scenario == "settle" { 20_000 } else { 10_000 });
+    let file = format!(
+        "{dir}/{}_{n}.data",
+        if scenario == "settle" {
+            "settle"
+        } else {
+            "bed"
+        }
+    );
     let text = std::fs::read_to_string(&file).expect("data file");
     let mut width = 0.0;
     let mut atoms: Vec<(u64, f64, f64, f64)> = vec![];
@@ -30,15 +45,29 @@ fn main() {
         } else if p[0].chars().next().unwrap().is_alphabetic() {
             in_atoms = p[0] == "Atoms";
         } else if in_atoms {
-            atoms.push((p[0].parse().unwrap(), p[2].parse::<f64>().unwrap() / 2.0, p[4].parse().unwrap(), p[5].parse().unwrap()));
+            atoms.push((
+                p[0].parse().unwrap(),
+                p[2].parse::<f64>().unwrap() / 2.0,
+                p[4].parse().unwrap(),
+                p[5].parse().unwrap(),
+            ));
         }
     }
     atoms.sort_by_key(|t| t.0);
-    let mut w = World::new(Settings { dt: 1.5e-5, threads, skin: Some(5e-4), ..Default::default() }).unwrap();
+    let mut w = World::new(Settings {
+        dt: 1.5e-5,
+        threads,
+        skin: Some(5e-4),
+        ..Default::default()
+    })
+    .unwrap();
     let m = w.material("disc");
     let law = ContactModel {
         stiffness: Stiffness::Direct { kn: 1e6, ks: 5e5 },
-        damping: Damping::MassProportional { gamma_n: 4450.0, gamma_t: 0.0 },
+        damping: Damping::MassProportional {
+            gamma_n: 4450.0,
+            gamma_t: 0.0,
+        },
         friction: 0.7,
         rolling_friction: 0.0,
         no_tension: false,
@@ -48,12 +77,47 @@ fn main() {
     let discs: Vec<(f64, f64, f64)> = atoms.iter().map(|&(_, r, x, y)| (x, y, r)).collect();
     w.add_discs(&discs, 2650.0, m).unwrap();
     let far = 100.0;
-    w.add_wall(vec![[0.0, far], [0.0, -far]], false, None, m, Motion::fixed()).unwrap();
-    w.add_wall(vec![[width, -far], [width, far]], false, None, m, Motion::fixed()).unwrap();
-    w.add_wall(vec![[-far, 0.0], [width + far, 0.0]], false, None, m, Motion::fixed()).unwrap();
+    w.add_wall(
+        vec![[0.0, far], [0.0, -far]],
+        false,
+        None,
+        m,
+        Motion::fixed(),
+    )
+    .unwrap();
+    w.add_wall(
+        vec![[width, -far], [width, far]],
+        false,
+        None,
+        m,
+        Motion::fixed(),
+    )
+    .unwrap();
+    w.add_wall(
+        vec![[-far, 0.0], [width + far, 0.0]],
+        false,
+        None,
+        m,
+        Motion::fixed(),
+    )
+    .unwrap();
     if scenario == "dense" {
-        let y0 = atoms.iter().map(|a| a.3 + a.1).fold(f64::NEG_INFINITY, f64::max);
-        w.add_wall(vec![[width + far, y0], [-far, y0]], false, None, m, Motion::Velocity { vx: TimeFn::zero(), vy: TimeFn::constant(-0.005), omega: TimeFn::zero() }).unwrap();
+        let y0 = atoms
+            .iter()
+            .map(|a| a.3 + a.1)
+            .fold(f64::NEG_INFINITY, f64::max);
+        w.add_wall(
+            vec![[width + far, y0], [-far, y0]],
+            false,
+            None,
+            m,
+            Motion::Velocity {
+                vx: TimeFn::zero(),
+                vy: TimeFn::constant(-0.005),
+                omega: TimeFn::zero(),
+            },
+        )
+        .unwrap();
     }
     w.prepare().unwrap();
     let t0 = Instant::now();

@@ -120,7 +120,13 @@ impl BodySet {
         self.user_id.push(b);
         self.stored.push(b);
         let disc = pebbles.len() == 1 && pebbles[0].0 == 0.0 && pebbles[0].1 == 0.0;
-        self.state.push(BodyState { x, y, theta, disc, ..Default::default() });
+        self.state.push(BodyState {
+            x,
+            y,
+            theta,
+            disc,
+            ..Default::default()
+        });
         self.n_clumps += usize::from(!disc);
         self.mass.push(mass);
         self.inertia.push(inertia);
@@ -168,13 +174,20 @@ impl BodySet {
         }
         let ne = self.elems.len();
         let mut elem_map = vec![0u32; ne];
-        let (mut elems, mut lx, mut ly) = (Vec::with_capacity(ne), Vec::with_capacity(ne), Vec::with_capacity(ne));
+        let (mut elems, mut lx, mut ly) = (
+            Vec::with_capacity(ne),
+            Vec::with_capacity(ne),
+            Vec::with_capacity(ne),
+        );
         let mut elem_start = Vec::with_capacity(order.len() + 1);
         elem_start.push(0u32);
         for (nb, &ob) in order.iter().enumerate() {
             for e in self.elems_of(ob) {
                 elem_map[e] = elems.len() as u32;
-                elems.push(Elem { body: nb as u32, ..self.elems[e] });
+                elems.push(Elem {
+                    body: nb as u32,
+                    ..self.elems[e]
+                });
                 lx.push(self.local_x[e]);
                 ly.push(self.local_y[e]);
             }
@@ -182,7 +195,14 @@ impl BodySet {
         }
         (self.elems, self.local_x, self.local_y, self.elem_start) = (elems, lx, ly, elem_start);
         self.state = take(&self.state, order);
-        for v in [&mut self.mass, &mut self.inertia, &mut self.fix_vx, &mut self.fix_vy, &mut self.fix_w, &mut self.local_damping] {
+        for v in [
+            &mut self.mass,
+            &mut self.inertia,
+            &mut self.fix_vx,
+            &mut self.fix_vy,
+            &mut self.fix_w,
+            &mut self.local_damping,
+        ] {
             *v = take(v, order);
         }
         self.material = take(&self.material, order);
@@ -222,7 +242,10 @@ impl BodySet {
 
 /// Mass, centroid (x, y) and polar inertia about the centroid of a polygon of areal density `areal_density`
 /// [kg/m^2] (the 2D analogue of PFC's `surfcalculate`; either orientation).
-pub fn polygon_mass_properties(v: &[[f64; 2]], areal_density: f64) -> crate::error::Result<(f64, f64, f64, f64)> {
+pub fn polygon_mass_properties(
+    v: &[[f64; 2]],
+    areal_density: f64,
+) -> crate::error::Result<(f64, f64, f64, f64)> {
     let n = v.len();
     let (mut a2, mut sx, mut sy, mut sj) = (0.0, 0.0, 0.0, 0.0);
     for i in 0..n {
@@ -234,9 +257,17 @@ pub fn polygon_mass_properties(v: &[[f64; 2]], areal_density: f64) -> crate::err
         sy += (y0 + y1) * c;
         sj += c * (x0 * x0 + x0 * x1 + x1 * x1 + y0 * y0 + y0 * y1 + y1 * y1);
     }
-    let scale = v.iter().flat_map(|p| p.iter()).fold(0.0f64, |m, x| m.max(x.abs())).max(1e-300);
+    let scale = v
+        .iter()
+        .flat_map(|p| p.iter())
+        .fold(0.0f64, |m, x| m.max(x.abs()))
+        .max(1e-300);
     if n < 3 || !(a2.abs() > 1e-12 * scale * scale) || !a2.is_finite() {
-        return Err(crate::error::invalid("outline", format!("{n} vertices, area {}", 0.5 * a2), "a simple polygon with non-zero area"));
+        return Err(crate::error::invalid(
+            "outline",
+            format!("{n} vertices, area {}", 0.5 * a2),
+            "a simple polygon with non-zero area",
+        ));
     }
     let area = 0.5 * a2;
     let cx = sx / (3.0 * a2);

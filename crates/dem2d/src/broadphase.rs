@@ -76,7 +76,12 @@ struct Grid {
 
 impl Grid {
     fn new(elems: &[Elem], cell: f64) -> Self {
-        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        let (mut x0, mut x1, mut y0, mut y1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
         for e in elems {
             x0 = x0.min(e.x);
             x1 = x1.max(e.x);
@@ -87,7 +92,9 @@ impl Grid {
         // Cap the grid size: far-flung elements share border cells (still correct, only slower: an element
         // outside the grid is binned in the nearest border cell, and clamping keeps neighbours in neighbouring
         // cells). The lists are sorted and filtered by exact distance, so the grid never changes the results.
-        let cells = |lo: f64, hi: f64, inv: f64| ((((hi - lo) * inv).floor().min(1e9) as usize).saturating_add(1)).min(1 << 14);
+        let cells = |lo: f64, hi: f64, inv: f64| {
+            ((((hi - lo) * inv).floor().min(1e9) as usize).saturating_add(1)).min(1 << 14)
+        };
         let (mut nx, mut ny) = (cells(x0, x1, inv), cells(y0, y1, inv));
         let budget = (16 * elems.len()).max(1 << 20);
         if nx * ny > budget {
@@ -189,7 +196,16 @@ impl NeighborLists {
                     entries.push(if a < b {
                         (a, Contact { j: b, ..*c })
                     } else {
-                        (b, Contact { j: a, sx: -c.sx, sy: -c.sy, m: -c.m, ..*c })
+                        (
+                            b,
+                            Contact {
+                                j: a,
+                                sx: -c.sx,
+                                sy: -c.sy,
+                                m: -c.m,
+                                ..*c
+                            },
+                        )
                     });
                 }
             }
@@ -247,7 +263,10 @@ impl NeighborLists {
                             let dx = ei.x - grid.x[k];
                             let dy = ei.y - grid.y[k];
                             let cut = ei.r + grid.r[k] + skin;
-                            if dx * dx + dy * dy < cut * cut && j as usize > i && grid.body[k] != ei.body {
+                            if dx * dx + dy * dy < cut * cut
+                                && j as usize > i
+                                && grid.body[k] != ei.body
+                            {
                                 js.push(j);
                             }
                         }
@@ -264,7 +283,11 @@ impl NeighborLists {
                         } else {
                             mi * mj / (mi + mj)
                         };
-                        Contact { j, m_eff, ..Default::default() }
+                        Contact {
+                            j,
+                            m_eff,
+                            ..Default::default()
+                        }
                     }));
                 }
                 (counts, out)
@@ -286,32 +309,39 @@ impl NeighborLists {
             let old = &self.contacts;
             let old_start = &self.start;
             let new_start = &start;
-            new.par_chunks_mut(CHUNK * 4).enumerate().for_each(|(ci, chunk)| {
-                let k0 = ci * CHUNK * 4;
-                let k1 = k0 + chunk.len();
-                // first element whose range intersects [k0, k1)
-                let mut i = new_start.partition_point(|&s| (s as usize) <= k0).saturating_sub(1);
-                while i < n && (new_start[i] as usize) < k1 {
-                    let (a0, a1) = (old_start[i] as usize, old_start[i + 1] as usize);
-                    let (b0, b1) = ((new_start[i] as usize).max(k0), (new_start[i + 1] as usize).min(k1));
-                    let mut a = a0;
-                    for b in b0..b1 {
-                        let j = chunk[b - k0].j;
-                        while a < a1 && old[a].j < j {
-                            a += 1;
+            new.par_chunks_mut(CHUNK * 4)
+                .enumerate()
+                .for_each(|(ci, chunk)| {
+                    let k0 = ci * CHUNK * 4;
+                    let k1 = k0 + chunk.len();
+                    // first element whose range intersects [k0, k1)
+                    let mut i = new_start
+                        .partition_point(|&s| (s as usize) <= k0)
+                        .saturating_sub(1);
+                    while i < n && (new_start[i] as usize) < k1 {
+                        let (a0, a1) = (old_start[i] as usize, old_start[i + 1] as usize);
+                        let (b0, b1) = (
+                            (new_start[i] as usize).max(k0),
+                            (new_start[i + 1] as usize).min(k1),
+                        );
+                        let mut a = a0;
+                        for b in b0..b1 {
+                            let j = chunk[b - k0].j;
+                            while a < a1 && old[a].j < j {
+                                a += 1;
+                            }
+                            if a < a1 && old[a].j == j {
+                                let o = &old[a];
+                                let c = &mut chunk[b - k0];
+                                c.sx = o.sx;
+                                c.sy = o.sy;
+                                c.m = o.m;
+                                c.touching = o.touching;
+                            }
                         }
-                        if a < a1 && old[a].j == j {
-                            let o = &old[a];
-                            let c = &mut chunk[b - k0];
-                            c.sx = o.sx;
-                            c.sy = o.sy;
-                            c.m = o.m;
-                            c.touching = o.touching;
-                        }
+                        i += 1;
                     }
-                    i += 1;
-                }
-            });
+                });
         }
 
         // Wall list: elements within r + skin of each segment, sorted by (element, segment).
@@ -329,7 +359,11 @@ impl NeighborLists {
                         let qy = s.ay + t * (s.by - s.ay);
                         let cut = el.r + skin;
                         if (el.x - qx).powi(2) + (el.y - qy).powi(2) < cut * cut {
-                            wall_new.push(WallContact { e, seg: si as u32, ..Default::default() });
+                            wall_new.push(WallContact {
+                                e,
+                                seg: si as u32,
+                                ..Default::default()
+                            });
                         }
                     }
                 }

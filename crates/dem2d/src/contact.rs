@@ -98,10 +98,22 @@ pub(crate) fn force_law<const LAW: u8, const ENERGY: bool>(
         LAW_LAMMPS => false,
         _ => p.damping_critical,
     };
-    let (fx, fy, tor_shear, fn_el) =
-        if critical { pfc_linear::<ENERGY>(k, p, sx, sy, dt, update, diss) } else { lammps_hooke_history::<ENERGY>(k, p, sx, sy, dt, update, diss) };
-    let m_roll = if p.mu_r > 0.0 { rolling::<ENERGY>(k, p, m, fn_el, dt, update, diss) } else { 0.0 };
-    ContactForce { fx, fy, tor_shear, m_roll }
+    let (fx, fy, tor_shear, fn_el) = if critical {
+        pfc_linear::<ENERGY>(k, p, sx, sy, dt, update, diss)
+    } else {
+        lammps_hooke_history::<ENERGY>(k, p, sx, sy, dt, update, diss)
+    };
+    let m_roll = if p.mu_r > 0.0 {
+        rolling::<ENERGY>(k, p, m, fn_el, dt, update, diss)
+    } else {
+        0.0
+    };
+    ContactForce {
+        fx,
+        fy,
+        tor_shear,
+        m_roll,
+    }
 }
 
 /// PFC linear model: F = F^l + F^d; the linear shear spring alone is capped at mu F_n^l.
@@ -150,13 +162,22 @@ fn pfc_linear<const ENERGY: bool>(
         *sy *= ratio;
     }
     // slip-cut (PFC dp_mode 2/3): no shear dashpot while sliding, so the sliding force is exactly mu F_n^l
-    let cs = if slipping && p.slip_cut { 0.0 } else { p.damp_s * (k.m_eff * ks).sqrt() };
+    let cs = if slipping && p.slip_cut {
+        0.0
+    } else {
+        p.damp_s * (k.m_eff * ks).sqrt()
+    };
     if ENERGY {
         diss.dashpot += cs * (vtx * vtx + vty * vty) * dt;
     }
     let fsx = -(ks * *sx + cs * vtx);
     let fsy = -(ks * *sy + cs * vty);
-    (nx * fn_tot + fsx, ny * fn_tot + fsy, nx * fsy - ny * fsx, fn_el)
+    (
+        nx * fn_tot + fsx,
+        ny * fn_tot + fsy,
+        nx * fsy - ny * fsx,
+        fn_el,
+    )
 }
 
 /// LAMMPS gran/hooke/history in its own order of operations (so trajectories agree to rounding): the total
@@ -227,12 +248,25 @@ fn lammps_hooke_history<const ENERGY: bool>(
     } else if ENERGY {
         diss.dashpot += cs * (vtr1 * vtr1 + vtr2 * vtr2) * dt;
     }
-    (dx * ccel + fs1, dy * ccel + fs2, k.rinv * (dx * fs2 - dy * fs1), el * k.r)
+    (
+        dx * ccel + fs1,
+        dy * ccel + fs2,
+        k.rinv * (dx * fs2 - dy * fs1),
+        el * k.r,
+    )
 }
 
 /// PFC rrlinear rolling resistance: M <- M - k_r dtheta, |M| <= mu_r Rbar F_n^l, k_r = k_s Rbar^2.
 #[inline(always)]
-fn rolling<const ENERGY: bool>(k: &Kinematics, p: &PairConstants, m: &mut f64, fn_el: f64, dt: f64, update: bool, diss: &mut Dissipation) -> f64 {
+fn rolling<const ENERGY: bool>(
+    k: &Kinematics,
+    p: &PairConstants,
+    m: &mut f64,
+    fn_el: f64,
+    dt: f64,
+    update: bool,
+    diss: &mut Dissipation,
+) -> f64 {
     let rbar = k.rbar();
     let kr = k.ks * rbar * rbar;
     if update {
@@ -250,7 +284,15 @@ fn rolling<const ENERGY: bool>(k: &Kinematics, p: &PairConstants, m: &mut f64, f
 
 /// Elastic energy stored in a touching contact [J].
 #[inline]
-pub(crate) fn elastic_energy(p: &PairConstants, kn: f64, delta: f64, rbar: f64, sx: f64, sy: f64, m: f64) -> f64 {
+pub(crate) fn elastic_energy(
+    p: &PairConstants,
+    kn: f64,
+    delta: f64,
+    rbar: f64,
+    sx: f64,
+    sy: f64,
+    m: f64,
+) -> f64 {
     let ks = p.ks(kn);
     let mut e = 0.5 * kn * delta * delta + 0.5 * ks * (sx * sx + sy * sy);
     if p.mu_r > 0.0 && ks > 0.0 && rbar > 0.0 {

@@ -6,26 +6,56 @@ use std::fmt;
 #[derive(Clone, Debug, PartialEq)]
 pub enum DemError {
     /// A parameter is out of its valid range (name, value, what is allowed).
-    InvalidParameter { name: String, value: String, expected: String },
+    InvalidParameter {
+        name: String,
+        value: String,
+        expected: String,
+    },
     /// A pair of materials meets without contact properties.
     MissingContactModel { a: String, b: String },
     /// The time step exceeds the critical estimate.
     UnsafeTimeStep { dt: f64, critical: f64, body: usize },
     /// A non-finite position, velocity or force.
-    NonFinite { step: u64, body: usize, what: &'static str },
+    NonFinite {
+        step: u64,
+        body: usize,
+        what: &'static str,
+    },
     /// Overlap beyond the allowed fraction of the smaller radius.
-    RunawayOverlap { step: u64, body_a: usize, body_b: Option<usize>, wall: Option<usize>, overlap_ratio: f64 },
+    RunawayOverlap {
+        step: u64,
+        body_a: usize,
+        body_b: Option<usize>,
+        wall: Option<usize>,
+        overlap_ratio: f64,
+    },
     /// A body left the simulation domain.
-    EscapedDomain { step: u64, body: usize, x: f64, y: f64 },
+    EscapedDomain {
+        step: u64,
+        body: usize,
+        x: f64,
+        y: f64,
+    },
     /// A body (or a wall) moved farther in one step than the smallest element radius, so contacts could be
     /// missed: it could pass through a wall or another body unnoticed.
-    Tunnelling { step: u64, body: Option<usize>, wall: Option<usize>, displacement: f64, radius: f64 },
+    Tunnelling {
+        step: u64,
+        body: Option<usize>,
+        wall: Option<usize>,
+        displacement: f64,
+        radius: f64,
+    },
     /// An unexpected failure inside the engine (a bug): the state of the world may be inconsistent.
     Internal { step: u64, cause: String },
     /// A snapshot could not be read.
     CorruptSnapshot(String),
     /// Generation could not place all bodies.
-    PlacementFailed { placed: usize, requested: usize, radius: f64, attempts: usize },
+    PlacementFailed {
+        placed: usize,
+        requested: usize,
+        radius: f64,
+        attempts: usize,
+    },
 }
 
 impl fmt::Display for DemError {
@@ -97,5 +127,9 @@ impl std::error::Error for DemError {}
 pub type Result<T> = std::result::Result<T, DemError>;
 
 pub(crate) fn invalid(name: &str, value: impl fmt::Display, expected: &str) -> DemError {
-    DemError::InvalidParameter { name: name.to_string(), value: value.to_string(), expected: expected.to_string() }
+    DemError::InvalidParameter {
+        name: name.to_string(),
+        value: value.to_string(),
+        expected: expected.to_string(),
+    }
 }

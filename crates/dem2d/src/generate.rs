@@ -18,7 +18,9 @@ impl Rng {
             x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
             x ^ (x >> 31)
         };
-        Self { s: [next(), next(), next(), next()] }
+        Self {
+            s: [next(), next(), next(), next()],
+        }
     }
 
     pub fn next_u64(&mut self) -> u64 {
@@ -50,12 +52,19 @@ pub fn place_discs(
 ) -> Result<Vec<(f64, f64)>> {
     let [x0, x1, y0, y1] = region;
     if !(region.iter().all(|v| v.is_finite()) && x0 < x1 && y0 < y1) {
-        return Err(invalid("region", format!("{region:?}"), "[xmin, xmax, ymin, ymax] with xmin < xmax, ymin < ymax"));
+        return Err(invalid(
+            "region",
+            format!("{region:?}"),
+            "[xmin, xmax, ymin, ymax] with xmin < xmax, ymin < ymax",
+        ));
     }
     if let Some(r) = radii.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
         return Err(invalid("radius", r, "finite radii > 0 m"));
     }
-    let rmax = radii.iter().chain(obstacles.iter().map(|o| &o.2)).fold(0.0f64, |a, &b| a.max(b));
+    let rmax = radii
+        .iter()
+        .chain(obstacles.iter().map(|o| &o.2))
+        .fold(0.0f64, |a, &b| a.max(b));
     if radii.iter().any(|&r| 2.0 * r > (x1 - x0).min(y1 - y0)) {
         return Err(invalid("radius", rmax, "discs that fit in the region"));
     }
@@ -105,7 +114,12 @@ pub fn place_discs(
             }
         }
         if !placed {
-            return Err(DemError::PlacementFailed { placed: k, requested: radii.len(), radius: r, attempts: max_attempts });
+            return Err(DemError::PlacementFailed {
+                placed: k,
+                requested: radii.len(),
+                radius: r,
+                attempts: max_attempts,
+            });
         }
     }
     Ok(out)
@@ -117,7 +131,9 @@ mod tests {
 
     #[test]
     fn placement_is_reproducible_and_non_overlapping() {
-        let radii: Vec<f64> = (0..300).map(|k| 0.001 + 0.001 * (k % 5) as f64 / 4.0).collect();
+        let radii: Vec<f64> = (0..300)
+            .map(|k| 0.001 + 0.001 * (k % 5) as f64 / 4.0)
+            .collect();
         let a = place_discs(&radii, [0.0, 0.2, 0.0, 0.2], &[], 7, 10_000).unwrap();
         let b = place_discs(&radii, [0.0, 0.2, 0.0, 0.2], &[], 7, 10_000).unwrap();
         assert_eq!(a, b);

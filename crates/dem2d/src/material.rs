@@ -1,7 +1,7 @@
 //! Contact properties per material pair (PFC linear / rrlinear, LAMMPS gran/hooke/history damping).
 
-use crate::error::{invalid, DemError, Result};
 use crate::contact::{LAW_LAMMPS, LAW_MIXED, LAW_PFC};
+use crate::error::{invalid, DemError, Result};
 
 /// How the spring stiffnesses of a contact are obtained.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -55,13 +55,20 @@ impl ContactModel {
                     return Err(invalid("emod", emod, "a finite effective modulus > 0 Pa"));
                 }
                 if !(kratio.is_finite() && kratio > 0.0) {
-                    return Err(invalid("kratio", kratio, "a finite stiffness ratio kn/ks > 0"));
+                    return Err(invalid(
+                        "kratio",
+                        kratio,
+                        "a finite stiffness ratio kn/ks > 0",
+                    ));
                 }
             }
         }
         match self.damping {
             Damping::Critical { beta_n, beta_s } => {
-                for (name, b) in [("beta_n (dp_nratio)", beta_n), ("beta_s (dp_sratio)", beta_s)] {
+                for (name, b) in [
+                    ("beta_n (dp_nratio)", beta_n),
+                    ("beta_s (dp_sratio)", beta_s),
+                ] {
                     if !(b.is_finite() && (0.0..1.0).contains(&b)) {
                         return Err(invalid(name, b, "a critical damping ratio in [0, 1)"));
                     }
@@ -76,10 +83,18 @@ impl ContactModel {
             }
         }
         if !(self.friction.is_finite() && self.friction >= 0.0) {
-            return Err(invalid("friction", self.friction, "a finite coefficient >= 0"));
+            return Err(invalid(
+                "friction",
+                self.friction,
+                "a finite coefficient >= 0",
+            ));
         }
         if !(self.rolling_friction.is_finite() && self.rolling_friction >= 0.0) {
-            return Err(invalid("rolling_friction", self.rolling_friction, "a finite coefficient >= 0"));
+            return Err(invalid(
+                "rolling_friction",
+                self.rolling_friction,
+                "a finite coefficient >= 0",
+            ));
         }
         Ok(())
     }
@@ -110,7 +125,9 @@ impl PairConstants {
     pub fn new(m: &ContactModel, thickness: f64) -> Self {
         let (kn_base, kn_geometric, ks_over_kn, ks_direct) = match m.stiffness {
             Stiffness::Direct { kn, ks } => (kn, false, ks / kn, ks),
-            Stiffness::Deformability { emod, kratio } => (2.0 * emod * thickness, true, 1.0 / kratio, 0.0),
+            Stiffness::Deformability { emod, kratio } => {
+                (2.0 * emod * thickness, true, 1.0 / kratio, 0.0)
+            }
         };
         let (damp_n, damp_s, damping_critical) = match m.damping {
             Damping::Critical { beta_n, beta_s } => (2.0 * beta_n, 2.0 * beta_s, true),
@@ -227,7 +244,11 @@ impl MaterialTable {
     pub(crate) fn derive(&mut self, thickness: f64) {
         let n = self.n();
         self.constants = (0..n * n)
-            .map(|k| self.models[k].map(|m| PairConstants::new(&m, thickness)).unwrap_or_default())
+            .map(|k| {
+                self.models[k]
+                    .map(|m| PairConstants::new(&m, thickness))
+                    .unwrap_or_default()
+            })
             .collect();
         let defined = || self.constants.iter().filter(|c| c.defined);
         self.law = if defined().all(|c| c.damping_critical) {
@@ -246,7 +267,10 @@ impl MaterialTable {
 
     pub(crate) fn require(&self, a: usize, b: usize) -> Result<()> {
         if self.models[a * self.n() + b].is_none() {
-            return Err(DemError::MissingContactModel { a: self.names[a].clone(), b: self.names[b].clone() });
+            return Err(DemError::MissingContactModel {
+                a: self.names[a].clone(),
+                b: self.names[b].clone(),
+            });
         }
         Ok(())
     }
@@ -256,6 +280,11 @@ impl MaterialTable {
     }
 
     pub(crate) fn from_parts(names: Vec<String>, models: Vec<Option<ContactModel>>) -> Self {
-        Self { names, models, constants: vec![], law: LAW_MIXED }
+        Self {
+            names,
+            models,
+            constants: vec![],
+            law: LAW_MIXED,
+        }
     }
 }

@@ -103,7 +103,11 @@ impl Lane {
         let rsq = dx * dx + dy * dy;
         let reach = ri + rj;
         let r = rsq.sqrt();
-        let kn = if p.kn_geometric { p.kn_base * ri.min(rj) / (ri + rj) } else { p.kn_base };
+        let kn = if p.kn_geometric {
+            p.kn_base * ri.min(rj) / (ri + rj)
+        } else {
+            p.kn_base
+        };
         Lane {
             dx,
             dy,
@@ -113,7 +117,11 @@ impl Lane {
             r,
             rinv: 1.0 / r,
             kn,
-            ks: if p.kn_geometric { kn * p.ks_over_kn } else { p.ks_direct },
+            ks: if p.kn_geometric {
+                kn * p.ks_over_kn
+            } else {
+                p.ks_direct
+            },
             m_eff: b.m_eff[l],
             vrx: b.vrx[l],
             vry: b.vry[l],
@@ -131,7 +139,21 @@ pub(crate) fn lammps_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, d
     let mut kts = [0.0; LANES];
     let mut el_r = [0.0; LANES];
     for l in 0..LANES {
-        let Lane { dx, dy, rsq, reach, touch, r, rinv, kn, ks: kt, m_eff, vrx, vry, wr } = Lane::new(b, l, p);
+        let Lane {
+            dx,
+            dy,
+            rsq,
+            reach,
+            touch,
+            r,
+            rinv,
+            kn,
+            ks: kt,
+            m_eff,
+            vrx,
+            vry,
+            wr,
+        } = Lane::new(b, l, p);
 
         let rsqinv = 1.0 / rsq;
         let vnnr = vrx * dx + vry * dy;
@@ -163,8 +185,20 @@ pub(crate) fn lammps_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, d
         let d2 = cs * vtr2 / kt;
         let sx = if scale { ratio * (sx1 + d1) - d1 } else { sx1 };
         let sy = if scale { ratio * (sy1 + d2) - d2 } else { sy1 };
-        let f1 = if scale { fs1 * ratio } else if slip { 0.0 } else { fs1 };
-        let f2 = if scale { fs2 * ratio } else if slip { 0.0 } else { fs2 };
+        let f1 = if scale {
+            fs1 * ratio
+        } else if slip {
+            0.0
+        } else {
+            fs1
+        };
+        let f2 = if scale {
+            fs2 * ratio
+        } else if slip {
+            0.0
+        } else {
+            fs2
+        };
         kts[l] = kt;
         el_r[l] = el * r;
         // a pair that does not touch loses its history
@@ -184,11 +218,26 @@ pub(crate) fn lammps_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, d
 /// exactly): the spring alone capped at mu F_n^l, dashpots in parallel, optional slip-cut and no-tension.
 #[inline(always)]
 pub(crate) fn pfc_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, dt: f64) {
-    let (damp_n, damp_s, mu, no_tension, slip_cut) = (p.damp_n, p.damp_s, p.mu, p.no_tension, p.slip_cut);
+    let (damp_n, damp_s, mu, no_tension, slip_cut) =
+        (p.damp_n, p.damp_s, p.mu, p.no_tension, p.slip_cut);
     let mut kss = [0.0; LANES];
     let mut fn_el = [0.0; LANES];
     for l in 0..LANES {
-        let Lane { dx, dy, rsq: _, reach, touch, r, rinv, kn, ks, m_eff, vrx, vry, wr } = Lane::new(b, l, p);
+        let Lane {
+            dx,
+            dy,
+            rsq: _,
+            reach,
+            touch,
+            r,
+            rinv,
+            kn,
+            ks,
+            m_eff,
+            vrx,
+            vry,
+            wr,
+        } = Lane::new(b, l, p);
 
         let nx = dx * rinv;
         let ny = dy * rinv;
@@ -210,7 +259,11 @@ pub(crate) fn pfc_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, dt: 
         let ratio = if f_spring > 0.0 { fmax / f_spring } else { 0.0 };
         let sx = if slipping { sx1 * ratio } else { sx1 };
         let sy = if slipping { sy1 * ratio } else { sy1 };
-        let cs = if slipping & slip_cut { 0.0 } else { damp_s * (m_eff * ks).sqrt() };
+        let cs = if slipping & slip_cut {
+            0.0
+        } else {
+            damp_s * (m_eff * ks).sqrt()
+        };
         let fsx = -(ks * sx + cs * vtx);
         let fsy = -(ks * sy + cs * vty);
         kss[l] = ks;
@@ -230,7 +283,14 @@ pub(crate) fn pfc_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, dt: 
 /// PFC rrlinear rolling resistance on every lane (see `contact::rolling`), given k_s and F_n^l per lane; its
 /// division only when the pair has rolling resistance.
 #[inline(always)]
-fn rolling_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, ks: &[f64; LANES], fn_el: &[f64; LANES], dt: f64) {
+fn rolling_lanes(
+    b: &mut Batch,
+    o: &mut BatchOut,
+    p: &PairConstants,
+    ks: &[f64; LANES],
+    fn_el: &[f64; LANES],
+    dt: f64,
+) {
     if p.mu_r > 0.0 {
         // contact::rolling (its division only when the pair has rolling resistance)
         for l in 0..LANES {
@@ -239,7 +299,11 @@ fn rolling_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, ks: &[f64; 
             let kr = ks[l] * rbar * rbar;
             let m0 = b.m[l] - kr * (b.wi[l] - b.wj[l]) * dt;
             let mmax = p.mu_r * rbar * fn_el[l].max(0.0);
-            let m = if m0.abs() > mmax { mmax.copysign(m0) } else { m0 };
+            let m = if m0.abs() > mmax {
+                mmax.copysign(m0)
+            } else {
+                m0
+            };
             o.m_roll[l] = m;
             b.m[l] = if o.touch[l] { m } else { 0.0 };
         }

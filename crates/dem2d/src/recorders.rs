@@ -15,8 +15,10 @@
 
 use crate::error::{invalid, Result};
 
-pub const WALL_COLUMNS: &[&str] =
-    &["t", "step", "wall", "fx", "fy", "moment", "power", "work", "x", "y", "dx", "dy", "angle", "vx", "vy", "omega"];
+pub const WALL_COLUMNS: &[&str] = &[
+    "t", "step", "wall", "fx", "fy", "moment", "power", "work", "x", "y", "dx", "dy", "angle",
+    "vx", "vy", "omega",
+];
 pub const ENERGY_COLUMNS: &[&str] = &[
     "t",
     "step",
@@ -30,10 +32,17 @@ pub const ENERGY_COLUMNS: &[&str] = &[
     "dissipated_local_damping",
     "wall_work",
 ];
-pub const CONTACT_COLUMNS: &[&str] = &["t", "step", "particle_contacts", "wall_contacts", "coordination"];
+pub const CONTACT_COLUMNS: &[&str] = &[
+    "t",
+    "step",
+    "particle_contacts",
+    "wall_contacts",
+    "coordination",
+];
 pub const BODY_COLUMNS: &[&str] = &["t", "step", "body", "x", "y", "theta", "vx", "vy", "omega"];
 /// Columns holding integers (steps, ids, counts), stored exactly as floats.
-pub const INTEGER_COLUMNS: &[&str] = &["step", "wall", "body", "particle_contacts", "wall_contacts"];
+pub const INTEGER_COLUMNS: &[&str] =
+    &["step", "wall", "body", "particle_contacts", "wall_contacts"];
 
 /// What a recorder samples.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -51,7 +60,13 @@ impl RecorderKind {
             "energy" => Self::Energy,
             "contacts" => Self::Contacts,
             "bodies" => Self::Bodies,
-            _ => return Err(invalid("recorder kind", format!("{name:?}"), "one of \"walls\", \"energy\", \"contacts\", \"bodies\"")),
+            _ => {
+                return Err(invalid(
+                    "recorder kind",
+                    format!("{name:?}"),
+                    "one of \"walls\", \"energy\", \"contacts\", \"bodies\"",
+                ))
+            }
         })
     }
 
@@ -83,7 +98,9 @@ impl RecorderKind {
     }
 
     pub(crate) fn from_code(c: u8) -> Option<Self> {
-        [Self::Walls, Self::Energy, Self::Contacts, Self::Bodies].get(c as usize).copied()
+        [Self::Walls, Self::Energy, Self::Contacts, Self::Bodies]
+            .get(c as usize)
+            .copied()
     }
 }
 
@@ -118,7 +135,9 @@ impl Recorder {
         if self.every == 0 {
             u64::MAX
         } else {
-            (step / self.every).saturating_add(1).saturating_mul(self.every)
+            (step / self.every)
+                .saturating_add(1)
+                .saturating_mul(self.every)
         }
     }
 }
@@ -135,11 +154,17 @@ pub struct Recorders {
 
 impl Recorders {
     pub(crate) fn new() -> Self {
-        Self { due: u64::MAX, ..Default::default() }
+        Self {
+            due: u64::MAX,
+            ..Default::default()
+        }
     }
 
     pub fn get(&self, id: usize) -> Result<&Recorder> {
-        self.slots.get(id).and_then(|s| s.as_ref()).ok_or_else(|| self.no_such(id))
+        self.slots
+            .get(id)
+            .and_then(|s| s.as_ref())
+            .ok_or_else(|| self.no_such(id))
     }
 
     pub(crate) fn get_mut(&mut self, id: usize) -> Result<&mut Recorder> {
@@ -149,12 +174,19 @@ impl Recorders {
 
     fn no_such(&self, id: usize) -> crate::error::DemError {
         let live: Vec<String> = self.iter().map(|(i, _)| i.to_string()).collect();
-        invalid("recorder", id, &format!("an existing recorder id (now: [{}])", live.join(", ")))
+        invalid(
+            "recorder",
+            id,
+            &format!("an existing recorder id (now: [{}])", live.join(", ")),
+        )
     }
 
     /// Live recorders with their ids.
     pub fn iter(&self) -> impl Iterator<Item = (usize, &Recorder)> {
-        self.slots.iter().enumerate().filter_map(|(i, s)| s.as_ref().map(|r| (i, r)))
+        self.slots
+            .iter()
+            .enumerate()
+            .filter_map(|(i, s)| s.as_ref().map(|r| (i, r)))
     }
 
     pub(crate) fn push(&mut self, r: Recorder, step: u64) -> usize {
@@ -175,6 +207,10 @@ impl Recorders {
 
     /// Recompute the next recording step after `step`.
     pub(crate) fn refresh_due(&mut self, step: u64) {
-        self.due = self.iter().map(|(_, r)| r.due_after(step)).min().unwrap_or(u64::MAX);
+        self.due = self
+            .iter()
+            .map(|(_, r)| r.due_after(step))
+            .min()
+            .unwrap_or(u64::MAX);
     }
 }

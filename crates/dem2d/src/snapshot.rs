@@ -76,7 +76,11 @@ impl W {
                     self.f64s(t);
                     self.f64s(v);
                 }
-                Term::Sine { amplitude, freq_hz, phase } => {
+                Term::Sine {
+                    amplitude,
+                    freq_hz,
+                    phase,
+                } => {
                     self.u8(2);
                     self.f64(*amplitude);
                     self.f64(*freq_hz);
@@ -137,7 +141,8 @@ impl<'a> R<'a> {
     }
     fn str(&mut self) -> Result<String> {
         let n = self.len(1)?;
-        String::from_utf8(self.take(n)?.to_vec()).map_err(|_| DemError::CorruptSnapshot("a name is not UTF-8".into()))
+        String::from_utf8(self.take(n)?.to_vec())
+            .map_err(|_| DemError::CorruptSnapshot("a name is not UTF-8".into()))
     }
     fn timefn(&mut self) -> Result<TimeFn> {
         let n = self.len(1)?;
@@ -145,9 +150,20 @@ impl<'a> R<'a> {
         for _ in 0..n {
             terms.push(match self.u8()? {
                 0 => Term::Constant(self.f64()?),
-                1 => Term::PiecewiseLinear { t: self.f64s()?, v: self.f64s()? },
-                2 => Term::Sine { amplitude: self.f64()?, freq_hz: self.f64()?, phase: self.f64()? },
-                k => return Err(DemError::CorruptSnapshot(format!("unknown time-function term {k}"))),
+                1 => Term::PiecewiseLinear {
+                    t: self.f64s()?,
+                    v: self.f64s()?,
+                },
+                2 => Term::Sine {
+                    amplitude: self.f64()?,
+                    freq_hz: self.f64()?,
+                    phase: self.f64()?,
+                },
+                k => {
+                    return Err(DemError::CorruptSnapshot(format!(
+                        "unknown time-function term {k}"
+                    )))
+                }
             });
         }
         Ok(TimeFn { terms })
@@ -196,14 +212,33 @@ fn get_model(r: &mut R) -> Result<Option<ContactModel>> {
         return Ok(None);
     }
     let stiffness = match r.u8()? {
-        0 => Stiffness::Direct { kn: r.f64()?, ks: r.f64()? },
-        _ => Stiffness::Deformability { emod: r.f64()?, kratio: r.f64()? },
+        0 => Stiffness::Direct {
+            kn: r.f64()?,
+            ks: r.f64()?,
+        },
+        _ => Stiffness::Deformability {
+            emod: r.f64()?,
+            kratio: r.f64()?,
+        },
     };
     let damping = match r.u8()? {
-        0 => Damping::Critical { beta_n: r.f64()?, beta_s: r.f64()? },
-        _ => Damping::MassProportional { gamma_n: r.f64()?, gamma_t: r.f64()? },
+        0 => Damping::Critical {
+            beta_n: r.f64()?,
+            beta_s: r.f64()?,
+        },
+        _ => Damping::MassProportional {
+            gamma_n: r.f64()?,
+            gamma_t: r.f64()?,
+        },
     };
-    Ok(Some(ContactModel { stiffness, damping, friction: r.f64()?, rolling_friction: r.f64()?, no_tension: r.bool()?, slip_cut: r.bool()? }))
+    Ok(Some(ContactModel {
+        stiffness,
+        damping,
+        friction: r.f64()?,
+        rolling_friction: r.f64()?,
+        no_tension: r.bool()?,
+        slip_cut: r.bool()?,
+    }))
 }
 
 impl World {
@@ -239,13 +274,24 @@ impl World {
         let b = &self.bodies;
         w.u64(b.state.len() as u64);
         for s in &b.state {
-            for v in [s.x, s.y, s.theta, s.vx, s.vy, s.w, s.fx, s.fy, s.torque, s.dtfm, s.dtfi] {
+            for v in [
+                s.x, s.y, s.theta, s.vx, s.vy, s.w, s.fx, s.fy, s.torque, s.dtfm, s.dtfi,
+            ] {
                 w.f64(v);
             }
             w.u8(s.fix);
             w.bool(s.disc);
         }
-        for v in [&b.mass, &b.inertia, &b.fix_vx, &b.fix_vy, &b.fix_w, &b.local_damping, &b.local_x, &b.local_y] {
+        for v in [
+            &b.mass,
+            &b.inertia,
+            &b.fix_vx,
+            &b.fix_vy,
+            &b.fix_w,
+            &b.local_damping,
+            &b.local_x,
+            &b.local_y,
+        ] {
             w.f64s(v);
         }
         w.u32s(&b.material);
@@ -284,7 +330,14 @@ impl World {
                     w.timefn(y);
                     w.timefn(angle);
                 }
-                Motion::Servo { axis, target, gain, max_speed, base_vx, base_vy } => {
+                Motion::Servo {
+                    axis,
+                    target,
+                    gain,
+                    max_speed,
+                    base_vx,
+                    base_vy,
+                } => {
                     w.u8(2);
                     w.f64(axis[0]);
                     w.f64(axis[1]);
@@ -295,7 +348,20 @@ impl World {
                     w.timefn(base_vy);
                 }
             }
-            for v in [wall.disp[0], wall.disp[1], wall.angle, wall.vel[0], wall.vel[1], wall.omega, wall.force[0], wall.force[1], wall.moment, wall.power, wall.work, wall.moved_since_build] {
+            for v in [
+                wall.disp[0],
+                wall.disp[1],
+                wall.angle,
+                wall.vel[0],
+                wall.vel[1],
+                wall.omega,
+                wall.force[0],
+                wall.force[1],
+                wall.moment,
+                wall.power,
+                wall.work,
+                wall.moved_since_build,
+            ] {
                 w.f64(v);
             }
         }
@@ -325,7 +391,13 @@ impl World {
         // counters
         w.u64(self.step);
         w.f64(self.time);
-        for v in [self.energy.dashpot, self.energy.friction, self.energy.rolling, self.energy.local_damping, self.skin] {
+        for v in [
+            self.energy.dashpot,
+            self.energy.friction,
+            self.energy.rolling,
+            self.energy.local_damping,
+            self.skin,
+        ] {
             w.f64(v);
         }
         w.bool(self.forces_valid);
@@ -352,12 +424,16 @@ impl World {
     /// Rebuild a world from [`World::snapshot`] bytes.
     pub fn from_snapshot(data: &[u8]) -> Result<World> {
         if data.len() < 20 || &data[..8] != MAGIC {
-            return Err(DemError::CorruptSnapshot("not a dem2d snapshot (bad magic bytes)".into()));
+            return Err(DemError::CorruptSnapshot(
+                "not a dem2d snapshot (bad magic bytes)".into(),
+            ));
         }
         let body = &data[..data.len() - 8];
         let stored = u64::from_le_bytes(data[data.len() - 8..].try_into().unwrap());
         if fnv1a(body) != stored {
-            return Err(DemError::CorruptSnapshot("checksum mismatch: the file is damaged or truncated".into()));
+            return Err(DemError::CorruptSnapshot(
+                "checksum mismatch: the file is damaged or truncated".into(),
+            ));
         }
         let mut r = R { d: body, p: 8 };
         let version = r.u32()?;
@@ -382,18 +458,28 @@ impl World {
             track_energy: r.bool()?,
             record_walls_every: r.u64()?,
             threads: r.u64()? as usize,
-            sort_every: if version >= 2 { r.u64()? } else { Settings::default().sort_every },
+            sort_every: if version >= 2 {
+                r.u64()?
+            } else {
+                Settings::default().sort_every
+            },
         };
         // a thread count beyond this machine's limit (the snapshot came from a larger one): all cores instead;
         // results do not depend on the thread count
         let settings = match World::new(settings.clone()) {
-            Err(DemError::InvalidParameter { name, .. }) if name == "threads" => Settings { threads: 0, ..settings },
+            Err(DemError::InvalidParameter { name, .. }) if name == "threads" => Settings {
+                threads: 0,
+                ..settings
+            },
             _ => settings,
         };
-        let mut world = World::new(settings).map_err(|e| DemError::CorruptSnapshot(format!("settings: {e}")))?;
+        let mut world = World::new(settings)
+            .map_err(|e| DemError::CorruptSnapshot(format!("settings: {e}")))?;
         let nm = r.len(1)?;
         let names = (0..nm).map(|_| r.str()).collect::<Result<Vec<_>>>()?;
-        let models = (0..nm * nm).map(|_| get_model(&mut r)).collect::<Result<Vec<_>>>()?;
+        let models = (0..nm * nm)
+            .map(|_| get_model(&mut r))
+            .collect::<Result<Vec<_>>>()?;
         world.materials = MaterialTable::from_parts(names, models);
         let mut b = BodySet::default();
         let ns = r.len(90)?;
@@ -403,11 +489,33 @@ impl World {
                 *x = r.f64()?;
             }
             let [x, y, theta, vx, vy, w, fx, fy, torque, dtfm, dtfi] = v;
-            b.state.push(BodyState { x, y, theta, vx, vy, w, fx, fy, torque, dtfm, dtfi, fix: r.u8()?, disc: r.bool()? });
+            b.state.push(BodyState {
+                x,
+                y,
+                theta,
+                vx,
+                vy,
+                w,
+                fx,
+                fy,
+                torque,
+                dtfm,
+                dtfi,
+                fix: r.u8()?,
+                disc: r.bool()?,
+            });
         }
         {
-            let fields: [&mut Vec<f64>; 8] =
-                [&mut b.mass, &mut b.inertia, &mut b.fix_vx, &mut b.fix_vy, &mut b.fix_w, &mut b.local_damping, &mut b.local_x, &mut b.local_y];
+            let fields: [&mut Vec<f64>; 8] = [
+                &mut b.mass,
+                &mut b.inertia,
+                &mut b.fix_vx,
+                &mut b.fix_vy,
+                &mut b.fix_w,
+                &mut b.local_damping,
+                &mut b.local_x,
+                &mut b.local_y,
+            ];
             for f in fields {
                 *f = r.f64s()?;
             }
@@ -429,22 +537,42 @@ impl World {
             });
         }
         let nbody = b.state.len();
-        b.user_id = if version >= 2 { r.u32s()? } else { (0..nbody as u32).collect() };
+        b.user_id = if version >= 2 {
+            r.u32s()?
+        } else {
+            (0..nbody as u32).collect()
+        };
         if b.user_id.len() != nbody {
-            return Err(DemError::CorruptSnapshot("inconsistent body array lengths".into()));
+            return Err(DemError::CorruptSnapshot(
+                "inconsistent body array lengths".into(),
+            ));
         }
         b.stored = vec![u32::MAX; nbody];
         for (k, &u) in b.user_id.iter().enumerate() {
             match b.stored.get_mut(u as usize) {
                 Some(slot) if *slot == u32::MAX => *slot = k as u32,
-                _ => return Err(DemError::CorruptSnapshot("the body ids are not a permutation".into())),
+                _ => {
+                    return Err(DemError::CorruptSnapshot(
+                        "the body ids are not a permutation".into(),
+                    ))
+                }
             }
         }
-        if [b.inertia.len(), b.fix_vx.len(), b.mass.len(), b.local_damping.len(), b.material.len()].iter().any(|&l| l != nbody)
+        if [
+            b.inertia.len(),
+            b.fix_vx.len(),
+            b.mass.len(),
+            b.local_damping.len(),
+            b.material.len(),
+        ]
+        .iter()
+        .any(|&l| l != nbody)
             || b.elem_start.len() != nbody + 1
             || b.local_x.len() != ne
         {
-            return Err(DemError::CorruptSnapshot("inconsistent body array lengths".into()));
+            return Err(DemError::CorruptSnapshot(
+                "inconsistent body array lengths".into(),
+            ));
         }
         b.n_clumps = b.state.iter().filter(|s| !s.disc).count();
         b.damped = b.local_damping.iter().any(|&a| a > 0.0);
@@ -452,13 +580,23 @@ impl World {
         let nw = r.len(1)?;
         for _ in 0..nw {
             let nv = r.len(16)?;
-            let vertices = (0..nv).map(|_| Ok([r.f64()?, r.f64()?])).collect::<Result<Vec<_>>>()?;
+            let vertices = (0..nv)
+                .map(|_| Ok([r.f64()?, r.f64()?]))
+                .collect::<Result<Vec<_>>>()?;
             let closed = r.bool()?;
             let pivot = [r.f64()?, r.f64()?];
             let material = r.u32()?;
             let motion = match r.u8()? {
-                0 => Motion::Velocity { vx: r.timefn()?, vy: r.timefn()?, omega: r.timefn()? },
-                1 => Motion::Position { x: r.timefn()?, y: r.timefn()?, angle: r.timefn()? },
+                0 => Motion::Velocity {
+                    vx: r.timefn()?,
+                    vy: r.timefn()?,
+                    omega: r.timefn()?,
+                },
+                1 => Motion::Position {
+                    x: r.timefn()?,
+                    y: r.timefn()?,
+                    angle: r.timefn()?,
+                },
                 _ => Motion::Servo {
                     axis: [r.f64()?, r.f64()?],
                     target: r.f64()?,
@@ -481,7 +619,10 @@ impl World {
             wall.moved_since_build = r.f64()?;
             world.walls.push(wall);
         }
-        let mut l = NeighborLists { start: r.u32s()?, ..Default::default() };
+        let mut l = NeighborLists {
+            start: r.u32s()?,
+            ..Default::default()
+        };
         let nc = r.len(40)?;
         for _ in 0..nc {
             l.contacts.push(Contact {
@@ -512,14 +653,23 @@ impl World {
         l.ref_x = r.f64s()?;
         l.ref_y = r.f64s()?;
         l.builds = r.u64()?;
-        if l.start.last().map_or(0, |&e| e as usize) != l.contacts.len() || l.start.windows(2).any(|w| w[0] > w[1]) {
-            return Err(DemError::CorruptSnapshot("inconsistent contact list".into()));
+        if l.start.last().map_or(0, |&e| e as usize) != l.contacts.len()
+            || l.start.windows(2).any(|w| w[0] > w[1])
+        {
+            return Err(DemError::CorruptSnapshot(
+                "inconsistent contact list".into(),
+            ));
         }
         l.derive_owner();
         world.lists = l;
         world.step = r.u64()?;
         world.time = r.f64()?;
-        world.energy = EnergyAccount { dashpot: r.f64()?, friction: r.f64()?, rolling: r.f64()?, local_damping: r.f64()? };
+        world.energy = EnergyAccount {
+            dashpot: r.f64()?,
+            friction: r.f64()?,
+            rolling: r.f64()?,
+            local_damping: r.f64()?,
+        };
         world.skin = r.f64()?;
         world.derive_element_facts();
         world.forces_valid = r.bool()?;
@@ -531,11 +681,14 @@ impl World {
         };
         world.recorders.refresh_due(world.step);
         if r.p != body.len() {
-            return Err(DemError::CorruptSnapshot("trailing bytes after the last record".into()));
+            return Err(DemError::CorruptSnapshot(
+                "trailing bytes after the last record".into(),
+            ));
         }
         world.materials.derive(world.settings.thickness);
         world.segments = build_segments(&mut world.walls);
-        check_consistency(&world).map_err(|why| DemError::CorruptSnapshot(format!("inconsistent state: {why}")))?;
+        check_consistency(&world)
+            .map_err(|why| DemError::CorruptSnapshot(format!("inconsistent state: {why}")))?;
         Ok(world)
     }
 }
@@ -561,16 +714,31 @@ fn read_recorders(r: &mut R, nbody: usize) -> Result<Recorders> {
         if data.len() % nc != 0 {
             return Err(bad("a table with a partial row"));
         }
-        let counts: Vec<usize> = (0..nc).filter(|&c| INTEGER_COLUMNS.contains(&kind.columns()[c])).collect();
-        if data.chunks(nc).any(|row| counts.iter().any(|&c| !(row[c] >= 0.0 && row[c] <= 9.007_199_254_740_992e15 && row[c].fract() == 0.0))) {
-            return Err(bad("a step, id or count that is not a non-negative integer"));
+        let counts: Vec<usize> = (0..nc)
+            .filter(|&c| INTEGER_COLUMNS.contains(&kind.columns()[c]))
+            .collect();
+        if data.chunks(nc).any(|row| {
+            counts.iter().any(|&c| {
+                !(row[c] >= 0.0 && row[c] <= 9.007_199_254_740_992e15 && row[c].fract() == 0.0)
+            })
+        }) {
+            return Err(bad(
+                "a step, id or count that is not a non-negative integer",
+            ));
         }
-        rec.slots.push(Some(Recorder { kind, every, ids: has_ids.then_some(ids), data }));
+        rec.slots.push(Some(Recorder {
+            kind,
+            every,
+            ids: has_ids.then_some(ids),
+            data,
+        }));
     }
     let legacy = r.u64()?;
     if legacy != u64::MAX {
         match rec.slots.get(legacy as usize) {
-            Some(Some(x)) if x.kind == RecorderKind::Walls => rec.legacy_walls = Some(legacy as usize),
+            Some(Some(x)) if x.kind == RecorderKind::Walls => {
+                rec.legacy_walls = Some(legacy as usize)
+            }
             _ => return Err(bad("the wall-history recorder is not a walls recorder")),
         }
     }
@@ -597,9 +765,34 @@ fn legacy_recorders(world: &World, history: &[f64]) -> Recorders {
         let p0 = world.walls.get(k).map_or([f64::NAN; 2], |w| w.pivot0);
         let step = (t / world.settings.dt).round();
         let nan = f64::NAN;
-        data.extend_from_slice(&[t, step, k as f64, fx, fy, moment, power, work, p0[0] + dx, p0[1] + dy, dx, dy, angle, nan, nan, nan]);
+        data.extend_from_slice(&[
+            t,
+            step,
+            k as f64,
+            fx,
+            fy,
+            moment,
+            power,
+            work,
+            p0[0] + dx,
+            p0[1] + dy,
+            dx,
+            dy,
+            angle,
+            nan,
+            nan,
+            nan,
+        ]);
     }
-    let id = rec.push(Recorder { kind: RecorderKind::Walls, every, ids: None, data }, world.step);
+    let id = rec.push(
+        Recorder {
+            kind: RecorderKind::Walls,
+            every,
+            ids: None,
+            data,
+        },
+        world.step,
+    );
     rec.legacy_walls = Some(id);
     rec
 }
@@ -624,7 +817,9 @@ fn check_consistency(w: &World) -> std::result::Result<(), &'static str> {
         if b.state[k].disc != disc {
             return Err("disc flags");
         }
-        if r.clone().any(|e| b.elems[e].body as usize != k || b.elems[e].material as usize >= nm) {
+        if r.clone()
+            .any(|e| b.elems[e].body as usize != k || b.elems[e].material as usize >= nm)
+        {
             return Err("element owners or materials");
         }
     }
@@ -644,8 +839,12 @@ fn check_consistency(w: &World) -> std::result::Result<(), &'static str> {
             prev = c.j;
         }
     }
-    if l.wall_contacts.iter().any(|c| c.e as usize >= ne || c.seg as usize >= nseg)
-        || l.wall_contacts.windows(2).any(|p| (p[0].e, p[0].seg) >= (p[1].e, p[1].seg))
+    if l.wall_contacts
+        .iter()
+        .any(|c| c.e as usize >= ne || c.seg as usize >= nseg)
+        || l.wall_contacts
+            .windows(2)
+            .any(|p| (p[0].e, p[0].seg) >= (p[1].e, p[1].seg))
     {
         return Err("wall contact list");
     }

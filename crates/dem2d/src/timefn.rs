@@ -13,7 +13,11 @@ pub enum Term {
     /// Linear interpolation through (t_k, v_k), held constant before the first and after the last point.
     PiecewiseLinear { t: Vec<f64>, v: Vec<f64> },
     /// amplitude * sin(2 pi freq t + phase).
-    Sine { amplitude: f64, freq_hz: f64, phase: f64 },
+    Sine {
+        amplitude: f64,
+        freq_hz: f64,
+        phase: f64,
+    },
 }
 
 /// A sum of terms; the empty sum is zero.
@@ -27,7 +31,9 @@ impl TimeFn {
         Self { terms: vec![] }
     }
     pub fn constant(c: f64) -> Self {
-        Self { terms: vec![Term::Constant(c)] }
+        Self {
+            terms: vec![Term::Constant(c)],
+        }
     }
     pub fn is_zero(&self) -> bool {
         self.terms.is_empty()
@@ -36,18 +42,42 @@ impl TimeFn {
     pub fn validate(&self, name: &str) -> Result<()> {
         for term in &self.terms {
             match term {
-                Term::Constant(c) if !c.is_finite() => return Err(invalid(name, c, "a finite constant")),
+                Term::Constant(c) if !c.is_finite() => {
+                    return Err(invalid(name, c, "a finite constant"))
+                }
                 Term::PiecewiseLinear { t, v } => {
                     if t.is_empty() || t.len() != v.len() {
-                        return Err(invalid(name, format!("{} times / {} values", t.len(), v.len()), "as many times as values, at least one"));
+                        return Err(invalid(
+                            name,
+                            format!("{} times / {} values", t.len(), v.len()),
+                            "as many times as values, at least one",
+                        ));
                     }
-                    if t.windows(2).any(|w| !(w[1] > w[0])) || t.iter().chain(v).any(|x| !x.is_finite()) {
-                        return Err(invalid(name, "table", "finite values at strictly increasing times"));
+                    if t.windows(2).any(|w| !(w[1] > w[0]))
+                        || t.iter().chain(v).any(|x| !x.is_finite())
+                    {
+                        return Err(invalid(
+                            name,
+                            "table",
+                            "finite values at strictly increasing times",
+                        ));
                     }
                 }
-                Term::Sine { amplitude, freq_hz, phase } => {
-                    if !(amplitude.is_finite() && freq_hz.is_finite() && *freq_hz >= 0.0 && phase.is_finite()) {
-                        return Err(invalid(name, format!("sine({amplitude}, {freq_hz} Hz, {phase})"), "finite amplitude and phase, frequency >= 0"));
+                Term::Sine {
+                    amplitude,
+                    freq_hz,
+                    phase,
+                } => {
+                    if !(amplitude.is_finite()
+                        && freq_hz.is_finite()
+                        && *freq_hz >= 0.0
+                        && phase.is_finite())
+                    {
+                        return Err(invalid(
+                            name,
+                            format!("sine({amplitude}, {freq_hz} Hz, {phase})"),
+                            "finite amplitude and phase, frequency >= 0",
+                        ));
                     }
                 }
                 _ => {}
@@ -66,14 +96,21 @@ impl TimeFn {
 
     /// Exact integral from a to b.
     pub fn integral(&self, a: f64, b: f64) -> f64 {
-        self.terms.iter().map(|term| term_antiderivative(term, b) - term_antiderivative(term, a)).sum()
+        self.terms
+            .iter()
+            .map(|term| term_antiderivative(term, b) - term_antiderivative(term, a))
+            .sum()
     }
 }
 
 fn term_value(term: &Term, t: f64) -> f64 {
     match term {
         Term::Constant(c) => *c,
-        Term::Sine { amplitude, freq_hz, phase } => amplitude * (std::f64::consts::TAU * freq_hz * t + phase).sin(),
+        Term::Sine {
+            amplitude,
+            freq_hz,
+            phase,
+        } => amplitude * (std::f64::consts::TAU * freq_hz * t + phase).sin(),
         Term::PiecewiseLinear { t: ts, v } => {
             let n = ts.len();
             if t <= ts[0] {
@@ -92,7 +129,11 @@ fn term_value(term: &Term, t: f64) -> f64 {
 fn term_derivative(term: &Term, t: f64) -> f64 {
     match term {
         Term::Constant(_) => 0.0,
-        Term::Sine { amplitude, freq_hz, phase } => {
+        Term::Sine {
+            amplitude,
+            freq_hz,
+            phase,
+        } => {
             let w = std::f64::consts::TAU * freq_hz;
             amplitude * w * (w * t + phase).cos()
         }
@@ -111,7 +152,11 @@ fn term_derivative(term: &Term, t: f64) -> f64 {
 fn term_antiderivative(term: &Term, t: f64) -> f64 {
     match term {
         Term::Constant(c) => c * t,
-        Term::Sine { amplitude, freq_hz, phase } => {
+        Term::Sine {
+            amplitude,
+            freq_hz,
+            phase,
+        } => {
             if *freq_hz == 0.0 {
                 return amplitude * phase.sin() * t;
             }
@@ -146,15 +191,26 @@ mod tests {
         let f = TimeFn {
             terms: vec![
                 Term::Constant(0.3),
-                Term::PiecewiseLinear { t: vec![0.0, 1.0, 2.0], v: vec![0.0, 2.0, -1.0] },
-                Term::Sine { amplitude: 0.5, freq_hz: 3.0, phase: 0.2 },
+                Term::PiecewiseLinear {
+                    t: vec![0.0, 1.0, 2.0],
+                    v: vec![0.0, 2.0, -1.0],
+                },
+                Term::Sine {
+                    amplitude: 0.5,
+                    freq_hz: 3.0,
+                    phase: 0.2,
+                },
             ],
         };
         let (a, b) = (-0.5, 2.7);
         let n = 200_000;
         let h = (b - a) / n as f64;
         let quad: f64 = (0..n).map(|k| f.value(a + (k as f64 + 0.5) * h) * h).sum();
-        assert!((quad - f.integral(a, b)).abs() < 1e-8, "{quad} vs {}", f.integral(a, b));
+        assert!(
+            (quad - f.integral(a, b)).abs() < 1e-8,
+            "{quad} vs {}",
+            f.integral(a, b)
+        );
         let t = 0.7;
         let num = (f.value(t + 1e-6) - f.value(t - 1e-6)) / 2e-6;
         assert!((num - f.derivative(t)).abs() < 1e-5);

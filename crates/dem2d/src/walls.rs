@@ -10,17 +10,32 @@ use crate::timefn::TimeFn;
 #[derive(Clone, Debug, PartialEq)]
 pub enum Motion {
     /// Velocity of the reference point and angular velocity about it, functions of time [m/s, rad/s].
-    Velocity { vx: TimeFn, vy: TimeFn, omega: TimeFn },
+    Velocity {
+        vx: TimeFn,
+        vy: TimeFn,
+        omega: TimeFn,
+    },
     /// Displacement of the reference point and rotation from the start, functions of time [m, rad].
     Position { x: TimeFn, y: TimeFn, angle: TimeFn },
     /// Force control along a unit axis: speed = clamp(gain (target - F_axis), +-max_speed) where F_axis is the
     /// force of the particles on the wall against the axis; a prescribed base velocity is added (e.g. paving).
-    Servo { axis: [f64; 2], target: f64, gain: f64, max_speed: f64, base_vx: TimeFn, base_vy: TimeFn },
+    Servo {
+        axis: [f64; 2],
+        target: f64,
+        gain: f64,
+        max_speed: f64,
+        base_vx: TimeFn,
+        base_vy: TimeFn,
+    },
 }
 
 impl Motion {
     pub fn fixed() -> Self {
-        Motion::Velocity { vx: TimeFn::zero(), vy: TimeFn::zero(), omega: TimeFn::zero() }
+        Motion::Velocity {
+            vx: TimeFn::zero(),
+            vy: TimeFn::zero(),
+            omega: TimeFn::zero(),
+        }
     }
 
     pub fn validate(&self) -> Result<()> {
@@ -35,10 +50,21 @@ impl Motion {
                 y.validate("wall y")?;
                 angle.validate("wall angle")
             }
-            Motion::Servo { axis, target, gain, max_speed, base_vx, base_vy } => {
+            Motion::Servo {
+                axis,
+                target,
+                gain,
+                max_speed,
+                base_vx,
+                base_vy,
+            } => {
                 let n = (axis[0] * axis[0] + axis[1] * axis[1]).sqrt();
                 if !((n - 1.0).abs() < 1e-9) {
-                    return Err(invalid("servo axis", format!("({}, {})", axis[0], axis[1]), "a unit vector"));
+                    return Err(invalid(
+                        "servo axis",
+                        format!("({}, {})", axis[0], axis[1]),
+                        "a unit vector",
+                    ));
                 }
                 if !target.is_finite() {
                     return Err(invalid("servo target force", target, "a finite force [N]"));
@@ -47,7 +73,11 @@ impl Motion {
                     return Err(invalid("servo gain", gain, "a finite gain > 0 [m/(s N)]"));
                 }
                 if !(max_speed.is_finite() && *max_speed > 0.0) {
-                    return Err(invalid("servo max_speed", max_speed, "a finite speed > 0 [m/s]"));
+                    return Err(invalid(
+                        "servo max_speed",
+                        max_speed,
+                        "a finite speed > 0 [m/s]",
+                    ));
                 }
                 base_vx.validate("servo base vx")?;
                 base_vy.validate("servo base vy")
@@ -84,16 +114,34 @@ pub struct Wall {
 }
 
 impl Wall {
-    pub fn new(vertices: Vec<[f64; 2]>, closed: bool, pivot: Option<[f64; 2]>, material: u32, motion: Motion) -> Result<Self> {
+    pub fn new(
+        vertices: Vec<[f64; 2]>,
+        closed: bool,
+        pivot: Option<[f64; 2]>,
+        material: u32,
+        motion: Motion,
+    ) -> Result<Self> {
         if vertices.len() < 2 {
-            return Err(invalid("wall vertices", vertices.len(), "at least 2 vertices"));
+            return Err(invalid(
+                "wall vertices",
+                vertices.len(),
+                "at least 2 vertices",
+            ));
         }
         if vertices.iter().flatten().any(|v| !v.is_finite()) {
-            return Err(invalid("wall vertices", "non-finite", "finite coordinates [m]"));
+            return Err(invalid(
+                "wall vertices",
+                "non-finite",
+                "finite coordinates [m]",
+            ));
         }
         for w in vertices.windows(2) {
             if w[0] == w[1] {
-                return Err(invalid("wall vertices", format!("({}, {}) repeated", w[0][0], w[0][1]), "distinct consecutive vertices"));
+                return Err(invalid(
+                    "wall vertices",
+                    format!("({}, {}) repeated", w[0][0], w[0][1]),
+                    "distinct consecutive vertices",
+                ));
             }
         }
         motion.validate()?;
@@ -150,19 +198,36 @@ impl Wall {
     /// Advance the wall from t to t + dt. Returns the displacement and rotation of the step.
     pub(crate) fn advance(&mut self, t: f64, dt: f64) -> ([f64; 2], f64) {
         let (d, dphi) = match &self.motion {
-            Motion::Velocity { vx, vy, omega } => {
-                ([vx.integral(t, t + dt), vy.integral(t, t + dt)], omega.integral(t, t + dt))
-            }
+            Motion::Velocity { vx, vy, omega } => (
+                [vx.integral(t, t + dt), vy.integral(t, t + dt)],
+                omega.integral(t, t + dt),
+            ),
             Motion::Position { x, y, angle } => {
-                let new = [x.value(t + dt) - x.value(0.0), y.value(t + dt) - y.value(0.0)];
+                let new = [
+                    x.value(t + dt) - x.value(0.0),
+                    y.value(t + dt) - y.value(0.0),
+                ];
                 let new_angle = angle.value(t + dt) - angle.value(0.0);
-                ([new[0] - self.disp[0], new[1] - self.disp[1]], new_angle - self.angle)
+                (
+                    [new[0] - self.disp[0], new[1] - self.disp[1]],
+                    new_angle - self.angle,
+                )
             }
-            Motion::Servo { axis, target, gain, max_speed, base_vx, base_vy } => {
+            Motion::Servo {
+                axis,
+                target,
+                gain,
+                max_speed,
+                base_vx,
+                base_vy,
+            } => {
                 let f_axis = -(self.force[0] * axis[0] + self.force[1] * axis[1]);
                 let speed = (gain * (target - f_axis)).clamp(-max_speed, *max_speed);
                 (
-                    [base_vx.integral(t, t + dt) + speed * dt * axis[0], base_vy.integral(t, t + dt) + speed * dt * axis[1]],
+                    [
+                        base_vx.integral(t, t + dt) + speed * dt * axis[0],
+                        base_vy.integral(t, t + dt) + speed * dt * axis[1],
+                    ],
                     0.0,
                 )
             }
@@ -215,9 +280,26 @@ pub(crate) fn build_segments(walls: &mut [Wall]) -> Vec<Segment> {
         wall.first_segment = first;
         let n = wall.n_segments();
         for k in 0..n {
-            let prev = if k > 0 { first + k as u32 - 1 } else if wall.closed { first + n as u32 - 1 } else { NONE };
-            let next = if k + 1 < n { first + k as u32 + 1 } else if wall.closed { first } else { NONE };
-            segs.push(Segment { wall: w as u32, prev, next, ..Default::default() });
+            let prev = if k > 0 {
+                first + k as u32 - 1
+            } else if wall.closed {
+                first + n as u32 - 1
+            } else {
+                NONE
+            };
+            let next = if k + 1 < n {
+                first + k as u32 + 1
+            } else if wall.closed {
+                first
+            } else {
+                NONE
+            };
+            segs.push(Segment {
+                wall: w as u32,
+                prev,
+                next,
+                ..Default::default()
+            });
         }
     }
     refresh_segments(walls, &mut segs);

@@ -12,31 +12,56 @@ const RHO: f64 = 2650.0;
 fn restitution_disc_wall_and_disc_disc() {
     for &no_tension in &[false, true] {
         for &zeta in &[0.05, 0.2, 0.5] {
-            let expected = if no_tension { e_no_tension(zeta) } else { e_tension(zeta) };
+            let expected = if no_tension {
+                e_no_tension(zeta)
+            } else {
+                e_tension(zeta)
+            };
             // disc on a wall
             let (kn, r, v0) = (1e6, 0.005, 0.5);
             let m = RHO * std::f64::consts::PI * r * r;
             let tc = std::f64::consts::PI / (kn / m).sqrt();
-            let (mut w, mat) = world(tc / 2000.0, [0.0, 0.0], linear(kn, 0.5 * kn, zeta, 0.0, 0.0, 0.0, no_tension));
+            let (mut w, mat) = world(
+                tc / 2000.0,
+                [0.0, 0.0],
+                linear(kn, 0.5 * kn, zeta, 0.0, 0.0, 0.0, no_tension),
+            );
             let b = w.add_disc(0.0, r + 1e-4, r, RHO, mat).unwrap();
             w.set_velocity(b, 0.0, -v0, 0.0).unwrap();
-            w.add_wall(vec![[-1.0, 0.0], [1.0, 0.0]], false, None, mat, Motion::fixed()).unwrap();
+            w.add_wall(
+                vec![[-1.0, 0.0], [1.0, 0.0]],
+                false,
+                None,
+                mat,
+                Motion::fixed(),
+            )
+            .unwrap();
             w.run((3.0 * tc / w.settings().dt) as u64 + 2000).unwrap();
             let e = w.body(b).vy / v0;
             eprintln!("wall zeta={zeta} no_tension={no_tension}: e={e:.5} expected {expected:.5}");
-            assert!((e / expected - 1.0).abs() < 0.01, "wall zeta={zeta} no_tension={no_tension}: e={e} expected {expected}");
+            assert!(
+                (e / expected - 1.0).abs() < 0.01,
+                "wall zeta={zeta} no_tension={no_tension}: e={e} expected {expected}"
+            );
 
             // two equal discs head-on
             let meff = 0.5 * m;
             let tc = std::f64::consts::PI / (kn / meff).sqrt();
-            let (mut w, mat) = world(tc / 2000.0, [0.0, 0.0], linear(kn, 0.5 * kn, zeta, 0.0, 0.0, 0.0, no_tension));
+            let (mut w, mat) = world(
+                tc / 2000.0,
+                [0.0, 0.0],
+                linear(kn, 0.5 * kn, zeta, 0.0, 0.0, 0.0, no_tension),
+            );
             let a = w.add_disc(-r - 1e-4, 0.0, r, RHO, mat).unwrap();
             let c = w.add_disc(r + 1e-4, 0.0, r, RHO, mat).unwrap();
             w.set_velocity(a, v0, 0.0, 0.0).unwrap();
             w.set_velocity(c, -v0, 0.0, 0.0).unwrap();
             w.run((3.0 * tc / w.settings().dt) as u64 + 2000).unwrap();
             let e = (w.body(c).vx - w.body(a).vx) / (2.0 * v0);
-            assert!((e / expected - 1.0).abs() < 0.01, "pair zeta={zeta} no_tension={no_tension}: e={e} expected {expected}");
+            assert!(
+                (e / expected - 1.0).abs() < 0.01,
+                "pair zeta={zeta} no_tension={no_tension}: e={e} expected {expected}"
+            );
         }
     }
 }
@@ -49,12 +74,30 @@ fn incline_run(theta: f64, mu: f64, mu_r: f64, block: bool, t_end: f64) -> (f64,
     let gravity = [g * theta.sin(), -g * theta.cos()];
     let dt = 2e-6;
     let (mut w, mat) = world(dt, gravity, linear(kn, 0.5 * kn, 0.5, 0.3, mu, mu_r, true));
-    w.add_wall(vec![[-5.0, 0.0], [5.0, 0.0]], false, None, mat, Motion::fixed()).unwrap();
+    w.add_wall(
+        vec![[-5.0, 0.0], [5.0, 0.0]],
+        false,
+        None,
+        mat,
+        Motion::fixed(),
+    )
+    .unwrap();
     let b = if block {
         // a flat-based block of 5 pebbles, rotation locked; mass of a 5r x 2r rectangle
-        let pebbles: Vec<(f64, f64, f64)> = (0..5).map(|k| ((k as f64 - 2.0) * r, 0.0, r)).collect();
+        let pebbles: Vec<(f64, f64, f64)> =
+            (0..5).map(|k| ((k as f64 - 2.0) * r, 0.0, r)).collect();
         let m = RHO * 10.0 * r * r;
-        let b = w.add_clump(0.0, r, 0.0, &pebbles, m, m * (25.0 + 4.0) * r * r / 12.0, mat).unwrap();
+        let b = w
+            .add_clump(
+                0.0,
+                r,
+                0.0,
+                &pebbles,
+                m,
+                m * (25.0 + 4.0) * r * r / 12.0,
+                mat,
+            )
+            .unwrap();
         w.set_fixity(b, FIX_ROT, 0.0, 0.0, 0.0).unwrap();
         b
     } else {
@@ -90,22 +133,41 @@ fn incline_rest_and_acceleration() {
         if moves {
             let a_roll = 2.0 / 3.0 * g * (th.sin() - mu_r * th.cos());
             let demand = (g * th.sin() - a_roll) / (g * th.cos());
-            let expected = if demand <= mu { a_roll } else { g * (th.sin() - mu * th.cos()) };
-            assert!((a / expected - 1.0).abs() < 0.01, "disc tan={tan}: a={a} expected {expected}");
+            let expected = if demand <= mu {
+                a_roll
+            } else {
+                g * (th.sin() - mu * th.cos())
+            };
+            assert!(
+                (a / expected - 1.0).abs() < 0.01,
+                "disc tan={tan}: a={a} expected {expected}"
+            );
         } else {
-            assert!(v.abs() < 1e-4 && dx.abs() < 1e-4, "disc tan={tan} should rest: v={v} dx={dx}");
+            assert!(
+                v.abs() < 1e-4 && dx.abs() < 1e-4,
+                "disc tan={tan} should rest: v={v} dx={dx}"
+            );
         }
     }
     // block: rest below mu, slide above
     for &(tan, moves) in &[(0.9 * mu, false), (1.2 * mu, true), (2.0 * mu, true)] {
         let th: f64 = f64::atan(tan);
         let (a, dx, v) = incline_run(th, mu, mu_r, true, 0.2);
-        eprintln!("block tan={tan:.3}: a={a:.5} dx={dx:.3e} v={v:.3e} (slide {:.5})", g * (th.sin() - mu * th.cos()));
+        eprintln!(
+            "block tan={tan:.3}: a={a:.5} dx={dx:.3e} v={v:.3e} (slide {:.5})",
+            g * (th.sin() - mu * th.cos())
+        );
         if moves {
             let expected = g * (th.sin() - mu * th.cos());
-            assert!((a / expected - 1.0).abs() < 0.01, "block tan={tan}: a={a} expected {expected}");
+            assert!(
+                (a / expected - 1.0).abs() < 0.01,
+                "block tan={tan}: a={a} expected {expected}"
+            );
         } else {
-            assert!(v.abs() < 1e-4 && dx.abs() < 1e-4, "block tan={tan} should rest: v={v} dx={dx}");
+            assert!(
+                v.abs() < 1e-4 && dx.abs() < 1e-4,
+                "block tan={tan} should rest: v={v} dx={dx}"
+            );
         }
     }
 }
@@ -116,17 +178,36 @@ fn incline_rest_and_acceleration() {
 fn single_ball_on_flat_surface_stop_distance() {
     let (r, mu, mu_r, v0, g) = (5e-3, 0.8, 0.1, 1.0, 9.81);
     let model = ContactModel {
-        stiffness: Stiffness::Deformability { emod: 1e7, kratio: 1.0 },
-        damping: Damping::Critical { beta_n: 0.2, beta_s: 0.0 },
+        stiffness: Stiffness::Deformability {
+            emod: 1e7,
+            kratio: 1.0,
+        },
+        damping: Damping::Critical {
+            beta_n: 0.2,
+            beta_s: 0.0,
+        },
         friction: mu,
         rolling_friction: mu_r,
         no_tension: true,
         slip_cut: true,
     };
-    let mut w = World::new(Settings { dt: 5e-6, gravity: [0.0, -g], threads: 1, ..Default::default() }).unwrap();
+    let mut w = World::new(Settings {
+        dt: 5e-6,
+        gravity: [0.0, -g],
+        threads: 1,
+        ..Default::default()
+    })
+    .unwrap();
     let mat = w.material("ball");
     w.set_contact("ball", "ball", model).unwrap();
-    w.add_wall(vec![[-1.0, 0.0], [2.0, 0.0]], false, None, mat, Motion::fixed()).unwrap();
+    w.add_wall(
+        vec![[-1.0, 0.0], [2.0, 0.0]],
+        false,
+        None,
+        mat,
+        Motion::fixed(),
+    )
+    .unwrap();
     let kn = 2.0 * 1e7;
     let m = 2500.0 * std::f64::consts::PI * r * r;
     let b = w.add_disc(0.0, r - m * g / kn, r, 2500.0, mat).unwrap();
@@ -140,19 +221,51 @@ fn single_ball_on_flat_surface_stop_distance() {
     let v1 = v0 - mu * g * t1;
     let expected = v0 * t1 - 0.5 * mu * g * t1 * t1 + v1 * v1 * 1.5 / (2.0 * mu_r * g);
     assert!((expected - 0.3475).abs() < 5e-4, "closed form {expected}");
-    assert!((s / expected - 1.0).abs() < 0.02, "stop distance {s} vs {expected}");
-    assert!(w.body(b).vx.abs() < 0.01, "still moving at {}", w.body(b).vx);
+    assert!(
+        (s / expected - 1.0).abs() < 0.02,
+        "stop distance {s} vs {expected}"
+    );
+    assert!(
+        w.body(b).vx.abs() < 0.01,
+        "still moving at {}",
+        w.body(b).vx
+    );
 
     // without rolling resistance the ball keeps rolling at 2/3 v0
-    let mut w2 = World::new(Settings { dt: 5e-6, gravity: [0.0, -g], threads: 1, ..Default::default() }).unwrap();
+    let mut w2 = World::new(Settings {
+        dt: 5e-6,
+        gravity: [0.0, -g],
+        threads: 1,
+        ..Default::default()
+    })
+    .unwrap();
     let mat = w2.material("ball");
-    w2.set_contact("ball", "ball", ContactModel { rolling_friction: 0.0, ..model }).unwrap();
-    w2.add_wall(vec![[-1.0, 0.0], [2.0, 0.0]], false, None, mat, Motion::fixed()).unwrap();
+    w2.set_contact(
+        "ball",
+        "ball",
+        ContactModel {
+            rolling_friction: 0.0,
+            ..model
+        },
+    )
+    .unwrap();
+    w2.add_wall(
+        vec![[-1.0, 0.0], [2.0, 0.0]],
+        false,
+        None,
+        mat,
+        Motion::fixed(),
+    )
+    .unwrap();
     let b = w2.add_disc(0.0, r - m * g / kn, r, 2500.0, mat).unwrap();
     w2.run(40_000).unwrap();
     w2.set_velocity(b, v0, 0.0, 0.0).unwrap();
     w2.run((0.5 / 5e-6) as u64).unwrap();
-    assert!((w2.body(b).vx / (2.0 * v0 / 3.0) - 1.0).abs() < 0.01, "v = {}", w2.body(b).vx);
+    assert!(
+        (w2.body(b).vx / (2.0 * v0 / 3.0) - 1.0).abs() < 0.01,
+        "v = {}",
+        w2.body(b).vx
+    );
 }
 
 /// Polygon mass properties (the engine's own, for clumps built from outlines) against closed forms.
@@ -162,23 +275,44 @@ fn polygon_mass_properties_closed_forms() {
     let rho = 2.0;
     // square of side a, centred at (1, 2)
     let a = 0.3;
-    let sq = [[1.0 - a / 2.0, 2.0 - a / 2.0], [1.0 + a / 2.0, 2.0 - a / 2.0], [1.0 + a / 2.0, 2.0 + a / 2.0], [1.0 - a / 2.0, 2.0 + a / 2.0]];
+    let sq = [
+        [1.0 - a / 2.0, 2.0 - a / 2.0],
+        [1.0 + a / 2.0, 2.0 - a / 2.0],
+        [1.0 + a / 2.0, 2.0 + a / 2.0],
+        [1.0 - a / 2.0, 2.0 + a / 2.0],
+    ];
     let (m, cx, cy, j) = polygon_mass_properties(&sq, rho).unwrap();
-    assert!((m - rho * a * a).abs() < 1e-12 && (cx - 1.0).abs() < 1e-12 && (cy - 2.0).abs() < 1e-12);
+    assert!(
+        (m - rho * a * a).abs() < 1e-12 && (cx - 1.0).abs() < 1e-12 && (cy - 2.0).abs() < 1e-12
+    );
     assert!((j - rho * a.powi(4) / 6.0).abs() < 1e-12 * j.abs().max(1.0));
     // rectangle b x h (clockwise input is accepted)
     let (b, h) = (0.4, 0.1);
     let rect = [[0.0, 0.0], [0.0, h], [b, h], [b, 0.0]];
     let (m, cx, cy, j) = polygon_mass_properties(&rect, rho).unwrap();
-    assert!((m - rho * b * h).abs() < 1e-12 && (cx - b / 2.0).abs() < 1e-12 && (cy - h / 2.0).abs() < 1e-12);
+    assert!(
+        (m - rho * b * h).abs() < 1e-12
+            && (cx - b / 2.0).abs() < 1e-12
+            && (cy - h / 2.0).abs() < 1e-12
+    );
     assert!((j / (rho * b * h * (b * b + h * h) / 12.0) - 1.0).abs() < 1e-12);
     // L-shape: 2x2 square minus its upper-right 1x1 quarter
-    let l = [[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.0], [1.0, 2.0], [0.0, 2.0]];
+    let l = [
+        [0.0, 0.0],
+        [2.0, 0.0],
+        [2.0, 1.0],
+        [1.0, 1.0],
+        [1.0, 2.0],
+        [0.0, 2.0],
+    ];
     let (m, cx, cy, j) = polygon_mass_properties(&l, 1.0).unwrap();
     // composite: three unit squares at (0.5,0.5), (1.5,0.5), (0.5,1.5)
     let (ecx, ecy) = (2.5 / 3.0, 2.5 / 3.0);
     let cells: [(f64, f64); 3] = [(0.5, 0.5), (1.5, 0.5), (0.5, 1.5)];
-    let ej: f64 = cells.iter().map(|(x, y)| 1.0 / 6.0 + (x - ecx).powi(2) + (y - ecy).powi(2)).sum();
+    let ej: f64 = cells
+        .iter()
+        .map(|(x, y)| 1.0 / 6.0 + (x - ecx).powi(2) + (y - ecy).powi(2))
+        .sum();
     assert!((m - 3.0).abs() < 1e-12 && (cx - ecx).abs() < 1e-12 && (cy - ecy).abs() < 1e-12);
     assert!((j - ej).abs() < 1e-12, "{j} vs {ej}");
     // degenerate polygon is refused
@@ -189,18 +323,51 @@ fn polygon_mass_properties_closed_forms() {
 /// one wall impact, momentum normal to the wall reverses and the energy is conserved (no damping, no friction).
 #[test]
 fn clump_rigid_body_energy_conserved_in_wall_impact() {
-    let (mut w, mat) = world(2e-6, [0.0, 0.0], linear(1e6, 5e5, 0.0, 0.0, 0.0, 0.0, false));
-    w.add_wall(vec![[-1.0, 0.0], [1.0, 0.0]], false, None, mat, Motion::fixed()).unwrap();
+    let (mut w, mat) = world(
+        2e-6,
+        [0.0, 0.0],
+        linear(1e6, 5e5, 0.0, 0.0, 0.0, 0.0, false),
+    );
+    w.add_wall(
+        vec![[-1.0, 0.0], [1.0, 0.0]],
+        false,
+        None,
+        mat,
+        Motion::fixed(),
+    )
+    .unwrap();
     let r = 0.004;
-    let pebbles = [(-0.006, 0.0, r), (0.0, 0.0, r), (0.006, 0.0, r), (0.0, 0.006, r)];
-    let outline = [[-0.01, -0.004], [0.01, -0.004], [0.01, 0.004], [0.004, 0.004], [0.004, 0.01], [-0.004, 0.01], [-0.004, 0.004], [-0.01, 0.004]];
+    let pebbles = [
+        (-0.006, 0.0, r),
+        (0.0, 0.0, r),
+        (0.006, 0.0, r),
+        (0.0, 0.006, r),
+    ];
+    let outline = [
+        [-0.01, -0.004],
+        [0.01, -0.004],
+        [0.01, 0.004],
+        [0.004, 0.004],
+        [0.004, 0.01],
+        [-0.004, 0.01],
+        [-0.004, 0.004],
+        [-0.01, 0.004],
+    ];
     let (m, cx, cy, j) = dem2d::bodies::polygon_mass_properties(&outline, RHO).unwrap();
     let peb: Vec<(f64, f64, f64)> = pebbles.iter().map(|p| (p.0 - cx, p.1 - cy, p.2)).collect();
     let b = w.add_clump(0.0, 0.02, 0.3, &peb, m, j, mat).unwrap();
     w.set_velocity(b, 0.1, -0.5, 2.0).unwrap();
-    let e0 = { let (t, r) = w.kinetic_energy(); t + r };
+    let e0 = {
+        let (t, r) = w.kinetic_energy();
+        t + r
+    };
     w.run(30_000).unwrap();
     let (t, r) = w.kinetic_energy();
     assert!(w.body(b).vy > 0.0, "the clump should have bounced");
-    assert!(((t + r + w.elastic_energy()) / e0 - 1.0).abs() < 1e-3, "energy {} vs {}", t + r, e0);
+    assert!(
+        ((t + r + w.elastic_energy()) / e0 - 1.0).abs() < 1e-3,
+        "energy {} vs {}",
+        t + r,
+        e0
+    );
 }

@@ -11,9 +11,21 @@ fn shuffled_box(model: ContactModel, sort_every: u64, track_energy: bool) -> Wor
 }
 
 /// The same, with the walls of their own material when `wall_model` is given.
-fn shuffled_box_walls(model: ContactModel, wall_model: Option<ContactModel>, sort_every: u64, track_energy: bool) -> World {
-    let mut w =
-        World::new(Settings { dt: 2e-6, threads: 1, sort_every, track_energy, skin: Some(5e-4), ..Default::default() }).unwrap();
+fn shuffled_box_walls(
+    model: ContactModel,
+    wall_model: Option<ContactModel>,
+    sort_every: u64,
+    track_energy: bool,
+) -> World {
+    let mut w = World::new(Settings {
+        dt: 2e-6,
+        threads: 1,
+        sort_every,
+        track_energy,
+        skin: Some(5e-4),
+        ..Default::default()
+    })
+    .unwrap();
     let m = w.material("a");
     w.set_contact("a", "a", model).unwrap();
     let (cols, rows, s) = (30usize, 20usize, 0.0042);
@@ -28,7 +40,13 @@ fn shuffled_box_walls(model: ContactModel, wall_model: Option<ContactModel>, sor
         let x = ((k % cols) as f64 + 0.5) * s + 1e-4 * (rng.uniform() - 0.5);
         let y = ((k / cols) as f64 + 0.5) * s;
         w.add_disc(x, y, r, 2650.0, m).unwrap();
-        w.set_velocity(n, rng.uniform() - 0.5, rng.uniform() - 1.0, 20.0 * (rng.uniform() - 0.5)).unwrap();
+        w.set_velocity(
+            n,
+            rng.uniform() - 0.5,
+            rng.uniform() - 1.0,
+            20.0 * (rng.uniform() - 0.5),
+        )
+        .unwrap();
     }
     let width = cols as f64 * s;
     let m = match wall_model {
@@ -39,16 +57,40 @@ fn shuffled_box_walls(model: ContactModel, wall_model: Option<ContactModel>, sor
         }
         None => m,
     };
-    w.add_wall(vec![[0.0, 1.0], [0.0, -1.0]], false, None, m, Motion::fixed()).unwrap();
-    w.add_wall(vec![[width, -1.0], [width, 1.0]], false, None, m, Motion::fixed()).unwrap();
-    w.add_wall(vec![[-1.0, 0.0], [width + 1.0, 0.0]], false, None, m, Motion::fixed()).unwrap();
+    w.add_wall(
+        vec![[0.0, 1.0], [0.0, -1.0]],
+        false,
+        None,
+        m,
+        Motion::fixed(),
+    )
+    .unwrap();
+    w.add_wall(
+        vec![[width, -1.0], [width, 1.0]],
+        false,
+        None,
+        m,
+        Motion::fixed(),
+    )
+    .unwrap();
+    w.add_wall(
+        vec![[-1.0, 0.0], [width + 1.0, 0.0]],
+        false,
+        None,
+        m,
+        Motion::fixed(),
+    )
+    .unwrap();
     w
 }
 
 fn hooke(stiffness: Stiffness, gamma_t: f64, mu_r: f64) -> ContactModel {
     ContactModel {
         stiffness,
-        damping: Damping::MassProportional { gamma_n: 4450.0, gamma_t },
+        damping: Damping::MassProportional {
+            gamma_n: 4450.0,
+            gamma_t,
+        },
         friction: 0.3,
         rolling_friction: mu_r,
         no_tension: false,
@@ -57,7 +99,10 @@ fn hooke(stiffness: Stiffness, gamma_t: f64, mu_r: f64) -> ContactModel {
 }
 
 fn user_state(w: &World) -> Vec<[f64; 6]> {
-    (0..w.n_bodies()).map(|b| w.body(b)).map(|s| [s.x, s.y, s.theta, s.vx, s.vy, s.w]).collect()
+    (0..w.n_bodies())
+        .map(|b| w.body(b))
+        .map(|s| [s.x, s.y, s.theta, s.vx, s.vy, s.w])
+        .collect()
 }
 
 #[test]
@@ -75,12 +120,23 @@ fn sorting_keeps_ids_and_physics() {
     }
     // only the order of force sums differs: the trajectories agree to rounding growth
     let (a, s) = (user_state(&plain), user_state(&sorted));
-    let worst = a.iter().zip(&s).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f64::max);
+    let worst = a
+        .iter()
+        .zip(&s)
+        .map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1]))
+        .fold(0.0, f64::max);
     assert!(worst < 1e-9, "largest position difference {worst:e} m");
-    assert!(plain.contact_counts().0 > 100, "the test needs touching pairs");
+    assert!(
+        plain.contact_counts().0 > 100,
+        "the test needs touching pairs"
+    );
     // contact lists name the same bodies
     let pairs = |w: &World| {
-        let mut v: Vec<(usize, usize)> = w.contact_list().iter().map(|c| (c.0.min(c.1), c.0.max(c.1))).collect();
+        let mut v: Vec<(usize, usize)> = w
+            .contact_list()
+            .iter()
+            .map(|c| (c.0.min(c.1), c.0.max(c.1)))
+            .collect();
         v.sort();
         v
     };
@@ -96,7 +152,13 @@ fn resuming_across_a_sort_is_bitwise() {
     a.run(200).unwrap();
     let mut b = World::from_snapshot(&snap).unwrap();
     b.run(200).unwrap();
-    let bits = |w: &World| user_state(w).iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
+    let bits = |w: &World| {
+        user_state(w)
+            .iter()
+            .flatten()
+            .map(|v| v.to_bits())
+            .collect::<Vec<_>>()
+    };
     assert_eq!(bits(&a), bits(&b));
 }
 
@@ -105,14 +167,20 @@ fn vector_batches_match_the_scalar_law_bitwise() {
     // energy tracking runs the scalar loop; without it the LAMMPS law runs in vector batches
     let pfc = |stiffness, no_tension, slip_cut, mu_r| ContactModel {
         stiffness,
-        damping: Damping::Critical { beta_n: 0.3, beta_s: 0.2 },
+        damping: Damping::Critical {
+            beta_n: 0.3,
+            beta_s: 0.2,
+        },
         friction: 0.3,
         rolling_friction: mu_r,
         no_tension,
         slip_cut,
     };
     let direct = Stiffness::Direct { kn: 1e6, ks: 5e5 };
-    let deformable = Stiffness::Deformability { emod: 2e6, kratio: 2.5 };
+    let deformable = Stiffness::Deformability {
+        emod: 2e6,
+        kratio: 2.5,
+    };
     for model in [
         hooke(direct, 0.0, 0.0),
         hooke(direct, 2000.0, 0.1),
@@ -128,8 +196,17 @@ fn vector_batches_match_the_scalar_law_bitwise() {
         scalar.run(1000).unwrap();
         batched.run(1000).unwrap();
         assert!(scalar.contact_counts().0 > 100);
-        let bits = |w: &World| user_state(w).iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
-        assert!(bits(&scalar) == bits(&batched), "{model:?}: batched differs");
+        let bits = |w: &World| {
+            user_state(w)
+                .iter()
+                .flatten()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert!(
+            bits(&scalar) == bits(&batched),
+            "{model:?}: batched differs"
+        );
     }
 }
 
@@ -141,7 +218,9 @@ fn errors_name_the_ids_users_know() {
     s.domain = Some([-0.01, 0.2, -0.01, 0.2]);
     w.set_settings(s).unwrap();
     // the highest disc, shot upwards out of the domain
-    let runaway = (0..w.n_bodies()).max_by(|&a, &b| w.body(a).y.total_cmp(&w.body(b).y)).unwrap();
+    let runaway = (0..w.n_bodies())
+        .max_by(|&a, &b| w.body(a).y.total_cmp(&w.body(b).y))
+        .unwrap();
     w.set_velocity(runaway, 0.0, 50.0, 0.0).unwrap();
     match w.run(5000) {
         Err(DemError::EscapedDomain { body, .. }) => assert_eq!(body, runaway),
@@ -153,20 +232,46 @@ fn errors_name_the_ids_users_know() {
 fn wall_contacts_in_chunks_do_not_depend_on_threads() {
     // 3000 discs resting on one floor: several parallel chunks of the particle-wall list
     let run = |threads: usize| {
-        let mut w = World::new(Settings { dt: 2e-6, threads, ..Default::default() }).unwrap();
+        let mut w = World::new(Settings {
+            dt: 2e-6,
+            threads,
+            ..Default::default()
+        })
+        .unwrap();
         let m = w.material("a");
-        w.set_contact("a", "a", hooke(Stiffness::Direct { kn: 1e6, ks: 5e5 }, 0.0, 0.0)).unwrap();
+        w.set_contact(
+            "a",
+            "a",
+            hooke(Stiffness::Direct { kn: 1e6, ks: 5e5 }, 0.0, 0.0),
+        )
+        .unwrap();
         let mut rng = Rng::new(3);
         for k in 0..3000 {
             let r = 0.001 + 0.0005 * rng.uniform();
-            w.add_disc(k as f64 * 0.0031, r - 2e-5, r, 2650.0, m).unwrap();
+            w.add_disc(k as f64 * 0.0031, r - 2e-5, r, 2650.0, m)
+                .unwrap();
             w.set_velocity(k, rng.uniform() - 0.5, 0.0, 0.0).unwrap();
         }
-        w.add_wall(vec![[-1.0, 0.0], [10.0, 0.0]], false, None, m, Motion::fixed()).unwrap();
+        w.add_wall(
+            vec![[-1.0, 0.0], [10.0, 0.0]],
+            false,
+            None,
+            m,
+            Motion::fixed(),
+        )
+        .unwrap();
         w.run(300).unwrap();
         assert!(w.wall_list_len() > 2000);
         let f = w.walls()[0].force;
-        (user_state(&w).iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>(), f[0].to_bits(), f[1].to_bits())
+        (
+            user_state(&w)
+                .iter()
+                .flatten()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>(),
+            f[0].to_bits(),
+            f[1].to_bits(),
+        )
     };
     let one = run(1);
     assert!(one == run(2), "2 threads differ");

@@ -44,7 +44,14 @@ pub enum Contour {
     NoLoop,
     /// Hand `field` (`rows x cols`, padded by 1, crop origin `(row0, col0)` at full resolution) at `level`
     /// to skimage's `find_contours` (see [`Iso::Fallback`]).
-    Fallback { field: Vec<f32>, rows: usize, cols: usize, level: f64, row0: usize, col0: usize },
+    Fallback {
+        field: Vec<f32>,
+        rows: usize,
+        cols: usize,
+        level: f64,
+        row0: usize,
+        col0: usize,
+    },
 }
 
 /// One step of 4-neighbour dilation inside the array (whole rows at a time, so it vectorises).
@@ -74,7 +81,11 @@ fn dilate4(a: &[bool], rows: usize, cols: usize) -> Vec<bool> {
 fn erode4(a: &[bool], rows: usize, cols: usize) -> Vec<bool> {
     let mut out = vec![false; a.len()];
     for r in 1..rows.saturating_sub(1) {
-        let (up, row, down) = (&a[(r - 1) * cols..r * cols], &a[r * cols..(r + 1) * cols], &a[(r + 1) * cols..(r + 2) * cols]);
+        let (up, row, down) = (
+            &a[(r - 1) * cols..r * cols],
+            &a[r * cols..(r + 1) * cols],
+            &a[(r + 1) * cols..(r + 2) * cols],
+        );
         let o = &mut out[r * cols..(r + 1) * cols];
         for c in 1..cols.saturating_sub(1) {
             o[c] = row[c] & up[c] & down[c] & row[c - 1] & row[c + 1];
@@ -95,7 +106,11 @@ fn median_f32(v: &mut [f32]) -> f32 {
 }
 
 /// Contour of particle `label` whose bounding box at detection resolution is rows `r0..r1`, cols `c0..c1`.
-pub fn particle_contour(d: &Detection, label: i32, (r0, r1, c0, c1): (usize, usize, usize, usize)) -> Contour {
+pub fn particle_contour(
+    d: &Detection,
+    label: i32,
+    (r0, r1, c0, c1): (usize, usize, usize, usize),
+) -> Contour {
     let f = d.factor;
     let margin = 10usize.div_ceil(f);
     let (rs0, rs1) = (r0.saturating_sub(margin), (r1 + margin).min(d.rows));
@@ -134,14 +149,25 @@ pub fn particle_contour(d: &Detection, label: i32, (r0, r1, c0, c1): (usize, usi
         low = fs.iter().copied().fold(f32::INFINITY, f32::min);
     }
     // grey level of the steepest gradient: the median of the field at the band's Canny edges
-    let masked: Vec<f32> = fs.iter().zip(&near).map(|(&v, &n)| if n { v } else { 0.0 }).collect();
+    let masked: Vec<f32> = fs
+        .iter()
+        .zip(&near)
+        .map(|(&v, &n)| if n { v } else { 0.0 })
+        .collect();
     let edges = canny_masked(&masked, &near, h, w, d.canny_w);
     let mut inner = own.clone();
     for _ in 0..(3 / f).max(1) {
         inner = erode4(&inner, h, w);
     }
-    let mut vals: Vec<f32> = (0..h * w).filter(|&i| edges[i] && band[i] && !inner[i]).map(|i| fs[i]).collect();
-    let mut level = if vals.len() >= 8 { median_f32(&mut vals) as f64 } else { d.otsu };
+    let mut vals: Vec<f32> = (0..h * w)
+        .filter(|&i| edges[i] && band[i] && !inner[i])
+        .map(|i| fs[i])
+        .collect();
+    let mut level = if vals.len() >= 8 {
+        median_f32(&mut vals) as f64
+    } else {
+        d.otsu
+    };
     if !((low as f64) < level && level < fmax as f64) {
         level = d.otsu;
     }
@@ -167,7 +193,10 @@ pub fn particle_contour(d: &Detection, label: i32, (r0, r1, c0, c1): (usize, usi
         let sm = gaussian(&crop, fh, fw, d.field_w, Border::Reflect);
         for r in 0..fh {
             let near_row = &near[(r / f) * w..(r / f + 1) * w];
-            let (dst, src) = (&mut field[(r + 1) * pw + 1..(r + 1) * pw + 1 + fw], &sm[r * fw..(r + 1) * fw]);
+            let (dst, src) = (
+                &mut field[(r + 1) * pw + 1..(r + 1) * pw + 1 + fw],
+                &sm[r * fw..(r + 1) * fw],
+            );
             // one detection pixel = f full-resolution columns
             for ((dd, ss), &n) in dst.chunks_mut(f).zip(src.chunks(f)).zip(near_row) {
                 if n {
@@ -179,9 +208,20 @@ pub fn particle_contour(d: &Detection, label: i32, (r0, r1, c0, c1): (usize, usi
         }
     }
     match largest_iso_loop(&field, ph, pw, level) {
-        Iso::Loop(p) => Contour::Loop(p.into_iter().map(|[y, x]| [x + fc0 as f64 - 1.0, y + fr0 as f64 - 1.0]).collect()),
+        Iso::Loop(p) => Contour::Loop(
+            p.into_iter()
+                .map(|[y, x]| [x + fc0 as f64 - 1.0, y + fr0 as f64 - 1.0])
+                .collect(),
+        ),
         Iso::NoLoop => Contour::NoLoop,
-        Iso::Fallback => Contour::Fallback { field, rows: ph, cols: pw, level, row0: fr0, col0: fc0 },
+        Iso::Fallback => Contour::Fallback {
+            field,
+            rows: ph,
+            cols: pw,
+            level,
+            row0: fr0,
+            col0: fc0,
+        },
     }
 }
 
@@ -220,21 +260,54 @@ mod tests {
         // full resolution 80 x 80, detection binned 2 x 2 (the contour is traced on the full image)
         let (n, rad, cen) = (80usize, 20.0f64, 39.5);
         let img: Vec<f32> = (0..n * n)
-            .map(|i| (0.5 + 0.3 * ((((i / n) as f64 - cen).hypot((i % n) as f64 - cen) - rad) / 1.5).tanh()) as f32)
+            .map(|i| {
+                (0.5 + 0.3
+                    * ((((i / n) as f64 - cen).hypot((i % n) as f64 - cen) - rad) / 1.5).tanh())
+                    as f32
+            })
             .collect();
         let m = n / 2;
         let binned: Vec<f32> = (0..m * m)
-            .map(|i| { let (r, c) = (2 * (i / m), 2 * (i % m)); -(img[r * n + c] + img[r * n + c + 1] + img[(r + 1) * n + c] + img[(r + 1) * n + c + 1]) / 4.0 })
+            .map(|i| {
+                let (r, c) = (2 * (i / m), 2 * (i % m));
+                -(img[r * n + c]
+                    + img[r * n + c + 1]
+                    + img[(r + 1) * n + c]
+                    + img[(r + 1) * n + c + 1])
+                    / 4.0
+            })
             .collect();
         let labels: Vec<i32> = binned.iter().map(|&v| (v > -0.5) as i32).collect();
-        let w = [0.05448868454964294, 0.24420134200323332, 0.40261994689424746, 0.24420134200323332, 0.05448868454964294];
+        let w = [
+            0.05448868454964294,
+            0.24420134200323332,
+            0.40261994689424746,
+            0.24420134200323332,
+            0.05448868454964294,
+        ];
         let d = Detection {
-            labels: &labels, field: &binned, rows: m, cols: m, image: &img, full_rows: n, full_cols: n, factor: 2,
-            sign: -1.0, otsu: -0.5, canny_w: &w, field_w: &w,
+            labels: &labels,
+            field: &binned,
+            rows: m,
+            cols: m,
+            image: &img,
+            full_rows: n,
+            full_cols: n,
+            factor: 2,
+            sign: -1.0,
+            otsu: -0.5,
+            canny_w: &w,
+            field_w: &w,
         };
         let got = particle_contour(&d, 1, (9, 31, 9, 31));
-        let Contour::Loop(p) = got else { panic!("no contour: {got:?}") };
-        let rm = p.iter().map(|q| (q[0] - cen).hypot(q[1] - cen)).sum::<f64>() / p.len() as f64;
+        let Contour::Loop(p) = got else {
+            panic!("no contour: {got:?}")
+        };
+        let rm = p
+            .iter()
+            .map(|q| (q[0] - cen).hypot(q[1] - cen))
+            .sum::<f64>()
+            / p.len() as f64;
         assert!((rm - rad).abs() < 0.6, "mean radius {rm}"); // a quarter of a detection pixel
     }
 }

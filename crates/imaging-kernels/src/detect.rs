@@ -12,7 +12,11 @@ pub fn bin_mean(a: &[f32], rows: usize, cols: usize, f: usize) -> (Vec<f32>, usi
         let row = |dr: usize| &a[(r * f + dr) * cols..(r * f + dr) * cols + w * f];
         if f == 2 {
             // the common case, written so that it vectorises; the same sums in the same order
-            for ((v, p), q) in o.iter_mut().zip(row(0).chunks_exact(2)).zip(row(1).chunks_exact(2)) {
+            for ((v, p), q) in o
+                .iter_mut()
+                .zip(row(0).chunks_exact(2))
+                .zip(row(1).chunks_exact(2))
+            {
                 *v = (((p[0] + p[1]) + q[0]) + q[1]) * scale;
             }
             continue;
@@ -70,7 +74,10 @@ fn run_components(m: &[bool], rows: usize, cols: usize) -> (Vec<Run>, Vec<u32>, 
         x
     }
     for r in 1..rows {
-        let (above, here) = (row_start[r - 1]..row_start[r], row_start[r]..row_start[r + 1]);
+        let (above, here) = (
+            row_start[r - 1]..row_start[r],
+            row_start[r]..row_start[r + 1],
+        );
         let mut a = above.start;
         for k in here {
             let run = runs[k];
@@ -132,7 +139,12 @@ pub fn label4(fg: &[bool], rows: usize, cols: usize) -> (Vec<i32>, Vec<[usize; 4
         let k = k as usize;
         lab[run.row * cols + run.c0..run.row * cols + run.c1].fill(k as i32 + 1);
         let b = &mut boxes[k];
-        *b = [b[0].min(run.row), b[1].max(run.row + 1), b[2].min(run.c0), b[3].max(run.c1)];
+        *b = [
+            b[0].min(run.row),
+            b[1].max(run.row + 1),
+            b[2].min(run.c0),
+            b[3].max(run.c1),
+        ];
         areas[k] += run.c1 - run.c0;
     }
     (lab, boxes, areas)
@@ -141,16 +153,28 @@ pub fn label4(fg: &[bool], rows: usize, cols: usize) -> (Vec<i32>, Vec<[usize; 4
 /// Pixel count over convex-hull area of the pixels labelled `label` in the box `(row0, row1, col0, col1)`
 /// (the hull of the pixel corners, so a square gives 1). Only the first and last pixel of each row can
 /// be hull vertices; the corners are kept in doubled integer coordinates, so the hull area is exact.
-pub fn solidity(labels: &[i32], cols: usize, label: i32, (r0, r1, c0, c1): (usize, usize, usize, usize)) -> f64 {
+pub fn solidity(
+    labels: &[i32],
+    cols: usize,
+    label: i32,
+    (r0, r1, c0, c1): (usize, usize, usize, usize),
+) -> f64 {
     let mut pts: Vec<(i64, i64)> = Vec::new();
     let mut count = 0usize;
     for r in r0..r1 {
         let row = &labels[r * cols + c0..r * cols + c1];
-        let Some(lo) = row.iter().position(|&l| l == label) else { continue };
+        let Some(lo) = row.iter().position(|&l| l == label) else {
+            continue;
+        };
         let hi = row.iter().rposition(|&l| l == label).unwrap_or(lo);
         count += row[lo..=hi].iter().filter(|&&l| l == label).count();
         let (y, xl, xh) = (2 * r as i64, 2 * (c0 + lo) as i64, 2 * (c0 + hi) as i64);
-        pts.extend([(y - 1, xl - 1), (y + 1, xl - 1), (y - 1, xh + 1), (y + 1, xh + 1)]);
+        pts.extend([
+            (y - 1, xl - 1),
+            (y + 1, xl - 1),
+            (y - 1, xh + 1),
+            (y + 1, xh + 1),
+        ]);
     }
     let twice_area = convex_hull_twice_area(&mut pts);
     if twice_area <= 0 {
@@ -182,7 +206,13 @@ fn convex_hull_twice_area(pts: &mut Vec<(i64, i64)>) -> i64 {
     }
     let mut hull = half_hull(pts.iter());
     hull.extend(half_hull(pts.iter().rev()));
-    (0..hull.len()).map(|i| { let (a, b) = (hull[i], hull[(i + 1) % hull.len()]); a.0 * b.1 - b.0 * a.1 }).sum::<i64>().abs()
+    (0..hull.len())
+        .map(|i| {
+            let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
+            a.0 * b.1 - b.0 * a.1
+        })
+        .sum::<i64>()
+        .abs()
 }
 
 /// Counts of `((v - lo) * k) as integer` in `bins` bins (float32 arithmetic, truncation), as
@@ -223,7 +253,10 @@ mod tests {
             "......#...",
         ];
         let (rows, cols) = (img.len(), img[0].len());
-        let fg: Vec<bool> = img.iter().flat_map(|r| r.bytes().map(|b| b == b'#')).collect();
+        let fg: Vec<bool> = img
+            .iter()
+            .flat_map(|r| r.bytes().map(|b| b == b'#'))
+            .collect();
         let filled = fill_holes(&fg, rows, cols);
         assert!(filled[2 * cols + 2] && !filled[2 * cols + 7]);
         let (lab, boxes, areas) = label4(&filled, rows, cols);
@@ -236,11 +269,17 @@ mod tests {
     fn solidity_of_a_square_is_one_and_of_an_l_shape_three_quarters_of_its_hull() {
         let cols = 6;
         let mut lab = vec![0i32; 6 * cols];
-        for r in 1..4 { for c in 1..4 { lab[r * cols + c] = 2; } }
+        for r in 1..4 {
+            for c in 1..4 {
+                lab[r * cols + c] = 2;
+            }
+        }
         assert_eq!(solidity(&lab, cols, 2, (1, 4, 1, 4)), 1.0);
         // an L of 3 pixels in a 2 x 2 box: hull area 3.5 (one corner cut), 3 pixels
         let mut l = vec![0i32; 4 * 4];
-        l[4 + 1] = 1; l[2 * 4 + 1] = 1; l[2 * 4 + 2] = 1;
+        l[4 + 1] = 1;
+        l[2 * 4 + 1] = 1;
+        l[2 * 4 + 2] = 1;
         assert!((solidity(&l, 4, 1, (1, 3, 1, 3)) - 3.0 / 3.5).abs() < 1e-12);
     }
 

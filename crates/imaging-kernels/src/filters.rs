@@ -95,7 +95,14 @@ fn correlate_into<'a>(t: &mut [f64], w: &[f64], sym: Symmetry, x: impl Fn(usize)
 }
 
 /// `scipy.ndimage.correlate1d(a, w, axis, output=float32, mode=border)` of a `(rows, cols)` image.
-pub fn correlate1d(a: &[f32], rows: usize, cols: usize, w: &[f64], axis: usize, border: Border) -> Vec<f32> {
+pub fn correlate1d(
+    a: &[f32],
+    rows: usize,
+    cols: usize,
+    w: &[f64],
+    axis: usize,
+    border: Border,
+) -> Vec<f32> {
     assert_eq!(a.len(), rows * cols, "image size");
     assert!(!w.is_empty(), "empty kernel");
     #[cfg(target_arch = "x86_64")]
@@ -110,12 +117,26 @@ pub fn correlate1d(a: &[f32], rows: usize, cols: usize, w: &[f64], axis: usize, 
 /// same results.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn correlate1d_avx2(a: &[f32], rows: usize, cols: usize, w: &[f64], axis: usize, border: Border) -> Vec<f32> {
+unsafe fn correlate1d_avx2(
+    a: &[f32],
+    rows: usize,
+    cols: usize,
+    w: &[f64],
+    axis: usize,
+    border: Border,
+) -> Vec<f32> {
     correlate1d_body(a, rows, cols, w, axis, border)
 }
 
 #[inline(always)]
-fn correlate1d_body(a: &[f32], rows: usize, cols: usize, w: &[f64], axis: usize, border: Border) -> Vec<f32> {
+fn correlate1d_body(
+    a: &[f32],
+    rows: usize,
+    cols: usize,
+    w: &[f64],
+    axis: usize,
+    border: Border,
+) -> Vec<f32> {
     let sym = symmetry(w);
     let size1 = w.len() / 2;
     let size2 = w.len() - size1 - 1;
@@ -140,10 +161,11 @@ fn correlate1d_body(a: &[f32], rows: usize, cols: usize, w: &[f64], axis: usize,
         let zero = vec![0f32; cols];
         let mut t = vec![0f64; cols];
         for r in 0..rows {
-            let src = |k: usize| match extend(r as isize + k as isize - size1 as isize, rows, border) {
-                Some(j) => &a[j * cols..(j + 1) * cols],
-                None => &zero[..],
-            };
+            let src =
+                |k: usize| match extend(r as isize + k as isize - size1 as isize, rows, border) {
+                    Some(j) => &a[j * cols..(j + 1) * cols],
+                    None => &zero[..],
+                };
             correlate_into(&mut t, w, sym, src);
             for (o, v) in out[r * cols..(r + 1) * cols].iter_mut().zip(&t) {
                 *o = *v as f32;
@@ -173,7 +195,9 @@ mod tests {
 
     #[test]
     fn reflect_extension_is_half_sample_symmetric() {
-        let got: Vec<usize> = (-4..7).map(|i| extend(i, 3, Border::Reflect).unwrap()).collect();
+        let got: Vec<usize> = (-4..7)
+            .map(|i| extend(i, 3, Border::Reflect).unwrap())
+            .collect();
         assert_eq!(got, vec![2, 2, 1, 0, 0, 1, 2, 2, 1, 0, 0]);
         assert_eq!(extend(-1, 3, Border::Zero), None);
     }
@@ -182,7 +206,9 @@ mod tests {
     fn box_kernel_keeps_a_constant_and_zero_border_darkens_edges() {
         let a = vec![1f32; 12];
         let w = [0.25, 0.5, 0.25];
-        assert!(gaussian(&a, 3, 4, &w, Border::Reflect).iter().all(|&v| v == 1.0));
+        assert!(gaussian(&a, 3, 4, &w, Border::Reflect)
+            .iter()
+            .all(|&v| v == 1.0));
         let z = gaussian(&a, 3, 4, &w, Border::Zero);
         assert_eq!(z[0], 0.75 * 0.75);
         assert_eq!(z[5], 1.0);

@@ -20,8 +20,22 @@ pub enum Iso {
 /// Segments of each marching-squares case (bit 1 upper-left, 2 upper-right, 4 lower-left, 8 lower-right
 /// corner above the level) as (from, to) cell edges: 0 top, 1 bottom, 2 left, 3 right; saddles have two.
 const CASES: [&[(u8, u8)]; 16] = [
-    &[], &[(0, 2)], &[(3, 0)], &[(3, 2)], &[(2, 1)], &[(0, 1)], &[(3, 0), (2, 1)], &[(3, 1)],
-    &[(1, 3)], &[(0, 2), (1, 3)], &[(1, 0)], &[(1, 2)], &[(2, 3)], &[(0, 3)], &[(2, 0)], &[],
+    &[],
+    &[(0, 2)],
+    &[(3, 0)],
+    &[(3, 2)],
+    &[(2, 1)],
+    &[(0, 1)],
+    &[(3, 0), (2, 1)],
+    &[(3, 1)],
+    &[(1, 3)],
+    &[(0, 2), (1, 3)],
+    &[(1, 0)],
+    &[(1, 2)],
+    &[(2, 3)],
+    &[(0, 3)],
+    &[(2, 0)],
+    &[],
 ];
 
 const NONE: u32 = u32::MAX;
@@ -48,9 +62,16 @@ pub fn largest_iso_loop<T: Copy + Into<f64>>(f: &[T], rows: usize, cols: usize, 
             if a == above[i + 1] && a == above[i + cols] && a == above[i + cols + 1] {
                 continue; // all four corners on one side: no segment (most cells)
             }
-            let k = above[i] as usize | (above[i + 1] as usize) << 1 | (above[i + cols] as usize) << 2 | (above[i + cols + 1] as usize) << 3;
+            let k = above[i] as usize
+                | (above[i + 1] as usize) << 1
+                | (above[i + cols] as usize) << 2
+                | (above[i + cols + 1] as usize) << 3;
             let edge = [i, i + cols, hw + i, hw + i + 1];
-            segs.extend(CASES[k].iter().map(|&(a, b)| (edge[a as usize], edge[b as usize])));
+            segs.extend(
+                CASES[k]
+                    .iter()
+                    .map(|&(a, b)| (edge[a as usize], edge[b as usize])),
+            );
         }
     }
     // nodes = crossed edges in increasing id; node j: its segment leads to node next[j], processed key[j]-th
@@ -80,7 +101,11 @@ pub fn largest_iso_loop<T: Copy + Into<f64>>(f: &[T], rows: usize, cols: usize, 
             return Iso::Fallback;
         }
         let frac = (level - fa) / (fb - fa);
-        pos.push(if h { [r as f64, c as f64 + frac] } else { [r as f64 + frac, c as f64] });
+        pos.push(if h {
+            [r as f64, c as f64 + frac]
+        } else {
+            [r as f64 + frac, c as f64]
+        });
     }
     // loops: label every node with its loop (traversal), then shoelace sums in increasing edge id
     let mut loop_of = vec![NONE; n];
@@ -111,7 +136,11 @@ pub fn largest_iso_loop<T: Copy + Into<f64>>(f: &[T], rows: usize, cols: usize, 
     }
     let mut best: Option<(f64, u32, usize)> = None; // (area, first key, loop)
     for (l, &(count, first, _)) in loops.iter().enumerate() {
-        let a = if count < 4 { -1.0 } else { (0.5 * area[l]).abs() };
+        let a = if count < 4 {
+            -1.0
+        } else {
+            (0.5 * area[l]).abs()
+        };
         let better = match best {
             None => true,
             Some((ba, bf, _)) => a > ba || (a == ba && first < bf),
@@ -120,7 +149,9 @@ pub fn largest_iso_loop<T: Copy + Into<f64>>(f: &[T], rows: usize, cols: usize, 
             best = Some((a, first, l));
         }
     }
-    let Some((a, _, l)) = best else { return Iso::NoLoop };
+    let Some((a, _, l)) = best else {
+        return Iso::NoLoop;
+    };
     if a <= 0.0 {
         return Iso::NoLoop;
     }
@@ -140,25 +171,50 @@ mod tests {
 
     fn disc(n: usize, r: f64) -> Vec<f64> {
         let c = (n as f64 - 1.0) / 2.0;
-        (0..n * n).map(|i| r - (((i / n) as f64 - c).powi(2) + ((i % n) as f64 - c).powi(2)).sqrt()).collect()
+        (0..n * n)
+            .map(|i| r - (((i / n) as f64 - c).powi(2) + ((i % n) as f64 - c).powi(2)).sqrt())
+            .collect()
     }
 
     #[test]
     fn a_disc_gives_one_loop_of_its_area() {
         let f = disc(41, 15.3);
-        let Iso::Loop(p) = largest_iso_loop(&f, 41, 41, 0.0) else { panic!("no loop") };
-        let a: f64 = (0..p.len()).map(|i| { let (u, v) = (p[i], p[(i + 1) % p.len()]); u[1] * v[0] - v[1] * u[0] }).sum::<f64>() * 0.5;
-        assert!((a.abs() / (std::f64::consts::PI * 15.3 * 15.3) - 1.0).abs() < 0.01, "area {a}");
-        assert!(p.iter().all(|q| ((q[0] - 20.0).hypot(q[1] - 20.0) - 15.3).abs() < 0.05));
+        let Iso::Loop(p) = largest_iso_loop(&f, 41, 41, 0.0) else {
+            panic!("no loop")
+        };
+        let a: f64 = (0..p.len())
+            .map(|i| {
+                let (u, v) = (p[i], p[(i + 1) % p.len()]);
+                u[1] * v[0] - v[1] * u[0]
+            })
+            .sum::<f64>()
+            * 0.5;
+        assert!(
+            (a.abs() / (std::f64::consts::PI * 15.3 * 15.3) - 1.0).abs() < 0.01,
+            "area {a}"
+        );
+        assert!(p
+            .iter()
+            .all(|q| ((q[0] - 20.0).hypot(q[1] - 20.0) - 15.3).abs() < 0.05));
     }
 
     #[test]
     fn the_larger_of_two_blobs_is_chosen_and_border_contact_falls_back() {
         let n = 30;
         let mut f = vec![0f32; n * n];
-        for r in 3..6 { for c in 3..6 { f[r * n + c] = 1.0; } }
-        for r in 10..20 { for c in 10..22 { f[r * n + c] = 1.0; } }
-        let Iso::Loop(p) = largest_iso_loop(&f, n, n, 0.5) else { panic!() };
+        for r in 3..6 {
+            for c in 3..6 {
+                f[r * n + c] = 1.0;
+            }
+        }
+        for r in 10..20 {
+            for c in 10..22 {
+                f[r * n + c] = 1.0;
+            }
+        }
+        let Iso::Loop(p) = largest_iso_loop(&f, n, n, 0.5) else {
+            panic!()
+        };
         assert!(p.iter().all(|q| q[0] > 9.0 && q[1] > 9.0));
         f[0] = 1.0;
         assert_eq!(largest_iso_loop(&f, n, n, 0.5), Iso::Fallback);

@@ -10,8 +10,15 @@
 pub fn polar_radii(c: &[[f64; 2]], p: [f64; 2], cos: &[f64], sin: &[f64]) -> Vec<f64> {
     let k = c.len();
     let a: Vec<[f64; 2]> = c.iter().map(|q| [q[0] - p[0], q[1] - p[1]]).collect();
-    let e: Vec<[f64; 2]> = (0..k).map(|i| { let n = c[(i + 1) % k]; [n[0] - c[i][0], n[1] - c[i][1]] }).collect();
-    let t_num: Vec<f64> = (0..k).map(|i| a[i][0] * e[i][1] - a[i][1] * e[i][0]).collect();
+    let e: Vec<[f64; 2]> = (0..k)
+        .map(|i| {
+            let n = c[(i + 1) % k];
+            [n[0] - c[i][0], n[1] - c[i][1]]
+        })
+        .collect();
+    let t_num: Vec<f64> = (0..k)
+        .map(|i| a[i][0] * e[i][1] - a[i][1] * e[i][0])
+        .collect();
     let mut r = vec![f64::NEG_INFINITY; cos.len()];
     for (m, (&u0, &u1)) in cos.iter().zip(sin).enumerate() {
         let mut best = f64::NEG_INFINITY;
@@ -34,8 +41,13 @@ pub fn polar_radii(c: &[[f64; 2]], p: [f64; 2], cos: &[f64], sin: &[f64]) -> Vec
         r[m] = best;
     }
     if r.iter().any(|v| !v.is_finite()) {
-        let far = a.iter().map(|q| q[0].hypot(q[1])).fold(f64::NEG_INFINITY, f64::max);
-        r.iter_mut().filter(|v| !v.is_finite()).for_each(|v| *v = far);
+        let far = a
+            .iter()
+            .map(|q| q[0].hypot(q[1]))
+            .fold(f64::NEG_INFINITY, f64::max);
+        r.iter_mut()
+            .filter(|v| !v.is_finite())
+            .for_each(|v| *v = far);
     }
     r
 }
@@ -64,7 +76,13 @@ fn climb(h: &[[f64; 2]], mut k: usize, dir: usize, ux: f64, uy: f64) -> usize {
 
 /// The vertex with the largest projection on `(ux, uy)`, by a full pass.
 fn extreme(h: &[[f64; 2]], ux: f64, uy: f64) -> usize {
-    (0..h.len()).fold(0, |b, i| if dot(h[i], ux, uy) > dot(h[b], ux, uy) { i } else { b })
+    (0..h.len()).fold(0, |b, i| {
+        if dot(h[i], ux, uy) > dot(h[b], ux, uy) {
+            i
+        } else {
+            b
+        }
+    })
 }
 
 /// Caliper dimensions of a convex counter-clockwise polygon without collinear vertices: (largest
@@ -72,7 +90,11 @@ fn extreme(h: &[[f64; 2]], ux: f64, uy: f64) -> usize {
 pub fn feret(h: &[[f64; 2]]) -> (f64, f64, f64) {
     let n = h.len();
     if n < 3 {
-        let d = if n == 2 { (h[0][0] - h[1][0]).hypot(h[0][1] - h[1][1]) } else { 0.0 };
+        let d = if n == 2 {
+            (h[0][0] - h[1][0]).hypot(h[0][1] - h[1][1])
+        } else {
+            0.0
+        };
         return (d, 0.0, d);
     }
     let dist2 = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
@@ -83,7 +105,11 @@ pub fn feret(h: &[[f64; 2]]) -> (f64, f64, f64) {
         let l = (b[0] - a[0]).hypot(b[1] - a[1]);
         let (ex, ey) = ((b[0] - a[0]) / l, (b[1] - a[1]) / l);
         // the vertex farthest from edge i, along its inward normal (-ey, ex); it moves counter-clockwise
-        j = if i == 0 { extreme(h, -ey, ex) } else { climb(h, j, 1, -ey, ex) };
+        j = if i == 0 {
+            extreme(h, -ey, ex)
+        } else {
+            climb(h, j, 1, -ey, ex)
+        };
         let w = dot(h[j], -ey, ex) - dot(a, -ey, ex);
         if w < best_w {
             (best_w, best_e) = (w, (ex, ey));
@@ -93,7 +119,11 @@ pub fn feret(h: &[[f64; 2]]) -> (f64, f64, f64) {
     }
     let hi = extreme(h, best_e.0, best_e.1);
     let lo = extreme(h, -best_e.0, -best_e.1);
-    (d2.sqrt(), best_w, dot(h[hi], best_e.0, best_e.1) - dot(h[lo], best_e.0, best_e.1))
+    (
+        d2.sqrt(),
+        best_w,
+        dot(h[hi], best_e.0, best_e.1) - dot(h[lo], best_e.0, best_e.1),
+    )
 }
 
 /// Side of the smallest axis-aligned square holding the convex counter-clockwise polygon `h` rotated
@@ -127,9 +157,17 @@ pub fn sieve_size(h: &[[f64; 2]], n_angles: usize) -> f64 {
     }
     let step = std::f64::consts::FRAC_PI_2 / n_angles as f64;
     let coarse = square_sides(h, (0..n_angles).map(|i| i as f64 * step));
-    let k = coarse.iter().enumerate().fold(0, |b, (i, &v)| if v < coarse[b] { i } else { b });
+    let k = coarse
+        .iter()
+        .enumerate()
+        .fold(0, |b, (i, &v)| if v < coarse[b] { i } else { b });
     let centre = k as f64 * step;
-    square_sides(h, (0..41).map(|i| centre + (i as f64 * (step / 20.0) - step))).into_iter().fold(f64::INFINITY, f64::min)
+    square_sides(
+        h,
+        (0..41).map(|i| centre + (i as f64 * (step / 20.0) - step)),
+    )
+    .into_iter()
+    .fold(f64::INFINITY, f64::min)
 }
 
 #[cfg(test)]
@@ -162,12 +200,20 @@ mod tests {
         }
         let width = |ux: f64, uy: f64| {
             let v: Vec<f64> = h.iter().map(|q| dot(*q, ux, uy)).collect();
-            v.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - v.iter().cloned().fold(f64::INFINITY, f64::min)
+            v.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+                - v.iter().cloned().fold(f64::INFINITY, f64::min)
         };
         let w = (0..n)
-            .map(|i| { let (a, b) = (h[i], h[(i + 1) % n]); let l = (b[0] - a[0]).hypot(b[1] - a[1]); width(-(b[1] - a[1]) / l, (b[0] - a[0]) / l) })
+            .map(|i| {
+                let (a, b) = (h[i], h[(i + 1) % n]);
+                let l = (b[0] - a[0]).hypot(b[1] - a[1]);
+                width(-(b[1] - a[1]) / l, (b[0] - a[0]) / l)
+            })
             .fold(f64::INFINITY, f64::min);
-        let sides = angles.iter().map(|&p| width(p.cos(), -p.sin()).max(width(p.sin(), p.cos()))).collect();
+        let sides = angles
+            .iter()
+            .map(|&p| width(p.cos(), -p.sin()).max(width(p.sin(), p.cos())))
+            .collect();
         (d2.sqrt(), w, sides)
     }
 
@@ -175,7 +221,11 @@ mod tests {
     fn a_square_s_radii_calipers_and_sieve_side() {
         let s = 0.5f64.sqrt();
         let r = polar_radii(&square(), [0.0, 0.0], &[1.0, s, 0.0], &[0.0, s, 1.0]);
-        assert!((r[0] - 1.0).abs() < 1e-15 && (r[1] - 2f64.sqrt()).abs() < 1e-12 && (r[2] - 1.0).abs() < 1e-15);
+        assert!(
+            (r[0] - 1.0).abs() < 1e-15
+                && (r[1] - 2f64.sqrt()).abs() < 1e-12
+                && (r[2] - 1.0).abs() < 1e-15
+        );
         let (fmax, fmin, len) = feret(&square());
         assert!((fmax - 8f64.sqrt()).abs() < 1e-15 && fmin == 2.0 && len == 2.0);
         let sides = square_sides(&square(), [0.0, std::f64::consts::FRAC_PI_4].into_iter());
@@ -187,13 +237,27 @@ mod tests {
     #[test]
     fn rotating_calipers_agree_with_brute_force() {
         let angles: Vec<f64> = (0..400).map(|i| i as f64 * 0.004).collect();
-        for (n, a, b, rot) in [(7, 3.0, 1.0, 0.3), (40, 2.0, 1.5, 1.1), (9, 1.0, 1.0, 2.0), (180, 4.0, 1.0, -0.7)] {
+        for (n, a, b, rot) in [
+            (7, 3.0, 1.0, 0.3),
+            (40, 2.0, 1.5, 1.1),
+            (9, 1.0, 1.0, 2.0),
+            (180, 4.0, 1.0, -0.7),
+        ] {
             let h = ellipse(n, a, b, rot);
             let (fmax, fmin, _) = feret(&h);
             let (bmax, bmin, bsides) = brute(&h, &angles);
-            assert!((fmax - bmax).abs() < 1e-12 && (fmin - bmin).abs() < 1e-12, "{n}: {fmax} {bmax} {fmin} {bmin}");
+            assert!(
+                (fmax - bmax).abs() < 1e-12 && (fmin - bmin).abs() < 1e-12,
+                "{n}: {fmax} {bmax} {fmin} {bmin}"
+            );
             let sides = square_sides(&h, angles.iter().cloned());
-            assert!(sides.iter().zip(&bsides).all(|(s, t)| (s - t).abs() < 1e-12), "{n}");
+            assert!(
+                sides
+                    .iter()
+                    .zip(&bsides)
+                    .all(|(s, t)| (s - t).abs() < 1e-12),
+                "{n}"
+            );
         }
     }
 

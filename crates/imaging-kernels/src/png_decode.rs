@@ -25,7 +25,10 @@ pub const PIXEL_LIMIT_PREFIX: &str = "pixel limit: ";
 pub fn decode_png(data: &[u8], max_pixels: u64) -> Result<Option<Decoded>, String> {
     use png::{BitDepth, ColorType};
     // the largest buffer a layout decoded here needs is 8 bytes per pixel (16-bit grey + alpha is left out)
-    let limits = png::Limits { bytes: usize::try_from(max_pixels.saturating_mul(8).saturating_add(1 << 24)).unwrap_or(usize::MAX) };
+    let limits = png::Limits {
+        bytes: usize::try_from(max_pixels.saturating_mul(8).saturating_add(1 << 24))
+            .unwrap_or(usize::MAX),
+    };
     let mut reader = png::Decoder::new_with_limits(std::io::Cursor::new(data), limits).read_info().map_err(|e| {
         if matches!(e, png::DecodingError::LimitsExceeded) {
             format!("{PIXEL_LIMIT_PREFIX}the decoder would need more memory than the limit of {max_pixels} pixels allows")
@@ -34,7 +37,12 @@ pub fn decode_png(data: &[u8], max_pixels: u64) -> Result<Option<Decoded>, Strin
         }
     })?;
     let info = reader.info();
-    let (w, h, ct, bd) = (info.width as usize, info.height as usize, info.color_type, info.bit_depth);
+    let (w, h, ct, bd) = (
+        info.width as usize,
+        info.height as usize,
+        info.color_type,
+        info.bit_depth,
+    );
     let n = (info.width as u64) * (info.height as u64);
     if n > max_pixels {
         return Err(format!(
@@ -51,12 +59,17 @@ pub fn decode_png(data: &[u8], max_pixels: u64) -> Result<Option<Decoded>, Strin
         _ => return Ok(None),
     };
     let mut buf = Vec::new();
-    buf.try_reserve_exact(reader.output_buffer_size()).map_err(|_| format!("{PIXEL_LIMIT_PREFIX}cannot allocate {w} x {h} pixels"))?;
+    buf.try_reserve_exact(reader.output_buffer_size())
+        .map_err(|_| format!("{PIXEL_LIMIT_PREFIX}cannot allocate {w} x {h} pixels"))?;
     buf.resize(reader.output_buffer_size(), 0u8);
     let frame = reader.next_frame(&mut buf).map_err(|e| e.to_string())?;
     buf.truncate(frame.buffer_size());
     let px = if bd == BitDepth::Sixteen {
-        Pixels::U16(buf.chunks_exact(2).map(|b| u16::from_be_bytes([b[0], b[1]])).collect())
+        Pixels::U16(
+            buf.chunks_exact(2)
+                .map(|b| u16::from_be_bytes([b[0], b[1]]))
+                .collect(),
+        )
     } else {
         Pixels::U8(buf)
     };
@@ -79,12 +92,34 @@ mod tests {
     #[test]
     fn grey_8_and_16_bit_round_trip_and_palette_is_left_to_the_caller() {
         let g: Vec<u8> = (0..12).collect();
-        let (px, h, w, c) = decode_png(&encode(4, 3, png::ColorType::Grayscale, png::BitDepth::Eight, &g), 1 << 20).unwrap().unwrap();
+        let (px, h, w, c) = decode_png(
+            &encode(4, 3, png::ColorType::Grayscale, png::BitDepth::Eight, &g),
+            1 << 20,
+        )
+        .unwrap()
+        .unwrap();
         assert_eq!((px, h, w, c), (Pixels::U8(g), 3, 4, 1));
         let g16 = [1u8, 2, 255, 0];
-        let (px, ..) = decode_png(&encode(2, 1, png::ColorType::Grayscale, png::BitDepth::Sixteen, &g16), 1 << 20).unwrap().unwrap();
+        let (px, ..) = decode_png(
+            &encode(
+                2,
+                1,
+                png::ColorType::Grayscale,
+                png::BitDepth::Sixteen,
+                &g16,
+            ),
+            1 << 20,
+        )
+        .unwrap()
+        .unwrap();
         assert_eq!(px, Pixels::U16(vec![258, 65280]));
-        let pal = encode(2, 1, png::ColorType::Grayscale, png::BitDepth::Four, &[0x12]);
+        let pal = encode(
+            2,
+            1,
+            png::ColorType::Grayscale,
+            png::BitDepth::Four,
+            &[0x12],
+        );
         assert_eq!(decode_png(&pal, 1 << 20).unwrap(), None);
         assert!(decode_png(b"\x89PNG\r\n\x1a\n garbage", 1 << 20).is_err());
     }
@@ -93,16 +128,33 @@ mod tests {
     /// before any allocation (this used to abort the process), and a small image over a small limit too.
     #[test]
     fn a_header_over_the_pixel_limit_is_an_error_not_an_allocation() {
-        let mut png = encode(4, 3, png::ColorType::Grayscale, png::BitDepth::Eight, &[0u8; 12]);
+        let mut png = encode(
+            4,
+            3,
+            png::ColorType::Grayscale,
+            png::BitDepth::Eight,
+            &[0u8; 12],
+        );
         // patch the IHDR width and height (bytes 16..24) and its CRC (bytes 29..33)
         png[16..20].copy_from_slice(&2_000_000u32.to_be_bytes());
         png[20..24].copy_from_slice(&2_000_000u32.to_be_bytes());
         let crc = crc32(&png[12..29]);
         png[29..33].copy_from_slice(&crc.to_be_bytes());
         let err = decode_png(&png, 100_000_000).unwrap_err();
-        assert!(err.starts_with(PIXEL_LIMIT_PREFIX) && err.contains("2000000 x 2000000"), "{err}");
-        let small = encode(4, 3, png::ColorType::Grayscale, png::BitDepth::Eight, &[0u8; 12]);
-        assert!(decode_png(&small, 11).unwrap_err().starts_with(PIXEL_LIMIT_PREFIX));
+        assert!(
+            err.starts_with(PIXEL_LIMIT_PREFIX) && err.contains("2000000 x 2000000"),
+            "{err}"
+        );
+        let small = encode(
+            4,
+            3,
+            png::ColorType::Grayscale,
+            png::BitDepth::Eight,
+            &[0u8; 12],
+        );
+        assert!(decode_png(&small, 11)
+            .unwrap_err()
+            .starts_with(PIXEL_LIMIT_PREFIX));
         assert!(decode_png(&small, 12).unwrap().is_some());
     }
 
@@ -111,7 +163,11 @@ mod tests {
         for &b in bytes {
             c ^= b as u32;
             for _ in 0..8 {
-                c = if c & 1 != 0 { 0xedb8_8320 ^ (c >> 1) } else { c >> 1 };
+                c = if c & 1 != 0 {
+                    0xedb8_8320 ^ (c >> 1)
+                } else {
+                    c >> 1
+                };
             }
         }
         !c

@@ -31,7 +31,13 @@ pub fn resample(c: &[Pt], n: usize) -> Vec<Pt> {
             }
             let (a, b) = (c[j], next(c, j));
             let ds = s[j + 1] - s[j];
-            let f = |u: f64, v: f64| if ds > 0.0 { (v - u) / ds * (t - s[j]) + u } else { u };
+            let f = |u: f64, v: f64| {
+                if ds > 0.0 {
+                    (v - u) / ds * (t - s[j]) + u
+                } else {
+                    u
+                }
+            };
             [f(a[0], b[0]), f(a[1], b[1])]
         })
         .collect()
@@ -66,12 +72,22 @@ pub fn smooth(c: &[Pt], sigma: f64) -> Vec<Pt> {
 
 /// Length of the closed polygon.
 pub fn perimeter(c: &[Pt]) -> f64 {
-    (0..c.len()).map(|i| { let (a, b) = (c[i], next(c, i)); (b[0] - a[0]).hypot(b[1] - a[1]) }).sum()
+    (0..c.len())
+        .map(|i| {
+            let (a, b) = (c[i], next(c, i));
+            (b[0] - a[0]).hypot(b[1] - a[1])
+        })
+        .sum()
 }
 
 /// Shoelace area, positive for a counter-clockwise polygon.
 pub fn signed_area(c: &[Pt]) -> f64 {
-    0.5 * (0..c.len()).map(|i| { let (a, b) = (c[i], next(c, i)); a[0] * b[1] - b[0] * a[1] }).sum::<f64>()
+    0.5 * (0..c.len())
+        .map(|i| {
+            let (a, b) = (c[i], next(c, i));
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum::<f64>()
 }
 
 /// Area and area centroid of a counter-clockwise polygon.
@@ -143,17 +159,27 @@ pub fn enclosing_radius(p: &[Pt]) -> f64 {
     let mut p = p.to_vec();
     let mut state = 0x9e37_79b9_7f4a_7c15u64; // fixed seed: the same order, hence the same result, every run
     for i in (1..p.len()).rev() {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         p.swap(i, ((state >> 33) % (i as u64 + 1)) as usize);
     }
     let inside = |c: (Pt, f64), q: Pt| (q[0] - c.0[0]).hypot(q[1] - c.0[1]) <= c.1 * (1.0 + 1e-12);
-    let two = |a: Pt, b: Pt| ([(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0], (a[0] - b[0]).hypot(a[1] - b[1]) / 2.0);
+    let two = |a: Pt, b: Pt| {
+        (
+            [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0],
+            (a[0] - b[0]).hypot(a[1] - b[1]) / 2.0,
+        )
+    };
     let three = |a: Pt, b: Pt, q: Pt| {
         let (bx, by, cx, cy) = (b[0] - a[0], b[1] - a[1], q[0] - a[0], q[1] - a[1]);
         let d = 2.0 * (bx * cy - by * cx);
         if d.abs() <= 1e-14 * (bx * bx + by * by + cx * cx + cy * cy) {
             // collinear: the circle on the two points farthest apart
-            return [two(a, b), two(a, q), two(b, q)].into_iter().max_by(|u, v| u.1.total_cmp(&v.1)).unwrap();
+            return [two(a, b), two(a, q), two(b, q)]
+                .into_iter()
+                .max_by(|u, v| u.1.total_cmp(&v.1))
+                .unwrap();
         }
         let (b2, c2) = (bx * bx + by * by, cx * cx + cy * cy);
         let (ux, uy) = ((cy * b2 - by * c2) / d, (bx * c2 - cx * b2) / d);
@@ -196,9 +222,19 @@ const LANES: usize = 4;
 impl Edges {
     fn new(c: &[Pt]) -> Self {
         let k = c.len().div_ceil(LANES) * LANES;
-        let mut e = Edges { ax: Vec::with_capacity(k), ay: Vec::with_capacity(k), ex: Vec::with_capacity(k), ey: Vec::with_capacity(k), inv: Vec::with_capacity(k) };
+        let mut e = Edges {
+            ax: Vec::with_capacity(k),
+            ay: Vec::with_capacity(k),
+            ex: Vec::with_capacity(k),
+            ey: Vec::with_capacity(k),
+            inv: Vec::with_capacity(k),
+        };
         for i in 0..k {
-            let (a, b) = if i < c.len() { (c[i], next(c, i)) } else { (c[0], c[0]) };
+            let (a, b) = if i < c.len() {
+                (c[i], next(c, i))
+            } else {
+                (c[0], c[0])
+            };
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
             let l2 = dx * dx + dy * dy;
             e.ax.push(a[0]);
@@ -218,7 +254,13 @@ impl Edges {
         let mut crossings = [0u32; LANES];
         let lanes = |v: &[f64], b: usize| -> [f64; LANES] { v[b..b + LANES].try_into().unwrap() };
         for b in (0..self.ax.len()).step_by(LANES) {
-            let (ax, ay, ex, ey, inv) = (lanes(&self.ax, b), lanes(&self.ay, b), lanes(&self.ex, b), lanes(&self.ey, b), lanes(&self.inv, b));
+            let (ax, ay, ex, ey, inv) = (
+                lanes(&self.ax, b),
+                lanes(&self.ay, b),
+                lanes(&self.ex, b),
+                lanes(&self.ey, b),
+                lanes(&self.inv, b),
+            );
             for l in 0..LANES {
                 let (px, py) = (x - ax[l], y - ay[l]);
                 let t = ((px * ex[l] + py * ey[l]) * inv[l]).clamp(0.0, 1.0);
@@ -232,7 +274,11 @@ impl Edges {
             }
         }
         let d = d2.iter().fold(f64::INFINITY, |m, &v| m.min(v)).sqrt();
-        if crossings.iter().sum::<u32>() % 2 == 1 { d } else { -d }
+        if crossings.iter().sum::<u32>() % 2 == 1 {
+            d
+        } else {
+            -d
+        }
     }
 }
 
@@ -259,7 +305,12 @@ unsafe fn inscribed_radius_avx2(c: &[Pt], tol: f64) -> f64 {
 
 #[inline(always)]
 fn inscribed_radius_body(c: &[Pt], tol: f64) -> f64 {
-    let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let (mut x0, mut y0, mut x1, mut y1) = (
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    );
     for q in c {
         (x0, y0, x1, y1) = (x0.min(q[0]), y0.min(q[1]), x1.max(q[0]), y1.max(q[1]));
     }
@@ -285,7 +336,9 @@ fn inscribed_radius_body(c: &[Pt], tol: f64) -> f64 {
         y += size;
     }
     let (_, g) = centroid(c);
-    let mut best = edges.signed_distance(g[0], g[1]).max(edges.signed_distance((x0 + x1) / 2.0, (y0 + y1) / 2.0));
+    let mut best = edges
+        .signed_distance(g[0], g[1])
+        .max(edges.signed_distance((x0 + x1) / 2.0, (y0 + y1) / 2.0));
     while let Some(Cell((pot, d, x, y, h))) = heap.pop() {
         best = best.max(d);
         if pot - best <= tol {
@@ -324,7 +377,12 @@ mod tests {
     use super::*;
 
     fn circle(n: usize, r: f64) -> Vec<Pt> {
-        (0..n).map(|i| { let t = i as f64 * std::f64::consts::TAU / n as f64; [r * t.cos(), r * t.sin()] }).collect()
+        (0..n)
+            .map(|i| {
+                let t = i as f64 * std::f64::consts::TAU / n as f64;
+                [r * t.cos(), r * t.sin()]
+            })
+            .collect()
     }
 
     #[test]
@@ -332,8 +390,15 @@ mod tests {
         let c = vec![[0.0, 0.0], [4.0, 0.0], [4.0, 2.0], [2.0, 2.0], [0.0, 2.0]];
         let (a, g, m) = moments(&c);
         assert_eq!((a, g), (8.0, [2.0, 1.0]));
-        assert!((m[0] - 16.0 / 12.0).abs() < 1e-14 && (m[1] - 4.0 / 12.0).abs() < 1e-14 && m[2].abs() < 1e-14);
-        assert_eq!(convex_hull(&c), vec![[0.0, 0.0], [4.0, 0.0], [4.0, 2.0], [0.0, 2.0]]); // collinear [2, 2] dropped
+        assert!(
+            (m[0] - 16.0 / 12.0).abs() < 1e-14
+                && (m[1] - 4.0 / 12.0).abs() < 1e-14
+                && m[2].abs() < 1e-14
+        );
+        assert_eq!(
+            convex_hull(&c),
+            vec![[0.0, 0.0], [4.0, 0.0], [4.0, 2.0], [0.0, 2.0]]
+        ); // collinear [2, 2] dropped
         assert!((enclosing_radius(&c) - 5f64.sqrt()).abs() < 1e-14);
         assert!((inscribed_radius(&c, 1e-6) - 1.0).abs() <= 1e-6);
         assert!((perimeter(&c) - 12.0).abs() < 1e-14);
@@ -348,16 +413,30 @@ mod tests {
         // smoothing shrinks a circle (by exp(-(2 pi sigma / n)^2 / 2) in radius) and keeps it centred; the weights sum to one
         let s = smooth(&c, 3.0);
         let (a, g, _) = moments(&s);
-        assert!(g[0].abs() < 1e-12 && g[1].abs() < 1e-12 && a < signed_area(&c) && a > 0.9 * signed_area(&c));
+        assert!(
+            g[0].abs() < 1e-12
+                && g[1].abs() < 1e-12
+                && a < signed_area(&c)
+                && a > 0.9 * signed_area(&c)
+        );
         let line = vec![[2.0, 3.0]; 7];
-        assert!(smooth(&line, 10.0).iter().all(|p| (p[0] - 2.0).abs() < 1e-14 && (p[1] - 3.0).abs() < 1e-14));
+        assert!(smooth(&line, 10.0)
+            .iter()
+            .all(|p| (p[0] - 2.0).abs() < 1e-14 && (p[1] - 3.0).abs() < 1e-14));
     }
 
     #[test]
     fn an_l_shape_s_inscribed_circle() {
         // L of two 1 x 3 arms: the circle in the corner touches both outer edges and the inner corner
         // (1, 1), radius r with sqrt 2 (1 - r) = r, i.e. 2 - sqrt 2
-        let c = vec![[0.0, 0.0], [3.0, 0.0], [3.0, 1.0], [1.0, 1.0], [1.0, 3.0], [0.0, 3.0]];
+        let c = vec![
+            [0.0, 0.0],
+            [3.0, 0.0],
+            [3.0, 1.0],
+            [1.0, 1.0],
+            [1.0, 3.0],
+            [0.0, 3.0],
+        ];
         let r = inscribed_radius(&c, 1e-9);
         assert!((r - (2.0 - 2f64.sqrt())).abs() <= 1e-9, "{r}");
         assert!((inscribed_radius(&circle(720, 2.0), 1e-6) - 2.0).abs() < 1e-4);

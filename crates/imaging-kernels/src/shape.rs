@@ -3,7 +3,9 @@
 //! table needs in one call. Formulas, sources and conventions are documented in the Python module.
 
 use crate::outline::{feret, polar_radii, sieve_size};
-use crate::polygon::{convex_hull, enclosing_radius, inscribed_radius, moments, perimeter, signed_area, smooth, Pt};
+use crate::polygon::{
+    convex_hull, enclosing_radius, inscribed_radius, moments, perimeter, signed_area, smooth, Pt,
+};
 
 /// Parameters of [`measures`] (`pavedem.shape.indices.ShapeConfig`).
 #[derive(Clone, Copy, Debug)]
@@ -21,7 +23,12 @@ pub struct Config {
 /// Ray directions `0, step, ..., 360 - step` degrees: (angle in radians, cos, sin).
 pub fn directions(step_deg: f64) -> Vec<(f64, f64, f64)> {
     let n = (360.0 / step_deg).ceil() as usize;
-    (0..n).map(|i| { let a = (i as f64 * step_deg).to_radians(); (a, a.cos(), a.sin()) }).collect()
+    (0..n)
+        .map(|i| {
+            let a = (i as f64 * step_deg).to_radians();
+            (a, a.cos(), a.sin())
+        })
+        .collect()
 }
 
 fn polar(c: &[Pt], g: Pt, dirs: &[(f64, f64, f64)]) -> Vec<f64> {
@@ -31,14 +38,19 @@ fn polar(c: &[Pt], g: Pt, dirs: &[(f64, f64, f64)]) -> Vec<f64> {
 
 /// Form 2D from the polar radii: `sum |R_(i+1) - R_i| / R_i` (cyclic).
 pub fn form2d(r: &[f64]) -> f64 {
-    (0..r.len()).map(|i| (r[(i + 1) % r.len()] - r[i]).abs() / r[i]).sum()
+    (0..r.len())
+        .map(|i| (r[(i + 1) % r.len()] - r[i]).abs() / r[i])
+        .sum()
 }
 
 /// Masad's radius angularity: `sum |R - R_EE| / R_EE` against the equivalent ellipse (same area,
 /// orientation and axis ratio as the second moments `m = [ixx, iyy, ixy]`).
 pub fn radius_angularity(dirs: &[(f64, f64, f64)], r: &[f64], area: f64, m: [f64; 3]) -> f64 {
     let (mean, half) = ((m[0] + m[1]) / 2.0, ((m[0] - m[1]) / 2.0).hypot(m[2]));
-    let (mut a, mut b) = (2.0 * (mean + half).sqrt(), 2.0 * (mean - half).max(0.0).sqrt());
+    let (mut a, mut b) = (
+        2.0 * (mean + half).sqrt(),
+        2.0 * (mean - half).max(0.0).sqrt(),
+    );
     let k = (area / (std::f64::consts::PI * a * b)).sqrt();
     (a, b) = (a * k, b * k);
     let phi = 0.5 * (2.0 * m[2]).atan2(m[0] - m[1]); // direction of the major axis
@@ -66,8 +78,13 @@ pub fn gradient_angularity(c: &[Pt], sigma: f64) -> f64 {
         if i > 0 {
             // numpy.unwrap: add the multiple of 2 pi that brings the step into [-pi, pi)
             let d = t - prev;
-            let dm = (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-            let dm = if dm == -std::f64::consts::PI && d > 0.0 { std::f64::consts::PI } else { dm };
+            let dm =
+                (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+            let dm = if dm == -std::f64::consts::PI && d > 0.0 {
+                std::f64::consts::PI
+            } else {
+                dm
+            };
             if d.abs() >= std::f64::consts::PI {
                 shift += dm - d;
             }
@@ -101,7 +118,8 @@ fn kasa_radius(p: &[Pt]) -> f64 {
         }
     }
     let det3 = |a: [[f64; 3]; 3]| {
-        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+            - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
             + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
     };
     let det = det3(m);
@@ -115,7 +133,11 @@ fn kasa_radius(p: &[Pt]) -> f64 {
     };
     let (sx, sy, s0) = (solve(0), solve(1), solve(2));
     let r2 = s0 + (sx / 2.0).powi(2) + (sy / 2.0).powi(2);
-    if r2 > 0.0 { r2.sqrt() } else { f64::INFINITY }
+    if r2 > 0.0 {
+        r2.sqrt()
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// Wadell roundness of a resampled counter-clockwise outline (Zheng and Hryciw corners, simplified to
@@ -144,7 +166,10 @@ pub fn wadell_roundness(c: &[Pt], r_ins: f64, sigma_frac: f64) -> f64 {
             run.push(i);
         } else if !run.is_empty() {
             let r = if run.len() < 3 {
-                1.0 / run.iter().map(|&i| kappa[i]).fold(f64::NEG_INFINITY, f64::max)
+                1.0 / run
+                    .iter()
+                    .map(|&i| kappa[i])
+                    .fold(f64::NEG_INFINITY, f64::max)
             } else {
                 kasa_radius(&run.iter().map(|&i| s[i]).collect::<Vec<_>>())
             };
@@ -206,7 +231,9 @@ pub fn efd_amplitudes(c: &[Pt], order: usize) -> Vec<f64> {
     let [a1, b1, c1, d1] = e[0];
     let th = 0.5 * (2.0 * (a1 * b1 + c1 * d1)).atan2(a1 * a1 - b1 * b1 + c1 * c1 - d1 * d1);
     let scale = (a1 * th.cos() + b1 * th.sin()).hypot(c1 * th.cos() + d1 * th.sin());
-    e.iter().map(|h| h.iter().map(|v| v * v).sum::<f64>().sqrt() / scale).collect()
+    e.iter()
+        .map(|h| h.iter().map(|v| v * v).sum::<f64>().sqrt() / scale)
+        .collect()
 }
 
 /// The measured quantities of one particle outline; the table's ratios are formed from them.
@@ -276,7 +303,12 @@ mod tests {
     use super::*;
 
     fn ellipse(n: usize, a: f64, b: f64) -> Vec<Pt> {
-        (0..n).map(|i| { let t = i as f64 * std::f64::consts::TAU / n as f64; [a * t.cos(), b * t.sin()] }).collect()
+        (0..n)
+            .map(|i| {
+                let t = i as f64 * std::f64::consts::TAU / n as f64;
+                [a * t.cos(), b * t.sin()]
+            })
+            .collect()
     }
 
     #[test]
@@ -290,14 +322,25 @@ mod tests {
     fn ellipse_and_circle_indices_match_their_closed_forms() {
         let c = ellipse(720, 2.0, 1.0);
         let (f2, ra) = radius_method(&c, 5.0);
-        assert!(ra < 1e-3 && (f2 - 4.0 * 2f64.ln()).abs() < 0.05, "{f2} {ra}");
+        assert!(
+            ra < 1e-3 && (f2 - 4.0 * 2f64.ln()).abs() < 0.05,
+            "{f2} {ra}"
+        );
         let (ang, r) = polar_radii_at(&c, [0.0, 0.0], 5.0);
         assert!(ang.len() == 72 && (r[0] - 2.0).abs() < 1e-12 && (r[18] - 1.0).abs() < 1e-4);
         // even harmonics of a centrally symmetric outline vanish
-        assert!(efd_coefficients(&c, 4)[1].iter().chain(&efd_coefficients(&c, 4)[3]).all(|v| v.abs() < 1e-9));
+        assert!(efd_coefficients(&c, 4)[1]
+            .iter()
+            .chain(&efd_coefficients(&c, 4)[3])
+            .all(|v| v.abs() < 1e-9));
         let circle = ellipse(720, 1.0, 1.0);
         let e = efd_coefficients(&circle, 3);
-        assert!((e[0][0] - 1.0).abs() < 1e-4 && (e[0][3] - 1.0).abs() < 1e-4 && e[0][1].abs() < 1e-4 && e[2].iter().all(|v| v.abs() < 1e-6));
+        assert!(
+            (e[0][0] - 1.0).abs() < 1e-4
+                && (e[0][3] - 1.0).abs() < 1e-4
+                && e[0][1].abs() < 1e-4
+                && e[2].iter().all(|v| v.abs() < 1e-6)
+        );
         assert!((efd_amplitudes(&circle, 3)[0] - 2f64.sqrt()).abs() < 1e-4);
         let w = wadell_roundness(&crate::polygon::resample(&circle, 180), 1.0, 0.1);
         assert!(w > 0.99 && w <= 1.0, "{w}");
@@ -305,7 +348,12 @@ mod tests {
 
     #[test]
     fn kasa_fits_an_arc_and_refuses_a_line() {
-        let arc: Vec<Pt> = (0..5).map(|i| { let t = 0.1 * i as f64; [3.0 + 2.0 * t.cos(), -1.0 + 2.0 * t.sin()] }).collect();
+        let arc: Vec<Pt> = (0..5)
+            .map(|i| {
+                let t = 0.1 * i as f64;
+                [3.0 + 2.0 * t.cos(), -1.0 + 2.0 * t.sin()]
+            })
+            .collect();
         assert!((kasa_radius(&arc) - 2.0).abs() < 1e-9);
         assert!(kasa_radius(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]).is_infinite());
     }

@@ -25,7 +25,13 @@ impl World {
 
     /// One parallel sweep over bodies: optionally finish the previous step (reduce, kick), optionally start the
     /// next one (kick, drift, refresh elements).
-    pub(super) fn body_sweep(&mut self, team: &Team, finish: bool, kick2: bool, start: bool) -> ChunkOut {
+    pub(super) fn body_sweep(
+        &mut self,
+        team: &Team,
+        finish: bool,
+        kick2: bool,
+        start: bool,
+    ) -> ChunkOut {
         let nb = self.bodies.n_bodies();
         let ctx = SweepCtx {
             dt: self.settings.dt,
@@ -52,7 +58,9 @@ impl World {
             (false, _, true) => SweepCtx::chunk::<false, false, true>,
             _ => SweepCtx::chunk::<true, false, true>,
         };
-        let outs = team.map(nb.div_ceil(BODY_CHUNK), |c| chunk(&ctx, c * BODY_CHUNK, ((c + 1) * BODY_CHUNK).min(nb)));
+        let outs = team.map(nb.div_ceil(BODY_CHUNK), |c| {
+            chunk(&ctx, c * BODY_CHUNK, ((c + 1) * BODY_CHUNK).min(nb))
+        });
         merge(outs)
     }
 }
@@ -80,14 +88,25 @@ impl SweepCtx<'_> {
     fn check_domain(&self, out: &mut ChunkOut, b: usize, st: &BodyState) {
         if let Some(d) = self.domain {
             if (st.x < d[0] || st.x > d[1] || st.y < d[2] || st.y > d[3]) && out.error.is_none() {
-                out.error = Some(DemError::EscapedDomain { step: self.step, body: b, x: st.x, y: st.y });
+                out.error = Some(DemError::EscapedDomain {
+                    step: self.step,
+                    body: b,
+                    x: st.x,
+                    y: st.y,
+                });
             }
         }
     }
 
     #[cold]
     fn tunnelling(&self, b: usize, displacement_sq: f64) -> DemError {
-        DemError::Tunnelling { step: self.step, body: Some(b), wall: None, displacement: displacement_sq.sqrt(), radius: self.rmin }
+        DemError::Tunnelling {
+            step: self.step,
+            body: Some(b),
+            wall: None,
+            displacement: displacement_sq.sqrt(),
+            radius: self.rmin,
+        }
     }
 
     /// `chunk::<true, true, true>` for a world of discs without local damping (body b is element b): the same
@@ -119,24 +138,40 @@ impl SweepCtx<'_> {
             self.check_domain(&mut out, b, st);
             let el = unsafe { self.elems.at(b) };
             el.follow_disc(st);
-            out.max_disp_sq = out.max_disp_sq.max((el.x - rx[k]).powi(2) + (el.y - ry[k]).powi(2));
+            out.max_disp_sq = out
+                .max_disp_sq
+                .max((el.x - rx[k]).powi(2) + (el.y - ry[k]).powi(2));
         }
         if !finite {
             // a NaN or infinity is the root cause: report it before any escape it led to
             let st = unsafe { std::slice::from_raw_parts(self.state.0.add(b0), b1 - b0) };
-            let k = st.iter().position(|s| !(s.x + s.y + s.vx + s.vy + s.w).is_finite()).unwrap_or(0);
-            out.error = Some(DemError::NonFinite { step: self.step, body: b0 + k, what: "position or velocity" });
+            let k = st
+                .iter()
+                .position(|s| !(s.x + s.y + s.vx + s.vy + s.w).is_finite())
+                .unwrap_or(0);
+            out.error = Some(DemError::NonFinite {
+                step: self.step,
+                body: b0 + k,
+                what: "position or velocity",
+            });
         } else if fast && out.error.is_none() {
             let st = unsafe { std::slice::from_raw_parts(self.state.0.add(b0), b1 - b0) };
             let d2 = |s: &BodyState| (dt * s.vx).powi(2) + (dt * s.vy).powi(2);
-            let k = st.iter().position(|s| d2(s) > self.max_step_sq).unwrap_or(0);
+            let k = st
+                .iter()
+                .position(|s| d2(s) > self.max_step_sq)
+                .unwrap_or(0);
             out.error = Some(self.tunnelling(b0 + k, d2(&st[k])));
         }
         out
     }
 
     #[inline(never)]
-    fn chunk<const FINISH: bool, const KICK2: bool, const START: bool>(&self, b0: usize, b1: usize) -> ChunkOut {
+    fn chunk<const FINISH: bool, const KICK2: bool, const START: bool>(
+        &self,
+        b0: usize,
+        b1: usize,
+    ) -> ChunkOut {
         let mut out = ChunkOut::default();
         let bs = self.bodies;
         let (dt, g) = (self.dt, self.g);
@@ -168,7 +203,11 @@ impl SweepCtx<'_> {
                     let ex = st.vx + st.dtfm * fx;
                     let ey = st.vy + st.dtfm * fy;
                     let ew = st.w + st.dtfi * t;
-                    let (dfx, dfy, dtq) = (-alpha * fx.abs() * sgn(ex), -alpha * fy.abs() * sgn(ey), -alpha * t.abs() * sgn(ew));
+                    let (dfx, dfy, dtq) = (
+                        -alpha * fx.abs() * sgn(ex),
+                        -alpha * fy.abs() * sgn(ey),
+                        -alpha * t.abs() * sgn(ew),
+                    );
                     if self.track {
                         out.local -= (dfx * ex + dfy * ey + dtq * ew) * dt;
                     }
@@ -192,7 +231,11 @@ impl SweepCtx<'_> {
                 // one test for all five: a NaN or an infinity anywhere makes the sum non-finite
                 if !(st.x + st.y + st.vx + st.vy + st.w).is_finite() {
                     if out.error.is_none() {
-                        out.error = Some(DemError::NonFinite { step: self.step, body: b, what: "position or velocity" });
+                        out.error = Some(DemError::NonFinite {
+                            step: self.step,
+                            body: b,
+                            what: "position or velocity",
+                        });
                     }
                     continue;
                 }
@@ -206,7 +249,9 @@ impl SweepCtx<'_> {
                     let el = unsafe { self.elems.at(e0) };
                     el.follow_disc(st);
                     if let (Some(rx), Some(ry)) = (lists.ref_x.get(e0), lists.ref_y.get(e0)) {
-                        out.max_disp_sq = out.max_disp_sq.max((el.x - rx).powi(2) + (el.y - ry).powi(2));
+                        out.max_disp_sq = out
+                            .max_disp_sq
+                            .max((el.x - rx).powi(2) + (el.y - ry).powi(2));
                     }
                 } else {
                     let (s, c) = st.theta.sin_cos();
@@ -225,11 +270,13 @@ impl SweepCtx<'_> {
                         el.vy = st.vy + st.w * ox;
                         el.w = st.w;
                         if let (Some(rx), Some(ry)) = (lists.ref_x.get(e), lists.ref_y.get(e)) {
-                            out.max_disp_sq = out.max_disp_sq.max((el.x - rx).powi(2) + (el.y - ry).powi(2));
+                            out.max_disp_sq = out
+                                .max_disp_sq
+                                .max((el.x - rx).powi(2) + (el.y - ry).powi(2));
                         }
                     }
                 }
-                            }
+            }
         }
         out
     }

@@ -198,10 +198,18 @@ impl World {
             return Err(invalid("dt", s.dt, "a finite time step > 0 s"));
         }
         if !s.gravity.iter().all(|g| g.is_finite()) {
-            return Err(invalid("gravity", format!("{:?}", s.gravity), "finite components [m/s^2]"));
+            return Err(invalid(
+                "gravity",
+                format!("{:?}", s.gravity),
+                "finite components [m/s^2]",
+            ));
         }
         if !(s.thickness.is_finite() && s.thickness > 0.0) {
-            return Err(invalid("thickness", s.thickness, "a finite thickness > 0 m"));
+            return Err(invalid(
+                "thickness",
+                s.thickness,
+                "a finite thickness > 0 m",
+            ));
         }
         if let Some(skin) = s.skin {
             if !(skin.is_finite() && skin > 0.0) {
@@ -210,14 +218,26 @@ impl World {
         }
         if let Some(d) = s.domain {
             if !(d.iter().all(|v| v.is_finite()) && d[0] < d[1] && d[2] < d[3]) {
-                return Err(invalid("domain", format!("{d:?}"), "[xmin, xmax, ymin, ymax] with xmin < xmax, ymin < ymax"));
+                return Err(invalid(
+                    "domain",
+                    format!("{d:?}"),
+                    "[xmin, xmax, ymin, ymax] with xmin < xmax, ymin < ymax",
+                ));
             }
         }
         if !(s.max_overlap.is_finite() && s.max_overlap > 0.0) {
-            return Err(invalid("max_overlap", s.max_overlap, "a fraction > 0 of the smaller radius"));
+            return Err(invalid(
+                "max_overlap",
+                s.max_overlap,
+                "a fraction > 0 of the smaller radius",
+            ));
         }
         if s.record_walls_every > MAX_EVERY {
-            return Err(invalid("record_walls_every", s.record_walls_every, &format!("0 (off) or a period of 1..={MAX_EVERY} steps")));
+            return Err(invalid(
+                "record_walls_every",
+                s.record_walls_every,
+                &format!("0 (off) or a period of 1..={MAX_EVERY} steps"),
+            ));
         }
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let max_threads = MAX_THREADS_PER_CORE * cores;
@@ -225,7 +245,10 @@ impl World {
             return Err(invalid(
                 "threads",
                 s.threads,
-                &format!("0 (all cores) or 1..={} threads (this machine has {cores} cores)", max_threads.max(MIN_THREAD_LIMIT)),
+                &format!(
+                    "0 (all cores) or 1..={} threads (this machine has {cores} cores)",
+                    max_threads.max(MIN_THREAD_LIMIT)
+                ),
             ));
         }
         let rebuild_pool = self.pool.is_none() || self.settings.threads != s.threads;
@@ -238,7 +261,12 @@ impl World {
                 self.recorders.refresh_due(self.step);
             }
             None if every > 0 => {
-                let rec = Recorder { kind: RecorderKind::Walls, every, ids: None, data: vec![] };
+                let rec = Recorder {
+                    kind: RecorderKind::Walls,
+                    every,
+                    ids: None,
+                    data: vec![],
+                };
                 self.recorders.legacy_walls = Some(self.recorders.push(rec, self.step));
             }
             None => {}
@@ -247,7 +275,13 @@ impl World {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(self.settings.threads)
                 .build()
-                .map_err(|e| invalid("threads", self.settings.threads, &format!("a usable thread count ({e})")))?;
+                .map_err(|e| {
+                    invalid(
+                        "threads",
+                        self.settings.threads,
+                        &format!("a usable thread count ({e})"),
+                    )
+                })?;
             self.pool = Some(Arc::new(pool));
         }
         if thickness_changed {
@@ -257,7 +291,10 @@ impl World {
     }
 
     pub fn threads(&self) -> usize {
-        self.pool.as_ref().map(|p| p.current_num_threads()).unwrap_or(1)
+        self.pool
+            .as_ref()
+            .map(|p| p.current_num_threads())
+            .unwrap_or(1)
     }
 
     /// Run `f`, naming bodies by their ids in its error, and turning a panic (a bug) into `DemError::Internal`
@@ -273,7 +310,10 @@ impl World {
                     .map(|s| s.to_string())
                     .or_else(|| p.downcast_ref::<String>().cloned())
                     .unwrap_or_else(|| "a panic".to_string());
-                Err(DemError::Internal { step: step.max(self.step), cause })
+                Err(DemError::Internal {
+                    step: step.max(self.step),
+                    cause,
+                })
             }
         }
     }
@@ -288,14 +328,43 @@ impl World {
     pub(super) fn to_user(&self, e: DemError) -> DemError {
         let id = |b: usize| self.bodies.user_id.get(b).map_or(b, |&u| u as usize);
         match e {
-            DemError::NonFinite { step, body, what } => DemError::NonFinite { step, body: id(body), what },
-            DemError::RunawayOverlap { step, body_a, body_b, wall, overlap_ratio } => {
-                DemError::RunawayOverlap { step, body_a: id(body_a), body_b: body_b.map(id), wall, overlap_ratio }
-            }
-            DemError::EscapedDomain { step, body, x, y } => DemError::EscapedDomain { step, body: id(body), x, y },
-            DemError::Tunnelling { step, body, wall, displacement, radius } => {
-                DemError::Tunnelling { step, body: body.map(id), wall, displacement, radius }
-            }
+            DemError::NonFinite { step, body, what } => DemError::NonFinite {
+                step,
+                body: id(body),
+                what,
+            },
+            DemError::RunawayOverlap {
+                step,
+                body_a,
+                body_b,
+                wall,
+                overlap_ratio,
+            } => DemError::RunawayOverlap {
+                step,
+                body_a: id(body_a),
+                body_b: body_b.map(id),
+                wall,
+                overlap_ratio,
+            },
+            DemError::EscapedDomain { step, body, x, y } => DemError::EscapedDomain {
+                step,
+                body: id(body),
+                x,
+                y,
+            },
+            DemError::Tunnelling {
+                step,
+                body,
+                wall,
+                displacement,
+                radius,
+            } => DemError::Tunnelling {
+                step,
+                body: body.map(id),
+                wall,
+                displacement,
+                radius,
+            },
             other => other,
         }
     }
@@ -305,7 +374,9 @@ impl World {
         let elems = &self.bodies.elems;
         self.rmin = elems.iter().map(|e| e.r).fold(f64::INFINITY, f64::min);
         let first = elems.first().map(|e| e.material);
-        self.particle_material = first.filter(|&m| elems.iter().all(|e| e.material == m)).map(|m| m as usize);
+        self.particle_material = first
+            .filter(|&m| elems.iter().all(|e| e.material == m))
+            .map(|m| m as usize);
     }
 
     // ----------------------------------------------------------------------------------------- accessors
@@ -398,18 +469,33 @@ mod tests {
     /// `DemError::Internal` naming the step, not as a panic.
     #[test]
     fn a_panic_inside_the_engine_becomes_an_internal_error() {
-        let mut w = World::new(Settings { dt: 1e-5, threads: 1, ..Default::default() }).unwrap();
+        let mut w = World::new(Settings {
+            dt: 1e-5,
+            threads: 1,
+            ..Default::default()
+        })
+        .unwrap();
         let m = w.material("a");
         let model = ContactModel {
             stiffness: Stiffness::Direct { kn: 1e6, ks: 5e5 },
-            damping: Damping::Critical { beta_n: 0.2, beta_s: 0.1 },
+            damping: Damping::Critical {
+                beta_n: 0.2,
+                beta_s: 0.1,
+            },
             friction: 0.5,
             rolling_friction: 0.0,
             no_tension: false,
             slip_cut: true,
         };
         w.set_contact("a", "a", model).unwrap();
-        w.add_wall(vec![[-1.0, 0.0], [1.0, 0.0]], false, None, m, Motion::fixed()).unwrap();
+        w.add_wall(
+            vec![[-1.0, 0.0], [1.0, 0.0]],
+            false,
+            None,
+            m,
+            Motion::fixed(),
+        )
+        .unwrap();
         w.add_disc(0.0, 0.0021, 0.002, 2650.0, m).unwrap();
         w.run(5).unwrap();
         w.bodies.elem_start.truncate(1);

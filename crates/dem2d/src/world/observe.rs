@@ -13,24 +13,45 @@ use super::{World, MAX_EVERY};
 impl World {
     /// Add a recorder of `kind` taking a record at the end of every step n with n % every == 0; `ids` (bodies
     /// recorder only) are the user ids to record, default every body. Returns its id.
-    pub fn add_recorder(&mut self, kind: RecorderKind, every: u64, ids: Option<&[usize]>) -> Result<usize> {
+    pub fn add_recorder(
+        &mut self,
+        kind: RecorderKind,
+        every: u64,
+        ids: Option<&[usize]>,
+    ) -> Result<usize> {
         if !(1..=MAX_EVERY).contains(&every) {
-            return Err(invalid("recorder period every", every, &format!("a period of 1..={MAX_EVERY} steps")));
+            return Err(invalid(
+                "recorder period every",
+                every,
+                &format!("a period of 1..={MAX_EVERY} steps"),
+            ));
         }
         let ids = match ids {
             None => None,
             Some(_) if kind != RecorderKind::Bodies => {
-                return Err(invalid("recorder ids", format!("ids for a {} recorder", kind.name()), "ids only for the bodies recorder"))
+                return Err(invalid(
+                    "recorder ids",
+                    format!("ids for a {} recorder", kind.name()),
+                    "ids only for the bodies recorder",
+                ))
             }
             Some(ids) => {
                 let n = self.bodies.n_bodies();
                 if ids.is_empty() {
-                    return Err(invalid("recorder ids", "[]", "at least one body id (or none for every body)"));
+                    return Err(invalid(
+                        "recorder ids",
+                        "[]",
+                        "at least one body id (or none for every body)",
+                    ));
                 }
                 let mut seen = vec![false; n];
                 for &id in ids {
                     if id >= n {
-                        return Err(invalid("recorder body id", id, &format!("an existing body id (0..{n})")));
+                        return Err(invalid(
+                            "recorder body id",
+                            id,
+                            &format!("an existing body id (0..{n})"),
+                        ));
                     }
                     if std::mem::replace(&mut seen[id], true) {
                         return Err(invalid("recorder body id", id, "each id once"));
@@ -39,7 +60,15 @@ impl World {
                 Some(ids.iter().map(|&i| i as u32).collect())
             }
         };
-        Ok(self.recorders.push(Recorder { kind, every, ids, data: vec![] }, self.step))
+        Ok(self.recorders.push(
+            Recorder {
+                kind,
+                every,
+                ids,
+                data: vec![],
+            },
+            self.step,
+        ))
     }
 
     pub fn recorder(&self, id: usize) -> Result<&Recorder> {
@@ -88,8 +117,8 @@ impl World {
                 for (k, w) in self.walls.iter().enumerate() {
                     let p = w.pivot();
                     d.extend_from_slice(&[
-                        t, step, k as f64, w.force[0], w.force[1], w.moment, w.power, w.work, p[0], p[1], w.disp[0],
-                        w.disp[1], w.angle, w.vel[0], w.vel[1], w.omega,
+                        t, step, k as f64, w.force[0], w.force[1], w.moment, w.power, w.work, p[0],
+                        p[1], w.disp[0], w.disp[1], w.angle, w.vel[0], w.vel[1], w.omega,
                     ]);
                 }
             }
@@ -101,7 +130,14 @@ impl World {
                 } else {
                     [f64::NAN; 4]
                 };
-                d.extend_from_slice(&[t, step, kt, kr, self.potential_energy(), self.elastic_energy()]);
+                d.extend_from_slice(&[
+                    t,
+                    step,
+                    kt,
+                    kr,
+                    self.potential_energy(),
+                    self.elastic_energy(),
+                ]);
                 d.extend_from_slice(&diss);
                 d.push(self.wall_work());
             }
@@ -139,7 +175,9 @@ impl World {
     pub fn potential_energy(&self) -> f64 {
         let b = &self.bodies;
         let g = self.settings.gravity;
-        (0..b.n_bodies()).map(|i| -b.mass[i] * (g[0] * b.state[i].x + g[1] * b.state[i].y)).sum()
+        (0..b.n_bodies())
+            .map(|i| -b.mass[i] * (g[0] * b.state[i].x + g[1] * b.state[i].y))
+            .sum()
     }
 
     /// Elastic energy stored in the springs of all touching contacts [J].
@@ -148,24 +186,41 @@ impl World {
         let mut e = 0.0;
         for i in 0..elems.len().min(self.lists.start.len().saturating_sub(1)) {
             let ei = &elems[i];
-            for c in &self.lists.contacts[self.lists.start[i] as usize..self.lists.start[i + 1] as usize] {
+            for c in
+                &self.lists.contacts[self.lists.start[i] as usize..self.lists.start[i + 1] as usize]
+            {
                 let ej = &elems[c.j as usize];
                 let d = ((ei.x - ej.x).powi(2) + (ei.y - ej.y).powi(2)).sqrt();
                 let delta = ei.r + ej.r - d;
                 if delta > 0.0 {
-                    let p = self.materials.pair(ei.material as usize, ej.material as usize);
+                    let p = self
+                        .materials
+                        .pair(ei.material as usize, ej.material as usize);
                     let rbar = ei.r * ej.r / (ei.r + ej.r);
-                    e += crate::contact::elastic_energy(p, p.kn_pair(ei.r, ej.r), delta, rbar, c.sx, c.sy, c.m);
+                    e += crate::contact::elastic_energy(
+                        p,
+                        p.kn_pair(ei.r, ej.r),
+                        delta,
+                        rbar,
+                        c.sx,
+                        c.sy,
+                        c.m,
+                    );
                 }
             }
         }
         for wc in &self.lists.wall_contacts {
             let el = &elems[wc.e as usize];
-            if let Some((_, _, rsq)) = wall_geometry(el, &self.segments[wc.seg as usize], wc.seg, &self.segments) {
+            if let Some((_, _, rsq)) =
+                wall_geometry(el, &self.segments[wc.seg as usize], wc.seg, &self.segments)
+            {
                 let delta = el.r - rsq.sqrt();
                 let wall = &self.walls[self.segments[wc.seg as usize].wall as usize];
-                let p = self.materials.pair(el.material as usize, wall.material as usize);
-                e += crate::contact::elastic_energy(p, p.kn_wall(), delta, el.r, wc.sx, wc.sy, wc.m);
+                let p = self
+                    .materials
+                    .pair(el.material as usize, wall.material as usize);
+                e +=
+                    crate::contact::elastic_energy(p, p.kn_wall(), delta, el.r, wc.sx, wc.sy, wc.m);
             }
         }
         e
@@ -178,8 +233,18 @@ impl World {
 
     /// Number of touching particle-particle contacts and of touching wall contacts.
     pub fn contact_counts(&self) -> (usize, usize) {
-        let pp = self.lists.contacts.iter().filter(|c| c.touching != 0).count();
-        let pw = self.lists.wall_contacts.iter().filter(|c| c.touching).count();
+        let pp = self
+            .lists
+            .contacts
+            .iter()
+            .filter(|c| c.touching != 0)
+            .count();
+        let pw = self
+            .lists
+            .wall_contacts
+            .iter()
+            .filter(|c| c.touching)
+            .count();
         (pp, pw)
     }
 
@@ -188,7 +253,9 @@ impl World {
         let elems = &self.bodies.elems;
         let mut pairs = std::collections::BTreeSet::new();
         for i in 0..self.lists.start.len().saturating_sub(1) {
-            for c in &self.lists.contacts[self.lists.start[i] as usize..self.lists.start[i + 1] as usize] {
+            for c in
+                &self.lists.contacts[self.lists.start[i] as usize..self.lists.start[i + 1] as usize]
+            {
                 let (a, b) = (elems[i].body, elems[c.j as usize].body);
                 let (ei, ej) = (&elems[i], &elems[c.j as usize]);
                 let rsq = (ei.x - ej.x).powi(2) + (ei.y - ej.y).powi(2);
@@ -208,7 +275,9 @@ impl World {
         let mut out = Vec::new();
         let mut sink = Dissipation::default();
         for i in 0..self.lists.start.len().saturating_sub(1) {
-            for c in &self.lists.contacts[self.lists.start[i] as usize..self.lists.start[i + 1] as usize] {
+            for c in
+                &self.lists.contacts[self.lists.start[i] as usize..self.lists.start[i + 1] as usize]
+            {
                 let (ei, ej) = (&elems[i], &elems[c.j as usize]);
                 let (dx, dy) = (ei.x - ej.x, ei.y - ej.y);
                 let d = (dx * dx + dy * dy).sqrt();
@@ -216,10 +285,21 @@ impl World {
                 if d >= radsum || d == 0.0 {
                     continue;
                 }
-                let p = self.materials.pair(ei.material as usize, ej.material as usize);
+                let p = self
+                    .materials
+                    .pair(ei.material as usize, ej.material as usize);
                 let kin = pair_kinematics(ei, ej, dx, dy, dx * dx + dy * dy, d, c.m_eff, p);
                 let (mut sx, mut sy, mut m) = (c.sx, c.sy, c.m);
-                let f = force_law::<LAW_MIXED, false>(&kin, p, &mut sx, &mut sy, &mut m, self.settings.dt, false, &mut sink);
+                let f = force_law::<LAW_MIXED, false>(
+                    &kin,
+                    p,
+                    &mut sx,
+                    &mut sy,
+                    &mut m,
+                    self.settings.dt,
+                    false,
+                    &mut sink,
+                );
                 let s = (ei.r - 0.5 * (radsum - d)) / d;
                 let id = |e: &Elem| self.bodies.user_id[e.body as usize] as usize;
                 out.push((id(ei), id(ej), ei.x - dx * s, ei.y - dy * s, f.fx, f.fy));

@@ -16,7 +16,11 @@ impl World {
     /// each block scatters its forces into the accumulators of its own elements in list order, and forces on
     /// elements of later blocks go to a per-block buffer that is applied afterwards in block order. Every
     /// element therefore sums its forces in the same order whatever the number of threads.
-    pub(super) fn particle_contacts<const ENERGY: bool>(&mut self, team: &Team, update: bool) -> ChunkOut {
+    pub(super) fn particle_contacts<const ENERGY: bool>(
+        &mut self,
+        team: &Team,
+        update: bool,
+    ) -> ChunkOut {
         let n = self.bodies.n_elems();
         self.acc.resize(n, [0.0; 3]);
         let nblocks = n.div_ceil(BLOCK);
@@ -112,8 +116,25 @@ impl PairPass<'_> {
     /// The contacts of the elements of block `blk`: each scatters its forces into the accumulators of its own
     /// elements in list order; forces on elements of later blocks go to `cross`, applied afterwards in block order.
     #[inline(never)]
-    fn block<const LAW: u8, const ENERGY: bool>(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
-        let PairPass { elems, start, contacts, acc, mats, single, dt, max_overlap, overlap_screen, step, update, .. } = *self;
+    fn block<const LAW: u8, const ENERGY: bool>(
+        &self,
+        blk: usize,
+        cross: &mut CrossLists,
+    ) -> ChunkOut {
+        let PairPass {
+            elems,
+            start,
+            contacts,
+            acc,
+            mats,
+            single,
+            dt,
+            max_overlap,
+            overlap_screen,
+            step,
+            update,
+            ..
+        } = *self;
         let mut out = ChunkOut::default();
         let n = elems.len();
         let (i0, i1) = (blk * BLOCK, ((blk + 1) * BLOCK).min(n));
@@ -153,7 +174,16 @@ impl PairPass<'_> {
                     None => mats.pair(ei.material as usize, ej.material as usize),
                 };
                 let kin = pair_kinematics(ei, ej, dx, dy, rsq, r, c.m_eff, p);
-                let f = force_law::<LAW, ENERGY>(&kin, p, &mut c.sx, &mut c.sy, &mut c.m, dt, update, &mut out.diss);
+                let f = force_law::<LAW, ENERGY>(
+                    &kin,
+                    p,
+                    &mut c.sx,
+                    &mut c.sy,
+                    &mut c.m,
+                    dt,
+                    update,
+                    &mut out.diss,
+                );
                 c.touching = 1;
                 scatter(&mut fi, &f, ei.r, ej.r, c.j, i1, acc, cross);
             }
@@ -182,19 +212,38 @@ impl PairPass<'_> {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn block_batched_avx2<const LAW: u8>(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
+    unsafe fn block_batched_avx2<const LAW: u8>(
+        &self,
+        blk: usize,
+        cross: &mut CrossLists,
+    ) -> ChunkOut {
         self.block_batched_impl::<LAW>(blk, cross)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
-    unsafe fn block_batched_avx512<const LAW: u8>(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
+    unsafe fn block_batched_avx512<const LAW: u8>(
+        &self,
+        blk: usize,
+        cross: &mut CrossLists,
+    ) -> ChunkOut {
         self.block_batched_impl::<LAW>(blk, cross)
     }
 
     #[inline(always)]
     fn block_batched_impl<const LAW: u8>(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
-        let PairPass { elems, start, contacts, acc, single, dt, max_overlap, overlap_screen, step, .. } = *self;
+        let PairPass {
+            elems,
+            start,
+            contacts,
+            acc,
+            single,
+            dt,
+            max_overlap,
+            overlap_screen,
+            step,
+            ..
+        } = *self;
         let p = single.expect("batched pass needs a single pair");
         let mut out = ChunkOut::default();
         let n = elems.len();
@@ -216,7 +265,8 @@ impl PairPass<'_> {
                     // SAFETY: k + l < k1 lies in this block's list range; list entries index existing elements
                     let i = owners[k + l - start[i0] as usize] as usize;
                     let c = unsafe { contacts.at(k + l) };
-                    let (ei, ej) = unsafe { (elems.get_unchecked(i), elems.get_unchecked(c.j as usize)) };
+                    let (ei, ej) =
+                        unsafe { (elems.get_unchecked(i), elems.get_unchecked(c.j as usize)) };
                     b.set(l, ei, ej, c);
                     owner[l] = i;
                 } else {
@@ -240,9 +290,22 @@ impl PairPass<'_> {
                 let (ri, rj) = (b.ri[l], b.rj[l]);
                 let (delta, r) = (o.delta[l], o.r[l]);
                 if delta > overlap_screen {
-                    check_overlap(&mut out, step, &elems[owner[l]], &elems[c.j as usize], delta, r, max_overlap);
+                    check_overlap(
+                        &mut out,
+                        step,
+                        &elems[owner[l]],
+                        &elems[c.j as usize],
+                        delta,
+                        r,
+                        max_overlap,
+                    );
                 }
-                let f = ContactForce { fx: o.fx[l], fy: o.fy[l], tor_shear: o.tor[l], m_roll: o.m_roll[l] };
+                let f = ContactForce {
+                    fx: o.fx[l],
+                    fy: o.fy[l],
+                    tor_shear: o.tor[l],
+                    m_roll: o.m_roll[l],
+                };
                 scatter(unsafe { acc.at(owner[l]) }, &f, ri, rj, c.j, i1, acc, cross);
             }
             k += nb;
@@ -254,7 +317,16 @@ impl PairPass<'_> {
 /// Kinematics of the touching pair (i, j) at distance r, d = (dx, dy) from j to i.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(super) fn pair_kinematics(ei: &Elem, ej: &Elem, dx: f64, dy: f64, rsq: f64, r: f64, m_eff: f64, p: &PairConstants) -> Kinematics {
+pub(super) fn pair_kinematics(
+    ei: &Elem,
+    ej: &Elem,
+    dx: f64,
+    dy: f64,
+    rsq: f64,
+    r: f64,
+    m_eff: f64,
+    p: &PairConstants,
+) -> Kinematics {
     let kn = p.kn_pair(ei.r, ej.r);
     Kinematics {
         dx,
@@ -278,7 +350,15 @@ pub(super) fn pair_kinematics(ei: &Elem, ej: &Elem, dx: f64, dy: f64, rsq: f64, 
 /// The exact runaway test of a pair that tripped the cheap screen (overlap above max_overlap of the smallest
 /// radius): the first runaway of a chunk is kept.
 #[cold]
-fn check_overlap(out: &mut ChunkOut, step: u64, ei: &Elem, ej: &Elem, delta: f64, r: f64, max_overlap: f64) {
+fn check_overlap(
+    out: &mut ChunkOut,
+    step: u64,
+    ei: &Elem,
+    ej: &Elem,
+    delta: f64,
+    r: f64,
+    max_overlap: f64,
+) {
     let rmin = ei.r.min(ej.r);
     if (delta > max_overlap * rmin || r == 0.0) && out.error.is_none() {
         out.error = Some(DemError::RunawayOverlap {
@@ -306,7 +386,16 @@ fn reset_cross(cross: &mut CrossLists, later_blocks: usize) {
 /// block's cross list, applied later in block order).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn scatter(fi: &mut [f64; 3], f: &ContactForce, ri: f64, rj: f64, j: u32, block_end: usize, acc: SyncPtr<[f64; 3]>, cross: &mut CrossLists) {
+fn scatter(
+    fi: &mut [f64; 3],
+    f: &ContactForce,
+    ri: f64,
+    rj: f64,
+    j: u32,
+    block_end: usize,
+    acc: SyncPtr<[f64; 3]>,
+    cross: &mut CrossLists,
+) {
     fi[0] += f.fx;
     fi[1] += f.fy;
     fi[2] += -ri * f.tor_shear + f.m_roll;

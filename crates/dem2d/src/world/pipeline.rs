@@ -51,9 +51,15 @@ impl World {
             let arm = self
                 .bodies
                 .elems_of(b)
-                .map(|e| (self.bodies.local_x[e].hypot(self.bodies.local_y[e])) + self.bodies.elems[e].r)
+                .map(|e| {
+                    (self.bodies.local_x[e].hypot(self.bodies.local_y[e])) + self.bodies.elems[e].r
+                })
                 .fold(0.0, f64::max);
-            let rmax = self.bodies.elems_of(b).map(|e| self.bodies.elems[e].r).fold(0.0, f64::max);
+            let rmax = self
+                .bodies
+                .elems_of(b)
+                .map(|e| self.bodies.elems[e].r)
+                .fold(0.0, f64::max);
             let k_rot = ks * arm * arm + if rolling { ks * rmax * rmax } else { 0.0 };
             let mut dt_b = (m * corr / k).sqrt();
             if k_rot > 0.0 {
@@ -100,7 +106,11 @@ impl World {
         self.require_materials()?;
         let (crit, body) = self.critical_dt()?;
         if self.settings.dt > crit {
-            return Err(DemError::UnsafeTimeStep { dt: self.settings.dt, critical: crit, body });
+            return Err(DemError::UnsafeTimeStep {
+                dt: self.settings.dt,
+                critical: crit,
+                body,
+            });
         }
         self.materials.derive(self.settings.thickness);
         for b in 0..self.bodies.n_bodies() {
@@ -116,7 +126,8 @@ impl World {
             let last = *self.lists.start.last().unwrap();
             self.lists.start.resize(n + 1, last);
         }
-        self.lists.rebuild(&self.bodies.elems, &self.segments, self.skin);
+        self.lists
+            .rebuild(&self.bodies.elems, &self.segments, self.skin);
         for w in self.walls.iter_mut() {
             w.moved_since_build = 0.0;
         }
@@ -139,7 +150,11 @@ impl World {
             return Err(invalid(
                 "steps",
                 steps,
-                &format!("at most {} more steps (a world counts at most 2^53 steps; it is at step {})", MAX_STEPS - self.step.min(MAX_STEPS), self.step),
+                &format!(
+                    "at most {} more steps (a world counts at most 2^53 steps; it is at step {})",
+                    MAX_STEPS - self.step.min(MAX_STEPS),
+                    self.step
+                ),
             ));
         }
         if !self.forces_valid {
@@ -162,7 +177,10 @@ impl World {
         let x0 = st.iter().map(|s| s.x).fold(f64::INFINITY, f64::min);
         let y0 = st.iter().map(|s| s.y).fold(f64::INFINITY, f64::min);
         // float-to-int casts saturate, so far-flung bodies share the last cells
-        let keys: Vec<u64> = st.iter().map(|s| morton(((s.x - x0) * inv) as u32, ((s.y - y0) * inv) as u32)).collect();
+        let keys: Vec<u64> = st
+            .iter()
+            .map(|s| morton(((s.x - x0) * inv) as u32, ((s.y - y0) * inv) as u32))
+            .collect();
         let mut order: Vec<usize> = (0..nb).collect();
         order.par_sort_by_key(|&b| keys[b]); // stable: ties keep their order
         if order.iter().enumerate().all(|(k, &b)| k == b) {
@@ -205,7 +223,11 @@ impl World {
 
     /// Run a stage and add its wall-clock time to its timer.
     #[inline(always)]
-    fn timed<R>(&mut self, timer: fn(&mut StageTimers) -> &mut f64, stage: impl FnOnce(&mut Self) -> R) -> R {
+    fn timed<R>(
+        &mut self,
+        timer: fn(&mut StageTimers) -> &mut f64,
+        stage: impl FnOnce(&mut Self) -> R,
+    ) -> R {
         let t = Instant::now();
         let r = stage(self);
         *timer(&mut self.timers) += t.elapsed().as_secs_f64();
@@ -249,7 +271,13 @@ impl World {
                     let moved = w.moved_since_build - before;
                     if moved > self.rmin {
                         let step = self.step + 1;
-                        return Err(DemError::Tunnelling { step, body: None, wall: Some(k), displacement: moved, radius: self.rmin });
+                        return Err(DemError::Tunnelling {
+                            step,
+                            body: None,
+                            wall: Some(k),
+                            displacement: moved,
+                            radius: self.rmin,
+                        });
                     }
                 }
                 max_disp_sq = max_disp_sq.max(w.moved_since_build * w.moved_since_build);
@@ -271,7 +299,8 @@ impl World {
             rebuild = true;
         }
         if rebuild {
-            self.lists.rebuild(&self.bodies.elems, &self.segments, self.skin);
+            self.lists
+                .rebuild(&self.bodies.elems, &self.segments, self.skin);
             for w in self.walls.iter_mut() {
                 w.moved_since_build = 0.0;
             }
@@ -281,11 +310,19 @@ impl World {
     /// Stage 4: evaluate all contact forces at the current positions (half-step velocities).
     pub(super) fn compute_forces(&mut self, team: &Team, update: bool) -> Result<()> {
         let track = self.settings.track_energy && update;
-        let out = if track { self.particle_contacts::<true>(team, update) } else { self.particle_contacts::<false>(team, update) };
+        let out = if track {
+            self.particle_contacts::<true>(team, update)
+        } else {
+            self.particle_contacts::<false>(team, update)
+        };
         if let Some(e) = out.error {
             return Err(e);
         }
-        let wout = if track { self.wall_contacts::<true>(team, update) } else { self.wall_contacts::<false>(team, update) };
+        let wout = if track {
+            self.wall_contacts::<true>(team, update)
+        } else {
+            self.wall_contacts::<false>(team, update)
+        };
         if let Some(e) = wout.error {
             return Err(e);
         }

@@ -12,7 +12,11 @@ use super::{merge, ChunkOut, World, WALL_CHUNK};
 impl World {
     /// Particle-wall contacts, in parallel chunks of the list that never split one element's entries, so each
     /// element sums its wall forces in list order (element, segment) whatever the number of threads.
-    pub(super) fn wall_contacts<const ENERGY: bool>(&mut self, team: &Team, update: bool) -> ChunkOut {
+    pub(super) fn wall_contacts<const ENERGY: bool>(
+        &mut self,
+        team: &Team,
+        update: bool,
+    ) -> ChunkOut {
         let wcs = &mut self.lists.wall_contacts;
         let mut pieces: Vec<&mut [WallContact]> = Vec::new();
         let mut rest: &mut [WallContact] = wcs;
@@ -27,7 +31,12 @@ impl World {
         }
         pieces.push(rest);
         let acc = SyncPtr(self.acc.as_mut_ptr());
-        let (elems, segs, walls, mats) = (&self.bodies.elems, &self.segments, &self.walls, &self.materials);
+        let (elems, segs, walls, mats) = (
+            &self.bodies.elems,
+            &self.segments,
+            &self.walls,
+            &self.materials,
+        );
         let (dt, step, max_overlap) = (self.settings.dt, self.step, self.settings.max_overlap);
         let npieces = pieces.len();
         let pieces = SyncPtr(pieces.as_mut_ptr());
@@ -76,7 +85,16 @@ impl World {
                     r1: e.r,
                     r2: f64::INFINITY,
                 };
-                let f = force_law::<LAW_MIXED, ENERGY>(&kin, p, &mut wc.sx, &mut wc.sy, &mut wc.m, dt, update, &mut out.diss);
+                let f = force_law::<LAW_MIXED, ENERGY>(
+                    &kin,
+                    p,
+                    &mut wc.sx,
+                    &mut wc.sy,
+                    &mut wc.m,
+                    dt,
+                    update,
+                    &mut out.diss,
+                );
                 wc.fx = f.fx;
                 wc.fy = f.fy;
                 wc.t = -e.r * f.tor_shear + f.m_roll;
@@ -145,7 +163,12 @@ fn reset_wall_contact(wc: &mut WallContact, update: bool) {
 /// Closest point of segment s to element e if they touch (distance <= r), honouring the rule that a vertex
 /// shared by two segments of a polyline belongs to one of them only. Returns (qx, qy, distance^2).
 #[inline]
-pub(super) fn wall_geometry(e: &Elem, s: &Segment, si: u32, segs: &[Segment]) -> Option<(f64, f64, f64)> {
+pub(super) fn wall_geometry(
+    e: &Elem,
+    s: &Segment,
+    si: u32,
+    segs: &[Segment],
+) -> Option<(f64, f64, f64)> {
     let t = seg_param(s, e.x, e.y);
     if t <= 0.0 && s.prev != NONE {
         let tp = seg_param(&segs[s.prev as usize], e.x, e.y);

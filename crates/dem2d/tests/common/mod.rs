@@ -1,7 +1,15 @@
 #![allow(dead_code)]
 use dem2d::*;
 
-pub fn linear(kn: f64, ks: f64, beta_n: f64, beta_s: f64, mu: f64, mu_r: f64, no_tension: bool) -> ContactModel {
+pub fn linear(
+    kn: f64,
+    ks: f64,
+    beta_n: f64,
+    beta_s: f64,
+    mu: f64,
+    mu_r: f64,
+    no_tension: bool,
+) -> ContactModel {
     ContactModel {
         stiffness: Stiffness::Direct { kn, ks },
         damping: Damping::Critical { beta_n, beta_s },
@@ -13,7 +21,13 @@ pub fn linear(kn: f64, ks: f64, beta_n: f64, beta_s: f64, mu: f64, mu_r: f64, no
 }
 
 pub fn world(dt: f64, gravity: [f64; 2], model: ContactModel) -> (World, usize) {
-    let mut w = World::new(Settings { dt, gravity, threads: 1, ..Default::default() }).unwrap();
+    let mut w = World::new(Settings {
+        dt,
+        gravity,
+        threads: 1,
+        ..Default::default()
+    })
+    .unwrap();
     let m = w.material("a");
     w.set_contact("a", "a", model).unwrap();
     (w, m)
