@@ -27,7 +27,7 @@ import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, model_validator
 
@@ -240,7 +240,7 @@ def _scenario_model() -> type[Scenario]:
         fields: dict[str, Any] = {}
         for family, kinds in families.items():
             classes = tuple(kinds.values())
-            item = classes[0] if len(classes) == 1 else Annotated[classes, Field(discriminator="kind")]
+            item = classes[0] if len(classes) == 1 else Annotated[Union[classes], Field(discriminator="kind")]  # noqa: UP007 (a runtime tuple)
             default = Field(min_length=1) if family == "stages" else Field(default_factory=list)
             fields[family] = (list[item], default)
         _MODEL_CACHE[key] = create_model("Scenario", __base__=Scenario, **fields)
