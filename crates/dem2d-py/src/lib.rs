@@ -66,11 +66,13 @@ fn timefn(spec: Vec<TermSpec>) -> PyResult<TimeFn> {
                 phase: a[2],
             },
             ("piecewise", _) => Term::PiecewiseLinear { t: a, v: b },
-            _ => return Err(PyValueError::new_err(format!(
+            _ => {
+                return Err(PyValueError::new_err(format!(
                 "unknown time-function term {kind:?} with {} parameters: use ('constant', [c]), \
                      ('sine', [amplitude, freq_hz, phase]) or ('piecewise', times, values)",
                 a.len()
-            ))),
+            )))
+            }
         });
     }
     Ok(TimeFn { terms })
