@@ -6,6 +6,9 @@ may use, load average, platform), the UTC date and the figures the benchmark pri
 
     {"benchmark": "clump", "command": "python bench/clump.py --record", "git_revision": "...",
      "git_dirty": false, "machine": {...}, "date": "2026-12-16T19:02:11Z", "figures": {...}}
+
+:func:`load_records` reads them back; ``bench/tables.py`` renders the tables of ``docs/performance.md`` and
+``docs/validation.md`` from the newest matching records and checks that the docs agree with them.
 """
 
 from __future__ import annotations
@@ -62,8 +65,14 @@ def machine() -> dict:
         load = round(os.getloadavg()[0], 2)
     except (AttributeError, OSError):
         load = None
-    return {"cpu_model": model or platform.processor() or None, "cores": os.cpu_count(), "usable_cores": usable,
-            "load_average_1min": load, "platform": platform.platform(), "python": platform.python_version()}  # fmt: skip
+    return {
+        "cpu_model": model or platform.processor() or None,
+        "cores": os.cpu_count(),
+        "usable_cores": usable,
+        "load_average_1min": load,
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+    }
 
 
 def command(argv: list[str] | None = None) -> str:
@@ -107,8 +116,15 @@ def write_record(benchmark: str, figures: dict, directory: Path = RECORDS, notes
     """
     now = _dt.datetime.now(_dt.UTC).replace(microsecond=0)
     rev, dirty = git_revision()
-    rec = {"benchmark": benchmark, "command": command(), "git_revision": rev, "git_dirty": dirty,
-           "machine": machine(), "date": now.isoformat().replace("+00:00", "Z"), "figures": _clean(figures)}  # fmt: skip
+    rec = {
+        "benchmark": benchmark,
+        "command": command(),
+        "git_revision": rev,
+        "git_dirty": dirty,
+        "machine": machine(),
+        "date": now.isoformat().replace("+00:00", "Z"),
+        "figures": _clean(figures),
+    }
     if notes:
         rec["notes"] = notes
     directory = Path(directory)
@@ -123,3 +139,27 @@ def write_record(benchmark: str, figures: dict, directory: Path = RECORDS, notes
     os.replace(tmp, path)
     print(f"# record {path.relative_to(REPO) if path.is_relative_to(REPO) else path}", flush=True)
     return path
+
+
+def load_records(directory: Path = RECORDS, benchmark: str | None = None) -> list[dict]:
+    """Every record in ``directory`` (of ``benchmark`` only, if given), oldest first by date then file name.
+
+    Each record gets ``"path"``: its file, relative to the repository when it lies inside it. A file that is
+    not a JSON record (no ``benchmark``, ``date`` or ``figures``) raises ``ValueError`` naming the file.
+    """
+    out = []
+    for path in sorted(Path(directory).glob("*.json")):
+        try:
+            rec = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path}: not a readable JSON record ({exc}); fix or remove the file") from exc
+        missing = [k for k in ("benchmark", "date", "figures") if not isinstance(rec, dict) or k not in rec]
+        if missing:
+            raise ValueError(f"{path}: record without {', '.join(missing)}; write records with bench/_record.py")
+        if benchmark is not None and rec["benchmark"] != benchmark:
+            continue
+        full = path.resolve()
+        rec["path"] = str(full.relative_to(REPO)) if full.is_relative_to(REPO) else str(path)
+        out.append(rec)
+    out.sort(key=lambda r: (r["date"], r["path"]))
+    return out

@@ -8,16 +8,25 @@ and returns a process exit code. Cases live here or in a module ``bench/_<name>_
 cases in its own file. Lines are ``key=value`` pairs separated by spaces, so they can be grepped
 and parsed back (:func:`parse_line`). Timings are wall-clock seconds of this process; the machine is shared,
 so read them with the load in mind (the load average is printed first).
+
+``--record`` (any case) also writes a JSON record under ``bench/records/`` (``bench/_record.py``) named
+``scenarios-<case>``: every printed ``key=value`` line becomes a row of its figures (values as printed, read back
+as numbers where they are numbers), the ``#`` lines are kept as comments. A case that fails writes no record.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import os
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _record import add_record_options, write_record  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -56,6 +65,44 @@ def format_line(fields: dict) -> str:
 def parse_line(line: str) -> dict[str, str]:
     """Inverse of :func:`format_line` (values as strings)."""
     return dict(p.split("=", 1) for p in line.split() if "=" in p)
+
+
+def typed(value: str) -> int | float | bool | str:
+    """A printed value read back: an int, a float, ``True`` / ``False``, or the string itself."""
+    for kind in (int, float):
+        try:
+            return kind(value)
+        except ValueError:
+            pass
+    return {"True": True, "False": False}.get(value, value)
+
+
+class _Tee(io.TextIOBase):
+    """Text stream that writes through to ``stream`` and keeps a copy of every complete line."""
+
+    def __init__(self, stream):
+        self.stream, self.lines, self._part = stream, [], ""
+
+    def write(self, text: str) -> int:
+        self.stream.write(text)
+        self._part += text
+        *done, self._part = self._part.split("\n")
+        self.lines += done
+        return len(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def __getattr__(self, name):  # fileno, encoding, isatty, ... of the real stream
+        return getattr(self.stream, name)
+
+
+def record_rows(lines: list[str]) -> dict:
+    """The figures of a record from printed lines: ``rows`` (one dict per ``key=value`` line) and ``comments``."""
+    rows = [
+        {k: typed(v) for k, v in parse_line(line).items()} for line in lines if "=" in line and not line.startswith("#")
+    ]
+    return {"rows": [r for r in rows if r], "comments": [line for line in lines if line.startswith("#")]}
 
 
 def load_line() -> str:
@@ -267,9 +314,22 @@ def main(argv: list[str] | None = None) -> int:
     c = CASES[known.case]
     parser = argparse.ArgumentParser(prog=f"bench/scenarios.py --case {c.name}", description=c.help)
     parser.add_argument("--case", required=True)
+    add_record_options(parser)
     if c.options is not None:
         c.options(parser)
-    return c.run(parser.parse_args(argv))
+    args = parser.parse_args(argv)
+    if not args.record:
+        return c.run(args)
+    tee = _Tee(sys.stdout)
+    with contextlib.redirect_stdout(tee):
+        code = c.run(args)
+    figures = record_rows(tee.lines + ([tee._part] if tee._part else []))
+    if code != 0 or not figures["rows"]:
+        why = f"exit code {code}" if code != 0 else "no key=value line printed"
+        print(f"bench/scenarios.py: no record written for case {c.name!r} ({why})", file=sys.stderr)
+        return code or 1
+    write_record(f"scenarios-{c.name}", {"case": c.name, **figures}, args.record_dir)
+    return 0
 
 
 if __name__ == "__main__":
