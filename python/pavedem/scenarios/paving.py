@@ -381,7 +381,9 @@ def _paver_of(scenario) -> Paver | None:
 @register
 class Paver(GeometrySpec):
     """A paver over a base plate: the walls ``base``, ``start_wall`` / ``end_wall`` (they hold the loose layer
-    while it is laid; the pave stage takes ``start_wall`` away), ``tamper`` and ``screed``.
+    while it is laid; the pave stage takes ``start_wall`` away), ``back_wall`` (fixed at the screed's trailing
+    edge at the start: the material the paver leaves behind rests against it instead of slumping out to the
+    left, as a paver starting on a finished joint), ``tamper`` and ``screed``.
 
     The layer is laid by a fill stage between x = 0 and ``layer_length`` on the base at y = 0. At the start the
     paver stands to the left of the layer (the tamper's leading face at ``start_x`` < 0) and moves in +x.
@@ -443,7 +445,7 @@ class Paver(GeometrySpec):
         return self.screed_height + self.attack_rise - self.tamper_below_screed
 
     def wall_names(self) -> list[str]:
-        return ["base", "start_wall", "end_wall", "tamper", "screed"]
+        return ["base", "start_wall", "end_wall", "back_wall", "tamper", "screed"]
 
     def check(self, scenario) -> list[Problem]:
         p: list[Problem] = []
@@ -533,6 +535,7 @@ class Paver(GeometrySpec):
         ctx.add_wall("base", [[x_rear - 0.05, 0.0], [L + self.base_margin, 0.0]], material=self.material)
         ctx.add_wall("start_wall", [[0.0, H], [0.0, -0.01]], material=self.material)
         ctx.add_wall("end_wall", [[L, -0.01], [L, H]], material=self.material)
+        ctx.add_wall("back_wall", [[x_rear, -0.01], [x_rear, H]], material=self.material)
         kin = PaverKinematics(
             g,
             speed=1.0,
@@ -724,7 +727,7 @@ def solid_fraction_profile(world: World, layer_length: float, width: float, d: f
     """(K, 3) rows x_centre, solid fraction, thickness of windows ``width`` wide along the layer."""
     edges = np.arange(0.0, layer_length + 1e-12, width)
     rows = []
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
         m = layer_window(world, a, b, bin_width=d, cell=CELL_FRACTION * d)
         rows.append((0.5 * (a + b), m["solid_fraction"], m["thickness_m"]))
     return np.asarray(rows, dtype=np.float64).reshape(-1, 3)
@@ -900,7 +903,7 @@ def _figures(ctx, st, paver, series, disp, edges, fbin, hbin, xc, prof, bw, aw, 
 
     # forces against the time step (the paper's Figs. 12 and 13)
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    for ax, tool in zip(axes, ("tamper", "screed")):
+    for ax, tool in zip(axes, ("tamper", "screed"), strict=True):
         s = series[tool]
         ax.plot(
             s["step"] - st["step_start"],
@@ -1173,14 +1176,15 @@ def scaling_figure(rows: list[dict], path, ref_scale: float, ref_modulus: float)
     for row_ax, (col, other, ref, label) in zip(
         axes,
         (("speed_scale", "emod", ref_modulus, "speed scale"), ("emod", "speed_scale", ref_scale, "modulus E [Pa]")),
+        strict=True,
     ):
         sel = [r for r in rows if r[other] == ref]
         xs = sorted({r[col] for r in sel})
-        for ax, k in zip(row_ax, SCALING_KEYS):
+        for ax, k in zip(row_ax, SCALING_KEYS, strict=True):
             vals = [[r[k] for r in sel if r[col] == x] for x in xs]
             m = [np.mean(v) for v in vals]
             sd = [np.std(v, ddof=1) if len(v) > 1 else 0.0 for v in vals]
-            for x, v in zip(xs, vals):
+            for x, v in zip(xs, vals, strict=True):
                 ax.plot([x] * len(v), v, ".", color="0.6")
             ax.errorbar(xs, m, yerr=sd, marker="o", capsize=3)
             ax.set_xscale("log")
@@ -1197,3 +1201,68 @@ def scaling_figure(rows: list[dict], path, ref_scale: float, ref_modulus: float)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+#: Overrides that make the demo's ``--quick`` pass: a 0.14 m layer without the grains below 4 mm (fewer,
+#: heavier clumps and a longer time step), 0.11 m of travel, no ParaView frames. It shows every output of a
+#: pass in about a minute of CPU; it is not the SMA / AC comparison (the shipped passes are).
+QUICK_OVERRIDES = (
+    "geometry[0].layer_length=0.14",
+    "stages[0].region=[0.0,0.14,0.0,0.0]",
+    "stages[1].ahead_length=0.05",
+    "particles.cutoff_mm=4.0",
+    "outputs.frames=false",
+)
+
+#: Figures of each pass the demo reports.
+DEMO_FIGURES = (
+    "particles",
+    "elements",
+    "steps",
+    "tamper_work_j_per_m",
+    "screed_work_j_per_m",
+    "tamper_force_step_area",
+    "screed_force_step_area",
+    "solid_fraction_ahead",
+    "solid_fraction_behind",
+    "thickness_behind_m",
+    "energy_balance_error",
+)
+
+
+def demo_stage(out, seed: int = 1, quick: bool = True, database=None) -> dict[str, Any]:
+    """The demo's paving stage: an SMA 11 and an AC 11 pass with clumps from ``database`` and their comparison.
+
+    ``quick`` shortens both passes (:data:`QUICK_OVERRIDES`); otherwise the shipped scenarios run as they are.
+    Run records go under ``out``, the comparison (:func:`pavedem.scenarios.compare.compare`) under
+    ``out/compare``; returns the figures per gradation, the SMA / AC ratios and a one-line summary.
+    """
+    import time
+    from pathlib import Path
+
+    from pavedem.scenarios import load_scenario, run, shipped
+    from pavedem.scenarios.compare import compare
+
+    out = Path(out)
+    figures: dict[str, Any] = {"quick": bool(quick)}
+    records = []
+    for g in ("sma11", "ac11"):
+        over = [f"seed={seed}", *(QUICK_OVERRIDES if quick else ())]
+        if database is not None:
+            over.append(f"particles.database='{database}'")
+        t0 = time.perf_counter()
+        rec = run(load_scenario(shipped(f"paving-{g}"), overrides=over), out=out, progress=False)
+        records.append(rec.path)
+        figures[g] = {k: rec.figures.get(k) for k in DEMO_FIGURES}
+        figures[g].update(record=str(rec.path), seconds=time.perf_counter() - t0)
+    ratios = compare(records, out / "compare").get("ratio", {}).get("values", {})
+    for key in ("tamper_work_j_per_m", "screed_work_j_per_m", "tamper_force_step_area", "screed_force_step_area"):
+        if key in ratios:
+            figures[f"ratio_{key.replace('_j_per_m', '')}"] = ratios[key]["ratio"]
+    nan = float("nan")
+    figures["line"] = (
+        f"SMA/AC work ratio (one seed{', quick pass' if quick else ''}): tamper "
+        f"{figures.get('ratio_tamper_work', nan):.2f}, screed {figures.get('ratio_screed_work', nan):.2f} "
+        "(the paper: 1.64 and 1.22 on its force-step areas)"
+    )
+    return figures
