@@ -95,8 +95,13 @@ def walls_vtu(world) -> bytes:
 class FrameWriter:
     """Write numbered VTU frames of a world and keep the ``.pvd`` index up to date.
 
-    >>> writer = FrameWriter(out / "frames")  # doctest: +SKIP
-    >>> world.run(steps=10_000, chunk=500, callback=writer)  # doctest: +SKIP
+    >>> from pavedem.dem import ContactModel, World
+    >>> world = World(dt=1e-5)
+    >>> world.set_contact("aggregate", "aggregate", ContactModel(kn=1e6, ks=5e5, damping_n=0.2, friction=0.5))
+    >>> ids = world.add_discs([0.0], [0.0], [0.001], density=2650.0)
+    >>> world.run(steps=1000, chunk=500, callback=FrameWriter(Path("frames")))  # a frame after every chunk
+    >>> sorted(p.name for p in Path("frames").iterdir())
+    ['particles.pvd', 'particles_00000.vtu', 'particles_00001.vtu', 'walls_00000.vtu', 'walls_00001.vtu']
     """
 
     def __init__(self, folder: Path, name: str = "particles") -> None:

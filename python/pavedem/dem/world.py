@@ -60,6 +60,19 @@ class World:
     sort_every : int
         Store the bodies in a spatial (Morton) order every this many steps, as LAMMPS sorts its atoms, so that
         neighbours sit close in memory (0 = never). Only the order of force sums changes; body ids do not.
+
+    Examples
+    --------
+    Two discs meet head-on and bounce apart, slower by the dashpot's loss:
+
+    >>> from pavedem.dem import ContactModel
+    >>> w = World(dt=1e-5, gravity=(0.0, 0.0))
+    >>> w.set_contact("aggregate", "aggregate", ContactModel(kn=1e6, ks=5e5, damping_n=0.2, friction=0.5))
+    >>> ids = w.add_discs([-0.003, 0.003], [0.0, 0.0], [0.002, 0.002], density=2650.0)  # radius 2 mm
+    >>> w.set_velocities(ids, [0.1, -0.1], 0.0, 0.0)  # towards each other at 0.1 m/s
+    >>> w.run(steps=2000)
+    >>> w.velocities[:, 0].round(3)
+    array([-0.051,  0.051])
     """
 
     def __init__(

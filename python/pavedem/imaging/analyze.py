@@ -164,6 +164,20 @@ def analyze_array(
     -------
     AnalysisResult
         Empty (with a warning) when no particle is found.
+
+    Examples
+    --------
+    The outline of a disc 50 px across in an instance mask, at 0.2 mm per pixel:
+
+    >>> yy, xx = np.mgrid[:80, :100]
+    >>> mask = ((xx - 50) ** 2 + (yy - 40) ** 2 < 25**2).astype(int)
+    >>> res = analyze_array(None, 0.2, mask=mask)
+    >>> row = res.rows[0]
+    >>> len(res.rows), round(row["d_eq_mm"], 1), round(row["circularity"], 2)
+    (1, 9.9, 0.99)
+    >>> outline = res.contours[row["contour_key"]]  # (K, 2) mm about the centroid, counter-clockwise
+    >>> bool(abs(outline.mean(axis=0)).max() < 1e-3)
+    True
     """
     from pavedem.imaging.io import to_grey
 

@@ -5,10 +5,11 @@ aggregate database for a gradation), the geometry, a list of stages, the recorde
 :func:`load_scenario` validates all of it before anything runs; :func:`run` executes it and writes a run
 record (manifest, series, ParaView frames, snapshots, figures); :func:`sweep` runs a grid of them on Dask.
 
->>> from pavedem.scenarios import load_scenario, run  # doctest: +SKIP
->>> scenario = load_scenario("scenarios/pour-discs.toml", overrides=["stages[0].count=200"])
->>> record = run(scenario, out="runs")
->>> record.figures["solid_fraction"], record.path
+>>> from pavedem.scenarios import load_scenario, run
+>>> scenario = load_scenario("scenarios/pour-discs.toml", overrides=["stages[0].count=40"])
+>>> record = run(scenario, out="runs", progress=False)  # runs/pour-discs-<time>-<hash>/
+>>> record.figures["bodies"], 0.5 < record.figures["solid_fraction"] < 0.9
+(40, True)
 
 New geometry, stages and analyses are plug-ins: see :mod:`pavedem.scenarios.registry`.
 """

@@ -337,6 +337,18 @@ def compute_indices(contour_mm, config: ShapeConfig | None = None) -> dict[str, 
     ------
     ValueError
         For a malformed outline (see :func:`pavedem.shape.geometry.as_contour`) or a self-intersecting one.
+
+    Examples
+    --------
+    A circle of radius 1 mm and a square of side 2 mm:
+
+    >>> t = np.linspace(0, 2 * np.pi, 360, endpoint=False)
+    >>> circle = compute_indices(np.column_stack([np.cos(t), np.sin(t)]))
+    >>> round(circle["d_eq_mm"], 3), round(circle["circularity"], 3), round(circle["aspect_ratio"], 3)
+    (2.0, 1.0, 1.0)
+    >>> square = compute_indices([[0, 0], [2, 0], [2, 2], [0, 2]])
+    >>> round(square["area_mm2"], 3), round(square["circularity"], 4), round(square["sphericity_area"], 4)
+    (4.0, 0.7854, 0.6366)
     """
     cfg = config or ShapeConfig()
     c = resample(as_contour(contour_mm), n=cfg.n_points)
