@@ -81,17 +81,16 @@ def demo(
     out: Path = typer.Option(Path("results"), "--out", "-o", help="Folder for everything the demo writes."),
     seed: int = typer.Option(20240601, min=0, help="Seed for every random choice of the demo (>= 0)."),
     quick: bool = typer.Option(False, help="A smaller, faster run (used by the tests)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace the results of an earlier demo in OUT."),
 ) -> None:
-    """Run the whole pipeline on the embedded default data and write RESULTS."""
+    """Run the whole pipeline on the embedded default data and write RESULTS.
+
+    OUT is written atomically (a staging folder renamed at the end): an interrupted or failed run leaves it as
+    it was, and an earlier results folder is replaced only with --overwrite.
+    """
     from pavedem.demo import run_demo
-    from pavedem.errors import BadInputError
-    from pavedem.staging import check_output_file
 
-    if out.exists() and not out.is_dir():
-        raise BadInputError("is a file, not a folder", f"--out {out}", "give a folder for the demo's results")
-    check_output_file(out / "manifest.json", option="--out")  # the folder can be made and written
-
-    run_demo(out, seed=seed, quick=quick)
+    run_demo(out, seed=seed, quick=quick, overwrite=overwrite)
 
 
 if __name__ == "__main__":  # pragma: no cover

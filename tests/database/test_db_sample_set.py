@@ -10,7 +10,7 @@ import numpy as np
 import pavedem.database as db
 import pytest
 import typer
-from pavedem.database.demo import demo_stage
+from pavedem.demo.stages import database_stage
 from pavedem.imaging.cli import images_app, samples_app
 from typer.testing import CliRunner
 
@@ -62,7 +62,7 @@ def test_the_660_particle_sample_set_imports_with_templates(sample_analysis, tmp
 
 
 def test_demo_stage_writes_database_gallery_and_stats(tmp_path, analysis_dir):
-    result = demo_stage(tmp_path / "demo", analysis_dir, seed=5, quick=True)
+    result = database_stage(tmp_path / "demo", seed=5, quick=True, analysis=analysis_dir)
     paths = result["paths"]
     assert paths["db"] == tmp_path / "demo" / "aggregates.sqlite" and db.check_db(paths["db"]).ok
     assert result["n_particles"] == 32 and result["n_templates"] == 32
@@ -74,5 +74,5 @@ def test_demo_stage_writes_database_gallery_and_stats(tmp_path, analysis_dir):
     manifest = json.loads(paths["manifest"].read_text())
     assert manifest["seed"] == 5 and manifest["results"]["n_particles"] == 32
     # rerunning replaces the database instead of skipping its images as duplicates
-    again = demo_stage(tmp_path / "demo", analysis_dir, seed=5, quick=True)
+    again = database_stage(tmp_path / "demo", seed=5, quick=True, analysis=analysis_dir)
     assert again["n_particles"] == 32

@@ -34,7 +34,7 @@ def test_quality_filter_reasons():
 
 @pytest.fixture(scope="session")
 def circles_squares(tmp_path_factory, square_outline):
-    """An analysis folder of circles ('after' abrasion, round) and squares ('before', angular), and a model trained on it.
+    """An analysis folder of circles ('after' abrasion, round) and squares ('before', angular), and a model of it.
 
     Trained briefly (400 steps at 16 x 16 px, constant learning rate 1e-3; with ``lr_decay`` the mean rate halves,
     too little for so short a run) so the test stays well under a minute. The sizes span 1.67x, drawn with the
@@ -57,7 +57,8 @@ def circles_squares(tmp_path_factory, square_outline):
     root = tmp_path_factory.mktemp("cs")
     write_analysis_dir(root / "analysis", outlines, labels, tag="circles_squares")
     fig = run_training(root / "analysis", root / "run", size=16, dim=16, z_dim=32, batch=32, steps=400, lr=1e-3,
-                       lr_decay=False, seed=0, checkpoint_every=150, threads=1, holdout=0.25, max_size_ratio=1.4, progress=False)  # fmt: skip
+                       lr_decay=False, seed=0, checkpoint_every=150, threads=1, holdout=0.25, max_size_ratio=1.4,
+                       progress=False)  # fmt: skip
     return root, fig
 
 
@@ -87,8 +88,8 @@ def test_sampled_particles_become_database_rows(circles_squares, tmp_path):
     root, _ = circles_squares
     db = tmp_path / "agg.sqlite"
     init_db(db)
-    fig = sample_to_database(root / "run" / "model.pt", db, tmp_path / "s", 12, {"size_class": "8-11.2", "abrasion": "before"},
-                             seed=2, templates="bubblepack")  # fmt: skip
+    before = {"size_class": "8-11.2", "abrasion": "before"}
+    fig = sample_to_database(root / "run" / "model.pt", db, tmp_path / "s", 12, before, seed=2, templates="bubblepack")
     assert fig["accepted"] == fig["imported"] == 12
     assert fig["generated"] >= 12 + sum(fig["rejected"].values())
     assert fig["acceptance"] == pytest.approx(1 - sum(fig["rejected"].values()) / fig["generated"])
@@ -108,8 +109,7 @@ def test_sampled_particles_become_database_rows(circles_squares, tmp_path):
     assert len(list((tmp_path / "s" / "images").glob("*.png"))) == 12
     assert json.loads((tmp_path / "s" / "manifest.json").read_text())["figures"]["accepted"] == 12
     # the same model sampled again with the same seed gives the same images: skipped as duplicates
-    again = sample_to_database(root / "run" / "model.pt", db, tmp_path / "s2", 12, {"size_class": "8-11.2", "abrasion": "before"},
-                               seed=2, templates=None)  # fmt: skip
+    again = sample_to_database(root / "run" / "model.pt", db, tmp_path / "s2", 12, before, seed=2, templates=None)
     assert again["model_id"] == fig["model_id"] and again["imported"] == 0
     with pytest.raises(ValueError, match="not a class"):
         sample_to_database(
@@ -143,6 +143,46 @@ def test_validation_report(circles_squares, tmp_path):
     json.loads((tmp_path / "report.json").read_text())
 
 
+def test_sample_output_is_replaced_only_with_overwrite(circles_squares, tmp_path):
+    from pavedem.database import init_db, query
+    from pavedem.errors import OutputExistsError
+    from pavedem.gan.sample import sample_to_database
+
+    root, _ = circles_squares
+    db, out = tmp_path / "agg.sqlite", tmp_path / "s"
+    init_db(db)
+    labels = {"size_class": "8-11.2", "abrasion": "after"}
+    first = sample_to_database(root / "run" / "model.pt", db, out, 3, labels, seed=1, templates=None)
+    assert first["imported"] == 3 and len(list((out / "images").glob("*.png"))) == 3
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["status"] == "imported" and man["figures"]["model_id"] == first["model_id"]
+    assert man["outputs"]["csv"] == str(out / "analysis" / "particles.csv")
+    before = {p.name: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    with pytest.raises(OutputExistsError, match="--overwrite"):
+        sample_to_database(root / "run" / "model.pt", db, out, 2, labels, seed=2, templates=None, overwrite=False)
+    assert {p.name: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    assert len(query(db, where={"source": "gan"})) == 3  # nothing generated or imported
+    again = sample_to_database(root / "run" / "model.pt", db, out, 2, labels, seed=2, templates=None, overwrite=True)
+    assert again["imported"] == 2 and len(list((out / "images").glob("*.png"))) == 2  # the first run's are gone
+    assert len(query(db, where={"source": "gan"})) == 5
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_interrupted_validation_leaves_nothing(circles_squares, tmp_path, monkeypatch):
+    import pavedem.gan.validate as gv
+
+    root, _ = circles_squares
+
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(gv, "_gallery", interrupt)  # the last figure, after the others were written
+    with pytest.raises(KeyboardInterrupt):
+        gv.validate([root / "run" / "model.pt"], root / "analysis", tmp_path / "v", n_per_class=10,
+                    classifier_steps=10, tsne=False)  # fmt: skip
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_run_training_resume_keeps_the_checkpoints_end_unless_steps_given(circles_squares, tmp_path):
     from pavedem.gan.sample import GanModel
     from pavedem.gan.train import run_training
@@ -172,16 +212,18 @@ def test_cli_train_sample_validate_errors(tmp_path):
 def test_demo_stage_quick(labelled_outlines, tmp_path):
     from pavedem.database import import_analysis, query
     from pavedem.database.testing import write_analysis_dir
-    from pavedem.gan.demo import demo_stage
+    from pavedem.demo.stages import gan_stage
 
     contours, labels = labelled_outlines
-    rows = [{"size_class": s, "abrasion": a} for s, a in zip(labels["size_class"], labels["abrasion"])]
+    rows = [{"size_class": s, "abrasion": a} for s, a in zip(labels["size_class"], labels["abrasion"], strict=True)]
     write_analysis_dir(tmp_path / "analysis", contours, rows, tag="demo_test")
     db = tmp_path / "agg.sqlite"
     import_analysis(db, tmp_path / "analysis", templates=None, progress=False)
-    res = demo_stage(tmp_path / "gan", db, seed=1, quick=True)
+    res = gan_stage(tmp_path / "gan", seed=1, quick=True, database=db)
     assert res["steps"] == 100 and res["model_id"] is not None
-    assert res["sampled"] == len(query(db, where={"source": "gan"})) > 0
+    # the samples go into the stage's copy of the database (the GAN-expanded one); the input is only read
+    assert res["sampled"] == len(query(res["paths"]["db"], where={"source": "gan"})) > 0
+    assert query(db, where={"source": "gan"}) == []
     assert res["sample_labels"] == {"size_class": "small", "abrasion": "after"}
     for f in ("train/model.pt", "train/losses.png", "samples/manifest.json", "validation/report.json", "manifest.json"):
         assert (tmp_path / "gan" / f).is_file(), f

@@ -75,7 +75,7 @@ def test_analysis_without_references_leaves_the_iou_empty_and_the_rest_unchanged
         full, bare = analyze_path(small_set), analyze_path(small_set, references=False)
     assert len(full.rows) == len(bare.rows) > 0
     assert all(r["true_outline_iou"] is None for r in bare.rows)
-    for a, b in zip(full.rows, bare.rows):
+    for a, b in zip(full.rows, bare.rows, strict=True):
         assert {k: v for k, v in a.items() if k != "true_outline_iou"} == {
             k: v for k, v in b.items() if k != "true_outline_iou"
         }
@@ -165,9 +165,9 @@ def test_full_generated_set_segments_accurately_and_abrasion_lowers_ga(tmp_path)
 
 
 def test_demo_stage_quick(tmp_path):
-    from pavedem.imaging.demo import demo_stage
+    from pavedem.demo.stages import images_stage
 
-    out = demo_stage(tmp_path, seed=3, quick=True)
+    out = images_stage(tmp_path, seed=3, quick=True)
     assert out["particles_generated"] == 80 and out["particles_analysed"] == 80
     assert out["median_true_outline_iou"] > 0.97
     assert set(out["median_ga_by_abrasion"]) == {"before", "after"}
