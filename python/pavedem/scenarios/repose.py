@@ -529,7 +529,7 @@ def draw_pile(
     return save_figure(fig, path, bbox_inches="tight")
 
 
-# ---------------------------------------------------------------------------------------------------- the test on the engine
+# ---------------------------------------------------------------------------------------- the test on the engine
 G = 9.81
 
 
@@ -1008,8 +1008,38 @@ def comparison(
             )
     result = {"rows": rows, "sweep_wall_s": walls, "total_wall_s": sum(walls.values())}
     (out / "comparison.json").write_text(json.dumps(result, indent=1, default=float))
+    (out / "comparison.md").write_text(comparison_table(rows) + "\n")
     draw_angle_vs_mu_r(rows, out / "angle_vs_mu_r.png")
     return result
+
+
+def comparison_table(rows: Sequence[dict]) -> str:
+    """Markdown table of comparison rows (:func:`comparison`): one line per model, size and mu_r with the angle's
+    mean, sample standard deviation and per-seed values, the mean |left - right| and the runs' sizes."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        if r.get("status", "ok") == "ok" and r.get("angle_deg") is not None:
+            groups.setdefault((r["model"], r["size"], float(r["mu_r"])), []).append(r)
+    lines = [
+        "| model | size | mu_r | seeds | angle mean [deg] | s.d. [deg] | per seed [deg] | mean abs(left - right) [deg] "
+        "| particles | lost |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for (model, size, mu), rs in sorted(groups.items(), key=lambda kv: (kv[0][0] != "discs", kv[0][1], kv[0][2])):
+        rs = sorted(rs, key=lambda r: r["seed"])
+        a = np.array([float(r["angle_deg"]) for r in rs])
+        flanks = [
+            abs(float(r["angle_left_deg"]) - float(r["angle_right_deg"]))
+            for r in rs
+            if r.get("angle_left_deg") is not None and r.get("angle_right_deg") is not None
+        ]
+        sd = f"{np.std(a, ddof=1):.1f}" if len(a) > 1 else "-"
+        lines.append(
+            f"| {model} | {size} | {mu:g} | {len(rs)} | {a.mean():.1f} | {sd} | {', '.join(f'{x:.1f}' for x in a)} "
+            f"| {np.nanmean(flanks) if flanks else float('nan'):.1f} | {int(np.mean([r['particles'] for r in rs]))} "
+            f"| {sum(int(r.get('bodies_lost') or 0) for r in rs)} |"
+        )
+    return "\n".join(lines)
 
 
 def draw_angle_vs_mu_r(rows: Sequence[dict], path, lab: dict[str, float] | None = None) -> Path:
@@ -1025,7 +1055,7 @@ def draw_angle_vs_mu_r(rows: Sequence[dict], path, lab: dict[str, float] | None 
 
     ok = [r for r in rows if r.get("angle_deg") is not None and np.isfinite(r["angle_deg"])]
     sizes = sorted({r["size"] for r in ok})
-    colours = dict(zip(sizes, ("tab:blue", "tab:orange", "tab:green", "tab:red")))
+    colours = dict(zip(sizes, ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple"), strict=False))
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4), dpi=130, sharey=True, width_ratios=[3, 1.3])
     for k, size in enumerate(sizes):
         disc = [r for r in ok if r["model"] == "discs" and r["size"] == size]
@@ -1471,7 +1501,10 @@ def calibrate(
     t0 = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    ev = lambda v: _evaluate(path, vary, v, seeds, out, workers, overrides, progress)
+
+    def ev(v: float) -> dict[str, Any]:
+        return _evaluate(path, vary, v, seeds, out, workers, overrides, progress)
+
     a, b = ev(lo), ev(hi)
     points = [a, b]
     rising = b["mean_deg"] >= a["mean_deg"]
