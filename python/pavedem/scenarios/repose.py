@@ -763,7 +763,7 @@ def simulate_repose(
 
 # ---------------------------------------------------------------------------------------------------- studies
 #: The scaling study's points: (parameter, value) with everything else at the scaling base.
-SCALING_BASE = dict(model="discs", size_mm=(5.0, 8.0), rolling_friction=0.5, emod=5e6, lift_speed=0.1)
+SCALING_BASE = dict(model="discs", size_mm=(5.0, 8.0), rolling_friction=0.5, emod=5e6, lift_speed=0.03)
 SCALING_POINTS = [("emod", e) for e in (0.5e6, 5e6, 50e6)] + [("lift_speed", v) for v in (0.01, 0.03, 0.1, 0.3, 1.0)]
 
 
@@ -779,51 +779,57 @@ def scaling_study(out: Path, seeds: Sequence[int], quick: bool = False):
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     log = out / "runs.jsonl"
-    done = {}
+    done = {}  # (modulus, lift speed, seed) -> figures: a run serves every point it matches
     if log.exists():
         for line in log.read_text().splitlines():
             r = json.loads(line)
-            done[(r["param"], r["value"], r["seed"])] = r
+            done[(r["emod_pa"], r["lift_speed_m_s"], r["seed"])] = r
     points = SCALING_POINTS if not quick else [("emod", 5e6), ("emod", 50e6), ("lift_speed", 0.01)]
     for param, value in points:
         for seed in seeds:
-            key = (param, value, seed)
+            kw = {**SCALING_BASE, param: value, "seed": seed}
+            key = (kw["emod"], kw["lift_speed"], seed)
             if key not in done:
-                kw = {**SCALING_BASE, param: value, "seed": seed}
                 r = simulate_repose(**kw)
-                r = {"param": param, "value": value, **{k: v for k, v in r.items() if not isinstance(v, np.generic)}}
+                r = {k: v for k, v in r.items() if not isinstance(v, np.generic)}
                 with log.open("a") as f:
                     f.write(json.dumps(r, default=float) + "\n")
                 done[key] = r
             yield {
-                k: done[key][k]
-                for k in (
-                    "param",
-                    "value",
-                    "seed",
-                    "particles",
-                    "steps",
-                    "angle_left_deg",
-                    "angle_right_deg",
-                    "angle_deg",
-                    "wall_s",
-                    "cpu_s",
-                )
+                "param": param,
+                "value": value,
+                **{
+                    k: done[key][k]
+                    for k in (
+                        "param",
+                        "value",
+                        "seed",
+                        "particles",
+                        "steps",
+                        "angle_left_deg",
+                        "angle_right_deg",
+                        "angle_deg",
+                        "wall_s",
+                        "cpu_s",
+                    )
+                },
             }
-    write_scaling_report(list(done.values()), out)
+    write_scaling_report(list(done.values()), out, points)
 
 
-def _group(runs, param):
-    vals = sorted({r["value"] for r in runs if r["param"] == param})
-    stats = []
-    for v in vals:
-        a = np.array([r["angle_deg"] for r in runs if r["param"] == param and r["value"] == v])
-        stats.append((v, a))
-    return stats
+#: Figure name of each scaled parameter in a run of :func:`simulate_repose`.
+_RUN_KEY = {"emod": "emod_pa", "lift_speed": "lift_speed_m_s"}
 
 
-def write_scaling_report(runs: list[dict], out: Path) -> None:
-    """``scaling.png`` (angle vs modulus, angle vs lift speed) and ``scaling.md`` (a table) from run figures."""
+def _at_point(runs, param: str, value: float) -> list[dict]:
+    """The runs at ``param = value`` with every other scaled parameter at :data:`SCALING_BASE`."""
+    want = {**{p: SCALING_BASE[p] for p in _RUN_KEY}, param: value}
+    return [r for r in runs if all(math.isclose(r[_RUN_KEY[p]], v) for p, v in want.items())]
+
+
+def write_scaling_report(runs: list[dict], out: Path, points=SCALING_POINTS) -> None:
+    """``scaling.png`` (angle vs modulus, angle vs lift speed) and ``scaling.md`` (a table) from run figures:
+    one entry per point of ``points`` that has runs."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -839,10 +845,13 @@ def write_scaling_report(runs: list[dict], out: Path) -> None:
         (axes[0], "emod", "MPa", 1e-6, "modulus E [MPa]"),
         (axes[1], "lift_speed", "m/s", 1.0, "lift speed [m/s]"),
     ):
-        for v, a in _group(runs, param):
+        for v in sorted(v for p, v in points if p == param):
+            sel = _at_point(runs, param, v)
+            if not sel:
+                continue
+            a = np.array([r["angle_deg"] for r in sel])
             ax.plot(np.full(len(a), v * scale), a, "o", color="0.6", ms=4)
             ax.errorbar(v * scale, a.mean(), yerr=a.std(ddof=1) if len(a) > 1 else 0, fmt="s", color="k", capsize=4)
-            sel = [r for r in runs if r["param"] == param and r["value"] == v]
             diff = np.mean([r["angle_left_deg"] - r["angle_right_deg"] for r in sel])
             wall = np.mean([r["wall_s"] for r in sel])
             cpu = np.mean([r.get("cpu_s", math.nan) for r in sel])
