@@ -130,21 +130,61 @@ def _missing(value: Any) -> bool:
     return value is None or (isinstance(value, float) and math.isnan(value)) or value == ""
 
 
-def _read_table(folder: Path) -> list[dict[str, Any]]:
+def _read_table(folder: Path) -> tuple[list[dict[str, Any]], Path, bytes]:
+    """The particle table of an analysis folder: its rows, the file they were parsed from and its bytes.
+
+    ``particles.parquet`` is read when present; a ``particles.csv`` beside it must then agree with it on every
+    row's labels (:func:`_check_tables_agree`), so that an edited CSV is never silently passed over.
+    """
     parquet, csv_path = folder / "particles.parquet", folder / "particles.csv"
     if parquet.exists():
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
+        data = parquet.read_bytes()
         try:
-            return pq.read_table(parquet).to_pylist()
+            table = pq.read_table(pa.BufferReader(data)).to_pylist()
         except Exception as exc:  # pyarrow raises several types for damaged files
             raise DatabaseError(f"{parquet} cannot be read ({exc}); re-run `pavedem images analyze`") from None
+        if csv_path.exists():
+            _check_tables_agree(csv_path, table, parquet)
+        return table, parquet, data
     if csv_path.exists():
-        return _read_csv_table(csv_path)
+        data = csv_path.read_bytes()
+        return _read_csv_table(csv_path, data), csv_path, data
     raise DatabaseError(
         f"{folder} holds neither particles.parquet nor particles.csv; give the output folder of "
         "`pavedem images analyze PATH --out DIR`"
     )
+
+
+#: Label columns that the two particle tables of one analysis folder must agree on.
+COMPARED_LABELS = ("image", "contour_key", "source", "mineral", "size_class", "abrasion")
+
+
+def _check_tables_agree(csv_path: Path, table: list[dict[str, Any]], parquet: Path) -> None:
+    """Refuse a ``particles.csv`` whose rows or labels differ from those of ``particles.parquet`` beside it."""
+    fix = (f"the two tables of an analysis must agree: delete the out-of-date one ({parquet.name} to import an "
+           "edited CSV), or re-run `pavedem images analyze`")  # fmt: skip
+    try:
+        rows = _read_csv_table(csv_path)
+    except DatabaseError as exc:
+        raise DatabaseError(f"cannot be read ({exc.problem}), and {parquet.name} beside it is the table read",
+                            csv_path, fix) from None  # fmt: skip
+    if len(rows) != len(table):
+        raise DatabaseError(f"has {len(rows)} rows and {parquet.name} beside it, the table read, {len(table)}",
+                            csv_path, fix)  # fmt: skip
+
+    def text(v: Any) -> str | None:
+        return None if _missing(v) else str(v)
+
+    for i, (a, b) in enumerate(zip(rows, table, strict=True), start=1):
+        for c in COMPARED_LABELS:
+            if text(a.get(c)) != text(b.get(c)):
+                raise DatabaseError(
+                    f"row {i} (line {i + 1}), column {c!r}: {a.get(c)!r} here but {b.get(c)!r} in {parquet.name}, "
+                    "the table read", csv_path, fix,
+                )  # fmt: skip
 
 
 #: Text columns of ``particles.csv`` (every other column is a number, or empty where undefined).
@@ -161,21 +201,23 @@ TEXT_COLUMNS = (
 )
 
 
-def _read_csv_table(csv_path: Path) -> list[dict[str, Any]]:
+def _read_csv_table(csv_path: Path, data: bytes | None = None) -> list[dict[str, Any]]:
     """Rows of an analysis ``particles.csv`` with its numeric columns parsed.
 
     A column is numeric when it is not one of :data:`TEXT_COLUMNS` and at least one of its cells is a
     number; then every non-empty cell must be one (``nan`` and ``inf`` included), else a
     :class:`DatabaseError` names the file, the row (1-based, the header is line 1) and the column.
-    A column with no number at all is text (kept in the particle's ``extra``).
+    A column with no number at all is text (kept in the particle's ``extra``). ``data`` are the file's bytes
+    when already read.
     """
     import csv
+    import io
 
     try:
-        with open(csv_path, newline="", encoding="utf-8") as fh:
-            reader = csv.DictReader(fh)
-            rows = list(reader)
-            header = list(reader.fieldnames or [])
+        text = (csv_path.read_bytes() if data is None else data).decode("utf-8")
+        reader = csv.DictReader(io.StringIO(text, newline=""))
+        rows = list(reader)
+        header = list(reader.fieldnames or [])
     except UnicodeDecodeError as exc:
         raise DatabaseError(f"is not UTF-8 text ({exc.reason} at byte {exc.start})", csv_path,
                             "re-run `pavedem images analyze` or save the table as UTF-8") from None  # fmt: skip
@@ -205,13 +247,13 @@ def _read_csv_table(csv_path: Path) -> list[dict[str, Any]]:
         parsed = [None if c == "" else number(c) for c in cells]
         if not any(p is not None for p in parsed):
             continue  # a text column (or an empty one)
-        for i, (c, p) in enumerate(zip(cells, parsed), start=1):
+        for i, (c, p) in enumerate(zip(cells, parsed, strict=True), start=1):
             if c != "" and p is None:
                 raise DatabaseError(
                     f"row {i} (line {i + 1}), column {key!r}: {c!r} is not a number", csv_path,
                     "fix the cell (leave it empty where the value is unknown) or re-run `pavedem images analyze`",
                 )  # fmt: skip
-        for row, p in zip(rows, parsed):
+        for row, p in zip(rows, parsed, strict=True):
             row[key] = p
     return rows
 
@@ -258,6 +300,28 @@ def read_analysis(
     manifest : dict or None
         The folder's ``manifest.json``, if present.
     """
+    rows, problems, manifest, _ = _read_analysis(analysis_dir, source_override, on_invalid)
+    return rows, problems, manifest
+
+
+def _read_analysis(
+    analysis_dir: str | Path,
+    source_override: str | None = None,
+    on_invalid: Literal["refuse", "skip"] = "refuse",
+) -> tuple[list[AnalysisRow], list[str], dict[str, Any] | None, dict[str, Any]]:
+    """:func:`read_analysis`, each file read once, and what was read (the import's provenance).
+
+    Returns
+    -------
+    rows, problems, manifest
+        As :func:`read_analysis`.
+    read : dict
+        ``table`` (the particle table's file name), ``sha256`` (file name -> SHA-256 of the bytes parsed: the
+        table, ``contours.npz``, the manifest) and ``manifest_matches`` (whether the manifest's ``checksums``
+        of the table and the contours are those of the files read; None when it records none).
+    """
+    import io
+
     from pavedem.shape.clump import validate_outline
 
     folder = Path(analysis_dir)
@@ -267,10 +331,15 @@ def read_analysis(
         raise DatabaseError(f"source_override must be one of {SOURCES}; got {source_override!r}")
     if on_invalid not in ("refuse", "skip"):
         raise DatabaseError(f"on_invalid must be 'refuse' or 'skip'; got {on_invalid!r}")
-    table = _read_table(folder)
+    table, table_path, table_bytes = _read_table(folder)
     npz_path = folder / "contours.npz"
     if not npz_path.exists():
         raise DatabaseError(f"{npz_path} is missing; the analysis folder must hold the contours")
+    npz_bytes = npz_path.read_bytes()
+    sha = {
+        table_path.name: hashlib.sha256(table_bytes).hexdigest(),
+        npz_path.name: hashlib.sha256(npz_bytes).hexdigest(),
+    }
     if table:
         missing_cols = [c for c in ("image", "particle_id", "contour_key") if c not in table[0]]
         if missing_cols:
@@ -278,18 +347,25 @@ def read_analysis(
     manifest = None
     # the analysis's own manifest: analysis_manifest.json when the analysis lies beside its images
     mpath = next((folder / n for n in ("analysis_manifest.json", "manifest.json") if (folder / n).exists()), None)
+    matches = None
     if mpath is not None:
+        mbytes = mpath.read_bytes()
         try:
-            manifest = json.loads(mpath.read_text(encoding="utf-8"))
+            manifest = json.loads(mbytes.decode("utf-8"))
         except (ValueError, UnicodeDecodeError) as exc:
             raise DatabaseError(f"{mpath} is not valid JSON ({exc})") from None
+        sha[mpath.name] = hashlib.sha256(mbytes).hexdigest()
+        recorded = manifest.get("checksums") if isinstance(manifest, dict) else None
+        if isinstance(recorded, dict):
+            matches = all(recorded.get(name) == sha[name] for name in (table_path.name, npz_path.name))
+    read = {"table": table_path.name, "sha256": sha, "manifest_matches": matches}
 
     rows: list[AnalysisRow] = []
     problems: list[str] = []
     seen: set[str] = set()
     numeric = _numeric_columns(table)
     try:
-        npz = np.load(npz_path, allow_pickle=False)
+        npz = np.load(io.BytesIO(npz_bytes), allow_pickle=False)
     except Exception as exc:
         raise DatabaseError(f"{npz_path} cannot be read ({exc}); re-run `pavedem images analyze`") from None
     with npz:
@@ -307,7 +383,7 @@ def read_analysis(
             f"{len(problems)} invalid row(s) in {folder}; nothing was imported (pass on_invalid='skip' / "
             f"--on-invalid skip to import the valid rows):\n  {shown}{more}"
         )
-    return rows, problems, manifest
+    return rows, problems, manifest, read
 
 
 def _is_number(value: Any) -> bool:
@@ -539,7 +615,7 @@ def import_analysis(
         raise DatabaseError(f"on_duplicate must be 'skip' or 'refuse'; got {on_duplicate!r}")
     methods = _normalise_methods(templates)
     preflight(db_path, write=True)  # a junk, newer or read-only database is refused before the folder is read
-    rows, invalid, manifest = read_analysis(analysis_dir, source_override, on_invalid)
+    rows, invalid, manifest, read = _read_analysis(analysis_dir, source_override, on_invalid)
     if model_id is not None and (isinstance(model_id, bool) or int(model_id) != model_id):
         raise DatabaseError(f"model_id must be an integer from register_model(); got {model_id!r}")
     for row in rows:
@@ -582,6 +658,7 @@ def import_analysis(
             "on_duplicate": on_duplicate,
             "on_invalid": on_invalid,
             "templates": [[m, p] for m, p in methods],
+            "read": read,
         }
         import_id = int(
             con.execute(

@@ -58,6 +58,9 @@ class AnalysisResult:
     contours: dict[str, np.ndarray] = field(default_factory=dict)
     images: list[dict] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    #: The ``labels.csv`` the labels were read from (:func:`analyze_path`): ``file``, ``sha256`` of the bytes
+    #: read, ``rows``, ``rows_for_other_images`` (rows naming no analysed image), ``particles_labelled``.
+    labels: dict | None = None
 
     def extend(self, other: AnalysisResult) -> None:
         self.rows += other.rows
@@ -204,6 +207,7 @@ def analyze_array(
         "unclosed": int(seg.labels.max()) - len(contours),
         "polarity": seg.polarity,
         "failed_indices": 0,
+        "labelled": 0,
     }
     # labels: point rows -> the particle covering the point; other rows -> all particles
     point_label: dict[int, dict] = {}
@@ -238,6 +242,7 @@ def analyze_array(
             res.warnings.append(f"{key}: skipped ({exc})")
             continue
         lab_row = point_label.get(lab_id, image_label)
+        report["labelled"] += bool(lab_row)
         iou = ref_iou.get(lab_id)
         tkey = lab_row.get("true_outline_key") if lab_row else None
         if tkey and true_outlines is not None:
@@ -330,7 +335,7 @@ def analyze_path(
         for d in (folder, folder.parent, folder.parent.parent):
             for k, v in io.read_scale_table(d).items():
                 scales.setdefault(k, v)
-    labels = io.read_labels(folder)
+    labels = io.load_labels(folder)
     truth_file = folder / "true_outlines.npz"
     truth = np.load(truth_file) if references and truth_file.is_file() else None
     truth_keys = set(truth.files) if truth is not None else set()
@@ -384,6 +389,15 @@ def analyze_path(
 
             write_overlay(Path(overlay_dir) / f"{f.stem}_overlay.png", raw, r, s)
         result.extend(r)
+    if labels.path is not None:
+        names = {f.name for f in files}
+        result.labels = {
+            "file": str(labels.path),
+            "sha256": labels.sha256,
+            "rows": labels.rows,
+            "rows_for_other_images": sum(len(v) for k, v in labels.by_image.items() if k not in names),
+            "particles_labelled": sum(im.get("labelled", 0) for im in result.images),
+        }
     return result
 
 
@@ -478,6 +492,7 @@ def run_analysis(
         No particle was found in any image (every image unreadable, or none with a particle); nothing is
         written.
     """
+    import hashlib
     from dataclasses import asdict
 
     from pavedem.errors import BadInputError, NothingProcessedError
@@ -535,7 +550,11 @@ def run_analysis(
             "images": result.images,
             "warnings": result.warnings,
             "median_true_outline_iou": float(np.median(ious)) if ious else None,
+            "labels": result.labels,
             "outputs": {k: v.name for k, v in paths.items()},
+            "checksums": {
+                p.name: hashlib.sha256(p.read_bytes()).hexdigest() for k, p in paths.items() if k != "summary"
+            },
             "notes": [
                 "GA in degrees on pavedem's default sampling (floor 3240/n_points for convex outlines); "
                 "not on the AIMS 0-10000 scale",

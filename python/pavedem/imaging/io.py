@@ -37,7 +37,9 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import io as _io
 import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +48,8 @@ from pavedem import _core
 from pavedem.errors import BadInputError
 
 __all__ = [
-    "IMAGE_SUFFIXES", "ImageReadError", "read_image", "list_images", "read_scale_table", "read_labels",
+    "IMAGE_SUFFIXES", "ImageReadError", "read_image", "list_images", "read_scale_table", "read_labels", "load_labels",
+    "Labels",
     "max_image_pixels", "set_max_image_pixels", "DEFAULT_MAX_IMAGE_PIXELS", "ANALYSIS_OUTPUTS",
 ]  # fmt: skip
 
@@ -357,13 +360,41 @@ def read_scale_table(folder: Path) -> dict[str, float]:
     return scales
 
 
-def read_labels(folder: Path) -> dict[str, list[dict]]:
-    """Rows of ``folder/labels.csv`` grouped by image file name (empty when the file is absent)."""
+@dataclass
+class Labels:
+    """The rows of a folder's ``labels.csv`` grouped by image file name, and what was read.
+
+    ``path`` and ``sha256`` are those of the bytes the rows were parsed from (None when there is no file);
+    ``rows`` counts its rows (those without an image name included).
+    """
+
+    by_image: dict[str, list[dict]] = field(default_factory=dict)
+    path: Path | None = None
+    sha256: str | None = None
+    rows: int = 0
+
+    def get(self, image: str, default: list[dict] | None = None) -> list[dict] | None:
+        return self.by_image.get(image, default)
+
+
+def load_labels(folder: Path) -> Labels:
+    """``folder/labels.csv``, read once: its rows by image and the file's SHA-256 (empty when absent)."""
     p = Path(folder) / "labels.csv"
     if not p.is_file():
-        return {}
+        return Labels()
+    data = p.read_bytes()
+    text = data.decode("utf-8")
+    rows = [
+        {(k or "").strip(): (v or "").strip() for k, v in r.items()}
+        for r in csv.DictReader(_io.StringIO(text, newline=""))
+    ]
     out: dict[str, list[dict]] = {}
-    for r in _rows(p):
+    for r in rows:
         if r.get("image"):
             out.setdefault(r["image"], []).append(r)
-    return out
+    return Labels(out, p, hashlib.sha256(data).hexdigest(), len(rows))
+
+
+def read_labels(folder: Path) -> dict[str, list[dict]]:
+    """Rows of ``folder/labels.csv`` grouped by image file name (empty when the file is absent)."""
+    return load_labels(folder).by_image
