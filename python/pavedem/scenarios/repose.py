@@ -801,8 +801,6 @@ def scaling_study(out: Path, seeds: Sequence[int], quick: bool = False):
                 **{
                     k: done[key][k]
                     for k in (
-                        "param",
-                        "value",
                         "seed",
                         "particles",
                         "steps",
