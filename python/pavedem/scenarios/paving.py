@@ -1203,20 +1203,26 @@ def scaling_figure(rows: list[dict], path, ref_scale: float, ref_modulus: float)
     plt.close(fig)
 
 
-#: Overrides that make the demo's ``--quick`` pass: a 0.14 m layer without the grains below 4 mm (fewer,
-#: heavier clumps and a longer time step), 0.11 m of travel, no ParaView frames. It shows every output of a
-#: pass in about a minute of CPU; it is not the SMA / AC comparison (the shipped passes are).
+#: Overrides that make the demo's ``--quick`` pass: a 0.15 m layer without the grains below 4 mm (fewer,
+#: heavier clumps and a longer time step), a 40 mm screed 1 cm behind the layer start, 0.11 m of travel (the
+#: screed passes 35 mm of layer the tamper has worked), no ParaView frames. It shows every output of a pass in
+#: under a minute of CPU; it is not the SMA / AC comparison (the shipped passes are).
 QUICK_OVERRIDES = (
-    "geometry[0].layer_length=0.14",
-    "stages[0].region=[0.0,0.14,0.0,0.0]",
+    "geometry[0].layer_length=0.15",
+    "geometry[0].screed_length=0.04",
+    "geometry[0].attack_rise=0.002",
+    "geometry[0].start_x=-0.01",
+    "stages[0].region=[0.0,0.15,0.0,0.0]",
     "stages[1].ahead_length=0.05",
     "particles.cutoff_mm=4.0",
+    "analyses[0].ahead_gap=0.01",
+    "analyses[0].edge_margin=0.01",
     "outputs.frames=false",
 )
 
 #: Figures of each pass the demo reports.
 DEMO_FIGURES = (
-    "particles",
+    "bodies",
     "elements",
     "steps",
     "tamper_work_j_per_m",
