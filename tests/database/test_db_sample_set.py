@@ -41,12 +41,14 @@ def test_the_660_particle_sample_set_imports_with_templates(sample_analysis, tmp
     assert set(s["by_label"]["abrasion"]) == {"before", "after"}
     assert len(s["by_label"]["size_class"]) == 4
     assert {"ga", "form2d", "sieve_size_mm"} <= set(s["indices"])
-    # the fidelity check on generated aggregates, at the default settings
+    # fidelity of the templates at the default settings: the goal is coverage >= 0.95 and area outside <= 0.05;
+    # measured coverage minimum 0.9682, median 0.9784, area outside at most 5.33e-05
+    # (bench/records/clump-20261216T220158Z.json). Packing is deterministic: the bounds sit just past the record.
     con = sqlite3.connect(path)
     cov, out = np.array(con.execute("SELECT coverage, outside_fraction FROM templates").fetchall()).T
     n_sieve = con.execute("SELECT count(*) FROM particles WHERE sieve_mm > 0").fetchone()[0]
     con.close()
-    assert cov.min() >= 0.95 and out.max() <= 0.05
+    assert cov.min() >= 0.966 and np.median(cov) >= 0.977 and out.max() <= 6e-5
     assert n_sieve == 660
     # class labels of the imaging stage are kept as extra (non-numeric) fields
     row = db.query(path, limit=1)[0]

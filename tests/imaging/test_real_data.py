@@ -64,11 +64,14 @@ def test_mask_outline_areas_match_pixel_counts():
         assert np.median(np.array(mine) / np.sort(px)) == pytest.approx(1.0, abs=0.05)
 
 
-@pytest.mark.parametrize("method, min_found, min_iou", [("threshold", 40, 0.55), ("texture", 100, 0.6)])
+# measured (bench/records/imaging-20261216T215913Z.json, "mask_agreement"): threshold 86 grains found, median IoU
+# 0.6229; texture 136, 0.6669. Segmentation is deterministic, so the floors sit just below: 2 % fewer grains, 0.01
+# lower IoU (room for the last bits of floating point on another CPU, not for a regression).
+@pytest.mark.parametrize("method, min_found, min_iou", [("threshold", 84, 0.615), ("texture", 133, 0.66)])
 def test_classical_segmentation_against_the_masks(method, min_found, min_iou):
     """What classical segmentation achieves on packed river-bed photographs (reported in docs/imaging.md).
 
-    The floors are the figures measured when this test was written, so a regression fails it.
+    The same computation as ``bench/imaging.py`` (``agreement``), whose record the floors come from.
     """
     cfg = SegmentConfig(method=method, min_area_px=30)
     found = in_mask = segmented = 0
@@ -91,5 +94,6 @@ def test_classical_segmentation_against_the_masks(method, min_found, min_iou):
 def test_segmented_photographs_get_reference_iou_from_masks():
     rows, _ = _all(segment_config=SegmentConfig(method="texture", min_area_px=30))
     ious = [r["true_outline_iou"] for r in rows]
-    assert len(rows) > 100 and all(v is not None and 0 <= v <= 1 for v in ious)
-    assert sum(v >= 0.5 for v in ious) >= 100
+    # measured: 617 particles, 136 of them at IoU >= 0.5 (bench/records/imaging-20261216T215913Z.json, real-texture)
+    assert len(rows) >= 610 and all(v is not None and 0 <= v <= 1 for v in ious)
+    assert sum(v >= 0.5 for v in ious) >= 133

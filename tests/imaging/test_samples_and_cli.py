@@ -152,7 +152,8 @@ def test_full_generated_set_segments_accurately_and_abrasion_lowers_ga(tmp_path)
     rows = res.rows
     assert len(rows) == 660
     ious = np.array([r["true_outline_iou"] for r in rows])
-    assert np.median(ious) > 0.97 and ious.min() > 0.9
+    # measured: median 0.9989, smallest 0.9957 (bench/records/imaging-20261216T215913Z.json, "generated")
+    assert np.median(ious) > 0.998 and ious.min() > 0.995
     for sc in sorted({r["size_class"] for r in rows}):
         ga = {
             a: np.median([r["ga"] for r in rows if r["size_class"] == sc and r["abrasion"] == a])
