@@ -127,7 +127,7 @@ def _repose_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=None, help="sweep workers (default: the cores)")
     p.add_argument("--mu-r", default="0.25,1.0", help="rolling-resistance coefficients of the disc runs")
     p.add_argument("--no-clumps", action="store_true", help="discs only")
-    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--threads", type=int, default=0, help="engine threads per run (default 0: all cores)")
     p.add_argument("--figures", default=None, help="folder for the pile figures (default: none)")
 
 

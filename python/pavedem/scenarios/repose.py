@@ -901,7 +901,7 @@ def repose_runs(
     seeds: Sequence[int],
     mus: Sequence[float],
     clumps: bool = True,
-    threads: int = 1,
+    threads: int = 0,
     figures: Path | None = None,
     database: str | None = None,
     out: Path | None = None,
@@ -929,9 +929,9 @@ def repose_runs(
                     f"engine.threads={threads}",
                     *extra,
                 ]
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 rec = run(load_scenario(shipped(f"repose-{model}"), overrides=over), out=where, progress=False)
-                wall = time.perf_counter() - t0
+                wall, cpu = time.perf_counter() - t0, time.process_time() - c0
                 f = rec.figures
                 if figures is not None and (rec.path / "figures" / "pile.png").exists():
                     Path(figures).mkdir(parents=True, exist_ok=True)
@@ -952,6 +952,7 @@ def repose_runs(
                     "angle_right_deg": f["angle_right_deg"],
                     "angle_deg": f["angle_deg"],
                     "wall_s": wall,
+                    "cpu_s": cpu,
                 }
 
 
@@ -1025,7 +1026,7 @@ def comparison_table(rows: Sequence[dict]) -> str:
     mean, sample standard deviation and per-seed values, the mean |left - right| and the runs' sizes."""
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
-        if r.get("status", "ok") == "ok" and r.get("angle_deg") is not None:
+        if r.get("status", "done") == "done" and r.get("angle_deg") is not None:
             groups.setdefault((r["model"], r["size"], float(r["mu_r"])), []).append(r)
     lines = [
         "| model | size | mu_r | seeds | angle mean [deg] | s.d. [deg] | per seed [deg] | mean abs(left - right) [deg] "
