@@ -39,6 +39,10 @@ METRICS: tuple[tuple[str, str, str], ...] = (
     ("thickness_behind_m", "layer thickness behind", "m"),
     ("moved_reach_ahead_m", "rearrangement reach ahead of the tamper", "m"),
     ("moved_depth_m", "lowest moved grain (start height)", "m"),
+    ("screed_contact_fraction", "screed in contact (fraction of the records)", "-"),
+    ("screed_force_drift", "screed force drift, middle to last third of the pass", "-"),
+    ("thickness_drift", "thickness-behind drift, middle to last third", "-"),
+    ("energy_balance_error", "energy balance error (relative to the wall work)", "-"),
 )
 
 #: The paper's SMA 11 / AC 11 ratios (section 5; areas under the force against the time step).
@@ -84,8 +88,8 @@ def collect_runs(paths: list[Path]) -> list[dict[str, Any]]:
             if "tamper_work_j_per_m" not in f:
                 continue
             stages = m.get("stages", [])
-            fill = next((s for s in stages if s.get("kind") == "fill"), {})
-            pave = next((s for s in stages if s.get("kind") == "pave"), {})
+            fill: dict[str, Any] = next((s for s in stages if s.get("kind") == "fill"), {})
+            pave: dict[str, Any] = next((s for s in stages if s.get("kind") == "pave"), {})
             rows.append(
                 {
                     "record": str(rec),
@@ -151,12 +155,12 @@ def compare(paths: list[Path], out: Path) -> dict[str, Any]:
             sa, sb = summary["groups"][a][k]["std"], summary["groups"][b][k]["std"]
             r = ma / mb if mb else math.nan
             # spread of the ratio from the seed spreads (first-order propagation)
-            rs = (
+            r_std = (
                 abs(r) * math.sqrt((sa / ma) ** 2 + (sb / mb) ** 2)
                 if ma and mb and math.isfinite(sa) and math.isfinite(sb)
                 else math.nan
             )
-            ratios[k] = {"ratio": r, "std": rs, "paper": PAPER_RATIOS.get(k)}
+            ratios[k] = {"ratio": r, "std": r_std, "paper": PAPER_RATIOS.get(k)}
         summary["ratio"] = {"numerator": a, "denominator": b, "values": ratios}
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -227,7 +231,7 @@ def _figure(summary: dict[str, Any], groups: list[str], path: Path) -> None:
     ]
     fig, axes = plt.subplots(1, len(panels) + (1 if summary.get("ratio") else 0), figsize=(16, 3.8))
     x = np.arange(len(groups))
-    for ax, (ka, kb, title) in zip(axes, panels):
+    for ax, (ka, kb, title) in zip(axes, panels, strict=False):  # the ratio axis, if any, comes after
         keys = [k for k in (ka, kb) if k]
         width = 0.8 / len(keys)
         for j, k in enumerate(keys):
