@@ -161,5 +161,5 @@ def load_records(directory: Path = RECORDS, benchmark: str | None = None) -> lis
         full = path.resolve()
         rec["path"] = str(full.relative_to(REPO)) if full.is_relative_to(REPO) else str(path)
         out.append(rec)
-    out.sort(key=lambda r: (r["date"], r["path"]))
+    out.sort(key=lambda r: (r["date"], len(r["path"]), r["path"]))  # "x-DATE-2.json" after "x-DATE.json"
     return out

@@ -2,7 +2,9 @@
 
 1. Trajectory check: every disc's position after K steps of "settle" (N = 1000 by default) against LAMMPS.
 2. Throughput table: particle-steps/s of LAMMPS (1 thread) and pavedem (1 and 2 threads), same run, same machine,
-   with the end-state coordination number and bed height of both.
+   with the end-state coordination number and bed height of both. Each engine's rate per CPU-second of its loop
+   is recorded too (LAMMPS' own "% CPU use" of the loop; pavedem's process CPU time), and their ratio
+   (``cpu_ratio_vs_lammps``), which other jobs on the machine move far less than the wall-clock ratio.
 
 Needs LAMMPS (`apt-get install lammps`, binary `lmp`). The LAMMPS inputs are ``bench/lammps/``; the data files are
 made on first use in ``bench/data/`` (``bench/peer_data.py``), the settled beds of "dense" by LAMMPS, so both
@@ -122,6 +124,7 @@ def main(argv=None) -> int:
                 script = "in.settle_final"
             out, wall = lammps(lmpdir, script, {"N": n, "steps": steps})
             loop = float(re.findall(r"Loop time of ([0-9.eE+-]+)", out)[-1])
+            lcpu = loop * float(re.findall(r"([0-9.]+)% CPU use", out)[-1]) / 100.0
             z = float(re.search(r"Z=([0-9.]+)", out).group(1))
             bed = lammps_bed_height(lmpdir / "final.dump") if scenario == "settle" else float("nan")
             lrate = n * steps / loop
@@ -137,6 +140,7 @@ def main(argv=None) -> int:
                     f"particle_steps_per_s={r['particle_steps_per_s']:.4g} ratio_vs_lammps={r['particle_steps_per_s'] / lrate:.2f} "
                     f"Z={r['Z']:.4f} dZ={(r['Z'] / z - 1) * 100:+.2f}% bed_height_m={r['bed_height_m']:.5g}"
                     + (f" dbed={(r['bed_height_m'] / bed - 1) * 100:+.2f}%" if scenario == "settle" else "")
+                    + f" cpu_ratio_vs_lammps={r['particle_steps_per_cpu_s'] * lcpu / (n * steps):.2f}"
                     + f" peak_rss_mb={r['peak_rss_mb']:.0f}",
                     flush=True,
                 )
@@ -151,6 +155,9 @@ def main(argv=None) -> int:
                         "lammps_bed_height_m": bed,
                         "pavedem_particle_steps_per_s": r["particle_steps_per_s"],
                         "ratio_vs_lammps": r["particle_steps_per_s"] / lrate,
+                        "lammps_particle_steps_per_cpu_s": n * steps / lcpu,
+                        "pavedem_particle_steps_per_cpu_s": r["particle_steps_per_cpu_s"],
+                        "cpu_ratio_vs_lammps": r["particle_steps_per_cpu_s"] * lcpu / (n * steps),
                         "pavedem_Z": r["Z"],
                         "pavedem_bed_height_m": r["bed_height_m"],
                         "peak_rss_mb": r["peak_rss_mb"],

@@ -7,6 +7,9 @@ mu 0.7, normal force not clipped), flat frictional floor and side walls, gravity
 
     scenario=settle N=10000 threads=1 steps=20000 particle_steps_per_s=... peak_rss_mb=... Z=... bed_height_m=...
 
+``particle_steps_per_cpu_s`` divides by the CPU time of the process during the loop (all its threads), the
+figure to read on a shared machine.
+
 The data files are made on first use in ``bench/data/`` (``bench/peer_data.py``): the initial lattice by
 ``bench/gen_lattice.py``; the settled bed of "dense" by LAMMPS when ``lmp`` is on the PATH (the peer's bed), else
 by pavedem (``--bed-engine``; printed as ``bed=...``).
@@ -95,9 +98,9 @@ def run_case(
         w.run(steps=int(k))
         dump(Path(path), data["id"], w)
         return {"dumped": str(path), "steps": int(k)}
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     w.run(steps=steps, chunk=steps)
-    loop = time.perf_counter() - t0
+    loop, loop_cpu = time.perf_counter() - t0, time.process_time() - c0
     return {
         "scenario": scenario,
         **({"bed": peer_data.bed_engine(path)} if scenario == "dense" else {}),
@@ -106,6 +109,8 @@ def run_case(
         "steps": steps,
         "particle_steps_per_s": n * steps / loop,
         "loop_s": loop,
+        "loop_cpu_s": loop_cpu,
+        "particle_steps_per_cpu_s": n * steps / loop_cpu,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "Z": w.coordination_number(),
         "bed_height_m": bed_height(w),
