@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch  # noqa: F401  the GAN tests need the gan extra (pip install -e '.[test,gan]'): fail, never skip
+import torch  # the GAN tests need the gan extra (pip install -e '.[test,gan]'): fail, never skip
 
 
 def blob(rng, radius, n_lobes, roughness, aspect=1.0, k=96):
@@ -55,3 +55,25 @@ def tiny_set(labelled_outlines):
 def square_outline():
     """:func:`square`, for tests (a conftest is not importable by name when several folders have one)."""
     return square
+
+
+@pytest.fixture(scope="session")
+def tiny_checkpoints(tiny_set, tmp_path_factory):
+    """A one-step checkpoint of :func:`tiny_set` (32 px) and one whose generator draws nothing (all background)."""
+    from pavedem.gan.checkpoint import read_checkpoint, write_checkpoint
+    from pavedem.gan.config import TrainConfig
+    from pavedem.gan.trainer import Trainer
+
+    root = tmp_path_factory.mktemp("tiny_checkpoints")
+    cfg = TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=1, threads=1)
+    good = Trainer(cfg, tiny_set).run(progress=False).save(root / "model.pt")
+    ck = read_checkpoint(good)
+    for key in ("generator", "generator_ema"):  # zero weights, a large negative last bias: tanh gives -1 everywhere
+        sd = ck[key]
+        for name, v in sd.items():
+            if v.is_floating_point():
+                sd[name] = torch.zeros_like(v)
+        last_bias = [n for n in sd if n.endswith("bias")][-1]
+        sd[last_bias] = torch.full_like(sd[last_bias], -50.0)
+    empty = write_checkpoint(ck, root / "empty.pt")
+    return good, empty

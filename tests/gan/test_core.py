@@ -1,10 +1,12 @@
-"""Networks, losses, training loop, checkpoints."""
+"""Networks, losses, augmentation, the training loop and its exact resume, rendering."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import torch
+from pavedem.gan.checkpoint import CheckpointError
+from pavedem.gan.config import TrainConfig, smooth_label
 from pavedem.gan.data import build_silhouettes, render_silhouette, split_holdout
 from pavedem.gan.models import (
     MODELS,
@@ -16,7 +18,7 @@ from pavedem.gan.models import (
     generator_loss,
     gradient_penalty,
 )
-from pavedem.gan.train import CheckpointError, TrainConfig, Trainer, read_checkpoint, smooth_label
+from pavedem.gan.trainer import Trainer
 
 torch.set_num_threads(1)
 
@@ -137,7 +139,6 @@ def test_bilinear_for_rule_resolution():
         smooth_label(TrainConfig(bilinear_for="abrasion"), vocab)
     with pytest.raises(ValueError, match="bilinear-for ''"):
         smooth_label(TrainConfig(upsample="deconv"), vocab)
-    assert TrainConfig.from_dict({"upsample": "nearest"}).bilinear_for == ""  # checkpoints from before the rule
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
@@ -188,7 +189,7 @@ def test_resume_reproduces_uninterrupted_run_bitwise(tiny_set, tmp_path, threads
     assert a.keys() == b.keys()
     for k in a:
         assert torch.equal(a[k], b[k]), k
-    for ra, rb in zip(full.history, resumed.history):
+    for ra, rb in zip(full.history, resumed.history, strict=True):
         assert ra["d_loss"] == rb["d_loss"] and ra["g_loss"] == rb["g_loss"]
     # the optimiser moments continue too
     sa, sb = full.opt_d.state_dict()["state"], resumed.opt_d.state_dict()["state"]
@@ -209,10 +210,6 @@ def test_learning_rate_decays_linearly_to_zero(tiny_set):
     assert np.allclose(seen, [[1e-3 * f] * 2 for f in (1.0, 0.75, 0.5, 0.25)])
     flat = Trainer(TrainConfig(**{**cfg.__dict__, "lr_decay": False}), tiny_set).run(progress=False)
     assert all(g["lr"] == 1e-3 for g in flat.opt_g.param_groups)
-    # checkpoints from before the options existed: transposed convolutions, constant rate
-    old = TrainConfig.from_dict({"model": "acwgan-gp", "steps": 10})
-    assert old.upsample == "deconv" and old.lr_decay is False
-    assert TrainConfig().upsample == "nearest" and TrainConfig().lr_decay is False
 
 
 def test_resume_refuses_other_data(tiny_set, tmp_path):
@@ -220,24 +217,6 @@ def test_resume_refuses_other_data(tiny_set, tmp_path):
     p = t.save(tmp_path / "c.pt")
     with pytest.raises(CheckpointError, match="different data"):
         Trainer.resume(p, tiny_set.subset(np.arange(10)))
-
-
-def test_corrupt_checkpoint_gives_clear_error(tiny_set, tmp_path):
-    t = Trainer(TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=1), tiny_set).run(progress=False)
-    good = t.save(tmp_path / "good.pt")
-    data = good.read_bytes()
-    (tmp_path / "trunc.pt").write_bytes(data[: len(data) // 2])
-    (tmp_path / "garbage.pt").write_bytes(b"not a checkpoint at all" * 10)
-    torch.save({"weights": torch.zeros(2)}, tmp_path / "other.pt")
-    assert read_checkpoint(good)["step"] == 1
-    for name, msg in [
-        ("trunc.pt", "corrupt"),
-        ("garbage.pt", "corrupt"),
-        ("other.pt", "not a pavedem GAN"),
-        ("missing.pt", "does not exist"),
-    ]:
-        with pytest.raises(CheckpointError, match=msg):
-            read_checkpoint(tmp_path / name)
 
 
 def test_render_centres_and_keeps_size_within_a_class():
@@ -306,12 +285,20 @@ def test_holdout_is_stratified(tiny_set):
     assert all((codes[ho] == c).sum() == 4 for c in range(4))
 
 
-def test_cli_and_demo_import_without_torch():
+def test_the_package_imports_without_torch():
     import subprocess
     import sys
 
-    code = "import sys, pavedem.gan.cli, pavedem.gan.demo, pavedem.gan.data; assert 'torch' not in sys.modules"
+    # every module but the networks (and the CLI's help) loads without torch; importing one of torch's modules is
+    # what the assert would catch
+    mods = "cli, config, augment, checkpoint, trainer, plots, train, sample, validate, classifier, data, pipeline"
+    code = (
+        f"import sys, pavedem.gan; from pavedem.gan import {mods}; from pavedem.gan import TrainConfig, Trainer; "
+        "assert 'torch' not in sys.modules, 'torch imported'"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
+    check = "import sys, pavedem.gan.models; assert 'torch' in sys.modules"  # the check can fail
+    subprocess.run([sys.executable, "-c", check], check=True)
 
 
 def test_projection_critic_shapes_and_label_dependence():
@@ -323,7 +310,7 @@ def test_projection_critic_shapes_and_label_dependence():
     assert s.shape == (5,) and [lg.shape for lg in logits] == [(5, 4), (5, 2)]
     # the score is psi(h) + sum_k <V_k[y_k], h>
     h = critic.features(x)
-    want = critic.score(h).squeeze(1) + sum((e.weight[yk] * h).sum(1) for e, yk in zip(critic.proj, y))
+    want = critic.score(h).squeeze(1) + sum((e.weight[yk] * h).sum(1) for e, yk in zip(critic.proj, y, strict=True))
     assert torch.allclose(s, want, atol=1e-5)
     s2, _ = critic(x, [y[0], 1 - y[1]])
     assert not torch.allclose(s, s2)
@@ -344,7 +331,7 @@ def test_projection_critic_shapes_and_label_dependence():
     )
 
 
-def test_projection_training_steps_and_old_configs(tiny_set):
+def test_projection_training_steps(tiny_set):
     t = Trainer(TrainConfig(size=32, dim=8, z_dim=16, batch=8, steps=2, seed=1, projection=True), tiny_set).run(
         progress=False
     )
@@ -352,8 +339,6 @@ def test_projection_training_steps_and_old_configs(tiny_set):
     # unconditional models get no projection (nothing to project)
     u = Trainer(TrainConfig(model="wgan-gp", size=32, dim=8, z_dim=16, batch=8, steps=1, projection=True), tiny_set)
     assert not u.D.projection
-    old = TrainConfig.from_dict({"model": "acwgan-gp", "steps": 10})
-    assert old.projection is False and old.ema == 0.0
 
 
 def test_ema_is_the_running_average_and_resumes_bitwise(tiny_set, tmp_path):

@@ -279,8 +279,8 @@ def test_a_version_1_database_gets_checksums_when_migrated(inputs, tmp_path):
 # --------------------------------------------------------------------------------------------------
 def test_checkpoint_checksum_and_finite_weights(gan_inputs, tmp_path):
     import torch
+    from pavedem.gan import CheckpointError, read_checkpoint, weights_digest
     from pavedem.gan.sample import GanModel
-    from pavedem.gan.train import CheckpointError, read_checkpoint, weights_digest
 
     ck = read_checkpoint(gan_inputs.checkpoint)
     assert ck["weights_sha256"] == weights_digest(ck)
@@ -299,7 +299,8 @@ def test_checkpoint_checksum_and_finite_weights(gan_inputs, tmp_path):
     old["version"] = 1
     del old["weights_sha256"]
     torch.save(old, tmp_path / "v1.pt")
-    assert read_checkpoint(tmp_path / "v1.pt")["step"] == 1  # a version-1 file (no checksum) still loads
+    with pytest.raises(CheckpointError, match="version 1 is not supported"):  # only the current format is read
+        read_checkpoint(tmp_path / "v1.pt")
 
 
 def test_errors_are_classified_with_their_exit_codes():

@@ -1,10 +1,57 @@
 """pavedem.gan: a conditional GAN (ACWGAN-gp) that expands the aggregate database, with its baselines.
 
 Pipeline: database (or analysis-folder) outlines -> silhouettes (:mod:`pavedem.gan.data`, normalisation documented
-there) -> training (:mod:`pavedem.gan.train`, models and losses in :mod:`pavedem.gan.models`) -> sampling through
-the imaging pipeline and a quality filter into the database (:mod:`pavedem.gan.sample`,
-:mod:`pavedem.gan.pipeline`) -> validation report (:mod:`pavedem.gan.validate`).
+there) -> training (:mod:`pavedem.gan.train`) -> sampling through the imaging pipeline and a quality filter into
+the database (:mod:`pavedem.gan.sample`, :mod:`pavedem.gan.pipeline`) -> validation report
+(:mod:`pavedem.gan.validate`).
 
-Command line: ``pavedem gan train | sample | validate`` (:mod:`pavedem.gan.cli`). torch is imported only inside
-the functions that need it, so ``import pavedem`` and ``import pavedem.gan`` stay fast and work without torch.
+Modules:
+
+=============== ==================================================================================================
+``config``      :class:`TrainConfig`, the settings of a run, and their reading from a dict
+``models``      networks and losses (ACWGAN-gp, WGAN-gp, DCGAN, ACGAN)
+``augment``     the 8 flips/quarter turns shown to the critic and the classifier
+``trainer``     :class:`Trainer`, the seeded, exactly resumable training loop
+``checkpoint``  checkpoint files: :func:`read_checkpoint` (checked on load), :func:`write_checkpoint`
+``plots``       loss curves
+``train``       :func:`run_training`, the ``pavedem gan train`` workflow (run folder, database record)
+``sample``      :class:`GanModel`, :func:`sample_to_database`, the ``pavedem gan sample`` workflow
+``validate``    :func:`validate`, the ``pavedem gan validate`` report
+``classifier``  the independent silhouette classifier and the distribution metrics of the validation
+``cli``         the ``pavedem gan`` commands
+=============== ==================================================================================================
+
+The classes and functions named above (but :func:`~pavedem.gan.validate.validate`, whose module has its name) are
+importable from ``pavedem.gan`` directly; they load lazily. torch is imported only inside the
+functions that need it, so ``import pavedem`` and ``import pavedem.gan`` stay fast and work without torch.
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_API = {
+    "TrainConfig": "config",
+    "Trainer": "trainer",
+    "CheckpointError": "checkpoint",
+    "read_checkpoint": "checkpoint",
+    "write_checkpoint": "checkpoint",
+    "weights_digest": "checkpoint",
+    "run_training": "train",
+    "TrainingInterrupted": "train",
+    "GanModel": "sample",
+    "sample_to_database": "sample",
+}
+
+__all__ = sorted(_API)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _API:
+        return getattr(importlib.import_module(f"pavedem.gan.{_API[name]}"), name)
+    raise AttributeError(f"module 'pavedem.gan' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return __all__

@@ -40,7 +40,7 @@ class SilhouetteClassifier:
         import torch
         import torch.nn.functional as F
 
-        from pavedem.gan.train import _dihedral
+        from pavedem.gan.augment import random_dihedral
 
         x = torch.from_numpy(np.asarray(images, np.float32)[:, None])
         y = torch.from_numpy(np.asarray(codes, np.int64))
@@ -50,7 +50,7 @@ class SilhouetteClassifier:
         self.body.train()
         for _ in range(steps):
             idx = torch.randint(len(x), (min(batch, len(x)),), generator=rng)
-            xb = _dihedral(x[idx], torch.randint(8, (len(idx),), generator=rng))
+            xb = random_dihedral(x[idx], rng)
             loss = F.cross_entropy(self.head(self.body(xb)), y[idx], label_smoothing=0.1)
             opt.zero_grad(set_to_none=True)
             loss.backward()

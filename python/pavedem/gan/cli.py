@@ -1,6 +1,9 @@
 """``pavedem gan``: train, sample and validate the ACWGAN-gp (and its baselines).
 
-torch is imported inside the commands only, so ``pavedem --help`` stays fast and works without it.
+Every command writes its output folder atomically and refuses an existing result folder without ``--overwrite``
+(exit 2), before any work; ``gan sample`` exits 1 when no generated particle passes the quality filter; an
+interrupted ``gan train`` exits 130 (see :mod:`pavedem.gan.train` for what it keeps). torch is imported inside the
+commands only, so ``pavedem --help`` stays fast and works without it.
 """
 
 from __future__ import annotations
@@ -43,7 +46,8 @@ def train_cmd(
     upsample: str = typer.Option("nearest", help="Generator enlargement: nearest | bilinear (resize + conv) | deconv."),
     bilinear_for: str | None = typer.Option(
         None,
-        help="'label=value' whose samples the generator enlarges bilinearly ('' for none; default: TrainConfig's, abrasion=after).",
+        help="'label=value' whose samples the generator enlarges bilinearly ('' for none; "
+        "default: TrainConfig's, abrasion=after).",
     ),
     bilinear_weight: float | None = typer.Option(
         None,
@@ -61,7 +65,8 @@ def train_cmd(
     ),
     rough_weight: float | None = typer.Option(
         None,
-        help="Weight of the per-class edge-roughness matching term in the generator loss (0: none; default: TrainConfig's).",
+        help="Weight of the per-class edge-roughness matching term in the generator loss (0: none; "
+        "default: TrainConfig's).",
     ),
     ema: float | None = typer.Option(
         None, help="Decay of the generator weight average used for sampling (0: none; default: TrainConfig's)."
@@ -82,13 +87,13 @@ def train_cmd(
     deterministic: bool = typer.Option(False, help="Force torch's deterministic algorithms (slower)."),
     db: Path | None = typer.Option(None, help="Database to record the model in (default: SOURCE if a database)."),
     progress: bool = typer.Option(True, help="Progress bar."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace the run folder of an earlier run in OUT."),
 ) -> None:
     """Train a model on the labelled silhouettes of SOURCE and record it in the database's models table."""
     _need_torch()
-    from pavedem.errors import BadInputError
+    from pavedem.errors import EXIT_INTERRUPTED, BadInputError, format_line
+    from pavedem.staging import check_output_dir
 
-    if out.exists() and not out.is_dir():
-        raise BadInputError("is a file, not a folder", f"--out {out}", "give a folder for the run")
     for name, value in (
         ("--steps", steps),
         ("--batch", batch),
@@ -100,19 +105,26 @@ def train_cmd(
             raise BadInputError(f"must be >= 1; got {value}", name)
     if not 0.0 <= holdout < 1.0:
         raise BadInputError(f"must be in [0, 1); got {holdout}", "--holdout")
+    check_output_dir(out, overwrite=overwrite)
     record = db if db is not None else (source if source.is_file() and source.suffix.lower() != ".json" else None)
     if record is not None:
         from pavedem.database.schema import preflight
 
         preflight(record, write=True)  # before training: a junk, newer or read-only database is refused now
-    from pavedem.gan.train import run_training
+    from pavedem.gan.train import TrainingInterrupted, run_training
 
-    res = run_training(
-            source, out, model=model, steps=steps, batch=batch, size=size, dim=dim, upsample=upsample, bilinear_for=bilinear_for, bilinear_weight=bilinear_weight,
-            blur=blur, max_size_ratio=max_size_ratio or None, n_critic=n_critic, lr=lr,
-            ac_weight_g=ac_weight_g, rough_weight=rough_weight, ema=ema, projection=projection, holdout=holdout, checkpoint_every=checkpoint_every, seed=seed,
-            resume=resume, threads=threads, device=device, deterministic=deterministic, db=db, progress=progress,
+    try:
+        res = run_training(
+            source, out, model=model, steps=steps, batch=batch, size=size, dim=dim, upsample=upsample,
+            bilinear_for=bilinear_for, bilinear_weight=bilinear_weight, blur=blur,
+            max_size_ratio=max_size_ratio or None, n_critic=n_critic, lr=lr, ac_weight_g=ac_weight_g,
+            rough_weight=rough_weight, ema=ema, projection=projection, holdout=holdout,
+            checkpoint_every=checkpoint_every, seed=seed, resume=resume, threads=threads, device=device,
+            deterministic=deterministic, db=db, progress=progress, overwrite=overwrite,
         )  # fmt: skip
+    except TrainingInterrupted as exc:
+        typer.echo(format_line(str(exc)), err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
     typer.echo(json.dumps(res, indent=2, default=str))
 
 
@@ -126,6 +138,7 @@ def sample_cmd(
     out: Path = typer.Option(Path("results/gan_samples"), "--out", "-o", help="Folder for images and the analysis."),
     seed: int = typer.Option(0, min=0),
     templates: str = typer.Option("bubblepack", help="Clump templates to build on import ('none' for none)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace the output folder of an earlier run in OUT."),
 ) -> None:
     """Generate N particles of one class, pass them through the imaging pipeline and add them to DB.
 
@@ -134,7 +147,8 @@ def sample_cmd(
     from pavedem.gan.sample import sample_to_database
 
     labels = {k: v for k, v in {"size_class": size_class, "abrasion": abrasion}.items() if v is not None}
-    res = sample_to_database(model, db, out, n, labels, seed=seed, templates=None if templates == "none" else templates)
+    res = sample_to_database(model, db, out, n, labels, seed=seed, templates=None if templates == "none" else templates,
+                             overwrite=overwrite)  # fmt: skip
     typer.echo(json.dumps(res, indent=2, default=str))
 
 
@@ -146,17 +160,20 @@ def validate_cmd(
     out: Path = typer.Option(Path("results/gan_validation"), "--out", "-o"),
     n_per_class: int = typer.Option(500, min=1, help="Generated images per class and model."),
     seed: int = typer.Option(0, min=0),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace the report folder of an earlier run in OUT."),
 ) -> None:
     """Write the validation report (figures + report.json): losses, per-class distributions, model comparison."""
     _need_torch()
-    from pavedem.gan.train import read_checkpoint
+    from pavedem.gan.checkpoint import read_checkpoint
     from pavedem.gan.validate import validate
+    from pavedem.staging import check_output_dir
 
     for ck in (model, *compare):  # every checkpoint is checked before anything is written
         read_checkpoint(ck)
     if not source.exists():
         raise FileNotFoundError(f"{source}: neither a pavedem database file nor an analysis folder")
-    rep = validate([model, *compare], source, out, n_per_class=n_per_class, seed=seed)
+    check_output_dir(out, overwrite=overwrite)
+    rep = validate([model, *compare], source, out, n_per_class=n_per_class, seed=seed, overwrite=overwrite)
     typer.echo(
         json.dumps({"pass": rep["pass"], "winners": rep["winners"], "report": str(out / "report.json")}, indent=2)
     )

@@ -15,12 +15,10 @@ Every outline (a closed ``(K, 2)`` contour in millimetres) is drawn as a filled 
 * **size range capped** (``max_size_ratio``, 1.6 by default): a class whose particles span a wider range of
   area-equivalent radius ``r`` (largest over smallest) is drawn with a pixel size that shrinks with the
   particle, ``mm_per_px = scale * (r / r_ref) ** (1 - gamma)`` (``r_ref`` the class's largest ``r``), so its
-  drawn radius grows as ``r ** gamma`` and its drawn range is the cap. On the sample sets 2-5.6 mm spans 3.2x
-  (``gamma`` 0.40) and the larger classes 1.65-1.8x (``gamma`` 0.79-0.94). Without the cap the smallest 2-5.6 mm
-  grains are 12-18 px across and their angularity sits at the scale of single pixels, which the generator did
-  not reproduce (README, GAN status). The map is monotone and stored with the model (``size_law``), so the
-  size order within a class survives and a generated image is read back in millimetres from its own pixel
-  area (:func:`pixel_size_of`). Classes within the cap keep ``gamma = 1``, one pixel size;
+  drawn radius grows as ``r ** gamma`` and its drawn range is the cap (why: ``docs/gan.md``). The map is
+  monotone and stored with the model (``size_law``), so the size order within a class survives and a generated
+  image is read back in millimetres from its own pixel area (:func:`pixel_size_of`). Classes within the cap keep
+  ``gamma = 1``, one pixel size;
 * **orientation kept** as measured (shape descriptors do not depend on it; training augments with the eight
   flips/quarter turns);
 * **anti-aliased**: drawn at ``supersample`` times the resolution and block-averaged, so the boundary carries
@@ -47,14 +45,12 @@ MAX_SIZE_RATIO = 1.6
 
 
 def polygon_centroid(xy: np.ndarray) -> np.ndarray:
-    """Area centroid of a simple polygon (shoelace formula); the vertex mean for a degenerate one."""
-    x, y = xy[:, 0], xy[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cross = x * yn - xn * y
-    area = cross.sum() / 2.0
-    if abs(area) < 1e-12:
+    """Area centroid of a simple polygon (:func:`pavedem.shape.geometry.centroid`), the vertex mean if degenerate."""
+    from pavedem.shape.geometry import centroid, signed_area
+
+    if abs(signed_area(xy)) < 1e-12:
         return xy.mean(axis=0)
-    return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area)
+    return centroid(xy)
 
 
 def render_silhouette(
@@ -255,7 +251,7 @@ def build_silhouettes(
     blur : Gaussian blur of the rendered images, pixels (see :func:`render_silhouette`)
     max_size_ratio : cap of the drawn size range within a class (``None``: no cap, one pixel size per class)
     size_law : per-class size laws to reuse with ``scale`` (a trained model's; ``None`` with ``scale``: one pixel
-        size per class, as models trained before the cap)
+        size per class)
     """
     n = len(contours)
     if n == 0:
@@ -298,7 +294,7 @@ def build_silhouettes(
     mmpp = np.zeros(n)
     for g in set(group):
         mmpp[group == g] = pixel_size_at(r_eq[group == g], scale[g], size_law.get(g))
-    images = np.stack([render_silhouette(c, s, size, supersample, blur) for c, s in zip(contours, mmpp)])
+    images = np.stack([render_silhouette(c, s, size, supersample, blur) for c, s in zip(contours, mmpp, strict=True)])
     return SilhouetteSet(
         images=images,
         labels=codes,
@@ -434,9 +430,9 @@ def model_set(
     """The real silhouettes of ``source`` drawn as a trained model saw them (its pixel sizes, vocabulary, split)."""
     names = list(vocab) if vocab else list(DEFAULT_LABELS)
     contours, labels, keys = load_outlines(source, names)
-    data = build_silhouettes(contours, labels, keys, size=int(meta["size"]), scale_by=meta.get("scale_by"),
-                             scale=meta["scale"], vocab=meta["vocab"], blur=float(meta.get("blur", 0.0)),
-                             size_law=meta.get("size_law"))  # fmt: skip
+    data = build_silhouettes(contours, labels, keys, size=int(meta["size"]), scale_by=meta["scale_by"],
+                             scale=meta["scale"], vocab=meta["vocab"], blur=float(meta["blur"]),
+                             size_law=meta["size_law"])  # fmt: skip
     held = set(meta.get("holdout_keys", []))
     hold = np.array([i for i, k in enumerate(data.keys) if k in held], dtype=np.int64)
     train = np.array([i for i, k in enumerate(data.keys) if k not in held], dtype=np.int64)

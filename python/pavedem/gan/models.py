@@ -5,17 +5,15 @@ Backbone (DCGAN layout, Radford et al. 2016, as in the official WGAN-gp ``gan_64
 * **Generator**: noise ``z`` (``z_dim``) concatenated with one learnt embedding per label -> Linear ->
   ``8·dim x 4 x 4`` -> stages that double the side and halve the channels up to ``size`` -> ``tanh``. A stage
   is, by default (``upsample="nearest"``), a nearest-neighbour 2x enlargement followed by a 3 x 3 convolution;
-  ``upsample="deconv"`` gives DCGAN's transposed convolution (kernel 4, stride 2). Departure from DCGAN,
-  measured on the 660-particle sample set: transposed convolutions overlap unevenly and print a fine
-  periodic pattern on the output (Odena, Dumoulin & Olah 2016, "Deconvolution and checkerboard artifacts");
-  on a silhouette this is a wavy boundary, which gradient angularity reads as angularity. With them the
-  generated GA medians stayed at 26-28 degrees from step 300 to 2400 against 21-23 for the real images (per
-  class KS 0.33-0.89); with resize + convolution they were 20-25 after 300 steps (KS 0.19-0.65), at about the
-  same cost per step. The samples of one label value (``smooth_label``; "after abrasion" by default, see
-  ``bilinear_for`` in :class:`pavedem.gan.train.TrainConfig`) get a blend of bilinear and nearest-neighbour
-  enlargements instead (``bilinear_weight``, even by default), with the same weights. Batch normalisation +
-  ReLU between layers (batch norm is harmless in the generator; at sampling time the generator runs in eval
-  mode on its running statistics, so a sample never depends on the other samples of its batch).
+  ``upsample="deconv"`` gives DCGAN's transposed convolution (kernel 4, stride 2). The departure from DCGAN:
+  transposed convolutions overlap unevenly and print a fine periodic pattern on the output (Odena, Dumoulin &
+  Olah 2016, "Deconvolution and checkerboard artifacts"); on a silhouette this is a wavy boundary, which
+  gradient angularity reads as angularity (measurements: ``docs/gan.md``). The samples of one label value
+  (``smooth_label``; "after abrasion" by default, see ``bilinear_for`` in :class:`pavedem.gan.config.TrainConfig`)
+  get a blend of bilinear and nearest-neighbour enlargements instead (``bilinear_weight``, even by default), with
+  the same weights. Batch normalisation + ReLU between layers (batch norm is harmless in the generator; at
+  sampling time the generator runs in eval mode on its running statistics, so a sample never depends on the
+  other samples of its batch).
 * **Critic**: convolutions (kernel 4, stride 2) ``dim, 2·dim, 4·dim, 8·dim`` down to ``4 x 4``, LeakyReLU 0.2,
   **GroupNorm(1, C)** (layer normalisation over ``C, H, W`` of each sample, with a per-channel affine) after every
   convolution but the first; never batch norm, which couples the samples of a batch and breaks the per-sample
@@ -34,25 +32,23 @@ dcgan       BCE(D(x), 1) + BCE(D(x~), 0) (unconditional)                 BCE(D(x
 acgan       BCE(real/fake) + CE(x, y) + CE(x~, y~) (Odena et al. 2017)    BCE(D(x~), 1) + CE(x~, y~)
 =========== ============================================================ =============================================
 
-**Edge-roughness matching** (``rough_weight`` of :class:`pavedem.gan.train.TrainConfig`, 5 by default, 0 for
+**Edge-roughness matching** (``rough_weight`` of :class:`pavedem.gan.config.TrainConfig`, 5 by default, 0 for
 the table's losses alone): every generator loss gains ``rough_weight · roughness_matching``, which pulls each
 class's mean :class:`EdgeRoughness` (the mean absolute outline curvature, a differentiable stand-in for the
 gradient angularity) of the generated batch to that of the class's training images (one pooled target for the
-unconditional models). It holds the generated GA where the real one is instead of letting it drift with
-training (numbers in :class:`~pavedem.gan.train.TrainConfig`).
+unconditional models), so the generated GA is held where the real one is instead of drifting with training
+(measurements: ``docs/gan.md``).
 
-**Projection** (``Critic(projection=True)``, the default of :class:`pavedem.gan.train.TrainConfig`): the score
+**Projection** (``Critic(projection=True)``, the default of :class:`pavedem.gan.config.TrainConfig`): the score
 of the conditional critic is ``psi(h) + sum_k <V_k[y_k], h>`` (Miyato & Koyama 2018, "cGANs with projection
 discriminator"), one learnt embedding ``V_k`` per label, the auxiliary heads kept, so the Wasserstein term
 itself compares each class's real and generated images (``D(x~, y~)`` in the table above, the gradient penalty
-taken with the labels of the real batch, which a critic step's fakes share). On the sample set the abrasion
-labels are barely learnable by a classifier (the critic's class accuracy stays about 0.5); with the projection
-term the generated "after" GA stayed below "before" in every size class at every checkpoint from step 100 to
-700, against none of steps 100-300 without it (numbers in :class:`~pavedem.gan.train.TrainConfig`).
+taken with the labels of the real batch, which a critic step's fakes share). It serves labels that an auxiliary
+classifier barely learns, such as the abrasion state (measurements: ``docs/gan.md``).
 
 The ACWGAN-gp critic learns the classes on real samples only (igul222 ``gan_cifar_resnet.py``; training it on
 fakes hurts, jalola/improved-wgan-pytorch#10). Default weights ``ac_weight_d = 1`` and ``ac_weight_g = 1``
-(jalola's ``ACGAN_SCALE_G``; igul222 uses 0.1, which our short trainings found too weak for the size classes).
+(jalola's ``ACGAN_SCALE_G``; igul222 uses 0.1).
 """
 
 from __future__ import annotations
@@ -123,10 +119,7 @@ class EdgeRoughness(nn.Module):
     The image (``[-1, 1]``, particle = 1) is blurred by ``sigma`` px, the outline normal is ``n = grad s /
     |grad s|`` and its curvature ``div n``; the result is the ``|grad s|``-weighted mean of ``|div n|``, i.e.
     the mean absolute curvature along the soft outline (1/px). GA sums the orientation change between
-    boundary points, which is the same quantity seen through a contour. On the training images of the
-    660-particle sample set the two correlate with r = 0.91 overall and r = 0.88-0.92 within each "before"
-    class (0.62-0.69 within the "after" classes, whose GA spread is small); sigma = 0.5 and 1.5 px gave 0.88
-    and 0.81 overall.
+    boundary points, which is the same quantity seen through a contour.
     """
 
     def __init__(self, sigma: float = 1.0):
@@ -186,7 +179,7 @@ class Generator(nn.Module):
 
     ``smooth_label = (k, code)``: the samples whose label ``k`` is ``code`` are enlarged in every stage by
     ``bilinear_weight`` x bilinear + the rest by ``upsample``, the others by ``upsample`` alone (see
-    :class:`pavedem.gan.train.TrainConfig`, ``bilinear_for``).
+    :class:`pavedem.gan.config.TrainConfig`, ``bilinear_for``).
     """
 
     def __init__(self, n_classes: list[int], size: int = 64, dim: int = 32, z_dim: int = 64, emb_dim: int = 16,
@@ -224,7 +217,7 @@ class Generator(nn.Module):
         self.ch0 = dim * 2 ** (stages - 1)
 
     def forward(self, z: torch.Tensor, labels: list[torch.Tensor] | None = None) -> torch.Tensor:
-        parts = [z] + [emb(y) for emb, y in zip(self.embeds, labels or [])]
+        parts = [z] + [emb(y) for emb, y in zip(self.embeds, labels or [], strict=False)]
         h = F.relu(self.bn0(self.fc(torch.cat(parts, dim=1)).view(len(z), self.ch0, 4, 4)))
         smooth = None
         if self.smooth_label is not None and labels:
@@ -272,7 +265,7 @@ class Critic(nn.Module):
         if self.projection:
             if labels is None or len(labels) != len(self.proj):
                 raise ValueError("a projection critic needs one label tensor per label")
-            score = score + sum((e(y) * h).sum(1) for e, y in zip(self.proj, labels))
+            score = score + sum((e(y) * h).sum(1) for e, y in zip(self.proj, labels, strict=True))
         return score, [head(h) for head in self.heads]
 
 
@@ -312,7 +305,7 @@ class LossWeights:
 def _ce(logits: list[torch.Tensor], labels: list[torch.Tensor]) -> torch.Tensor:
     if not logits:
         return torch.zeros(())
-    return sum(F.cross_entropy(lg, y) for lg, y in zip(logits, labels))
+    return sum(F.cross_entropy(lg, y) for lg, y in zip(logits, labels, strict=True))
 
 
 def critic_loss(
@@ -332,7 +325,7 @@ def critic_loss(
     # and the larger batch runs faster (the penalty's pass stays separate: its double backward should not
     # run over the real and fake halves)
     proj = getattr(critic, "projection", False)
-    both = [torch.cat([a, b]) for a, b in zip(y_real, y_fake)] if proj else None
+    both = [torch.cat([a, b]) for a, b in zip(y_real, y_fake, strict=True)] if proj else None
     scores, logits = critic(torch.cat([real, fake]), both) if proj else critic(torch.cat([real, fake]))
     s_real, s_fake = scores[:b], scores[b:]
     lg_real, lg_fake = [lg[:b] for lg in logits], [lg[b:] for lg in logits]
@@ -354,7 +347,7 @@ def critic_loss(
             loss = loss + ce_real + _ce(lg_fake, y_fake)
         logs["ce_real"] = float(ce_real.detach())
         logs["acc_real"] = float(
-            torch.stack([(lg.argmax(1) == y).float().mean() for lg, y in zip(lg_real, y_real)]).mean()
+            torch.stack([(lg.argmax(1) == y).float().mean() for lg, y in zip(lg_real, y_real, strict=True)]).mean()
         )
     logs["d_loss"] = float(loss.detach())
     return loss, logs

@@ -1,4 +1,9 @@
-"""Sampling a trained model: labelled silhouettes -> imaging pipeline -> quality filter -> database rows."""
+"""``pavedem gan sample``: a model's labelled silhouettes -> imaging pipeline -> quality filter -> database rows.
+
+:class:`GanModel` loads a checked checkpoint (:func:`pavedem.gan.checkpoint.read_checkpoint`) for generation;
+:func:`sample_particles` draws until enough silhouettes pass; :func:`sample_to_database` writes the output folder
+atomically (:func:`pavedem.staging.staged_output`) and then imports it.
+"""
 
 from __future__ import annotations
 
@@ -9,10 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
-from pavedem.gan.train import CheckpointError, TrainConfig, read_checkpoint, smooth_label
+from pavedem.gan.checkpoint import CheckpointError, read_checkpoint
+from pavedem.gan.config import TrainConfig, smooth_label
+
+__all__ = ["GanModel", "file_sha256", "register", "sample_particles", "sample_to_database"]
 
 
 def file_sha256(path: Path) -> str:
+    """SHA-256 of a file's bytes (hex)."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
@@ -44,7 +53,7 @@ class GanModel:
         from pavedem.gan.models import MODELS, Generator
 
         ck = read_checkpoint(path)
-        cfg = TrainConfig.from_dict(ck["config"]).resolved()
+        cfg = TrainConfig.from_dict(ck["config"], origin=path, complete=True).resolved()
         vocab = ck["data"]["vocab"]
         names = list(vocab) if MODELS[cfg.model][0] else []
         smooth = smooth_label(cfg, {k: vocab[k] for k in names})
@@ -53,7 +62,8 @@ class GanModel:
         try:
             g.load_state_dict(ck["generator_ema"] if ema and "generator_ema" in ck else ck["generator"])
         except RuntimeError as exc:
-            raise CheckpointError(f"{path}: generator weights do not fit its configuration ({exc})") from None
+            first = str(exc).splitlines()[0][:200]
+            raise CheckpointError(f"generator weights do not fit its configuration ({first})", path) from None
         g.eval()
         return cls(
             Path(path), cfg, g, vocab, names, ck["data"]["scale"], ck["data"]["scale_by"], ck["data"], int(ck["step"])
@@ -61,9 +71,11 @@ class GanModel:
 
     @property
     def conditional(self) -> bool:
+        """The model is conditioned on labels (ACWGAN-gp, ACGAN)."""
         return bool(self.label_names)
 
     def codes(self, labels: Mapping[str, str]) -> list[int]:
+        """The generator's code of each label it is conditioned on; ``ValueError`` for a missing or unknown value."""
         out = []
         for k in self.label_names:
             if k not in labels or labels[k] is None:
@@ -87,14 +99,15 @@ class GanModel:
         from pavedem.gan.data import pixel_size_of
         from pavedem.gan.pipeline import silhouette_area_px
 
-        area, laws = silhouette_area_px(images), self.meta.get("size_law") or {}
+        area, laws = silhouette_area_px(images), self.meta["size_law"]
         if self.scale_by and labels and labels.get(self.scale_by) in self.scale:
             c = labels[self.scale_by]
             return pixel_size_of(area, self.scale[c], laws.get(c))
         return np.median([pixel_size_of(area, s, laws.get(c)) for c, s in self.scale.items()], axis=0)
 
     def area_range(self, labels: Mapping[str, str] | None) -> tuple[float, float] | None:
-        ranges = self.meta.get("area_px_range", {})
+        """Area range (px) of the training silhouettes of the labels' class (of all, when not scaled per class)."""
+        ranges = self.meta["area_px_range"]
         key = self.scale_by and labels and labels.get(self.scale_by)
         r = ranges.get(key) or ranges.get("*")
         return (float(r[0]), float(r[1])) if r else None
@@ -165,8 +178,14 @@ def register(model: GanModel, db_path: Path) -> int:
     """Record the model in the database's models table (idempotent) and return its id."""
     from pavedem.database import register_model
 
-    params = {"config": {k: v for k, v in vars(model.cfg).items()}, "step": model.step, "vocab": model.vocab,
-              "scale_mm_per_px": model.scale, "size_law": model.meta.get("size_law") or {}, "scale_by": model.scale_by}  # fmt: skip
+    params = {
+        "config": dict(vars(model.cfg)),
+        "step": model.step,
+        "vocab": model.vocab,
+        "scale_mm_per_px": model.scale,
+        "size_law": model.meta["size_law"],
+        "scale_by": model.scale_by,
+    }
     training = model.meta.get("training_data") or f"fingerprint {model.meta.get('fingerprint')}"
     return register_model(db_path, model.cfg.model, str(training), params, file_sha256(model.path))
 
@@ -180,17 +199,52 @@ def sample_to_database(
     seed: int = 0,
     templates: str | None = "bubblepack",
     progress: bool = False,
+    overwrite: bool = True,
 ) -> dict:
-    """``pavedem gan sample``: generate, analyse, filter, write images + analysis folder, import as ``source=gan``.
+    """Generate, analyse, filter, write the images and their analysis, import them as ``source=gan``.
 
-    Writes ``out_dir/images/*.png`` (the analysed, enlarged images), ``out_dir/analysis`` (``particles.csv``,
-    ``.parquet``, ``contours.npz``) and ``out_dir/manifest.json``; returns the figures of the run.
+    Parameters
+    ----------
+    model_path : Path
+        Checkpoint (the ``model.pt`` of a training run).
+    db_path : Path
+        Database that receives the particles; the model is recorded in its models table.
+    out_dir : Path
+        Output folder: ``images/*.png`` (the analysed, enlarged images), ``analysis/`` (``particles.csv``,
+        ``.parquet``, ``contours.npz``) and ``manifest.json``. Written atomically, before the import, which
+        reads it from its final place; the manifest is completed with the import's figures after it.
+    n : int
+        Particles to add (after the quality filter).
+    labels : mapping
+        The class to draw, e.g. ``{"size_class": "8-11.2", "abrasion": "after"}`` (ignored when unconditional).
+    seed : int
+        Seed of the generation.
+    templates : str or None
+        Clump templates to build on import (:func:`pavedem.database.import_analysis`).
+    progress : bool
+        Progress bar of the import.
+    overwrite : bool
+        Replace an earlier output folder at ``out_dir`` (``--overwrite``); a folder of other files never is.
+
+    Returns
+    -------
+    dict
+        The figures of the run: ``requested``, ``accepted``, ``generated``, ``acceptance``, ``rejected`` (per
+        reason), ``model_id``, ``imported``, ``labels``, ``mm_per_px``.
+
+    Raises
+    ------
+    CheckpointError, BadInputError
+        A bad checkpoint, value, database or output folder, before anything is generated.
+    NothingProcessedError
+        No generated silhouette passed the quality filter (nothing is written or imported).
     """
     from pavedem.database import import_analysis
     from pavedem.database.schema import preflight
     from pavedem.errors import BadInputError, NothingProcessedError
     from pavedem.imaging.analyze import write_outputs
     from pavedem.manifest import Timings, atomic_write_bytes, write_manifest
+    from pavedem.staging import check_output_dir, staged_output
 
     out_dir = Path(out_dir)
     timings = Timings()
@@ -200,10 +254,7 @@ def sample_to_database(
         raise BadInputError(f"must be a whole number >= 0; got {seed!r}", "--seed")
     model = GanModel.load(model_path)
     preflight(db_path, write=True)  # before generating: a junk, newer or read-only database is refused now
-    if out_dir.exists() and not out_dir.is_dir():
-        raise BadInputError(
-            "is a file, not a folder", f"--out {out_dir}", "give a folder for the images and the analysis"
-        )
+    check_output_dir(out_dir, overwrite=overwrite)
     if model.conditional:
         model.codes({k: v for k, v in (labels or {}).items() if v is not None})
     with timings("generate_and_analyse"):
@@ -212,35 +263,39 @@ def sample_to_database(
         reasons = ", ".join(f"{k} {v}" for k, v in rejected.items() if v) or "none generated"
         raise NothingProcessedError(
             f"none of the {n_generated} generated silhouettes passed the quality filter (rejected: {reasons})",
-            model_path, "the model is undertrained or damaged: train longer or use another checkpoint; nothing was written",
-        )  # fmt: skip
-    for name, data in pngs.items():
-        atomic_write_bytes(out_dir / "images" / name, data)
-    paths = write_outputs(result, out_dir / "analysis") if result.rows else {}
-    model_id, imported = None, 0
-    if result.rows:
-        with timings("import"):
-            model_id = register(model, db_path)
-            rep = import_analysis(
-                db_path, out_dir / "analysis", source_override="gan", model_id=model_id,
-                templates=templates, progress=progress, command="pavedem gan sample",
-            )  # fmt: skip
-        imported = rep.n_imported
+            model_path,
+            "the model is undertrained or damaged: train longer or use another checkpoint; nothing was written",
+        )
     figures = {
         "requested": n,
         "accepted": len(result.rows),
         "generated": n_generated,
-        "acceptance": 1.0 - sum(rejected.values()) / n_generated if n_generated else 0.0,
+        "acceptance": 1.0 - sum(rejected.values()) / n_generated,
         "rejected": rejected,
-        "model_id": model_id,
-        "imported": imported,
+        "model_id": None,
+        "imported": None,
         "labels": dict(labels or {}),
         "mm_per_px": model.mm_per_px(labels),  # of the class's largest particle; each row has its own
     }
-    write_manifest(
-        out_dir, "pavedem gan sample", seed,
-        {"model": str(model_path), "model_sha256": file_sha256(model_path), "db": str(db_path), "n": n,
-         "labels": dict(labels or {}), "templates": templates},
-        timings, extra={"figures": figures, "outputs": {k: str(v) for k, v in paths.items()}},
-    )  # fmt: skip
+    config = {"model": str(model_path), "model_sha256": file_sha256(model_path), "db": str(db_path), "n": n,
+              "labels": dict(labels or {}), "templates": templates}  # fmt: skip
+
+    def manifest(folder: Path, status: str, outputs: Mapping[str, Path]) -> None:
+        final = {k: str(out_dir / "analysis" / Path(v).name) for k, v in outputs.items()}
+        extra = {"status": status, "figures": figures, "outputs": final}
+        write_manifest(folder, "pavedem gan sample", seed, config, timings, extra=extra)
+
+    with staged_output(out_dir, overwrite=overwrite) as stage:
+        for name, data in pngs.items():
+            atomic_write_bytes(stage / "images" / name, data)
+        paths = write_outputs(result, stage / "analysis")
+        manifest(stage, "written, not imported yet", paths)
+    with timings("import"):
+        figures["model_id"] = register(model, db_path)
+        rep = import_analysis(
+            db_path, out_dir / "analysis", source_override="gan", model_id=figures["model_id"],
+            templates=templates, progress=progress, command="pavedem gan sample",
+        )  # fmt: skip
+    figures["imported"] = rep.n_imported
+    manifest(out_dir, "imported", paths)
     return figures

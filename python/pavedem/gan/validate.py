@@ -15,30 +15,28 @@
    generated image to its nearest training image under the 8 flips/quarter turns, against the same distance of
    held-out real images).
 
-Pass marks of the default model, each against a real-vs-real reference computed the same way:
+Pass marks of the model under test, each against a real-vs-real reference computed the same way:
 
 * per class, KS(GA; generated vs held-out real) <= 2 x KS_ref. KS_ref is the median, over 50 random splits of
-  all the class's real images (training and holdout) into two halves, of the KS between the halves. Both
-  statistics then carry about the same sampling noise: KS noise goes with the effective size
-  ``n m / (n + m)``, 20.2 for 21 held-out real against 500 generated images and 20.7 for two halves of 83 real
-  ones (the sample set's class size); with 21 real against 100 generated it would be 17.4, and a reference
-  between the holdout and the rest of the class (21 vs 62) 15.7, i.e. about 10 % more lenient;
+  all the class's real images (training and holdout) into two halves, of the KS between the halves. KS noise goes
+  with the effective size ``n m / (n + m)``: with a holdout of a quarter, the two halves of a class have about
+  the effective size of its holdout against many generated images, so both statistics carry about the same
+  sampling noise;
 * the abrasion effect survives: in every size class the median GA of the generated "after abrasion" images is
   below that of the generated "before abrasion" ones (strict inequality of the medians, all generated images of
-  the class); the same rule on all real images of the class is reported as the reference (it holds on the
-  generated sample set, by 1.3-2.3 degrees);
+  the class); the same rule on all real images of the class is reported as the reference;
 * classifier accuracy on generated images >= 0.8 x its accuracy on held-out real images.
 
 ``reference.ga_ks_ratio_training_images`` in the report is the GA ratio (KS over 2 x KS_ref) of the real
 training images against the holdout: what a model that reproduced its training images exactly would score, a
-gauge of how near the mark is to the split's own noise (per class, holdout split seed 0: 0.36-0.72 on the
-660-particle sample set with validation seed 0 and 0.36-0.82 with seed 1; 0.48-1.08 on a 1320-particle one,
-seed 0).
+gauge of how near the mark is to the split's own noise.
 
-Sample sizes: the real side is what the holdout gives (about 20 images per class on the 660-particle sample set);
-the generated side is ``n_per_class`` images (500 by default: more generated images only remove the generated
-side's sampling noise from the KS statistic, the reference keeps the noise of the real side, so the mark is not
-loosened by it).
+Sample sizes: the real side is what the holdout gives; the generated side is ``n_per_class`` images (500 by
+default: more generated images only remove the generated side's sampling noise from the KS statistic, the
+reference keeps the noise of the real side, so the mark is not loosened by it). The figures measured with these
+marks are in ``docs/gan.md``.
+
+The report folder is written atomically (:func:`pavedem.staging.staged_output`).
 """
 
 from __future__ import annotations
@@ -148,8 +146,7 @@ def _plot_cdfs(index, real, gens, data, path):
 
     sizes, abr = data.vocab.get("size_class", ["*"]), data.vocab.get("abrasion", ["*"])
     fig, axes = plt.subplots(1, len(sizes), figsize=(3.2 * len(sizes), 3.2), squeeze=False, sharey=True)
-    names = data.joint_names()
-    for code, name in enumerate(names):
+    for code in range(data.n_joint()):
         lab = data.decode_joint(code)
         ax = axes[0, sizes.index(lab.get("size_class", "*"))]
         ls = "-" if lab.get("abrasion") == abr[-1] else "--"
@@ -184,7 +181,7 @@ def _plot_tsne(feats: dict[str, np.ndarray], real: np.ndarray, path: Path, seed:
     nr = len(real)
     fig, axes = plt.subplots(1, len(feats), figsize=(3.6 * len(feats), 3.6), squeeze=False)
     start = nr
-    for ax, (name, f) in zip(axes[0], feats.items()):
+    for ax, (name, f) in zip(axes[0], feats.items(), strict=True):
         ax.scatter(emb[:nr, 0], emb[:nr, 1], s=4, c="0.6", label="real (held out)")
         ax.scatter(emb[start : start + len(f), 0], emb[start : start + len(f), 1], s=4, c="C3", alpha=0.6, label=name)
         start += len(f)
@@ -206,6 +203,7 @@ def validate(
     seed: int = 0,
     classifier_steps: int = 600,
     tsne: bool = True,
+    overwrite: bool = True,
 ) -> dict:
     """Validate ``model_paths[0]`` (the model judged by the pass marks) and compare it with the others.
 
@@ -213,22 +211,33 @@ def validate(
     ----------
     model_paths : checkpoints; the first is the model under test, the rest are compared with it
     source : the database file or analysis folder the first model was trained on (its holdout is used)
-    out_dir : folder of the report (``report.json``, figures, ``manifest.json``)
+    out_dir : folder of the report (``report.json``, figures, ``manifest.json``), written atomically
+        (:func:`pavedem.staging.staged_output`)
     n_per_class : generated images per joint class (and per model)
     seed : seed of generation, splits, classifier and t-SNE
     classifier_steps : training steps of the independent classifier
     tsne : draw the t-SNE figure
+    overwrite : replace an earlier report folder at ``out_dir`` (``--overwrite``); a folder of other files never is
     """
+    from pavedem.gan.sample import GanModel
+    from pavedem.staging import check_output_dir, staged_output
+
+    check_output_dir(Path(out_dir), overwrite=overwrite)
+    models = [GanModel.load(p) for p in model_paths]  # every checkpoint is checked before the work
+    with staged_output(Path(out_dir), overwrite=overwrite) as stage:
+        return _validate_into(stage, models, model_paths, source, n_per_class, seed, classifier_steps, tsne)
+
+
+def _validate_into(out_dir: Path, models: list, model_paths: Sequence[Path], source: Path, n_per_class: int,
+                   seed: int, classifier_steps: int, tsne: bool) -> dict:  # fmt: skip
+    """:func:`validate`'s work, every file written into ``out_dir`` (the staging folder)."""
+    from pavedem.gan.checkpoint import history_rows, read_checkpoint
     from pavedem.gan.classifier import SilhouetteClassifier, frechet_distance, prdc
     from pavedem.gan.data import model_set
-    from pavedem.gan.sample import GanModel
-    from pavedem.gan.train import LOG_FIELDS, plot_losses, read_checkpoint
+    from pavedem.gan.plots import plot_losses
     from pavedem.manifest import Timings, atomic_write_text, write_manifest
 
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     timings = Timings()
-    models = [GanModel.load(p) for p in model_paths]
     main = models[0]
     names = []
     for m in models:
@@ -246,12 +255,11 @@ def validate(
 
     # 1. loss curves
     with timings("losses"):
-        for nm, p in zip(names, model_paths):
-            hist = read_checkpoint(p)["history"]
-            rows = [dict(zip(LOG_FIELDS, r)) for r in hist]
+        for nm, p in zip(names, model_paths, strict=True):
+            rows = history_rows(read_checkpoint(p))
             if rows:
                 plot_losses(rows, out_dir / f"losses_{nm}.png", title=nm)
-                w = np.array([r["wasserstein"] for r in rows], float)
+                w = np.array([r.get("wasserstein", np.nan) for r in rows], float)
                 tenth = max(1, len(rows) // 10)
                 report["models"].setdefault(nm, {})["loss"] = {
                     "steps": len(rows),
@@ -328,7 +336,7 @@ def validate(
     }
 
     gens, feats = {}, {}
-    for nm, m in zip(names, models):
+    for nm, m in zip(names, models, strict=True):
         with timings(f"generate_{nm}"):
             gcodes = np.repeat(np.arange(n_joint), n_per_class)
             if m.conditional:
@@ -349,7 +357,7 @@ def validate(
         mr["acceptance"] = float(an.accepted.mean())
         mr["rejected"] = an.rejected
         # pooled (all classes) distribution figures: the only ones an unconditional model can be judged on
-        mr["pooled"] = {k: dict(zip(("ks", "w1"), ks_w1(an.of(k), real_hold.of(k)))) for k in INDICES}
+        mr["pooled"] = {k: dict(zip(("ks", "w1"), ks_w1(an.of(k), real_hold.of(k)), strict=True)) for k in INDICES}
         gd = an.descriptors()
         mr["prdc_descriptors"] = (
             prdc(ok_rows((real_desc - mu) / sd), ok_rows((gd - mu) / sd)) if len(ok_rows(gd)) > 5 else None
@@ -376,7 +384,9 @@ def validate(
                 row = {}
                 for k in INDICES:
                     ks, w1 = ks_w1(an.of(k, c), real_hold.of(k, c))
-                    row[k] = {"ks": ks, "w1": w1, "ks_ref": ks_ref[c][k], "median_gen": float(np.nanmedian(an.of(k, c))) if len(an.of(k, c)) else None,
+                    gen_k = an.of(k, c)
+                    row[k] = {"ks": ks, "w1": w1, "ks_ref": ks_ref[c][k],
+                              "median_gen": float(np.nanmedian(gen_k)) if len(gen_k) else None,
                               "median_real": float(np.nanmedian(real_hold.of(k, c)))}  # fmt: skip
                 row["n_gen"], row["n_real"] = int(len(an.of("ga", c))), int(len(real_hold.of("ga", c)))
                 per[data.joint_names()[c]] = row
@@ -432,7 +442,7 @@ def _label_acc(pred: np.ndarray, true: np.ndarray, data) -> dict[str, float]:
     for name in data.vocab:
         p = [data.decode_joint(int(c))[name] for c in pred]
         t = [data.decode_joint(int(c))[name] for c in true]
-        out[name] = float(np.mean([a == b for a, b in zip(p, t)])) if len(t) else float("nan")
+        out[name] = float(np.mean([a == b for a, b in zip(p, t, strict=True)])) if len(t) else float("nan")
     return out
 
 
@@ -497,7 +507,7 @@ def _gallery(gens: dict, data, path: Path, per: int = 4) -> None:
     n_joint, size = data.n_joint(), data.size
     blank = -np.ones((size, size), np.float32)
     fig, axes = plt.subplots(1, len(gens), figsize=(1.1 * per * len(gens) + 1.5, 0.9 * n_joint + 0.6), squeeze=False)
-    for ax, (name, an) in zip(axes[0], gens.items()):
+    for ax, (name, an) in zip(axes[0], gens.items(), strict=True):
         rows = []
         for c in range(n_joint):
             idx = list(np.flatnonzero(an.codes == c)[:per])
