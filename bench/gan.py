@@ -8,22 +8,23 @@ Prints one line::
     critic_images_per_s=... flops_share=... minutes_to_pass=...
 
 * ``critic_images_per_s``: real images through the critic per second of training (each critic step also
-  scores as many fakes and interpolates, see :mod:`pavedem.gan.train`);
+  scores as many fakes and interpolates, see :mod:`pavedem.gan.trainer`);
 * ``flops_share``: FLOPs of one training step (matmuls and convolutions, counted at the dispatcher by
-  :func:`pavedem.gan.perf.count_flops`) times steps per second, over the FLOP/s of a 1024 x 1024 float32
+  :func:`_gan_perf.count_flops`) times steps per second, over the FLOP/s of a 1024 x 1024 float32
   matmul measured with the same thread count;
-* ``minutes_to_pass``: training wall time (at most the ``steps`` of the configuration, 750 by default; validation excluded) to the first checkpoint whose validation passes
-  the marks of :mod:`pavedem.gan.validate` (GA KS per class, abrasion effect, classifier ratio); ``inf`` when
-  none passes within ``--max-minutes`` (``--keep-going`` validates the later checkpoints too). The process CPU time of the training is printed too (``# cpu_min``),
-  so a run on a shared machine can be judged. Checkpoints are validated every 100 steps up to step 1000, then
-  every 250 (``--validate-every``). Each log line has the step, training
-  wall and CPU minutes, the classes within the GA allowance, the worst KS over its allowance, the abrasion
-  check and the generated before-minus-after median GA per size class.
+* ``minutes_to_pass``: training wall time (at most the ``steps`` of the configuration, 750 by default;
+  validation excluded) to the first checkpoint whose validation passes the marks of :mod:`pavedem.gan.validate`
+  (GA KS per class, abrasion effect, classifier ratio); ``inf`` when none passes within ``--max-minutes``
+  (``--keep-going`` validates the later checkpoints too). The process CPU time of the training is printed too
+  (``# cpu_min``), so a run on a shared machine can be judged. Checkpoints are validated every 100 steps up to
+  step 1000, then every 250 (``--validate-every``). Each log line has the step, training wall and CPU minutes,
+  the classes within the GA allowance, the worst KS over its allowance, the abrasion check and the generated
+  before-minus-after median GA per size class.
 
 ``--baselines M`` trains acwgan-gp, wgan-gp, dcgan and acgan for about ``M`` minutes of training wall time each
 (same networks and batch; each model's own optimiser defaults; as many steps as fit in ``M`` minutes at the
-speed of 5 probe steps, the learning rate decaying linearly to 0 over them), validates them together and prints, per
-comparison figure, each model's value and the winner (``report.json`` of the comparison has everything).
+speed of 5 probe steps, the learning rate decaying linearly to 0 over them), validates them together and prints,
+per comparison figure, each model's value and the winner (``report.json`` of the comparison has everything).
 
 Without ``--source`` the labelled sample set is generated and analysed first (``pavedem samples generate``).
 ``--record`` also writes the figures (and the per-checkpoint log) as a JSON record under ``bench/records/``
@@ -41,6 +42,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _gan_perf import count_flops, matmul_flops_per_s  # noqa: E402
 from _record import add_record_options, write_record  # noqa: E402
 
 
@@ -63,7 +65,7 @@ def schedule(spec: str):
 
 
 def _train_for(trainer, minutes: float, chunk, on_chunk=None) -> tuple[float, float]:
-    """Train in chunks (``chunk`` steps, or ``chunk(step)``) until ``minutes`` of training wall time; (wall_s, cpu_s)."""
+    """Train in chunks (``chunk`` steps, or ``chunk(step)``) for ``minutes`` of training wall time; (wall_s, cpu_s)."""
     wall = cpu = 0.0
     size = chunk if callable(chunk) else (lambda step: chunk)
     while wall < minutes * 60 and trainer.step < trainer.cfg.steps:  # the learning rate reaches 0 at cfg.steps
@@ -77,13 +79,16 @@ def _train_for(trainer, minutes: float, chunk, on_chunk=None) -> tuple[float, fl
 
 
 def baselines(args, cfg_over: dict, source: Path, tdata, out: Path) -> None:
+    from pavedem.gan.config import TrainConfig
     from pavedem.gan.models import MODELS
-    from pavedem.gan.train import TrainConfig, Trainer
+    from pavedem.gan.trainer import Trainer
     from pavedem.gan.validate import validate
 
     paths = []
     for model in ["acwgan-gp"] + [m for m in MODELS if m != "acwgan-gp"]:
-        cfg = TrainConfig(**{**cfg_over, "model": model, "seed": args.seed, "threads": args.threads})
+        cfg = TrainConfig.from_dict(
+            {**cfg_over, "model": model, "seed": args.seed, "threads": args.threads}, "--config"
+        )
         probe = Trainer(cfg, tdata)
         probe.train_step()
         t0 = time.perf_counter()
@@ -109,8 +114,9 @@ def baselines(args, cfg_over: dict, source: Path, tdata, out: Path) -> None:
         "Frechet classifier features (lower)": lambda m: m["frechet_classifier_features"],
         "acceptance (higher)": lambda m: m["acceptance"],
         "classifier accuracy (higher)": lambda m: m.get("classifier", {}).get("accuracy_generated"),
-        "max per-class GA KS / 2 KS_ref (lower)": lambda m: max(v["ga"]["ks"] / (2 * v["ga"]["ks_ref"]) for v in m["per_class"].values())
-        if "per_class" in m else None,
+        "max per-class GA KS / 2 KS_ref (lower)": lambda m: (
+            max(v["ga"]["ks"] / (2 * v["ga"]["ks_ref"]) for v in m["per_class"].values()) if "per_class" in m else None
+        ),
         "memorisation ratio (closest to 1)": lambda m: m["memorisation"]["ratio_to_holdout"],
     }  # fmt: skip
     names = list(ms)
@@ -129,7 +135,8 @@ def baselines(args, cfg_over: dict, source: Path, tdata, out: Path) -> None:
         table[fig] = {**{n: (None if v is None else round(float(v), 4)) for n, v in vals.items()}, "winner": win}
     ab = ms["acwgan-gp"]["abrasion_effect"]
     print(f"# abrasion effect in every size class: acwgan-gp {ab['generated_all_classes']}, acgan "
-          f"{ms['acgan']['abrasion_effect']['generated_all_classes']}, real {ab['real_all_classes']}; report {out / 'comparison'}")  # fmt: skip
+          f"{ms['acgan']['abrasion_effect']['generated_all_classes']}, real {ab['real_all_classes']}; "
+          f"report {out / 'comparison'}")  # fmt: skip
     if args.record:
         write_record("gan_baselines", {"minutes_per_model": args.baselines, "threads": args.threads, "seed": args.seed,
                                        "comparison": table}, args.record_dir)  # fmt: skip
@@ -141,24 +148,29 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--max-minutes", type=float, default=20.0)
     ap.add_argument("--validate-every", type=str, default="100:1000,250",
-                    help="generator steps between validations: N, or a schedule 'N:STEP,M' (every N up to STEP, then every M; default: every 100 to step 1000, then every 250)")  # fmt: skip
+                    help="generator steps between validations: N, or a schedule 'N:STEP,M' (every N up to STEP, "
+                    "then every M; default: every 100 to step 1000, then every 250)")  # fmt: skip
     ap.add_argument("--n-per-class", type=int, default=500, help="generated images per class in each validation")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--compare-raw", action="store_true",
-                    help="with ema > 0, also validate the trained (not averaged) generator at every checkpoint (a log line with raw=true)")  # fmt: skip
+                    help="with ema > 0, also validate the trained (not averaged) generator at every checkpoint "
+                    "(a log line with raw=true)")  # fmt: skip
     ap.add_argument("--keep-going", action="store_true",
-                    help="validate every checkpoint to the end of training instead of stopping at the first that passes")  # fmt: skip
+                    help="validate every checkpoint to the end of training instead of stopping at the first "
+                    "that passes")  # fmt: skip
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--config", type=str, default="{}", help="JSON overrides of TrainConfig (e.g. '{\"dim\": 32}')")
     ap.add_argument("--baselines", type=float, default=None, metavar="MINUTES",
-                    help="compare the four models, each trained this many minutes, instead of the time-to-pass run")  # fmt: skip
+                    help="compare the four models, each trained this many minutes, instead of the time-to-pass "
+                    "run")  # fmt: skip
     add_record_options(ap)
     args = ap.parse_args()
 
     import torch
+    from pavedem.gan.checkpoint import write_checkpoint
+    from pavedem.gan.config import TrainConfig
     from pavedem.gan.data import training_set
-    from pavedem.gan.perf import count_flops, matmul_flops_per_s
-    from pavedem.gan.train import TrainConfig, Trainer
+    from pavedem.gan.trainer import Trainer
     from pavedem.gan.validate import validate
 
     torch.set_num_threads(args.threads)
@@ -181,7 +193,7 @@ def main() -> None:
     if args.baselines is not None:
         baselines(args, cfg_over, source, tdata, out)
         return
-    cfg = TrainConfig(seed=args.seed, threads=args.threads, **cfg_over)
+    cfg = TrainConfig.from_dict({**cfg_over, "seed": args.seed, "threads": args.threads}, "--config")
     probe = Trainer(cfg, tdata)
     probe.train_step()  # warm-up
     flops_per_step = count_flops(probe.train_step)
@@ -218,8 +230,7 @@ def main() -> None:
         if args.compare_raw and trainer.G_ema is not None:
             raw = {k: v for k, v in trainer.state_dict().items() if k != "generator_ema"}
             raw["config"] = {**raw["config"], "ema": 0.0}
-            rp = out / "checkpoints" / f"raw_{trainer.step:06d}.pt"
-            torch.save(raw, rp)
+            rp = write_checkpoint(raw, out / "checkpoints" / f"raw_{trainer.step:06d}.pt")
             raw_figures = summary(rp, f"validation_raw_{trainer.step:06d}")
             print(json.dumps({"step": trainer.step, "raw": True, **raw_figures}), flush=True)
         if figures["passed"] and math.isinf(state["minutes_to_pass"]):

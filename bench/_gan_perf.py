@@ -1,4 +1,4 @@
-"""Throughput figures of GAN training: FLOPs of one step (counted at the dispatcher) and a matmul probe.
+"""Throughput figures for ``bench/gan.py``: FLOPs of one training step (counted at the dispatcher), a matmul probe.
 
 ``torch.utils.flop_counter.FlopCounterMode`` tracks modules with hooks that fail on the double backward of the
 gradient penalty, so :func:`count_flops` is a plain dispatch mode using the same per-operator formulas
