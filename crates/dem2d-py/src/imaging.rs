@@ -9,6 +9,13 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+/// A box of a label image: row start, row stop, column start, column stop.
+type PixelBox = (usize, usize, usize, usize);
+/// One particle for Python: label, points (or None), skimage fallback `(field, level, row0, col0)` (or None).
+type ParticleContour<'py> = (i64, Option<Bound<'py, PyAny>>, Option<Bound<'py, PyAny>>);
+/// Angles (radians) and radii of a polar profile.
+type PolarProfile<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
 fn dims<T: numpy::Element>(a: &PyReadonlyArray2<T>) -> (usize, usize) {
     let s = a.shape();
     (s[0], s[1])
@@ -26,7 +33,7 @@ fn label_boxes(
     boxes: &PyReadonlyArray2<i64>,
     rows: usize,
     cols: usize,
-) -> PyResult<Vec<(i32, (usize, usize, usize, usize))>> {
+) -> PyResult<Vec<(i32, PixelBox)>> {
     let bx = boxes.as_array();
     if bx.ncols() != 5 {
         return Err(PyValueError::new_err(
@@ -184,7 +191,7 @@ pub fn particle_contours<'py>(
     otsu: f64,
     canny_weights: PyReadonlyArray1<f64>,
     field_weights: PyReadonlyArray1<f64>,
-) -> PyResult<Vec<(i64, Option<Bound<'py, PyAny>>, Option<Bound<'py, PyAny>>)>> {
+) -> PyResult<Vec<ParticleContour<'py>>> {
     let (rows, cols) = dims(&labels);
     let (full_rows, full_cols) = dims(&image);
     if dims(&field) != (rows, cols)
@@ -412,7 +419,7 @@ pub fn polar_radii<'py>(
     c: PyReadonlyArray2<f64>,
     centre: (f64, f64),
     step_deg: f64,
-) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+) -> PyResult<PolarProfile<'py>> {
     let (ang, r) = shape::polar_radii_at(
         &outline(&c)?,
         [centre.0, centre.1],
@@ -506,7 +513,7 @@ pub fn shape_measures<'py>(
     inscribed_tol: f64,
     sieve_angles: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
-    if efd_order == 0 || sieve_angles == 0 || !(inscribed_tol > 0.0) {
+    if efd_order == 0 || sieve_angles == 0 || inscribed_tol.is_nan() || inscribed_tol <= 0.0 {
         return Err(PyValueError::new_err(
             "efd_order and sieve_angles must be >= 1 and inscribed_tol > 0",
         ));

@@ -125,7 +125,7 @@ fn same_len(name: &str, n: usize, arrays: &[usize]) -> PyResult<()> {
 }
 
 fn table<'py>(py: Python<'py>, data: Vec<f64>, cols: usize) -> PyResult<Bound<'py, PyAny>> {
-    let rows = if cols == 0 { 0 } else { data.len() / cols };
+    let rows = data.len().checked_div(cols).unwrap_or(0);
     Ok(PyArray1::from_vec(py, data)
         .reshape([rows, cols])?
         .into_any())

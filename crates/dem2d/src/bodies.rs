@@ -262,7 +262,7 @@ pub fn polygon_mass_properties(
         .flat_map(|p| p.iter())
         .fold(0.0f64, |m, x| m.max(x.abs()))
         .max(1e-300);
-    if n < 3 || !(a2.abs() > 1e-12 * scale * scale) || !a2.is_finite() {
+    if n < 3 || !a2.is_finite() || a2.abs() <= 1e-12 * scale * scale {
         return Err(crate::error::invalid(
             "outline",
             format!("{n} vertices, area {}", 0.5 * a2),

@@ -132,13 +132,8 @@ impl Recorder {
         self.data.clear();
     }
     fn due_after(&self, step: u64) -> u64 {
-        if self.every == 0 {
-            u64::MAX
-        } else {
-            (step / self.every)
-                .saturating_add(1)
-                .saturating_mul(self.every)
-        }
+        step.checked_div(self.every)
+            .map_or(u64::MAX, |q| q.saturating_add(1).saturating_mul(self.every))
     }
 }
 

@@ -182,6 +182,7 @@ unsafe impl<T> Sync for SyncPtr<T> {}
 unsafe impl<T> Send for SyncPtr<T> {}
 impl<T> SyncPtr<T> {
     #[inline(always)]
+    #[allow(clippy::mut_from_ref)] // a shared pointer handing out disjoint `&mut` is the point; callers own index `i`
     pub(crate) unsafe fn at(&self, i: usize) -> &mut T {
         &mut *self.0.add(i)
     }

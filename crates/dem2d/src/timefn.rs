@@ -53,7 +53,7 @@ impl TimeFn {
                             "as many times as values, at least one",
                         ));
                     }
-                    if t.windows(2).any(|w| !(w[1] > w[0]))
+                    if t.windows(2).any(|w| w[1] <= w[0])
                         || t.iter().chain(v).any(|x| !x.is_finite())
                     {
                         return Err(invalid(
@@ -67,18 +67,16 @@ impl TimeFn {
                     amplitude,
                     freq_hz,
                     phase,
-                } => {
-                    if !(amplitude.is_finite()
-                        && freq_hz.is_finite()
-                        && *freq_hz >= 0.0
-                        && phase.is_finite())
-                    {
-                        return Err(invalid(
-                            name,
-                            format!("sine({amplitude}, {freq_hz} Hz, {phase})"),
-                            "finite amplitude and phase, frequency >= 0",
-                        ));
-                    }
+                } if !(amplitude.is_finite()
+                    && freq_hz.is_finite()
+                    && *freq_hz >= 0.0
+                    && phase.is_finite()) =>
+                {
+                    return Err(invalid(
+                        name,
+                        format!("sine({amplitude}, {freq_hz} Hz, {phase})"),
+                        "finite amplitude and phase, frequency >= 0",
+                    ));
                 }
                 _ => {}
             }

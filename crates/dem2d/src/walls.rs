@@ -59,7 +59,7 @@ impl Motion {
                 base_vy,
             } => {
                 let n = (axis[0] * axis[0] + axis[1] * axis[1]).sqrt();
-                if !((n - 1.0).abs() < 1e-9) {
+                if n.is_nan() || (n - 1.0).abs() >= 1e-9 {
                     return Err(invalid(
                         "servo axis",
                         format!("({}, {})", axis[0], axis[1]),

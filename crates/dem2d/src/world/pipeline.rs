@@ -82,8 +82,8 @@ impl World {
             if !body_mats[a] {
                 continue;
             }
-            for b in 0..nm {
-                if body_mats[b] {
+            for (b, &used) in body_mats.iter().enumerate() {
+                if used {
                     self.materials.require(a, b)?;
                 }
             }
