@@ -67,11 +67,10 @@ def num(x, digits: int = 3) -> str:
         return str(x)
     if isinstance(x, int) and abs(x) < 10**digits:
         return str(x)
-    text = f"{x:.{digits}g}"
-    if "e" in text:
-        mant, exp = text.split("e")
-        text = f"{mant}e{int(exp)}"
-    return text
+    if x != 0 and not 1e-3 <= abs(x) < 1e4:
+        mant, exp = f"{x:.{digits - 1}e}".split("e")
+        return f"{mant}e{int(exp)}"
+    return f"{x:.{digits}g}"
 
 
 def fixed(x, decimals: int) -> str:
