@@ -31,7 +31,10 @@ def test_cli_commands_end_to_end(tmp_path, analysis_dir, other_analysis_dir):
     assert "imported 32 particles, 32 templates" in out and "coverage min" in out
     assert "skipped 32 particles of 4 image(s)" in run("import", path, analysis_dir, "--no-progress")
     assert "already in" in run("import", path, analysis_dir, "--on-duplicate", "refuse", "--no-progress", code=2)
-    run("import", path, other_analysis_dir, "--no-progress", "--method", "edt", "--max-pebbles", "12", "--div", "40")
+    out = run(
+        "import", path, other_analysis_dir, "--no-progress", "--method", "edt", "--max-pebbles", "12", "--div", "40"
+    )
+    assert "imported 16 particles, 16 templates" in out
     listing = run("list", path, "--limit", "5", "--index", "circularity")
     assert len(listing.strip().splitlines()) == 6 and "circularity" in listing
     rows = json.loads(
@@ -64,6 +67,12 @@ def test_cli_commands_end_to_end(tmp_path, analysis_dir, other_analysis_dir):
     ):
         run("export", path, tmp_path / name, "--format", fmt)
         assert (tmp_path / name).stat().st_size > 100
+    assert len((tmp_path / "x.csv").read_text().splitlines()) == 1 + 48  # a header, a row per particle
+    # the DEM formats carry the bubble-pack templates: the 32 particles of the first import
+    assert (tmp_path / "x.p2dat").read_text().count("clump template create") == 32
+    yade = [ln.split() for ln in (tmp_path / "x.txt").read_text().splitlines() if not ln.startswith("#")]
+    assert len({row[4] for row in yade}) == 32 and all(len(row) == 5 for row in yade)
+    assert (tmp_path / "x.png").read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
     assert "restored 48 particles" in run("import", tmp_path / "restored.sqlite", tmp_path / "x.json")
     assert run("check", path).strip().endswith("ok")
 
@@ -86,9 +95,16 @@ def test_cli_bad_files_give_one_clear_line(tmp_path, built_db):
     )
 
 
-@pytest.mark.parametrize("bad", [b"", b"SQLite format 3\x00" + b"\x00" * 84])
-def test_cli_check_on_empty_or_truncated_sqlite_header(tmp_path, bad):
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        (b"", "is an empty file, not yet a database; run `pavedem db init"),
+        (b"SQLite format 3\x00" + b"\x00" * 84, "is corrupt or not a database"),
+    ],
+)
+def test_cli_check_on_empty_or_truncated_sqlite_header(tmp_path, bad, message):
     path = tmp_path / "odd.sqlite"
     path.write_bytes(bad)
-    result = runner.invoke(db_app, ["check", str(path)])
-    assert "Traceback" not in result.output and result.exit_code in (1, 2)
+    out = run("check", path, code=2)
+    assert out.startswith(f"pavedem: error: {path} {message}") and out.count("\n") == 1, out
+    assert path.read_bytes() == bad and sorted(p.name for p in tmp_path.iterdir()) == ["odd.sqlite"]

@@ -207,7 +207,7 @@ def test_clump_from_pebbles_gets_union_mass_properties():
 
 
 def test_time_series_csv_and_hdf5(tmp_path):
-    h5py = pytest.importorskip("h5py", reason="h5py is part of the test extra")
+    import h5py  # part of the test extra: missing, the test fails rather than skips
     from pavedem.dem import write_csv, write_hdf5
 
     cols = {"t": np.linspace(0, 1, 5), "f": np.arange(5.0)}

@@ -71,10 +71,9 @@ def test_iso_loop_matches_skimage_find_contours_point_for_point(seed):
     for level in (0.35, 0.5, 0.62):
         ref = _largest_closed(find_contours(f, level))
         got = _largest_iso_loop(f, level)
-        assert (ref is None) == (got is None)
-        if ref is not None:
-            assert got.shape == ref.shape
-            assert np.array_equal(got, ref)  # same points, same start, same direction
+        assert ref is not None and got is not None, level  # every level of these fields has a closed loop
+        assert got.shape == ref.shape
+        assert np.array_equal(got, ref)  # same points, same start, same direction
 
 
 def test_iso_loop_float32_exact_levels_and_border_lines_match_skimage():
@@ -84,7 +83,7 @@ def test_iso_loop_float32_exact_levels_and_border_lines_match_skimage():
         assert np.array_equal(_largest_iso_loop(f, level), ref)
     # a value equal to the level on the line: the kernel hands the field to skimage
     level = float(f[30, 35])
-    assert _core.largest_iso_loop(f, level)[1] or f[30, 35] <= level
+    assert _core.largest_iso_loop(f, level)[1]
     assert np.array_equal(_largest_iso_loop(f, level), _largest_closed(find_contours(f.astype(np.float64), level)))
     # a value equal to the level far from the line (no neighbour above it) keeps the kernel's own path
     g = f.copy()
@@ -151,7 +150,7 @@ def test_particle_contours_match_the_library_routines(binning):
     seg = segment(img, cfg)
     assert seg.factor == binning and seg.labels.max() >= 3
     got, ref = particle_contours(seg, cfg), _reference_contours(seg, cfg)
-    assert got.keys() == ref.keys()
+    assert got.keys() == ref.keys() and len(ref) == seg.labels.max()
     for k in ref:
         assert np.array_equal(got[k], ref[k])
 

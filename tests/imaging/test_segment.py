@@ -9,7 +9,7 @@ from pavedem.imaging import analyze_array, analyze_path
 from pavedem.imaging.io import ImageReadError, read_image, to_grey
 from pavedem.imaging.samples import _render, make_outline
 from pavedem.imaging.segment import SegmentConfig, segment
-from pavedem.shape import compute_indices, ga_floor
+from pavedem.shape import INDEX_NAMES, compute_indices, ga_floor
 from PIL import Image
 from scipy.ndimage import gaussian_filter
 from skimage.draw import disk
@@ -206,12 +206,15 @@ def test_images_without_particles_give_empty_result_with_warning(img):
 
 
 def test_noise_only_image_gives_no_nan_row():
+    """Uniform noise segments into a few specks: each one is a full row of finite indices."""
     rng = np.random.default_rng(0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = analyze_array(rng.random((120, 120)), 0.1)
+    assert len(res.rows) == res.images[0]["particles"] >= 1
     for r in res.rows:
-        assert all(np.isfinite(v) for v in r.values() if isinstance(v, float))
+        values = [r[k] for k in (*INDEX_NAMES, "efd_2", "centroid_x_mm", "centroid_y_mm")]
+        assert all(isinstance(v, float) and np.isfinite(v) for v in values), r
 
 
 def test_missing_scale_is_a_clear_error(tmp_path):

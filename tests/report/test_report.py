@@ -320,9 +320,9 @@ def test_report_of_a_fake_results_folder(results):
     assert ">0.625</td>" in sec and ">1.25</td>" in sec
 
     # every run record's figures table holds the numbers of its manifest; links resolve to the record
-    for rec in [*results.glob("5_repose/*-*"), *results.glob("6_paving/runs/*")]:
-        if rec.name.startswith("."):
-            continue
+    records = [r for r in [*results.glob("5_repose/*-*"), *results.glob("6_paving/runs/*")] if r.name[0] != "."]
+    assert len(records) == 4  # repose, SMA seeds 1 and 2, AC
+    for rec in records:
         m = json.loads((rec / "manifest.json").read_text())
         card = text[text.index(f'id="rec-{rec.name}"') :]
         card = card[: card.index("</p>", card.index("Files:"))]
@@ -331,9 +331,10 @@ def test_report_of_a_fake_results_folder(results):
             assert f'>{k.replace("_", " ")}</td><td class="n">{v:.4g}</td>' in card, (rec.name, k)
         rel = urllib.parse.quote((rec / "manifest.json").relative_to(results).as_posix())
         assert f'href="{rel}"' in card
-    for href in page.hrefs:
-        if not href.startswith(("#", "data:")):
-            assert (results / urllib.parse.unquote(href)).exists(), href
+    local = [href for href in page.hrefs if not href.startswith(("#", "data:"))]
+    assert len(local) >= 8, local
+    for href in local:
+        assert (results / urllib.parse.unquote(href)).exists(), href
     assert ".partial" not in text  # an interrupted record is not a record
 
     # the paving comparison (pavedem compare's table: mean per gradation, the ratio), the per-run tables
@@ -412,7 +413,6 @@ def test_bad_folders_fail_with_one_line(tmp_path):
 
 
 def test_command(results, tmp_path):
-    import typer
     from pavedem.errors import policy_typer
     from pavedem.report.cli import report_command
     from typer.testing import CliRunner
@@ -422,10 +422,9 @@ def test_command(results, tmp_path):
     app.command("other")(lambda: None)  # a group, as in pavedem's CLI
     r = CliRunner().invoke(app, ["report", str(results), "--out", str(tmp_path / "r.html")])
     assert r.exit_code == 0, r.output
-    assert (tmp_path / "r.html").is_file() and "r.html" in r.output
+    assert "r.html" in r.output and 'id="stage-dem"' in (tmp_path / "r.html").read_text(encoding="utf-8")
     r = CliRunner().invoke(app, ["report", str(tmp_path / "missing")])
     assert r.exit_code == 2 and "no such folder" in r.output
-    assert isinstance(app, typer.Typer)
 
 
 # ------------------------------------------------------------------------------------------------ a real browser
