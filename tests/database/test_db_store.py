@@ -66,16 +66,31 @@ def test_import_stores_particles_indices_templates_and_provenance(built_db, anal
 
 
 def test_get_particle_returns_templates_in_the_principal_frame(built_db):
-    from pavedem.shape.clump import polygon_mass_properties
+    import shapely
+    from pavedem.shape.clump import make_template, principal_frame
 
     uuid = db.query(built_db, limit=1)[0]["uuid"]
     rec = db.get_particle(built_db, uuid[:8])
     assert rec["uuid"] == uuid and {t["method"] for t in rec["templates"]} == {"bubblepack", "edt"}
-    props = polygon_mass_properties(rec["contour"])
-    for t in rec["templates"]:
-        assert t["area_mm2"] == pytest.approx(props.area, rel=1e-12)
-        assert t["polar_inertia_mm4"] == pytest.approx(props.polar_inertia, rel=1e-12)
-        assert t["pebbles"].shape == (t["n_pebbles"], 3)
+    turned = 0
+    for row in db.query(built_db):
+        rec = db.get_particle(built_db, row["uuid"])
+        local, props = principal_frame(rec["contour"])  # centroid at 0, major axis along +x
+        outline = shapely.Polygon(local)
+        for t in rec["templates"]:
+            assert t["area_mm2"] == pytest.approx(props.area, rel=1e-12)
+            assert t["polar_inertia_mm4"] == pytest.approx(props.polar_inertia, rel=1e-12)
+            assert t["pebbles"].shape == (t["n_pebbles"], 3)
+            # the frame itself: where the template sits in the image, and its pebbles in the local outline
+            assert [t["centroid_x_mm"], t["centroid_y_mm"]] == pytest.approx(list(props.centroid), abs=1e-12)
+            assert t["angle_rad"] == pytest.approx(props.principal_angle, abs=1e-12)
+            assert shapely.contains_xy(outline, t["pebbles"][:, 0], t["pebbles"][:, 1]).all()
+            # exactly the pebbles the library packs in that frame
+            again = make_template(rec["contour"], t["method"], **t["params"]).pebbles
+            np.testing.assert_allclose(t["pebbles"], again, rtol=0, atol=1e-12)
+        # a frame that differs from the image's: turned by more than 20 degrees (and not a half turn)
+        turned += abs(np.sin(props.principal_angle)) > np.sin(np.radians(20))
+    assert turned >= 8, turned
     with pytest.raises(db.DatabaseError, match="no particle"):
         db.get_particle(built_db, "ffffffff")
 
@@ -89,7 +104,8 @@ def test_queries_by_labels_and_index_ranges_match_a_manual_filter(built_db):
     ]
     assert [r["uuid"] for r in got] == [r["uuid"] for r in want] and len(want) > 0
     both = db.query(built_db, ranges={"circularity": (lo, None), "aspect_ratio": (None, 1.5)})
-    assert all(r["indices"]["aspect_ratio"] <= 1.5 and r["indices"]["circularity"] >= lo for r in both)
+    want = [r for r in rows if r["indices"]["aspect_ratio"] <= 1.5 and r["indices"]["circularity"] >= lo]
+    assert [r["uuid"] for r in both] == [r["uuid"] for r in want] and want
     with pytest.raises(db.DatabaseError, match="no index named 'nope'"):
         db.query(built_db, ranges={"nope": (0, 1)})
     with pytest.raises(db.DatabaseError, match="cannot filter by 'colour'"):
