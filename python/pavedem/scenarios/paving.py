@@ -374,7 +374,7 @@ PASS_STATE = "paving_pass"
 def _paver_of(scenario) -> Paver | None:
     for g in scenario.geometry:
         if getattr(g, "kind", "") == "paver":
-            return g  # type: ignore[return-value]
+            return g
     return None
 
 
@@ -822,11 +822,11 @@ class Paving(AnalysisSpec):
         # windows: behind the final screed position, ahead of the final tamper position
         x_te = st["x_trailing_end"]
         x_front = x_te + st["paver_length"]
-        bw = tuple(st["behind_window"])
-        behind = layer_window(w, *bw, bin_width=self.bin_sizes * d, cell=CELL_FRACTION * d)
+        bw = (float(st["behind_window"][0]), float(st["behind_window"][1]))
+        behind = layer_window(w, bw[0], bw[1], bin_width=self.bin_sizes * d, cell=CELL_FRACTION * d)
         aw = (x_front + self.ahead_gap, st["layer_length"] - self.edge_margin)
         ahead = (
-            layer_window(w, *aw, bin_width=self.bin_sizes * d, cell=CELL_FRACTION * d)
+            layer_window(w, aw[0], aw[1], bin_width=self.bin_sizes * d, cell=CELL_FRACTION * d)
             if aw[1] > aw[0]
             else {"solid_fraction": float("nan"), "thickness_m": float("nan"), "thickness_std_m": float("nan")}
         )
@@ -953,7 +953,7 @@ def _figures(ctx, st, paver, series, disp, edges, fbin, hbin, xc, prof, bw, aw, 
                 pos = w.positions
                 i, j = c[:, 0].astype(int), c[:, 1].astype(int)
                 segs = np.stack([pos[i], pos[j]], axis=1)
-                lc = LineCollection(segs, linewidths=0.3 + 3.0 * f / max(f.max(), 1e-300), cmap="inferno_r")
+                lc = LineCollection(list(segs), linewidths=0.3 + 3.0 * f / max(f.max(), 1e-300), cmap="inferno_r")
                 lc.set_array(f)
                 ax.add_collection(lc)
                 fig.colorbar(lc, ax=ax, label="contact force [N/m]", shrink=0.8)

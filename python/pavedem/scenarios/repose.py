@@ -360,7 +360,7 @@ def measure_repose_angle(
     x, top, size = _as_points(data, particle_size)
     if particle_size is not None and not particle_size > 0:
         raise ValueError(f"measure_repose_angle: particle_size = {particle_size}; expected > 0 [m]")
-    empty = dict(
+    empty: dict[str, Any] = dict(
         angle_deg=math.nan,
         crest_height=0.0,
         particle_size=size,
@@ -405,7 +405,7 @@ def measure_repose_angle(
         min_points=min_points,
     )
     if crest < th:
-        reason = (
+        reason: str | None = (
             f"no pile: nothing stands higher than the toe height {th * 1e3:.1f} mm above the floor "
             f"(crest {crest * 1e3:.1f} mm)"
         )
@@ -515,7 +515,7 @@ def draw_pile(
             label=f"laboratory {lab_angle_deg:.1f}°",
         )
     head = f"mean {m.angle_deg:.1f}°" if m.is_pile else m.reason
-    ax.set_title(f"{title}  —  {head}" if title else head, fontsize=10)
+    ax.set_title(f"{title}  —  {head}" if title else (head or ""), fontsize=10)
     ax.set_aspect("equal")
     ax.autoscale_view()
     if len(el):  # frame the pile, not the lifted walls or the whole plate
@@ -718,7 +718,7 @@ def simulate_repose(
     cyl = build_cylinder(w, width, loose + 0.05, plate_width, rim_height)
     w.configure(dt=dt_factor * w.critical_dt())
     mass = float(np.mean(w.masses))
-    ke = ke_ratio * mass * G * d_mean
+    ke = float(ke_ratio * mass * G * d_mean)
     check = max(1, int(round(0.01 / w.dt)))
     t_fill = settle_until_still(w, ke, max_time=5.0, check_every=check, min_time=0.1)
     el = w.elements
@@ -763,7 +763,7 @@ def simulate_repose(
 
 # ---------------------------------------------------------------------------------------------------- studies
 #: The scaling study's points: (parameter, value) with everything else at the scaling base.
-SCALING_BASE = dict(model="discs", size_mm=(5.0, 8.0), rolling_friction=0.5, emod=5e6, lift_speed=0.03)
+SCALING_BASE: dict[str, Any] = dict(model="discs", size_mm=(5.0, 8.0), rolling_friction=0.5, emod=5e6, lift_speed=0.03)
 SCALING_POINTS = [("emod", e) for e in (0.5e6, 5e6, 50e6)] + [("lift_speed", v) for v in (0.01, 0.03, 0.1, 0.3, 1.0)]
 
 
@@ -787,7 +787,7 @@ def scaling_study(out: Path, seeds: Sequence[int], quick: bool = False):
     points = SCALING_POINTS if not quick else [("emod", 5e6), ("emod", 50e6), ("lift_speed", 0.01)]
     for param, value in points:
         for seed in seeds:
-            kw = {**SCALING_BASE, param: value, "seed": seed}
+            kw: dict[str, Any] = {**SCALING_BASE, param: value, "seed": seed}
             key = (kw["emod"], kw["lift_speed"], seed)
             if key not in done:
                 r = simulate_repose(**kw)
@@ -986,10 +986,11 @@ def comparison(
     out.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
     walls: dict[str, float] = {}
-    for model, vary in (
+    grids: tuple[tuple[str, dict[str, list[Any]]], ...] = (
         ("discs", {"size": list(sizes), "rolling_friction": list(mus)}),
         ("clumps", {"size": list(sizes)}),
-    ):
+    )
+    for model, vary in grids:
         over = ["outputs.frames=false", *overrides]
         if model == "clumps" and database is not None:
             over.append(f"particles.database={database}")
