@@ -54,6 +54,7 @@ class Case:
     setup: Callable[[Ctx], list]
     code: int
     match: str
+    known: str | None = None  # a known departure from the policy: the case is expected to fail (strict xfail)
 
 
 def _analysis_csv_only(c: Ctx, edit: Callable[[list[list[str]]], None] | None = None) -> Path:
@@ -117,6 +118,40 @@ def _result_folder(c: Ctx, name: str = "out") -> Path:
     (d / "manifest.json").write_text(json.dumps({"pavedem_version": "0.1.0", "command": "pavedem images analyze"}))
     (d / "particles.csv").write_text("image\n")
     return d
+
+
+def SC(c: Ctx, name: str = "pour-discs", edit: Callable[[str], str] | None = None) -> str:
+    """A copy of the shipped scenario ``name`` in the case's folder, its text changed by ``edit``."""
+    from pavedem.scenarios import shipped
+
+    text = shipped(name).read_text(encoding="utf-8")
+    return str(c.file(f"{name}.toml", edit(text) if edit else text))
+
+
+def _drop_line(start: str) -> Callable[[str], str]:
+    return lambda text: "\n".join(ln for ln in text.splitlines() if not ln.startswith(start)) + "\n"
+
+
+def UNWRITABLE(c: Ctx) -> str:
+    """A folder no process may create, root included (as root every permission check passes)."""
+    if not Path("/proc").is_dir():
+        pytest.skip("needs /proc")
+    return f"/proc/pavedem-{c.tmp.parent.name}"
+
+
+def _record(c: Ctx) -> Path:
+    """A run record (a manifest with a scenario hash) that is not a paving run."""
+    d = c.folder("record")
+    manifest = {"pavedem_version": "0.1.0", "scenario_sha256": "ab" * 32, "seed": 1,
+                "scenario": {"name": "pour", "particles": {"gradation": "5/8"}}, "figures": {"bodies": 3}}  # fmt: skip
+    (d / "manifest.json").write_text(json.dumps(manifest))
+    return d
+
+
+GARBAGE_CSV = "a,b\nx,y\n"
+CALIBRATE_MAKES_OUT = "pavedem calibrate makes its --out folder before it reads the scenario file"
+SEVERAL_LINES = "several problems give several error lines (the scenario CLI prints one line per problem)"
+COMPARE_PRINTS = "pavedem compare prints 'error: ...' itself instead of raising (no 'pavedem: error:' line)"
 
 
 def _tiff(c: Ctx, name: str, arr: np.ndarray, pages: int = 1) -> Path:
@@ -1369,6 +1404,403 @@ CASES = [
         2,
         "--n-per-class",
     ),
+    # ---------------------------------------------------------------- run: the scenario file
+    Case("run/missing-file", lambda c: ["run", str(c.tmp / "none.toml"), "--check"], 2, "no such file"),
+    Case("run/file-is-folder", lambda c: ["run", str(c.folder("s")), "--check"], 2, "is a folder"),
+    Case(
+        "run/empty-file",
+        lambda c: ["run", str(c.file("e.toml")), "--check"],
+        2,
+        "name: missing",
+        known=SEVERAL_LINES,
+    ),
+    Case("run/not-toml", lambda c: ["run", str(c.file("b.toml", "name = [unclosed")), "--check"], 2, "not valid TOML"),
+    Case("run/not-utf8", lambda c: ["run", str(c.file("b.toml", b"\xff\xfe\x00x")), "--check"], 2, "UTF-8"),
+    Case(
+        "run/unknown-top-key",
+        lambda c: ["run", SC(c, edit=lambda t: "frobnicate = 1\n" + t), "--check"],
+        2,
+        "frobnicate = 1: unknown key",
+    ),
+    Case(
+        "run/unknown-table-key",
+        lambda c: ["run", SC(c, edit=lambda t: t.replace("[outputs]\n", "[outputs]\nframez = true\n")), "--check"],
+        2,
+        "outputs.framez = True: unknown key",
+    ),
+    Case("run/missing-name", lambda c: ["run", SC(c, edit=_drop_line("name =")), "--check"], 2, "name: missing"),
+    Case(
+        "run/missing-stages",
+        lambda c: ["run", SC(c, edit=lambda t: t.replace("[[stages]]", "[[stagez]]")), "--check"],
+        2,
+        "stagez",
+        known=SEVERAL_LINES,
+    ),
+    Case(
+        "run/seed-text",
+        lambda c: ["run", SC(c, edit=lambda t: t.replace("seed = 1", "seed = 'x'")), "--check"],
+        2,
+        "seed = 'x'",
+    ),
+    Case(
+        "run/unknown-geometry",
+        lambda c: ["run", SC(c, edit=lambda t: t.replace('kind = "box"', 'kind = "sphere"')), "--check"],
+        2,
+        "geometry[0].kind = 'sphere': unknown kind",
+    ),
+    Case(
+        "run/unknown-law",
+        lambda c: ["run", SC(c, edit=lambda t: t.replace('law = "pfc-linear"', 'law = "hertz"', 1)), "--check"],
+        2,
+        "contacts[0].law",
+    ),
+    Case(
+        "run/duplicate-key",
+        lambda c: ["run", SC(c, edit=lambda t: t.replace("seed = 1", "seed = 1\nseed = 2")), "--check"],
+        2,
+        "not valid TOML",
+    ),
+    Case(
+        "run/gradation-csv-missing",
+        lambda c: ["run", SC(c), "--set", "particles.gradation='none.csv'", "--check"],
+        2,
+        "none.csv",
+    ),
+    Case(
+        "run/gradation-csv-garbage",
+        lambda c: ["run", SC(c), "--set", f"particles.gradation='{c.file('g.csv', GARBAGE_CSV)}'", "--check"],
+        2,
+        "g.csv",
+    ),
+    # ---------------------------------------------------------------- run: --set values
+    Case("run/set-syntax", lambda c: ["run", SC(c), "--set", "seed", "--check"], 2, "expected key.path=value"),
+    Case("run/set-no-key", lambda c: ["run", SC(c), "--set", "=3", "--check"], 2, "expected key.path=value"),
+    Case("run/set-unknown-key", lambda c: ["run", SC(c), "--set", "nosuch=1", "--check"], 2, "nosuch = 1: unknown"),
+    Case("run/set-text-for-int", lambda c: ["run", SC(c), "--set", "seed=abc", "--check"], 2, "seed = 'abc'"),
+    Case("run/set-negative-seed", lambda c: ["run", SC(c), "--set", "seed=-1", "--check"], 2, "seed = -1"),
+    Case("run/set-count-zero", lambda c: ["run", SC(c), "--set", "stages[0].count=0", "--check"], 2, "count = 0"),
+    Case(
+        "run/set-index-out-of-range",
+        lambda c: ["run", SC(c), "--set", "stages[9].count=3", "--check"],
+        2,
+        "no item [9]",
+    ),
+    Case(
+        "run/set-friction-nan",
+        lambda c: ["run", SC(c), "--set", "contacts[0].friction=nan", "--check"],
+        2,
+        "contacts[0].friction = nan",
+    ),
+    Case(
+        "run/set-friction-negative",
+        lambda c: ["run", SC(c), "--set", "contacts[0].friction=-0.5", "--check"],
+        2,
+        "contacts[0].friction = -0.5",
+    ),
+    Case(
+        "run/set-modulus-inf",
+        lambda c: ["run", SC(c), "--set", "contacts[0].emod=inf", "--check"],
+        2,
+        "contacts[0].emod",
+        known="an infinite contact modulus passes the checks",
+    ),
+    Case(
+        "run/set-density-zero",
+        lambda c: ["run", SC(c), "--set", "materials.aggregate.density=0", "--check"],
+        2,
+        "density",
+    ),
+    Case(
+        "run/set-unknown-stage-kind",
+        lambda c: ["run", SC(c), "--set", "stages[0].kind='dance'", "--check"],
+        2,
+        "unknown kind",
+    ),
+    Case(
+        "run/set-unknown-particle-kind",
+        lambda c: ["run", SC(c), "--set", "particles.kind='cubes'", "--check"],
+        2,
+        "particles.kind = 'cubes'",
+    ),
+    Case(
+        "run/set-unknown-gradation",
+        lambda c: ["run", SC(c), "--set", "particles.gradation='nosuch'", "--check"],
+        2,
+        "is not built in",
+    ),
+    Case(
+        "run/set-cutoff-above-sieves",
+        lambda c: ["run", SC(c), "--set", "particles.cutoff_mm=1e300", "--check"],
+        2,
+        "below the largest sieve",
+    ),
+    Case(
+        "run/set-region-reversed",
+        lambda c: ["run", SC(c), "--set", "stages[0].region=[0.2,0.0,0.01,0.0]", "--check"],
+        2,
+        "xmin < xmax",
+    ),
+    Case(
+        "run/set-region-unclosed",
+        lambda c: ["run", SC(c), "--set", "stages[0].region=[0.2,", "--check"],
+        2,
+        "stages[0].region",
+    ),
+    Case(
+        "run/set-two-fill-targets",
+        lambda c: ["run", SC(c), "--set", "stages[0].solid_area_m2=0.01", "--check"],
+        2,
+        "exactly one target",
+    ),
+    Case(
+        "run/set-unknown-wall",
+        lambda c: ["run", SC(c), "--set", "analyses[0].wall='nosuch'", "--check"],
+        2,
+        "analyses[0].wall = 'nosuch'",
+    ),
+    Case(
+        "run/set-database-missing",
+        lambda c: ["run", SC(c, "pour-clumps"), "--set", f"particles.database='{c.tmp / 'none.sqlite'}'", "--check"],
+        2,
+        "none.sqlite",
+    ),
+    Case(
+        "run/set-database-junk",
+        lambda c: [
+            "run",
+            SC(c, "pour-clumps"),
+            "--set",
+            f"particles.database='{c.file('j.sqlite', 'junk' * 50)}'",
+            "--check",
+        ],
+        2,
+        "not a pavedem database",
+    ),
+    Case(
+        "run/set-database-folder",
+        lambda c: ["run", SC(c, "pour-clumps"), "--set", f"particles.database='{c.folder('d')}'", "--check"],
+        2,
+        "no such file",
+    ),
+    Case(
+        "run/set-database-foreign-sqlite",
+        lambda c: ["run", SC(c, "pour-clumps"), "--set", f"particles.database='{_other_sqlite(c)}'", "--check"],
+        2,
+        "not a pavedem database",
+    ),
+    Case(
+        "run/set-database-newer",
+        lambda c: ["run", SC(c, "pour-clumps"), "--set", f"particles.database='{_newer_db(c)}'", "--check"],
+        2,
+        "newer",
+    ),
+    # ---------------------------------------------------------------- run: options, outputs, --resume
+    Case("run/no-file", lambda c: ["run"], 2, "give a scenario FILE"),
+    Case("run/file-and-resume", lambda c: ["run", SC(c), "--resume", str(c.folder("p"))], 2, "give a scenario FILE"),
+    Case("run/threads-zero", lambda c: ["run", SC(c), "--threads", "0", "--check"], 2, "--threads"),
+    Case(
+        "run/out-is-file",
+        lambda c: ["run", SC(c), "--set", "stages[0].count=5", "--out", str(c.file("o", "x"))],
+        2,
+        "Not a directory",
+    ),
+    Case(
+        "run/out-under-file",
+        lambda c: ["run", SC(c), "--set", "stages[0].count=5", "--out", str(c.file("o", "x") / "r")],
+        2,
+        "Not a directory",
+    ),
+    Case(
+        "run/out-unwritable",
+        lambda c: ["run", SC(c), "--set", "stages[0].count=5", "--out", UNWRITABLE(c)],
+        2,
+        "/proc/",
+    ),
+    Case(
+        "run/resume-missing",
+        lambda c: ["run", "--resume", str(c.tmp / "none.partial")],
+        2,
+        "not an interrupted run record",
+    ),
+    Case(
+        "run/resume-empty-folder", lambda c: ["run", "--resume", str(c.folder("p"))], 2, "not an interrupted run record"
+    ),
+    Case("run/resume-file", lambda c: ["run", "--resume", str(c.file("p", "x"))], 2, "not an interrupted run record"),
+    Case(
+        "run/resume-complete-record",
+        lambda c: ["run", "--resume", str(_result_folder(c, "done"))],
+        2,
+        "nothing to resume",
+    ),
+    Case(
+        "run/resume-damaged-partial",
+        lambda c: ["run", "--resume", str(c.file("r.partial/progress.json", "{garbage").parent)],
+        2,
+        "scenario.json",
+    ),
+    # ---------------------------------------------------------------- sweep
+    Case("sweep/missing-file", lambda c: ["sweep", str(c.tmp / "none.toml"), "--check"], 2, "no such file"),
+    Case("sweep/not-toml", lambda c: ["sweep", str(c.file("b.toml", "x = [1")), "--check"], 2, "not valid TOML"),
+    Case("sweep/vary-syntax", lambda c: ["sweep", SC(c), "--vary", "friction", "--check"], 2, "key=value1,value2"),
+    Case("sweep/vary-no-values", lambda c: ["sweep", SC(c), "--vary", "friction=", "--check"], 2, "key=value1,value2"),
+    Case(
+        "sweep/vary-unknown-key",
+        lambda c: ["sweep", SC(c), "--vary", "nosuch=1", "--check"],
+        2,
+        "nosuch = 1: unknown key",
+    ),
+    Case(
+        "sweep/vary-text-value",
+        lambda c: ["sweep", SC(c), "--vary", "friction=a", "--check"],
+        2,
+        "contacts[0].friction = 'a'",
+    ),
+    Case(
+        "sweep/vary-two-bad-values",
+        lambda c: ["sweep", SC(c), "--vary", "friction=a,b", "--check"],
+        2,
+        "friction",
+        known="several problems give several error lines (one per bad grid point)",
+    ),
+    Case("sweep/seeds-text", lambda c: ["sweep", SC(c), "--seeds", "x", "--check"], 2, "--seeds 'x'"),
+    Case("sweep/seeds-zero", lambda c: ["sweep", SC(c), "--seeds", "0", "--check"], 2, "seeds = 0"),
+    Case("sweep/seeds-negative", lambda c: ["sweep", SC(c), "--seeds", "1,-2", "--check"], 2, "distinct seeds >= 0"),
+    Case("sweep/seeds-repeated", lambda c: ["sweep", SC(c), "--seeds", "1,1", "--check"], 2, "distinct seeds"),
+    Case("sweep/set-bad-value", lambda c: ["sweep", SC(c), "--set", "seed=abc", "--check"], 2, "seed = 'abc'"),
+    Case("sweep/workers-zero", lambda c: ["sweep", SC(c), "--workers", "0", "--check"], 2, "--workers"),
+    Case("sweep/threads-zero", lambda c: ["sweep", SC(c), "--threads", "0", "--check"], 2, "--threads"),
+    Case(
+        "sweep/out-is-file",
+        lambda c: ["sweep", SC(c), "--set", "stages[0].count=5", "--out", str(c.file("o", "x")), "--workers", "1"],
+        2,
+        "Not a directory",
+    ),
+    # ---------------------------------------------------------------- compare
+    Case(
+        "compare/missing",
+        lambda c: ["compare", str(c.tmp / "none"), "--out", c.out()],
+        2,
+        "no such folder",
+        known=COMPARE_PRINTS,
+    ),
+    Case(
+        "compare/empty-folder",
+        lambda c: ["compare", str(c.folder("e")), "--out", c.out()],
+        2,
+        "not a run record",
+        known=COMPARE_PRINTS,
+    ),
+    Case(
+        "compare/a-file",
+        lambda c: ["compare", str(c.file("n.txt", "x")), "--out", c.out()],
+        2,
+        "not a run record",
+        known=COMPARE_PRINTS,
+    ),
+    Case(
+        "compare/not-paving",
+        lambda c: ["compare", str(_record(c)), "--out", c.out()],
+        2,
+        "no paving run records",
+        known=COMPARE_PRINTS,
+    ),
+    # ---------------------------------------------------------------- calibrate
+    Case(
+        "calibrate/missing-file",
+        lambda c: ["calibrate", str(c.tmp / "none.toml"), "--target-angle", "30", "--out", c.out()],
+        2,
+        "no such file",
+        known=CALIBRATE_MAKES_OUT,
+    ),
+    Case(
+        "calibrate/not-toml",
+        lambda c: ["calibrate", str(c.file("b.toml", "x = [1")), "--target-angle", "30", "--out", c.out()],
+        2,
+        "not valid TOML",
+        known=CALIBRATE_MAKES_OUT,
+    ),
+    Case("calibrate/no-target", lambda c: ["calibrate", SC(c, "repose-discs"), "--out", c.out()], 2, "--target-angle"),
+    Case(
+        "calibrate/target-nan",
+        lambda c: ["calibrate", SC(c, "repose-discs"), "--target-angle", "nan", "--out", c.out()],
+        2,
+        "between 0 and 90",
+    ),
+    Case(
+        "calibrate/target-negative",
+        lambda c: ["calibrate", SC(c, "repose-discs"), "--target-angle", "-5", "--out", c.out()],
+        2,
+        "between 0 and 90",
+    ),
+    Case(
+        "calibrate/target-over-90",
+        lambda c: ["calibrate", SC(c, "repose-discs"), "--target-angle", "100", "--out", c.out()],
+        2,
+        "between 0 and 90",
+    ),
+    Case(
+        "calibrate/vary-unknown",
+        lambda c: ["calibrate", SC(c, "repose-discs"), "--target-angle", "30", "--vary", "colour", "--out", c.out()],
+        2,
+        "--vary 'colour'",
+    ),
+    Case(
+        "calibrate/range-syntax",
+        lambda c: ["calibrate", SC(c, "repose-discs"), "--target-angle", "30", "--range", "1", "--out", c.out()],
+        2,
+        "expected LOW,HIGH",
+    ),
+    Case(
+        "calibrate/range-text",
+        lambda c: ["calibrate", SC(c, "repose-discs"), "--target-angle", "30", "--range", "a,b", "--out", c.out()],
+        2,
+        "expected LOW,HIGH",
+    ),
+    Case(
+        "calibrate/range-reversed",
+        lambda c: ["calibrate", SC(c, "repose-discs"), "--target-angle", "30", "--range", "1.0,0.2", "--out", c.out()],
+        2,
+        "low < high",
+    ),
+    Case(
+        "calibrate/seeds-zero",
+        lambda c: ["calibrate", SC(c, "repose-discs"), "--target-angle", "30", "--seeds", "0", "--out", c.out()],
+        2,
+        "--seeds",
+    ),
+    Case(
+        "calibrate/iterations-negative",
+        lambda c: ["calibrate", SC(c, "repose-discs"), "--target-angle", "30", "--iterations", "-1", "--out", c.out()],
+        2,
+        "--iterations",
+    ),
+    Case(
+        "calibrate/set-bad-value",
+        lambda c: ["calibrate", SC(c, "repose-discs"), "--target-angle", "30", "--set", "seed=abc", "--out", c.out()],
+        2,
+        "seed = 'abc'",
+        known=CALIBRATE_MAKES_OUT,
+    ),
+    # ---------------------------------------------------------------- demo: its results folder
+    Case(
+        "demo/earlier-results",
+        lambda c: ["demo", "--quick", "--out", str(_result_folder(c))],
+        2,
+        "holds the results of an earlier run",
+    ),
+    Case(
+        "demo/foreign-folder",
+        lambda c: ["demo", "--quick", "--out", str(c.file("out/notes.txt", "x").parent)],
+        2,
+        "pavedem did not write",
+    ),
+    Case(
+        "demo/foreign-folder-overwrite",
+        lambda c: ["demo", "--quick", "--overwrite", "--out", str(c.file("out/notes.txt", "x").parent)],
+        2,
+        "pavedem did not write",
+    ),
+    Case("demo/out-unwritable", lambda c: ["demo", "--quick", "--out", UNWRITABLE(c)], 2, "is not writable"),
     # ---------------------------------------------------------------- demo and the command line itself
     Case("demo/seed-negative", lambda c: ["demo", "--out", c.out(), "--seed", "-1", "--quick"], 2, "--seed"),
     Case("demo/out-is-file", lambda c: ["demo", "--out", str(c.file("o", "x")), "--quick"], 2, "is a file"),
@@ -1435,7 +1867,13 @@ def test_the_table_is_large_enough():
 runner = CliRunner()
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+@pytest.mark.parametrize(
+    "case",
+    [
+        pytest.param(c, id=c.id, marks=[pytest.mark.xfail(strict=True, reason=c.known)] if c.known else [])
+        for c in CASES
+    ],
+)
 def test_bad_input(case: Case, request, tmp_path):
     inp = request.getfixturevalue("gan_inputs" if case.id.startswith("gan/") else "inputs")
     ctx = Ctx(tmp_path / "case", inp)

@@ -1,7 +1,7 @@
-"""Property-based fuzzing (Hypothesis) of the readers: image bytes, particles.csv rows, snapshot bytes.
+"""Property-based fuzzing (Hypothesis) of the readers: image bytes, particles.csv rows, snapshot bytes, scenarios.
 
 Each reader either returns a valid result or raises its documented error type (``ImageReadError``,
-``DatabaseError``, ``SnapshotError``); anything else -- another exception, a crash, a hang -- fails. The
+``DatabaseError``, ``SnapshotError``, ``ScenarioError``); anything else -- another exception, a crash, a hang -- fails. The
 example counts are small so the suite stays fast; ``derandomize`` keeps runs reproducible.
 """
 
@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import shutil
 import tempfile
 from pathlib import Path
@@ -173,3 +174,161 @@ def test_snapshot_bytes_load_or_raise_snapshot_error(snapshot_bytes, data):
         return
     with pytest.raises(SnapshotError):
         World.from_snapshot(bytes(b))
+
+
+# --------------------------------------------------------------------------------------------------
+# scenario files: random TOML text and mutations of the shipped files
+# --------------------------------------------------------------------------------------------------
+def _shipped_scenarios() -> dict[str, str]:
+    from pavedem.scenarios import LIBRARY
+
+    return {p.name: p.read_text(encoding="utf-8") for p in sorted(LIBRARY.glob("*.toml"))}
+
+
+SHIPPED = _shipped_scenarios()
+
+#: Values as TOML writes them: numbers (NaN, infinities, huge, negative), strings, booleans, arrays, tables.
+TOML_VALUES = st.one_of(
+    st.integers(-(10**20), 10**20).map(str),
+    st.floats(allow_nan=False, allow_infinity=False).map(repr),
+    st.sampled_from(
+        [
+            "nan",
+            "inf",
+            "-inf",
+            "0",
+            "-1",
+            "1e308",
+            "1e-320",
+            "true",
+            "false",
+            '""',
+            "[]",
+            "{}",
+            '"sample"',
+            '"discs"',
+            '"clumps"',
+            '"box"',
+            '"fill"',
+            '"5/8"',
+            '"SMA 11 S"',
+            "[0.0, 0.2, 0.0, 0.0]",
+            '["aggregate", "wall"]',
+            "1979-05-27",
+            '"../../x.sqlite"',
+            "'\\\\'",
+        ]
+    ),  # fmt: skip
+    st.text(alphabet=st.characters(blacklist_categories=("Cs",), blacklist_characters='"\\\n\r'), max_size=12).map(
+        lambda t: f'"{t}"'
+    ),
+)
+KEYS = st.sampled_from(sorted({ln.split("=", 1)[0].strip() for text in SHIPPED.values() for ln in text.splitlines()
+                               if "=" in ln and not ln.lstrip().startswith(("#", "["))} | {"kind", "x", "name"}))  # fmt: skip
+HEADERS = st.sampled_from(sorted({ln.split("#", 1)[0].strip() for text in SHIPPED.values() for ln in text.splitlines()
+                                  if ln.startswith("[")}))  # fmt: skip
+
+
+def _load_or_refuse(text: str | bytes, tmp: Path):
+    """``load_scenario`` of a file holding ``text``: a Scenario, or a ScenarioError of one-line problems; the
+    test fails on any other outcome."""
+    from pavedem.scenarios import Scenario, ScenarioError, load_scenario
+
+    p = tmp / "fuzz.toml"
+    p.write_bytes(text.encode("utf-8", "surrogatepass") if isinstance(text, str) else text)
+    try:
+        scenario = load_scenario(p)
+    except ScenarioError as exc:
+        assert exc.problems and all(isinstance(m, str) and m.strip() and "\n" not in m for m in exc.problems)
+        return None
+    assert isinstance(scenario, Scenario)
+    json.dumps(scenario.resolved())  # a loaded scenario can be recorded
+    assert len(scenario.hash()) == 64
+    return scenario
+
+
+@FUZZ
+@given(st.one_of(st.text(max_size=300), st.binary(max_size=200)))
+def test_random_text_is_a_scenario_or_a_scenario_error(text):
+    with tempfile.TemporaryDirectory() as tmp:
+        _load_or_refuse(text, Path(tmp))
+
+
+@FUZZ
+@given(st.lists(st.one_of(HEADERS, st.tuples(KEYS, TOML_VALUES).map(lambda kv: f"{kv[0]} = {kv[1]}")), max_size=30))
+def test_random_toml_documents_are_a_scenario_or_a_scenario_error(lines):
+    with tempfile.TemporaryDirectory() as tmp:
+        _load_or_refuse("\n".join(lines) + "\n", Path(tmp))
+
+
+@st.composite
+def mutated_scenario(draw):
+    """A shipped scenario file with one to four lines deleted, duplicated, swapped, given another value or key,
+    or the text cut or changed at a random place."""
+    name = draw(st.sampled_from(sorted(SHIPPED)))
+    lines = SHIPPED[name].splitlines()
+    for _ in range(draw(st.integers(1, 4))):
+        kind = draw(st.sampled_from(["delete", "duplicate", "swap", "value", "key", "cut", "char"]))
+        lines = lines or [""]
+        i = draw(st.integers(0, len(lines) - 1))
+        if kind == "delete":
+            del lines[i]
+        elif kind == "duplicate":
+            lines.insert(i, lines[i])
+        elif kind == "swap":
+            j = draw(st.integers(0, len(lines) - 1))
+            lines[i], lines[j] = lines[j], lines[i]
+        elif kind in ("value", "key"):
+            assigned = [k for k, ln in enumerate(lines) if "=" in ln and not ln.lstrip().startswith(("#", "["))]
+            if not assigned:
+                continue
+            k = draw(st.sampled_from(assigned))
+            key, value = lines[k].split("=", 1)
+            lines[k] = f"{key}= {draw(TOML_VALUES)}" if kind == "value" else f"{draw(KEYS)} ={value}"
+        elif kind == "cut":
+            text = "\n".join(lines)
+            lines = text[: draw(st.integers(0, len(text)))].splitlines() or [""]
+        else:
+            text = "\n".join(lines)
+            at = draw(st.integers(0, len(text)))
+            lines = (text[:at] + draw(st.characters(blacklist_categories=("Cs",))) + text[at + 1 :]).splitlines()
+            lines = lines or [""]
+    return name, "\n".join(lines) + "\n"
+
+
+@FUZZ
+@given(mutated_scenario())
+def test_mutated_shipped_scenarios_are_a_scenario_or_a_scenario_error(case):
+    _, text = case
+    with tempfile.TemporaryDirectory() as tmp:
+        _load_or_refuse(text, Path(tmp))
+
+
+@FUZZ
+@given(st.sampled_from(sorted(SHIPPED)), st.data())
+def test_overrides_of_shipped_scenarios_are_applied_or_refused(name, data):
+    """``--set KEY=VALUE`` of a key the file has (or a near one) and a random value: applied, or refused."""
+    import tomllib
+
+    from pavedem.scenarios import Scenario, ScenarioError, load_scenario, shipped
+
+    def paths(value, prefix=""):
+        if isinstance(value, dict):
+            for k, v in value.items():
+                yield from paths(v, f"{prefix}.{k}" if prefix else k)
+        elif isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+            for i, v in enumerate(value):
+                yield from paths(v, f"{prefix}[{i}]")
+        else:
+            yield prefix
+
+    keys = sorted(paths(tomllib.loads(SHIPPED[name])))
+    key = data.draw(st.one_of(st.sampled_from(keys), st.sampled_from(keys).map(lambda k: k + "x"),
+                              st.sampled_from(keys).map(lambda k: k.replace("[0]", "[7]"))))  # fmt: skip
+    value = data.draw(st.one_of(TOML_VALUES, st.text(max_size=10)))
+    try:
+        scenario = load_scenario(shipped(name), overrides=[f"{key}={value}"])
+    except ScenarioError as exc:
+        assert exc.problems and all(m.strip() and "\n" not in m for m in exc.problems)
+        return
+    assert isinstance(scenario, Scenario)
