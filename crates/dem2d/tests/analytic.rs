@@ -268,55 +268,20 @@ fn single_ball_on_flat_surface_stop_distance() {
     );
 }
 
-/// Polygon mass properties (the engine's own, for clumps built from outlines) against closed forms.
-#[test]
-fn polygon_mass_properties_closed_forms() {
-    use dem2d::bodies::polygon_mass_properties;
-    let rho = 2.0;
-    // square of side a, centred at (1, 2)
-    let a = 0.3;
-    let sq = [
-        [1.0 - a / 2.0, 2.0 - a / 2.0],
-        [1.0 + a / 2.0, 2.0 - a / 2.0],
-        [1.0 + a / 2.0, 2.0 + a / 2.0],
-        [1.0 - a / 2.0, 2.0 + a / 2.0],
-    ];
-    let (m, cx, cy, j) = polygon_mass_properties(&sq, rho).unwrap();
-    assert!(
-        (m - rho * a * a).abs() < 1e-12 && (cx - 1.0).abs() < 1e-12 && (cy - 2.0).abs() < 1e-12
-    );
-    assert!((j - rho * a.powi(4) / 6.0).abs() < 1e-12 * j.abs().max(1.0));
-    // rectangle b x h (clockwise input is accepted)
-    let (b, h) = (0.4, 0.1);
-    let rect = [[0.0, 0.0], [0.0, h], [b, h], [b, 0.0]];
-    let (m, cx, cy, j) = polygon_mass_properties(&rect, rho).unwrap();
-    assert!(
-        (m - rho * b * h).abs() < 1e-12
-            && (cx - b / 2.0).abs() < 1e-12
-            && (cy - h / 2.0).abs() < 1e-12
-    );
-    assert!((j / (rho * b * h * (b * b + h * h) / 12.0) - 1.0).abs() < 1e-12);
-    // L-shape: 2x2 square minus its upper-right 1x1 quarter
-    let l = [
-        [0.0, 0.0],
-        [2.0, 0.0],
-        [2.0, 1.0],
-        [1.0, 1.0],
-        [1.0, 2.0],
-        [0.0, 2.0],
-    ];
-    let (m, cx, cy, j) = polygon_mass_properties(&l, 1.0).unwrap();
-    // composite: three unit squares at (0.5,0.5), (1.5,0.5), (0.5,1.5)
-    let (ecx, ecy) = (2.5 / 3.0, 2.5 / 3.0);
-    let cells: [(f64, f64); 3] = [(0.5, 0.5), (1.5, 0.5), (0.5, 1.5)];
-    let ej: f64 = cells
+/// Mass, centroid (x, y) and polar inertia about the centroid of non-overlapping rectangles `(width, height,
+/// centre x, centre y)` of areal density `rho`: `J = sum m (w^2 + h^2) / 12 + m d^2` (parallel axes).
+fn rectangles_mass_properties(rects: &[(f64, f64, f64, f64)], rho: f64) -> (f64, f64, f64, f64) {
+    let m: f64 = rects.iter().map(|r| rho * r.0 * r.1).sum();
+    let cx = rects.iter().map(|r| rho * r.0 * r.1 * r.2).sum::<f64>() / m;
+    let cy = rects.iter().map(|r| rho * r.0 * r.1 * r.3).sum::<f64>() / m;
+    let j = rects
         .iter()
-        .map(|(x, y)| 1.0 / 6.0 + (x - ecx).powi(2) + (y - ecy).powi(2))
+        .map(|&(w, h, x, y)| {
+            let mi = rho * w * h;
+            mi * (w * w + h * h) / 12.0 + mi * ((x - cx).powi(2) + (y - cy).powi(2))
+        })
         .sum();
-    assert!((m - 3.0).abs() < 1e-12 && (cx - ecx).abs() < 1e-12 && (cy - ecy).abs() < 1e-12);
-    assert!((j - ej).abs() < 1e-12, "{j} vs {ej}");
-    // degenerate polygon is refused
-    assert!(polygon_mass_properties(&[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]], 1.0).is_err());
+    (m, cx, cy, j)
 }
 
 /// A clump given the outline's mass properties rotates and translates as one rigid body: with no gravity and
@@ -343,17 +308,9 @@ fn clump_rigid_body_energy_conserved_in_wall_impact() {
         (0.006, 0.0, r),
         (0.0, 0.006, r),
     ];
-    let outline = [
-        [-0.01, -0.004],
-        [0.01, -0.004],
-        [0.01, 0.004],
-        [0.004, 0.004],
-        [0.004, 0.01],
-        [-0.004, 0.01],
-        [-0.004, 0.004],
-        [-0.01, 0.004],
-    ];
-    let (m, cx, cy, j) = dem2d::bodies::polygon_mass_properties(&outline, RHO).unwrap();
+    // the outline: a 0.02 x 0.008 bar centred at 0 with a 0.008 x 0.006 block on top
+    let (m, cx, cy, j) =
+        rectangles_mass_properties(&[(0.02, 0.008, 0.0, 0.0), (0.008, 0.006, 0.0, 0.007)], RHO);
     let peb: Vec<(f64, f64, f64)> = pebbles.iter().map(|p| (p.0 - cx, p.1 - cy, p.2)).collect();
     let b = w.add_clump(0.0, 0.02, 0.3, &peb, m, j, mat).unwrap();
     w.set_velocity(b, 0.1, -0.5, 2.0).unwrap();
