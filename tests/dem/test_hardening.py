@@ -116,6 +116,7 @@ def test_snapshots_with_valid_checksums_but_damaged_content_never_panic():
             x.run(steps=5)
             x.recorder(0) if x.recorders() else None
             outcomes["ran"] += 1
-        except (SimulationError, ValueError):
+        except (SimulationError, ValueError) as exc:  # the binding turns a panic into "internal engine error"
+            assert "internal engine error" not in str(exc), str(exc)
             outcomes["stopped"] += 1
     assert outcomes["refused"] > 0 and sum(outcomes.values()) == 120

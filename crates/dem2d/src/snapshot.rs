@@ -558,17 +558,26 @@ impl World {
                 }
             }
         }
+        // a world without bodies has no element ranges at all (not even the leading 0)
+        let starts = if nbody == 0 && b.elem_start.is_empty() {
+            1
+        } else {
+            b.elem_start.len()
+        };
         if [
             b.inertia.len(),
             b.fix_vx.len(),
+            b.fix_vy.len(),
+            b.fix_w.len(),
             b.mass.len(),
             b.local_damping.len(),
             b.material.len(),
         ]
         .iter()
         .any(|&l| l != nbody)
-            || b.elem_start.len() != nbody + 1
+            || starts != nbody + 1
             || b.local_x.len() != ne
+            || b.local_y.len() != ne
         {
             return Err(DemError::CorruptSnapshot(
                 "inconsistent body array lengths".into(),
@@ -802,10 +811,11 @@ fn legacy_recorders(world: &World, history: &[f64]) -> Recorders {
 fn check_consistency(w: &World) -> std::result::Result<(), &'static str> {
     let b = &w.bodies;
     let (nb, ne, nm, nseg) = (b.n_bodies(), b.n_elems(), w.materials.n(), w.segments.len());
-    if nb == 0 && ne == 0 {
-        return Ok(());
-    }
-    if b.elem_start.first() != Some(&0) || b.elem_start.last().map(|&e| e as usize) != Some(ne) {
+    let no_bodies = nb == 0 && ne == 0; // then there are no element ranges either
+    if !no_bodies
+        && (b.elem_start.first() != Some(&0)
+            || b.elem_start.last().map(|&e| e as usize) != Some(ne))
+    {
         return Err("element ranges");
     }
     for k in 0..nb {
