@@ -30,8 +30,8 @@ class Inputs:
 @pytest.fixture(scope="session")
 def inputs(tmp_path_factory) -> Inputs:
     from pavedem.database.store import import_analysis
-    from pavedem.database.testing import labelled_outlines, write_analysis_dir
     from pavedem.imaging.samples import generate_samples
+    from synthetic_analysis import labelled_outlines, write_analysis_dir
 
     root = tmp_path_factory.mktemp("reliability_inputs")
     images = root / "images"
@@ -47,9 +47,9 @@ def inputs(tmp_path_factory) -> Inputs:
 def gan_inputs(inputs, tmp_path_factory) -> Inputs:
     """``inputs`` plus a tiny GAN checkpoint (one step) and one whose generator draws nothing (all background)."""
     import torch
-    from pavedem.database.testing import labelled_outlines
+    from pavedem.gan import TrainConfig, Trainer, weights_digest
     from pavedem.gan.data import build_silhouettes
-    from pavedem.gan.train import TrainConfig, Trainer, weights_digest
+    from synthetic_analysis import labelled_outlines
 
     root = tmp_path_factory.mktemp("reliability_gan")
     outlines, labels = labelled_outlines(24, seed=5)

@@ -167,7 +167,7 @@ def _tiff(c: Ctx, name: str, arr: np.ndarray, pages: int = 1) -> Path:
 
 def _checkpoint_edit(c: Ctx, edit, rehash: bool) -> Path:
     import torch
-    from pavedem.gan.train import weights_digest
+    from pavedem.gan import weights_digest
 
     ck = torch.load(c.inp.checkpoint, map_location="cpu", weights_only=True)
     edit(ck)
