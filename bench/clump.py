@@ -55,7 +55,7 @@ def main() -> None:
 
     import numpy as np
     from pavedem.database import import_analysis
-    from pavedem.shape.clump import make_template
+    from pavedem.shape.templates import make_template
 
     with tempfile.TemporaryDirectory() as tmp:
         work = args.keep or Path(tmp)

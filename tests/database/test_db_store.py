@@ -67,7 +67,8 @@ def test_import_stores_particles_indices_templates_and_provenance(built_db, anal
 
 def test_get_particle_returns_templates_in_the_principal_frame(built_db):
     import shapely
-    from pavedem.shape.clump import make_template, principal_frame
+    from pavedem.shape.geometry import principal_frame
+    from pavedem.shape.templates import make_template
 
     uuid = db.query(built_db, limit=1)[0]["uuid"]
     rec = db.get_particle(built_db, uuid[:8])

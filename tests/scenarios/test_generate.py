@@ -140,7 +140,8 @@ def test_discs_and_clumps_get_the_same_sizes(gen_db):
 
 def test_clumps_are_scaled_to_their_circumscribed_diameter(gen_db):
     from pavedem.database.read import get_particle
-    from pavedem.shape.clump import principal_frame, template_size
+    from pavedem.shape.geometry import principal_frame
+    from pavedem.shape.templates import template_size
 
     sizes = draw_sizes(SERVED, 5, count=40)
     density, thickness = 2500.0, 0.02

@@ -1,111 +1,16 @@
-"""Clump templates: exact mass properties, bubble pack and EDT packing, fidelity, scaling."""
+"""Clump templates: bubble pack and EDT packing, fidelity, sizes, scaling, the template's frame."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import shapely
-from pavedem.database.testing import synthetic_outlines
-from pavedem.shape.clump import (
-    bubble_pack,
-    clump_fidelity,
-    edt_pack,
-    make_template,
-    polygon_mass_properties,
-    principal_frame,
-    scale_template,
-    template_size,
-    validate_outline,
-)
-
-
-def rectangle(a: float, b: float, n_per_side: int = 40, centre=(0.0, 0.0), angle: float = 0.0) -> np.ndarray:
-    t = np.linspace(0.0, 1.0, n_per_side, endpoint=False)
-    z = np.zeros_like(t)
-    pts = np.vstack(
-        [
-            np.column_stack([-a / 2 + a * t, -b / 2 + z]),
-            np.column_stack([a / 2 + z, -b / 2 + b * t]),
-            np.column_stack([a / 2 - a * t, b / 2 + z]),
-            np.column_stack([-a / 2 + z, b / 2 - b * t]),
-        ]
-    )
-    c, s = np.cos(angle), np.sin(angle)
-    return pts @ np.array([[c, s], [-s, c]]) + np.asarray(centre)
-
-
-def regular_polygon(n: int, radius: float, centre=(0.0, 0.0)) -> np.ndarray:
-    t = 2 * np.pi * np.arange(n) / n
-    return np.column_stack([radius * np.cos(t), radius * np.sin(t)]) + np.asarray(centre)
-
-
-# ---------------------------------------------------------------- mass properties, closed forms
-def test_square_and_rectangle_mass_properties_are_exact():
-    sq = polygon_mass_properties(np.array([[3.0, 5.0], [5.0, 5.0], [5.0, 7.0], [3.0, 7.0]]))
-    assert sq.area == pytest.approx(4.0, rel=1e-14)
-    np.testing.assert_allclose(sq.centroid, [4.0, 6.0], rtol=1e-14)
-    assert sq.polar_inertia == pytest.approx(2.0**4 / 6.0, rel=1e-13)
-    a, b = 3.0, 1.25
-    rect = polygon_mass_properties(rectangle(a, b, 7, centre=(100.0, -40.0)))
-    assert rect.area == pytest.approx(a * b, rel=1e-12)
-    np.testing.assert_allclose(rect.centroid, [100.0, -40.0], rtol=1e-12)
-    assert rect.polar_inertia == pytest.approx(a * b * (a * a + b * b) / 12.0, rel=1e-10)
-    np.testing.assert_allclose(rect.second_moments, [b * a**3 / 12, a * b**3 / 12, 0.0], atol=1e-10)
-
-
-def test_l_shape_mass_properties_match_composite_rectangles():
-    # L = [0,4]x[0,1] union [0,1]x[1,3]
-    outline = np.array([[0, 0], [4, 0], [4, 1], [1, 1], [1, 3], [0, 3]], dtype=float)
-    parts = [(4.0, 1.0, (2.0, 0.5)), (1.0, 2.0, (0.5, 2.0))]
-    area = sum(w * h for w, h, _ in parts)
-    cx = sum(w * h * c[0] for w, h, c in parts) / area
-    cy = sum(w * h * c[1] for w, h, c in parts) / area
-    j = sum(w * h * (w * w + h * h) / 12 + w * h * ((c[0] - cx) ** 2 + (c[1] - cy) ** 2) for w, h, c in parts)
-    props = polygon_mass_properties(outline)
-    assert props.area == pytest.approx(area, rel=1e-14)
-    np.testing.assert_allclose(props.centroid, [cx, cy], rtol=1e-14)
-    assert props.polar_inertia == pytest.approx(j, rel=1e-13)
-    # clockwise input is accepted and gives the same result
-    assert polygon_mass_properties(outline[::-1]).polar_inertia == pytest.approx(j, rel=1e-13)
-
-
-@pytest.mark.parametrize("n", [8, 64, 720])
-def test_regular_polygon_mass_properties_and_circle_limit(n):
-    r = 2.5
-    theta = 2 * np.pi / n
-    props = polygon_mass_properties(regular_polygon(n, r, centre=(7.0, 3.0)))
-    assert props.area == pytest.approx(0.5 * n * r * r * np.sin(theta), rel=1e-12)
-    assert props.polar_inertia == pytest.approx(n * r**4 * np.sin(theta) * (2 + np.cos(theta)) / 12, rel=1e-12)
-    np.testing.assert_allclose(props.centroid, [7.0, 3.0], atol=1e-12)
-    if n == 720:
-        assert props.polar_inertia == pytest.approx(np.pi * r**4 / 2, rel=1e-4)
-
-
-def test_principal_frame_aligns_the_major_axis_with_x():
-    outline = rectangle(4.0, 1.0, 10, centre=(5.0, -2.0), angle=np.radians(30))
-    local, props = principal_frame(outline)
-    again = polygon_mass_properties(local)
-    np.testing.assert_allclose(again.centroid, 0.0, atol=1e-12)
-    ixx, iyy, ixy = again.second_moments
-    assert ixx > iyy and abs(ixy) < 1e-10 * ixx
-    assert np.ptp(local[:, 0]) == pytest.approx(4.0, rel=1e-9)
-    assert abs(np.cos(props.principal_angle - np.radians(30))) == pytest.approx(1.0, abs=1e-12)
-
-
-@pytest.mark.parametrize(
-    "bad, match",
-    [
-        (np.zeros((5, 3)), r"shape \(K, 2\)"),
-        (np.array([[0, 0], [1, 0], [np.nan, 1]]), "NaN"),
-        (np.array([[0, 0], [1, 1], [2, 2]]), "zero area"),
-        (np.array([[0, 0], [3, 2], [3, 0], [0, 1]]), "crosses itself"),
-        (np.array([[0, 0], [1, 0]]), "at least 3"),
-        ("abc", "numeric"),
-    ],
-)
-def test_bad_outlines_are_refused_with_a_precise_message(bad, match):
-    with pytest.raises(ValueError, match=match):
-        validate_outline(bad)
+from pavedem.shape.fidelity import clump_fidelity
+from pavedem.shape.geometry import polygon_mass_properties, validate_outline
+from pavedem.shape.packing import bubble_pack, edt_pack
+from pavedem.shape.templates import make_template, scale_template, template_size
+from shape_helpers import rectangle, regular_polygon
+from synthetic_analysis import synthetic_outlines
 
 
 # ---------------------------------------------------------------- bubble pack

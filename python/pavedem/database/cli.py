@@ -232,8 +232,8 @@ def show_cmd(
         )
         typer.echo(_table([{"x_mm": p[0], "y_mm": p[1], "r_mm": p[2]} for p in peb], ["x_mm", "y_mm", "r_mm"]))
     if plot is not None:
-        from pavedem.shape.clump import principal_frame
         from pavedem.shape.clump_plot import plot_templates
+        from pavedem.shape.geometry import principal_frame
 
         local, _ = principal_frame(contour)
         items = [(local, t["pebbles"], f"{rec['uuid'][:8]} {t['method']}") for t in templates]

@@ -246,8 +246,8 @@ def export_yade(db_path: str | Path, out: str | Path, method: str = "bubblepack"
 
 def export_gallery(db_path: str | Path, out: str | Path, method: str = "bubblepack", limit: int = 24) -> Path:
     """PNG of the first ``limit`` templates of ``method``: outline (template frame) and pebbles, in mm."""
-    from pavedem.shape.clump import principal_frame
     from pavedem.shape.clump_plot import plot_templates
+    from pavedem.shape.geometry import principal_frame
 
     con = connect(db_path, readonly=True)
     try:

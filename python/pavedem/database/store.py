@@ -322,7 +322,7 @@ def _read_analysis(
     """
     import io
 
-    from pavedem.shape.clump import validate_outline
+    from pavedem.shape.geometry import validate_outline
 
     folder = Path(analysis_dir)
     if not folder.is_dir():
@@ -537,7 +537,7 @@ TEMPLATE_COLUMNS = (
 
 def _normalise_methods(templates: Any) -> list[tuple[str, dict[str, Any]]]:
     """``templates`` -> [(method, params)]: None/[] for none, a method name, or a list of names / pairs."""
-    from pavedem.shape.clump import METHODS
+    from pavedem.shape.templates import METHODS
 
     if templates is None:
         return []
@@ -608,7 +608,7 @@ def import_analysis(
     from tqdm import tqdm
 
     from pavedem import __version__
-    from pavedem.shape.clump import make_template
+    from pavedem.shape.templates import make_template
 
     t0 = time.perf_counter()
     if on_duplicate not in ("skip", "refuse"):

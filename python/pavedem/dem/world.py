@@ -152,12 +152,15 @@ class World:
             Pebble centres and radii (x, y, r) in the body frame, about the centre of mass [m].
         mass, inertia : float, optional
             Mass [kg] and polar inertia about the centre of mass [kg m^2], e.g. from the outline polygon
-            (``pavedem.shape.clump``). If omitted, computed from the union of the pebbles with ``density``.
+            (``pavedem.shape.clump``). If omitted, computed from the union of the pebbles with ``density``
+            (:func:`pavedem.shape.geometry.pebble_mass_properties`).
         """
         p = np.ascontiguousarray(pebbles, dtype=np.float64).reshape(-1, 3)
         if mass is None or inertia is None:
             if density is None:
                 raise ValueError("give mass and inertia, or a density to compute them from the pebbles")
+            from pavedem.shape.geometry import pebble_mass_properties
+
             m, cx, cy, j = pebble_mass_properties(p, density * self.thickness)
             p = p - [cx, cy, 0.0]
             mass, inertia = m, j
@@ -581,28 +584,6 @@ class World:
             return cls.from_snapshot(data)
         except SnapshotError as exc:
             raise SnapshotError(f"{path}: {exc}") from None
-
-
-def pebble_mass_properties(pebbles, areal_density: float, resolution: int = 200) -> tuple[float, float, float, float]:
-    """Mass, centroid (x, y) and polar inertia about the centroid of a union of discs (overlaps counted once).
-
-    A grid of ``resolution`` cells across the largest extent; areal_density = density x thickness [kg/m^2].
-    """
-    p = np.asarray(pebbles, dtype=np.float64).reshape(-1, 3)
-    x0, x1 = (p[:, 0] - p[:, 2]).min(), (p[:, 0] + p[:, 2]).max()
-    y0, y1 = (p[:, 1] - p[:, 2]).min(), (p[:, 1] + p[:, 2]).max()
-    h = max(x1 - x0, y1 - y0) / resolution
-    xs = np.arange(x0 + h / 2, x1, h)
-    ys = np.arange(y0 + h / 2, y1, h)
-    X, Y = np.meshgrid(xs, ys)
-    inside = np.zeros(X.shape, dtype=bool)
-    for cx, cy, r in p:
-        inside |= (X - cx) ** 2 + (Y - cy) ** 2 <= r * r
-    a = inside.sum() * h * h
-    cx = (X[inside].sum() * h * h) / a
-    cy = (Y[inside].sum() * h * h) / a
-    j = (((X[inside] - cx) ** 2 + (Y[inside] - cy) ** 2).sum() + inside.sum() * h * h / 6) * h * h
-    return areal_density * a, cx, cy, areal_density * j
 
 
 def place_discs(radii, region, obstacles=None, seed: int = 0, max_attempts: int = 10000) -> np.ndarray:

@@ -145,8 +145,8 @@ def database_stage(out: Path, seed: int, quick: bool, analysis: Path) -> dict[st
     """
     from pavedem.database import get_particle, import_analysis, query, stats
     from pavedem.manifest import Timings, atomic_write_text, write_manifest
-    from pavedem.shape.clump import principal_frame
     from pavedem.shape.clump_plot import plot_templates
+    from pavedem.shape.geometry import principal_frame
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -50,7 +50,7 @@ def plot_templates(
     fig, axes = plt.subplots(nrows, ncols, figsize=(2.2 * ncols, 2.2 * nrows), squeeze=False)
     for ax in axes.ravel():
         ax.set_axis_off()
-    for ax, (outline, pebbles, title) in zip(axes.ravel(), items):
+    for ax, (outline, pebbles, title) in zip(axes.ravel(), items, strict=False):  # more panels than items
         ring = np.vstack([outline, outline[:1]])
         circles = [Circle((x, y), r) for x, y, r in pebbles]
         ax.add_collection(PatchCollection(circles, facecolor="tab:orange", edgecolor="saddlebrown", alpha=0.45, lw=0.5))

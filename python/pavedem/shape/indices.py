@@ -141,7 +141,8 @@ def gradient_angularity(contour, n_points: int = 180, sigma: float = 2.0) -> flo
     corner sharpness; GA rises only with non-monotonic turning -- boundary roughness at scales the
     smoothing keeps (sigma = 2 points = P/90 by default: wavelengths above ~5 % of the perimeter P
     count fully, below ~2 % hardly) and concavities. The defaults (n = 180, sigma = 2) were chosen so
-    that the same outline imaged at 100, 200 and 400 px gives GA within 5 % (tests/imaging). Units: degrees; not the AIMS 0-10 000 scale (see ``ShapeConfig.ga_class_factor``).
+    that the same outline imaged at 100, 200 and 400 px gives GA within 5 % (tests/imaging). Units:
+    degrees; not the AIMS 0-10 000 scale (see ``ShapeConfig.ga_class_factor``).
     """
     return _core.gradient_angularity(resample(as_contour(contour), n=int(n_points)), float(sigma))
 
