@@ -91,7 +91,7 @@ def labelled_outlines(n: int, seed: int) -> tuple[list[np.ndarray], list[dict[st
 
 
 def _indices(c: np.ndarray) -> dict[str, float]:
-    from pavedem.shape.clump import polygon_mass_properties
+    from pavedem.shape.geometry import polygon_mass_properties
 
     try:
         props = polygon_mass_properties(c)

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 from pavedem.database.store import import_analysis
-from pavedem.database.testing import labelled_outlines as labelled
-from pavedem.database.testing import write_analysis_dir
+from synthetic_analysis import labelled_outlines as labelled
+from synthetic_analysis import write_analysis_dir
 
 
 @pytest.fixture(scope="session")

@@ -16,8 +16,8 @@ import numpy as np
 import pavedem
 import pavedem.database as db
 import pytest
-from pavedem.database.testing import labelled_outlines as labelled
-from pavedem.database.testing import write_analysis_dir
+from synthetic_analysis import labelled_outlines as labelled
+from synthetic_analysis import write_analysis_dir
 
 PYTHONPATH = str(Path(pavedem.__file__).resolve().parents[1])
 

@@ -8,7 +8,7 @@ import sqlite3
 import numpy as np
 import pavedem.database as db
 import pytest
-from pavedem.database.testing import write_analysis_dir
+from synthetic_analysis import write_analysis_dir
 
 
 def counts(path) -> dict[str, int]:
@@ -57,7 +57,7 @@ def test_import_stores_particles_indices_templates_and_provenance(built_db, anal
     prov = con.execute("SELECT command, pavedem_version, created_utc, source_manifest, config FROM imports").fetchone()
     con.close()
     assert prov[0] and prov[1] and prov[2].endswith("Z")
-    assert json.loads(prov[3])["command"] == "pavedem.database.testing.write_analysis_dir"
+    assert json.loads(prov[3])["command"] == "tests/synthetic_analysis.py:write_analysis_dir"
     assert json.loads(prov[4])["templates"] == [["bubblepack", {}], ["edt", {}]]
     s = db.stats(built_db)
     assert s["templates"]["bubblepack"]["coverage_min"] >= 0.95
@@ -126,7 +126,7 @@ def test_duplicate_images_are_skipped_or_refused(db_copy, analysis_dir, other_an
 
 
 def test_invalid_rows_refuse_the_folder_or_are_skipped(tmp_path):
-    from pavedem.database.testing import synthetic_outlines
+    from synthetic_analysis import synthetic_outlines
 
     outlines = synthetic_outlines(4, seed=3)
     outlines[2] = np.array([[0, 0], [3, 2], [3, 0], [0, 1]], dtype=float)  # crosses itself
@@ -221,7 +221,7 @@ def test_draw_templates_is_seeded_scaled_and_filtered(built_db):
 
 
 def test_numeric_columns_become_indices_and_the_rest_extra_fields(tmp_path):
-    from pavedem.database.testing import synthetic_outlines
+    from synthetic_analysis import synthetic_outlines
 
     outlines = synthetic_outlines(4, seed=8)
     labels = [

@@ -40,8 +40,8 @@ def circles_squares(tmp_path_factory, square_outline):
     too little for so short a run) so the test stays well under a minute. The sizes span 1.67x, drawn with the
     size range capped at 1.4x, so sampling and validation read each image's pixel size from its area.
     """
-    from pavedem.database.testing import write_analysis_dir
     from pavedem.gan.train import run_training
+    from synthetic_analysis import write_analysis_dir
 
     square = square_outline
 
@@ -211,8 +211,8 @@ def test_cli_train_sample_validate_errors(tmp_path):
 
 def test_demo_stage_quick(labelled_outlines, tmp_path):
     from pavedem.database import import_analysis, query
-    from pavedem.database.testing import write_analysis_dir
     from pavedem.demo.stages import gan_stage
+    from synthetic_analysis import write_analysis_dir
 
     contours, labels = labelled_outlines
     rows = [{"size_class": s, "abrasion": a} for s, a in zip(labels["size_class"], labels["abrasion"], strict=True)]

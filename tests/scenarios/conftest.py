@@ -11,7 +11,7 @@ import pytest
 # generation (tests/scenarios/test_gradation.py, test_generate.py): small synthetic databases
 # --------------------------------------------------------------------------------------------------
 def _analysis(tmp_path_factory, n: int, seed: int, tag: str, labelled: bool = True) -> Path:
-    from pavedem.database.testing import labelled_outlines, synthetic_outlines, write_analysis_dir
+    from synthetic_analysis import labelled_outlines, synthetic_outlines, write_analysis_dir
 
     if labelled:
         outlines, labels = labelled_outlines(n, seed=seed)
