@@ -31,7 +31,7 @@ def test_json_round_trip_is_exact(built_db, tmp_path):
     a = db.query(built_db, contours=True)
     b = db.query(tmp_path / "restored.sqlite", contours=True)
     assert [r["uuid"] for r in a] == [r["uuid"] for r in b]
-    for x, y in zip(a, b):
+    for x, y in zip(a, b, strict=True):
         np.testing.assert_array_equal(x["contour"], y["contour"])
         assert x["indices"] == y["indices"]
     assert db.check_db(tmp_path / "restored.sqlite").ok
@@ -43,10 +43,11 @@ def test_json_round_trip_is_exact(built_db, tmp_path):
 
 
 def test_dem_exports_carry_the_stored_pebbles_in_metres(built_db, tmp_path):
-    stored = []
+    stored, uuids = [], []
     for r in db.query(built_db):
         t = [t for t in db.get_particle(built_db, r["uuid"])["templates"] if t["method"] == "bubblepack"][0]
         stored.append(t)
+        uuids.append(r["uuid"])
     # Yade textClumps: x y z r clumpId
     yade = db.export(built_db, tmp_path / "t.yade", "yade")
     lines = yade.read_text().splitlines()

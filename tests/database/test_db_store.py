@@ -194,7 +194,7 @@ def test_draw_templates_is_seeded_scaled_and_filtered(built_db):
     b = db.draw_templates(built_db, sizes, seed=7)
     c = db.draw_templates(built_db, sizes, seed=8)
     assert [x.uuid for x in a] == [x.uuid for x in b] and [x.uuid for x in a] != [x.uuid for x in c]
-    for size, d in zip(sizes, a):
+    for size, d in zip(sizes, a, strict=True):
         rec = db.get_particle(built_db, d.uuid)
         tpl = [t for t in rec["templates"] if t["method"] == "bubblepack"][0]
         s = size / tpl["d_circumscribed_mm"]
@@ -208,7 +208,7 @@ def test_draw_templates_is_seeded_scaled_and_filtered(built_db):
         assert reach <= 1.06 * d.size_m
     turned = db.draw_templates(built_db, sizes, seed=7, random_rotation=True)
     assert [x.uuid for x in turned] == [x.uuid for x in a]
-    for x, y in zip(a, turned):
+    for x, y in zip(a, turned, strict=True):
         np.testing.assert_allclose(np.hypot(*y.pebbles[:, :2].T), np.hypot(*x.pebbles[:, :2].T), rtol=1e-9, atol=1e-15)
         np.testing.assert_array_equal(y.pebbles[:, 2], x.pebbles[:, 2])
     assert not np.allclose(turned[0].pebbles, a[0].pebbles)

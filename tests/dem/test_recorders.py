@@ -51,7 +51,7 @@ def test_series_are_the_same_for_any_chunking():
     (ref, pos) = series[0]
     for recs, p in series[1:]:
         assert np.array_equal(p, pos)
-        for a, b in zip(ref, recs):
+        for a, b in zip(ref, recs, strict=True):
             assert a.keys() == b.keys()
             for name in a:
                 assert np.array_equal(a[name], b[name], equal_nan=True), name

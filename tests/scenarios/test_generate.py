@@ -58,7 +58,7 @@ def test_count_target_matches_the_gradation_by_mass(seed):
     sd = np.sqrt((1 - expected) ** 2 * var_m + expected**2 * (var_m.sum() - var_m)) / total
     assert np.all(np.abs(got - expected) <= 4 * sd), (got, expected, sd)
     # inside each interval the mass is uniform in log d: half of it below the geometric middle
-    for (a, b), k in zip(edges, counts):
+    for (a, b), k in zip(edges, counts, strict=True):
         inside = sizes[(sizes >= a) & (sizes <= b)]
         half = (inside[inside < math.sqrt(a * b)] ** 2).sum() / (inside**2).sum()
         m1, m2 = _moments(a, b)
@@ -81,7 +81,7 @@ def test_solid_area_target():
     drawn = 0.6 * np.pi / 4 * (sizes * 1e-3) ** 2
     assert info["solid_area_m2"] == pytest.approx(drawn.sum())
     # every interval is filled to its share within half a particle of the largest size there
-    for (a, b), f in zip(info["edges_mm"], info["mass_fraction"]):
+    for (a, b), f in zip(info["edges_mm"], info["mass_fraction"], strict=True):
         inside = drawn[(sizes >= a) & (sizes <= b)].sum()
         assert abs(inside - f * area) <= 0.5 * 0.6 * np.pi / 4 * (b * 1e-3) ** 2
     # the mass split follows the gradation within sampling error
@@ -293,7 +293,7 @@ def test_placement_without_overlap_and_in_the_world(kind, gen_db):
     assert np.all(reach <= ps.radius_m[body] * (1 + 1e-9))
     # same seed, same poses; another seed, other poses
     again = place_particles(ps, region, seed=9)
-    for a, b in zip((x, y, theta), again):
+    for a, b in zip((x, y, theta), again, strict=True):
         np.testing.assert_array_equal(a, b)
     assert not np.array_equal(x, place_particles(ps, region, seed=10)[0])
 
@@ -338,7 +338,10 @@ def test_sample_database_is_built_once_and_cached(tmp_path):
     sizes = draw_sizes(SMA, 0, count=100, cutoff_mm=2.0)
     ps = make_particles("clumps", sizes, seed=0, density=2650.0, database=path)
     reach = np.array(
-        [np.max(np.hypot(*(p[:, :2] + o).T) + p[:, 2]) for (p, _, _), o in zip(ps.templates, ps.centre_offset)]
+        [
+            np.max(np.hypot(*(p[:, :2] + o).T) + p[:, 2])
+            for (p, _, _), o in zip(ps.templates, ps.centre_offset, strict=True)
+        ]
     )
     ratio = 2 * reach / ps.sizes_m
     assert ratio.max() <= 1.001 and ratio.min() >= 0.9 and np.median(ratio) >= 0.99

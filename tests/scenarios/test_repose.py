@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from pavedem.scenarios import ScenarioError, load_scenario, run, shipped
+from pavedem.scenarios import repose as rp
 from pavedem.scenarios.repose import measure_repose_angle, surface_profile
 
 D = 0.0065  # grain size [m]
@@ -173,9 +175,6 @@ def test_surface_profile_takes_the_highest_top_per_bin():
 
 
 # ------------------------------------------------------------------------------------------ the test through the runner
-
-from pavedem.scenarios import ScenarioError, load_scenario, run, shipped
-from pavedem.scenarios import repose as rp
 
 #: Small, fast versions of the shipped files: an 8 cm fill (about 260 discs), E = 1 MPa (docs/repose.md: the
 #: angle changes little between 0.5 and 50 MPa), a 0.1 m/s lift (flatter piles than the shipped 0.03 m/s, the

@@ -1,5 +1,7 @@
 """Shape indices on outlines with known answers, invariance, and input validation."""
 
+import itertools
+
 import numpy as np
 import pytest
 import shapely
@@ -109,7 +111,7 @@ def test_ga_grows_with_roughness_amplitude():
     # 16 bumps: wavelength 11 sampling points, resolved by the default sampling
     amps = [0.02, 0.04, 0.08, 0.16]
     ga = [gradient_angularity(rough_circle(a, k=16)) for a in amps]
-    assert all(b > a for a, b in zip(ga, ga[1:])), ga
+    assert all(b > a for a, b in itertools.pairwise(ga)), ga
     assert ga[0] > 1.05 * ga_floor(180)
     # bumps too gentle to reverse the turning of the outline leave GA at the floor (eq. 1 telescopes)
     assert gradient_angularity(rough_circle(0.001, k=16)) == pytest.approx(ga_floor(180), rel=1e-6)

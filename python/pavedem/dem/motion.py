@@ -12,9 +12,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Union
 
-Number = Union[int, float]
+Number = int | float
 
 
 @dataclass(frozen=True)
@@ -105,5 +104,5 @@ class Servo:
         )
 
 
-Motion = Union[Velocity, Position, Servo]
+Motion = Velocity | Position | Servo
 FIXED = Velocity()

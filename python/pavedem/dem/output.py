@@ -139,7 +139,7 @@ def write_csv(path: Path, columns: Mapping[str, Sequence[float]]) -> Path:
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(names)
-    for row in zip(*(columns[k] for k in names)):
+    for row in zip(*(columns[k] for k in names), strict=True):
         w.writerow([f"{v:.10g}" if isinstance(v, (float, np.floating)) else v for v in row])
     atomic_write_text(Path(path), buf.getvalue())
     return Path(path)

@@ -594,7 +594,8 @@ def place_discs(radii, region, obstacles=None, seed: int = 0, max_attempts: int 
     """
     r = np.ascontiguousarray(radii, dtype=np.float64).ravel()
     obs = None if obstacles is None else np.ascontiguousarray(obstacles, dtype=np.float64).reshape(-1, 3)
-    return _core.place_discs(r, tuple(map(float, region)), obs, int(seed), int(max_attempts))
+    box = cast("tuple[float, float, float, float]", tuple(map(float, region)))  # the engine checks the length
+    return _core.place_discs(r, box, obs, int(seed), int(max_attempts))
 
 
 def _count(what: str, value, lo: int = 0, hi: int = MAX_STEPS) -> int:

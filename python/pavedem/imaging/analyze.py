@@ -33,6 +33,7 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -198,7 +199,7 @@ def analyze_array(
     if reference_mask is not None and np.asarray(reference_mask).shape != grey_shape:
         raise ValueError(f"{name}: reference mask shape {np.asarray(reference_mask).shape} != image {grey_shape}")
     contours = particle_contours(seg, scfg)
-    report = {
+    report: dict[str, Any] = {
         "image": name,
         "mm_per_px": s,
         "found": len(contours),

@@ -89,7 +89,7 @@ def write_summary(path: Path, rows: list[dict]) -> None:
         ax.set_ylabel("particles")
         ax.legend(fontsize=8)
     if labelled:
-        classes = sorted({r.get("size_class") for r in rows if r.get("size_class")}, key=_class_key)
+        classes = sorted({c for r in rows if (c := r.get("size_class"))}, key=_class_key)
         for ax, key, name in ((axes[1, 0], "ga", "GA (degrees)"), (axes[1, 1], "form2d", "Form 2D")):
             data, pos, ticks = [], [], []
             for i, sc in enumerate(classes):

@@ -192,23 +192,24 @@ def decode_raw(data: bytes, path: Path) -> np.ndarray:
             with tifffile.TiffFile(_io.BytesIO(data)) as tf:
                 if len(tf.pages) > 1:
                     raise ImageReadError(f"{path}: multi-page TIFF ({len(tf.pages)} pages); pass one slice")
-                page = tf.pages[0]
+                page = tf.pages.first
                 shape = tuple(int(v) for v in page.shape)
                 nbytes = int(np.prod(shape, dtype=np.float64) * np.dtype(page.dtype).itemsize) if page.dtype else None
                 _check_pixels(path, int(page.imagewidth), int(page.imagelength), nbytes)
                 arr = tf.asarray()
         else:
-            arr = _decode_png(data, path)
-            if arr is None:  # not a PNG the compiled reader takes: Pillow reads it, or says why not
+            decoded = _decode_png(data, path)
+            if decoded is not None:
+                arr = decoded
+            else:  # not a PNG the compiled reader takes: Pillow reads it, or says why not
                 from PIL import Image
 
                 with Image.open(_io.BytesIO(data), formats=_PIL_FORMATS) as im:
                     _check_pixels(path, im.size[0], im.size[1])  # from the header, before the pixels are read
                     if getattr(im, "n_frames", 1) > 1:
                         raise ImageReadError(f"{path}: animated/multi-frame image; pass one frame")
-                    if im.mode in ("P", "PA", "LA", "CMYK", "YCbCr"):
-                        im = im.convert("RGB")
-                    arr = np.asarray(im)
+                    pixels = im.convert("RGB") if im.mode in ("P", "PA", "LA", "CMYK", "YCbCr") else im
+                    arr = np.asarray(pixels)
     except ImageReadError:
         raise
     except Exception as exc:  # PIL/tifffile raise many types for corrupt data

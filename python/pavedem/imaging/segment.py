@@ -180,7 +180,7 @@ def _split_one(own: np.ndarray, h: float, neck: float) -> tuple[np.ndarray, int]
     while merged:
         merged = False
         ids = np.unique(ws[ws > 0])
-        dmax = dict(zip(ids, ndi.maximum(d, ws, ids)))
+        dmax = dict(zip(ids, ndi.maximum(d, ws, ids), strict=True))
         for a in ids:
             ma = ws == a
             ring = ndi.binary_dilation(ma) & (ws > 0) & ~ma

@@ -3,14 +3,13 @@
 :func:`write_report` finds the stages, figures, tables and scenario run records of a results folder
 (:mod:`pavedem.report.collect`) and writes them as a single HTML file with every figure embedded
 (:mod:`pavedem.report.html`), readable offline with no server. :func:`report_command` is the typer command
-``pavedem report DIR [--out FILE]`` (in :mod:`pavedem.report.cli`). :mod:`pavedem.report.browser` opens a page in headless Chromium (the tests
-use it to check that every image loads and nothing is logged as an error).
+``pavedem report DIR [--out FILE]`` (in :mod:`pavedem.report.cli`). :mod:`pavedem.report.browser` opens a page in
+headless Chromium (the tests use it to check that every image loads and nothing is logged as an error).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 __all__ = ["build_report", "write_report", "headline_figures", "report_command", "REPORT_NAME"]
 

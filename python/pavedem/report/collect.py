@@ -207,7 +207,8 @@ class Reader:
                 header = next(reader, None)
                 if header is None:
                     return None
-                rows, n = [], 0
+                rows: list[list[Any]] = []
+                n = 0
                 for row in reader:
                     n += 1
                     if max_rows is None or len(rows) < max_rows:
@@ -227,6 +228,12 @@ def _num(v: str) -> Any:
         return float(v)
     except ValueError:
         return v
+
+
+def _sub(d: dict, key: str) -> dict:
+    """``d[key]`` when it is a dict, else an empty one (a record may lack the key or hold something else)."""
+    v = d.get(key)
+    return v if isinstance(v, dict) else {}
 
 
 def _scalar(v: Any) -> bool:

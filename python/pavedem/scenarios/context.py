@@ -144,13 +144,14 @@ class RunContext:
             raise ValueError("advance: give steps or seconds (or an until criterion)")
         if seconds is not None:
             steps = max(0, math.ceil(round(seconds / dt, 9)))
-        limit = None
-        if until is not None:
-            check_every = int(check_every or max(1, round(0.01 / dt)))
-            limit = math.ceil(round((max_seconds or 10.0) / dt, 9)) if steps is None else steps
-        total = int(steps if until is None else limit)  # type: ignore[arg-type]
+        every = int(check_every or max(1, round(0.01 / dt)))  # steps between checks of `until`
+        if until is None:
+            assert steps is not None  # given, or from seconds
+            total = int(steps)
+        else:
+            total = math.ceil(round((max_seconds or 10.0) / dt, 9)) if steps is None else int(steps)
         t0 = w.time
-        period = self.scenario.outputs.frames_period
+        period = self.scenario.outputs.frames_period or 0.0  # set whenever _next_frame_t is
         bar = None
         if self.progress:
             from tqdm.auto import tqdm

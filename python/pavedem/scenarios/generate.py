@@ -566,12 +566,14 @@ def make_particles(
         pebbles_mm[i] = unblob(row["pebbles"], 3)
 
     templates, radius, mass, inertia, offset = [], np.empty(n), np.empty(n), np.empty(n), np.empty((n, 2))
-    uuids, labels = [], []
-    for k, (d, i) in enumerate(zip(sizes, picks)):
-        row = cands.rows[int(i)]
+    uuids: list[str | None] = []
+    labels: list[dict[str, Any]] = []
+    for k, (d, pick) in enumerate(zip(sizes, picks, strict=True)):
+        i = int(pick)
+        row = cands.rows[i]
         m = 1e-3 * float(d) / float(row["d_circumscribed_mm"])  # mm of the template -> m at the drawn size
-        peb = pebbles_mm[int(i)] * m
-        c0 = centre_mm[int(i)] * m
+        peb = pebbles_mm[i] * m
+        c0 = centre_mm[i] * m
         reach = float(np.max(np.hypot(peb[:, 0] - c0[0], peb[:, 1] - c0[1]) + peb[:, 2]))
         radius[k] = max(0.5 * size_m[k], reach)
         mass[k] = density * thickness * float(row["area_mm2"]) * m * m

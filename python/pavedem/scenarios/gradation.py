@@ -11,7 +11,8 @@ Built-in curves (:data:`BUILTIN_GRADATIONS`, ``Gradation.builtin(name)``):
 
 ``"SMA 11 S"`` (status ``confirmed``)
     Mid-band of the grading limits ("Soll nach TL Asphalt") printed in an initial-test report of an
-    SMA 11 S (25/55-55 A), Strassen- und Tiefbau, http://what-when-how.com/Tutorial/topic-1704sruc/StraBen-und-Tiefbau-425.html :
+    SMA 11 S (25/55-55 A), Strassen- und Tiefbau,
+    http://what-when-how.com/Tutorial/topic-1704sruc/StraBen-und-Tiefbau-425.html :
     0.063 mm 8-12 %, 2 mm 20-30 %, 5.6 mm 35-45 %, 8 mm 50-65 %, 11.2 mm 90-100 %, 16 mm 100 %, i.e. the
     mid-band 10, 25, 40, 57.5, 95, 100 %. Only these six sieves carry limits; every other size
     (0.125, 0.25, 0.71, 1.0 mm, ...) is log-interpolated. The limits were printed against TL Asphalt-StB 07;
@@ -87,7 +88,7 @@ class Gradation(BaseModel):
         bad = [x for x in v if not (math.isfinite(x) and x > 0)]
         if bad:
             raise ValueError(f"sieves_mm = {_fmt(v)}: {bad[0]:g} is not a finite size > 0 mm")
-        for a, b in zip(v, v[1:]):
+        for a, b in itertools.pairwise(v):
             if not b > a:
                 raise ValueError(f"sieves_mm = {_fmt(v)}: expected strictly increasing sizes, but {b:g} follows {a:g}")
         return v
@@ -98,7 +99,7 @@ class Gradation(BaseModel):
         bad = [x for x in v if not (math.isfinite(x) and 0.0 <= x <= 100.0)]
         if bad:
             raise ValueError(f"passing_pct = {_fmt(v)}: {bad[0]:g} is outside 0-100 %")
-        for a, b in zip(v, v[1:]):
+        for a, b in itertools.pairwise(v):
             if b < a:
                 raise ValueError(f"passing_pct = {_fmt(v)}: expected non-decreasing values, but {b:g} follows {a:g}")
         if v and v[-1] != 100.0:
@@ -165,7 +166,8 @@ class Gradation(BaseModel):
                 rows.append((float(row["sieve_mm"]), float(row["passing_pct"])))
             except ValueError:
                 raise GradationError(
-                    f"gradation file {path}: data row {k - 1} = {row['sieve_mm']!r}, {row['passing_pct']!r}: expected two numbers"
+                    f"gradation file {path}: data row {k - 1} = {row['sieve_mm']!r}, {row['passing_pct']!r}: "
+                    "expected two numbers"
                 ) from None
         rows.sort(key=lambda r: r[0])
         try:
@@ -283,7 +285,8 @@ BUILTIN_GRADATIONS: dict[str, Gradation] = {
             "11.2 mm 90-100 % and 16 mm 100 % follow from the EN 13108-1 rule for D and 1.4 D"
         ),
         status="placeholder",
-        note="placeholder mid-band: every value except 11.2 mm and 16 mm is unverified; do not draw conclusions from it",
+        note="placeholder mid-band: every value except 11.2 mm and 16 mm is unverified; "
+        "do not draw conclusions from it",
     ),
     "5/8": Gradation(
         name="5/8",

@@ -9,7 +9,8 @@ A function of time is a number (a constant), a table with one of ``constant``, `
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Union
+import itertools
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -36,7 +37,7 @@ class PiecewiseTerm(_Strict):
             raise ValueError(
                 f"times has {len(self.times)} entries and values {len(self.values)}: give one value per time"
             )
-        if any(b <= a for a, b in zip(self.times, self.times[1:])):
+        if any(b <= a for a, b in itertools.pairwise(self.times)):
             raise ValueError("times must increase strictly")
         return self
 
@@ -64,7 +65,7 @@ class Term(_Strict):
         return PiecewiseLinear(self.piecewise.times, self.piecewise.values)
 
 
-FnSpec = Union[float, Term, list[Term]]
+FnSpec = float | Term | list[Term]
 
 
 def to_timefn(spec: FnSpec) -> TimeFn | float:

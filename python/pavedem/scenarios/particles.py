@@ -60,7 +60,7 @@ def particle_problems(scenario: Scenario) -> list[Problem]:
     if p.cutoff_mm >= top:
         problems.append(Problem("cutoff_mm", p.cutoff_mm, f"expected below the largest sieve {top} mm"))
     if p.kind == "clumps" and not problems:
-        from pavedem.scenarios.generate import check_database
+        from pavedem.scenarios.generate import check_database, sample_database
 
         if p.database != "sample":
             db = scenario.resolve_path(p.database)
@@ -73,7 +73,7 @@ def particle_problems(scenario: Scenario) -> list[Problem]:
                     )
                 ]
         else:
-            db = database_path(scenario)
+            db = sample_database()
         for msg in check_database(
             db,
             gradation=gradation,

@@ -541,7 +541,7 @@ def plot_summary(
             if not pts:
                 continue
             pts.sort(key=lambda t: t[0])
-            x, y, e = zip(*pts)
+            x, y, e = zip(*pts, strict=True)
             err = [0.0 if (v is None or math.isnan(v)) else v for v in e]
             ax.errorbar(x, y, yerr=err, marker="o", ms=4, capsize=3, label=label or None)
         ax.set_xlabel(xkey)
