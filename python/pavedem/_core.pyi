@@ -1,8 +1,19 @@
-"""Type stub of the Rust extension ``pavedem._core`` (the dem2d engine and the imaging kernels). Use :mod:`pavedem.dem` and :mod:`pavedem.imaging` instead."""
+"""Type stub of the Rust extension ``pavedem._core`` (the dem2d engine and the imaging kernels).
 
+Use :mod:`pavedem.dem` and :mod:`pavedem.imaging` instead.
+"""
+
+from typing import final
 
 import numpy as np
 import numpy.typing as npt
+
+__all__ = [
+    "World", "place_discs", "correlate1d", "canny_masked", "largest_iso_loop", "particle_contours", "bin_mean",
+    "histogram", "decode_png", "label_regions", "solidities", "resample_closed", "polar_radii", "radius_method",
+    "gradient_angularity", "wadell_roundness", "efd_coefficients", "feret", "sieve_size", "shape_measures",
+    "scale_to_f32", "SimulationError", "SnapshotError", "FIX_X", "FIX_Y", "FIX_ROT",
+]  # fmt: skip
 
 FIX_X: int
 FIX_Y: int
@@ -11,11 +22,14 @@ FIX_ROT: int
 class SimulationError(RuntimeError): ...
 class SnapshotError(ValueError): ...
 
-TermSpec = tuple[str, list[float], list[float]]
+_TermSpec = tuple[str, list[float], list[float]]
+#: a float32 argument of a kernel (a float is rounded to float32)
+_F32 = float | np.float32
 
+@final
 class World:
-    def __init__(
-        self,
+    def __new__(
+        cls,
         dt: float,
         gravity: tuple[float, float] = ...,
         thickness: float = ...,
@@ -26,7 +40,7 @@ class World:
         record_walls_every: int = ...,
         threads: int = ...,
         sort_every: int = ...,
-    ) -> None: ...
+    ) -> World: ...
     def configure(self, key: str, value: object) -> None: ...
     def material(self, name: str) -> int: ...
     def material_names(self) -> list[str]: ...
@@ -69,11 +83,11 @@ class World:
         closed: bool,
         material: int,
         kind: str = ...,
-        fns: list[list[TermSpec]] = ...,
+        fns: list[list[_TermSpec]] = ...,
         params: list[float] = ...,
         pivot: tuple[float, float] | None = ...,
     ) -> int: ...
-    def set_wall_motion(self, wall: int, kind: str, fns: list[list[TermSpec]], params: list[float] = ...) -> None: ...
+    def set_wall_motion(self, wall: int, kind: str, fns: list[list[_TermSpec]], params: list[float] = ...) -> None: ...
     def set_fixity(self, ids: npt.NDArray[np.int64], flags: int, vx: float, vy: float, w: float) -> None: ...
     def set_velocities(
         self,
@@ -136,7 +150,8 @@ def place_discs(
     max_attempts: int = ...,
 ) -> npt.NDArray[np.float64]: ...
 
-# imaging kernels (crate imaging-kernels): C-contiguous arrays; see pavedem.imaging.segment and tests/imaging/test_kernels.py
+# imaging kernels (crate imaging-kernels): C-contiguous arrays;
+# see pavedem.imaging.segment and tests/imaging/test_kernels.py
 def correlate1d(
     a: npt.NDArray[np.float32], weights: npt.NDArray[np.float64], axis: int, mode: str
 ) -> npt.NDArray[np.float32]: ...
@@ -152,16 +167,14 @@ def particle_contours(
     image: npt.NDArray[np.float32],
     boxes: npt.NDArray[np.int64],
     factor: int,
-    sign: float,
+    sign: _F32,
     otsu: float,
     canny_weights: npt.NDArray[np.float64],
     field_weights: npt.NDArray[np.float64],
 ) -> list[tuple[int, npt.NDArray[np.float64] | None, tuple[npt.NDArray[np.float32], float, int, int] | None]]: ...
 def bin_mean(a: npt.NDArray[np.float32], f: int) -> npt.NDArray[np.float32]: ...
-def histogram(a: npt.NDArray[np.float32], lo: float, k: float, bins: int) -> npt.NDArray[np.uint64]: ...
-def decode_png(
-    data: bytes, max_pixels: int = 100_000_000
-) -> npt.NDArray[np.uint8] | npt.NDArray[np.uint16] | None: ...
+def histogram(a: npt.NDArray[np.float32], lo: _F32, k: _F32, bins: int) -> npt.NDArray[np.uint64]: ...
+def decode_png(data: bytes, max_pixels: int = 100_000_000) -> npt.NDArray[np.uint8] | npt.NDArray[np.uint16] | None: ...
 def label_regions(
     fg: npt.NDArray[np.bool_], fill_holes: bool
 ) -> tuple[npt.NDArray[np.int32], npt.NDArray[np.int64], npt.NDArray[np.int64]]: ...
@@ -185,4 +198,4 @@ def shape_measures(
     inscribed_tol: float,
     sieve_angles: int,
 ) -> dict[str, float | npt.NDArray[np.float64]]: ...
-def scale_to_f32(a: npt.NDArray[np.uint8] | npt.NDArray[np.uint16], scale: float) -> npt.NDArray[np.float32]: ...
+def scale_to_f32(a: npt.NDArray[np.uint8] | npt.NDArray[np.uint16], scale: _F32) -> npt.NDArray[np.float32]: ...

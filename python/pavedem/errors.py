@@ -41,7 +41,7 @@ import errno
 import os
 import sys
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 __all__ = [
     "EXIT_OK", "EXIT_RUNTIME", "EXIT_USAGE", "EXIT_INTERRUPTED",
@@ -301,6 +301,10 @@ def _policy_group_class() -> type:
     if _POLICY_GROUP is None:
         _POLICY_GROUP = type("PolicyGroup", (_PolicyMixin, _typer_group_base()), {"__doc__": _PolicyMixin.__doc__})
     return _POLICY_GROUP
+
+
+if TYPE_CHECKING:
+    PolicyGroup: type  # built on first access by __getattr__ below, so that importing this module stays light
 
 
 def __getattr__(name: str) -> Any:

@@ -62,11 +62,13 @@ def test_dem_exports_carry_the_stored_pebbles_in_metres(built_db, tmp_path):
     # PFC2D: clump template create ... pebbles n (r x y)... volume A inertia J
     text = db.export(built_db, tmp_path / "t.p2dat", "pfc2d").read_text()
     blocks = re.findall(
-        r"clump template create name '(pd_\w+)' \.\.\.\n\s+pebbles (\d+) \.\.\.\n((?:\s+\S+ \S+ \S+ \.\.\.\n)+)\s+volume (\S+) \.\.\.\n\s+inertia (\S+)",
+        r"clump template create name '(pd_\w+)' \.\.\.\n\s+pebbles (\d+) \.\.\.\n"
+        r"((?:\s+\S+ \S+ \S+ \.\.\.\n)+)\s+volume (\S+) \.\.\.\n\s+inertia (\S+)",
         text,
     )
     assert len(blocks) == len(stored)
-    for (name, n, body, vol, inertia), t in zip(blocks, stored):
+    for (name, n, body, vol, inertia), t, uuid in zip(blocks, stored, uuids, strict=True):
+        assert name == "pd_" + uuid.replace("-", "")[:12]
         peb = np.array([list(map(float, ln.split()[:3])) for ln in body.strip().splitlines()])
         assert int(n) == len(peb) == t["n_pebbles"]
         np.testing.assert_allclose(peb[:, [1, 2, 0]], t["pebbles"] * 1e-3, rtol=1e-8, atol=1e-14)

@@ -93,7 +93,7 @@ def test_thread_count_invariance():
         w.run(steps=400)
         assert w.threads == threads
         states.append((w.positions, w.velocities, w.forces))
-    for a, b in zip(*states):
+    for a, b in zip(*states, strict=True):
         assert np.array_equal(a, b)
 
 

@@ -144,7 +144,10 @@ def test_particle_contours_match_the_library_routines(binning):
     rng = np.random.default_rng(binning)
     mm_per_px = 0.04
     centres = [(60, 60), (190, 70), (70, 200), (200, 210)]  # px (x, y)
-    outlines = [make_outline("basalt", d, rng) / mm_per_px * [1, -1] + c for d, c in zip((3.0, 4.0, 5.0, 6.0), centres)]
+    outlines = [
+        make_outline("basalt", d, rng) / mm_per_px * [1, -1] + c
+        for d, c in zip((3.0, 4.0, 5.0, 6.0), centres, strict=True)
+    ]
     img = to_grey(_render(outlines, (300, 300), rng))  # backlit, with noise and blur, as the sample set
     cfg = SegmentConfig(detect_binning=binning)
     seg = segment(img, cfg)
@@ -234,7 +237,7 @@ def test_solidities_match_the_qhull_area_of_the_pixel_corners():
     ids = np.flatnonzero(areas >= 10) + 1
     got = _core.solidities(lab, np.column_stack([ids, boxes[ids - 1]]).astype(np.int64))
     assert len(ids) > 5 and got.min() < 0.9
-    for i, s in zip(ids, got):
+    for i, s in zip(ids, got, strict=True):
         r, c = np.nonzero(lab == i)
         corners = np.concatenate([np.column_stack([r + dr, c + dc]) for dr in (-0.5, 0.5) for dc in (-0.5, 0.5)])
         assert s == pytest.approx(areas[i - 1] / ConvexHull(corners).volume, rel=1e-12)

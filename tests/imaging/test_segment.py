@@ -25,7 +25,7 @@ def discs(shape=(200, 300), centres=((100, 80), (100, 220)), r=40, dark=True, bl
 def test_disc_area_position_and_ccw_contour():
     res = analyze_array(discs(), 0.1, name="d")
     assert [r["particle_id"] for r in res.rows] == [1, 2]
-    for row, cx in zip(res.rows, (8.0, 22.0)):
+    for row, cx in zip(res.rows, (8.0, 22.0), strict=True):
         assert row["d_eq_mm"] == pytest.approx(8.0, rel=0.01)
         assert row["centroid_x_mm"] == pytest.approx(cx, abs=0.02)
         assert row["centroid_y_mm"] == pytest.approx(10.0, abs=0.02)

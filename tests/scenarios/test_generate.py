@@ -182,7 +182,7 @@ def test_template_choice_is_seeded_and_filtered(gen_db):
     b = make_particles("clumps", sizes, seed=3, density=2650.0, database=gen_db)
     c = make_particles("clumps", sizes, seed=4, density=2650.0, database=gen_db)
     assert a.uuids == b.uuids and a.uuids != c.uuids
-    for (p, m, j), (q, n, i) in zip(a.templates, b.templates):
+    for (p, m, j), (q, n, i) in zip(a.templates, b.templates, strict=True):
         np.testing.assert_array_equal(p, q)
         assert (m, j) == (n, i)
     basalt = make_particles("clumps", sizes, seed=3, density=2650.0, database=gen_db, where={"mineral": "basalt"})

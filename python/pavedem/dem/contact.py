@@ -65,8 +65,10 @@ class ContactModel(BaseModel):
 
     def core_args(self) -> tuple:
         if self.kn is not None:
+            assert self.ks is not None  # _one_stiffness: kn comes with ks
             stiff = ("direct", float(self.kn), float(self.ks))
         else:
+            assert self.emod is not None and self.kratio is not None  # _one_stiffness: else emod and kratio
             stiff = ("deformability", float(self.emod), float(self.kratio))
         if self.gamma_n is not None:
             damp = ("mass", float(self.gamma_n), float(self.gamma_t))

@@ -11,6 +11,7 @@ import csv
 import io
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -130,7 +131,7 @@ class FrameWriter:
         atomic_write_text(self.folder / f"{self.name}.pvd", text)
 
 
-def write_csv(path: Path, columns: Mapping[str, Sequence[float]]) -> Path:
+def write_csv(path: Path, columns: Mapping[str, Sequence[Any] | np.ndarray]) -> Path:
     """Write equal-length columns as a CSV table (atomic)."""
     names = list(columns)
     n = {len(columns[k]) for k in names}

@@ -45,7 +45,7 @@ def draw_world(w: World, path: Path, title: str = "", chains: bool = True) -> Pa
             f = np.hypot(c[:, 4], c[:, 5])
             segs = np.stack([pos[i], pos[j]], axis=1)
             lw = 3.0 * f / max(f.max(), 1e-300)
-            ax.add_collection(LineCollection(segs, linewidths=lw, colors="k", alpha=0.8))
+            ax.add_collection(LineCollection(list(segs), linewidths=lw, colors="k", alpha=0.8))
     for k in range(w.n_walls):
         v = w.wall_vertices(k)
         ax.plot(v[:, 0], v[:, 1], color="tab:blue", lw=2)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -87,14 +88,14 @@ class World:
         record_walls_every: int = 0,
         threads: int | None = None,
         sort_every: int = 1000,
-        _core_world: object | None = None,
+        _core_world: _core.World | None = None,
     ) -> None:
         if _core_world is not None:
             self._w = _core_world
             return
         self._w = _core.World(
             float(dt),
-            tuple(map(float, gravity)),
+            cast("tuple[float, float]", tuple(map(float, gravity))),  # the engine checks the length
             float(thickness),
             skin,
             domain,
@@ -194,7 +195,8 @@ class World:
             (np.ascontiguousarray(p, dtype=np.float64).reshape(-1, 3), float(m), float(j)) for p, m, j in templates
         ]
         ids = [
-            self._w.add_clump(float(x[k]), float(y[k]), float(theta[k]), *prepared[idx[k]], mat) for k in range(len(x))
+            self._w.add_clump(float(x[k]), float(y[k]), float(theta[k]), *prepared[int(idx[k])], mat)
+            for k in range(len(x))
         ]
         return np.asarray(ids, dtype=np.int64)
 
@@ -412,7 +414,7 @@ class World:
         """Force [N], moment [N m], power [W], work [J] done on the particles, displacement [m] and angle [rad]."""
         s = self._w.wall_state()[int(wall)]
         keys = ("fx", "fy", "moment", "power", "work", "dx", "dy", "angle", "vx", "vy", "omega")
-        return dict(zip(keys, map(float, s)))
+        return dict(zip(keys, map(float, s), strict=True))
 
     def wall_history(self) -> dict[str, np.ndarray]:
         """The wall time series of ``record_walls_every``: each column of :data:`WALL_HISTORY_COLUMNS` as an

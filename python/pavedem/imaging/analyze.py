@@ -354,7 +354,10 @@ def analyze_path(
     from tqdm import tqdm
 
     for f in tqdm(files, desc="images", unit="img", disable=not progress):
-        s = mm_per_px if mm_per_px is not None else scales.get(f.name, scales.get(f.stem))
+        if mm_per_px is not None:
+            s = mm_per_px
+        else:  # one of the two is there (checked above)
+            s = scales[f.name] if f.name in scales else scales[f.stem]
         try:
             raw, sha = io.read_raw_sha256(f)
             mpath = io.mask_for(f)
@@ -452,7 +455,7 @@ def write_outputs(result: AnalysisResult, out_dir: Path) -> dict[str, Path]:
     pq.write_table(to_arrow(result.rows), pbuf)
     atomic_write_bytes(paths["parquet"], pbuf.getvalue())
     nbuf = _io.BytesIO()
-    np.savez_compressed(nbuf, **result.contours)
+    np.savez_compressed(nbuf, **result.contours)  # type: ignore[arg-type]  # numpy types **kwds against allow_pickle
     atomic_write_bytes(paths["npz"], nbuf.getvalue())
     return paths
 
@@ -512,15 +515,14 @@ def run_analysis(
             manifest_name = io.ANALYSIS_MANIFEST_IN_PLACE
         else:
             replaces.append("manifest.json")
-    stage_kw = dict(overwrite=overwrite, in_place=in_place, replaces=replaces)
-    check_output_dir(out_dir, **stage_kw)  # before any image is read
+    check_output_dir(out_dir, overwrite=overwrite, in_place=in_place, replaces=replaces)  # before any image is read
     if not io.list_images(path):
         raise BadInputError(
             f"no image files ({', '.join(io.IMAGE_SUFFIXES)})", path, "give an image file or a folder of images"
         )
     timings = Timings()
     scfg, shcfg = segment_config or SegmentConfig(), shape_config or ShapeConfig()
-    with staged_output(out_dir, **stage_kw) as stage:
+    with staged_output(out_dir, overwrite=overwrite, in_place=in_place, replaces=replaces) as stage:
         with timings("analyze"):
             result = analyze_path(
                 path, mm_per_px, use_masks=use_masks, segment_config=scfg, shape_config=shcfg,
@@ -528,8 +530,10 @@ def run_analysis(
             )  # fmt: skip
         if not result.rows:
             failed = [r for r in result.images if "error" in r]
-            what = (f"all {len(failed)} image(s) failed to read or analyse (first: {failed[0]['error']})" if
-                    len(failed) == len(result.images) else f"no particle found in {len(result.images)} image(s)")  # fmt: skip
+            if len(failed) == len(result.images):
+                what = f"all {len(failed)} image(s) failed to read or analyse (first: {failed[0]['error']})"
+            else:
+                what = f"no particle found in {len(result.images)} image(s)"
             raise NothingProcessedError(
                 what, path, "check the images, --polarity, --min-area-px and --method; nothing was written"
             )

@@ -45,7 +45,7 @@ def write_overlay(path: Path, image: np.ndarray, result, mm_per_px: float) -> No
         c = result.contours[row["contour_key"]]
         x = (c[:, 0] + row["centroid_x_mm"]) / mm_per_px
         y = (-c[:, 1] + row["centroid_y_mm"]) / mm_per_px
-        pts = list(zip(x.tolist(), y.tolist()))
+        pts = list(zip(x.tolist(), y.tolist(), strict=True))
         draw.line(pts + pts[:1], fill=(0, 220, 0), width=lw)
         draw.text(
             (row["centroid_x_mm"] / mm_per_px, row["centroid_y_mm"] / mm_per_px),

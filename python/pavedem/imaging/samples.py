@@ -232,7 +232,7 @@ def _render(outlines_px: list[np.ndarray], shape: tuple[int, int], rng: np.rando
         im = Image.new("L", (w * ss, h * ss), 0)
         pts = ((c - [x0, y0]) + 0.5) * ss
         ImageDraw.Draw(im).polygon([tuple(q) for q in pts.tolist()], fill=255)
-        cov = np.asarray(im.resize((w, h), Image.BOX), dtype=np.float64) / 255.0
+        cov = np.asarray(im.resize((w, h), Image.Resampling.BOX), dtype=np.float64) / 255.0
         img[y0:y1, x0:x1] = img[y0:y1, x0:x1] * (1 - cov) + fg * cov
     img = gaussian_filter(img, 0.7)
     img += rng.normal(0, 0.012, shape)
@@ -301,7 +301,7 @@ def generate_samples(
     loss: dict[str, list[float]] = {m: [] for m in MINERALS}
     pair = 0
     jobs = []
-    for (mineral, (label, lo, hi, s)), count in zip(groups, counts):
+    for (mineral, (label, lo, hi, s)), count in zip(groups, counts, strict=True):
         for start in range(0, count, per_image):
             jobs.append((mineral, label, lo, hi, s, min(per_image, count - start)))
     n_img = 0
@@ -349,7 +349,7 @@ def generate_samples(
     w.writerows(rows_out)
     atomic_write_text(out_dir / "labels.csv", buf.getvalue())
     nbuf = _io.BytesIO()
-    np.savez_compressed(nbuf, **truth)
+    np.savez_compressed(nbuf, **truth)  # type: ignore[arg-type]  # numpy types **kwds against allow_pickle (a bool)
     atomic_write_bytes(out_dir / "true_outlines.npz", nbuf.getvalue())
     return {
         "images": 2 * n_img,

@@ -308,7 +308,8 @@ def segment(grey: np.ndarray, config: SegmentConfig | None = None) -> SegmentRes
             # label i keeps piece 1 and any pixel the watershed left unlabelled
             pieces = np.where(own & (sub <= 1), 1, sub)
             for j, ssl in enumerate(ndi.find_objects(pieces), start=1):
-                box = tuple(slice(a.start + b.start, a.start + b.stop) for a, b in zip(sl, ssl))
+                (r, c), (sr, sc) = sl, ssl
+                box = (slice(r.start + sr.start, r.start + sr.stop), slice(c.start + sc.start, c.start + sc.stop))
                 cnt = np.count_nonzero(pieces == j)
                 if j == 1:
                     objects[i - 1], areas[i] = box, cnt

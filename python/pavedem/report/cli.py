@@ -22,6 +22,7 @@ def report_command(
         None, "--out", "-o", help=f"HTML file to write (default: DIR/{REPORT_NAME}).", show_default=False
     ),
 ) -> None:
-    """Write one self-contained HTML page for the results in DIR: every stage's figures and tables, embedded (no network, no server), with links to the run records."""
+    """Write one self-contained HTML page for the results in DIR: every stage's figures and tables, embedded
+    (no network, no server), with links to the run records."""
     path = write_report(folder, out)
     typer.echo(f"report: {path} ({path.stat().st_size / 1e6:.1f} MB)")

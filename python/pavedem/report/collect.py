@@ -458,8 +458,8 @@ def _ordered_keys(figs: dict, first: list[str]) -> list[str]:
 
 
 def _gradation(m: dict) -> str | None:
-    scen = m.get("scenario") if isinstance(m.get("scenario"), dict) else {}
-    parts = scen.get("particles") if isinstance(scen.get("particles"), dict) else {}
+    scen = _sub(m, "scenario")
+    parts = _sub(scen, "particles")
     g = parts.get("gradation")
     if isinstance(g, dict):
         return g.get("name")
@@ -639,7 +639,7 @@ def stage_database(info: StageInfo, reader: Reader) -> list[Any]:
     if gal.is_file():
         blocks.append(Figure(gal, CAPTIONS["template_gallery.png"], "Template gallery", 1400))
         shown.append(gal)
-    by = stats.get("by_label") if isinstance(stats.get("by_label"), dict) else {}
+    by = _sub(stats, "by_label")
     if by:
         rows = [
             [lab, ", ".join(f"{k}: {v}" for k, v in counts.items())]
@@ -683,7 +683,7 @@ def stage_gan(info: StageInfo, reader: Reader) -> list[Any]:
         shown.append(losses)
     rep_path = _first(info.path, "report.json")
     rep = reader.json(rep_path) if rep_path else None
-    if isinstance(rep, dict):
+    if rep_path and isinstance(rep, dict):
         blocks += _gan_marks(rep, rep_path)
     for name, title, width in (
         ("cdf_ga.png", "GA distributions", 1300),
@@ -700,8 +700,8 @@ def stage_gan(info: StageInfo, reader: Reader) -> list[Any]:
 
 def _gan_marks(rep: dict, path: Path) -> list[Any]:
     out: list[Any] = []
-    marks = rep.get("pass") if isinstance(rep.get("pass"), dict) else {}
-    models = rep.get("models") if isinstance(rep.get("models"), dict) else {}
+    marks = _sub(rep, "pass")
+    models = _sub(rep, "models")
     if marks:
         rows = []
         ks = marks.get("ga_ks_within_2x_reference")
@@ -931,11 +931,11 @@ def _compare_table(path: Path, data: dict) -> Table | None:
         head += [f"{ratio.get('numerator')} / {ratio.get('denominator')}", "paper"]
 
     def ms(d: Any) -> str:
-        if not isinstance(d, dict) or _num_of(d.get("mean", d.get("ratio"))) is None:
+        m = _num_of(d.get("mean", d.get("ratio"))) if isinstance(d, dict) else None
+        if m is None:
             return "–"
-        m = d.get("mean", d.get("ratio"))
         sd = _num_of(d.get("std"))
-        return fmt(float(m)) + (f" ± {sd:.2g}" if sd is not None else "")
+        return fmt(m) + (f" ± {sd:.2g}" if sd is not None else "")
 
     rows: list[list[Any]] = [
         [
@@ -1176,8 +1176,8 @@ def collect(root: Path, out_dir: Path) -> Page:
     manifest = reader.json(root / "manifest.json")
     manifest = manifest if isinstance(manifest, dict) else {}
     root_record = "scenario_sha256" in manifest
-    stage_results = manifest.get("stages") if isinstance(manifest.get("stages"), dict) else {}
-    timings = manifest.get("timings_s") if isinstance(manifest.get("timings_s"), dict) else {}
+    stage_results = _sub(manifest, "stages")
+    timings = _sub(manifest, "timings_s")
 
     all_records = find_records(root, reader)
     stages: list[StageInfo] = []
@@ -1190,7 +1190,7 @@ def collect(root: Path, out_dir: Path) -> Page:
             if m:
                 key = m.group(2).lower()
                 recs = [(p, rm) for p, rm in all_records if p == d or d in p.parents]
-                res = stage_results.get(key) if isinstance(stage_results.get(key), dict) else {}
+                res = _sub(stage_results, key)
                 if not res:
                     res = _stage_manifest_results(d, key, reader)
                 stages.append(StageInfo(key, int(m.group(1)), d, res, _num_of(timings.get(key)), recs))
@@ -1276,12 +1276,12 @@ def collect(root: Path, out_dir: Path) -> Page:
     rev = manifest.get("git_revision")
     rev_src = "of the run"
     if not rev:
-        revs = sorted({m.get("git_revision") for _, m in all_records if m.get("git_revision")})
+        revs = sorted({r for _, m in all_records if (r := m.get("git_revision"))})
         if revs:
             rev, rev_src = ", ".join(revs), "of the run records"
         else:
             rev, rev_src = _git_revision(), "of the code writing this report"
-    cfg = manifest.get("config") if isinstance(manifest.get("config"), dict) else {}
+    cfg = _sub(manifest, "config")
     page.facts = [
         (k, v)
         for k, v in [

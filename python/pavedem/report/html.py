@@ -336,13 +336,14 @@ class _Renderer:
         cells = []
         for label, paths in p.rows:
             imgs = []
-            for path, col in zip(paths, p.columns):
+            for path, col in zip(paths, p.columns, strict=True):
                 tag = self.img(path, f"{label}, {col}", p.max_width) if path is not None else None
-                imgs.append(
-                    f"<figure>{tag}<figcaption>{_e(col)} ({self.link(path, 'full size')})</figcaption></figure>"
-                    if tag
-                    else "<figure></figure>"
-                )
+                if path is None or not tag:
+                    imgs.append("<figure></figure>")
+                else:
+                    imgs.append(
+                        f"<figure>{tag}<figcaption>{_e(col)} ({self.link(path, 'full size')})</figcaption></figure>"
+                    )
             cells.append(f'<div class="pair"><h4>{_e(label)}</h4><div class="pairrow">{"".join(imgs)}</div></div>')
         if not cells:
             return ""
@@ -381,7 +382,9 @@ class _Renderer:
 
     def card(self, c: RecordCard) -> str:
         m = c.manifest
-        scen = m.get("scenario") if isinstance(m.get("scenario"), dict) else {}
+        scen = m.get("scenario")
+        if not isinstance(scen, dict):
+            scen = {}
         name = scen.get("name") or c.path.name
         sha = str(m.get("scenario_sha256", ""))
         facts = [
@@ -405,7 +408,9 @@ class _Renderer:
         parts.append(self.facts(Facts([(k, v) for k, v in facts if v is not None])))
         if m.get("scaling"):
             parts.append(f'<div class="note">scaling: {_e(fmt(m["scaling"]))}</div>')
-        figs = m.get("figures") if isinstance(m.get("figures"), dict) else {}
+        figs = m.get("figures")
+        if not isinstance(figs, dict):
+            figs = {}
         keys = [k for k in (c.figure_keys or figs.keys()) if k in figs]
         pairs = [[_label(k), figs[k]] for k in keys if not isinstance(figs[k], (dict, list))]
         per_row = 3 if len(pairs) > 8 else 1  # long tables in three column pairs

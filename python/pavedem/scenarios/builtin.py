@@ -240,7 +240,11 @@ class Move(StageSpec):
         motion = Velocity(vx=self.velocity[0], vy=self.velocity[1], omega=self.omega)
         for name in self.walls:
             ctx.set_motion(name, motion)
-        seconds = self.seconds if self.seconds is not None else self.distance / math.hypot(*self.velocity)
+        if self.seconds is not None:
+            seconds = self.seconds
+        else:
+            assert self.distance is not None  # validated: a distance or a duration
+            seconds = self.distance / math.hypot(*self.velocity)
         ran = ctx.advance(seconds=seconds)
         if self.stop:
             for name in self.walls:

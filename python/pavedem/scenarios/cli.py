@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import NoReturn
 
 import typer
 
 from pavedem.scenarios.schema import ScenarioError
 
 
-def _fail(lines: list[str], code: int = 2) -> None:
+def _fail(lines: list[str], code: int = 2) -> NoReturn:
     for line in lines:
         typer.echo(f"pavedem: error: {line}", err=True)
     raise typer.Exit(code)
@@ -20,9 +21,7 @@ def run_command(
     set_: list[str] = typer.Option([], "--set", help="Override a key: --set stages[1].lift_speed=0.05 (repeatable)."),
     out: Path = typer.Option(Path("runs"), "--out", "-o", help="Folder that receives the run record."),
     threads: int | None = typer.Option(None, "--threads", min=1, help="Worker threads (default: all cores)."),
-    resume: Path | None = typer.Option(
-        None, "--resume", help="Continue an interrupted run from its .partial folder."
-    ),
+    resume: Path | None = typer.Option(None, "--resume", help="Continue an interrupted run from its .partial folder."),
     check: bool = typer.Option(False, "--check", help="Only validate the file (and its database), run nothing."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ) -> None:
@@ -37,6 +36,7 @@ def run_command(
         if resume is not None:
             record = resume_scenario(resume, threads=threads, progress=not quiet)
         else:
+            assert file is not None  # exactly one of the two (checked above)
             scenario = load_scenario(file, overrides=set_)
             if check:
                 typer.echo(f"{file}: valid ({len(scenario.stages)} stages, hash {scenario.hash()[:12]})")

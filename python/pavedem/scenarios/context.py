@@ -160,9 +160,9 @@ class RunContext:
         try:
             done = 0
             while done < total:
-                # stop at the next criterion check (every check_every steps from the start) and the next frame
+                # stop at the next criterion check (every `every` steps from the start) and the next frame
                 k = total - done
-                k = min(k, CHUNK) if until is None else min(k, check_every - done % check_every)
+                k = min(k, CHUNK) if until is None else min(k, every - done % every)
                 if self._next_frame_t is not None:
                     k = max(1, min(k, math.ceil(round((self._next_frame_t - w.time) / dt, 9))))
                 w.run(steps=k)
@@ -172,7 +172,7 @@ class RunContext:
                 if self._next_frame_t is not None and w.time >= self._next_frame_t - 0.5 * dt:
                     self.frame()
                     self._next_frame_t += period
-                if until is not None and done % check_every == 0 and until(w):
+                if until is not None and done % every == 0 and until(w):
                     return w.time - t0
             if until is not None:
                 raise SimulationError(

@@ -40,7 +40,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -132,7 +132,8 @@ def draw_sizes(
         raise GenerationError(f"seed = {seed!r}: expected an integer >= 0")
     if (count is None) == (solid_area_m2 is None):
         raise GenerationError(
-            f"count = {count!r}, solid_area_m2 = {solid_area_m2!r}: give exactly one target (a number of particles or a solid area)"
+            f"count = {count!r}, solid_area_m2 = {solid_area_m2!r}: "
+            "give exactly one target (a number of particles or a solid area)"
         )
     if not (isinstance(area_factor, (int, float)) and math.isfinite(area_factor) and 0 < area_factor <= 1):
         raise GenerationError(f"area_factor = {area_factor!r}: expected a number in (0, 1]")
@@ -503,7 +504,7 @@ def make_particles(
         raise GenerationError(f"seed = {seed!r}: expected an integer >= 0")
     n = len(sizes)
     size_m = sizes * 1e-3
-    common = dict(
+    common: dict[str, Any] = dict(
         dropped_mass_fraction=float(dropped_mass_fraction),
         cutoff_mm=float(cutoff_mm),
         density=float(density),
@@ -639,7 +640,8 @@ def check_database(
         for lo, hi in _uncovered(float(edges[0, 0]), float(edges[-1, 1]), [c for c in cands.classes if c]):
             problems.append(
                 f"gradation {grad.name!r} above cutoff_mm = {cutoff_mm:g} needs sizes {lo:.4g}-{hi:.4g} mm, which no "
-                f"size class serves in {cands.path}{_where_text(where)} (size classes present: {cands.class_names() or 'none'}); "
+                f"size class serves in {cands.path}{_where_text(where)} "
+                f"(size classes present: {cands.class_names() or 'none'}); "
                 "raise the cut-off, use a database with those size classes, or set class_match = false"
             )
     return problems
@@ -839,7 +841,7 @@ class _lock:
 
     def __init__(self, path: Path) -> None:
         self.path = path
-        self.fh = None
+        self.fh: IO[str] | None = None
 
     def __enter__(self) -> _lock:
         self.fh = open(self.path, "a+")

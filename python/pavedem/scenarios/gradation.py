@@ -32,6 +32,7 @@ Built-in curves (:data:`BUILTIN_GRADATIONS`, ``Gradation.builtin(name)``):
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 from collections.abc import Mapping
 from pathlib import Path

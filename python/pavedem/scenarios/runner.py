@@ -144,7 +144,7 @@ def _save_state(ctx: RunContext, folder: Path) -> None:
     import io
 
     buf = io.BytesIO()
-    np.savez(buf, **arrays)
+    np.savez(buf, **arrays)  # type: ignore[arg-type]  # numpy types **kwds against allow_pickle (a bool)
     atomic_write_bytes(folder / "state.npz", buf.getvalue())
     atomic_write_text(folder / "state.json", json.dumps(values, indent=1))
 

@@ -213,7 +213,7 @@ class Scenario(_Strict):
         return config_hash(data)
 
     def contact_models(self) -> dict[tuple[str, str], ContactModel]:
-        return {tuple(c.pair): c.model() for c in self.contacts}
+        return {c.pair: c.model() for c in self.contacts}
 
     def density(self, material: str) -> float:
         m = self.materials.get(material)
@@ -242,7 +242,7 @@ def _scenario_model() -> type[Scenario]:
             classes = tuple(kinds.values())
             item = classes[0] if len(classes) == 1 else Annotated[Union[classes], Field(discriminator="kind")]  # noqa: UP007 (a runtime tuple)
             default = Field(min_length=1) if family == "stages" else Field(default_factory=list)
-            fields[family] = (list[item], default)
+            fields[family] = (list[item], default)  # type: ignore[valid-type]  # a union built at run time
         _MODEL_CACHE[key] = create_model("Scenario", __base__=Scenario, **fields)
     return _MODEL_CACHE[key]
 

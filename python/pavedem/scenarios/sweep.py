@@ -311,7 +311,7 @@ def expand_grid(
     points: list[_Point] = []
     by_problem: dict[str, dict[str, None]] = {}  # problem -> the combinations that have it
     for combo in itertools.product(*(vary[k] for k in keys)):
-        params = dict(zip(keys, combo))
+        params = dict(zip(keys, combo, strict=True))
         changes = [(parse_overrides([f"{p}=0"])[0][0], value) for k, value in params.items() for p in paths[k]]
         label = ", ".join(f"{k}={v!r}" for k, v in params.items()) or "the seeds"
         for seed in seed_list:
@@ -527,7 +527,7 @@ def plot_summary(
     cols = min(3, len(panels))
     rows = math.ceil(len(panels) / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), dpi=110, squeeze=False)
-    for ax, name in zip(axes.flat, panels):
+    for ax, name in zip(axes.flat, panels, strict=False):  # spare axes of the grid are hidden below
         for label, members in groups.items():
             pts = [
                 (
