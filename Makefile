@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 EXTRAS ?= test,gan
 RUST_SOURCES := $(shell find crates -name '*.rs' -o -name Cargo.toml) Cargo.toml pyproject.toml
 
-.PHONY: setup demo test test-rust test-python chromium bench clean
+.PHONY: setup demo test lint test-rust test-python chromium bench clean
 
 # the marker names the extras, so asking for other extras installs them
 comma := ,
@@ -22,7 +22,17 @@ $(MARKER): $(RUST_SOURCES)
 demo: setup
 	$(BIN)/pavedem demo
 
-test: setup test-rust test-python
+# lint first: it is the fastest to fail
+test: setup lint test-rust test-python
+
+# ruff (lint and format), rustfmt, clippy, mypy, and the extension's stub _core.pyi against the built module
+lint: setup
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	cargo fmt --all --check
+	cargo clippy --workspace --all-targets --quiet -- -D warnings
+	$(BIN)/mypy
+	$(BIN)/python -m mypy.stubtest pavedem._core
 
 test-rust:
 	cargo test --release -p dem2d -p imaging-kernels
