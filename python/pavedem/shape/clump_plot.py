@@ -61,4 +61,4 @@ def plot_templates(
         ax.set_ylim(-ext, ext)
         ax.set_title(title, fontsize=7)
     fig.tight_layout()
-    return save_figure(fig, path, dpi=dpi)
+    return save_figure(fig, Path(path), dpi=dpi)

@@ -356,7 +356,7 @@ def resample(c: np.ndarray, n: int | None = None, spacing: float | None = None) 
         raise ValueError("give exactly one of n and spacing")
     c = np.ascontiguousarray(c, dtype=np.float64)
     if n is None:
-        if not spacing > 0:
+        if spacing is None or not spacing > 0:
             raise ValueError(f"spacing must be > 0, got {spacing}")
         n = max(8, int(round(perimeter(c) / spacing)))
     if n < 3:

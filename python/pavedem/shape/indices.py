@@ -21,6 +21,7 @@ the table's ratios.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import shapely
@@ -310,7 +311,7 @@ INDEX_NAMES = (
 INSCRIBED_TOLERANCE = 1e-4
 
 
-def compute_indices(contour_mm, config: ShapeConfig | None = None) -> dict[str, float]:
+def compute_indices(contour_mm, config: ShapeConfig | None = None) -> dict[str, Any]:
     """Every 2D shape index of one particle outline.
 
     Parameters
@@ -364,7 +365,7 @@ def compute_indices(contour_mm, config: ShapeConfig | None = None) -> dict[str, 
         c, cfg.ga_sigma, cfg.form_step_deg, cfg.efd_order, cfg.roundness_sigma, INSCRIBED_TOLERANCE, 360
     )
     area, per, r_c, r_ins = m["area"], m["perimeter"], m["r_circumscribed"], m["r_inscribed"]
-    out = {
+    vals = {
         "area_mm2": area,
         "perimeter_mm": per,
         "d_eq_mm": np.sqrt(4 * area / np.pi),
@@ -389,9 +390,10 @@ def compute_indices(contour_mm, config: ShapeConfig | None = None) -> dict[str, 
         "sphericity_width_length": m["feret_min"] / m["length"],
         "roundness": m["roundness"],
     }
+    efd = np.asarray(m["efd"])
     for i in range(1, cfg.efd_order):
-        out[f"efd_{i + 1}"] = m["efd"][i]
-    out = {k: float(v) for k, v in out.items()}
+        vals[f"efd_{i + 1}"] = efd[i]
+    out: dict[str, Any] = {k: float(v) for k, v in vals.items()}
     bad = [k for k, v in out.items() if not np.isfinite(v)]
     if bad:
         raise ValueError(f"non-finite shape indices {bad}: degenerate outline")

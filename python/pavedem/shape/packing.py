@@ -206,8 +206,9 @@ def bubble_pack(
     while True:
         accepted.append(i)
         alive[i] = False
-        if grid is not None and grid.add(verts[i, 0], verts[i, 1], radius[i]) >= target_coverage:
-            break
+        if grid is not None and target_coverage is not None:  # the grid exists exactly when a target is set
+            if grid.add(verts[i, 0], verts[i, 1], radius[i]) >= target_coverage:
+                break
         if max_pebbles is not None and len(accepted) >= max_pebbles:
             break
         cand = np.flatnonzero(alive)

@@ -16,6 +16,7 @@ The packing methods are in :mod:`pavedem.shape.packing`, the fidelity report in 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -127,7 +128,10 @@ class ClumpTemplate:
 
 
 #: Packing methods of :func:`make_template`: name -> (packing function, its default parameters).
-METHODS = {"bubblepack": (bubble_pack, BUBBLE_PACK_DEFAULTS), "edt": (edt_pack, EDT_PACK_DEFAULTS)}
+METHODS: dict[str, tuple[Callable[..., np.ndarray], dict[str, Any]]] = {
+    "bubblepack": (bubble_pack, BUBBLE_PACK_DEFAULTS),
+    "edt": (edt_pack, EDT_PACK_DEFAULTS),
+}
 
 
 def make_template(outline: Any, method: Literal["bubblepack", "edt"] = "bubblepack", **params: Any) -> ClumpTemplate:
