@@ -101,6 +101,8 @@ def test_only_the_current_format_version_is_read(tiny_checkpoints, tmp_path):
         read_checkpoint(_edited(good, tmp_path / "nosum.pt", lambda c: c.pop("weights_sha256"), rehash=False))
     with pytest.raises(CheckpointError, match="lacks \\['critic'\\]"):
         read_checkpoint(_edited(good, tmp_path / "nocritic.pt", lambda c: c.pop("critic"), rehash=True))
+    with pytest.raises(CheckpointError, match="history is damaged"):
+        read_checkpoint(_edited(good, tmp_path / "hist.pt", lambda c: c["history"][0].pop(), rehash=False))
     for key in ("blur", "size_law"):
         with pytest.raises(CheckpointError, match=f"data record lacks \\['{key}'\\]"):
             read_checkpoint(_edited(good, tmp_path / "nodata.pt", lambda c, k=key: c["data"].pop(k), rehash=False))

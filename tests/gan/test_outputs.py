@@ -106,6 +106,23 @@ def test_interrupt_before_the_first_checkpoint_leaves_everything_as_it_was(tiny_
     assert _snapshot(old) == before and _leftovers(tmp_path) == []
 
 
+def test_the_model_is_recorded_once_the_run_folder_is_in_place(tiny_set, tmp_path):
+    from pavedem.database import init_db
+
+    db = tmp_path / "agg.sqlite"
+    init_db(db)
+    fig = run_training(tmp_path / "src", tmp_path / "run", data=_tiny_data(tiny_set), steps=1, db=db, **TINY)
+    assert isinstance(fig["model_id"], int)
+    assert json.loads((tmp_path / "run" / "manifest.json").read_text())["figures"]["model_id"] == fig["model_id"]
+    # a database that fails after the training does not cost the run folder
+    junk = tmp_path / "junk.sqlite"
+    junk.write_bytes(b"not a database" * 100)
+    with pytest.raises(Exception, match="junk.sqlite"):
+        run_training(tmp_path / "src", tmp_path / "run2", data=_tiny_data(tiny_set), steps=1, db=junk, **TINY)
+    assert (tmp_path / "run2" / "model.pt").is_file()
+    assert json.loads((tmp_path / "run2" / "manifest.json").read_text())["figures"]["model_id"] is None
+
+
 def test_sample_writes_and_imports_nothing_when_no_sample_passes(tiny_checkpoints, tmp_path):
     from pavedem.database import init_db, query
     from pavedem.gan.sample import sample_to_database

@@ -8,6 +8,8 @@ the database (:mod:`pavedem.gan.sample`, :mod:`pavedem.gan.pipeline`) -> validat
 Modules:
 
 =============== ==================================================================================================
+``data``        outlines rendered to labelled silhouettes, the holdout split
+``pipeline``    the quality filter and the imaging of silhouettes
 ``config``      :class:`TrainConfig`, the settings of a run, and their reading from a dict
 ``models``      networks and losses (ACWGAN-gp, WGAN-gp, DCGAN, ACGAN)
 ``augment``     the 8 flips/quarter turns shown to the critic and the classifier
@@ -21,8 +23,8 @@ Modules:
 ``cli``         the ``pavedem gan`` commands
 =============== ==================================================================================================
 
-The classes and functions named above (but :func:`~pavedem.gan.validate.validate`, whose module has its name) are
-importable from ``pavedem.gan`` directly; they load lazily. torch is imported only inside the
+The classes and functions named in the table are importable from ``pavedem.gan`` directly (they load lazily), except
+:func:`~pavedem.gan.validate.validate`, whose module has its name. torch is imported only inside the
 functions that need it, so ``import pavedem`` and ``import pavedem.gan`` stay fast and work without torch.
 """
 

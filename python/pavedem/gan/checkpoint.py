@@ -138,6 +138,9 @@ def read_checkpoint(path: Path) -> dict[str, Any]:
         raise CheckpointError(f"checkpoint lacks {missing}; the file is damaged", path)
     if not isinstance(ck["config"], dict) or not isinstance(ck["data"], dict):
         raise CheckpointError("the checkpoint's config or data record is damaged", path)
+    history = ck["history"]
+    if not isinstance(history, list) or not all(isinstance(r, list) and len(r) == len(LOG_FIELDS) for r in history):
+        raise CheckpointError(f"the checkpoint's history is damaged (rows of {len(LOG_FIELDS)} figures expected)", path)
     lacking = [k for k in DATA_KEYS if k not in ck["data"]]
     if lacking:
         raise CheckpointError(f"the checkpoint's data record lacks {lacking}; the file is damaged", path)

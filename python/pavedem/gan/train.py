@@ -70,7 +70,7 @@ def run_training(
         Database file or ``pavedem images analyze`` folder of labelled particles.
     out : Path
         The run folder: ``checkpoints/step_*.pt``, ``model.pt`` (the final checkpoint), ``losses.csv``,
-        ``losses.png`` and ``manifest.json``.
+        ``losses.png`` and ``manifest.json``; the model is recorded in ``db`` once the folder is in place.
     resume : Path, optional
         A checkpoint to continue: its configuration and rendering are kept; ``steps`` (if given) sets the new
         end, ``threads`` and ``device`` apply.
@@ -143,13 +143,8 @@ def run_training(
                 if not sorted((stage / "checkpoints").glob("step_*.pt")):
                     raise  # nothing worth keeping: the staging folder goes
                 interrupted_at = trainer.step
-        model_id = None
         if interrupted_at is None:
-            staged_model = trainer.save(stage / "model.pt")
-            if db is not None:
-                from pavedem.gan.sample import GanModel, register
-
-                model_id = register(GanModel.load(staged_model), db)
+            trainer.save(stage / "model.pt")
         trainer.write_log(stage / "losses.csv")
         if trainer.history:
             plot_losses(trainer.history, stage / "losses.png", title=trainer.cfg.model)
@@ -161,7 +156,7 @@ def run_training(
             "n_train": len(train),
             "n_holdout": len(hold),
             "model_path": str(out / "model.pt") if interrupted_at is None else None,
-            "model_id": model_id,
+            "model_id": None,
             "train_s": train_s,
             "critic_images_per_s": steps_run * trainer.cfg.n_critic * trainer.cfg.batch / train_s
             if steps_run
@@ -171,11 +166,19 @@ def run_training(
         last = sorted((stage / "checkpoints").glob("step_*.pt"))
         status = {"status": "complete" if interrupted_at is None else "interrupted",
                   "last_checkpoint": str(out / "checkpoints" / last[-1].name) if last else None}  # fmt: skip
-        write_manifest(stage, "pavedem gan train", trainer.cfg.seed,
-                       {**asdict(trainer.cfg), "source": str(source), "holdout": holdout, "split_seed": split_seed,
-                        "blur": blur, "max_size_ratio": max_size_ratio, "resume": str(resume) if resume else None},
-                       timings, extra={**status, "figures": figures,
-                                       "data": trainer.data_meta() | {"holdout_keys": len(hold)}})  # fmt: skip
+        run_config = {**asdict(trainer.cfg), "source": str(source), "holdout": holdout, "split_seed": split_seed,
+                      "blur": blur, "max_size_ratio": max_size_ratio, "resume": str(resume) if resume else None}  # fmt: skip
+
+        def manifest(folder: Path) -> None:
+            extra = {**status, "figures": figures, "data": trainer.data_meta() | {"holdout_keys": len(hold)}}
+            write_manifest(folder, "pavedem gan train", trainer.cfg.seed, run_config, timings, extra=extra)
+
+        manifest(stage)
     if interrupted_at is not None:
         raise TrainingInterrupted(out, interrupted_at, Path(status["last_checkpoint"]))
+    if db is not None:  # after the run folder is in place: a database failure does not cost the training
+        from pavedem.gan.sample import GanModel, register
+
+        figures["model_id"] = register(GanModel.load(out / "model.pt"), db)
+        manifest(out)
     return figures
