@@ -382,6 +382,12 @@ impl NeighborLists {
                     c.sy = old[a].sy;
                     c.m = old[a].m;
                     c.touching = old[a].touching;
+                    // the last force and contact point: the wall pass books the dashpot energy from them
+                    c.fx = old[a].fx;
+                    c.fy = old[a].fy;
+                    c.t = old[a].t;
+                    c.qx = old[a].qx;
+                    c.qy = old[a].qy;
                 }
             }
         }

@@ -85,6 +85,15 @@ impl World {
                     r1: e.r,
                     r2: f64::INFINITY,
                 };
+                // the last evaluation of this contact (force, contact point, shear spring), for its dashpot energy
+                let last = (ENERGY && wc.touching).then_some(LastEvaluation {
+                    fx: wc.fx,
+                    fy: wc.fy,
+                    qx: wc.qx,
+                    qy: wc.qy,
+                    sx: wc.sx,
+                    sy: wc.sy,
+                });
                 let f = force_law::<LAW_MIXED, ENERGY>(
                     &kin,
                     p,
@@ -95,6 +104,16 @@ impl World {
                     update,
                     &mut out.diss,
                 );
+                if ENERGY {
+                    out.diss.dashpot += dashpot_mean_force_correction(
+                        &kin,
+                        e,
+                        [f.fx, f.fy],
+                        [wc.sx, wc.sy],
+                        last.as_ref(),
+                        dt,
+                    );
+                }
                 wc.fx = f.fx;
                 wc.fy = f.fy;
                 wc.t = -e.r * f.tor_shear + f.m_roll;
@@ -146,6 +165,65 @@ impl World {
             }
         }
     }
+}
+
+/// What a wall contact kept from its last evaluation: the force on the element [N], the contact point on the
+/// wall [m] and the shear spring [m] after that evaluation.
+struct LastEvaluation {
+    fx: f64,
+    fy: f64,
+    qx: f64,
+    qy: f64,
+    sx: f64,
+    sy: f64,
+}
+
+/// The dashpot energy of a wall contact over one step, booked with the mean of the dashpot forces at the two
+/// ends of the step, as the wall work (and the integrator's kinetic energy) take the contact force: returns
+/// what to add to the force law's booking, which takes the dashpot force at the end of the step over the whole
+/// step (c v^2 dt).
+///
+/// The two agree while the relative velocity changes smoothly; they part when it alternates from one step to
+/// the next, as under a stiff servo wall, whose velocity answers the dashpot force of the step before. The
+/// dashpot force is the part of the contact force that is not the springs': at the start of the step, the
+/// force of the last evaluation minus the spring forces of that evaluation (normal spring from the contact
+/// point then and the element one step back, x - v dt; shear spring as kept then); none if the contact did not
+/// touch then. Only energy bookkeeping: no force or state changes.
+#[inline]
+fn dashpot_mean_force_correction(
+    kin: &Kinematics,
+    e: &Elem,
+    f: [f64; 2],
+    s: [f64; 2],
+    last: Option<&LastEvaluation>,
+    dt: f64,
+) -> f64 {
+    let (nx, ny) = (kin.dx * kin.rinv, kin.dy * kin.rinv);
+    let fn_el = kin.kn * (kin.reach - kin.r);
+    let dash_end = [
+        f[0] - (fn_el * nx - kin.ks * s[0]),
+        f[1] - (fn_el * ny - kin.ks * s[1]),
+    ];
+    let dash_start = match last {
+        Some(l) => {
+            let (ax, ay) = (e.x - e.vx * dt - l.qx, e.y - e.vy * dt - l.qy);
+            let r0 = (ax * ax + ay * ay).sqrt();
+            if r0 > 0.0 {
+                let fn0 = kin.kn * (kin.reach - r0) / r0;
+                [
+                    l.fx - (fn0 * ax - kin.ks * l.sx),
+                    l.fy - (fn0 * ay - kin.ks * l.sy),
+                ]
+            } else {
+                [0.0; 2]
+            }
+        }
+        None => [0.0; 2],
+    };
+    // relative velocity of the element at the contact point (its spin included)
+    let vcx = kin.vrx + kin.wr * ny;
+    let vcy = kin.vry - kin.wr * nx;
+    -0.5 * ((dash_start[0] - dash_end[0]) * vcx + (dash_start[1] - dash_end[1]) * vcy) * dt
 }
 
 fn reset_wall_contact(wc: &mut WallContact, update: bool) {
