@@ -144,7 +144,7 @@ def plan(stages: tuple[str, ...] | list[str] | None, given: Mapping[str, Path]) 
     """
     from pavedem.errors import BadInputError
 
-    wanted = list(STAGES if stages is None else stages)
+    wanted = list(STAGES if stages is None else (stages,) if isinstance(stages, str) else stages)
     unknown = [s for s in wanted if s not in STAGES]
     if unknown or not wanted:
         raise BadInputError(f"unknown stage(s) {unknown}" if unknown else "no stage given", "stages",
@@ -228,7 +228,7 @@ def run_demo(
     seed : int
         Seed of every random choice (>= 0).
     quick : bool
-        The smaller, faster run of the tests (the paving stage is left out and says so).
+        The smaller, faster run of the tests (fewer particles, shorter training, shortened paver passes).
     stages : sequence of str, optional
         Stages to run (any of :data:`STAGES`; default all), always in pipeline order.
     overwrite : bool

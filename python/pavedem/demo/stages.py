@@ -26,7 +26,6 @@ import csv
 import importlib.util
 import io
 import json
-import math
 import sqlite3
 import time
 import warnings
@@ -425,40 +424,11 @@ def repose_stage(out: Path, seed: int, quick: bool, database: Path) -> dict[str,
     return figures
 
 
-PAVING_FIGURES = ("particles", "elements", "steps", "tamper_work_j_per_m", "screed_work_j_per_m",
-                  "tamper_force_step_area", "screed_force_step_area", "solid_fraction_ahead", "solid_fraction_behind",
-                  "thickness_behind_m", "energy_balance_error")  # fmt: skip
-
-
 def paving_stage(out: Path, seed: int, quick: bool, database: Path) -> dict[str, Any]:
-    """SMA 11 and AC 11 paver passes with clumps from ``database`` (the GAN-expanded one), and their comparison.
+    """SMA 11 and AC 11 paver passes with clumps from ``database`` (the GAN-expanded one), and their comparison
+    (:func:`pavedem.scenarios.paving.demo_stage`; ``quick`` shortens both passes); adds the ``database`` read."""
+    from pavedem.scenarios.paving import demo_stage
 
-    A clump paving pass takes minutes of CPU even shortened (docs/paving.md), so ``quick`` does not run it and
-    says so; the full demo runs the shipped passes. Adds a ``line`` for the terminal (the SMA / AC work ratios).
-    """
-    from pavedem.scenarios.compare import compare
-
-    if quick:
-        return {
-            "skipped": "not in --quick: a clump paving pass takes several minutes; run pavedem demo, or "
-            "pavedem run scenarios/paving-sma11.toml and scenarios/paving-ac11.toml",
-            "line": "skipped in --quick (several minutes per clump pass)",
-        }
-    figures: dict[str, Any] = {"database": str(database)}
-    records = []
-    for g in ("sma11", "ac11"):
-        over = [f"seed={seed}", f"particles.database={_toml_string(database)}"]
-        rec = _scenario(f"paving-{g}", out, over, f"paving-{g}")
-        records.append(rec.path)
-        figures[g] = {k: rec.figures.get(k) for k in PAVING_FIGURES}
-        figures[g]["record"] = str(rec.path)
-    summary = compare(records, out / "compare")
-    ratios = summary.get("ratio", {}).get("values", {})
-    for key in ("tamper_work_j_per_m", "screed_work_j_per_m", "tamper_force_step_area", "screed_force_step_area"):
-        if key in ratios:
-            figures[f"ratio_{key.replace('_j_per_m', '')}"] = ratios[key]["ratio"]
-    figures["line"] = (
-        f"SMA/AC work ratio: tamper {figures.get('ratio_tamper_work', math.nan):.2f}, screed "
-        f"{figures.get('ratio_screed_work', math.nan):.2f} (the paper: 1.64 and 1.22)"
-    )
+    figures = demo_stage(out, seed, quick, database=database)
+    figures["database"] = str(database)
     return figures
