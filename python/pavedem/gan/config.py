@@ -119,6 +119,12 @@ class TrainConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(out, name)}")
         return out
 
+    def optimiser_settings(self) -> tuple[int, float, float, float]:
+        """``(n_critic, lr, beta1, beta2)``, the model's defaults filled in (:meth:`resolved`)."""
+        r = self.resolved()
+        assert r.n_critic is not None and r.lr is not None and r.beta1 is not None and r.beta2 is not None
+        return r.n_critic, r.lr, r.beta1, r.beta2
+
     @classmethod
     def field_names(cls) -> list[str]:
         """The settings' names, in declaration order."""

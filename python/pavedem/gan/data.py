@@ -285,7 +285,7 @@ def build_silhouettes(
             # the pixel size of the class's largest particle that lets every one of them fit the canvas
             scale[g] = float(np.max(2.0 * r_max[m] * margin / size / pixel_size_at(r_eq[m], 1.0, law)))
     scale = {str(k): float(v) for k, v in scale.items()}
-    size_law = {
+    laws: dict[str, dict[str, float]] = {
         str(k): {"gamma": float(v["gamma"]), "r_ref_mm": float(v["r_ref_mm"])} for k, v in (size_law or {}).items()
     }
     missing = sorted(set(group) - set(scale))
@@ -293,7 +293,7 @@ def build_silhouettes(
         raise ValueError(f"no pixel size for classes {missing}")
     mmpp = np.zeros(n)
     for g in set(group):
-        mmpp[group == g] = pixel_size_at(r_eq[group == g], scale[g], size_law.get(g))
+        mmpp[group == g] = pixel_size_at(r_eq[group == g], scale[g], laws.get(g))
     images = np.stack([render_silhouette(c, s, size, supersample, blur) for c, s in zip(contours, mmpp, strict=True)])
     return SilhouetteSet(
         images=images,
@@ -304,7 +304,7 @@ def build_silhouettes(
         keys=[str(k) for k in keys] if keys is not None else [str(i) for i in range(n)],
         scale_by=scale_by,
         meta={"blur": float(blur), "max_size_ratio": max_size_ratio},
-        size_law=size_law,
+        size_law=laws,
     )
 
 
@@ -315,9 +315,10 @@ def label_order(values: Sequence[str]) -> list[str]:
     vals = set(values)
     if vals <= {"before", "after"}:
         return [v for v in ("before", "after") if v in vals]
-    lead = {v: re.match(r"\s*([0-9]+(?:\.[0-9]*)?)", v) for v in vals}
-    if all(lead.values()):
-        return sorted(vals, key=lambda v: (float(lead[v].group(1)), v))
+    matches = {v: re.match(r"\s*([0-9]+(?:\.[0-9]*)?)", v) for v in vals}
+    lead = {v: float(m.group(1)) for v, m in matches.items() if m is not None}
+    if len(lead) == len(vals):
+        return sorted(vals, key=lambda v: (lead[v], v))
     return sorted(vals)
 
 
@@ -327,7 +328,8 @@ def split_holdout(data: SilhouetteSet, share: float, seed: int) -> tuple[np.ndar
         raise ValueError(f"holdout share must be in [0, 1), got {share}")
     rng = np.random.default_rng(seed)
     codes = data.class_codes()
-    train, hold = [], []
+    train: list[int] = []
+    hold: list[int] = []
     for c in np.unique(codes):
         idx = rng.permutation(np.flatnonzero(codes == c))
         k = int(round(share * len(idx)))
@@ -357,7 +359,9 @@ def load_analysis(analysis_dir: Path, label_names: Sequence[str] = DEFAULT_LABEL
     with open(table, newline="") as fh:
         rows = list(csv.DictReader(fh))
     store = np.load(npz)
-    contours, labels, keys = [], {k: [] for k in label_names}, []
+    contours: list[np.ndarray] = []
+    labels: dict[str, list[str]] = {k: [] for k in label_names}
+    keys: list[str] = []
     for row in rows:
         if any(not row.get(k) for k in label_names):
             continue
@@ -378,7 +382,9 @@ def load_database(db_path: Path, label_names: Sequence[str] = DEFAULT_LABELS) ->
     from pavedem.database import query
 
     rows = query(db_path, where={"source": ["real", "generated"]}, contours=True)
-    contours, labels, keys = [], {k: [] for k in label_names}, []
+    contours: list[np.ndarray] = []
+    labels: dict[str, list[str]] = {k: [] for k in label_names}
+    keys: list[str] = []
     for row in rows:
         if any(not row.get(k) for k in label_names):
             continue

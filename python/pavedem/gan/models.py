@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import torch
 import torch.nn.functional as F
@@ -103,8 +104,9 @@ class GaussianBlur(nn.Module):
         self.register_buffer("k", (k / k.sum()).view(1, 1, 1, -1), persistent=False)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        x = F.conv2d(F.pad(x, (self.r, self.r, 0, 0), mode="replicate"), self.k)
-        return F.conv2d(F.pad(x, (0, 0, self.r, self.r), mode="replicate"), self.k.transpose(2, 3))
+        k = self.get_buffer("k")
+        x = F.conv2d(F.pad(x, (self.r, self.r, 0, 0), mode="replicate"), k)
+        return F.conv2d(F.pad(x, (0, 0, self.r, self.r), mode="replicate"), k.transpose(2, 3))
 
 
 def _central_gradient(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -252,7 +254,7 @@ class Critic(nn.Module):
         if self.projection:
             self.proj = nn.ModuleList(nn.Embedding(n, self.n_features) for n in n_classes)
             for e in self.proj:  # small start: the score begins as the unconditional critic's
-                nn.init.normal_(e.weight, std=0.02)
+                nn.init.normal_(e.get_parameter("weight"), std=0.02)
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x).flatten(1)
@@ -305,7 +307,7 @@ class LossWeights:
 def _ce(logits: list[torch.Tensor], labels: list[torch.Tensor]) -> torch.Tensor:
     if not logits:
         return torch.zeros(())
-    return sum(F.cross_entropy(lg, y) for lg, y in zip(logits, labels, strict=True))
+    return cast(torch.Tensor, sum(F.cross_entropy(lg, y) for lg, y in zip(logits, labels, strict=True)))
 
 
 def critic_loss(

@@ -76,7 +76,7 @@ def png_bytes(grey_u8: np.ndarray) -> bytes:
 
 def analyse_silhouettes(
     images: np.ndarray,
-    mm_per_px: Sequence[float],
+    mm_per_px: Sequence[float] | np.ndarray,
     labels: Sequence[Mapping[str, str | None]],
     names: Sequence[str],
     area_ranges: Sequence[tuple[float, float] | None] | None = None,

@@ -11,11 +11,15 @@ import hashlib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pavedem.gan.checkpoint import CheckpointError, read_checkpoint
 from pavedem.gan.config import TrainConfig, smooth_label
+
+if TYPE_CHECKING:
+    from pavedem.gan.models import Generator
 
 __all__ = ["GanModel", "file_sha256", "register", "sample_particles", "sample_to_database"]
 
@@ -35,7 +39,7 @@ class GanModel:
 
     path: Path
     cfg: TrainConfig
-    generator: object
+    generator: Generator
     vocab: dict[str, list[str]]
     label_names: list[str]
     scale: dict[str, float]

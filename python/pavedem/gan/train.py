@@ -158,14 +158,13 @@ def run_training(
             "model_path": str(out / "model.pt") if interrupted_at is None else None,
             "model_id": None,
             "train_s": train_s,
-            "critic_images_per_s": steps_run * trainer.cfg.n_critic * trainer.cfg.batch / train_s
-            if steps_run
-            else None,
+            "critic_images_per_s": steps_run * trainer.n_critic * trainer.cfg.batch / train_s if steps_run else None,
             "last": trainer.history[-1] if trainer.history else None,
         }
         last = sorted((stage / "checkpoints").glob("step_*.pt"))
+        last_checkpoint = out / "checkpoints" / last[-1].name if last else None
         status = {"status": "complete" if interrupted_at is None else "interrupted",
-                  "last_checkpoint": str(out / "checkpoints" / last[-1].name) if last else None}  # fmt: skip
+                  "last_checkpoint": str(last_checkpoint) if last_checkpoint else None}  # fmt: skip
         run_config = {**asdict(trainer.cfg), "source": str(source), "holdout": holdout, "split_seed": split_seed,
                       "blur": blur, "max_size_ratio": max_size_ratio, "resume": str(resume) if resume else None}  # fmt: skip
 
@@ -175,7 +174,8 @@ def run_training(
 
         manifest(stage)
     if interrupted_at is not None:
-        raise TrainingInterrupted(out, interrupted_at, Path(status["last_checkpoint"]))
+        assert last_checkpoint is not None  # an interrupted run is kept only with a checkpoint
+        raise TrainingInterrupted(out, interrupted_at, last_checkpoint)
     if db is not None:  # after the run folder is in place: a database failure does not cost the training
         from pavedem.gan.sample import GanModel, register
 

@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -39,6 +39,9 @@ from pavedem.gan.checkpoint import (
 from pavedem.gan.config import TrainConfig, smooth_label
 from pavedem.gan.data import SilhouetteSet
 from pavedem.manifest import atomic_write_text
+
+if TYPE_CHECKING:
+    from pavedem.gan.models import EdgeRoughness, Generator
 
 __all__ = ["Trainer", "resolve_device"]
 
@@ -85,7 +88,7 @@ class Trainer:
         self.D = Critic(n_classes, c.size, c.dim, projection=c.projection).to(self.device)
         if not 0.0 <= c.ema < 1.0:
             raise ValueError(f"ema must be in [0, 1), got {c.ema}")
-        self.G_ema = None
+        self.G_ema: Generator | None = None
         if c.ema > 0:
             import copy
 
@@ -95,8 +98,9 @@ class Trainer:
         self.memory_format = torch.channels_last if c.channels_last else torch.contiguous_format
         self.G.to(memory_format=self.memory_format)
         self.D.to(memory_format=self.memory_format)
-        self.opt_g = torch.optim.Adam(self.G.parameters(), lr=c.lr, betas=(c.beta1, c.beta2))
-        self.opt_d = torch.optim.Adam(self.D.parameters(), lr=c.lr, betas=(c.beta1, c.beta2))
+        self.n_critic, self.lr, beta1, beta2 = c.optimiser_settings()
+        self.opt_g = torch.optim.Adam(self.G.parameters(), lr=self.lr, betas=(beta1, beta2))
+        self.opt_d = torch.optim.Adam(self.D.parameters(), lr=self.lr, betas=(beta1, beta2))
         self.rng = torch.Generator().manual_seed(c.seed + 1)
         self.x = torch.from_numpy(self.data.images[:, None].astype(np.float32))
         self.y = [torch.from_numpy(self.data.labels[k]) for k in self.label_names]
@@ -105,7 +109,7 @@ class Trainer:
         self.weights = LossWeights(c.gp_weight, c.ac_weight_d, c.ac_weight_g)
         if c.rough_weight < 0:
             raise ValueError(f"rough_weight must be >= 0, got {c.rough_weight}")
-        self.roughness = None
+        self.roughness: EdgeRoughness | None = None
         if c.rough_weight > 0:
             self._roughness_targets()
 
@@ -118,9 +122,9 @@ class Trainer:
         # each training image's joint class (one pooled class for an unconditional model), drawn with its batch
         codes = self.data.class_codes() if self.conditional else np.zeros(len(self.data), dtype=np.int64)
         self.joint_class = torch.from_numpy(codes)
-        self.roughness = EdgeRoughness().to(self.device)
+        rough = self.roughness = EdgeRoughness().to(self.device)
         with torch.no_grad():
-            r = torch.cat([self.roughness(self.x[i : i + 256].to(self.device)) for i in range(0, len(self.x), 256)])
+            r = torch.cat([rough(self.x[i : i + 256].to(self.device)) for i in range(0, len(self.x), 256)])
         code = self.joint_class.to(self.device)
         mean, n = class_means(r, code, self.data.n_joint() if self.conditional else 1)
         var, _ = class_means((r - mean[code]) ** 2, code, len(n))
@@ -148,13 +152,14 @@ class Trainer:
 
         from pavedem.gan.models import critic_loss, generator_loss, roughness_matching
 
-        c, logs = self.cfg, {}
+        c = self.cfg
+        logs: dict[str, float] = {}
         t0 = time.perf_counter()
-        lr = c.lr * (max(0.0, 1.0 - self.step / c.steps) if c.lr_decay else 1.0)
+        lr = self.lr * (max(0.0, 1.0 - self.step / c.steps) if c.lr_decay else 1.0)
         for opt in (self.opt_d, self.opt_g):
             for group in opt.param_groups:
                 group["lr"] = lr
-        for _ in range(c.n_critic):
+        for _ in range(self.n_critic):
             real, y = self._real_batch()
             with torch.no_grad():
                 fake = self.G(self._noise(len(real)), y)
@@ -170,8 +175,8 @@ class Trainer:
             p.requires_grad_(False)
         loss_g, logs_g = generator_loss(c.model, self.D, fake, y_g, self.weights)
         if self.roughness is not None:
-            group = self.joint_class[idx].to(self.device)
-            rough = roughness_matching(self.roughness(fake), group, self.rough_mean, self.rough_sd)
+            joint = self.joint_class[idx].to(self.device)
+            rough = roughness_matching(self.roughness(fake), joint, self.rough_mean, self.rough_sd)
             loss_g = loss_g + c.rough_weight * rough
             logs_g["rough"] = float(rough.detach())
         self.opt_g.zero_grad(set_to_none=True)
@@ -198,11 +203,14 @@ class Trainer:
         """
         import torch
 
+        ema = self.G_ema
+        if ema is None:
+            return
         d = min(self.cfg.ema, (1.0 + self.step) / (10.0 + self.step))
         with torch.no_grad():
-            for pe, p in zip(self.G_ema.parameters(), self.G.parameters(), strict=True):
+            for pe, p in zip(ema.parameters(), self.G.parameters(), strict=True):
                 pe.lerp_(p, 1.0 - d)
-            for be, b in zip(self.G_ema.buffers(), self.G.buffers(), strict=True):
+            for be, b in zip(ema.buffers(), self.G.buffers(), strict=True):
                 if be.dtype.is_floating_point:
                     be.lerp_(b, 1.0 - d)
                 else:

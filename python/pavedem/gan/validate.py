@@ -44,6 +44,7 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -349,7 +350,7 @@ def _validate_into(out_dir: Path, models: list, model_paths: Sequence[Path], sou
                 mmpp = np.concatenate([m.pixel_sizes(imgs[gcodes == c], data.decode_joint(c)) for c in range(n_joint)])
             else:
                 mmpp = m.pixel_sizes(imgs, None)
-            areas = [m.area_range(data.decode_joint(c)) for c in gcodes] if m.conditional else None
+            areas = [m.area_range(data.decode_joint(int(c))) for c in gcodes] if m.conditional else None
             an = _Analysed(imgs, mmpp, gcodes, data, nm, areas)
         gens[nm] = an
         mr = report["models"].setdefault(nm, {})
@@ -381,7 +382,7 @@ def _validate_into(out_dir: Path, models: list, model_paths: Sequence[Path], sou
             }
             per = {}
             for c in range(n_joint):
-                row = {}
+                row: dict[str, Any] = {}
                 for k in INDICES:
                     ks, w1 = ks_w1(an.of(k, c), real_hold.of(k, c))
                     gen_k = an.of(k, c)
@@ -493,7 +494,7 @@ def _winners(report: dict) -> dict:
     for name, (f, best) in crit.items():
         vals = {n: f(m) for n, m in ms.items() if np.isfinite(f(m))}
         if vals:
-            out[name] = best(vals, key=vals.get)
+            out[name] = best(vals, key=vals.__getitem__)
     return out
 
 
