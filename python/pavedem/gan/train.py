@@ -166,7 +166,8 @@ def run_training(
         status = {"status": "complete" if interrupted_at is None else "interrupted",
                   "last_checkpoint": str(last_checkpoint) if last_checkpoint else None}  # fmt: skip
         run_config = {**asdict(trainer.cfg), "source": str(source), "holdout": holdout, "split_seed": split_seed,
-                      "blur": blur, "max_size_ratio": max_size_ratio, "resume": str(resume) if resume else None}  # fmt: skip
+                      "blur": blur, "max_size_ratio": max_size_ratio,
+                      "resume": str(resume) if resume else None}  # fmt: skip
 
         def manifest(folder: Path) -> None:
             extra = {**status, "figures": figures, "data": trainer.data_meta() | {"holdout_keys": len(hold)}}
