@@ -16,9 +16,11 @@ code   meaning
        is busy, the disk is full, an engine failure, an internal error)
 2      usage or bad input: a bad option value, a missing / unreadable / wrong kind of file, an
        output that exists (without ``--overwrite``) or cannot be written; checked before the work
-130    interrupted (Ctrl-C); outputs are written to temporary names, so nothing is half-written
+130    interrupted (Ctrl-C, SIGINT); outputs are written to temporary names, so nothing is half-written
+143    terminated (SIGTERM, e.g. ``kill`` or a batch system's time limit); handled as an interrupt
 =====  =======================================================================================
 
+An interrupt prints one line ``pavedem: interrupted (...); <what was kept>`` instead of the error line.
 No traceback is shown unless ``pavedem --debug COMMAND ...`` (or ``PAVEDEM_DEBUG=1``) is given, in which
 case the original exception propagates with its traceback.
 
@@ -39,20 +41,25 @@ from __future__ import annotations
 
 import errno
 import os
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any
 
 __all__ = [
-    "EXIT_OK", "EXIT_RUNTIME", "EXIT_USAGE", "EXIT_INTERRUPTED",
+    "EXIT_OK", "EXIT_RUNTIME", "EXIT_USAGE", "EXIT_INTERRUPTED", "EXIT_TERMINATED",
     "PavedemError", "BadInputError", "RuntimeFailure", "NothingProcessedError", "OutputExistsError",
-    "ResourceLimitError", "classify", "format_line", "PolicyGroup", "policy_typer",
+    "ResourceLimitError", "Terminated", "Interrupted", "sigterm_as_interrupt", "classify", "format_line",
+    "PolicyGroup", "policy_typer",
 ]  # fmt: skip
 
 EXIT_OK = 0
 EXIT_RUNTIME = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 128 + signal.SIGTERM  # 143, as a shell reports a process ended by SIGTERM
 
 
 class PavedemError(Exception):
@@ -113,6 +120,68 @@ class NothingProcessedError(RuntimeFailure):
 
 
 # --------------------------------------------------------------------------------------------------
+# interrupts: Ctrl-C (SIGINT) and SIGTERM
+# --------------------------------------------------------------------------------------------------
+#: What an interrupted command leaves, for the line it prints.
+INTERRUPT_KEPT = (
+    "nothing was half-written (result folders are staged under temporary names, removed on an interrupt; "
+    "an interrupted `pavedem run` keeps OUT/.<name>.partial to continue with --resume)"
+)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread by :func:`sigterm_as_interrupt`.
+
+    A ``KeyboardInterrupt``, so that every clean-up written for Ctrl-C (the staging folders of
+    :func:`pavedem.staging.staged_output`, database transactions, a run's ``.partial`` record) runs for a
+    SIGTERM too, instead of the process dying where it stands.
+    """
+
+
+class Interrupted(BaseException):
+    """A command ended by an interrupt, re-raised past typer by :class:`PolicyGroup`.
+
+    typer turns a ``KeyboardInterrupt`` into a bare exit 130 before the group's ``main`` sees it; the
+    group's ``invoke`` converts it into this instead (a ``BaseException`` typer lets through), so that
+    ``main`` prints the interrupt line and exits 130 (SIGINT) or 143 (SIGTERM).
+    """
+
+    def __init__(self, terminated: bool = False) -> None:
+        self.terminated = terminated
+        super().__init__("SIGTERM" if terminated else "SIGINT")
+
+    @property
+    def exit_code(self) -> int:
+        return EXIT_TERMINATED if self.terminated else EXIT_INTERRUPTED
+
+
+def _raise_terminated(signum: int, frame: Any) -> None:
+    raise Terminated()
+
+
+@contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Within the block, SIGTERM raises :class:`Terminated` in the main thread (see there).
+
+    Does nothing outside the main thread (where Python cannot set handlers) or where a handler other than
+    the default one is installed (the process's owner chose what SIGTERM does); the previous handler is put
+    back at the end. Nesting is harmless.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.getsignal(signal.SIGTERM)
+    if previous not in (signal.SIG_DFL, None):
+        yield
+        return
+    signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+# --------------------------------------------------------------------------------------------------
 # mapping exceptions to (exit code, one line)
 # --------------------------------------------------------------------------------------------------
 def _one_line(text: str) -> str:
@@ -154,8 +223,10 @@ def classify(exc: BaseException, command: str = "pavedem") -> tuple[int, str]:
 
     name = type(exc).__name__
     help_hint = f"see `{command} --help`"
-    if isinstance(exc, KeyboardInterrupt):
-        return EXIT_INTERRUPTED, "interrupted; outputs are written under temporary names, nothing was half-written"
+    if isinstance(exc, (KeyboardInterrupt, Interrupted)):
+        terminated = isinstance(exc, Terminated) or getattr(exc, "terminated", False)
+        how = "terminated (SIGTERM)" if terminated else "interrupted (SIGINT, Ctrl-C)"
+        return (EXIT_TERMINATED if terminated else EXIT_INTERRUPTED), f"{how}; {INTERRUPT_KEPT}"
     if isinstance(exc, PavedemError):
         return exc.exit_code, _one_line(str(exc))
     # the engine's exceptions (created in Rust, so matched by name)
@@ -211,8 +282,11 @@ def classify(exc: BaseException, command: str = "pavedem") -> tuple[int, str]:
     )
 
 
-def format_line(message: str) -> str:
-    """The printed form of an error message."""
+def format_line(message: str, code: int = EXIT_USAGE) -> str:
+    """The printed form of a message: ``pavedem: error: ...``, or ``pavedem: ...`` for an interrupt (code
+    130 or 143), which is the user's choice rather than an error."""
+    if code in (EXIT_INTERRUPTED, EXIT_TERMINATED):
+        return f"pavedem: {message}"
     return f"pavedem: error: {message}"
 
 
@@ -247,6 +321,12 @@ def _typer_group_base():
 class _PolicyMixin:
     """``main`` of a command group: run it, turn every exception into one line and an exit code."""
 
+    def invoke(self, ctx: Any) -> Any:
+        try:
+            return super().invoke(ctx)  # type: ignore[misc]
+        except KeyboardInterrupt as exc:  # typer would make it a silent exit 130: see Interrupted
+            raise Interrupted(isinstance(exc, Terminated)) from exc
+
     def main(self, args: Sequence[str] | None = None, prog_name: str | None = None, complete_var: str | None = None,
              standalone_mode: bool = True, **extra: Any) -> Any:  # fmt: skip
         from typer import _click
@@ -263,7 +343,8 @@ class _PolicyMixin:
         debug = debug_enabled(argv)
         code, message = EXIT_OK, None
         try:
-            rv = super().main(argv, prog_name, complete_var, standalone_mode=False, **extra)  # type: ignore[misc]
+            with sigterm_as_interrupt():
+                rv = super().main(argv, prog_name, complete_var, standalone_mode=False, **extra)  # type: ignore[misc]
             code = rv if isinstance(rv, int) and not isinstance(rv, bool) else EXIT_OK
         except Exit as exc:
             code = exc.exit_code
@@ -285,7 +366,7 @@ class _PolicyMixin:
             code, message = classify(exc, command)
         if message is not None:
             try:
-                print(format_line(message), file=sys.stderr, flush=True)
+                print(format_line(message, code), file=sys.stderr, flush=True)
             except OSError:  # a closed stderr (EPIPE): the exit code still tells
                 pass
         if standalone_mode:

@@ -11,7 +11,11 @@
   is never replaced: pavedem deletes only folders it wrote).
 * The staging folder ``.<name>.tmp-XXXX`` lies beside ``out`` (same file system, so the final rename is
   atomic). If the block raises -- including ``KeyboardInterrupt`` -- the staging folder is removed and
-  ``out`` is left exactly as it was: an interrupted run never leaves a folder mixing two runs.
+  ``out`` is left exactly as it was: an interrupted run never leaves a folder mixing two runs. Within the
+  block SIGTERM is raised as :class:`pavedem.errors.Terminated` (a ``KeyboardInterrupt``), so a ``kill``
+  cleans up the same way instead of leaving the staging folder behind; while the result is moved into
+  place, SIGINT and SIGTERM are held back (delivered right after), so an interrupt cannot fall between the
+  renames and lose both the old and the new results.
 * With ``overwrite`` the old folder is renamed away, the new one renamed in, then the old one deleted.
 * ``in_place=True`` is for a target that is not a result folder of its own, such as an image folder that
   also receives its analysis (``pavedem images analyze DIR --out DIR``): the files ``replaces`` names are
@@ -26,14 +30,16 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import tempfile
+import threading
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from pavedem.errors import BadInputError, OutputExistsError
+from pavedem.errors import BadInputError, OutputExistsError, sigterm_as_interrupt
 
-__all__ = ["check_output_dir", "check_output_file", "is_result_folder", "staged_output"]
+__all__ = ["check_output_dir", "check_output_file", "check_writable_dir", "is_result_folder", "staged_output"]
 
 
 def is_result_folder(path: Path) -> bool:
@@ -70,6 +76,20 @@ def _writable_parent(path: Path, option: str) -> None:
                             "choose a folder you may write to") from None  # fmt: skip
 
 
+def check_writable_dir(path: Path, *, option: str = "--out") -> None:
+    """Refuse a folder that cannot receive outputs: a file, a path under a file, an unwritable place.
+
+    For outputs that are not staged result folders (a sweep or calibration folder, which a rerun extends);
+    an existing folder is accepted whatever it holds. Raises ``BadInputError``.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise BadInputError(
+            "is a file, not a folder", f"{option} {path}", "give a folder (new or existing) for the results"
+        )
+    _writable_parent(path / "x" if path.is_dir() else path, option)
+
+
 def check_output_dir(path: Path, *, overwrite: bool = False, option: str = "--out",
                      in_place: bool = False, replaces: Iterable[str] = ()) -> None:  # fmt: skip
     """Refuse an unusable output folder before the work (see the module notes); raises ``BadInputError``.
@@ -92,7 +112,7 @@ def check_output_dir(path: Path, *, overwrite: bool = False, option: str = "--ou
         raise BadInputError(
             "is a file, not a folder", f"{option} {path}", "give a folder (new or empty) for the results"
         )
-    _writable_parent(path / "x" if path.is_dir() else path, option)
+    check_writable_dir(path, option=option)
     if not path.is_dir() or not any(path.iterdir()):
         return
     if in_place:
@@ -142,37 +162,66 @@ def staged_output(path: Path, *, overwrite: bool = False, option: str = "--out",
     path = Path(path)
     replaces = list(replaces)
     check_output_dir(path, overwrite=overwrite, option=option, in_place=in_place, replaces=replaces)
-    if in_place:
-        path.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(dir=path, prefix=".pavedem-tmp-"))
-    else:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.tmp-"))
-    os.chmod(stage, 0o777 & ~_umask())
+    with sigterm_as_interrupt():
+        yield from _staged(path, in_place, replaces)
+
+
+def _staged(path: Path, in_place: bool, replaces: list[str]) -> Iterator[Path]:
+    stage: Path | None = None
     try:
-        yield stage
-        if in_place:
-            for name in replaces:  # the old run's outputs go first, so the folder never mixes two runs
-                _remove(path / name)
-            entries = sorted(stage.iterdir(), key=lambda p: p.name != "manifest.json")
-            for entry in entries:
-                _remove(path / entry.name)
-                os.replace(entry, path / entry.name)
-            stage.rmdir()
-        elif path.exists():
-            if any(path.iterdir()):
-                old = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.old-"))
-                os.replace(path, old / path.name)
-                os.replace(stage, path)
-                shutil.rmtree(old, ignore_errors=True)
+        with _interrupts_held():  # no interrupt between making the staging folder and knowing its name
+            if in_place:
+                path.mkdir(parents=True, exist_ok=True)
+                stage = Path(tempfile.mkdtemp(dir=path, prefix=".pavedem-tmp-"))
             else:
-                path.rmdir()
-                os.replace(stage, path)
-        else:
-            os.replace(stage, path)
+                path.parent.mkdir(parents=True, exist_ok=True)
+                stage = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.tmp-"))
+        os.chmod(stage, 0o777 & ~_umask())
+        yield stage
+        with _interrupts_held():
+            _commit(stage, path, in_place, replaces)
     except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)
         raise
+
+
+def _commit(stage: Path, path: Path, in_place: bool, replaces: list[str]) -> None:
+    """Move the staged outputs into place (see the module notes)."""
+    if in_place:
+        for name in replaces:  # the old run's outputs go first, so the folder never mixes two runs
+            _remove(path / name)
+        entries = sorted(stage.iterdir(), key=lambda p: p.name != "manifest.json")
+        for entry in entries:
+            _remove(path / entry.name)
+            os.replace(entry, path / entry.name)
+        stage.rmdir()
+    elif path.exists():
+        if any(path.iterdir()):
+            old = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.old-"))
+            os.replace(path, old / path.name)
+            os.replace(stage, path)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            path.rmdir()
+            os.replace(stage, path)
+    else:
+        os.replace(stage, path)
+
+
+@contextmanager
+def _interrupts_held() -> Iterator[None]:
+    """SIGINT and SIGTERM wait (pending) until the block ends; only in the main thread, where Python runs
+    its signal handlers, and where the platform can block signals."""
+    held = {signal.SIGINT, signal.SIGTERM}
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def _umask() -> int:
