@@ -1,18 +1,15 @@
-"""Run manifests and atomic file writes shared by every stage.
+"""Run manifests: every run writes ``manifest.json`` so a result can be traced back to what produced it.
 
-Every run writes ``manifest.json`` (code version, seed, configuration hash, timings) so a result can be
-traced back to what produced it. Files are written to a temporary name and renamed, so an interrupted run
-never leaves a half-written file under the final name.
+The manifest holds the code version, the seed, the configuration and its hash (:func:`config_hash`), and the
+timings of the run's stages (:class:`Timings`). It is written atomically (:mod:`pavedem.atomic`).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import os
 import platform
 import sys
-import tempfile
 import time
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -20,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from pavedem import __version__
+from pavedem.atomic import atomic_write_bytes, atomic_write_text
 
 
 def config_hash(config: Mapping[str, Any]) -> str:
@@ -39,37 +37,8 @@ def config_hash(config: Mapping[str, Any]) -> str:
     return hashlib.sha256(canonical.encode()).hexdigest()
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and an atomic rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        # mkstemp creates 0600; results are meant to be shared like any other file
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Text version of :func:`atomic_write_bytes` (UTF-8)."""
-    atomic_write_bytes(path, text.encode("utf-8"))
-
-
 def save_figure(fig, path: Path, **savefig: Any) -> Path:
-    """Write a matplotlib figure as PNG atomically (:func:`atomic_write_bytes`) and close it.
+    """Write a matplotlib figure as PNG atomically (:func:`pavedem.atomic.atomic_write_bytes`) and close it.
 
     ``savefig`` keywords (``dpi``, ``bbox_inches``, ...) go to :meth:`matplotlib.figure.Figure.savefig`.
     """

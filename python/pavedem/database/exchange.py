@@ -20,10 +20,10 @@ import sqlite3
 from pathlib import Path
 from typing import Any
 
+from pavedem.atomic import atomic_write_text
 from pavedem.database.checksum import fill_checksums
 from pavedem.database.schema import SCHEMA_VERSION, DatabaseError, connect, removed_if_failed, transaction
 from pavedem.database.store import blob, unblob
-from pavedem.manifest import atomic_write_text
 
 __all__ = [
     "EXPORT_FORMATS",

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from pavedem.manifest import atomic_write_bytes, atomic_write_text
+from pavedem.atomic import atomic_write_bytes, atomic_write_text
 
 
 def _vtu(points: np.ndarray, point_data: Mapping[str, np.ndarray], cells: list[np.ndarray], cell_type: int) -> bytes:

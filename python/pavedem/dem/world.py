@@ -14,9 +14,9 @@ from typing import cast
 import numpy as np
 
 from pavedem import _core
+from pavedem.atomic import atomic_write_bytes
 from pavedem.dem.contact import ContactModel
 from pavedem.dem.motion import FIXED, Motion
-from pavedem.manifest import atomic_write_bytes
 
 SimulationError = _core.SimulationError
 SnapshotError = _core.SnapshotError

@@ -248,8 +248,9 @@ def run_demo(
         Before any work: a bad seed or stage list, a missing input, an unusable ``out`` or an earlier results
         folder there without ``overwrite`` (``OutputExistsError``).
     """
+    from pavedem.atomic import atomic_write_text
     from pavedem.errors import BadInputError
-    from pavedem.manifest import Timings, atomic_write_text, write_manifest
+    from pavedem.manifest import Timings, write_manifest
     from pavedem.staging import check_output_dir, staged_output
 
     out = Path(out)

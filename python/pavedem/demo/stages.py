@@ -142,8 +142,9 @@ def database_stage(out: Path, seed: int, quick: bool, analysis: Path) -> dict[st
         EDT together in full mode), and ``paths``: ``db``, ``gallery``, ``stats_table``, ``stats_json``,
         ``manifest``.
     """
+    from pavedem.atomic import atomic_write_text
     from pavedem.database import get_particle, import_analysis, query, stats
-    from pavedem.manifest import Timings, atomic_write_text, write_manifest
+    from pavedem.manifest import Timings, write_manifest
     from pavedem.shape.clump_plot import plot_templates
     from pavedem.shape.geometry import principal_frame
 
@@ -223,8 +224,8 @@ def _stats_table(db: Path, path: Path) -> Path:
     """
     import tempfile
 
+    from pavedem.atomic import atomic_write_text
     from pavedem.database import export_csv
-    from pavedem.manifest import atomic_write_text
 
     with tempfile.TemporaryDirectory(dir=path.parent, prefix=".stats-") as tmp:
         with open(export_csv(db, Path(tmp) / "particles.csv"), newline="", encoding="utf-8") as fh:

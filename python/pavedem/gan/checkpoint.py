@@ -77,7 +77,7 @@ def write_checkpoint(ck: dict[str, Any], path: Path) -> Path:
     file under ``path``). ``ck`` gains the ``weights_sha256`` key."""
     import torch
 
-    from pavedem.manifest import atomic_write_bytes
+    from pavedem.atomic import atomic_write_bytes
 
     ck["weights_sha256"] = weights_digest(ck)
     buf = io.BytesIO()

@@ -243,11 +243,12 @@ def sample_to_database(
     NothingProcessedError
         No generated silhouette passed the quality filter (nothing is written or imported).
     """
+    from pavedem.atomic import atomic_write_bytes
     from pavedem.database import import_analysis
     from pavedem.database.schema import preflight
     from pavedem.errors import BadInputError, NothingProcessedError
     from pavedem.imaging.analyze import write_outputs
-    from pavedem.manifest import Timings, atomic_write_bytes, write_manifest
+    from pavedem.manifest import Timings, write_manifest
     from pavedem.staging import check_output_dir, staged_output
 
     out_dir = Path(out_dir)

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from pavedem.atomic import atomic_write_text
 from pavedem.gan.augment import random_dihedral
 from pavedem.gan.checkpoint import (
     CHECKPOINT_FORMAT,
@@ -38,7 +39,6 @@ from pavedem.gan.checkpoint import (
 )
 from pavedem.gan.config import TrainConfig, smooth_label
 from pavedem.gan.data import SilhouetteSet
-from pavedem.manifest import atomic_write_text
 
 if TYPE_CHECKING:
     from pavedem.gan.models import EdgeRoughness, Generator

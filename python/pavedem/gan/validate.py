@@ -232,11 +232,12 @@ def validate(
 def _validate_into(out_dir: Path, models: list, model_paths: Sequence[Path], source: Path, n_per_class: int,
                    seed: int, classifier_steps: int, tsne: bool) -> dict:  # fmt: skip
     """:func:`validate`'s work, every file written into ``out_dir`` (the staging folder)."""
+    from pavedem.atomic import atomic_write_text
     from pavedem.gan.checkpoint import history_rows, read_checkpoint
     from pavedem.gan.classifier import SilhouetteClassifier, frechet_distance, prdc
     from pavedem.gan.data import model_set
     from pavedem.gan.plots import plot_losses
-    from pavedem.manifest import Timings, atomic_write_text, write_manifest
+    from pavedem.manifest import Timings, write_manifest
 
     timings = Timings()
     main = models[0]

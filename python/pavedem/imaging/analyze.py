@@ -435,7 +435,7 @@ def write_outputs(result: AnalysisResult, out_dir: Path) -> dict[str, Path]:
 
     import pyarrow.parquet as pq
 
-    from pavedem.manifest import atomic_write_bytes, atomic_write_text
+    from pavedem.atomic import atomic_write_bytes, atomic_write_text
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

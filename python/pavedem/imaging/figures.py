@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pavedem.manifest import atomic_write_bytes, save_figure
+from pavedem.atomic import atomic_write_bytes
+from pavedem.manifest import save_figure
 
 __all__ = ["write_overlay", "write_summary"]
 

@@ -60,7 +60,7 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from pavedem.manifest import atomic_write_bytes, atomic_write_text
+from pavedem.atomic import atomic_write_bytes, atomic_write_text
 from pavedem.shape.geometry import as_contour, centroid, perimeter, resample, smooth
 from pavedem.shape.indices import sieve_size
 

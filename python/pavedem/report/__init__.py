@@ -70,8 +70,8 @@ def write_report(folder: str | Path, out: str | Path | None = None) -> Path:
     pavedem.errors.NothingProcessedError
         When the folder holds nothing to report (no stage, run record or figure).
     """
+    from pavedem.atomic import atomic_write_text
     from pavedem.errors import BadInputError, NothingProcessedError
-    from pavedem.manifest import atomic_write_text
 
     folder = Path(folder)
     if not folder.exists():

@@ -888,8 +888,9 @@ def _figures(ctx, st, paver, series, disp, edges, fbin, hbin, xc, prof, bw, aw, 
     import matplotlib.pyplot as plt
     from matplotlib.collections import EllipseCollection, LineCollection
 
+    from pavedem.atomic import atomic_write_bytes
     from pavedem.dem.output import _vtu
-    from pavedem.manifest import atomic_write_bytes, save_figure
+    from pavedem.manifest import save_figure
 
     w = ctx.world
     name = ctx.scenario.name

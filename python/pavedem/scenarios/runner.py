@@ -30,9 +30,9 @@ from typing import Any
 import numpy as np
 
 from pavedem import __version__
+from pavedem.atomic import atomic_write_bytes, atomic_write_text
 from pavedem.dem.output import write_csv
 from pavedem.dem.world import World
-from pavedem.manifest import atomic_write_bytes, atomic_write_text
 from pavedem.scenarios.context import RunContext
 from pavedem.scenarios.schema import Scenario, ScenarioError, preflight, scenario_from_dict
 

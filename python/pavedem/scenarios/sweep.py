@@ -785,7 +785,7 @@ def sweep(
             "total": time.perf_counter() - t_start,
         },
     }
-    from pavedem.manifest import atomic_write_text
+    from pavedem.atomic import atomic_write_text
 
     atomic_write_text(out / SWEEP_JSON, json.dumps(manifest, indent=1, default=str) + "\n")
     return SweepRecord(out, table, table.to_pylist(), manifest)
