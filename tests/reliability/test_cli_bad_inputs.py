@@ -1412,7 +1412,6 @@ CASES = [
         lambda c: ["run", str(c.file("e.toml")), "--check"],
         2,
         "name: missing",
-        known=SEVERAL_LINES,
     ),
     Case("run/not-toml", lambda c: ["run", str(c.file("b.toml", "name = [unclosed")), "--check"], 2, "not valid TOML"),
     Case("run/not-utf8", lambda c: ["run", str(c.file("b.toml", b"\xff\xfe\x00x")), "--check"], 2, "UTF-8"),
@@ -1434,7 +1433,6 @@ CASES = [
         lambda c: ["run", SC(c, edit=lambda t: t.replace("[[stages]]", "[[stagez]]")), "--check"],
         2,
         "stagez",
-        known=SEVERAL_LINES,
     ),
     Case(
         "run/seed-text",
@@ -1660,7 +1658,6 @@ CASES = [
         lambda c: ["sweep", SC(c), "--vary", "friction=a,b", "--check"],
         2,
         "friction",
-        known="several problems give several error lines (one per bad grid point)",
     ),
     Case("sweep/seeds-text", lambda c: ["sweep", SC(c), "--seeds", "x", "--check"], 2, "--seeds 'x'"),
     Case("sweep/seeds-zero", lambda c: ["sweep", SC(c), "--seeds", "0", "--check"], 2, "seeds = 0"),

@@ -3,17 +3,8 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import NoReturn
 
 import typer
-
-from pavedem.scenarios.schema import ScenarioError
-
-
-def _fail(lines: list[str], code: int = 2) -> NoReturn:
-    for line in lines:
-        typer.echo(f"pavedem: error: {line}", err=True)
-    raise typer.Exit(code)
 
 
 def run_command(
@@ -25,13 +16,18 @@ def run_command(
     check: bool = typer.Option(False, "--check", help="Only validate the file (and its database), run nothing."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ) -> None:
-    """Run a scenario FILE and write its run record (manifest, series, frames, snapshots, figures)."""
+    """Run a scenario FILE and write its run record (manifest, series, frames, snapshots, figures).
+
+    A scenario with problems is refused before anything runs (exit 2, one line naming the first problem and
+    how many more); a failed simulation exits 1.
+    """
     from pavedem.dem.world import SimulationError
+    from pavedem.errors import BadInputError, RuntimeFailure
     from pavedem.scenarios.runner import resume_scenario, run_scenario
     from pavedem.scenarios.schema import load_scenario
 
     if (file is None) == (resume is None):
-        _fail(["give a scenario FILE, or --resume DIR to continue an interrupted run"])
+        raise BadInputError("give a scenario FILE, or --resume DIR to continue an interrupted run")
     try:
         if resume is not None:
             record = resume_scenario(resume, threads=threads, progress=not quiet)
@@ -42,12 +38,12 @@ def run_command(
                 typer.echo(f"{file}: valid ({len(scenario.stages)} stages, hash {scenario.hash()[:12]})")
                 return
             record = run_scenario(scenario, out, threads=threads, progress=not quiet)
-    except ScenarioError as exc:
-        _fail(exc.problems)
-    except (FileExistsError, ValueError) as exc:
-        _fail([str(exc)])
     except SimulationError as exc:
-        _fail([f"{file or resume}: simulation failed: {exc}"], code=1)
+        raise RuntimeFailure(
+            f"simulation failed: {' '.join(str(exc).split())}",
+            file or resume,
+            "check the scenario's time step, stiffness and velocities (the .partial record keeps the stages done)",
+        ) from None
     typer.echo(f"run record: {record.path}")
     for key, value in record.figures.items():
         if isinstance(value, float):

@@ -32,18 +32,25 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, model_validator
 
 from pavedem.dem.contact import ContactModel
+from pavedem.errors import BadInputError
 from pavedem.manifest import config_hash
 from pavedem.scenarios.registry import AnalysisSpec, GeometrySpec, Problem, StageSpec, registry
 
 __all__ = ["Scenario", "ScenarioError", "load_scenario", "parse_overrides", "scenario_from_dict"]
 
 
-class ScenarioError(ValueError):
-    """A scenario that cannot run; ``problems`` holds one line per problem."""
+class ScenarioError(BadInputError):
+    """A scenario that cannot run; ``problems`` holds one line per problem.
+
+    Its message is one line (the error policy of the command line, ``docs/reliability.md``): the first
+    problem, then ``(and N more: ... | ...)`` with the others. A ``ValueError`` (through
+    :class:`~pavedem.errors.BadInputError`), exit 2 on the command line.
+    """
 
     def __init__(self, problems: Sequence[str]) -> None:
-        self.problems = list(problems)
-        super().__init__("\n".join(self.problems))
+        self.problems = [" ".join(str(p).split()) for p in problems] or ["the scenario is not valid"]
+        first, rest = self.problems[0], self.problems[1:]
+        super().__init__(f"{first} (and {len(rest)} more: {' | '.join(rest)})" if rest else first)
 
 
 class _Strict(BaseModel):

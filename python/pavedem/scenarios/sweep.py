@@ -827,44 +827,38 @@ def sweep_command(
     Without --vary the points are the seeds alone.
     """
     from pavedem.errors import BadInputError, RuntimeFailure
-    from pavedem.scenarios.schema import ScenarioError
-
-    def fail(lines: list[str], code: int = 2) -> None:
-        for line in lines:
-            typer.echo(f"pavedem: error: {line}", err=True)
-        raise typer.Exit(code)
 
     text = seeds.strip()
     try:
         seed_arg: int | list[int] = [int(s) for s in text.split(",")] if "," in text else int(text)
     except ValueError:
         raise BadInputError(f"--seeds {seeds!r}: expected a number of seeds (3) or a list of seeds (1,2,5)") from None
-    try:
-        grid = parse_vary(vary)
-        if check:
-            base, points, paths = expand_grid(file, grid, seed_arg, set_)
-            typer.echo(
-                f"{file}: {len(points)} valid points ({len({p.scenario_hash for p in points})} distinct runs); "
-                + "; ".join(f"{k} -> {', '.join(v)}" for k, v in paths.items())
-            )
-            return
-        if out is None:
-            from pavedem.scenarios.schema import load_scenario
-
-            out = Path("sweeps") / load_scenario(file, overrides=set_, check=False).name
-        record = sweep(
-            file,
-            grid,
-            seed_arg,
-            out,
-            scheduler=scheduler,
-            workers=workers,
-            threads_per_worker=threads,
-            progress=not quiet,
-            overrides=set_,
+    grid = parse_vary(vary)  # a ScenarioError: one line naming the first problem, exit 2
+    if check:
+        base, points, paths = expand_grid(file, grid, seed_arg, set_)
+        typer.echo(
+            f"{file}: {len(points)} valid points ({len({p.scenario_hash for p in points})} distinct runs); "
+            + "; ".join(f"{k} -> {', '.join(v)}" for k, v in paths.items())
         )
-    except ScenarioError as exc:
-        fail(exc.problems)
+        return
+    if out is None:
+        from pavedem.scenarios.schema import load_scenario
+
+        out = Path("sweeps") / load_scenario(file, overrides=set_, check=False).name
+    from pavedem.staging import check_writable_dir
+
+    check_writable_dir(out, option="--out")  # before the cluster starts
+    record = sweep(
+        file,
+        grid,
+        seed_arg,
+        out,
+        scheduler=scheduler,
+        workers=workers,
+        threads_per_worker=threads,
+        progress=not quiet,
+        overrides=set_,
+    )
     c = record.manifest["counts"]
     typer.echo(
         f"sweep record: {record.path}  ({c['done']} run, {c['reused']} reused, {c['failed']} failed; "
