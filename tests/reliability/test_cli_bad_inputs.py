@@ -151,7 +151,6 @@ def _record(c: Ctx) -> Path:
 GARBAGE_CSV = "a,b\nx,y\n"
 CALIBRATE_MAKES_OUT = "pavedem calibrate makes its --out folder before it reads the scenario file"
 SEVERAL_LINES = "several problems give several error lines (the scenario CLI prints one line per problem)"
-COMPARE_PRINTS = "pavedem compare prints 'error: ...' itself instead of raising (no 'pavedem: error:' line)"
 
 
 def _tiff(c: Ctx, name: str, arr: np.ndarray, pages: int = 1) -> Path:
@@ -1678,28 +1677,30 @@ CASES = [
         lambda c: ["compare", str(c.tmp / "none"), "--out", c.out()],
         2,
         "no such folder",
-        known=COMPARE_PRINTS,
     ),
     Case(
         "compare/empty-folder",
         lambda c: ["compare", str(c.folder("e")), "--out", c.out()],
         2,
         "not a run record",
-        known=COMPARE_PRINTS,
     ),
     Case(
         "compare/a-file",
         lambda c: ["compare", str(c.file("n.txt", "x")), "--out", c.out()],
         2,
         "not a run record",
-        known=COMPARE_PRINTS,
     ),
     Case(
         "compare/not-paving",
         lambda c: ["compare", str(_record(c)), "--out", c.out()],
         2,
         "no paving run records",
-        known=COMPARE_PRINTS,
+    ),
+    Case(
+        "compare/out-is-file",
+        lambda c: ["compare", str(_record(c)), "--out", str(c.file("o", "x"))],
+        2,
+        "is a file, not a folder",
     ),
     # ---------------------------------------------------------------- calibrate
     Case(

@@ -276,12 +276,9 @@ def compare_command(
 
     Writes compare.csv, compare.md, compare.json and compare.png into --out and prints the table.
     """
-    import typer
+    from pavedem.staging import check_writable_dir
 
-    try:
-        compare(list(records), out)
-    except CompareError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from None
+    check_writable_dir(out, option="--out")
+    compare(list(records), out)  # a CompareError is a ValueError: one `pavedem: error:` line, exit 2
     typer.echo((Path(out) / "compare.md").read_text())
     typer.echo(f"written: {Path(out) / 'compare.png'}")
