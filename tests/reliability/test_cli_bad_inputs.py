@@ -149,7 +149,6 @@ def _record(c: Ctx) -> Path:
 
 
 GARBAGE_CSV = "a,b\nx,y\n"
-CALIBRATE_MAKES_OUT = "pavedem calibrate makes its --out folder before it reads the scenario file"
 SEVERAL_LINES = "several problems give several error lines (the scenario CLI prints one line per problem)"
 
 
@@ -1669,7 +1668,13 @@ CASES = [
         "sweep/out-is-file",
         lambda c: ["sweep", SC(c), "--set", "stages[0].count=5", "--out", str(c.file("o", "x")), "--workers", "1"],
         2,
-        "Not a directory",
+        "is a file, not a folder",
+    ),
+    Case(
+        "sweep/out-unwritable",
+        lambda c: ["sweep", SC(c), "--set", "stages[0].count=5", "--out", UNWRITABLE(c), "--workers", "1"],
+        2,
+        "is not writable",
     ),
     # ---------------------------------------------------------------- compare
     Case(
@@ -1704,18 +1709,34 @@ CASES = [
     ),
     # ---------------------------------------------------------------- calibrate
     Case(
+        "calibrate/not-repose",
+        lambda c: ["calibrate", SC(c), "--target-angle", "30", "--out", c.out()],
+        2,
+        "has no repose_angle analysis",
+    ),
+    Case(
+        "calibrate/out-is-file",
+        lambda c: ["calibrate", SC(c, "repose-discs"), "--target-angle", "30", "--out", str(c.file("o", "x"))],
+        2,
+        "is a file, not a folder",
+    ),
+    Case(
+        "calibrate/out-unwritable",
+        lambda c: ["calibrate", SC(c, "repose-discs"), "--target-angle", "30", "--out", UNWRITABLE(c)],
+        2,
+        "is not writable",
+    ),
+    Case(
         "calibrate/missing-file",
         lambda c: ["calibrate", str(c.tmp / "none.toml"), "--target-angle", "30", "--out", c.out()],
         2,
         "no such file",
-        known=CALIBRATE_MAKES_OUT,
     ),
     Case(
         "calibrate/not-toml",
         lambda c: ["calibrate", str(c.file("b.toml", "x = [1")), "--target-angle", "30", "--out", c.out()],
         2,
         "not valid TOML",
-        known=CALIBRATE_MAKES_OUT,
     ),
     Case("calibrate/no-target", lambda c: ["calibrate", SC(c, "repose-discs"), "--out", c.out()], 2, "--target-angle"),
     Case(
@@ -1777,7 +1798,6 @@ CASES = [
         lambda c: ["calibrate", SC(c, "repose-discs"), "--target-angle", "30", "--set", "seed=abc", "--out", c.out()],
         2,
         "seed = 'abc'",
-        known=CALIBRATE_MAKES_OUT,
     ),
     # ---------------------------------------------------------------- demo: its results folder
     Case(

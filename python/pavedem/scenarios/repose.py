@@ -1613,7 +1613,8 @@ def calibrate_command(
     Prints the value with its uncertainty from the seeds; writes calibration.json and calibration.png.
     """
     from pavedem.errors import BadInputError, RuntimeFailure
-    from pavedem.scenarios.schema import ScenarioError
+    from pavedem.scenarios.schema import load_scenario
+    from pavedem.staging import check_writable_dir
 
     rng = None
     if range_ is not None:
@@ -1623,10 +1624,18 @@ def calibrate_command(
         except ValueError:
             raise BadInputError(f"--range {range_!r}: expected LOW,HIGH, e.g. --range 0.2,0.9") from None
     folder = out or Path("calibrations") / f"{file.stem}-{vary}"
+    # everything that can be checked before the first sweep: the scenario, its kind, the output folder
+    scenario = load_scenario(file, overrides=set_)
+    if not any(a.kind == "repose_angle" for a in scenario.analyses):
+        raise BadInputError(
+            f"has no repose_angle analysis (analyses: {', '.join(a.kind for a in scenario.analyses) or 'none'}), "
+            "so its runs give no angle to calibrate",
+            file,
+            "give a repose scenario, e.g. scenarios/repose-discs.toml",
+        )
+    check_writable_dir(folder, option="--out")
     try:
         res = calibrate(file, target_angle, vary, rng, seeds, iterations, folder, workers, set_, progress=not quiet)
-    except ScenarioError as exc:
-        raise BadInputError("; ".join(exc.problems)) from None
     except ValueError as exc:
         raise BadInputError(str(exc)) from None
     except RuntimeError as exc:

@@ -616,9 +616,12 @@ def sweep(
     ------
     ScenarioError
         When any point of the grid does not validate (nothing runs then).
+    pavedem.errors.BadInputError
+        When ``out`` is a file or cannot be written (checked before the cluster starts).
     """
     from pavedem import __version__
     from pavedem.scenarios.runner import git_revision, machine_info
+    from pavedem.staging import check_writable_dir
 
     if threads_per_worker < 1:
         raise ValueError(f"threads_per_worker = {threads_per_worker}: expected >= 1")
@@ -627,6 +630,7 @@ def sweep(
     t_start = time.perf_counter()
     vary = {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in vary.items()}
     base, points, paths = expand_grid(scenario_or_path, vary, seeds, overrides)
+    check_writable_dir(Path(out), option="out")  # a file or an unwritable place: refused before any run
     t_valid = time.perf_counter() - t_start
     out = Path(out).resolve()
     points_dir = out / POINTS
