@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-import typer
 from pavedem.scenarios import ScenarioError, shipped
 from pavedem.scenarios.sweep import SweepRecord, expand_grid, parse_vary, sweep, sweep_command
 from typer.testing import CliRunner
@@ -75,8 +74,7 @@ def test_bad_grid_fails_before_anything_runs(tmp_path):
     out = tmp_path / "sw"
     with pytest.raises(ScenarioError) as err:
         sweep(shipped("pour-discs"), {"rolling_friction": [0.5, -1.0]}, 2, out, progress=False, overrides=TINY)
-    text = str(err.value)
-    assert text.splitlines() == [
+    assert err.value.problems == [
         "pour-discs.toml [rolling_friction=-1.0]: contacts[0].rolling_friction = -1.0: expected >= 0.0",
         "pour-discs.toml [rolling_friction=-1.0]: contacts[1].rolling_friction = -1.0: expected >= 0.0",
     ]
@@ -92,7 +90,9 @@ def test_bad_grid_fails_before_anything_runs(tmp_path):
 
 
 def test_cli_checks_the_grid():
-    app = typer.Typer()
+    from pavedem.errors import policy_typer
+
+    app = policy_typer()  # the error policy, as under `pavedem`
     app.command()(sweep_command)
     app.command("other")(lambda: None)  # two commands, so the sweep is invoked by name as under `pavedem`
     r = CliRunner().invoke(
