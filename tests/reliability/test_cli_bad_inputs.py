@@ -149,7 +149,7 @@ def _record(c: Ctx) -> Path:
 
 
 GARBAGE_CSV = "a,b\nx,y\n"
-SEVERAL_LINES = "several problems give several error lines (the scenario CLI prints one line per problem)"
+RUN_1E12_STEPS = '[[stages]]\nkind = "run"\nsteps = 1_000_000_000_000\n\n'
 
 
 def _tiff(c: Ctx, name: str, arr: np.ndarray, pages: int = 1) -> Path:
@@ -1498,7 +1498,30 @@ CASES = [
         lambda c: ["run", SC(c), "--set", "contacts[0].emod=inf", "--check"],
         2,
         "contacts[0].emod",
-        known="an infinite contact modulus passes the checks",
+    ),
+    Case(
+        "run/set-gravity-inf",
+        lambda c: ["run", SC(c), "--set", "engine.gravity=[0.0,-inf]", "--check"],
+        2,
+        "engine.gravity[1] = -inf: expected a finite number",
+    ),
+    Case(
+        "run/set-count-huge",
+        lambda c: ["run", SC(c), "--set", "stages[0].count=1e15", "--check"],
+        2,
+        "stages[0].count = 1000000000000000: expected at most 10,000,000 particles",
+    ),
+    Case(
+        "run/bed-height-huge",
+        lambda c: ["run", SC(c, edit=lambda t: t.replace("count = 600", "bed_height = 1e5")), "--check"],
+        2,
+        "stages[0].bed_height = 100000.0: a solid area needing at least",
+    ),
+    Case(
+        "run/steps-huge",
+        lambda c: ["run", SC(c, edit=lambda t: t.replace("[recorders]", RUN_1E12_STEPS + "[recorders]")), "--check"],
+        2,
+        "stages[1].steps = 1000000000000: expected at most 1e+10 time steps",
     ),
     Case(
         "run/set-density-zero",

@@ -23,6 +23,7 @@ problem as ``file: key.path = value: expected ...``.
 from __future__ import annotations
 
 import copy
+import math
 import re
 import tomllib
 from collections.abc import Mapping, Sequence
@@ -437,15 +438,38 @@ def scenario_from_dict(
     """Validate a scenario given as data (as read from TOML); raises :class:`ScenarioError` listing every problem."""
     data = _apply_overrides(dict(data), parse_overrides(overrides), source)
     model = _scenario_model()
+    not_finite = _non_finite(data)
+    problems = [f"{source}: {path} = {value}: expected a finite number (not inf or nan)" for path, value in not_finite]
     try:
         scenario = model.model_validate({**data, "base_dir": base_dir or Path(".")})
     except ValidationError as exc:
-        raise ScenarioError(_format_errors(source, exc, model)) from None
+        seen = tuple(f"{source}: {path} =" for path, _ in not_finite)  # already reported as not finite
+        problems += [p for p in _format_errors(source, exc, model) if not p.startswith(seen)]
+    if problems:
+        raise ScenarioError(problems) from None
     if check:
         problems = preflight(scenario, source)
         if problems:
             raise ScenarioError(problems)
     return scenario
+
+
+def _non_finite(node: Any, path: str = "") -> list[tuple[str, float]]:
+    """The key paths (``contacts[0].emod``) and values of every infinite or NaN number in the data.
+
+    No scenario value may be infinite or NaN: a bound such as ``gt=0`` lets ``inf`` through, and an engine
+    input of ``inf`` (a modulus, a time) gives a run that fails or hangs far from its cause.
+    """
+    if isinstance(node, float) and not math.isfinite(node):
+        return [(path or "(top level)", node)]
+    out: list[tuple[str, float]] = []
+    if isinstance(node, Mapping):
+        for k, v in node.items():
+            out += _non_finite(v, f"{path}.{k}" if path else str(k))
+    elif isinstance(node, (list, tuple)):
+        for k, v in enumerate(node):
+            out += _non_finite(v, f"{path}[{k}]")
+    return out
 
 
 def load_scenario(path: str | Path, overrides: Sequence[str] = (), check: bool = True) -> Scenario:
@@ -511,4 +535,59 @@ def preflight(scenario: Scenario, source: str = "<scenario>") -> list[str]:
     for family in ("geometry", "stages", "analyses"):
         for k, item in enumerate(getattr(scenario, family)):
             add(f"{family}[{k}]", item.check(scenario))
+    for k, stage in enumerate(scenario.stages):
+        add(f"stages[{k}]", _count_problems(scenario, stage))
+    return problems
+
+
+#: Most particles one fill may place. The engine keeps every body, element and contact in memory: about
+#: 0.5 kB per disc before any contact (measured with 200,000 discs), several times that per clump (one
+#: entry per element) and more once the contacts form, so the limit needs 5 GB or more -- beyond a 2D run
+#: on one machine. A larger count is almost always a typo (``1e20``) or a unit slip.
+MAX_PARTICLES = 10_000_000
+
+#: Most time steps one stage may ask for. The engine advances one free disc about 1.4 million steps per CPU
+#: second (measured, one thread), so 1e10 steps take two hours for a single disc and far longer for a bed.
+MAX_STEPS = 10_000_000_000
+
+
+def _count_problems(scenario: Scenario, stage: StageSpec) -> list[Problem]:
+    """A stage's particle count (given, or at least what its solid area needs) over :data:`MAX_PARTICLES`,
+    or its step count over :data:`MAX_STEPS`."""
+    problems = []
+    count = getattr(stage, "count", None)
+    why = "the engine keeps every body in memory, about 0.5 kB per disc and more per clump"
+    if isinstance(count, int) and count > MAX_PARTICLES:
+        problems.append(Problem("count", count, f"expected at most {MAX_PARTICLES:,} particles ({why})"))
+    target_area = getattr(stage, "target_area", None)
+    area = target_area() if callable(target_area) else None
+    if isinstance(area, float) and scenario.particles is not None:
+        from pavedem.scenarios.particles import gradation_of
+
+        try:
+            d_max = max(gradation_of(scenario).sieves_mm) * 1e-3
+        except (ValueError, OSError):  # reported by the particle checks
+            d_max = None
+        if d_max is not None and d_max > 0:
+            at_least = area / (math.pi / 4 * d_max**2)  # every grain at most the largest sieve size
+            if at_least > MAX_PARTICLES:
+                key = "solid_area_m2" if getattr(stage, "solid_area_m2", None) is not None else "bed_height"
+                problems.append(
+                    Problem(
+                        key,
+                        getattr(stage, key),
+                        f"a solid area needing at least {at_least:.3g} particles of the largest sieve size; "
+                        f"expected at most {MAX_PARTICLES:,} particles ({why})",
+                    )
+                )
+    steps = getattr(stage, "steps", None)
+    if isinstance(steps, int) and steps > MAX_STEPS:
+        problems.append(
+            Problem(
+                "steps",
+                steps,
+                f"expected at most {MAX_STEPS:.0e} time steps (one free disc runs about 1.4 million steps per CPU "
+                "second, so more would take days)",
+            )
+        )
     return problems
