@@ -20,7 +20,7 @@ $(MARKER): $(RUST_SOURCES)
 	touch $@
 
 demo: setup
-	$(BIN)/pavedem demo
+	$(BIN)/pavedem demo --overwrite
 
 # lint first: it is the fastest to fail
 test: setup lint test-rust test-python
