@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import tempfile
@@ -39,7 +40,38 @@ from pathlib import Path
 
 from pavedem.errors import BadInputError, OutputExistsError, sigterm_as_interrupt
 
-__all__ = ["check_output_dir", "check_output_file", "check_writable_dir", "is_result_folder", "staged_output"]
+__all__ = [
+    "check_output_dir",
+    "check_output_file",
+    "check_writable_dir",
+    "final_path",
+    "is_result_folder",
+    "staged_output",
+]
+
+#: The name of a staging folder beside its target: ``.<target name>.tmp-<random>`` (tempfile.mkdtemp).
+_STAGE_NAME = re.compile(r"^\.(?P<name>.+)\.tmp-[A-Za-z0-9_]+$")
+#: The name of a staging folder inside its target (``in_place``).
+_IN_PLACE_STAGE = re.compile(r"^\.pavedem-tmp-[A-Za-z0-9_]+$")
+
+
+def final_path(path: Path) -> Path:
+    """Where ``path`` will be once the staged output holding it is moved into place.
+
+    A path inside a staging folder of :func:`staged_output` (``.results.tmp-XXXX/report.html``) is given at
+    its final place (``results/report.html``; every staging folder along the path), so that what a run
+    writes about itself -- a report's subtitle, say -- names the folder the user will find, not the staging
+    folder; any other path is returned as it is.
+    """
+    path = Path(path)
+    parts = []
+    for part in path.parts:
+        m = _STAGE_NAME.match(part)
+        if m:
+            parts.append(m.group("name"))
+        elif not _IN_PLACE_STAGE.match(part):
+            parts.append(part)
+    return Path(*parts) if parts else path
 
 
 def is_result_folder(path: Path) -> bool:

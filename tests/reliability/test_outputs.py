@@ -1,5 +1,5 @@
-"""What a finished run leaves: ``make demo`` can be run again (it replaces the results folder of its previous
-run)."""
+"""What a finished run leaves: a report names the final folder, not the staging folder it was written in, and
+``make demo`` can be run again (it replaces the results folder of its previous run)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,23 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from reliability_helpers import disc_image, png_bytes
 
 ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_a_report_written_in_a_staging_folder_names_the_final_folder(tmp_path):
+    """The demo writes report.html inside its staging folder: the page names the folder the user finds."""
+    from pavedem.report import write_report
+    from pavedem.staging import staged_output
+
+    out = tmp_path / "results"
+    with staged_output(out) as stage:
+        (stage / "figure.png").write_bytes(png_bytes(disc_image()))
+        write_report(stage)
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert f'<div class="sub">{out.resolve()} · report written' in page
+    assert ".tmp-" not in page
 
 
 def test_make_demo_can_be_run_twice(tmp_path, monkeypatch):

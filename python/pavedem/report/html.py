@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from pavedem.report.embed import embed_png
+from pavedem.staging import final_path
 
 __all__ = [
     "Figure",
@@ -490,7 +491,7 @@ class _Renderer:
                 + "</section>"
             )
         made = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-        sub = f"{p.root.resolve()} · report written {made}"
+        sub = f"{final_path(p.root.resolve())} · report written {made}"  # not the staging folder it is written in
         return (
             '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
             '<meta name="viewport" content="width=device-width, initial-scale=1">'
