@@ -13,17 +13,16 @@ analysis folder.
 
 from __future__ import annotations
 
-import os
-
-for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")  # one core
-
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # one core, set before numpy is imported (in main)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _record import add_record_options, write_record  # noqa: E402
@@ -81,10 +80,12 @@ def main() -> None:
         import_s = time.perf_counter() - t0
 
     print(
-        f"particles={len(contours)} median_contour_points={int(np.median([len(c) for c in contours]))} sample_set_setup_s={setup_s:.1f}"
+        f"particles={len(contours)} median_contour_points={int(np.median([len(c) for c in contours]))} "
+        f"sample_set_setup_s={setup_s:.1f}"
     )
     print(
-        f"pebbles_median={np.median(peb):.0f} coverage_min={cov.min():.4f} coverage_median={np.median(cov):.4f} outside_fraction_max={out.max():.2e}"
+        f"pebbles_median={np.median(peb):.0f} coverage_min={cov.min():.4f} coverage_median={np.median(cov):.4f} "
+        f"outside_fraction_max={out.max():.2e}"
     )
     print(f"templates_per_s={len(contours) / dt:.1f}")
     print(f"import_660_s={import_s:.2f} (particles={report.n_imported} templates={report.n_templates})")

@@ -94,8 +94,8 @@ def main(argv=None) -> int:
         (lmpdir / "in.check").write_text(text)
         lammps(lmpdir, "in.check", {"N": n, "steps": k})
         block = (lmpdir / "dump.check").read_text().split("ITEM: TIMESTEP")[-1].splitlines()
-        ref = np.array([list(map(float, l.split())) for l in block[9:] if l.strip()])
-        ours = settle.run_case(data, "settle", n, 1, None, (k, work / "ours.csv"))
+        ref = np.array([list(map(float, line.split())) for line in block[9:] if line.strip()])
+        settle.run_case(data, "settle", n, 1, None, (k, work / "ours.csv"))  # writes the state after k steps
         mine = np.loadtxt(work / "ours.csv", delimiter=",", skiprows=1)
         assert np.array_equal(ref[:, 0], mine[:, 0])
         dpos = np.hypot(ref[:, 1] - mine[:, 1], ref[:, 2] - mine[:, 2])
@@ -137,7 +137,8 @@ def main(argv=None) -> int:
                 r = settle.run_case(data, scenario, n, threads, steps)
                 print(
                     f"engine=pavedem scenario={scenario} N={n} threads={threads} steps={steps} "
-                    f"particle_steps_per_s={r['particle_steps_per_s']:.4g} ratio_vs_lammps={r['particle_steps_per_s'] / lrate:.2f} "
+                    f"particle_steps_per_s={r['particle_steps_per_s']:.4g} "
+                    f"ratio_vs_lammps={r['particle_steps_per_s'] / lrate:.2f} "
                     f"Z={r['Z']:.4f} dZ={(r['Z'] / z - 1) * 100:+.2f}% bed_height_m={r['bed_height_m']:.5g}"
                     + (f" dbed={(r['bed_height_m'] / bed - 1) * 100:+.2f}%" if scenario == "settle" else "")
                     + f" cpu_ratio_vs_lammps={r['particle_steps_per_cpu_s'] * lcpu / (n * steps):.2f}"

@@ -51,14 +51,14 @@ def write_settle(n: int, out: Path, rows: int = 40, seed: int = 20240601) -> str
         jit = (rng.random() - 0.5) * 0.2 * R_MIN
         x = (col + 0.5) * SPACING + jit
         y = (row + 0.5) * SPACING
-        lines.append("%d 1 %.17g %.17g %.17g %.17g 0\n" % (k + 1, 2 * r, DENSITY, x, y))
+        lines.append(f"{k + 1:d} 1 {2 * r:.17g} {DENSITY:.17g} {x:.17g} {y:.17g} 0\n")
     with open(out, "w") as f:
-        f.write("2D settle benchmark: N=%d rows=%d cols=%d seed=%d spacing=%.17g\n\n" % (n, rows, cols, seed, SPACING))
-        f.write("%d atoms\n1 atom types\n\n" % n)
-        f.write("0 %.17g xlo xhi\n0 %.17g ylo yhi\n-0.5 0.5 zlo zhi\n\n" % (width, height))
+        f.write(f"2D settle benchmark: N={n:d} rows={rows:d} cols={cols:d} seed={seed:d} spacing={SPACING:.17g}\n\n")
+        f.write(f"{n:d} atoms\n1 atom types\n\n")
+        f.write(f"0 {width:.17g} xlo xhi\n0 {height:.17g} ylo yhi\n-0.5 0.5 zlo zhi\n\n")
         f.write("Atoms # sphere\n\n")
         f.writelines(lines)
-    return "wrote %s: N=%d cols=%d rows=%d W=%.6g m H=%.6g m" % (out, n, cols, rows, width, height)
+    return f"wrote {out}: N={n:d} cols={cols:d} rows={rows:d} W={width:.6g} m H={height:.6g} m"
 
 
 def main() -> None:

@@ -93,10 +93,10 @@ def _bed_pavedem(start: Path, out: Path, n: int) -> None:
              f"{box['x'][0]!r} {box['x'][1]!r} xlo xhi\n{box['y'][0]!r} {box['y'][1]!r} ylo yhi\n-0.5 0.5 zlo zhi\n\n",
              "Atoms # sphere\n\n"]  # fmt: skip
     for k, i in enumerate(data["id"]):
-        lines.append("%d 1 %.17g 2650 %.17g %.17g 0\n" % (i, 2 * data["r"][k], pos[k, 0], pos[k, 1]))
+        lines.append(f"{int(i):d} 1 {2 * data['r'][k]:.17g} 2650 {pos[k, 0]:.17g} {pos[k, 1]:.17g} 0\n")
     lines.append("\nVelocities\n\n")
     for k, i in enumerate(data["id"]):
-        lines.append("%d %.17g %.17g 0 0 0 %.17g\n" % (i, vel[k, 0], vel[k, 1], vel[k, 2]))
+        lines.append(f"{int(i):d} {vel[k, 0]:.17g} {vel[k, 1]:.17g} 0 0 0 {vel[k, 2]:.17g}\n")
     tmp = out.with_suffix(".tmp")
     tmp.write_text("".join(lines))
     tmp.replace(out)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, cast
 
 import typer
 
@@ -45,7 +45,7 @@ def _parse_where(items: list[str]) -> dict[str, Any]:
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise ValueError(f"--where takes LABEL=VALUE (e.g. mineral=basalt); got {item!r}")
-        values = [None if v in ("", "none", "None") else v for v in value.split(",")]
+        values: list[str | int | None] = [None if v in ("", "none", "None") else v for v in value.split(",")]
         if key in ("model_id", "import_id"):
             values = [None if v is None else int(v) for v in values]
         out.setdefault(key, []).extend(values)
@@ -73,8 +73,8 @@ def _table(rows: list[dict[str, Any]], columns: list[str]) -> str:
 
     cells = [[fmt(r.get(c)) for c in columns] for r in rows]
     widths = [max([len(c)] + [len(row[i]) for row in cells]) for i, c in enumerate(columns)]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(columns, widths))]
-    lines += ["  ".join(v.ljust(w) for v, w in zip(row, widths)) for row in cells]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(columns, widths, strict=True))]
+    lines += ["  ".join(v.ljust(w) for v, w in zip(row, widths, strict=True)) for row in cells]
     return "\n".join(lines)
 
 
@@ -116,7 +116,8 @@ def import_cmd(
 
         counts = _run(lambda: import_json(file, source))
         typer.echo(
-            f"{file}: restored {counts.get('particles', 0)} particles and {counts.get('templates', 0)} templates from {source}"
+            f"{file}: restored {counts.get('particles', 0)} particles and {counts.get('templates', 0)} templates "
+            f"from {source}"
         )
         return
     from pavedem.database.store import import_analysis
@@ -136,10 +137,11 @@ def import_cmd(
             source,
             source_override=source_override,
             model_id=model_id,
-            on_duplicate=on_duplicate,  # type: ignore[arg-type]
+            # typer has no Literal options: import_analysis refuses any other value with a one-line error
+            on_duplicate=cast(Literal["skip", "refuse"], on_duplicate),
             templates=None if no_templates else specs,
-            on_invalid=on_invalid,
-            progress=progress,  # type: ignore[arg-type]
+            on_invalid=cast(Literal["refuse", "skip"], on_invalid),
+            progress=progress,
             command="pavedem db import",
         )
     )
@@ -159,7 +161,8 @@ def import_cmd(
     )
     if report.skipped_images:
         typer.echo(
-            f"skipped {report.n_skipped_duplicates} particles of {len(report.skipped_images)} image(s) already in the database"
+            f"skipped {report.n_skipped_duplicates} particles of {len(report.skipped_images)} image(s) "
+            "already in the database"
         )
     if report.invalid_rows:
         typer.echo(f"skipped {len(report.invalid_rows)} invalid row(s):\n  " + "\n  ".join(report.invalid_rows[:10]))
@@ -246,7 +249,8 @@ def query_cmd(
     file: Path = FILE,
     where: list[str] = typer.Option(
         [],
-        help="LABEL=VALUE[,VALUE] (repeatable); labels: source, mineral, size_class, abrasion, model_id, import_id, image.",
+        help="LABEL=VALUE[,VALUE] (repeatable); labels: source, mineral, size_class, abrasion, model_id, import_id, "
+        "image.",
     ),
     range_: list[str] = typer.Option([], "--range", help="INDEX=LOW:HIGH inclusive, a side may be empty (repeatable)."),
     limit: int = typer.Option(0, help="At most this many rows (0: all)."),

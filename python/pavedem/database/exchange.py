@@ -48,7 +48,7 @@ def _dump(con) -> dict[str, Any]:
         order = "particle, name" if table == "indices" else "id"
         rows = []
         for r in con.execute(f"SELECT * FROM {table} ORDER BY {order}"):
-            d = dict(zip(r.keys(), tuple(r)))
+            d = dict(zip(r.keys(), tuple(r), strict=True))
             for (tab, col), ncol in _BLOBS.items():
                 if tab == table:
                     d[col] = unblob(d[col], ncol).ravel().tolist()
@@ -129,7 +129,8 @@ def import_json(db_path: str | Path, json_path: str | Path) -> dict[str, int]:
         if isinstance(exc, DatabaseError):
             raise
         raise DatabaseError(
-            f"{json_path} is not a well-formed pavedem database export ({type(exc).__name__}: {exc}); nothing was imported"
+            f"{json_path} is not a well-formed pavedem database export ({type(exc).__name__}: {exc}); "
+            "nothing was imported"
         ) from None
     return counts
 
@@ -178,7 +179,8 @@ def export_csv(db_path: str | Path, out: str | Path, method: str = "bubblepack")
             f"SELECT p.id, p.uuid, i.name AS image, i.sha256 AS image_sha256, p.particle_id, p.source, p.model_id, "
             f"p.mineral, p.size_class, p.abrasion, p.sieve_mm, p.mm_per_px, {', '.join('t.' + c for c in tcols)} "
             "FROM particles p JOIN images i ON i.id = p.image_id "
-            "LEFT JOIN templates t ON t.id = (SELECT max(id) FROM templates WHERE particle = p.id AND method = ?) ORDER BY p.id"
+            "LEFT JOIN templates t ON t.id = (SELECT max(id) FROM templates WHERE particle = p.id AND method = ?) "
+            "ORDER BY p.id"
         )
         for r in con.execute(sql, (method,)):
             idx = index_rows.get(r["id"], {})
@@ -210,7 +212,8 @@ def export_pfc2d(db_path: str | Path, out: str | Path, method: str = "bubblepack
             peb = unblob(r["pebbles"], 3) * 1e-3
             name = "pd_" + r["uuid"].replace("-", "")[:12]
             lines.append(
-                f"; particle {r['uuid']}  coverage {r['coverage']:.4f}  circumscribed diameter {r['d_circumscribed_mm']:.6g} mm"
+                f"; particle {r['uuid']}  coverage {r['coverage']:.4f}  "
+                f"circumscribed diameter {r['d_circumscribed_mm']:.6g} mm"
             )
             lines.append(f"clump template create name '{name}' ...")
             lines.append(f"    pebbles {len(peb)} ...")

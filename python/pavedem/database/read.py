@@ -281,13 +281,15 @@ def check_db(db_path: str | Path) -> CheckReport:
             for table in ("particles", "templates", "images", "models", "imports", "indices"):
                 counts[table] = int(con.execute(f"SELECT count(*) FROM {table}").fetchone()[0])
             for r in con.execute(
-                "SELECT uuid, n_points, length(contour) AS n FROM particles WHERE length(contour) != n_points * 16 OR n_points < 3"
+                "SELECT uuid, n_points, length(contour) AS n FROM particles "
+                "WHERE length(contour) != n_points * 16 OR n_points < 3"
             ):
                 problems.append(
                     f"particle {r['uuid']}: contour blob of {r['n']} bytes does not hold {r['n_points']} points"
                 )
             for r in con.execute(
-                "SELECT id, n_pebbles, length(pebbles) AS n FROM templates WHERE length(pebbles) != n_pebbles * 24 OR n_pebbles < 1"
+                "SELECT id, n_pebbles, length(pebbles) AS n FROM templates "
+                "WHERE length(pebbles) != n_pebbles * 24 OR n_pebbles < 1"
             ):
                 problems.append(
                     f"template {r['id']}: pebble blob of {r['n']} bytes does not hold {r['n_pebbles']} pebbles"
@@ -424,7 +426,7 @@ def draw_templates(
     picks = rng.integers(0, len(rows), size=len(sizes))
     angles = rng.uniform(0.0, 2.0 * np.pi, size=len(sizes)) if random_rotation else np.zeros(len(sizes))
     out = []
-    for size, k, angle in zip(sizes, picks, angles):
+    for size, k, angle in zip(sizes, picks, angles, strict=True):
         r = rows[int(k)]
         s = float(size) / float(r["size"])
         m = 1e-3 * s

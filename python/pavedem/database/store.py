@@ -11,17 +11,21 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import sqlite3
 import time
 import uuid
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
 
 from pavedem.database.checksum import fill_checksums
 from pavedem.database.schema import DatabaseError, DuplicateImageError, preflight, removed_if_failed, transaction
+
+if TYPE_CHECKING:
+    from pavedem.shape.templates import TemplateMethod
 
 __all__ = ["ImportReport", "import_analysis", "read_analysis", "register_model"]
 
@@ -62,6 +66,13 @@ def unblob(data: bytes, cols: int) -> np.ndarray:
 # --------------------------------------------------------------------------------------------------
 # models
 # --------------------------------------------------------------------------------------------------
+def _inserted_id(cur: sqlite3.Cursor) -> int:
+    """The row id of the row an ``INSERT`` on ``cur`` just added."""
+    if cur.lastrowid is None:  # sqlite3 sets it after every INSERT; None means the statement inserted nothing
+        raise DatabaseError("an INSERT added no row")
+    return cur.lastrowid
+
+
 def register_model(
     db_path: str | Path,
     name: str,
@@ -120,7 +131,7 @@ def register_model(
             "INSERT INTO models (name, training_data, params, checkpoint_sha256, created_utc) VALUES (?, ?, ?, ?, ?)",
             (name, training_data, params_json, sha, utc_now()),
         )
-        return int(cur.lastrowid)
+        return _inserted_id(cur)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -535,7 +546,7 @@ TEMPLATE_COLUMNS = (
 )
 
 
-def _normalise_methods(templates: Any) -> list[tuple[str, dict[str, Any]]]:
+def _normalise_methods(templates: Any) -> list[tuple[TemplateMethod, dict[str, Any]]]:
     """``templates`` -> [(method, params)]: None/[] for none, a method name, or a list of names / pairs."""
     from pavedem.shape.templates import METHODS
 
@@ -551,7 +562,7 @@ def _normalise_methods(templates: Any) -> list[tuple[str, dict[str, Any]]]:
         unknown = set(params) - set(defaults)
         if unknown:
             raise DatabaseError(f"unknown {method} parameter(s) {sorted(unknown)}; valid: {sorted(defaults)}")
-        out.append((method, params))
+        out.append((cast("TemplateMethod", method), params))
     return out
 
 
@@ -660,7 +671,7 @@ def import_analysis(
             "templates": [[m, p] for m, p in methods],
             "read": read,
         }
-        import_id = int(
+        import_id = _inserted_id(
             con.execute(
                 "INSERT INTO imports (command, pavedem_version, created_utc, source_path, source_manifest, config, "
                 "n_particles, n_skipped) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
@@ -674,19 +685,19 @@ def import_analysis(
                     len(rows),
                     len(dup_rows) + len(invalid),
                 ),
-            ).lastrowid
+            )
         )
         image_ids: dict[str, int] = {}
         for row in tqdm(rows, desc="importing particles", unit="particle", disable=not progress, mininterval=0.2):
             if row.image_sha256 not in image_ids:
-                image_ids[row.image_sha256] = int(
+                image_ids[row.image_sha256] = _inserted_id(
                     con.execute(
                         "INSERT INTO images (sha256, name, mm_per_px, import_id) VALUES (?, ?, ?, ?)",
                         (row.image_sha256, row.image, row.mm_per_px, import_id),
-                    ).lastrowid
+                    )
                 )
             sieve = row.indices.get(SIEVE_COLUMN)
-            pid = int(
+            pid = _inserted_id(
                 con.execute(
                     "INSERT INTO particles (uuid, image_id, import_id, particle_id, contour_key, source, model_id, "
                     "mineral, size_class, abrasion, sieve_mm, mm_per_px, n_points, contour, extra) "
@@ -708,7 +719,7 @@ def import_analysis(
                         blob(row.contour),
                         json.dumps(row.extra, sort_keys=True),
                     ),
-                ).lastrowid
+                )
             )
             con.executemany(
                 "INSERT INTO indices (particle, name, value) VALUES (?, ?, ?)",

@@ -208,7 +208,7 @@ def database_stage(out: Path, seed: int, quick: bool, analysis: Path) -> dict[st
 STATS_INDICES = ("ga", "form2d", "aspect_ratio", "circularity", "sieve_size_mm")
 
 
-def _size_key(size_class: str | None) -> tuple[float, str]:
+def _size_key(size_class: object) -> tuple[float, str]:
     """Sort size classes such as ``"2-5.6"`` and ``"11.2-16"`` by their lower bound."""
     try:
         return float(str(size_class).split("-")[0]), str(size_class)

@@ -31,6 +31,7 @@ __all__ = [
     "METHODS",
     "SIZE_DEFINITIONS",
     "ClumpTemplate",
+    "TemplateMethod",
     "feret_diameters",
     "make_template",
     "scale_template",
@@ -127,6 +128,9 @@ class ClumpTemplate:
     fidelity: dict[str, float] = field(default_factory=dict)
 
 
+#: A packing method's name (a key of :data:`METHODS`).
+TemplateMethod = Literal["bubblepack", "edt"]
+
 #: Packing methods of :func:`make_template`: name -> (packing function, its default parameters).
 METHODS: dict[str, tuple[Callable[..., np.ndarray], dict[str, Any]]] = {
     "bubblepack": (bubble_pack, BUBBLE_PACK_DEFAULTS),
@@ -134,7 +138,7 @@ METHODS: dict[str, tuple[Callable[..., np.ndarray], dict[str, Any]]] = {
 }
 
 
-def make_template(outline: Any, method: Literal["bubblepack", "edt"] = "bubblepack", **params: Any) -> ClumpTemplate:
+def make_template(outline: Any, method: TemplateMethod = "bubblepack", **params: Any) -> ClumpTemplate:
     """Build a clump template: principal frame, packing, mass properties, sizes and fidelity.
 
     Parameters
