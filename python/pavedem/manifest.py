@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from pavedem import __version__
-from pavedem.atomic import atomic_write_bytes, atomic_write_text
+from pavedem.atomic import atomic_write_text
 
 
 def config_hash(config: Mapping[str, Any]) -> str:
@@ -35,22 +35,6 @@ def config_hash(config: Mapping[str, Any]) -> str:
     """
     canonical = json.dumps(config, sort_keys=True, default=str, separators=(",", ":"))
     return hashlib.sha256(canonical.encode()).hexdigest()
-
-
-def save_figure(fig, path: Path, **savefig: Any) -> Path:
-    """Write a matplotlib figure as PNG atomically (:func:`pavedem.atomic.atomic_write_bytes`) and close it.
-
-    ``savefig`` keywords (``dpi``, ``bbox_inches``, ...) go to :meth:`matplotlib.figure.Figure.savefig`.
-    """
-    import io
-
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", **savefig)
-    plt.close(fig)
-    atomic_write_bytes(Path(path), buf.getvalue())
-    return Path(path)
 
 
 class Timings:

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from pavedem.dem.world import World
-from pavedem.manifest import save_figure
+from pavedem.plotting import save_figure
 
 __all__ = ["draw_world"]
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pavedem.manifest import save_figure
+from pavedem.plotting import save_figure
 
 __all__ = ["plot_losses"]
 

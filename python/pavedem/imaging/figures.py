@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from pavedem.atomic import atomic_write_bytes
-from pavedem.manifest import save_figure
+from pavedem.plotting import save_figure
 
 __all__ = ["write_overlay", "write_summary"]
 

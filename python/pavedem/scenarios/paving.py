@@ -890,7 +890,7 @@ def _figures(ctx, st, paver, series, disp, edges, fbin, hbin, xc, prof, bw, aw, 
 
     from pavedem.atomic import atomic_write_bytes
     from pavedem.dem.output import _vtu
-    from pavedem.manifest import save_figure
+    from pavedem.plotting import save_figure
 
     w = ctx.world
     name = ctx.scenario.name

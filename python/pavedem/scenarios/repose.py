@@ -30,7 +30,7 @@ import numpy as np
 import typer
 from pydantic import Field
 
-from pavedem.manifest import save_figure
+from pavedem.plotting import save_figure
 from pavedem.scenarios.particles import largest_size_m
 from pavedem.scenarios.registry import (
     AnalysisSpec,

@@ -62,7 +62,7 @@ from typing import Any
 
 import typer
 
-from pavedem.manifest import save_figure
+from pavedem.plotting import save_figure
 
 __all__ = ["ALIASES", "SweepRecord", "sweep", "sweep_command", "expand_grid", "parse_vary"]
 

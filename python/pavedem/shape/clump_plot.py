@@ -41,7 +41,7 @@ def plot_templates(
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle
 
-    from pavedem.manifest import save_figure
+    from pavedem.plotting import save_figure
 
     if not items:
         raise ValueError("no templates to plot")
