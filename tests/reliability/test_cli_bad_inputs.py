@@ -686,7 +686,8 @@ CASES = [
             str(
                 _db_sql(
                     c,
-                    "UPDATE indices SET value = value + 1 WHERE particle = 1 AND name = (SELECT min(name) FROM indices WHERE particle = 1 AND value IS NOT NULL)",
+                    "UPDATE indices SET value = value + 1 WHERE particle = 1 AND name = "
+                    "(SELECT min(name) FROM indices WHERE particle = 1 AND value IS NOT NULL)",
                 )
             ),
         ],
@@ -739,7 +740,8 @@ CASES = [
             str(
                 _db_sql(
                     c,
-                    "DELETE FROM indices WHERE particle = 2 AND name = (SELECT max(name) FROM indices WHERE particle = 2)",
+                    "DELETE FROM indices WHERE particle = 2 AND name = "
+                    "(SELECT max(name) FROM indices WHERE particle = 2)",
                 )
             ),
         ],

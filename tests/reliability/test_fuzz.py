@@ -1,8 +1,8 @@
 """Property-based fuzzing (Hypothesis) of the readers: image bytes, particles.csv rows, snapshot bytes, scenarios.
 
 Each reader either returns a valid result or raises its documented error type (``ImageReadError``,
-``DatabaseError``, ``SnapshotError``, ``ScenarioError``); anything else -- another exception, a crash, a hang -- fails. The
-example counts are small so the suite stays fast; ``derandomize`` keeps runs reproducible.
+``DatabaseError``, ``SnapshotError``, ``ScenarioError``); anything else -- another exception, a crash, a hang --
+fails. The example counts are small so the suite stays fast; ``derandomize`` keeps runs reproducible.
 """
 
 from __future__ import annotations
@@ -121,8 +121,9 @@ def test_csv_rows_import_or_refuse(csv_base, data):
             return
         stored = query(db)
         assert len(stored) == len(rows) - 1
-        numeric = [h for h in rows[0] if h not in ("image", "contour_key", "source", "mineral", "size_class",
-                                                    "abrasion", "image_sha256", "particle_id", "mm_per_px")]  # fmt: skip
+        text_columns = ("image", "contour_key", "source", "mineral", "size_class", "abrasion", "image_sha256",
+                        "particle_id", "mm_per_px")  # fmt: skip
+        numeric = [h for h in rows[0] if h not in text_columns]
         for name in numeric:  # a numeric column is never silently dropped: it is an index of every particle
             col = [r[rows[0].index(name)].strip() for r in rows[1:]]
             if any(_is_number(v) for v in col):
@@ -223,10 +224,14 @@ TOML_VALUES = st.one_of(
         lambda t: f'"{t}"'
     ),
 )
-KEYS = st.sampled_from(sorted({ln.split("=", 1)[0].strip() for text in SHIPPED.values() for ln in text.splitlines()
-                               if "=" in ln and not ln.lstrip().startswith(("#", "["))} | {"kind", "x", "name"}))  # fmt: skip
-HEADERS = st.sampled_from(sorted({ln.split("#", 1)[0].strip() for text in SHIPPED.values() for ln in text.splitlines()
-                                  if ln.startswith("[")}))  # fmt: skip
+SHIPPED_LINES = [ln for text in SHIPPED.values() for ln in text.splitlines()]
+KEYS = st.sampled_from(
+    sorted(
+        {ln.split("=", 1)[0].strip() for ln in SHIPPED_LINES if "=" in ln and not ln.lstrip().startswith(("#", "["))}
+        | {"kind", "x", "name"}
+    )
+)
+HEADERS = st.sampled_from(sorted({ln.split("#", 1)[0].strip() for ln in SHIPPED_LINES if ln.startswith("[")}))
 
 
 def _load_or_refuse(text: str | bytes, tmp: Path):
@@ -240,6 +245,7 @@ def _load_or_refuse(text: str | bytes, tmp: Path):
         scenario = load_scenario(p)
     except ScenarioError as exc:
         assert exc.problems and all(isinstance(m, str) and m.strip() and "\n" not in m for m in exc.problems)
+        assert "\n" not in str(exc)  # the message is one line (the error policy)
         return None
     assert isinstance(scenario, Scenario)
     json.dumps(scenario.resolved())  # a loaded scenario can be recorded
