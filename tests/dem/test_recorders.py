@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pavedem.dem import ContactModel, Sine, Velocity, World
+from pavedem.dem import ContactModel, Velocity, World, sine
 
 RHO = 2650.0
 DATA = Path(__file__).parent / "data"
@@ -23,7 +23,7 @@ def pour(n: int = 48, track: bool = True, **kw) -> World:
     rng = np.random.default_rng(7)
     ids = w.add_discs(0.004 + (k % 8) * 0.0065, 0.004 + (k // 8) * 0.0062, rng.uniform(0.0015, 0.0025, n), RHO)
     w.set_velocities(ids, rng.uniform(-0.15, 0.15, n), rng.uniform(-0.2, 0.0, n), rng.uniform(-10, 10, n))
-    w.add_wall([[0, 0.2], [0, 0], [0.055, 0], [0.055, 0.2]], motion=Velocity(vx=Sine(0.03, 40.0)))
+    w.add_wall([[0, 0.2], [0, 0], [0.055, 0], [0.055, 0.2]], motion=Velocity(vx=sine(0.03, 40.0)))
     return w
 
 

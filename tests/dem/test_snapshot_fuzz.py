@@ -24,7 +24,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pavedem.dem import ContactModel, Position, Servo, SimulationError, SnapshotError, Velocity, World
-from pavedem.dem.motion import Constant, PiecewiseLinear, Sine
+from pavedem.dem.motion import constant, piecewise_linear, sine
 
 RHO = 2650.0
 OFFSET, PRIME, MASK = 0xCBF29CE484222325, 0x100000001B3, 0xFFFFFFFFFFFFFFFF
@@ -244,9 +244,9 @@ def small_world(**kw) -> World:
     w.fix([ids[2]], y=False)
     w.set_local_damping([ids[1]], 0.1)
     w.add_wall([[-0.02, 0.0], [0.02, 0.0]])
-    w.add_wall([[-0.02, 0.02], [-0.02, 0.03]], motion=Velocity(vx=Sine(0.01, 20.0) + Constant(0.001)))
-    w.add_wall([[0.02, 0.02], [0.02, 0.03]], motion=Position(x=PiecewiseLinear([0.0, 1.0], [0.0, -0.01])))
-    w.add_wall([[-0.01, 0.03], [0.01, 0.03]], motion=Servo(target=1.0, base_vx=Constant(0.002)))
+    w.add_wall([[-0.02, 0.02], [-0.02, 0.03]], motion=Velocity(vx=sine(0.01, 20.0) + constant(0.001)))
+    w.add_wall([[0.02, 0.02], [0.02, 0.03]], motion=Position(x=piecewise_linear([0.0, 1.0], [0.0, -0.01])))
+    w.add_wall([[-0.01, 0.03], [0.01, 0.03]], motion=Servo(target=1.0, base_vx=constant(0.002)))
     for kind in ("walls", "energy", "contacts"):
         w.add_recorder(kind, 30)
     w.remove_recorder(w.add_recorder("energy", 5))
@@ -517,7 +517,7 @@ def v1_world() -> World:
     k = np.arange(12)
     w.add_discs(0.003 + (k % 4) * 0.0042, 0.0021 + (k // 4) * 0.0042, np.full(12, 0.002), RHO)
     w.add_clump(0.009, 0.016, 0.2, [[-0.0012, 0.0, 0.0015], [0.0012, 0.0, 0.0015]], density=RHO)
-    w.add_wall([[0.0, 0.05], [0.0, 0.0], [0.018, 0.0], [0.018, 0.05]], motion=Velocity(vx=Sine(0.01, 15.0)))
+    w.add_wall([[0.0, 0.05], [0.0, 0.0], [0.018, 0.0], [0.018, 0.05]], motion=Velocity(vx=sine(0.01, 15.0)))
     w.run(steps=400)
     return w
 

@@ -12,11 +12,11 @@ from pavedem.dem import (
     FrameWriter,
     Servo,
     SimulationError,
-    Sine,
     SnapshotError,
     Velocity,
     World,
     place_discs,
+    sine,
 )
 from pavedem.dem.output import particles_vtu
 
@@ -54,7 +54,7 @@ def pile(threads=1, n=300, seed=3) -> World:
     height = np.pi * np.sum(r**2) / (0.35 * 0.08)
     c = place_discs(np.sort(r)[::-1], (0.0, 0.08, 0.0, height), seed=seed)
     w.add_discs(c[:, 0], c[:, 1], np.sort(r)[::-1], RHO)
-    w.add_wall([[0, 2 * height], [0, 0], [0.08, 0], [0.08, 2 * height]], motion=Velocity(vx=Sine(0.02, 30.0)))
+    w.add_wall([[0, 2 * height], [0, 0], [0.08, 0], [0.08, 2 * height]], motion=Velocity(vx=sine(0.02, 30.0)))
     return w
 
 

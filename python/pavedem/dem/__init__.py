@@ -6,7 +6,7 @@
 """
 
 from pavedem.dem.contact import ContactModel
-from pavedem.dem.motion import Constant, PiecewiseLinear, Position, Servo, Sine, TimeFn, Velocity
+from pavedem.dem.motion import Position, Servo, TimeFn, Velocity, constant, piecewise_linear, sine
 from pavedem.dem.output import FrameWriter, write_csv, write_hdf5
 from pavedem.dem.world import SimulationError, SnapshotError, World, place_discs
 
@@ -20,9 +20,9 @@ __all__ = [
     "Position",
     "Servo",
     "TimeFn",
-    "Constant",
-    "Sine",
-    "PiecewiseLinear",
+    "constant",
+    "sine",
+    "piecewise_linear",
     "FrameWriter",
     "write_csv",
     "write_hdf5",

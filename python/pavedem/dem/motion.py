@@ -2,8 +2,8 @@
 
 A function of time is a sum of terms, each with an exact value, derivative and integral in the engine:
 
->>> from pavedem.dem.motion import Sine, Constant, Velocity
->>> tamper = Velocity(vx=Constant(-0.08), vy=Sine(amplitude=0.004 * 2 * 3.1416 * 20, freq_hz=20.0))
+>>> from pavedem.dem.motion import Velocity, constant, sine
+>>> tamper = Velocity(vx=constant(-0.08), vy=sine(amplitude=0.004 * 2 * 3.1416 * 20, freq_hz=20.0))
 
 advances at 0.08 m/s while oscillating vertically at 20 Hz (4 mm amplitude).
 """
@@ -18,7 +18,7 @@ Number = int | float
 
 @dataclass(frozen=True)
 class TimeFn:
-    """A sum of terms of time t [s]; build it from :class:`Constant`, :class:`Sine` and :class:`PiecewiseLinear`."""
+    """A sum of terms of time t [s]; build it from :func:`constant`, :func:`sine` and :func:`piecewise_linear`."""
 
     terms: tuple = ()
 
@@ -31,18 +31,18 @@ class TimeFn:
         return [t for t in self.terms]
 
 
-def Constant(value: float) -> TimeFn:
-    """A constant ``value``."""
+def constant(value: float) -> TimeFn:
+    """Return the constant ``value`` as a function of time."""
     return TimeFn((("constant", [float(value)], []),))
 
 
-def Sine(amplitude: float, freq_hz: float, phase: float = 0.0) -> TimeFn:
-    """``amplitude * sin(2 pi freq_hz t + phase)`` (phase in radians)."""
+def sine(amplitude: float, freq_hz: float, phase: float = 0.0) -> TimeFn:
+    """Return ``amplitude * sin(2 pi freq_hz t + phase)`` (phase in radians) as a function of time."""
     return TimeFn((("sine", [float(amplitude), float(freq_hz), float(phase)], []),))
 
 
-def PiecewiseLinear(times: Sequence[float], values: Sequence[float]) -> TimeFn:
-    """Linear interpolation through ``(times[k], values[k])``, held constant outside the table."""
+def piecewise_linear(times: Sequence[float], values: Sequence[float]) -> TimeFn:
+    """Return the linear interpolation through ``(times[k], values[k])``, held constant outside the table."""
     return TimeFn((("piecewise", [float(t) for t in times], [float(v) for v in values]),))
 
 
@@ -53,7 +53,7 @@ def as_timefn(value: TimeFn | Number | None) -> TimeFn:
         return value
     if value == 0:
         return TimeFn()
-    return Constant(float(value))
+    return constant(float(value))
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from pavedem.dem.motion import Constant, PiecewiseLinear, Position, Servo, Sine, TimeFn, Velocity
+from pavedem.dem.motion import Position, Servo, TimeFn, Velocity, constant, piecewise_linear, sine
 
 
 class _Strict(BaseModel):
@@ -58,11 +58,11 @@ class Term(_Strict):
 
     def timefn(self) -> TimeFn:
         if self.constant is not None:
-            return Constant(self.constant)
+            return constant(self.constant)
         if self.sine is not None:
-            return Sine(self.sine.amplitude, self.sine.freq_hz, self.sine.phase)
+            return sine(self.sine.amplitude, self.sine.freq_hz, self.sine.phase)
         assert self.piecewise is not None
-        return PiecewiseLinear(self.piecewise.times, self.piecewise.values)
+        return piecewise_linear(self.piecewise.times, self.piecewise.values)
 
 
 FnSpec = float | Term | list[Term]

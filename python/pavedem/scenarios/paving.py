@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pavedem.dem import Constant, Servo, Sine, Velocity, World
+from pavedem.dem import Servo, Velocity, World, constant, sine
 
 #: Paving speed of the shipped scenarios before scaling [m/s] (5 m/min; 3-6 m/min in practice).
 REAL_PAVING_SPEED = 5.0 / 60.0
@@ -179,26 +179,26 @@ class PaverKinematics:
         # y(t) - y(t0) = A (cos(w (t - t0)) - 1): starts at top dead centre; vy = A w sin(w (t - t0) + pi)
         w = 2.0 * math.pi * self.frequency
         amp = 0.5 * self.stroke * w
-        vy = Sine(amp, self.frequency, math.pi - w * self.t_start)
+        vy = sine(amp, self.frequency, math.pi - w * self.t_start)
         if extra_vy:
-            vy = vy + Constant(extra_vy)
-        return Velocity(vx=Constant(self.speed), vy=vy)
+            vy = vy + constant(extra_vy)
+        return Velocity(vx=constant(self.speed), vy=vy)
 
     def _screed_motion(self):
         vib = None
         if self.screed_vibration_amplitude > 0 and self.screed_vibration_frequency > 0:
             w = 2.0 * math.pi * self.screed_vibration_frequency
-            vib = Sine(self.screed_vibration_amplitude * w, self.screed_vibration_frequency, -w * self.t_start)
+            vib = sine(self.screed_vibration_amplitude * w, self.screed_vibration_frequency, -w * self.t_start)
         if self.floating:
             return Servo(
                 axis=(0.0, -1.0),
                 target=self.screed_weight,
                 gain=self.servo_gain,
                 max_speed=self.servo_max_speed,
-                base_vx=Constant(self.speed),
+                base_vx=constant(self.speed),
                 base_vy=vib if vib is not None else 0.0,
             )
-        return Velocity(vx=Constant(self.speed), vy=vib if vib is not None else 0.0)
+        return Velocity(vx=constant(self.speed), vy=vib if vib is not None else 0.0)
 
     def start(self, world: World, set_motion=None) -> None:
         """Set both tools moving from the world's current time."""
