@@ -305,7 +305,7 @@ def run_scenario(
     t0 = time.perf_counter()
     series_rows = _write_series(ctx, partial)
     if scenario.outputs.picture and world.n_bodies:
-        from pavedem.dem.demo import draw_world
+        from pavedem.dem.plot import draw_world
 
         draw_world(world, ctx.figure_path("final.png"), title=f"{scenario.name}: t = {world.time:.3f} s")
     t_wall["outputs"] = time.perf_counter() - t0
