@@ -178,7 +178,7 @@ def main() -> None:
     source = args.source
     if source is None:
         from pavedem.imaging.analyze import run_analysis
-        from pavedem.imaging.samples import generate_samples
+        from pavedem.imaging.synthetic import generate_samples
 
         generate_samples(out / "samples", seed=args.seed)
         run_analysis(out / "samples", out / "analysis", overlays=False, progress=False)

@@ -32,8 +32,8 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 from pavedem.imaging.analyze import analyze_path, mask_agreement  # noqa: E402
 from pavedem.imaging.io import list_images, mask_for, read_image, read_mask  # noqa: E402
-from pavedem.imaging.samples import generate_samples  # noqa: E402
 from pavedem.imaging.segment import SegmentConfig, segment  # noqa: E402
+from pavedem.imaging.synthetic import generate_samples  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _record import add_record_options, write_record  # noqa: E402

@@ -139,7 +139,7 @@ def _reference_contours(seg, cfg):
 @pytest.mark.parametrize("binning", [1, 2])
 def test_particle_contours_match_the_library_routines(binning):
     from pavedem.imaging.io import to_grey
-    from pavedem.imaging.samples import _render, make_outline
+    from pavedem.imaging.synthetic import _render, make_outline
 
     rng = np.random.default_rng(binning)
     mm_per_px = 0.04

@@ -7,8 +7,8 @@ import pytest
 import tifffile
 from pavedem.imaging import analyze_array, analyze_path
 from pavedem.imaging.io import ImageReadError, read_image, to_grey
-from pavedem.imaging.samples import _render, make_outline
 from pavedem.imaging.segment import SegmentConfig, segment
+from pavedem.imaging.synthetic import _render, make_outline
 from pavedem.shape import INDEX_NAMES, compute_indices, ga_floor
 from PIL import Image
 from scipy.ndimage import gaussian_filter

@@ -30,7 +30,7 @@ class Inputs:
 @pytest.fixture(scope="session")
 def inputs(tmp_path_factory) -> Inputs:
     from pavedem.database.store import import_analysis
-    from pavedem.imaging.samples import generate_samples
+    from pavedem.imaging.synthetic import generate_samples
     from synthetic_analysis import labelled_outlines, write_analysis_dir
 
     root = tmp_path_factory.mktemp("reliability_inputs")

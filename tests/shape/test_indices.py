@@ -131,7 +131,7 @@ def _rotate(c, ang):
 @pytest.mark.parametrize("ang", [0.3, 1.0, 2.2, 4.0])
 def test_indices_invariant_to_rotation_translation_and_start_point(ang):
     rng = np.random.default_rng(3)
-    from pavedem.imaging.samples import make_outline
+    from pavedem.imaging.synthetic import make_outline
 
     c = make_outline("basalt", 10.0, rng)
     base = compute_indices(c)

@@ -22,7 +22,7 @@ _EXPORTS = {
     "write_outputs": "pavedem.imaging.analyze",
     "mask_agreement": "pavedem.imaging.analyze",
     "SegmentConfig": "pavedem.imaging.segment",
-    "generate_samples": "pavedem.imaging.samples",
+    "generate_samples": "pavedem.imaging.synthetic",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -109,7 +109,7 @@ def generate(
     """
     import time
 
-    from pavedem.imaging.samples import generate_samples
+    from pavedem.imaging.synthetic import generate_samples
     from pavedem.manifest import write_manifest
     from pavedem.staging import check_output_dir, staged_output
 

@@ -27,7 +27,7 @@ The steps follow the paper's section 3.3 (steps 1-3):
    adds them to a :class:`pavedem.dem.World`.
 
 :func:`sample_database` builds (once, then cached) the built-in database ``"sample"``: the generated,
-labelled sample set of :mod:`pavedem.imaging.samples` analysed and imported with bubble-pack templates.
+labelled sample set of :mod:`pavedem.imaging.synthetic` analysed and imported with bubble-pack templates.
 """
 
 from __future__ import annotations
@@ -773,7 +773,7 @@ def sample_database(
 ) -> Path:
     """The built-in database ``"sample"``: built once, then read from the cache.
 
-    The generated, labelled sample set of :func:`pavedem.imaging.samples.generate_samples` (``n_particles``
+    The generated, labelled sample set of :func:`pavedem.imaging.synthetic.generate_samples` (``n_particles``
     particles, default 192 instead of the full set's 660 to build in well under a minute: 2 minerals x 4
     size classes 2-5.6, 5.6-8, 8-11.2, 11.2-16 mm x before/after abrasion, 12 of each) is analysed
     (:func:`pavedem.imaging.analyze.run_analysis`) and imported with bubble-pack templates. Every
@@ -801,7 +801,7 @@ def sample_database(
             return target
         from pavedem.database.store import import_analysis
         from pavedem.imaging.analyze import run_analysis
-        from pavedem.imaging.samples import generate_samples
+        from pavedem.imaging.synthetic import generate_samples
 
         with tempfile.TemporaryDirectory(dir=root, prefix=".sample-build-") as tmp:
             t0 = time.perf_counter()

@@ -1,7 +1,8 @@
 """A labelled, honestly generated sample set of crushed-aggregate silhouettes (AIMS-like backlit images).
 
 There is no AIMS scanner here and the real photographs carry no size-class or abrasion label, so this
-module *generates* a labelled set; every row it makes says ``source = generated``.
+module *generates* a labelled set; every row it makes says ``source = generated``. (Particles drawn from
+a trained GAN are :mod:`pavedem.gan.sample`'s.)
 
 Outline model
 -------------

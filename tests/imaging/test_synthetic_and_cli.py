@@ -8,7 +8,7 @@ import pyarrow.parquet as pq
 import pytest
 from pavedem.cli import app
 from pavedem.imaging import analyze_path, generate_samples
-from pavedem.imaging.samples import abrade, make_outline
+from pavedem.imaging.synthetic import abrade, make_outline
 from pavedem.shape import compute_indices
 from typer.testing import CliRunner
 
