@@ -5,25 +5,55 @@
 >>> w.set_contact("aggregate", "aggregate", ContactModel(kn=1e6, ks=5e5, damping_n=0.2, friction=0.5))
 """
 
-from pavedem.dem.contact import ContactModel
-from pavedem.dem.motion import Position, Servo, TimeFn, Velocity, constant, piecewise_linear, sine
-from pavedem.dem.output import FrameWriter, write_csv, write_hdf5
-from pavedem.dem.world import SimulationError, SnapshotError, World, place_discs
+from __future__ import annotations
 
-__all__ = [
-    "World",
-    "ContactModel",
-    "SimulationError",
-    "SnapshotError",
-    "place_discs",
-    "Velocity",
-    "Position",
-    "Servo",
-    "TimeFn",
-    "constant",
-    "sine",
-    "piecewise_linear",
-    "FrameWriter",
-    "write_csv",
-    "write_hdf5",
-]
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # the lazy names for type checkers (``X as X`` marks a re-export)
+    from pavedem.dem.contact import ContactModel as ContactModel
+    from pavedem.dem.motion import Position as Position
+    from pavedem.dem.motion import Servo as Servo
+    from pavedem.dem.motion import TimeFn as TimeFn
+    from pavedem.dem.motion import Velocity as Velocity
+    from pavedem.dem.motion import constant as constant
+    from pavedem.dem.motion import piecewise_linear as piecewise_linear
+    from pavedem.dem.motion import sine as sine
+    from pavedem.dem.output import FrameWriter as FrameWriter
+    from pavedem.dem.output import write_csv as write_csv
+    from pavedem.dem.output import write_hdf5 as write_hdf5
+    from pavedem.dem.world import SimulationError as SimulationError
+    from pavedem.dem.world import SnapshotError as SnapshotError
+    from pavedem.dem.world import World as World
+    from pavedem.dem.world import place_discs as place_discs
+
+#: Public name -> the submodule that defines it (imported on first use).
+_API = {
+    "ContactModel": "contact",
+    "Position": "motion",
+    "Servo": "motion",
+    "TimeFn": "motion",
+    "Velocity": "motion",
+    "constant": "motion",
+    "piecewise_linear": "motion",
+    "sine": "motion",
+    "FrameWriter": "output",
+    "write_csv": "output",
+    "write_hdf5": "output",
+    "SimulationError": "world",
+    "SnapshotError": "world",
+    "World": "world",
+    "place_discs": "world",
+}
+
+__all__ = sorted(_API)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _API:
+        return getattr(importlib.import_module(f"pavedem.dem.{_API[name]}"), name)
+    raise AttributeError(f"module 'pavedem.dem' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return __all__

@@ -31,8 +31,21 @@ functions that need it, so ``import pavedem`` and ``import pavedem.gan`` stay fa
 from __future__ import annotations
 
 import importlib
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+if TYPE_CHECKING:  # the lazy names for type checkers (``X as X`` marks a re-export)
+    from pavedem.gan.checkpoint import CheckpointError as CheckpointError
+    from pavedem.gan.checkpoint import read_checkpoint as read_checkpoint
+    from pavedem.gan.checkpoint import weights_digest as weights_digest
+    from pavedem.gan.checkpoint import write_checkpoint as write_checkpoint
+    from pavedem.gan.config import TrainConfig as TrainConfig
+    from pavedem.gan.sample import GanModel as GanModel
+    from pavedem.gan.sample import sample_to_database as sample_to_database
+    from pavedem.gan.train import TrainingInterrupted as TrainingInterrupted
+    from pavedem.gan.train import run_training as run_training
+    from pavedem.gan.trainer import Trainer as Trainer
+
+#: Public name -> the submodule that defines it (imported on first use).
 _API = {
     "TrainConfig": "config",
     "Trainer": "trainer",

@@ -13,22 +13,38 @@ See :mod:`pavedem.imaging.analyze` for the output contract and ``docs/imaging.md
 from __future__ import annotations
 
 import importlib
+from typing import TYPE_CHECKING, Any
 
-_EXPORTS = {
-    "AnalysisResult": "pavedem.imaging.analyze",
-    "analyze_array": "pavedem.imaging.analyze",
-    "analyze_path": "pavedem.imaging.analyze",
-    "run_analysis": "pavedem.imaging.analyze",
-    "write_outputs": "pavedem.imaging.analyze",
-    "mask_agreement": "pavedem.imaging.analyze",
-    "SegmentConfig": "pavedem.imaging.segment",
-    "generate_samples": "pavedem.imaging.synthetic",
+if TYPE_CHECKING:  # the lazy names for type checkers (``X as X`` marks a re-export)
+    from pavedem.imaging.analyze import AnalysisResult as AnalysisResult
+    from pavedem.imaging.analyze import analyze_array as analyze_array
+    from pavedem.imaging.analyze import analyze_path as analyze_path
+    from pavedem.imaging.analyze import mask_agreement as mask_agreement
+    from pavedem.imaging.analyze import run_analysis as run_analysis
+    from pavedem.imaging.analyze import write_outputs as write_outputs
+    from pavedem.imaging.segment import SegmentConfig as SegmentConfig
+    from pavedem.imaging.synthetic import generate_samples as generate_samples
+
+#: Public name -> the submodule that defines it (imported on first use).
+_API = {
+    "AnalysisResult": "analyze",
+    "analyze_array": "analyze",
+    "analyze_path": "analyze",
+    "run_analysis": "analyze",
+    "write_outputs": "analyze",
+    "mask_agreement": "analyze",
+    "SegmentConfig": "segment",
+    "generate_samples": "synthetic",
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = sorted(_API)
 
 
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
+def __getattr__(name: str) -> Any:
+    if name in _API:
+        return getattr(importlib.import_module(f"pavedem.imaging.{_API[name]}"), name)
     raise AttributeError(f"module 'pavedem.imaging' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return __all__

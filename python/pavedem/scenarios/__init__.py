@@ -19,11 +19,26 @@ from __future__ import annotations
 import importlib
 import importlib.util
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 #: Modules whose import registers scenario kinds (the general ones first).
 PLUGINS = ("pavedem.scenarios.builtin", "pavedem.scenarios.repose", "pavedem.scenarios.paving")
 
+if TYPE_CHECKING:  # the lazy names for type checkers (``X as X`` marks a re-export)
+    from pavedem.scenarios.context import RunContext as RunContext
+    from pavedem.scenarios.gradation import Gradation as Gradation
+    from pavedem.scenarios.registry import register as register
+    from pavedem.scenarios.runner import RunRecord as RunRecord
+    from pavedem.scenarios.runner import resume_scenario as resume_scenario
+    from pavedem.scenarios.runner import run_scenario as run_scenario
+    from pavedem.scenarios.schema import Scenario as Scenario
+    from pavedem.scenarios.schema import ScenarioError as ScenarioError
+    from pavedem.scenarios.schema import load_scenario as load_scenario
+    from pavedem.scenarios.schema import scenario_from_dict as scenario_from_dict
+    from pavedem.scenarios.sweep import SweepRecord as SweepRecord
+    from pavedem.scenarios.sweep import sweep as sweep
+
+#: Public name -> the submodule that defines it (imported on first use).
 _API = {
     "Scenario": "schema",
     "ScenarioError": "schema",
