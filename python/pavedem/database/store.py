@@ -423,8 +423,12 @@ def _validate_row(rec, npz, keys, seen, source_override, numeric, validate_outli
     if key not in keys:
         raise ValueError("no contour with this key in contours.npz")
     pid = rec.get("particle_id")
-    if _missing(pid) or float(pid) != int(float(pid)):
-        raise ValueError(f"particle_id must be an integer; got {pid!r}")
+    try:  # an integer that SQLite can store (inf or 1e19 would fail at the insert instead)
+        good = not _missing(pid) and float(pid) == int(float(pid)) and -(2**63) <= int(float(pid)) < 2**63
+    except (OverflowError, ValueError):
+        good = False
+    if not good:
+        raise ValueError(f"particle_id must be an integer (64-bit); got {pid!r}")
     source = source_override or rec.get("source")
     if source not in SOURCES:
         raise ValueError(
