@@ -41,7 +41,13 @@ def test_an_interrupted_command_prints_one_line_and_leaves_nothing(tmp_path, sig
     before = tree_digest(tmp_path)
     argv = [sys.executable, "-m", "pavedem.cli", "demo", "--quick", "--out", str(res)]
     proc = subprocess.Popen(
-        argv + (["--overwrite"] if earlier else []), cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+        argv + (["--overwrite"] if earlier else []),
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        # Ctrl-C's default action, also when pytest itself runs in the background (where SIGINT is ignored, and
+        # a child that inherits the ignored signal never sees it)
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         deadline = time.monotonic() + 300
@@ -50,7 +56,7 @@ def test_an_interrupted_command_prints_one_line_and_leaves_nothing(tmp_path, sig
             assert time.monotonic() < deadline, "no staging folder appeared"
             time.sleep(0.02)
         proc.send_signal(sig)
-        _, err_bytes = proc.communicate(timeout=300)
+        _, err_bytes = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
