@@ -3,7 +3,8 @@
 A scenario file (TOML) names the materials and contact laws, the particles (discs, or clumps drawn from the
 aggregate database for a gradation), the geometry, a list of stages, the recorders, the outputs and a seed.
 :func:`load_scenario` validates all of it before anything runs; :func:`run` executes it and writes a run
-record (manifest, series, ParaView frames, snapshots, figures); :func:`sweep` runs a grid of them on Dask.
+record (manifest, series, ParaView frames, snapshots, figures); :func:`sweep` runs a grid of them on Dask and
+:func:`run_many` a few side by side.
 
 >>> from pavedem.scenarios import load_scenario, run
 >>> scenario = load_scenario("scenarios/pour-discs.toml", overrides=["stages[0].count=40"])
@@ -27,6 +28,7 @@ PLUGINS = ("pavedem.scenarios.builtin", "pavedem.scenarios.repose", "pavedem.sce
 if TYPE_CHECKING:  # the lazy names for type checkers (``X as X`` marks a re-export)
     from pavedem.scenarios.context import RunContext as RunContext
     from pavedem.scenarios.gradation import Gradation as Gradation
+    from pavedem.scenarios.parallel import run_many as run_many
     from pavedem.scenarios.registry import register as register
     from pavedem.scenarios.runner import RunRecord as RunRecord
     from pavedem.scenarios.runner import resume_scenario as resume_scenario
@@ -49,6 +51,7 @@ _API = {
     "resume_scenario": "runner",
     "RunContext": "context",
     "register": "registry",
+    "run_many": "parallel",
     "sweep": "sweep",
     "SweepRecord": "sweep",
     "Gradation": "gradation",

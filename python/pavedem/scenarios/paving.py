@@ -1221,6 +1221,15 @@ QUICK_OVERRIDES = (
     "outputs.frames=false",
 )
 
+#: Overrides that make the full demo's pass: the shipped scenario on a 0.24 m layer instead of 0.36 m, so 0.18 m
+#: of travel instead of 0.30 m (the last 0.075 m with the whole paver on material it laid). About 45 % of the
+#: shipped pass's element-steps, so that both gradations fit the demo's half hour on two cores; the comparison of
+#: record is the shipped passes over three seeds (``docs/paving.md``).
+DEMO_OVERRIDES = (
+    "geometry[0].layer_length=0.24",
+    "stages[0].region=[0.0,0.24,0.0,0.0]",
+)
+
 #: Figures of each pass the demo reports.
 DEMO_FIGURES = (
     "bodies",
@@ -1240,35 +1249,37 @@ DEMO_FIGURES = (
 def demo_stage(out, seed: int = 1, quick: bool = True, database=None) -> dict[str, Any]:
     """The demo's paving stage: an SMA 11 and an AC 11 pass with clumps from ``database`` and their comparison.
 
-    ``quick`` shortens both passes (:data:`QUICK_OVERRIDES`); otherwise the shipped scenarios run as they are.
-    Run records go under ``out``, the comparison (:func:`pavedem.scenarios.compare.compare`) under
-    ``out/compare``; returns the figures per gradation, the SMA / AC ratios and a one-line summary.
+    The two passes run side by side (:func:`pavedem.scenarios.run_many`), shortened: :data:`QUICK_OVERRIDES`
+    with ``quick``, else :data:`DEMO_OVERRIDES`. Run records go under ``out``, the comparison
+    (:func:`pavedem.scenarios.compare.compare`) under ``out/compare``; returns the figures per gradation, the
+    SMA / AC ratios and a one-line summary.
     """
-    import time
     from pathlib import Path
 
-    from pavedem.scenarios import load_scenario, run, shipped
+    from pavedem.scenarios import load_scenario, run_many, shipped
     from pavedem.scenarios.compare import compare
 
     out = Path(out)
     figures: dict[str, Any] = {"quick": bool(quick)}
-    records = []
-    for g in ("sma11", "ac11"):
-        over = [f"seed={seed}", *(QUICK_OVERRIDES if quick else ())]
+    gradations = ("sma11", "ac11")
+    scenarios = []
+    for g in gradations:
+        over = [f"seed={seed}", *(QUICK_OVERRIDES if quick else DEMO_OVERRIDES)]
         if database is not None:
             over.append(f"particles.database='{database}'")
-        t0 = time.perf_counter()
-        rec = run(load_scenario(shipped(f"paving-{g}"), overrides=over), out=out, progress=False)
-        records.append(rec.path)
+        scenarios.append(load_scenario(shipped(f"paving-{g}"), overrides=over))
+    recs = run_many(scenarios, out)
+    records = [rec.path for rec in recs]
+    for g, rec in zip(gradations, recs, strict=True):
         figures[g] = {k: rec.figures.get(k) for k in DEMO_FIGURES}
-        figures[g].update(record=str(rec.path), seconds=time.perf_counter() - t0)
+        figures[g].update(record=str(rec.path), seconds=rec.manifest.get("wall_s"))
     ratios = compare(records, out / "compare").get("ratio", {}).get("values", {})
     for key in ("tamper_work_j_per_m", "screed_work_j_per_m", "tamper_force_step_area", "screed_force_step_area"):
         if key in ratios:
             figures[f"ratio_{key.replace('_j_per_m', '')}"] = ratios[key]["ratio"]
     nan = float("nan")
     figures["line"] = (
-        f"SMA/AC work ratio (one seed{', quick pass' if quick else ''}): tamper "
+        f"SMA/AC work ratio (one seed, {'quick' if quick else 'shortened'} pass): tamper "
         f"{figures.get('ratio_tamper_work', nan):.2f}, screed {figures.get('ratio_screed_work', nan):.2f} "
         "(the paper: 1.64 and 1.22 on its force-step areas)"
     )

@@ -1652,17 +1652,16 @@ def demo_stage(out: Path, seed: int = 1, quick: bool = True, database: str | Pat
     """The demo's repose stage: discs (mu_r 0.5) and clumps (mu_r 0), 5/8 mm, with their pile figures.
 
     ``quick`` runs small piles (8 cm fill for discs, 5 cm for clumps, E = 1 MPa, lift 0.1 m/s: flatter piles than
-    the shipped 0.03 m/s) in well under a minute of CPU; otherwise the shipped scenarios as they are. The clumps
-    come from ``database`` (default the built-in sample database). Run records go under ``out``; returns the
-    figures per model.
+    the shipped 0.03 m/s) in well under a minute of CPU; otherwise the shipped scenarios as they are. The two run
+    side by side (:func:`pavedem.scenarios.run_many`). The clumps come from ``database`` (default the built-in
+    sample database). Run records go under ``out``; returns the figures per model.
     """
-    import time
-
-    from pavedem.scenarios import load_scenario, run, shipped
+    from pavedem.scenarios import load_scenario, run_many, shipped
 
     out = Path(out)
-    figures: dict[str, Any] = {}
-    for model, mu, height in (("discs", 0.5, 0.08), ("clumps", 0.0, 0.05)):
+    models = (("discs", 0.5, 0.08), ("clumps", 0.0, 0.05))
+    scenarios = []
+    for model, mu, height in models:
         over = model_overrides(model, "5/8", mu, seed, None if database is None else f"'{database}'")
         if quick:
             over += [
@@ -1672,8 +1671,9 @@ def demo_stage(out: Path, seed: int = 1, quick: bool = True, database: str | Pat
                 "stages[1].lift_speed=0.1",
                 "outputs.frames=false",
             ]
-        t0 = time.perf_counter()
-        rec = run(load_scenario(shipped(f"repose-{model}"), overrides=over), out=out, progress=False)
+        scenarios.append(load_scenario(shipped(f"repose-{model}"), overrides=over))
+    figures: dict[str, Any] = {}
+    for (model, _, _), rec in zip(models, run_many(scenarios, out), strict=True):
         f = rec.figures
         figures[model] = {
             "angle_deg": f["angle_deg"],
@@ -1682,6 +1682,6 @@ def demo_stage(out: Path, seed: int = 1, quick: bool = True, database: str | Pat
             "particles": f["particles"],
             "record": str(rec.path),
             "figure": str(rec.path / "figures" / "pile.png"),
-            "seconds": time.perf_counter() - t0,
+            "seconds": rec.manifest.get("wall_s"),
         }
     return figures
