@@ -318,6 +318,21 @@ def test_errors_are_classified_with_their_exit_codes():
     assert classify(KeyboardInterrupt())[0] == 130
 
 
+def test_a_scenario_error_is_one_line_and_survives_pickling():
+    """Several problems give one line (the first, then the others); a worker process can send it back whole."""
+    import pickle
+
+    from pavedem.errors import EXIT_USAGE, classify
+    from pavedem.scenarios import ScenarioError
+
+    err = ScenarioError(["s.toml: name: missing", "s.toml: stages: missing"])
+    assert str(err) == "s.toml: name: missing (and 1 more: s.toml: stages: missing)"
+    assert classify(err) == (EXIT_USAGE, str(err)) and isinstance(err, ValueError)
+    again = pickle.loads(pickle.dumps(err))
+    assert again.problems == err.problems and str(again) == str(err)
+    assert ScenarioError("s.toml: one problem").problems == ["s.toml: one problem"]
+
+
 def test_debug_shows_the_traceback(tmp_path):
     from pavedem.cli import app
     from typer.testing import CliRunner

@@ -48,7 +48,9 @@ class ScenarioError(BadInputError):
     :class:`~pavedem.errors.BadInputError`), exit 2 on the command line.
     """
 
-    def __init__(self, problems: Sequence[str]) -> None:
+    def __init__(self, problems: Sequence[str] | str) -> None:
+        if isinstance(problems, str):  # one problem; also how a pickled error is rebuilt (from its message)
+            problems = [problems]
         self.problems = [" ".join(str(p).split()) for p in problems] or ["the scenario is not valid"]
         first, rest = self.problems[0], self.problems[1:]
         super().__init__(f"{first} (and {len(rest)} more: {' | '.join(rest)})" if rest else first)
