@@ -38,3 +38,24 @@ def test_a_failing_run_raises_its_error_in_the_caller(tmp_path):
 def test_record_names_must_match_the_scenarios(tmp_path):
     with pytest.raises(ValueError, match="2 record names for 1 scenarios"):
         run_many([_pour(1)], tmp_path, record_names=["a", "b"])
+
+
+def test_an_interrupt_stops_every_worker(tmp_path, monkeypatch):
+    import pavedem.scenarios.parallel as par
+
+    started = []
+
+    def start(job):
+        started.append(real_start(job))
+        return started[-1]
+
+    def interrupted(running):
+        raise KeyboardInterrupt
+
+    real_start = par._start
+    monkeypatch.setattr(par, "_start", start)
+    monkeypatch.setattr(par, "_wait_any", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_many([_pour(1), _pour(2)], tmp_path, workers=2)
+    assert len(started) == 2 and all(p.returncode is not None for p in started)  # stopped and reaped
+    assert not [p for p in tmp_path.iterdir() if not p.name.startswith(".")]  # no record finished

@@ -4,14 +4,22 @@ A DEM step of a few thousand elements is too short to keep two engine threads bu
 other (and one busy neighbour on the machine stalls both), so two independent runs on two cores finish sooner as
 two single-threaded processes than one after the other with two threads each. :func:`run_many` does that;
 :func:`pavedem.scenarios.sweep` is the tool for grids of points and clusters.
+
+Each worker is a fresh ``python -m pavedem.scenarios.parallel JOB`` process rather than a ``multiprocessing``
+child, so the caller's script is never imported again in the worker (no ``if __name__ == "__main__"`` guard
+needed, and it works the same from a notebook).
 """
 
 from __future__ import annotations
 
-import multiprocessing
+import json
 import os
 import pickle
 import signal
+import subprocess
+import sys
+import tempfile
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -49,9 +57,9 @@ def run_many(
     Raises
     ------
     Exception
-        The first failure of a run, as raised by it (the other runs are stopped). An interrupt (Ctrl-C,
-        SIGTERM as :class:`pavedem.errors.Terminated`) stops every worker; a stopped run leaves only its
-        ``.partial`` folder under ``out``.
+        The first failure of a run (in the order given), as raised by it; the other runs are stopped. An
+        interrupt (Ctrl-C, or SIGTERM as :class:`pavedem.errors.Terminated`) stops every worker. A stopped run
+        leaves only its ``.partial`` folder under ``out``.
     """
     names = list(record_names) if record_names is not None else [None] * len(scenarios)
     if len(names) != len(scenarios):
@@ -61,32 +69,58 @@ def run_many(
     if workers == 1:
         return [run_scenario(s, out, progress=False, record_name=n) for s, n in zip(scenarios, names, strict=True)]
     threads = max(1, cores // workers)
-    # spawn: a fresh interpreter, not a fork of one that may hold engine or PyTorch thread pools
-    with multiprocessing.get_context("spawn").Pool(workers, initializer=_ignore_sigint) as pool:
-        pending = [
-            pool.apply_async(_run_one, (s.model_dump(mode="json"), str(out), threads, n))
-            for s, n in zip(scenarios, names, strict=True)
-        ]
-        # leaving the block terminates the pool, also when a run failed or the caller was interrupted
-        return [p.get() for p in pending]
+    with tempfile.TemporaryDirectory(prefix="pavedem-run-many-") as tmp:
+        jobs = []
+        for i, (s, n) in enumerate(zip(scenarios, names, strict=True)):
+            job = Path(tmp) / f"job{i}.json"
+            job.write_text(json.dumps({"scenario": s.model_dump(mode="json"), "out": str(out),
+                                       "threads": threads, "record_name": n}))  # fmt: skip
+            jobs.append(job)
+        running: dict[int, subprocess.Popen] = {}
+        results: dict[int, RunRecord] = {}
+        try:
+            queue = list(range(len(jobs)))
+            while queue or running:
+                while queue and len(running) < workers:
+                    i = queue.pop(0)
+                    running[i] = _start(jobs[i])
+                i = _wait_any(running)
+                del running[i]
+                results[i] = _result(jobs[i])  # raises the run's failure
+        finally:
+            for p in running.values():
+                p.terminate()
+            for p in running.values():
+                p.wait()
+    return [results[i] for i in range(len(jobs))]
 
 
-def _ignore_sigint() -> None:
-    """Workers leave Ctrl-C to the parent, which stops them all (no traceback from each worker)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def _start(job: Path) -> subprocess.Popen:
+    """A worker on ``job``, its output (warnings, a crash) in ``job.log``, read when it leaves no result."""
+    with open(job.with_suffix(".log"), "wb") as log:  # the child holds its own copy of the descriptor
+        return subprocess.Popen([sys.executable, "-m", "pavedem.scenarios.parallel", str(job)],
+                                stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)  # fmt: skip
 
 
-def _run_one(data: dict[str, Any], out: str, threads: int, record_name: str | None) -> RunRecord:
-    """Run a scenario given as data (the validated model's dump: the scenario classes are built at run time and
-    do not pickle) in a worker."""
-    from pavedem.scenarios.schema import scenario_from_dict
+def _wait_any(running: dict[int, subprocess.Popen]) -> int:
+    """Index of a worker that has finished (polls: the runs take seconds to hours, a 0.2 s tick is nothing)."""
+    while True:
+        for i, p in running.items():
+            if p.poll() is not None:
+                return i
+        time.sleep(0.2)
 
-    try:
-        base_dir = Path(data.pop("base_dir", "."))
-        scenario = scenario_from_dict(data, source=str(data.get("name")), base_dir=base_dir, check=False)
-        return run_scenario(scenario, out, threads=threads, progress=False, record_name=record_name)
-    except Exception as exc:
-        raise _picklable(exc) from None
+
+def _result(job: Path) -> RunRecord:
+    """The record a worker wrote, or its failure raised here."""
+    result = job.with_suffix(".result")
+    if not result.is_file():
+        tail = job.with_suffix(".log").read_text(errors="replace").strip().splitlines()[-5:]
+        raise RuntimeError(f"run_many: a worker ended without a result; its last output: {' | '.join(tail)}")
+    status, value = pickle.loads(result.read_bytes())
+    if status == "error":
+        raise value
+    return value
 
 
 def _picklable(exc: Exception) -> Exception:
@@ -96,3 +130,29 @@ def _picklable(exc: Exception) -> Exception:
     except Exception:
         return RuntimeError(f"{type(exc).__name__}: {exc}")
     return exc
+
+
+def _worker(job: Path) -> int:
+    """Run one job file (``python -m pavedem.scenarios.parallel JOB``) and pickle its record or failure beside it."""
+    from pavedem.scenarios.schema import scenario_from_dict
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops the workers
+    spec: dict[str, Any] = json.loads(job.read_text())
+    data = spec["scenario"]
+    try:
+        base_dir = Path(data.pop("base_dir", "."))
+        # the validated model's dump (the scenario classes are built at run time and do not pickle)
+        scenario = scenario_from_dict(data, source=str(data.get("name")), base_dir=base_dir, check=False)
+        rec = run_scenario(scenario, spec["out"], threads=spec["threads"], progress=False,
+                           record_name=spec["record_name"])  # fmt: skip
+        payload: tuple[str, Any] = ("ok", rec)
+    except Exception as exc:
+        payload = ("error", _picklable(exc))
+    tmp = job.with_suffix(".result.tmp")
+    tmp.write_bytes(pickle.dumps(payload))
+    tmp.replace(job.with_suffix(".result"))
+    return 0 if payload[0] == "ok" else 1
+
+
+if __name__ == "__main__":
+    sys.exit(_worker(Path(sys.argv[1])))

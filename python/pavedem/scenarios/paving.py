@@ -1221,13 +1221,16 @@ QUICK_OVERRIDES = (
     "outputs.frames=false",
 )
 
-#: Overrides that make the full demo's pass: the shipped scenario on a 0.24 m layer instead of 0.36 m, so 0.18 m
-#: of travel instead of 0.30 m (the last 0.075 m with the whole paver on material it laid). About 45 % of the
-#: shipped pass's element-steps, so that both gradations fit the demo's half hour on two cores; the comparison of
-#: record is the shipped passes over three seeds (``docs/paving.md``).
+#: Overrides that make the full demo's pass: the shipped scenario (80 mm screed, full-size tools and speeds) on a
+#: 0.24 m layer instead of 0.36 m, so 0.18 m of travel instead of 0.30 m (the last 0.075 m with the whole paver on
+#: material it laid), and without the grains below 4 mm as in the quick pass (half the elements per metre of layer
+#: and twice the time step). About a tenth of the shipped pass's element-steps, so that both gradations fit the
+#: demo's half hour on two cores; the comparison of record is the shipped passes over three seeds
+#: (``docs/paving.md``).
 DEMO_OVERRIDES = (
     "geometry[0].layer_length=0.24",
     "stages[0].region=[0.0,0.24,0.0,0.0]",
+    "particles.cutoff_mm=4.0",
 )
 
 #: Figures of each pass the demo reports.
