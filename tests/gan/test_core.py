@@ -71,12 +71,36 @@ def test_shapes(size, upsample):
     y = [torch.tensor([0, 1, 3]), torch.tensor([1, 0, 1])]
     img = g(z, y)
     assert img.shape == (3, 1, size, size)
-    assert img.abs().max() <= 1.0
     score, logits = d(img)
     assert score.shape == (3,)
     assert [lg.shape for lg in logits] == [(3, 4), (3, 2)]
     with pytest.raises(ValueError, match="power of two"):
         Critic([2], size=48)
+
+
+@pytest.mark.parametrize("upsample,out_blur", [("deconv", 0.0), ("nearest", 0.0), ("nearest", 0.7)])
+def test_generator_output_spans_the_silhouette_range_the_pipeline_reads(upsample, out_blur):
+    """The generator's last layer, set to a uniform value b, gives tanh(b) everywhere, and the pipeline reads
+    -1 as background and +1 as particle (area, backlit grey level); the particle is what lies above 0."""
+    from pavedem.gan.pipeline import quality_reason, silhouette_area_px, to_backlit
+
+    size = 32
+    g = Generator([4, 2], size=size, dim=8, z_dim=16, upsample=upsample, out_blur=out_blur).eval()
+    last = [m for m in g.net if isinstance(m, (torch.nn.Conv2d, torch.nn.ConvTranspose2d))][-1]
+    z, y = torch.randn(2, 16), [torch.tensor([0, 3]), torch.tensor([1, 0])]
+    cases = [(-50.0, 0.0, "empty"), (-0.5, (1 + np.tanh(-0.5)) / 2, "empty"), (0.0, 0.5, "empty"),
+             (0.5, (1 + np.tanh(0.5)) / 2, "border"), (50.0, 1.0, "border")]  # fmt: skip
+    with torch.no_grad():
+        last.weight.zero_()
+        for b, cover, reason in cases:
+            last.bias.fill_(b)
+            img = g(z, y)[:, 0].numpy()
+            assert img.shape == (2, size, size)
+            np.testing.assert_allclose(img, np.tanh(b), atol=1e-6)
+            np.testing.assert_allclose(silhouette_area_px(img), cover * size * size, rtol=1e-5)
+            np.testing.assert_array_equal(to_backlit(img[0], 1), np.round((1 - cover) * 255))
+            assert quality_reason(img[0]) == reason  # nothing above 0: empty; all above 0: touches the edge
+    assert img.min() == img.max() == 1.0  # saturates at the particle's value: the whole range is reached
 
 
 def test_output_blur_is_a_fixed_normalised_gaussian_and_keeps_the_weights_layout():
@@ -128,9 +152,32 @@ def test_bilinear_for_one_label_value_enlarges_those_samples_bilinearly():
         Generator([4, 2], size=32, upsample="nearest", smooth_label=(1, 2))
 
 
+def test_the_default_config_blends_bilinear_into_the_after_abrasion_samples_only(tiny_set):
+    """What the defaults (upsample, bilinear_for, bilinear_weight) do to the generator a training builds: samples
+    labelled abrasion=after are enlarged by a blend that is neither the plain enlargement nor pure bilinear,
+    the others by the plain enlargement."""
+    cfg = TrainConfig(size=32, dim=8, z_dim=16, batch=8, threads=1)
+    g = Trainer(cfg, tiny_set).G.eval().to(memory_format=torch.contiguous_format)  # as the two below
+    names = list(tiny_set.vocab)
+    k, after = names.index("abrasion"), tiny_set.vocab["abrasion"].index("after")
+    n_classes = [len(tiny_set.vocab[n]) for n in names]
+    plain = Generator(n_classes, 32, 8, 16, cfg.emb_dim, cfg.upsample, cfg.out_blur).eval()
+    bilinear = Generator(n_classes, 32, 8, 16, cfg.emb_dim, cfg.upsample, cfg.out_blur, (k, after), 1.0).eval()
+    plain.load_state_dict(g.state_dict())
+    bilinear.load_state_dict(g.state_dict())
+    codes = torch.tensor([after, 1 - after, after, 1 - after])
+    y = [codes if i == k else torch.zeros(4, dtype=torch.long) for i in range(len(names))]
+    z = torch.randn(4, 16)
+    with torch.no_grad():
+        out, a, b = g(z, y), plain(z, y), bilinear(z, y)
+    is_after = codes == after
+    assert torch.equal(out[~is_after], a[~is_after])
+    assert not torch.allclose(out[is_after], a[is_after], atol=1e-4)
+    assert not torch.allclose(out[is_after], b[is_after], atol=1e-4)
+
+
 def test_bilinear_for_rule_resolution():
     vocab = {"size_class": ["2-5.6", "5.6-8"], "abrasion": ["before", "after"]}
-    assert TrainConfig().bilinear_for == "abrasion=after" and TrainConfig().bilinear_weight == 0.5
     assert smooth_label(TrainConfig(), vocab) == (1, 1)
     assert smooth_label(TrainConfig(), {"size_class": ["2-5.6"]}) is None  # no abrasion label: unused
     assert smooth_label(TrainConfig(), {}) is None  # unconditional model

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
+import sqlite3
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -212,6 +215,7 @@ def test_cli_train_sample_validate_errors(tmp_path):
 def test_demo_stage_quick(labelled_outlines, tmp_path):
     from pavedem.database import import_analysis, query
     from pavedem.demo.stages import gan_stage
+    from pavedem.gan.sample import GanModel
     from synthetic_analysis import write_analysis_dir
 
     contours, labels = labelled_outlines
@@ -220,9 +224,21 @@ def test_demo_stage_quick(labelled_outlines, tmp_path):
     db = tmp_path / "agg.sqlite"
     import_analysis(db, tmp_path / "analysis", templates=None, progress=False)
     res = gan_stage(tmp_path / "gan", seed=1, quick=True, database=db)
-    assert res["steps"] == 100 and res["model_id"] is not None
-    # the samples go into the stage's copy of the database (the GAN-expanded one); the input is only read
-    assert res["sampled"] == len(query(res["paths"]["db"], where={"source": "gan"})) > 0
+    assert res["steps"] == 100
+    # the model is the one row of the expanded database's models table: this checkpoint, trained on that database
+    with sqlite3.connect(res["paths"]["db"]) as con:
+        con.row_factory = sqlite3.Row
+        models = [dict(r) for r in con.execute("SELECT * FROM models")]
+    (row,) = models
+    assert row["id"] == res["model_id"] and row["name"] == "acwgan-gp"
+    assert row["checkpoint_sha256"] == hashlib.sha256(Path(res["model"]).read_bytes()).hexdigest()
+    assert Path(row["training_data"]).resolve() == Path(res["paths"]["db"]).resolve()
+    params = json.loads(row["params"])
+    assert params["step"] == 100 and params["vocab"] == GanModel.load(Path(res["model"])).vocab
+    # the samples go into the stage's copy of the database (the GAN-expanded one), made by that model; the input
+    # is only read
+    gan_rows = query(res["paths"]["db"], where={"source": "gan"})
+    assert res["sampled"] == len(gan_rows) > 0 and {r["model_id"] for r in gan_rows} == {res["model_id"]}
     assert query(db, where={"source": "gan"}) == []
     assert res["sample_labels"] == {"size_class": "small", "abrasion": "after"}
     for f in ("train/model.pt", "train/losses.png", "samples/manifest.json", "validation/report.json", "manifest.json"):

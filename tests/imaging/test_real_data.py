@@ -44,8 +44,13 @@ def test_indices_from_the_instance_masks_for_all_786_whole_grains():
         assert r["aspect_ratio"] >= 1.0 and 0 < r["sphericity_width_length"] <= 1.0
         assert 0 < r["circularity"] <= 1.0 and 0 < r["solidity"] <= 1.0 + 1e-9
         assert 0 < r["convexity"] <= 1.0 + 1e-9 and 0 < r["roundness"] <= 1.0
-        assert r["ga"] >= ga_floor(180) - 1e-6 and r["form2d"] >= 0
+        assert r["ga"] >= ga_floor(180) - 1e-6 and r["form2d"] > 0  # no grain is a circle
         assert r["source"] == "real" and r["mineral"] is None
+    # Form 2D grows with elongation (4 ln 2 for an ellipse of aspect 2); measured: median 2.11, correlation
+    # with ln(aspect ratio) 0.82
+    form2d = np.array([r["form2d"] for r in rows])
+    assert 1.9 < np.median(form2d) < 2.3
+    assert np.corrcoef(form2d, np.log([r["aspect_ratio"] for r in rows]))[0, 1] > 0.75
     # rounded river gravel: mostly convex, moderately elongated
     assert 0.95 < np.median([r["solidity"] for r in rows]) < 1.0
     assert 1.2 < np.median([r["aspect_ratio"] for r in rows]) < 1.8

@@ -152,29 +152,56 @@ def snapshot_bytes():
     return w.snapshot()
 
 
+def _sealed(body: bytes) -> bytes:
+    """``body`` with its snapshot checksum (FNV-1a 64 of the body, little-endian) appended."""
+    h = 0xCBF29CE484222325
+    for byte in body:
+        h = ((h ^ byte) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return body + h.to_bytes(8, "little")
+
+
 @FUZZ
 @given(data=st.data())
 def test_snapshot_bytes_load_or_raise_snapshot_error(snapshot_bytes, data):
+    """Damaged bytes (random, or flipped behind the checksum) are refused; the structural edits get a recomputed
+    checksum so that the parser behind it sees them: they load as a world that snapshots back to itself, or the
+    parser refuses them."""
     from pavedem.dem import World
     from pavedem.dem.world import SnapshotError
 
+    assert _sealed(snapshot_bytes[:-8]) == snapshot_bytes
     b = bytearray(snapshot_bytes)
-    kind = data.draw(st.sampled_from(["flip", "cut", "insert", "random", "header"]))
+    kind = data.draw(st.sampled_from(["damage", "random", "flip", "cut", "insert", "header"]))
     if kind == "random":
         b = bytearray(data.draw(st.binary(max_size=400)))
-    elif kind == "cut":
-        b = b[: data.draw(st.integers(0, len(b) - 1))]
-    elif kind == "insert":
-        at = data.draw(st.integers(0, len(b)))
-        b = b[:at] + data.draw(st.binary(min_size=1, max_size=16)) + b[at:]
-    else:
-        hi = 32 if kind == "header" else len(b) - 1
+    elif kind == "damage":
         for _ in range(data.draw(st.integers(1, 3))):
-            b[data.draw(st.integers(0, hi))] ^= data.draw(st.integers(1, 255))
+            b[data.draw(st.integers(0, len(b) - 1))] ^= data.draw(st.integers(1, 255))
+    else:
+        b = b[:-8]
+        if kind == "cut":
+            b = b[: data.draw(st.integers(0, len(b) - 1))]
+        elif kind == "insert":
+            at = data.draw(st.integers(0, len(b)))
+            b = b[:at] + data.draw(st.binary(min_size=1, max_size=16)) + b[at:]
+        else:
+            hi = 32 if kind == "header" else len(b) - 1
+            for _ in range(data.draw(st.integers(1, 3))):
+                b[data.draw(st.integers(0, hi))] ^= data.draw(st.integers(1, 255))
+        b = bytearray(_sealed(bytes(b)))
     if bytes(b) == snapshot_bytes:
         return
-    with pytest.raises(SnapshotError):
-        World.from_snapshot(bytes(b))
+    if kind in ("damage", "random"):
+        with pytest.raises(SnapshotError):
+            World.from_snapshot(bytes(b))
+        return
+    try:
+        w = World.from_snapshot(bytes(b))
+    except SnapshotError as exc:
+        assert "checksum" not in str(exc)  # the checksum holds: the parser refused it
+        return
+    again = w.snapshot()
+    assert World.from_snapshot(again).snapshot() == again
 
 
 # --------------------------------------------------------------------------------------------------
