@@ -224,7 +224,8 @@ impl BodySet {
         self.stored.iter().map(|&s| s as usize)
     }
 
-    /// Mass seen by contacts: infinite when translation is fixed in both directions.
+    /// Mass seen by contacts (`contact::effective_mass`): infinite when translation is fixed in both directions,
+    /// as no force moves the body; else its mass, the mass of the direction still free when one is fixed.
     pub(crate) fn contact_mass(&self, b: usize) -> f64 {
         if self.state[b].fix & (FIX_X | FIX_Y) == (FIX_X | FIX_Y) {
             f64::INFINITY
@@ -233,7 +234,7 @@ impl BodySet {
         }
     }
 
-    /// Recompute the world position and velocity of the elements of body b from its state.
+    /// The elements of body b (a range of element indices).
     #[inline(always)]
     pub fn elems_of(&self, b: usize) -> std::ops::Range<usize> {
         self.elem_start[b] as usize..self.elem_start[b + 1] as usize

@@ -8,6 +8,7 @@
 use rayon::prelude::*;
 
 use crate::bodies::Elem;
+use crate::contact::effective_mass;
 use crate::walls::{seg_param, Segment};
 
 /// A particle-particle list entry with its history and the force of the last evaluation.
@@ -19,7 +20,8 @@ pub struct Contact {
     pub sy: f64,
     /// Rolling-resistance moment on i [N m].
     pub m: f64,
-    /// Effective mass m_i m_j / (m_i + m_j) [kg], set at each list build.
+    /// Effective mass of the dashpots [kg] (`contact::effective_mass`: m_i m_j / (m_i + m_j) for two free
+    /// bodies), set at each list build.
     pub m_eff: f64,
     pub j: u32,
     pub touching: u32,
@@ -276,16 +278,9 @@ impl NeighborLists {
                     let mi = ei.m;
                     out.extend(js[before..].iter().map(|&j| {
                         let mj = elems[j as usize].m;
-                        let m_eff = if mi.is_infinite() {
-                            mj
-                        } else if mj.is_infinite() {
-                            mi
-                        } else {
-                            mi * mj / (mi + mj)
-                        };
                         Contact {
                             j,
-                            m_eff,
+                            m_eff: effective_mass(mi, mj),
                             ..Default::default()
                         }
                     }));

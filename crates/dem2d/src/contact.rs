@@ -7,7 +7,8 @@
 //! With critical damping ratios the law is PFC's linear model: the spring force alone is capped at mu F_n^l and
 //! the dashpots act in parallel. With mass-proportional damping it is LAMMPS' gran/hooke/history: the total shear
 //! force is capped at mu |F_n| (F_n including the normal dashpot) and the spring is rescaled as LAMMPS does.
-//! A wall is a partner of infinite mass and radius: m_eff = m_i, Rbar = R_i, k_n per the wall rule.
+//! A wall is a partner of infinite mass and radius: Rbar = R_i, k_n per the wall rule; the dashpots take the
+//! effective mass of [`effective_mass`], where a body fixed in translation is a partner of infinite mass too.
 
 use crate::material::PairConstants;
 
@@ -24,6 +25,33 @@ impl Dissipation {
         self.dashpot += o.dashpot;
         self.friction += o.friction;
         self.rolling += o.rolling;
+    }
+}
+
+/// Effective mass of a contact for its dashpots [kg], from the contact masses of its two sides: a body's mass, or
+/// infinity for a wall or a body fixed in both x and y (`BodySet::contact_mass`).
+///
+/// The dashpots damp the relative motion of the masses on the contact spring (c = 2 beta sqrt(m_eff k) or
+/// c = m_eff gamma), so:
+/// * two free sides: the reduced mass m_i m_j / (m_i + m_j);
+/// * one side of infinite mass (a wall, a fixed body): the free side's mass, the limit of the reduced mass,
+///   as in LAMMPS (`meff = mj` for a frozen i) and Yade (the mass of the dynamic body);
+/// * no free side (a fixed body against a wall or another fixed body): 0, so the contact carries its springs
+///   (normal, shear with its Coulomb cap, rolling) and no dashpot. Both sides then move on prescribed paths, so
+///   there is no oscillation for a dashpot to damp: the relative displacement is imposed, the contact force is
+///   the spring's alone (F = k_n d), and a wall moving against a fixed body does work equal to the change of
+///   the spring energy (LAMMPS would take one side's own mass; Yade has no contact between two non-dynamic
+///   bodies at all). A body fixed in translation but free to spin is in this case too: its spin is resisted
+///   by the shear and rolling springs, friction and local damping, not by a dashpot.
+///
+/// A body fixed in one direction only keeps its mass: its free direction is a mass on the spring.
+#[inline]
+pub fn effective_mass(mi: f64, mj: f64) -> f64 {
+    match (mi.is_infinite(), mj.is_infinite()) {
+        (false, false) => mi * mj / (mi + mj),
+        (true, false) => mj,
+        (false, true) => mi,
+        (true, true) => 0.0,
     }
 }
 
@@ -44,6 +72,7 @@ pub(crate) struct Kinematics {
     pub wr: f64,
     /// Relative spin w_i - w_j [rad/s].
     pub dw: f64,
+    /// Effective mass for the dashpots [kg] ([`effective_mass`]; 0: no dashpot).
     pub m_eff: f64,
     pub kn: f64,
     pub ks: f64,

@@ -133,7 +133,7 @@ impl SweepCtx<'_> {
             st.x += ux;
             st.y += uy;
             st.theta += dt * st.w;
-            finite &= (st.x + st.y + st.vx + st.vy + st.w).is_finite();
+            finite &= (st.x + st.y + st.vx + st.vy + st.w + st.fx + st.fy + st.torque).is_finite();
             fast |= ux * ux + uy * uy > self.max_step_sq;
             self.check_domain(&mut out, b, st);
             let el = unsafe { self.elems.at(b) };
@@ -145,14 +145,21 @@ impl SweepCtx<'_> {
         if !finite {
             // a NaN or infinity is the root cause: report it before any escape it led to
             let st = unsafe { std::slice::from_raw_parts(self.state.0.add(b0), b1 - b0) };
-            let k = st
+            let (k, what) = st
                 .iter()
-                .position(|s| !(s.x + s.y + s.vx + s.vy + s.w).is_finite())
-                .unwrap_or(0);
+                .enumerate()
+                .find_map(|(k, s)| non_finite(s).map(|what| (k, what)))
+                .unwrap_or((0, STATE));
+            // a force belongs to the step that evaluated it, the state to the step being started
+            let step = if what == FORCE {
+                self.step - 1
+            } else {
+                self.step
+            };
             out.error = Some(DemError::NonFinite {
-                step: self.step,
+                step,
                 body: b0 + k,
-                what: "position or velocity",
+                what,
             });
         } else if fast && out.error.is_none() {
             let st = unsafe { std::slice::from_raw_parts(self.state.0.add(b0), b1 - b0) };
@@ -221,6 +228,20 @@ impl SweepCtx<'_> {
                 if KICK2 {
                     kick(st, bs, b);
                 }
+                // a fixed degree of freedom ignores its force, so a non-finite force on it would go unseen by
+                // the state check of the drift; a run's last half kick has no drift after it
+                let unchecked = if START {
+                    st.fx + st.fy + st.torque
+                } else {
+                    st.fx + st.fy + st.torque + st.vx + st.vy + st.w
+                };
+                if !unchecked.is_finite() && out.error.is_none() {
+                    out.error = Some(DemError::NonFinite {
+                        step: self.step - 1,
+                        body: b,
+                        what: non_finite(st).unwrap_or(FORCE),
+                    });
+                }
             }
             if START {
                 kick(st, bs, b);
@@ -234,7 +255,7 @@ impl SweepCtx<'_> {
                         out.error = Some(DemError::NonFinite {
                             step: self.step,
                             body: b,
-                            what: "position or velocity",
+                            what: STATE,
                         });
                     }
                     continue;
@@ -279,6 +300,22 @@ impl SweepCtx<'_> {
             }
         }
         out
+    }
+}
+
+const FORCE: &str = "force or moment";
+const STATE: &str = "position or velocity";
+
+/// What is not finite in a body's state: its force or moment (evaluated first, so the cause), else its position
+/// or velocity.
+#[cold]
+fn non_finite(st: &BodyState) -> Option<&'static str> {
+    if !(st.fx + st.fy + st.torque).is_finite() {
+        Some(FORCE)
+    } else if !(st.x + st.y + st.vx + st.vy + st.w).is_finite() {
+        Some(STATE)
+    } else {
+        None
     }
 }
 

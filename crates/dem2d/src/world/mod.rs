@@ -462,6 +462,7 @@ impl World {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::bodies::{FIX_ROT, FIX_X, FIX_Y};
     use crate::material::{ContactModel, Damping, Stiffness};
     use crate::walls::Motion;
 
@@ -502,5 +503,71 @@ mod tests {
         let e = w.run(5).unwrap_err();
         assert!(matches!(&e, DemError::Internal { step: 5, .. }), "{e}");
         assert!(e.to_string().contains("internal engine error"), "{e}");
+    }
+
+    /// A non-finite contact force stops the run naming the body, the step that evaluated it and "force", also
+    /// on a body fixed in every degree of freedom (whose state ignores its force, so the state check cannot see
+    /// it) and on the sweep that the disc-only fast path does not take (local damping).
+    #[test]
+    fn a_non_finite_force_is_named_even_on_a_fixed_body() {
+        for (flags, damped) in [
+            (FIX_X | FIX_Y | FIX_ROT, false),
+            (FIX_X | FIX_Y | FIX_ROT, true),
+            (0, false),
+            (0, true),
+        ] {
+            let mut w = World::new(Settings {
+                dt: 1e-5,
+                threads: 1,
+                ..Default::default()
+            })
+            .unwrap();
+            let m = w.material("a");
+            let model = ContactModel {
+                stiffness: Stiffness::Direct { kn: 1e6, ks: 5e5 },
+                damping: Damping::Critical {
+                    beta_n: 0.2,
+                    beta_s: 0.1,
+                },
+                friction: 0.5,
+                rolling_friction: 0.0,
+                no_tension: false,
+                slip_cut: true,
+            };
+            w.set_contact("a", "a", model).unwrap();
+            w.add_wall(
+                vec![[-1.0, 0.0], [1.0, 0.0]],
+                false,
+                None,
+                m,
+                Motion::fixed(),
+            )
+            .unwrap();
+            w.add_disc(0.5, 0.5, 0.002, 2650.0, m).unwrap();
+            let b = w.add_disc(0.0, 0.0019, 0.002, 2650.0, m).unwrap();
+            w.set_fixity(b, flags, 0.0, 0.0, 0.0).unwrap();
+            if damped {
+                w.set_local_damping(b, 0.1).unwrap();
+            }
+            w.run(5).unwrap();
+            // a broken history: the shear spring of the disc's wall contact
+            let k = w
+                .lists
+                .wall_contacts
+                .iter()
+                .position(|c| c.touching)
+                .unwrap();
+            w.lists.wall_contacts[k].sx = f64::NAN;
+            let e = w.run(5).unwrap_err();
+            assert_eq!(
+                e,
+                DemError::NonFinite {
+                    step: 6,
+                    body: b,
+                    what: "force or moment"
+                },
+                "flags {flags} damped {damped}"
+            );
+        }
     }
 }

@@ -2,7 +2,7 @@
 
 use crate::bodies::Elem;
 use crate::broadphase::WallContact;
-use crate::contact::{force_law, Kinematics, LAW_MIXED};
+use crate::contact::{effective_mass, force_law, Kinematics, LAW_MIXED};
 use crate::error::DemError;
 use crate::team::{SyncPtr, Team};
 use crate::walls::{seg_param, Segment, NONE};
@@ -79,7 +79,7 @@ impl World {
                     vry: e.vy - vwy,
                     wr: e.r * e.w,
                     dw: e.w - wall.omega,
-                    m_eff: e.m,
+                    m_eff: effective_mass(e.m, f64::INFINITY),
                     kn: p.kn_wall(),
                     ks: p.ks(p.kn_wall()),
                     r1: e.r,
@@ -198,6 +198,10 @@ fn dashpot_mean_force_correction(
     last: Option<&LastEvaluation>,
     dt: f64,
 ) -> f64 {
+    if kin.m_eff == 0.0 {
+        // no dashpot (a body fixed in translation: `contact::effective_mass`), only rounding to book
+        return 0.0;
+    }
     let (nx, ny) = (kin.dx * kin.rinv, kin.dy * kin.rinv);
     let fn_el = kin.kn * (kin.reach - kin.r);
     let dash_end = [
