@@ -852,6 +852,28 @@ CASES = [
         "particle_id must be an integer",
     ),
     Case(
+        "db/import-csv-infinite-particle-id",
+        lambda c: [
+            "db",
+            "import",
+            str(c.tmp / "n.sqlite"),
+            str(_analysis_csv_only(c, _set_cell("particle_id", "inf"))),
+        ],
+        2,
+        "particle_id must be an integer",
+    ),
+    Case(
+        "db/import-csv-particle-id-over-64-bits",
+        lambda c: [
+            "db",
+            "import",
+            str(c.tmp / "n.sqlite"),
+            str(_analysis_csv_only(c, _set_cell("particle_id", "1e19"))),
+        ],
+        2,
+        "particle_id must be an integer",
+    ),
+    Case(
         "db/import-csv-short-row",
         lambda c: [
             "db",
