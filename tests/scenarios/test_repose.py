@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pavedem.scenarios import ScenarioError, load_scenario, run, shipped
 from pavedem.scenarios import repose as rp
-from pavedem.scenarios.repose import measure_repose_angle, surface_profile
+from pavedem.scenarios.repose import measure_repose_angle
 
 D = 0.0065  # grain size [m]
 
@@ -166,12 +166,16 @@ def test_bad_input_is_refused():
         measure_repose_angle(np.array([[0.0, np.nan]]), 0.0, particle_size=D)
 
 
-def test_surface_profile_takes_the_highest_top_per_bin():
-    x = np.array([0.001, 0.004, 0.006, 0.011, 0.025])
-    top = np.array([0.01, 0.03, 0.02, 0.05, 0.04])
-    c, s = surface_profile(x, top, 0.0, 0.02, 0.005)
-    assert np.allclose(c, [0.004, 0.006, 0.011, 0.0175])  # x of the highest element; the centre when empty
-    assert np.allclose(s, [0.03, 0.02, 0.05, 0.0])
+def test_the_profile_points_are_the_highest_elements_and_empty_bins_sit_on_the_floor():
+    # a 45 degree pile of 2 mm bins on a floor at 0.01 m, nothing in the outermost bin of the left side
+    x = np.arange(-0.029, 0.03, 0.002)
+    top = 0.01 + np.maximum(0.0, 0.02 - np.abs(x))
+    keep = x > -0.028
+    m = measure_repose_angle(np.column_stack([x[keep], top[keep]]), 0.0, particle_size=0.002, floor=0.01,
+                             width=0.06)  # fmt: skip
+    assert len(m.profile_x) == 30  # 15 bins of 2 mm a side
+    assert m.profile_x[0] == pytest.approx(-0.029) and m.profile_top[0] == 0.01  # empty: its centre, the floor
+    assert np.array_equal(m.profile_x[1:], x[keep]) and np.array_equal(m.profile_top[1:], top[keep])
 
 
 # ------------------------------------------------------------------------------------------ the test through the runner

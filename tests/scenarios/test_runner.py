@@ -116,6 +116,7 @@ BASE = (SCENARIOS / "pour-discs.toml").read_text()
         (["particles.kind='clumps'", "particles.gradation={sieves_mm=[16.0, 22.4], passing_pct=[0.0, 100.0]}"], "16"),
         (["stages[0].region=[0.2, 0.0, 0.0, 0.0]"], "expected xmin < xmax"),
         (["geometry[0].width=0"], "geometry[0].width = 0: expected > 0.0 m"),
+        (["analyses[0].window=[0.1, 0.0]"], "analyses[0].window = [0.1, 0.0]: expected x0 < x1 [m]"),
     ],
 )
 def test_bad_scenarios_fail_before_running_with_the_key_path(tmp_path, overrides, expected):

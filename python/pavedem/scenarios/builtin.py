@@ -14,6 +14,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from pavedem.dem.motion import FIXED, Velocity
+from pavedem.scenarios.measure import surface_profile
 from pavedem.scenarios.motion_spec import MotionSpec
 from pavedem.scenarios.registry import AnalysisSpec, GeometrySpec, Problem, StageSpec, register
 
@@ -265,13 +266,17 @@ class Bed(AnalysisSpec):
     bins: int = Field(20, ge=2, description="columns of the surface profile")
 
     def check(self, scenario) -> list[Problem]:
-        return _missing_walls(scenario, [self.wall], "wall") if self.wall else []
+        problems = _missing_walls(scenario, [self.wall], "wall") if self.wall else []
+        if self.window is not None and not self.window[0] < self.window[1]:
+            problems.append(Problem("window", list(self.window), "expected x0 < x1 [m]"))
+        return problems
 
     def analyse(self, ctx) -> dict[str, Any]:
         w = ctx.world
         el = w.elements
         x0, x1 = self.window or (float(el[:, 0].min()), float(el[:, 0].max()))
-        top = surface_profile(el, x0, x1, self.bins)
+        # self.bins columns (one when every element has the same x)
+        top = surface_profile(el[:, 0], el[:, 1] + el[:, 2], x0, x1, (x1 - x0) / self.bins if x1 > x0 else 1.0).top
         height = float(np.nanmedian(top))
         floor = float(np.min(el[:, 1] - el[:, 2]))
         pos = w.positions
@@ -288,14 +293,3 @@ class Bed(AnalysisSpec):
             weight = float(np.sum(w.masses)) * math.hypot(*ctx.scenario.engine.gravity)
             figures["load_over_weight"] = -w.wall_state(ctx.wall(self.wall))["fy"] / weight if weight else math.nan
         return figures
-
-
-def surface_profile(elements: np.ndarray, x0: float, x1: float, bins: int) -> np.ndarray:
-    """Top of the highest element per column of [x0, x1] (NaN where a column is empty)."""
-    edges = np.linspace(x0, x1, bins + 1)
-    k = np.clip(np.searchsorted(edges, elements[:, 0], side="right") - 1, 0, bins - 1)
-    ok = (elements[:, 0] >= x0) & (elements[:, 0] <= x1)
-    top = np.full(bins, -np.inf)
-    np.maximum.at(top, k[ok], elements[ok, 1] + elements[ok, 2])
-    top[~np.isfinite(top)] = np.nan
-    return top

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pavedem.dem import Servo, Velocity, World, constant, sine
+from pavedem.scenarios.measure import SurfaceProfile, surface_profile
 
 #: Paving speed of the shipped scenarios before scaling [m/s] (5 m/min; 3-6 m/min in practice).
 REAL_PAVING_SPEED = 5.0 / 60.0
@@ -264,38 +265,27 @@ def raster_solid(world: World, x0: float, x1: float, y0: float, y1: float, cell:
     return img
 
 
-def surface_profile(
-    world: World, x0: float, x1: float, bin_width: float, base_y: float = 0.0, y_max: float | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Top of the highest element per bin (bin centres, heights above ``base_y``) between x0 and x1.
-
-    Elements above ``y_max`` (e.g. under the raised tools) are ignored; empty bins are NaN.
-    """
+def _surface(world: World, x0: float, x1: float, bin_width: float) -> SurfaceProfile | None:
+    """The surface profile of the world's elements over [x0, x1] (:mod:`pavedem.scenarios.measure`); None when
+    the range is empty (x1 <= x0)."""
+    if not x1 > x0:
+        return None
     el = world.elements
-    edges = np.arange(x0, x1 + 0.5 * bin_width, bin_width)
-    if len(edges) < 2:
-        edges = np.array([x0, x1])
-    top = el[:, 1] + el[:, 2]
-    keep = (el[:, 0] >= edges[0]) & (el[:, 0] < edges[-1])
-    if y_max is not None:
-        keep &= top <= y_max
-    k = np.searchsorted(edges, el[keep, 0], side="right") - 1
-    h = np.full(len(edges) - 1, -np.inf)
-    np.maximum.at(h, k, top[keep])
-    h[~np.isfinite(h)] = np.nan
-    return 0.5 * (edges[:-1] + edges[1:]), h - base_y
+    return surface_profile(el[:, 0], el[:, 1] + el[:, 2], x0, x1, bin_width)
 
 
 def layer_window(world: World, x0: float, x1: float, bin_width: float, cell: float, base_y: float = 0.0) -> dict:
     """Solid fraction and thickness of the layer between x0 and x1.
 
-    The thickness is the mean surface height (top of the highest element per bin of ``bin_width``); the solid
-    fraction is the solid area of the elements (their union, rasterised at ``cell``) under that surface divided
-    by the area under it.
+    The thickness is the mean surface height (top of the highest element per bin of about ``bin_width``, the
+    bins of :func:`pavedem.scenarios.measure.surface_profile`); the solid fraction is the solid area of the
+    elements (their union, rasterised at ``cell``) under that surface divided by the area under it. All NaN for
+    an empty range or one without elements.
     """
-    xc, h = surface_profile(world, x0, x1, bin_width, base_y)
-    if not np.isfinite(h).any():
+    p = _surface(world, x0, x1, bin_width)
+    if p is None or p.empty.all():
         return {"solid_fraction": float("nan"), "thickness_m": float("nan"), "thickness_std_m": float("nan")}
+    xc, h = p.centres, p.top - base_y
     hmax = float(np.nanmax(h))
     img = raster_solid(world, x0, x1, base_y, base_y + hmax, cell)
     ny, nx = img.shape
@@ -853,7 +843,8 @@ class Paving(AnalysisSpec):
         lo = max(0.0, float(xs.min())) if len(xs) else 0.0
         edges = np.linspace(lo, x_te, self.steady_bins + 1)
         fbin = smooth_bins(xs, np.hypot(s["fx"], s["fy"]), edges)
-        xc, prof = surface_profile(w, max(0.0, st["x_trailing_start"]), x_te, self.bin_sizes * d)
+        p = _surface(w, max(0.0, st["x_trailing_start"]), x_te, self.bin_sizes * d)
+        xc, prof = (p.centres, p.top) if p is not None else (np.empty(0), np.empty(0))
         hbin = smooth_bins(xc[np.isfinite(prof)], prof[np.isfinite(prof)], edges)
         out["screed_force_drift"] = drift(fbin)
         out["thickness_drift"] = drift(hbin)

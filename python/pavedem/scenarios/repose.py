@@ -31,6 +31,7 @@ import typer
 from pydantic import Field
 
 from pavedem.plotting import save_figure
+from pavedem.scenarios.measure import surface_profile
 from pavedem.scenarios.particles import largest_size_m
 from pavedem.scenarios.registry import (
     AnalysisSpec,
@@ -55,7 +56,6 @@ __all__ = [
     "measure_repose_angle",
     "scaling_study",
     "simulate_repose",
-    "surface_profile",
 ]
 
 
@@ -197,46 +197,6 @@ def _as_points(data, particle_size: float | None) -> tuple[np.ndarray, np.ndarra
         else:
             particle_size = float(np.median(2 * r))
     return x, y + r, float(particle_size or 0.0)
-
-
-def surface_profile(
-    x, top, x_lo: float, x_hi: float, bin_width: float, floor: float = 0.0
-) -> tuple[np.ndarray, np.ndarray]:
-    """The surface as the highest top per bin of x.
-
-    Parameters
-    ----------
-    x, top : array_like
-        Element centres and tops (``y + r``) [m].
-    x_lo, x_hi : float
-        The binned range [m], cut into ``round((x_hi - x_lo) / bin_width)`` (at least one) equal bins.
-    floor : float
-        Height given to empty bins [m].
-
-    Returns
-    -------
-    xs, surface : ndarray
-        Per bin: the x of its highest element (the bin centre when the bin is empty) and its top [m]
-        (``floor`` when empty).
-    """
-    if not bin_width > 0:
-        raise ValueError(f"surface_profile: bin_width = {bin_width}; expected > 0")
-    n = max(1, int(round((x_hi - x_lo) / bin_width)))
-    edges = np.linspace(x_lo, x_hi, n + 1)
-    x = np.asarray(x, dtype=np.float64)
-    top = np.asarray(top, dtype=np.float64)
-    inside = (x >= x_lo) & (x <= x_hi)
-    xi, ti = x[inside], top[inside]
-    k = np.clip(np.searchsorted(edges, xi, side="right") - 1, 0, n - 1)
-    xs = 0.5 * (edges[:-1] + edges[1:])
-    surface = np.full(n, float(floor))
-    if len(xi):
-        order = np.lexsort((ti, k))  # by bin, then by top: the last of each bin is its highest
-        last = np.r_[k[order][1:] != k[order][:-1], True]
-        best = order[last]
-        xs[k[best]] = xi[best]
-        surface[k[best]] = np.maximum(ti[best], floor)
-    return xs, surface
 
 
 def _fit_flank(
@@ -389,11 +349,11 @@ def measure_repose_angle(
             f"measure_repose_angle: x_centre = {x_centre} lies outside the data ({x_lo:.4g} .. "
             f"{x_hi:.4g}); give the heap's centre"
         )
-    # the split falls on a bin edge: bins of each side laid separately
-    xs_l, hs_l = surface_profile(x, top, x_lo, x_centre, bw, floor)
-    xs_r, hs_r = surface_profile(x, top, x_centre, x_hi, bw, floor)
-    xs = np.concatenate([xs_l, xs_r])
-    hs = np.concatenate([hs_l, hs_r])
+    # the split falls on a bin edge: bins of each side laid separately. A bin's point is its highest element
+    # (its centre at the floor when it is empty)
+    sides = [surface_profile(x, top, lo, hi, bw) for lo, hi in ((x_lo, x_centre), (x_centre, x_hi))]
+    xs = np.concatenate([np.where(p.empty, p.centres, p.x_top) for p in sides])
+    hs = np.concatenate([np.fmax(p.top, floor) for p in sides])
     crest = float(hs.max() - floor)
     common = dict(
         h_floor=floor,
