@@ -213,7 +213,7 @@ def bench_sweep(args: argparse.Namespace) -> int:
 
     import numpy as np
     from pavedem.scenarios import shipped
-    from pavedem.scenarios.sweep import sweep
+    from pavedem.scenarios.sweeps import sweep
 
     print(load_line(), flush=True)
     n_mu = max(1, args.points // args.seeds)

@@ -44,7 +44,7 @@ for _name, _module, _attr in _GROUPS:
 # (command, module, function): single commands of the scenario stage and the report.
 _COMMANDS = [
     ("run", "pavedem.scenarios.cli", "run_command"),
-    ("sweep", "pavedem.scenarios.sweep", "sweep_command"),
+    ("sweep", "pavedem.scenarios.sweeps", "sweep_command"),
     ("calibrate", "pavedem.scenarios.repose", "calibrate_command"),
     ("compare", "pavedem.scenarios.compare", "compare_command"),
     ("report", "pavedem.report", "report_command"),

@@ -10,7 +10,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 from pavedem.scenarios import ScenarioError, shipped
-from pavedem.scenarios.sweep import SweepRecord, expand_grid, parse_vary, sweep, sweep_command
+from pavedem.scenarios.sweeps import SweepRecord, expand_grid, parse_vary, sweep, sweep_command
 from typer.testing import CliRunner
 
 #: A 30-disc pour that settles in about a second of simulated time, without frames or pictures.
@@ -184,3 +184,10 @@ def test_sweep_on_two_workers_records_failures_and_reuses_points(tmp_path):
     }
     assert len([p for p in (out / "points").iterdir() if not p.name.startswith(".")]) == 4
     assert SweepRecord.load(out).table.num_rows == 8
+
+
+def test_the_sweep_function_is_not_shadowed_by_its_module():
+    import pavedem.scenarios
+    import pavedem.scenarios.sweeps  # noqa: F401 (the submodule loaded: a same-named one would replace the function)
+
+    assert callable(pavedem.scenarios.sweep) and pavedem.scenarios.sweep is sweep

@@ -37,8 +37,8 @@ if TYPE_CHECKING:  # the lazy names for type checkers (``X as X`` marks a re-exp
     from pavedem.scenarios.schema import ScenarioError as ScenarioError
     from pavedem.scenarios.schema import load_scenario as load_scenario
     from pavedem.scenarios.schema import scenario_from_dict as scenario_from_dict
-    from pavedem.scenarios.sweep import SweepRecord as SweepRecord
-    from pavedem.scenarios.sweep import sweep as sweep
+    from pavedem.scenarios.sweeps import SweepRecord as SweepRecord
+    from pavedem.scenarios.sweeps import sweep as sweep
 
 #: Public name -> the submodule that defines it (imported on first use).
 _API = {
@@ -52,8 +52,8 @@ _API = {
     "RunContext": "context",
     "register": "registry",
     "run_many": "parallel",
-    "sweep": "sweep",
-    "SweepRecord": "sweep",
+    "sweep": "sweeps",
+    "SweepRecord": "sweeps",
     "Gradation": "gradation",
 }
 

@@ -940,7 +940,7 @@ def comparison(
     import time
 
     from pavedem.scenarios import shipped
-    from pavedem.scenarios.sweep import sweep
+    from pavedem.scenarios.sweeps import sweep
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -1405,7 +1405,7 @@ class Calibration:
 
 def _evaluate(path, vary: str, value: float, seeds, out: Path, workers, overrides, progress) -> dict[str, Any]:
     """One small sweep: the scenario at ``vary = value`` over the seeds; the angles and their statistics."""
-    from pavedem.scenarios.sweep import sweep
+    from pavedem.scenarios.sweeps import sweep
 
     rec = sweep(
         path,
