@@ -29,12 +29,9 @@ corners; (c) **wear**: uniform removal of a layer ``wear`` x d_eq (a negative bu
 
 Calibration (an assumption, **UNCONFIRMED**): the LA coefficient is the mass share worn to below 1.6 mm,
 i.e. the mean mass loss of the particles; typical values of about 12 (basalt) and 18 (greywacke) are
-assumed here, not measured. ``n_chips``, ``chip_depth``, ``round_sigma`` and ``wear`` were set so the median
-area loss matches them: on the default set (660 particles, seed 20240601) the median (mean) mass loss is
-0.120 (0.121) for basalt and 0.182 (0.184) for greywacke. The earlier, uncalibrated parameters removed only
-0.059 and 0.098, and their GA drop (before minus after, median per size class, full resolution) was 1.6-2.9
-degrees; with the calibration it is 4.7-5.3 degrees (3.2-4.6 on the GAN's 64 px renders), a result of the
-process, not a set value.
+assumed here, not measured. ``n_chips``, ``chip_depth``, ``round_sigma`` and ``wear`` are set so that the
+median area loss of the default set (660 particles, seed 20240601) matches them (the measured losses are in
+``docs/validation.md``); the change of GA they bring about is a result of the process, not a set value.
 
 Mineral parameters (``MINERALS``) are plausible choices that give the two minerals different shape
 statistics (greywacke more elongated and flakier, basalt more faceted and cubical); they are not fitted
