@@ -12,7 +12,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write_bytes", "atomic_write_text"]
+__all__ = ["atomic_write_bytes", "atomic_write_text", "process_umask"]
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -26,14 +26,15 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
             fh.flush()
             os.fsync(fh.fileno())
         # mkstemp creates 0600; results are meant to be shared like any other file
-        os.chmod(tmp, 0o666 & ~_umask())
+        os.chmod(tmp, 0o666 & ~process_umask())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
 
 
-def _umask() -> int:
+def process_umask() -> int:
+    """The process's file-creation mask (read by setting and restoring it; new files get 0o666 & ~mask)."""
     mask = os.umask(0)
     os.umask(mask)
     return mask

@@ -38,6 +38,7 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from pavedem.atomic import process_umask
 from pavedem.errors import BadInputError, OutputExistsError, sigterm_as_interrupt
 
 __all__ = [
@@ -208,7 +209,7 @@ def _staged(path: Path, in_place: bool, replaces: list[str]) -> Iterator[Path]:
             else:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 stage = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.tmp-"))
-        os.chmod(stage, 0o777 & ~_umask())
+        os.chmod(stage, 0o777 & ~process_umask())
         yield stage
         with _interrupts_held():
             _commit(stage, path, in_place, replaces)
@@ -254,9 +255,3 @@ def _interrupts_held() -> Iterator[None]:
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
