@@ -6,7 +6,6 @@
 
 use crate::bodies::{BodySet, BodyState, Elem};
 use crate::broadphase::{Contact, NeighborLists, WallContact};
-use crate::contact::effective_mass;
 use crate::error::{DemError, Result};
 use crate::material::{ContactModel, Damping, MaterialTable, Stiffness};
 use crate::recorders::{Recorder, RecorderKind, Recorders, INTEGER_COLUMNS, WALL_COLUMNS};
@@ -699,7 +698,6 @@ impl World {
         world.segments = build_segments(&mut world.walls);
         check_consistency(&world)
             .map_err(|why| DemError::CorruptSnapshot(format!("inconsistent state: {why}")))?;
-        refresh_effective_masses(&mut world);
         Ok(world)
     }
 }
@@ -806,19 +804,6 @@ fn legacy_recorders(world: &World, history: &[f64]) -> Recorders {
     );
     rec.legacy_walls = Some(id);
     rec
-}
-
-/// The effective mass of every list entry from the contact masses of its elements, as a list build sets it: the
-/// stored value is only a cache of `contact::effective_mass`, so a restored world follows that rule whatever the
-/// snapshot holds (for a valid snapshot this gives back the stored value).
-fn refresh_effective_masses(w: &mut World) {
-    let (l, elems) = (&mut w.lists, &w.bodies.elems);
-    for i in 0..l.start.len().saturating_sub(1) {
-        let mi = elems[i].m;
-        for c in &mut l.contacts[l.start[i] as usize..l.start[i + 1] as usize] {
-            c.m_eff = effective_mass(mi, elems[c.j as usize].m);
-        }
-    }
 }
 
 /// The indices a snapshot holds all point where the step expects them (the checksum only catches accidents):
