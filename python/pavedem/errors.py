@@ -325,7 +325,7 @@ class _PolicyMixin:
         try:
             return super().invoke(ctx)  # type: ignore[misc]
         except KeyboardInterrupt as exc:  # typer would make it a silent exit 130: see Interrupted
-            raise Interrupted(isinstance(exc, Terminated)) from exc
+            raise Interrupted(isinstance(exc, Terminated) or getattr(exc, "terminated", False)) from exc
 
     def main(self, args: Sequence[str] | None = None, prog_name: str | None = None, complete_var: str | None = None,
              standalone_mode: bool = True, **extra: Any) -> Any:  # fmt: skip

@@ -31,13 +31,13 @@ def _tiny_data(tiny_set):
     return tiny_set, np.arange(48), np.arange(48, 64)
 
 
-def _interrupt_at(monkeypatch, step):
-    """Ctrl-C when the training reaches ``step`` (before that step's update)."""
+def _interrupt_at(monkeypatch, step, interrupt=KeyboardInterrupt):
+    """Ctrl-C (or ``interrupt``) when the training reaches ``step`` (before that step's update)."""
     train_step = Trainer.train_step
 
     def step_or_interrupt(self):
         if self.step == step:
-            raise KeyboardInterrupt
+            raise interrupt
         return train_step(self)
 
     monkeypatch.setattr(Trainer, "train_step", step_or_interrupt)
@@ -87,6 +87,16 @@ def test_interrupted_training_keeps_its_checkpoints_and_resumes(tiny_set, tmp_pa
     resume = err.value.last_checkpoint
     done = run_training(tmp_path / "src", tmp_path / "resumed", data=_tiny_data(tiny_set), resume=resume, **TINY)
     assert done["steps"] == 4 and (tmp_path / "resumed" / "model.pt").is_file()
+
+
+def test_a_terminated_training_says_so_to_the_cli(tiny_set, tmp_path, monkeypatch):
+    from pavedem.errors import EXIT_TERMINATED, Terminated, classify
+
+    _interrupt_at(monkeypatch, 3, Terminated)
+    with pytest.raises(TrainingInterrupted) as err:
+        run_training(tmp_path / "src", tmp_path / "run", data=_tiny_data(tiny_set), steps=4, checkpoint_every=2, **TINY)
+    assert err.value.terminated
+    assert classify(err.value)[0] == EXIT_TERMINATED  # 143 and "terminated (SIGTERM)", not Ctrl-C's 130
 
 
 def test_interrupt_before_the_first_checkpoint_leaves_everything_as_it_was(tiny_set, tmp_path, monkeypatch):

@@ -35,10 +35,13 @@ class TrainingInterrupted(KeyboardInterrupt):
         The step the training had reached.
     last_checkpoint : Path
         The latest checkpoint in ``out``, to resume from.
+    terminated : bool
+        The interrupt was a SIGTERM (:class:`pavedem.errors.Terminated`), not Ctrl-C: the CLI exits 143.
     """
 
-    def __init__(self, out: Path, step: int, last_checkpoint: Path) -> None:
+    def __init__(self, out: Path, step: int, last_checkpoint: Path, terminated: bool = False) -> None:
         self.out, self.step, self.last_checkpoint = Path(out), int(step), Path(last_checkpoint)
+        self.terminated = bool(terminated)
         super().__init__(
             f"{out}: training interrupted at step {step}; the folder keeps the checkpoints up to "
             f"{last_checkpoint.name}: continue with --resume {last_checkpoint} (with --overwrite to reuse the folder)"
@@ -107,6 +110,7 @@ def run_training(
     TrainingInterrupted
         Interrupted after the first checkpoint (see the module notes); a plain ``KeyboardInterrupt`` before it.
     """
+    from pavedem.errors import Terminated
     from pavedem.gan.data import training_set
     from pavedem.manifest import Timings, write_manifest
     from pavedem.staging import check_output_dir, staged_output
@@ -134,15 +138,16 @@ def run_training(
         trainer = Trainer(cfg, tdata)
     start = trainer.step
     db = db if db is not None else (Path(source) if Path(source).is_file() else None)
-    interrupted_at = None
+    interrupted_at, terminated = None, False
     with staged_output(out, overwrite=overwrite) as stage:
         with timings("train"):
             try:
                 trainer.run(out_dir=stage, progress=progress)
-            except KeyboardInterrupt:
+            except KeyboardInterrupt as exc:
                 if not sorted((stage / "checkpoints").glob("step_*.pt")):
                     raise  # nothing worth keeping: the staging folder goes
                 interrupted_at = trainer.step
+                terminated = isinstance(exc, Terminated)
         if interrupted_at is None:
             trainer.save(stage / "model.pt")
         trainer.write_log(stage / "losses.csv")
@@ -176,7 +181,7 @@ def run_training(
         manifest(stage)
     if interrupted_at is not None:
         assert last_checkpoint is not None  # an interrupted run is kept only with a checkpoint
-        raise TrainingInterrupted(out, interrupted_at, last_checkpoint)
+        raise TrainingInterrupted(out, interrupted_at, last_checkpoint, terminated=terminated)
     if db is not None:  # after the run folder is in place: a database failure does not cost the training
         from pavedem.gan.sample import GanModel, register
 
