@@ -43,8 +43,7 @@ Clumps for a scenario, one per drawn sieve size (SI units)::
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from pavedem._lazy import attach
 
 _API = {
     "APPLICATION_ID": "schema",
@@ -77,11 +76,4 @@ _API = {
 __all__ = sorted(_API)
 
 
-def __getattr__(name: str) -> Any:
-    if name in _API:
-        return getattr(importlib.import_module(f"pavedem.database.{_API[name]}"), name)
-    raise AttributeError(f"module 'pavedem.database' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return __all__
+__getattr__, __dir__ = attach(__name__, _API, __all__)

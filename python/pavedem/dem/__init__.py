@@ -7,8 +7,9 @@
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from pavedem._lazy import attach
 
 if TYPE_CHECKING:  # the lazy names for type checkers (``X as X`` marks a re-export)
     from pavedem.dem.contact import ContactModel as ContactModel
@@ -49,11 +50,4 @@ _API = {
 __all__ = sorted(_API)
 
 
-def __getattr__(name: str) -> Any:
-    if name in _API:
-        return getattr(importlib.import_module(f"pavedem.dem.{_API[name]}"), name)
-    raise AttributeError(f"module 'pavedem.dem' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return __all__
+__getattr__, __dir__ = attach(__name__, _API, __all__)

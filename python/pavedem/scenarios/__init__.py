@@ -20,7 +20,9 @@ from __future__ import annotations
 import importlib
 import importlib.util
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from pavedem._lazy import attach
 
 #: Modules whose import registers scenario kinds (the general ones first).
 PLUGINS = ("pavedem.scenarios.builtin", "pavedem.scenarios.repose", "pavedem.scenarios.paving")
@@ -93,11 +95,4 @@ def run(scenario, out="runs", **kwargs):
     return run_scenario(scenario, out, **kwargs)
 
 
-def __getattr__(name: str) -> Any:
-    if name in _API:
-        return getattr(importlib.import_module(f"pavedem.scenarios.{_API[name]}"), name)
-    raise AttributeError(f"module 'pavedem.scenarios' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return __all__
+__getattr__, __dir__ = attach(__name__, _API, __all__)

@@ -5,8 +5,9 @@ See :func:`compute_indices` for the full set and ``docs/imaging.md`` for formula
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from pavedem._lazy import attach
 
 if TYPE_CHECKING:  # the lazy names for type checkers (``X as X`` marks a re-export)
     from pavedem.shape.indices import FORM2D_THRESHOLDS_UNCONFIRMED as FORM2D_THRESHOLDS_UNCONFIRMED
@@ -49,11 +50,4 @@ _API = {
 __all__ = sorted(_API)
 
 
-def __getattr__(name: str) -> Any:
-    if name in _API:
-        return getattr(importlib.import_module(f"pavedem.shape.{_API[name]}"), name)
-    raise AttributeError(f"module 'pavedem.shape' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return __all__
+__getattr__, __dir__ = attach(__name__, _API, __all__)
