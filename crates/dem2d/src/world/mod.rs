@@ -466,10 +466,9 @@ mod tests {
     use crate::material::{ContactModel, Damping, Stiffness};
     use crate::walls::Motion;
 
-    /// A panic inside the step (here provoked by breaking the storage behind the engine's back) comes out as
-    /// `DemError::Internal` naming the step, not as a panic.
-    #[test]
-    fn a_panic_inside_the_engine_becomes_an_internal_error() {
+    /// A one-thread world at dt = 1e-5 s with material "a" (a damped linear contact with itself) and a fixed
+    /// floor along y = 0; returns it and the material.
+    fn world_with_floor() -> (World, usize) {
         let mut w = World::new(Settings {
             dt: 1e-5,
             threads: 1,
@@ -497,6 +496,14 @@ mod tests {
             Motion::fixed(),
         )
         .unwrap();
+        (w, m)
+    }
+
+    /// A panic inside the step (here provoked by breaking the storage behind the engine's back) comes out as
+    /// `DemError::Internal` naming the step, not as a panic.
+    #[test]
+    fn a_panic_inside_the_engine_becomes_an_internal_error() {
+        let (mut w, m) = world_with_floor();
         w.add_disc(0.0, 0.0021, 0.002, 2650.0, m).unwrap();
         w.run(5).unwrap();
         w.bodies.elem_start.truncate(1);
@@ -516,33 +523,7 @@ mod tests {
             (0, false),
             (0, true),
         ] {
-            let mut w = World::new(Settings {
-                dt: 1e-5,
-                threads: 1,
-                ..Default::default()
-            })
-            .unwrap();
-            let m = w.material("a");
-            let model = ContactModel {
-                stiffness: Stiffness::Direct { kn: 1e6, ks: 5e5 },
-                damping: Damping::Critical {
-                    beta_n: 0.2,
-                    beta_s: 0.1,
-                },
-                friction: 0.5,
-                rolling_friction: 0.0,
-                no_tension: false,
-                slip_cut: true,
-            };
-            w.set_contact("a", "a", model).unwrap();
-            w.add_wall(
-                vec![[-1.0, 0.0], [1.0, 0.0]],
-                false,
-                None,
-                m,
-                Motion::fixed(),
-            )
-            .unwrap();
+            let (mut w, m) = world_with_floor();
             w.add_disc(0.5, 0.5, 0.002, 2650.0, m).unwrap();
             let b = w.add_disc(0.0, 0.0019, 0.002, 2650.0, m).unwrap();
             w.set_fixity(b, flags, 0.0, 0.0, 0.0).unwrap();
