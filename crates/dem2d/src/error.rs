@@ -21,7 +21,7 @@ pub enum DemError {
         body: usize,
         what: &'static str,
     },
-    /// Overlap beyond the allowed fraction of the smaller radius.
+    /// Overlap beyond the allowed fraction of the guard radius (see `Settings::max_overlap`).
     RunawayOverlap {
         step: u64,
         body_a: usize,
@@ -79,14 +79,14 @@ impl fmt::Display for DemError {
                 "step {step}: body {body} has a non-finite {what}; the run is unstable (reduce dt or check the input)"
             ),
             DemError::RunawayOverlap { step, body_a, body_b, wall, overlap_ratio } => {
-                let other = match (body_b, wall) {
-                    (Some(b), _) => format!("body {b}"),
-                    (None, Some(w)) => format!("wall {w}"),
-                    _ => "?".to_string(),
+                let (other, of) = match (body_b, wall) {
+                    (Some(b), _) => (format!("body {b}"), "the smaller body's radius, a clump's largest pebble"),
+                    (None, Some(w)) => (format!("wall {w}"), "the element's radius"),
+                    _ => ("?".to_string(), "the radius"),
                 };
                 write!(
                     f,
-                    "step {step}: runaway overlap between body {body_a} and {other} ({:.0} % of the smaller radius); \
+                    "step {step}: runaway overlap between body {body_a} and {other} ({:.0} % of {of}); \
                      the contact stiffness is too low for the load or dt is too large",
                     overlap_ratio * 100.0
                 )

@@ -251,6 +251,62 @@ fn runaway_overlap_and_escape_stop_the_run() {
     assert!(e.to_string().contains("left the domain"));
 }
 
+/// The particle-particle runaway guard is relative to the smaller body's largest element: a small corner pebble
+/// of a clump indented past 50 % of its own radius is a shallow indentation of the clump and the run goes on;
+/// the same depth into a disc of that radius, or an indentation comparable to the clump, stops it.
+#[test]
+fn runaway_guard_is_relative_to_the_body() {
+    let indent = |corner: bool, depth: f64| {
+        let (mut w, m) = world(
+            1e-6,
+            [0.0, 0.0],
+            linear(1e3, 5e2, 0.1, 0.0, 0.0, 0.0, false),
+        );
+        // a clump with a 5 mm core and a 0.5 mm corner pebble at +x, or a lone 0.5 mm disc at the same place
+        let (rc, rs, off) = (0.005, 0.0005, 0.0054);
+        if corner {
+            w.add_clump(
+                0.0,
+                0.0,
+                0.0,
+                &[(0.0, 0.0, rc), (off, 0.0, rs)],
+                0.2,
+                2e-6,
+                m,
+            )
+            .unwrap();
+        } else {
+            w.add_disc(off, 0.0, rs, 2650.0, m).unwrap();
+        }
+        // a 5 mm disc to the right, overlapping the small pebble by `depth` x its radius
+        let x = off + rs + 0.005 - depth * rs;
+        w.add_disc(x, 0.0, 0.005, 2650.0, m).unwrap();
+        w.run(1)
+    };
+    assert!(
+        indent(true, 0.7).is_ok(),
+        "a corner pebble 70 % indented stopped the run"
+    );
+    let e = indent(false, 0.7).expect_err("a disc 70 % indented ran on");
+    assert!(
+        matches!(
+            e,
+            DemError::RunawayOverlap {
+                body_b: Some(_),
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(
+        e.to_string().contains("of the smaller body's radius"),
+        "{e}"
+    );
+    // 3.5 mm into the clump's side: more than half its 5 mm core
+    let e = indent(true, 7.0).expect_err("a deep indentation ran on");
+    assert!(matches!(e, DemError::RunawayOverlap { .. }), "{e}");
+}
+
 /// A rotation-locked disc sliding to rest on a floor dissipates exactly its kinetic energy in friction.
 #[test]
 fn sliding_friction_dissipates_the_kinetic_energy() {

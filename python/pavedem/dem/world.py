@@ -50,7 +50,8 @@ class World:
     domain : (xmin, xmax, ymin, ymax), optional
         A body leaving it stops the run with :class:`SimulationError`.
     max_overlap : float
-        Overlap (fraction of the smaller radius) that stops the run as a runaway.
+        Overlap that stops the run as a runaway: between particles a fraction of the smaller body's largest
+        element radius (a disc's radius, a clump's largest pebble), against a wall of the element's radius.
     track_energy : bool
         Accumulate the energy dissipated by dashpots, friction, rolling and local damping.
     record_walls_every : int

@@ -76,7 +76,9 @@ pub struct Settings {
     pub skin: Option<f64>,
     /// Bodies leaving [xmin, xmax] x [ymin, ymax] stop the run.
     pub domain: Option<[f64; 4]>,
-    /// Largest overlap allowed, as a fraction of the smaller radius, before the run stops.
+    /// Largest overlap allowed before the run stops: between particles, a fraction of the smaller body's largest
+    /// element radius (a disc's radius, a clump's largest pebble); against a wall, of the element's radius (past
+    /// it the element's centre would cross the wall).
     pub max_overlap: f64,
     /// Accumulate dissipated energies (costs a little per contact).
     pub track_energy: bool,
@@ -152,6 +154,8 @@ pub struct World {
     pub(crate) skin: f64,
     /// Smallest element radius (set by prepare).
     pub(crate) rmin: f64,
+    /// Smallest guard radius of any body (its largest element radius; set by prepare): the runaway screen.
+    pub(crate) guard_rmin: f64,
     /// The material of every element when they all share one (set by prepare): particle pairs then have one law.
     pub(crate) particle_material: Option<usize>,
     /// Per-element force accumulators of the last evaluation [fx, fy, moment] (derived each step).
@@ -181,6 +185,7 @@ impl World {
             next_sort_step: 0,
             skin: 0.0,
             rmin: 0.0,
+            guard_rmin: 0.0,
             particle_material: None,
             acc: vec![],
             cross: vec![],
@@ -229,7 +234,7 @@ impl World {
             return Err(invalid(
                 "max_overlap",
                 s.max_overlap,
-                "a fraction > 0 of the smaller radius",
+                "a fraction > 0 of the guard radius",
             ));
         }
         if s.record_walls_every > MAX_EVERY {
@@ -369,10 +374,14 @@ impl World {
         }
     }
 
-    /// Smallest element radius and the shared element material, if any.
+    /// Smallest element radius, smallest guard radius and the shared element material, if any.
     pub(crate) fn derive_element_facts(&mut self) {
         let elems = &self.bodies.elems;
         self.rmin = elems.iter().map(|e| e.r).fold(f64::INFINITY, f64::min);
+        let starts = &self.bodies.elem_start;
+        self.guard_rmin = (0..self.bodies.n_bodies())
+            .map(|b| particle_pass::guard_radius(elems, starts, b))
+            .fold(f64::INFINITY, f64::min);
         let first = elems.first().map(|e| e.material);
         self.particle_material = first
             .filter(|&m| elems.iter().all(|e| e.material == m))

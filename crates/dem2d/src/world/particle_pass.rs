@@ -28,6 +28,7 @@ impl World {
         let mats = &self.materials;
         let pass = PairPass {
             elems: &self.bodies.elems,
+            elem_start: &self.bodies.elem_start,
             start: &self.lists.start,
             owner: &self.lists.owner,
             contacts: SyncPtr(self.lists.contacts.as_mut_ptr()),
@@ -37,7 +38,7 @@ impl World {
             single: self.particle_material.map(|m| *mats.pair(m, m)),
             dt: self.settings.dt,
             max_overlap: self.settings.max_overlap,
-            overlap_screen: self.settings.max_overlap * self.rmin,
+            overlap_screen: self.settings.max_overlap * self.guard_rmin,
             step: self.step,
             update,
         };
@@ -99,6 +100,7 @@ impl World {
 /// Everything one block of the particle-contact loop reads, passed by value so the loop keeps it in registers.
 struct PairPass<'a> {
     elems: &'a [Elem],
+    elem_start: &'a [u32],
     start: &'a [u32],
     owner: &'a [u32],
     contacts: SyncPtr<Contact>,
@@ -123,6 +125,7 @@ impl PairPass<'_> {
     ) -> ChunkOut {
         let PairPass {
             elems,
+            elem_start,
             start,
             contacts,
             acc,
@@ -165,9 +168,19 @@ impl PairPass<'_> {
                 }
                 let r = rsq.sqrt();
                 let delta = radsum - r;
-                // cheap screen against the smallest radius first; the exact test only when it trips
+                // cheap screen against the smallest guard radius first; the exact test only when it trips
                 if delta > overlap_screen {
-                    check_overlap(&mut out, step, ei, ej, delta, r, max_overlap);
+                    check_overlap(
+                        &mut out,
+                        step,
+                        elems,
+                        elem_start,
+                        ei,
+                        ej,
+                        delta,
+                        r,
+                        max_overlap,
+                    );
                 }
                 let p = match &single {
                     Some(p) => p,
@@ -234,6 +247,7 @@ impl PairPass<'_> {
     fn block_batched_impl<const LAW: u8>(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
         let PairPass {
             elems,
+            elem_start,
             start,
             contacts,
             acc,
@@ -293,6 +307,8 @@ impl PairPass<'_> {
                     check_overlap(
                         &mut out,
                         step,
+                        elems,
+                        elem_start,
                         &elems[owner[l]],
                         &elems[c.j as usize],
                         delta,
@@ -347,28 +363,44 @@ pub(super) fn pair_kinematics(
     }
 }
 
-/// The exact runaway test of a pair that tripped the cheap screen (overlap above max_overlap of the smallest
-/// radius): the first runaway of a chunk is kept.
+/// The exact runaway test of a pair that tripped the cheap screen: the overlap against the smaller guard radius
+/// of the two bodies (see [`guard_radius`]); the first runaway of a chunk is kept.
 #[cold]
+#[allow(clippy::too_many_arguments)]
 fn check_overlap(
     out: &mut ChunkOut,
     step: u64,
+    elems: &[Elem],
+    elem_start: &[u32],
     ei: &Elem,
     ej: &Elem,
     delta: f64,
     r: f64,
     max_overlap: f64,
 ) {
-    let rmin = ei.r.min(ej.r);
-    if (delta > max_overlap * rmin || r == 0.0) && out.error.is_none() {
+    let rg = guard_radius(elems, elem_start, ei.body as usize).min(guard_radius(
+        elems,
+        elem_start,
+        ej.body as usize,
+    ));
+    if (delta > max_overlap * rg || r == 0.0) && out.error.is_none() {
         out.error = Some(DemError::RunawayOverlap {
             step,
             body_a: ei.body as usize,
             body_b: Some(ej.body as usize),
             wall: None,
-            overlap_ratio: delta / rmin,
+            overlap_ratio: delta / rg,
         });
     }
+}
+
+/// The length a particle-particle overlap is measured against: a body's largest element radius (a disc's
+/// radius; a bubble-packed clump's inscribed circle). A pebble-pebble contact keeps its normal along the line of
+/// centres at any depth, so a small corner pebble indented past its own radius is still a clump indented by a
+/// fraction of its size; only an indentation comparable to the body itself is a runaway.
+pub(super) fn guard_radius(elems: &[Elem], elem_start: &[u32], body: usize) -> f64 {
+    let (a, b) = (elem_start[body] as usize, elem_start[body + 1] as usize);
+    elems[a..b].iter().map(|e| e.r).fold(0.0, f64::max)
 }
 
 /// Forces a block sends to elements of later blocks: one list per target block (index target - source - 1),
