@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pavedem.cli import app
-from pavedem.dem.world import World
+from pavedem.dem.world import SimulationError, World
 from pavedem.scenarios import ScenarioError, load_scenario, run
 from pavedem.scenarios.runner import RunRecord, resume_scenario
 from typer.testing import CliRunner
@@ -186,6 +186,15 @@ def test_resume_continues_bitwise(tmp_path):
     assert resumed.manifest["resumed"] and resumed.figures["steps"] == whole.figures["steps"]
     with pytest.raises(ValueError, match="complete"):
         resume_scenario(resumed_dir)
+
+
+def test_a_stage_too_long_in_seconds_stops_before_it_runs_and_keeps_the_earlier_stages(tmp_path):
+    text = BASE + '\n[[stages]]\nkind = "run"\nname = "forever"\nseconds = 1e9\n'
+    scenario = load_scenario(_write(tmp_path, text, "long.toml"), overrides=RESUMABLE)
+    with pytest.raises(SimulationError, match=r"forever: 1e\+09 s of simulated time is .* more than the 1e\+10"):
+        run(scenario, out=tmp_path, progress=False)
+    (partial,) = tmp_path.glob(".*.partial")
+    assert json.loads((partial / "progress.json").read_text())["completed"] == [0]
 
 
 def test_thread_count_changes_nothing(tmp_path):

@@ -18,7 +18,7 @@ import numpy as np
 from pavedem.dem.motion import FIXED, Motion
 from pavedem.dem.output import FrameWriter
 from pavedem.dem.world import SimulationError, World
-from pavedem.scenarios.schema import Scenario
+from pavedem.scenarios.schema import MAX_STEPS, Scenario
 
 __all__ = ["RunContext"]
 
@@ -150,6 +150,11 @@ class RunContext:
             total = int(steps)
         else:
             total = math.ceil(round((max_seconds or 10.0) / dt, 9)) if steps is None else int(steps)
+        if total > MAX_STEPS:  # a length in seconds is only a step count once dt is known: bounded here
+            raise SimulationError(
+                f"{label or self.stage_label}: {total * dt:.3g} s of simulated time is {total:.3g} time steps at "
+                f"dt = {dt:.3g} s, more than the {MAX_STEPS:.0e} one stage may run; shorten the stage"
+            )
         t0 = w.time
         period = self.scenario.outputs.frames_period or 0.0  # set whenever _next_frame_t is
         bar = None
