@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from pavedem._lazy import attach
+
 __all__ = ["build_report", "write_report", "headline_figures", "report_command", "REPORT_NAME"]
 
 #: File name of the page inside the results folder when no ``out`` is given.
@@ -96,9 +98,5 @@ def write_report(folder: str | Path, out: str | Path | None = None) -> Path:
     return out
 
 
-def __getattr__(name: str):
-    if name == "report_command":  # the typer command, imported on use (pavedem.report.cli)
-        from pavedem.report.cli import report_command
-
-        return report_command
-    raise AttributeError(f"module 'pavedem.report' has no attribute {name!r}")
+# the typer command, imported on use
+__getattr__, __dir__ = attach(__name__, {"report_command": "cli"}, __all__)
