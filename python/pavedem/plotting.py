@@ -1,4 +1,5 @@
-"""Figures shared by every stage: :func:`save_figure` writes a matplotlib figure as a PNG file atomically.
+"""Figures shared by every stage: :func:`pyplot` gives matplotlib's pyplot on the file-only Agg backend, and
+:func:`save_figure` writes a figure as a PNG file atomically.
 
 Every stage that makes figures (the imaging summary, the clump gallery, the GAN's curves, the engine's frames,
 the scenarios' plots) saves them with :func:`save_figure`, so an interrupted run never leaves a truncated PNG.
@@ -13,7 +14,17 @@ from typing import Any
 
 from pavedem.atomic import atomic_write_bytes
 
-__all__ = ["save_figure"]
+__all__ = ["pyplot", "save_figure"]
+
+
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend: figures are files, so no display (or GUI toolkit) is needed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def save_figure(fig, path: Path, **savefig: Any) -> Path:

@@ -14,10 +14,9 @@ __all__ = ["draw_world"]
 
 def draw_world(w: World, path: Path, title: str = "", chains: bool = True) -> Path:
     """PNG of the elements (coloured by radius), walls and contact-force chains (width ~ force)."""
-    import matplotlib
+    from pavedem.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.collections import EllipseCollection, LineCollection
 
     el = w.elements

@@ -15,10 +15,9 @@ __all__ = ["plot_losses"]
 def plot_losses(history: Sequence[Mapping[str, float]], path: Path, title: str = "") -> Path:
     """Loss curves (critic, generator, Wasserstein estimate, critic class accuracy) against generator steps, as a
     PNG written atomically; ``history`` holds one dict of :data:`pavedem.gan.checkpoint.LOG_FIELDS` per step."""
-    import matplotlib
+    from pavedem.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     steps = np.array([r["step"] for r in history])
 

@@ -140,10 +140,9 @@ class _Analysed:
 
 
 def _plot_cdfs(index, real, gens, data, path):
-    import matplotlib
+    from pavedem.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     sizes, abr = data.vocab.get("size_class", ["*"]), data.vocab.get("abrasion", ["*"])
     fig, axes = plt.subplots(1, len(sizes), figsize=(3.2 * len(sizes), 3.2), squeeze=False, sharey=True)
@@ -166,10 +165,9 @@ def _plot_cdfs(index, real, gens, data, path):
 
 
 def _plot_tsne(feats: dict[str, np.ndarray], real: np.ndarray, path: Path, seed: int) -> None:
-    import matplotlib
+    from pavedem.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from sklearn.manifold import TSNE
 
     # at most 800 points per model (a random subset): t-SNE time grows faster than linearly with the points
@@ -501,10 +499,9 @@ def _winners(report: dict) -> dict:
 
 def _gallery(gens: dict, data, path: Path, per: int = 4) -> None:
     """A sheet of generated silhouettes: a row of ``per`` images per class and model (first accepted ones)."""
-    import matplotlib
+    from pavedem.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     n_joint, size = data.n_joint(), data.size
     blank = -np.ones((size, size), np.float32)

@@ -70,10 +70,9 @@ def write_overlay(path: Path, image: np.ndarray, result, mm_per_px: float) -> No
 
 def write_summary(path: Path, rows: list[dict]) -> None:
     """GA and Form 2D distributions; per size class and abrasion state where those labels exist."""
-    import matplotlib
+    from pavedem.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     ga = np.array([r["ga"] for r in rows], float)
     f2 = np.array([r["form2d"] for r in rows], float)

@@ -218,10 +218,9 @@ def _write_tables(summary: dict[str, Any], groups: list[str], out: Path) -> None
 
 
 def _figure(summary: dict[str, Any], groups: list[str], path: Path) -> None:
-    import matplotlib
+    from pavedem.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     panels = [
         ("tamper_work_j_per_m", "screed_work_j_per_m", "work F.v dt [J/m]"),

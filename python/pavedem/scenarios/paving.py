@@ -873,10 +873,9 @@ class Paving(AnalysisSpec):
 
 
 def _figures(ctx, st, paver, series, disp, edges, fbin, hbin, xc, prof, bw, aw, dt, out) -> None:
-    import matplotlib
+    from pavedem.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.collections import EllipseCollection, LineCollection
 
     from pavedem.atomic import atomic_write_bytes
@@ -1159,10 +1158,9 @@ def scaling_study(
 
 def scaling_figure(rows: list[dict], path, ref_scale: float, ref_modulus: float) -> None:
     """Work, impulse, solid fraction and thickness against the time scaling and the modulus (mean +- std)."""
-    import matplotlib
+    from pavedem.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(2, len(SCALING_KEYS), figsize=(3.1 * len(SCALING_KEYS), 6))
     for row_ax, (col, other, ref, label) in zip(

@@ -418,10 +418,9 @@ def draw_pile(
     lab_angle_deg : float, optional
         A laboratory angle drawn as a dotted line from the crest, for comparison.
     """
-    import matplotlib
+    from pavedem.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.collections import EllipseCollection
 
     el = np.asarray(elements, dtype=np.float64)
@@ -788,10 +787,9 @@ def _at_point(runs, param: str, value: float) -> list[dict]:
 def write_scaling_report(runs: list[dict], out: Path, points=SCALING_POINTS) -> None:
     """``scaling.png`` (angle vs modulus, angle vs lift speed) and ``scaling.md`` (a table) from run figures:
     one entry per point of ``points`` that has runs."""
-    import matplotlib
+    from pavedem.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), dpi=130, sharey=True)
     lines = [
@@ -1017,10 +1015,9 @@ def draw_angle_vs_mu_r(rows: Sequence[dict], path, lab: dict[str, float] | None 
     ``rows`` hold ``model``, ``size``, ``mu_r``, ``angle_deg`` (one per run); seeds are drawn as dots and
     the mean with its standard deviation as a bar. ``lab`` maps a size to a laboratory angle (a dashed line).
     """
-    import matplotlib
+    from pavedem.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     ok = [r for r in rows if r.get("angle_deg") is not None and np.isfinite(r["angle_deg"])]
     sizes = sorted({r["size"] for r in ok})
@@ -1518,10 +1515,9 @@ def calibrate(
 
 
 def _write_calibration(out: Path, vary: str, target: float, points, result: Calibration | None) -> None:
-    import matplotlib
+    from pavedem.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(6, 4), dpi=130)
     for p in points:

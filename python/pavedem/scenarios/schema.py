@@ -69,7 +69,12 @@ class EngineConfig(_Strict):
     thickness: float = Field(1.0, gt=0, description="out-of-plane thickness of every body [m]")
     threads: int = Field(0, ge=0, le=1024, description="worker threads, 0 = all cores (results do not depend on it)")
     domain: tuple[float, float, float, float] | None = Field(None, description="xmin, xmax, ymin, ymax [m]")
-    max_overlap: float = Field(0.5, gt=0, lt=1, description="runaway overlap: fraction of the smaller body's largest pebble radius (of the element radius at walls)")
+    max_overlap: float = Field(
+        0.5,
+        gt=0,
+        lt=1,
+        description="runaway overlap: fraction of the smaller body's largest pebble (at walls: element) radius",
+    )
     track_energy: bool = Field(True, description="account for dissipated energy (energy balance)")
     sort_every: int = Field(1000, ge=0, description="steps between spatial sorts of the bodies")
 

@@ -513,10 +513,9 @@ def plot_summary(
     panels = [f for f in figures if f not in _BOOKKEEPING and any(f"{f}.mean" in r for r in summary)][:9]
     if not panels or not keys:
         return None
-    import matplotlib
+    from pavedem.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     xkey, others = keys[0], keys[1:]
     xs = list(dict.fromkeys(json.dumps(r[xkey], default=str) for r in summary))
