@@ -2,11 +2,13 @@
 //! force law on all lanes without branches (so the compiler vectorises it), then scatter in list order.
 //!
 //! Every lane does exactly the floating-point operations of the scalar law in `contact.rs`, and the scatter adds
-//! forces in the same order as the scalar loop, so the results are bitwise identical to it (a test checks this).
-//! Used when the run updates the history, energy is not tracked and every particle pair shares one law.
+//! forces (and, when energy is tracked, the dissipated energies) in the same order as the scalar loop, so the
+//! results are bitwise identical to it (a test checks this). Used when the run updates the history and every
+//! particle pair shares one law.
 
 use crate::bodies::Elem;
 use crate::broadphase::Contact;
+use crate::contact::Dissipation;
 use crate::material::PairConstants;
 
 /// Lanes per batch: two AVX-512 registers per quantity (16 measured faster than 8 and as fast as 32).
@@ -40,6 +42,39 @@ pub(crate) struct BatchOut {
     pub touch: [bool; LANES],
     pub delta: [f64; LANES],
     pub r: [f64; LANES],
+    /// Energies dissipated on each lane this step (filled only when energy is tracked).
+    pub energy: LaneEnergy,
+}
+
+/// The dissipation terms of each lane, in the order the scalar law adds them: a normal dashpot term, a friction
+/// term (when the spring slips), a shear dashpot term (when the law has one then) and a rolling term (when the
+/// rolling moment is capped). [`LaneEnergy::add_lane`] adds one lane's terms in that order.
+#[derive(Default)]
+pub(crate) struct LaneEnergy {
+    pub dashpot_n: [f64; LANES],
+    pub friction: [f64; LANES],
+    pub friction_on: [bool; LANES],
+    pub dashpot_s: [f64; LANES],
+    pub dashpot_s_on: [bool; LANES],
+    pub rolling: [f64; LANES],
+    pub rolling_on: [bool; LANES],
+}
+
+impl LaneEnergy {
+    /// Add lane l's terms to `diss` in the scalar law's order (so the sums are bitwise the scalar loop's).
+    #[inline(always)]
+    pub fn add_lane(&self, l: usize, diss: &mut Dissipation) {
+        diss.dashpot += self.dashpot_n[l];
+        if self.friction_on[l] {
+            diss.friction += self.friction[l];
+        }
+        if self.dashpot_s_on[l] {
+            diss.dashpot += self.dashpot_s[l];
+        }
+        if self.rolling_on[l] {
+            diss.rolling += self.rolling[l];
+        }
+    }
 }
 
 impl Batch {
@@ -134,7 +169,12 @@ impl Lane {
 /// operations this repeats exactly), plus PFC rrlinear rolling resistance when the pair has it. Written with
 /// selects only (`&` not `&&`, no early exits) so that the lane loops vectorise.
 #[inline(always)]
-pub(crate) fn lammps_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, dt: f64) {
+pub(crate) fn lammps_lanes<const ENERGY: bool>(
+    b: &mut Batch,
+    o: &mut BatchOut,
+    p: &PairConstants,
+    dt: f64,
+) {
     let (damp_n, damp_s, mu, no_tension) = (p.damp_n, p.damp_s, p.mu, p.no_tension);
     let mut kts = [0.0; LANES];
     let mut el_r = [0.0; LANES];
@@ -199,6 +239,17 @@ pub(crate) fn lammps_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, d
         } else {
             fs2
         };
+        if ENERGY {
+            // contact::lammps_hooke_history's terms: the normal dashpot, then friction while sliding with a
+            // spring or the shear dashpot while sticking
+            let e = &mut o.energy;
+            e.dashpot_n[l] = -(ccel - el) * vnnr * dt;
+            let f_spring = kt * (sx1 * sx1 + sy1 * sy1).sqrt();
+            e.friction[l] = fnmax * (f_spring - fnmax).max(0.0) / kt;
+            e.friction_on[l] = scale;
+            e.dashpot_s[l] = cs * (vtr1 * vtr1 + vtr2 * vtr2) * dt;
+            e.dashpot_s_on[l] = !slip;
+        }
         kts[l] = kt;
         el_r[l] = el * r;
         // a pair that does not touch loses its history
@@ -211,13 +262,18 @@ pub(crate) fn lammps_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, d
         o.fy[l] = dy * ccel + f2;
         o.tor[l] = rinv * (dx * f2 - dy * f1);
     }
-    rolling_lanes(b, o, p, &kts, &el_r, dt);
+    rolling_lanes::<ENERGY>(b, o, p, &kts, &el_r, dt);
 }
 
 /// PFC linear model on every lane, history updated (see `contact::pfc_linear`, whose operations this repeats
 /// exactly): the spring alone capped at mu F_n^l, dashpots in parallel, optional slip-cut and no-tension.
 #[inline(always)]
-pub(crate) fn pfc_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, dt: f64) {
+pub(crate) fn pfc_lanes<const ENERGY: bool>(
+    b: &mut Batch,
+    o: &mut BatchOut,
+    p: &PairConstants,
+    dt: f64,
+) {
     let (damp_n, damp_s, mu, no_tension, slip_cut) =
         (p.damp_n, p.damp_s, p.mu, p.no_tension, p.slip_cut);
     let mut kss = [0.0; LANES];
@@ -266,6 +322,15 @@ pub(crate) fn pfc_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, dt: 
         };
         let fsx = -(ks * sx + cs * vtx);
         let fsy = -(ks * sy + cs * vty);
+        if ENERGY {
+            // contact::pfc_linear's terms: the normal dashpot, friction while slipping, the shear dashpot
+            let e = &mut o.energy;
+            e.dashpot_n[l] = -(fn_tot - fel) * vn * dt;
+            e.friction[l] = fmax * (f_spring - fmax) / ks;
+            e.friction_on[l] = slipping & (ks > 0.0);
+            e.dashpot_s[l] = cs * (vtx * vtx + vty * vty) * dt;
+            e.dashpot_s_on[l] = true;
+        }
         kss[l] = ks;
         fn_el[l] = fel;
         o.touch[l] = touch;
@@ -277,13 +342,13 @@ pub(crate) fn pfc_lanes(b: &mut Batch, o: &mut BatchOut, p: &PairConstants, dt: 
         o.fy[l] = ny * fn_tot + fsy;
         o.tor[l] = nx * fsy - ny * fsx;
     }
-    rolling_lanes(b, o, p, &kss, &fn_el, dt);
+    rolling_lanes::<ENERGY>(b, o, p, &kss, &fn_el, dt);
 }
 
 /// PFC rrlinear rolling resistance on every lane (see `contact::rolling`), given k_s and F_n^l per lane; its
 /// division only when the pair has rolling resistance.
 #[inline(always)]
-fn rolling_lanes(
+fn rolling_lanes<const ENERGY: bool>(
     b: &mut Batch,
     o: &mut BatchOut,
     p: &PairConstants,
@@ -299,16 +364,20 @@ fn rolling_lanes(
             let kr = ks[l] * rbar * rbar;
             let m0 = b.m[l] - kr * (b.wi[l] - b.wj[l]) * dt;
             let mmax = p.mu_r * rbar * fn_el[l].max(0.0);
-            let m = if m0.abs() > mmax {
-                mmax.copysign(m0)
-            } else {
-                m0
-            };
+            let capped = m0.abs() > mmax;
+            let m = if capped { mmax.copysign(m0) } else { m0 };
+            if ENERGY {
+                o.energy.rolling[l] = mmax * (m0.abs() - mmax) / kr;
+                o.energy.rolling_on[l] = capped & (kr > 0.0);
+            }
             o.m_roll[l] = m;
             b.m[l] = if o.touch[l] { m } else { 0.0 };
         }
     } else {
         o.m_roll = [0.0; LANES];
         b.m = [0.0; LANES];
+        if ENERGY {
+            o.energy.rolling_on = [false; LANES];
+        }
     }
 }

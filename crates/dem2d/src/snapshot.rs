@@ -680,7 +680,6 @@ impl World {
             local_damping: r.f64()?,
         };
         world.skin = r.f64()?;
-        world.derive_element_facts();
         world.forces_valid = r.bool()?;
         let old_history = if version < 3 { Some(r.f64s()?) } else { None };
         world.next_sort_step = if version >= 2 { r.u64()? } else { world.step };
@@ -698,6 +697,8 @@ impl World {
         world.segments = build_segments(&mut world.walls);
         check_consistency(&world)
             .map_err(|why| DemError::CorruptSnapshot(format!("inconsistent state: {why}")))?;
+        // derived from the element ranges, so only once they are known to be sound
+        world.derive_element_facts();
         Ok(world)
     }
 }

@@ -1,5 +1,5 @@
-//! The engine stores bodies in its own spatial order and evaluates LAMMPS-law contacts in vector batches: neither
-//! may change what a user sees (ids, physics) beyond the order of force sums.
+//! The engine stores bodies in its own spatial order and evaluates contacts in vector batches: neither may change
+//! what a user sees (ids, physics) beyond the order of force sums.
 mod common;
 use common::*;
 use dem2d::generate::Rng;
@@ -7,15 +7,17 @@ use dem2d::*;
 
 /// Discs of distinct radii on a loose lattice, added in a shuffled order, in a box with a floor.
 fn shuffled_box(model: ContactModel, sort_every: u64, track_energy: bool) -> World {
-    shuffled_box_walls(model, None, sort_every, track_energy)
+    shuffled_box_walls(model, None, sort_every, track_energy, false)
 }
 
-/// The same, with the walls of their own material when `wall_model` is given.
+/// The same, with the walls of their own material when `wall_model` is given, and every other disc of a second
+/// particle material with the same law when `two_materials` (which runs the scalar, per-pair-law contact loop).
 fn shuffled_box_walls(
     model: ContactModel,
     wall_model: Option<ContactModel>,
     sort_every: u64,
     track_energy: bool,
+    two_materials: bool,
 ) -> World {
     let mut w = World::new(Settings {
         dt: 2e-6,
@@ -28,6 +30,14 @@ fn shuffled_box_walls(
     .unwrap();
     let m = w.material("a");
     w.set_contact("a", "a", model).unwrap();
+    let mb = if two_materials {
+        let mb = w.material("b");
+        w.set_contact("a", "b", model).unwrap();
+        w.set_contact("b", "b", model).unwrap();
+        mb
+    } else {
+        m
+    };
     let (cols, rows, s) = (30usize, 20usize, 0.0042);
     let mut sites: Vec<usize> = (0..cols * rows).collect();
     let mut rng = Rng::new(7);
@@ -39,7 +49,8 @@ fn shuffled_box_walls(
         let r = 0.0018 + 0.00025 * (n as f64 / sites.len() as f64);
         let x = ((k % cols) as f64 + 0.5) * s + 1e-4 * (rng.uniform() - 0.5);
         let y = ((k / cols) as f64 + 0.5) * s;
-        w.add_disc(x, y, r, 2650.0, m).unwrap();
+        let mat = if n % 2 == 1 { mb } else { m };
+        w.add_disc(x, y, r, 2650.0, mat).unwrap();
         w.set_velocity(
             n,
             rng.uniform() - 0.5,
@@ -53,6 +64,9 @@ fn shuffled_box_walls(
         Some(wm) => {
             let mw = w.material("wall");
             w.set_contact("a", "wall", wm).unwrap();
+            if two_materials {
+                w.set_contact("b", "wall", wm).unwrap();
+            }
             mw
         }
         None => m,
@@ -164,7 +178,8 @@ fn resuming_across_a_sort_is_bitwise() {
 
 #[test]
 fn vector_batches_match_the_scalar_law_bitwise() {
-    // energy tracking runs the scalar loop; without it the LAMMPS law runs in vector batches
+    // one particle material runs the law in vector batches, with or without energy tracking; two materials (the
+    // same law) run the scalar loop with its per-pair look-up
     let pfc = |stiffness, no_tension, slip_cut, mu_r| ContactModel {
         stiffness,
         damping: Damping::Critical {
@@ -191,11 +206,23 @@ fn vector_batches_match_the_scalar_law_bitwise() {
     ] {
         // walls of their own material (another law) leave the particle pairs batched
         let wall = Some(hooke(Stiffness::Direct { kn: 2e6, ks: 1e6 }, 0.0, 0.0));
-        let mut scalar = shuffled_box_walls(model, wall, 100, true);
-        let mut batched = shuffled_box_walls(model, wall, 100, false);
+        let mut scalar = shuffled_box_walls(model, wall, 100, true, true);
+        let mut batched = shuffled_box_walls(model, wall, 100, true, false);
+        let mut untracked = shuffled_box_walls(model, wall, 100, false, false);
         scalar.run(1000).unwrap();
         batched.run(1000).unwrap();
+        untracked.run(1000).unwrap();
         assert!(scalar.contact_counts().0 > 100);
+        let e = |w: &World| {
+            let e = w.energy;
+            [e.dashpot, e.friction, e.rolling].map(f64::to_bits)
+        };
+        assert!(scalar.energy.dashpot > 0.0 && scalar.energy.friction > 0.0);
+        assert_eq!(
+            e(&scalar),
+            e(&batched),
+            "{model:?}: batched dissipation differs"
+        );
         let bits = |w: &World| {
             user_state(w)
                 .iter()
@@ -204,7 +231,7 @@ fn vector_batches_match_the_scalar_law_bitwise() {
                 .collect::<Vec<_>>()
         };
         assert!(
-            bits(&scalar) == bits(&batched),
+            bits(&scalar) == bits(&batched) && bits(&batched) == bits(&untracked),
             "{model:?}: batched differs"
         );
     }

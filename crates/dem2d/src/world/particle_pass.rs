@@ -42,15 +42,15 @@ impl World {
             step: self.step,
             update,
         };
-        let batched = update && !ENERGY && pass.single.is_some();
+        let batched = update && pass.single.is_some();
         let law = match &pass.single {
             Some(p) if p.damping_critical => LAW_PFC,
             Some(_) => LAW_LAMMPS,
             None => mats.law,
         };
         let block = match law {
-            LAW_LAMMPS if batched => PairPass::block_batched::<LAW_LAMMPS>,
-            LAW_PFC if batched => PairPass::block_batched::<LAW_PFC>,
+            LAW_LAMMPS if batched => PairPass::block_batched::<LAW_LAMMPS, ENERGY>,
+            LAW_PFC if batched => PairPass::block_batched::<LAW_PFC, ENERGY>,
             LAW_PFC => PairPass::block::<LAW_PFC, ENERGY>,
             LAW_LAMMPS => PairPass::block::<LAW_LAMMPS, ENERGY>,
             _ => PairPass::block::<LAW_MIXED, ENERGY>,
@@ -205,46 +205,55 @@ impl PairPass<'_> {
         out
     }
 
-    /// [`PairPass::block`] for one pair of either law, history updated, no energy tracking: the law is evaluated
-    /// on batches of list entries (see `pair_batch`); bitwise the same result. Wider vector units where the CPU
-    /// has them (the same operations in the same order: no fused multiply-add, so still bitwise the same).
-    fn block_batched<const LAW: u8>(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
+    /// [`PairPass::block`] for one pair of either law, history updated: the law is evaluated on batches of the
+    /// touching list entries (see `pair_batch`); bitwise the same result, dissipation included. Wider vector units
+    /// where the CPU has them (the same operations in the same order: no fused multiply-add, so still bitwise the
+    /// same).
+    fn block_batched<const LAW: u8, const ENERGY: bool>(
+        &self,
+        blk: usize,
+        cross: &mut CrossLists,
+    ) -> ChunkOut {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f") {
                 // SAFETY: the CPU has the feature
-                return unsafe { self.block_batched_avx512::<LAW>(blk, cross) };
+                return unsafe { self.block_batched_avx512::<LAW, ENERGY>(blk, cross) };
             }
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU has the feature
-                return unsafe { self.block_batched_avx2::<LAW>(blk, cross) };
+                return unsafe { self.block_batched_avx2::<LAW, ENERGY>(blk, cross) };
             }
         }
-        self.block_batched_impl::<LAW>(blk, cross)
+        self.block_batched_impl::<LAW, ENERGY>(blk, cross)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn block_batched_avx2<const LAW: u8>(
+    unsafe fn block_batched_avx2<const LAW: u8, const ENERGY: bool>(
         &self,
         blk: usize,
         cross: &mut CrossLists,
     ) -> ChunkOut {
-        self.block_batched_impl::<LAW>(blk, cross)
+        self.block_batched_impl::<LAW, ENERGY>(blk, cross)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
-    unsafe fn block_batched_avx512<const LAW: u8>(
+    unsafe fn block_batched_avx512<const LAW: u8, const ENERGY: bool>(
         &self,
         blk: usize,
         cross: &mut CrossLists,
     ) -> ChunkOut {
-        self.block_batched_impl::<LAW>(blk, cross)
+        self.block_batched_impl::<LAW, ENERGY>(blk, cross)
     }
 
     #[inline(always)]
-    fn block_batched_impl<const LAW: u8>(&self, blk: usize, cross: &mut CrossLists) -> ChunkOut {
+    fn block_batched_impl<const LAW: u8, const ENERGY: bool>(
+        &self,
+        blk: usize,
+        cross: &mut CrossLists,
+    ) -> ChunkOut {
         let PairPass {
             elems,
             elem_start,
@@ -268,38 +277,55 @@ impl PairPass<'_> {
             *unsafe { acc.at(e) } = [0.0; 3];
         }
         let (k1, mut k) = (start[i1] as usize, start[i0] as usize);
-        let owners = &self.owner[k..k1];
+        let base = k;
+        let owners = &self.owner[base..k1];
         let mut b = Batch::default();
         let mut o = BatchOut::default();
         let mut owner = [0usize; LANES];
+        let mut entry = [0usize; LANES];
         while k < k1 {
-            let nb = LANES.min(k1 - k);
-            for l in 0..LANES {
-                if l < nb {
-                    // SAFETY: k + l < k1 lies in this block's list range; list entries index existing elements
-                    let i = owners[k + l - start[i0] as usize] as usize;
-                    let c = unsafe { contacts.at(k + l) };
-                    let (ei, ej) =
-                        unsafe { (elems.get_unchecked(i), elems.get_unchecked(c.j as usize)) };
-                    b.set(l, ei, ej, c);
-                    owner[l] = i;
+            // gather the next LANES touching entries (list order); one that does not touch loses its history
+            // here, as in the scalar loop, so no lane is spent on the skin's near misses
+            let mut nb = 0;
+            while nb < LANES && k < k1 {
+                // SAFETY: k < k1 lies in this block's list range; list entries index existing elements
+                let i = owners[k - base] as usize;
+                let c = unsafe { contacts.at(k) };
+                let (ei, ej) =
+                    unsafe { (elems.get_unchecked(i), elems.get_unchecked(c.j as usize)) };
+                let (dx, dy) = (ei.x - ej.x, ei.y - ej.y);
+                let radsum = ei.r + ej.r;
+                if dx * dx + dy * dy >= radsum * radsum {
+                    if c.touching != 0 {
+                        c.sx = 0.0;
+                        c.sy = 0.0;
+                        c.m = 0.0;
+                        c.touching = 0;
+                    }
                 } else {
-                    b.pad(l);
+                    b.set(nb, ei, ej, c);
+                    owner[nb] = i;
+                    entry[nb] = k;
+                    nb += 1;
                 }
+                k += 1;
+            }
+            for l in nb..LANES {
+                b.pad(l);
             }
             if LAW == LAW_PFC {
-                pfc_lanes(&mut b, &mut o, &p, dt);
+                pfc_lanes::<ENERGY>(&mut b, &mut o, &p, dt);
             } else {
-                lammps_lanes(&mut b, &mut o, &p, dt);
+                lammps_lanes::<ENERGY>(&mut b, &mut o, &p, dt);
             }
             for l in 0..nb {
-                let c = unsafe { contacts.at(k + l) };
+                let c = unsafe { contacts.at(entry[l]) };
                 c.sx = b.sx[l];
                 c.sy = b.sy[l];
                 c.m = b.m[l];
-                c.touching = o.touch[l] as u32;
-                if !o.touch[l] {
-                    continue;
+                c.touching = 1;
+                if ENERGY {
+                    o.energy.add_lane(l, &mut out.diss);
                 }
                 let (ri, rj) = (b.ri[l], b.rj[l]);
                 let (delta, r) = (o.delta[l], o.r[l]);
@@ -324,7 +350,6 @@ impl PairPass<'_> {
                 };
                 scatter(unsafe { acc.at(owner[l]) }, &f, ri, rj, c.j, i1, acc, cross);
             }
-            k += nb;
         }
         out
     }
