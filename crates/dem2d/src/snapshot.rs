@@ -5,7 +5,7 @@
 //! record stream with a magic header, a version and an FNV-1a checksum at the end.
 
 use crate::bodies::{BodySet, BodyState, Elem};
-use crate::broadphase::{Contact, NeighborLists, WallContact};
+use crate::broadphase::{Contact, NeighborLists, WallContact, NEAR_SKIN};
 use crate::error::{DemError, Result};
 use crate::material::{ContactModel, Damping, MaterialTable, Stiffness};
 use crate::recorders::{Recorder, RecorderKind, Recorders, INTEGER_COLUMNS, WALL_COLUMNS};
@@ -697,8 +697,13 @@ impl World {
         world.segments = build_segments(&mut world.walls);
         check_consistency(&world)
             .map_err(|why| DemError::CorruptSnapshot(format!("inconsistent state: {why}")))?;
-        // derived from the element ranges, so only once they are known to be sound
+        // derived from the element ranges and the list, so only once they are known to be sound
         world.derive_element_facts();
+        if world.lists.builds > 0 {
+            world
+                .lists
+                .rebuild_near(&world.bodies.elems, NEAR_SKIN * world.skin);
+        }
         Ok(world)
     }
 }

@@ -49,7 +49,10 @@ impl World {
             elems: SyncPtr(self.bodies.elems.as_ptr() as *mut Elem),
         };
         let bs = &self.bodies;
-        let discs_only = bs.n_clumps == 0 && !bs.damped && self.lists.ref_x.len() == bs.n_elems();
+        let discs_only = bs.n_clumps == 0
+            && !bs.damped
+            && self.lists.ref_x.len() == bs.n_elems()
+            && self.lists.near_ref_x.len() == bs.n_elems();
         let chunk = match (finish, kick2, start) {
             (true, true, true) if discs_only => SweepCtx::disc_chunk,
             (true, true, true) => SweepCtx::chunk::<true, true, true>,
@@ -118,6 +121,10 @@ impl SweepCtx<'_> {
         let (dt, g) = (self.dt, self.g);
         let (acc, mass) = (&self.acc[b0..b1], &bs.mass[b0..b1]);
         let (rx, ry) = (&self.lists.ref_x[b0..b1], &self.lists.ref_y[b0..b1]);
+        let (nx, ny) = (
+            &self.lists.near_ref_x[b0..b1],
+            &self.lists.near_ref_y[b0..b1],
+        );
         let mut finite = true;
         let mut fast = false;
         for (k, b) in (b0..b1).enumerate() {
@@ -141,6 +148,9 @@ impl SweepCtx<'_> {
             out.max_disp_sq = out
                 .max_disp_sq
                 .max((el.x - rx[k]).powi(2) + (el.y - ry[k]).powi(2));
+            out.max_near_sq = out
+                .max_near_sq
+                .max((el.x - nx[k]).powi(2) + (el.y - ny[k]).powi(2));
         }
         if !finite {
             // a NaN or infinity is the root cause: report it before any escape it led to
@@ -269,11 +279,7 @@ impl SweepCtx<'_> {
                     }
                     let el = unsafe { self.elems.at(e0) };
                     el.follow_disc(st);
-                    if let (Some(rx), Some(ry)) = (lists.ref_x.get(e0), lists.ref_y.get(e0)) {
-                        out.max_disp_sq = out
-                            .max_disp_sq
-                            .max((el.x - rx).powi(2) + (el.y - ry).powi(2));
-                    }
+                    track_displacement(&mut out, lists, e0, el);
                 } else {
                     let (s, c) = st.theta.sin_cos();
                     for e in e0..e1 {
@@ -290,11 +296,7 @@ impl SweepCtx<'_> {
                         el.vx = st.vx - st.w * oy;
                         el.vy = st.vy + st.w * ox;
                         el.w = st.w;
-                        if let (Some(rx), Some(ry)) = (lists.ref_x.get(e), lists.ref_y.get(e)) {
-                            out.max_disp_sq = out
-                                .max_disp_sq
-                                .max((el.x - rx).powi(2) + (el.y - ry).powi(2));
-                        }
+                        track_displacement(&mut out, lists, e, el);
                     }
                 }
             }
@@ -353,5 +355,21 @@ fn kick(st: &mut BodyState, bs: &BodySet, b: usize) {
         st.w += st.dtfi * st.torque;
     } else {
         st.w = bs.fix_w[b];
+    }
+}
+
+/// Element e's displacement since the last list build and since the last near-list build, into the chunk's
+/// largest (a list not built yet has no reference positions).
+#[inline(always)]
+fn track_displacement(out: &mut ChunkOut, lists: &NeighborLists, e: usize, el: &Elem) {
+    if let (Some(rx), Some(ry)) = (lists.ref_x.get(e), lists.ref_y.get(e)) {
+        out.max_disp_sq = out
+            .max_disp_sq
+            .max((el.x - rx).powi(2) + (el.y - ry).powi(2));
+    }
+    if let (Some(nx), Some(ny)) = (lists.near_ref_x.get(e), lists.near_ref_y.get(e)) {
+        out.max_near_sq = out
+            .max_near_sq
+            .max((el.x - nx).powi(2) + (el.y - ny).powi(2));
     }
 }

@@ -112,6 +112,8 @@ impl Default for Settings {
 struct ChunkOut {
     error: Option<DemError>,
     max_disp_sq: f64,
+    /// Largest element displacement since the last near-list build (squared).
+    max_near_sq: f64,
     diss: Dissipation,
     local: f64,
 }
@@ -123,6 +125,7 @@ fn merge(outs: Vec<ChunkOut>) -> ChunkOut {
             acc.error = o.error;
         }
         acc.max_disp_sq = acc.max_disp_sq.max(o.max_disp_sq);
+        acc.max_near_sq = acc.max_near_sq.max(o.max_near_sq);
         acc.diss.add(&o.diss);
         acc.local += o.local;
     }
@@ -506,6 +509,100 @@ mod tests {
         )
         .unwrap();
         (w, m)
+    }
+
+    /// The contact loop walks the near list; a world that walks the whole list instead (its near list rebuilt
+    /// with an infinite skin before every step) ends bitwise the same: positions, velocities and dissipation.
+    /// Clumps of 0.3-3 mm pebbles and discs rain onto the floor, one law, rolling resistance, energy tracked.
+    #[test]
+    fn the_near_list_changes_nothing() {
+        let make = || {
+            let (mut w, m) = world_with_floor();
+            let mut s = w.settings().clone();
+            s.dt = 2e-6;
+            s.track_energy = true;
+            w.set_settings(s).unwrap();
+            let model = ContactModel {
+                stiffness: Stiffness::Direct { kn: 1e7, ks: 5e6 },
+                damping: Damping::Critical {
+                    beta_n: 0.2,
+                    beta_s: 0.1,
+                },
+                friction: 0.5,
+                rolling_friction: 0.1,
+                no_tension: false,
+                slip_cut: false,
+            };
+            w.set_contact("a", "a", model).unwrap();
+            let mut rng = crate::generate::Rng::new(3);
+            let pebbles = [
+                (0.0, 0.0, 0.003),
+                (0.0035, 0.0, 0.001),
+                (-0.003, 0.001, 0.0005),
+                (0.0, 0.0032, 0.0003),
+            ];
+            for k in 0..60 {
+                let (col, row) = ((k % 5) as f64, (k / 5) as f64);
+                let (x, y) = (
+                    -0.02 + 0.01 * col + 5e-4 * rng.uniform(),
+                    0.005 + 0.0095 * row,
+                );
+                if k % 2 == 0 {
+                    let b = w
+                        .add_clump(x, y, 6.3 * rng.uniform(), &pebbles, 0.08, 4e-7, m)
+                        .unwrap();
+                    w.set_velocity(b, 0.0, -0.5, 0.0).unwrap();
+                } else {
+                    w.add_disc(x, y, 0.0005 + 0.002 * rng.uniform(), 2650.0, m)
+                        .unwrap();
+                }
+            }
+            w.add_wall(
+                vec![[-0.028, 0.3], [-0.028, 0.0]],
+                false,
+                None,
+                m,
+                Motion::fixed(),
+            )
+            .unwrap();
+            w.add_wall(
+                vec![[0.028, 0.0], [0.028, 0.3]],
+                false,
+                None,
+                m,
+                Motion::fixed(),
+            )
+            .unwrap();
+            w
+        };
+        let (mut a, mut b) = (make(), make());
+        let mut shorter = false;
+        for _ in 0..600 {
+            a.run(100).unwrap();
+            for _ in 0..100 {
+                b.run(1).unwrap();
+                b.lists.rebuild_near(&b.bodies.elems, f64::INFINITY);
+            }
+            shorter |= a.lists.near.len() < a.lists.contacts.len() / 2;
+        }
+        assert!(shorter, "the near list never left out half the list");
+        assert!(
+            a.contact_counts().0 > 30,
+            "too few contacts to test: {:?}",
+            a.contact_counts()
+        );
+        let state = |w: &World| {
+            let mut v: Vec<u64> = (0..w.n_bodies())
+                .flat_map(|i| {
+                    let s = w.body(i);
+                    [s.x, s.y, s.theta, s.vx, s.vy, s.w]
+                })
+                .map(f64::to_bits)
+                .collect();
+            v.extend([w.energy.dashpot, w.energy.friction, w.energy.rolling].map(f64::to_bits));
+            v
+        };
+        assert!(state(&a) == state(&b), "the near list changed the run");
     }
 
     /// A panic inside the step (here provoked by breaking the storage behind the engine's back) comes out as

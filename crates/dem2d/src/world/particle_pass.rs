@@ -2,7 +2,7 @@
 //! cross-block forces applied in block order, so every sum runs in the same order for any thread count.
 
 use crate::bodies::Elem;
-use crate::broadphase::Contact;
+use crate::broadphase::{Contact, NearEntry};
 use crate::contact::{force_law, ContactForce, Kinematics, LAW_LAMMPS, LAW_MIXED, LAW_PFC};
 use crate::error::DemError;
 use crate::material::{MaterialTable, PairConstants};
@@ -29,7 +29,8 @@ impl World {
         let pass = PairPass {
             elems: &self.bodies.elems,
             elem_start: &self.bodies.elem_start,
-            start: &self.lists.start,
+            near: SyncPtr(self.lists.near.as_mut_ptr()),
+            near_start: &self.lists.near_start,
             owner: &self.lists.owner,
             contacts: SyncPtr(self.lists.contacts.as_mut_ptr()),
             acc: SyncPtr(self.acc.as_mut_ptr()),
@@ -101,7 +102,9 @@ impl World {
 struct PairPass<'a> {
     elems: &'a [Elem],
     elem_start: &'a [u32],
-    start: &'a [u32],
+    /// The near list (see `broadphase`): the list entries the loop walks, in list order.
+    near: SyncPtr<NearEntry>,
+    near_start: &'a [u32],
     owner: &'a [u32],
     contacts: SyncPtr<Contact>,
     acc: SyncPtr<[f64; 3]>,
@@ -126,7 +129,8 @@ impl PairPass<'_> {
         let PairPass {
             elems,
             elem_start,
-            start,
+            near,
+            near_start,
             contacts,
             acc,
             mats,
@@ -149,23 +153,22 @@ impl PairPass<'_> {
         for i in i0..i1 {
             let ei = &elems[i];
             let mut fi = *unsafe { acc.at(i) };
-            for k in start[i] as usize..start[i + 1] as usize {
-                let c = unsafe { contacts.at(k) };
-                // SAFETY: list entries index existing elements (built from this element array)
-                let ej = unsafe { elems.get_unchecked(c.j as usize) };
+            for n in near_start[i] as usize..near_start[i + 1] as usize {
+                // SAFETY: a block's near entries are its own; they index existing list entries and elements
+                let ne = unsafe { near.at(n) };
+                let ej = unsafe { elems.get_unchecked(ne.j as usize) };
                 let dx = ei.x - ej.x;
                 let dy = ei.y - ej.y;
                 let rsq = dx * dx + dy * dy;
                 let radsum = ei.r + ej.r;
                 if rsq >= radsum * radsum {
-                    if update && c.touching != 0 {
-                        c.sx = 0.0;
-                        c.sy = 0.0;
-                        c.m = 0.0;
-                        c.touching = 0;
+                    if update && ne.touching != 0 {
+                        unsafe { contacts.at(ne.k as usize) }.reset();
+                        ne.touching = 0;
                     }
                     continue;
                 }
+                let c = unsafe { contacts.at(ne.k as usize) };
                 let r = rsq.sqrt();
                 let delta = radsum - r;
                 // cheap screen against the smallest guard radius first; the exact test only when it trips
@@ -198,6 +201,7 @@ impl PairPass<'_> {
                     &mut out.diss,
                 );
                 c.touching = 1;
+                ne.touching = 1;
                 scatter(&mut fi, &f, ei.r, ej.r, c.j, i1, acc, cross);
             }
             *unsafe { acc.at(i) } = fi;
@@ -257,7 +261,8 @@ impl PairPass<'_> {
         let PairPass {
             elems,
             elem_start,
-            start,
+            near,
+            near_start,
             contacts,
             acc,
             single,
@@ -276,39 +281,40 @@ impl PairPass<'_> {
         for e in i0..i1 {
             *unsafe { acc.at(e) } = [0.0; 3];
         }
-        let (k1, mut k) = (start[i1] as usize, start[i0] as usize);
-        let base = k;
-        let owners = &self.owner[base..k1];
+        let (mut n, n1) = (near_start[i0] as usize, near_start[i1] as usize);
         let mut b = Batch::default();
         let mut o = BatchOut::default();
         let mut owner = [0usize; LANES];
         let mut entry = [0usize; LANES];
-        while k < k1 {
+        while n < n1 {
             // gather the next LANES touching entries (list order); one that does not touch loses its history
-            // here, as in the scalar loop, so no lane is spent on the skin's near misses
+            // here, as in the scalar loop, so no lane is spent on near misses
             let mut nb = 0;
-            while nb < LANES && k < k1 {
-                // SAFETY: k < k1 lies in this block's list range; list entries index existing elements
-                let i = owners[k - base] as usize;
-                let c = unsafe { contacts.at(k) };
+            while nb < LANES && n < n1 {
+                // SAFETY: a block's near entries are its own; they index existing list entries and elements
+                let ne = unsafe { near.at(n) };
+                n += 1;
+                let k = ne.k as usize;
+                let i = self.owner[k] as usize;
                 let (ei, ej) =
-                    unsafe { (elems.get_unchecked(i), elems.get_unchecked(c.j as usize)) };
+                    unsafe { (elems.get_unchecked(i), elems.get_unchecked(ne.j as usize)) };
                 let (dx, dy) = (ei.x - ej.x, ei.y - ej.y);
                 let radsum = ei.r + ej.r;
                 if dx * dx + dy * dy >= radsum * radsum {
-                    if c.touching != 0 {
-                        c.sx = 0.0;
-                        c.sy = 0.0;
-                        c.m = 0.0;
-                        c.touching = 0;
+                    if ne.touching != 0 {
+                        unsafe { contacts.at(k) }.reset();
+                        ne.touching = 0;
                     }
                 } else {
-                    b.set(nb, ei, ej, c);
+                    ne.touching = 1;
+                    b.set(nb, ei, ej, unsafe { contacts.at(k) });
                     owner[nb] = i;
                     entry[nb] = k;
                     nb += 1;
                 }
-                k += 1;
+            }
+            if nb == 0 {
+                continue;
             }
             for l in nb..LANES {
                 b.pad(l);

@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use crate::broadphase::NEAR_SKIN;
 use crate::error::{invalid, DemError, Result};
 use crate::team::Team;
 use crate::walls::{build_segments, refresh_segments};
@@ -215,9 +216,10 @@ impl World {
     /// One time step, as the list of its stages. `finish_previous`: the second half kick of the previous step
     /// is still due (it is fused into this step's first sweep); a run ends with that half kick on its own.
     fn step(&mut self, team: &Team, finish_previous: bool) -> Result<()> {
-        let moved_sq = self.timed(|t| &mut t.integrate, |w| w.integrate(team, finish_previous))?;
+        let (moved_sq, near_sq) =
+            self.timed(|t| &mut t.integrate, |w| w.integrate(team, finish_previous))?;
         let moved_sq = self.timed(|t| &mut t.walls, |w| w.move_walls(moved_sq))?;
-        self.timed(|t| &mut t.neighbor, |w| w.update_lists(moved_sq));
+        self.timed(|t| &mut t.neighbor, |w| w.update_lists(moved_sq, near_sq));
         self.timed(|t| &mut t.contacts, |w| w.compute_forces(team, true))
     }
 
@@ -235,8 +237,9 @@ impl World {
     }
 
     /// Stage 1: finish the previous step if due (reduce, second half kick; on a recording step on its own, then
-    /// record), first half kick and drift. Returns the largest element displacement since the last list build.
-    fn integrate(&mut self, team: &Team, finish_previous: bool) -> Result<f64> {
+    /// record), first half kick and drift. Returns the largest element displacements (squared) since the last list
+    /// build and since the last near-list build.
+    fn integrate(&mut self, team: &Team, finish_previous: bool) -> Result<(f64, f64)> {
         let out = if !finish_previous {
             self.start_sweep(team)
         } else if self.step >= self.recorders.due {
@@ -255,7 +258,7 @@ impl World {
             return Err(e);
         }
         self.energy.local_damping += out.local;
-        Ok(out.max_disp_sq)
+        Ok((out.max_disp_sq, out.max_near_sq))
     }
 
     /// Stage 2: advance the moving walls and the clock. Returns the largest displacement since the last list
@@ -290,8 +293,9 @@ impl World {
     }
 
     /// Stage 3: store the bodies in spatial order when due, and rebuild the neighbour lists when anything moved
-    /// more than half the skin (or the order changed).
-    fn update_lists(&mut self, max_disp_sq: f64) {
+    /// more than half the skin (or the order changed), else the near list when an element moved more than half
+    /// the near skin (walls have no near list: their list is walked whole).
+    fn update_lists(&mut self, max_disp_sq: f64, max_near_sq: f64) {
         let mut rebuild = self.lists.needs_rebuild(max_disp_sq, self.skin);
         if self.settings.sort_every > 0 && self.step >= self.next_sort_step {
             self.sort_bodies();
@@ -304,6 +308,9 @@ impl World {
             for w in self.walls.iter_mut() {
                 w.moved_since_build = 0.0;
             }
+        } else if self.lists.needs_near_rebuild(max_near_sq) {
+            self.lists
+                .rebuild_near(&self.bodies.elems, NEAR_SKIN * self.skin);
         }
     }
 
