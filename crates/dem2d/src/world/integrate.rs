@@ -7,7 +7,7 @@ use crate::broadphase::NeighborLists;
 use crate::error::DemError;
 use crate::team::{SyncPtr, Team};
 
-use super::{merge, ChunkOut, World, BODY_CHUNK};
+use super::{merge, ChunkOut, World, BODY_CHUNK_ELEMS};
 
 impl World {
     /// Reduce the element forces to body forces, add gravity and local damping, and give the second half kick.
@@ -61,8 +61,10 @@ impl World {
             (false, _, true) => SweepCtx::chunk::<false, false, true>,
             _ => SweepCtx::chunk::<true, false, true>,
         };
-        let outs = team.map(nb.div_ceil(BODY_CHUNK), |c| {
-            chunk(&ctx, c * BODY_CHUNK, ((c + 1) * BODY_CHUNK).min(nb))
+        // bodies per chunk from the mean element count per body (discs: BODY_CHUNK_ELEMS bodies)
+        let per = (BODY_CHUNK_ELEMS * nb / bs.n_elems().max(1)).clamp(64, BODY_CHUNK_ELEMS);
+        let outs = team.map(nb.div_ceil(per), |c| {
+            chunk(&ctx, c * per, ((c + 1) * per).min(nb))
         });
         merge(outs)
     }

@@ -29,7 +29,10 @@ mod wall_pass;
 
 use particle_pass::CrossLists;
 
-const BODY_CHUNK: usize = 1024;
+/// Elements per integration chunk (bodies are chunked whole, so a chunk of clumps holds fewer bodies): a fixed
+/// size, so results do not depend on the thread count, and small enough that a layer of a thousand clumps
+/// (11 000 elements) is split among the threads.
+const BODY_CHUNK_ELEMS: usize = 1024;
 /// Particle-wall list entries per parallel chunk (at least; a chunk never splits one element's entries).
 const WALL_CHUNK: usize = 512;
 /// Elements per contact block (fixed, so results do not depend on the thread count). Small enough that the
