@@ -3,7 +3,8 @@
 Runs the demo as a user does (``pavedem demo --out DIR``, a fresh temporary folder each time, the embedded
 defaults) and prints one line per mode:
 
-    case=demo mode=full wall_s=... images_s=... database_s=... gan_s=... dem_s=... repose_s=... paving_s=... report_s=...
+    case=demo mode=full wall_s=... cpu_s=... images_s=... database_s=... gan_s=... dem_s=... repose_s=...
+    paving_s=... report_s=... seed=...      (one line)
 
 ``wall_s`` is the wall time of the whole command (start-up included), the stage times come from the results
 folder's ``manifest.json``. ``cpu_s`` is the CPU time of the command and its children (every thread), the
