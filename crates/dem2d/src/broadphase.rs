@@ -5,8 +5,9 @@
 //! each rebuild by merging the old and the new sorted lists. A rebuild happens when any element or wall moved
 //! more than half the skin since the last build.
 //!
-//! Within it, the *near list* holds the entries within a quarter of the skin (`NEAR_SKIN`), as indices into the
-//! list in list order, rebuilt from the list whenever an element moved more than half of that since. The contact
+//! Within it, the *near list* holds the entries within a quarter of the skin (`NEAR_SKIN`) and those that touched
+//! at the last evaluation, as indices into the list in list order, rebuilt from the list whenever an element
+//! moved more than half of that since. The contact
 //! loop walks the near list only: a poly-disperse layer's list is mostly the skin's near misses (in a settled
 //! paving layer of 2-16 mm clumps, 1 790 of 99 330 entries touch; the near list holds 22 554), and every pair
 //! that can touch is in it, in the same order, so the forces and the results are exactly those of the whole list.
@@ -228,9 +229,9 @@ impl NeighborLists {
     }
 
     /// Rebuild the near list from the list at the current positions: the entries whose elements are closer than
-    /// r_i + r_j + `near_skin`, in list order. A pair left out cannot touch before one of its elements moves half
-    /// the near skin; one that touched at the last evaluation loses its history here, as the contact loop would
-    /// have reset it at these positions.
+    /// r_i + r_j + `near_skin`, in list order, and those that touched at the last evaluation (the contact loop
+    /// then resets their history if they no longer touch, as it always did). A pair left out cannot touch before
+    /// one of its elements moves half the near skin. The list itself is not changed.
     pub fn rebuild_near(&mut self, elems: &[Elem], near_skin: f64) {
         let n = elems.len();
         self.near.clear();
@@ -239,18 +240,16 @@ impl NeighborLists {
         if self.start.len() == n + 1 {
             for (i, ei) in elems.iter().enumerate() {
                 let (k0, k1) = (self.start[i] as usize, self.start[i + 1] as usize);
-                for (k, c) in self.contacts[k0..k1].iter_mut().enumerate() {
+                for (k, c) in self.contacts[k0..k1].iter().enumerate() {
                     let ej = &elems[c.j as usize];
                     let (dx, dy) = (ei.x - ej.x, ei.y - ej.y);
                     let cut = ei.r + ej.r + near_skin;
-                    if dx * dx + dy * dy < cut * cut {
+                    if c.touching != 0 || dx * dx + dy * dy < cut * cut {
                         self.near.push(NearEntry {
                             k: (k0 + k) as u32,
                             j: c.j,
                             touching: c.touching,
                         });
-                    } else if c.touching != 0 {
-                        c.reset();
                     }
                 }
                 self.near_start.push(self.near.len() as u32);

@@ -663,6 +663,7 @@ impl World {
         l.ref_y = r.f64s()?;
         l.builds = r.u64()?;
         if l.start.last().map_or(0, |&e| e as usize) != l.contacts.len()
+            || l.start.first().is_some_and(|&s| s != 0)
             || l.start.windows(2).any(|w| w[0] > w[1])
         {
             return Err(DemError::CorruptSnapshot(
