@@ -6,12 +6,16 @@
 //! waiting. The team's helpers spin between stages instead, and while they wait they run any other pending
 //! rayon work (such as the parallel neighbour-list rebuild), so nothing else loses its threads.
 //!
-//! A stage is a list of tasks claimed from a shared counter; their results come back in task order, whichever
-//! thread ran them, so results do not depend on the thread count.
+//! A stage is a list of tasks, cut into one contiguous share per thread. Tasks follow the storage order of the
+//! bodies in every stage, so a thread works on the same bodies in the integration sweep and in the contact passes
+//! and their data stays in its core's cache (claimed from one shared counter, most element data would move
+//! between the cores every stage). Even threads walk their share forwards, odd ones backwards; a thread done with
+//! its share takes tasks from the fullest one at the end its owner reaches last. Results come back in task order,
+//! whichever thread ran them, so they do not depend on the thread count.
 
 use std::cell::UnsafeCell;
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 type Task<'a> = &'a (dyn Fn(usize) + Sync);
@@ -24,9 +28,10 @@ pub(crate) struct Team {
     helpers: usize,
     /// Number of stages published so far; a helper runs stage `epoch` once it sees it.
     epoch: AtomicUsize,
-    /// Next task of the current stage.
-    next: AtomicUsize,
-    ntasks: AtomicUsize,
+    /// The current stage's tasks not yet claimed, one share per thread (the leader's first).
+    shares: Box<[Share]>,
+    /// Helpers that joined so far: a helper's share is its joining order.
+    joined: AtomicUsize,
     /// Helper completions over all stages: stage e is done when it reaches e x helpers.
     done: AtomicUsize,
     quit: AtomicBool,
@@ -44,8 +49,8 @@ impl Team {
         Self {
             helpers,
             epoch: AtomicUsize::new(0),
-            next: AtomicUsize::new(0),
-            ntasks: AtomicUsize::new(0),
+            shares: (0..=helpers).map(|_| Share::default()).collect(),
+            joined: AtomicUsize::new(0),
             done: AtomicUsize::new(0),
             quit: AtomicBool::new(false),
             panic: Mutex::new(None),
@@ -102,10 +107,16 @@ impl Team {
     fn stage(&self, n: usize, task: Task<'_>) {
         // SAFETY: the stage ends (all helpers done) before `task` goes out of scope, see `done` below
         unsafe { *self.task.get() = Some(std::mem::transmute::<Task<'_>, Task<'static>>(task)) };
-        self.next.store(0, Ordering::Relaxed);
-        self.ntasks.store(n, Ordering::Relaxed);
+        debug_assert!(
+            n as u64 <= u32::MAX as u64,
+            "a stage has fewer than 2^32 tasks"
+        );
+        let threads = self.shares.len();
+        for (t, share) in self.shares.iter().enumerate() {
+            share.set(t * n / threads, (t + 1) * n / threads);
+        }
         let e = self.epoch.fetch_add(1, Ordering::Release) + 1;
-        let mine = catch_unwind(AssertUnwindSafe(|| self.claim_tasks(task)));
+        let mine = catch_unwind(AssertUnwindSafe(|| self.claim_tasks(0, task)));
         let target = e * self.helpers;
         let mut spins = 0;
         while self.done.load(Ordering::Acquire) < target {
@@ -120,19 +131,31 @@ impl Team {
         }
     }
 
-    fn claim_tasks(&self, task: Task<'_>) {
-        let n = self.ntasks.load(Ordering::Relaxed);
+    /// Run thread `me`'s share of the stage (forwards for even `me`, backwards for odd), then tasks of the fullest
+    /// share from the end its owner reaches last, until none is left.
+    fn claim_tasks(&self, me: usize, task: Task<'_>) {
+        while let Some(i) = self.shares[me].take(me % 2 == 1) {
+            task(i);
+        }
         loop {
-            let i = self.next.fetch_add(1, Ordering::Relaxed);
-            if i >= n {
+            let (owner, fullest) = self
+                .shares
+                .iter()
+                .enumerate()
+                .max_by_key(|(_, s)| s.left())
+                .expect("a share per thread");
+            if fullest.left() == 0 {
                 return;
             }
-            task(i);
+            if let Some(i) = fullest.take(owner % 2 == 0) {
+                task(i);
+            }
         }
     }
 
     /// A helper's loop: run each new stage's tasks, otherwise help rayon or spin, until the leader stops.
     fn help(&self) {
+        let me = self.joined.fetch_add(1, Ordering::Relaxed) + 1;
         let mut seen = 0;
         let mut spins = 0;
         loop {
@@ -141,7 +164,7 @@ impl Team {
                 seen = e;
                 // SAFETY: published before `epoch` (release), and kept until every helper reports done
                 let task = unsafe { (*self.task.get()).expect("stage task") };
-                if let Err(p) = catch_unwind(AssertUnwindSafe(|| self.claim_tasks(task))) {
+                if let Err(p) = catch_unwind(AssertUnwindSafe(|| self.claim_tasks(me, task))) {
                     *self.panic.lock().unwrap() = Some(p);
                 }
                 self.done.fetch_add(1, Ordering::Release);
@@ -152,6 +175,47 @@ impl Team {
                 spins = 0;
             } else {
                 spin(&mut spins);
+            }
+        }
+    }
+}
+
+/// The unclaimed tasks `front..back` of one thread's share, packed in one word so that its owner and a thief
+/// (from opposite ends) claim with one compare-and-swap; a cache line of its own.
+#[derive(Default)]
+#[repr(align(128))]
+struct Share(AtomicU64);
+
+impl Share {
+    fn set(&self, front: usize, back: usize) {
+        self.0
+            .store(front as u64 | (back as u64) << 32, Ordering::Relaxed);
+    }
+
+    fn left(&self) -> u64 {
+        let v = self.0.load(Ordering::Relaxed);
+        (v >> 32).saturating_sub(v & 0xffff_ffff)
+    }
+
+    /// Claim the front task (or the back one); None once the share is empty.
+    fn take(&self, back: bool) -> Option<usize> {
+        let mut cur = self.0.load(Ordering::Relaxed);
+        loop {
+            let (f, b) = (cur & 0xffff_ffff, cur >> 32);
+            if f >= b {
+                return None;
+            }
+            let (next, i) = if back {
+                (f | (b - 1) << 32, b - 1)
+            } else {
+                ((f + 1) | b << 32, f)
+            };
+            match self
+                .0
+                .compare_exchange_weak(cur, next, Ordering::Relaxed, Ordering::Relaxed)
+            {
+                Ok(_) => return Some(i as usize),
+                Err(now) => cur = now,
             }
         }
     }
@@ -218,6 +282,27 @@ mod tests {
         use rayon::prelude::*;
         let total = pool(2).install(|| Team::run(|_| (0..10_000u64).into_par_iter().sum::<u64>()));
         assert_eq!(total, 10_000 * 9_999 / 2);
+    }
+
+    #[test]
+    fn every_task_runs_once_when_shares_are_stolen() {
+        for threads in [2, 3, 4] {
+            let runs: Vec<AtomicUsize> = (0..61).map(|_| AtomicUsize::new(0)).collect();
+            let out = pool(threads).install(|| {
+                Team::run(|team| {
+                    team.map(runs.len(), |i| {
+                        // the first share is slow, so the other threads finish theirs and steal from it
+                        if i < 61 / threads {
+                            std::thread::sleep(std::time::Duration::from_micros(200));
+                        }
+                        runs[i].fetch_add(1, Ordering::Relaxed);
+                        i
+                    })
+                })
+            });
+            assert_eq!(out, (0..61).collect::<Vec<_>>());
+            assert!(runs.iter().all(|r| r.load(Ordering::Relaxed) == 1));
+        }
     }
 
     #[test]
