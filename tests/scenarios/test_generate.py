@@ -15,6 +15,7 @@ from pavedem.scenarios.generate import (
     make_particles,
     parse_size_class,
     place_particles,
+    sample_build_fingerprint,
     sample_database,
 )
 from pavedem.scenarios.gradation import Gradation
@@ -185,6 +186,12 @@ def test_template_choice_is_seeded_and_filtered(gen_db):
     for (p, m, j), (q, n, i) in zip(a.templates, b.templates, strict=True):
         np.testing.assert_array_equal(p, q)
         assert (m, j) == (n, i)
+    # the digest a run's manifest records: the same particles, the same digest; one pebble moved, another
+    assert a.sha256() == b.sha256() != c.sha256()
+    poses = np.zeros(len(sizes))
+    assert a.sha256(poses) != a.sha256(poses + 1e-12)
+    a.templates[0][0][0, 0] = np.nextafter(a.templates[0][0][0, 0], np.inf)
+    assert a.sha256() != b.sha256()
     basalt = make_particles("clumps", sizes, seed=3, density=2650.0, database=gen_db, where={"mineral": "basalt"})
     assert {lab["mineral"] for lab in basalt.labels} == {"basalt"}
     after = make_particles(
@@ -322,6 +329,8 @@ def test_sample_database_is_built_once_and_cached(tmp_path):
 
     path = sample_database(tmp_path, n_particles=32)
     assert path.parent == tmp_path and path.is_file()
+    # named by the code and libraries that built it: a cache from other code is not read
+    assert path.stem.endswith(f"-n32-{sample_build_fingerprint()}")
     assert [p.name for p in tmp_path.iterdir() if not p.name.startswith(".")] == [path.name]
     assert not any(p.name.startswith(".sample-build-") for p in tmp_path.iterdir())
     s = stats(path)

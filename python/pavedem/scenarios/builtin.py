@@ -177,6 +177,7 @@ class Fill(StageSpec):
             "rain_in_top_m": float(y1),
             "d_max_mm": float(np.max(sizes)),
             "d_min_mm": float(np.min(sizes)),
+            "particles_sha256": pset.sha256(x, y, theta),
         }
         if self.settle:
             figures["settle_s"] = ctx.settle(self.ke_ratio, self.max_seconds, min_seconds=0.05)

@@ -8,7 +8,6 @@ frame period (so frames fall on the same steps whatever drives the run) and show
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -233,6 +232,3 @@ class RunContext:
         path = self.out / "figures" / name
         path.parent.mkdir(parents=True, exist_ok=True)
         return path
-
-    def wall_clock(self) -> float:
-        return time.perf_counter()

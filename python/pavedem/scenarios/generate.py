@@ -32,6 +32,8 @@ labelled sample set of :mod:`pavedem.imaging.synthetic` analysed and imported wi
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import json
 import math
 import os
@@ -274,6 +276,18 @@ class ParticleSet:
 
     def __len__(self) -> int:
         return len(self.sizes_m)
+
+    def sha256(self, *poses: np.ndarray) -> str:
+        """SHA-256 (hex) of the particles as the engine receives them: kind, sizes, masses, inertias, each
+        clump's pebbles, and ``poses`` (e.g. the placed ``x, y, theta``). Two runs with the same digest start from
+        the same particles, bit for bit."""
+        h = hashlib.sha256(self.kind.encode())
+        arrays = [self.sizes_m, self.radius_m, self.mass_kg, self.inertia_kg_m2, *poses]
+        for peb, m, i in self.templates:
+            arrays += [peb, np.array([m, i])]
+        for a in arrays:
+            h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+        return h.hexdigest()
 
     @property
     def solid_area_m2(self) -> float:
@@ -764,6 +778,26 @@ def cache_root(cache_dir: str | Path | None = None) -> Path:
     return Path(env) if env else Path.home() / ".cache" / "pavedem"
 
 
+@functools.cache
+def sample_build_fingerprint() -> str:
+    """12 hex digits of SHA-256 over what decides the sample database's content: the sources of
+    :mod:`pavedem.imaging`, :mod:`pavedem.shape` and :mod:`pavedem.database`, the compiled core (the imaging
+    kernels) and the versions of NumPy, SciPy, scikit-image and shapely."""
+    from importlib.metadata import version
+
+    import pavedem
+
+    pkg = Path(pavedem.__file__).parent
+    h = hashlib.sha256()
+    files = [f for sub in ("imaging", "shape", "database") for f in sorted((pkg / sub).glob("*.py"))]
+    files += sorted(pkg.glob("_core*.so")) + sorted(pkg.glob("_core*.pyd"))
+    for f in files:
+        h.update(f.relative_to(pkg).as_posix().encode() + b"\0" + f.read_bytes())
+    for dist in ("numpy", "scipy", "scikit-image", "shapely"):
+        h.update(f"{dist}={version(dist)}\0".encode())
+    return h.hexdigest()[:12]
+
+
 def sample_database(
     cache_dir: str | Path | None = None,
     *,
@@ -779,9 +813,11 @@ def sample_database(
     (:func:`pavedem.imaging.analyze.run_analysis`) and imported with bubble-pack templates. Every
     particle has ``source = "generated"``.
 
-    The file is ``<cache>/sample-<package version>-seed<seed>-n<n>.sqlite`` (cache: ``cache_dir``,
-    ``$PAVEDEM_CACHE`` or ``~/.cache/pavedem``). It is built in a temporary folder and renamed into
-    place, under a lock file, so concurrent callers build it once and never see a half-written file.
+    The file is ``<cache>/sample-<package version>-seed<seed>-n<n>-<build>.sqlite`` (cache: ``cache_dir``,
+    ``$PAVEDEM_CACHE`` or ``~/.cache/pavedem``), where ``<build>`` fingerprints the code and libraries that
+    build it (:func:`sample_build_fingerprint`), so a cache built by other code is never read. It is built in
+    a temporary folder and renamed into place, under a lock file, so concurrent callers build it once and never
+    see a half-written file.
 
     Returns
     -------
@@ -792,7 +828,7 @@ def sample_database(
     from pavedem import __version__
 
     root = cache_root(cache_dir)
-    target = root / f"sample-{__version__}-seed{int(seed)}-n{int(n_particles)}.sqlite"
+    target = root / f"sample-{__version__}-seed{int(seed)}-n{int(n_particles)}-{sample_build_fingerprint()}.sqlite"
     if target.is_file():
         return target
     root.mkdir(parents=True, exist_ok=True)
