@@ -1,7 +1,8 @@
 """Run manifests: every run writes ``manifest.json`` so a result can be traced back to what produced it.
 
-The manifest holds the code version, the seed, the configuration and its hash (:func:`config_hash`), and the
-timings of the run's stages (:class:`Timings`). It is written atomically (:mod:`pavedem.atomic`).
+The manifest holds the code version, the versions of the numerical libraries (:func:`library_versions`), the
+seed, the configuration and its hash (:func:`config_hash`), and the timings of the run's stages
+(:class:`Timings`). It is written atomically (:mod:`pavedem.atomic`).
 """
 
 from __future__ import annotations
@@ -35,6 +36,23 @@ def config_hash(config: Mapping[str, Any]) -> str:
     """
     canonical = json.dumps(config, sort_keys=True, default=str, separators=(",", ":"))
     return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+#: The libraries whose versions a manifest records (those that shape a result's numbers).
+LIBRARIES = ("numpy", "scipy", "scikit-image", "shapely", "torch")
+
+
+def library_versions(names: tuple[str, ...] = LIBRARIES) -> dict[str, str | None]:
+    """Installed version of each distribution in ``names`` (None where it is not installed)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out: dict[str, str | None] = {}
+    for name in names:
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = None
+    return out
 
 
 class Timings:
@@ -93,6 +111,7 @@ def write_manifest(
         "config_sha256": config_hash(config),
         "timings_s": dict(timings or {}),
         "python": sys.version.split()[0],
+        "libraries": library_versions(),
         "platform": platform.platform(),
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }

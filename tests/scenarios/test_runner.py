@@ -49,6 +49,7 @@ def test_pour_discs_record_holds_what_the_manifest_says(tmp_path):
     m = rec.manifest
     assert folder.name.startswith("pour-discs-") and folder.name.endswith(m["scenario_sha256"][:8])
     assert m["seed"] == 1 and m["scenario"]["stages"][0]["count"] == 40
+    assert m["libraries"]["numpy"] == np.__version__ and len(m["stages"][0]["particles_sha256"]) == 64
     assert m["scaling"]["stiffness"].startswith("E = 10 MPa")
     assert {"stage:fill", "geometry", "analyses", "outputs"} <= set(m["timings_s"])
     assert m["figures"]["bodies"] == 40 and m["stages"][0]["particles"] == 40

@@ -783,9 +783,8 @@ def sample_build_fingerprint() -> str:
     """12 hex digits of SHA-256 over what decides the sample database's content: the sources of
     :mod:`pavedem.imaging`, :mod:`pavedem.shape` and :mod:`pavedem.database`, the compiled core (the imaging
     kernels) and the versions of NumPy, SciPy, scikit-image and shapely."""
-    from importlib.metadata import version
-
     import pavedem
+    from pavedem.manifest import library_versions
 
     pkg = Path(pavedem.__file__).parent
     h = hashlib.sha256()
@@ -793,8 +792,8 @@ def sample_build_fingerprint() -> str:
     files += sorted(pkg.glob("_core*.so")) + sorted(pkg.glob("_core*.pyd"))
     for f in files:
         h.update(f.relative_to(pkg).as_posix().encode() + b"\0" + f.read_bytes())
-    for dist in ("numpy", "scipy", "scikit-image", "shapely"):
-        h.update(f"{dist}={version(dist)}\0".encode())
+    for dist, ver in library_versions(("numpy", "scipy", "scikit-image", "shapely")).items():
+        h.update(f"{dist}={ver}\0".encode())
     return h.hexdigest()[:12]
 
 

@@ -33,6 +33,7 @@ from pavedem import __version__
 from pavedem.atomic import atomic_write_bytes, atomic_write_text
 from pavedem.dem.output import write_csv
 from pavedem.dem.world import World
+from pavedem.manifest import library_versions
 from pavedem.scenarios.context import RunContext
 from pavedem.scenarios.schema import Scenario, ScenarioError, preflight, scenario_from_dict
 
@@ -326,6 +327,7 @@ def run_scenario(
         "pavedem_version": __version__,
         "git_revision": git_revision(),
         "machine": machine_info(),
+        "libraries": library_versions(),
         "command": "pavedem run",
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "scenario": scenario.resolved(),
