@@ -59,6 +59,7 @@ __all__ = [
     "make_particles",
     "parse_size_class",
     "place_particles",
+    "sample_build_fingerprint",
     "sample_database",
 ]
 
